@@ -1,0 +1,188 @@
+//! The command line: clap types here, one module per subcommand returning an
+//! outcome, and the only place that decides exit codes:
+//! 0 success, 1 runtime failure, 2 bad input (file and key named),
+//! 130 interrupted by Ctrl-C (the bag is still finished and readable).
+
+mod bag;
+mod check;
+mod plot;
+mod run;
+mod validate;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "twin",
+    version,
+    about = "Digital twin of the OSIRIS-REx TAGSAM touchdown on asteroid regolith",
+    long_about = "Digital twin of a spacecraft touching down on asteroid regolith, built around \
+NASA's OSIRIS-REx TAGSAM sampler at Bennu. Runs touchdown scenarios with a reduced-order \
+model (empirical force laws and the arm's constant-force spring), records ROS 2 style MCAP \
+bags, plots them, and validates the force laws against lab data.",
+    after_help = "Examples:\n  \
+twin run                                  # the embedded default scenario (Bennu, Nightingale)\n  \
+twin run scenarios/tagsam_cohesive.toml --out out/cohesive.mcap --json\n  \
+twin plot out/bennu-nightingale.mcap --out fig.png\n  \
+twin validate laws --plot out/lab.png\n  \
+twin bag info out/bennu-nightingale.mcap\n  \
+twin check scenarios/*.toml"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a touchdown scenario and record it as an MCAP bag
+    #[command(after_help = "Examples:\n  \
+twin run                                   # embedded scenarios/bennu_nightingale.toml -> out/bennu-nightingale.mcap\n  \
+twin run scenarios/lab/case08_steel_glass_beads.toml --json\n  \
+twin run scenarios/tagsam_dense.toml --out out/dense.mcap --csv out/dense.csv\n  \
+twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl-C finishes the bag)")]
+    Run(RunArgs),
+    /// Plot a bag: force on the head, arm compression and bus velocity against time
+    #[command(
+        after_help = "Examples:\n  twin plot out/bennu-nightingale.mcap --out fig.png\n  \
+twin plot tests/fixtures/foreign_mcap_ros2.mcap --out foreign.png   # bags from other tools work too"
+    )]
+    Plot(PlotArgs),
+    /// Validate the models against reference data
+    #[command(subcommand)]
+    Validate(ValidateCommand),
+    /// Inspect bags
+    #[command(subcommand)]
+    Bag(BagCommand),
+    /// Check scenario files without running them (exit 2 on the first bad one)
+    #[command(after_help = "Example:\n  twin check scenarios/*.toml scenarios/lab/*.toml")]
+    Check(CheckArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scenario file (TOML); default: the embedded scenarios/bennu_nightingale.toml
+    pub scenario: Option<PathBuf>,
+    /// Bag to write [default: out/<scenario name>.mcap]
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Print the summary as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+    /// Also write every sample as CSV (shortest round-trip floats)
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+    /// Figure to write [default: the bag's path with .png]
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
+    /// Do not write a figure
+    #[arg(long, conflicts_with = "plot")]
+    pub no_plot: bool,
+    /// Simulated seconds per wall-clock second (0 = as fast as possible)
+    #[arg(long, value_name = "X", default_value_t = 0.0)]
+    pub real_time_factor: f64,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct PlotArgs {
+    /// Bag to plot (any rosbag2-style MCAP with /tag/wrench, /tag/arm_state or /spacecraft/odom)
+    pub bag: PathBuf,
+    /// Figure to write
+    #[arg(long, short, value_name = "FIG.png")]
+    pub out: PathBuf,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ValidateCommand {
+    /// Compare U2003, KD2013 and the DEM codes with the lab impacts; the grain-size fit
+    #[command(
+        after_help = "Examples:\n  twin validate laws\n  twin validate laws --plot out/lab.png --json"
+    )]
+    Laws(LawsArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct LawsArgs {
+    /// Write the depth comparison figure (like the study's Fig. 1)
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
+    /// Print the statistics as JSON
+    #[arg(long)]
+    pub json: bool,
+    /// Use these tables instead of the embedded copies (lab-impacts.csv, then materials.csv)
+    #[arg(long, num_args = 2, value_names = ["LAB_IMPACTS", "MATERIALS"])]
+    pub data: Option<Vec<PathBuf>>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum BagCommand {
+    /// Topics, types and counts of a bag, what the twin can use from it, and any damage
+    #[command(after_help = "Example:\n  twin bag info out/bennu-nightingale.mcap")]
+    Info(BagInfoArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BagInfoArgs {
+    pub bag: PathBuf,
+    /// Print as JSON
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    #[arg(required = true)]
+    pub scenarios: Vec<PathBuf>,
+}
+
+/// A failure with its exit code.
+#[derive(Debug)]
+pub struct Failure {
+    pub code: i32,
+    pub error: anyhow::Error,
+}
+
+impl Failure {
+    /// Bad input: exit 2.
+    pub fn input(e: impl Into<anyhow::Error>) -> Self {
+        Failure {
+            code: 2,
+            error: e.into(),
+        }
+    }
+    /// Runtime failure: exit 1.
+    pub fn runtime(e: impl Into<anyhow::Error>) -> Self {
+        Failure {
+            code: 1,
+            error: e.into(),
+        }
+    }
+}
+
+pub type Outcome = Result<i32, Failure>;
+
+/// Parse arguments, run, and return the exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    let r = match cli.command {
+        Command::Run(a) => run::run(a),
+        Command::Plot(a) => plot::plot(a),
+        Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),
+        Command::Bag(BagCommand::Info(a)) => bag::info(a),
+        Command::Check(a) => check::check(a),
+    };
+    match r {
+        Ok(code) => code,
+        Err(f) => {
+            eprintln!("error: {:#}", f.error);
+            f.code
+        }
+    }
+}

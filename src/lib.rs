@@ -1,0 +1,21 @@
+//! `twin`: a digital twin of the OSIRIS-REx TAGSAM touchdown on asteroid
+//! regolith. See README.md for the tour; each module's doc says what it owns
+//! and what it may import (dependencies point downwards only):
+//!
+//! `math` <- `laws`, `dem` <- `lander` <- `scenario` <- `rom` <- `session`;
+//! `telemetry` <- `record`, `plot`; `cli` uses everything.
+
+pub mod cli;
+pub mod dem;
+pub mod lander;
+pub mod laws;
+pub mod math;
+pub mod plot;
+pub mod record;
+pub mod rom;
+pub mod scenario;
+pub mod session;
+pub mod telemetry;
+
+/// The twin's version, stamped into every bag.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -1,0 +1,265 @@
+//! Figures people would rather look at than read: a touchdown (force, arm
+//! compression and bus velocity against time, like the study's Fig. 4) and
+//! the lab comparison of the impact laws (like its Fig. 1). PNG via plotters
+//! with an embedded font (DejaVu Sans), so no system fonts are needed.
+//! May use: `record` (bag data), `laws` (lab predictions).
+
+use crate::laws::lab::CasePrediction;
+use crate::record::BagData;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// A plotting failure, naming the output file.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: cannot draw: {msg}")]
+pub struct PlotError {
+    pub file: String,
+    pub msg: String,
+}
+
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Bold, dejavu::sans::bold());
+    });
+}
+
+fn perr(out: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
+    move |e| PlotError {
+        file: out.display().to_string(),
+        msg: e.to_string(),
+    }
+}
+
+fn range(v: impl Iterator<Item = f64>, pad_zero: bool) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for x in v.filter(|x| x.is_finite()) {
+        lo = lo.min(x);
+        hi = hi.max(x);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if pad_zero {
+        lo = lo.min(0.0);
+        hi = hi.max(0.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Force on the head, arm compression and bus vertical velocity against time.
+/// `threshold_n` draws the spring's engage threshold on the force panel.
+pub fn touchdown(
+    data: &BagData,
+    title: &str,
+    threshold_n: Option<f64>,
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1100, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root.titled(title, ("sans-serif", 26)).map_err(|x| e(&x))?;
+    let panels = root.split_evenly((3, 1));
+    let t_all = data
+        .wrench
+        .iter()
+        .map(|p| p.0)
+        .chain(data.arm.iter().map(|p| p.t))
+        .chain(data.odom.iter().map(|p| p.0));
+    let (t0, t1) = range(t_all, false);
+
+    // force
+    let mut fy = range(data.wrench.iter().map(|p| p.1), true);
+    if let Some(th) = threshold_n {
+        fy.1 = fy.1.max(th * 1.1);
+    }
+    let mut c = ChartBuilder::on(&panels[0])
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, fy.0..fy.1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("force on head (N)")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new(
+        data.wrench.iter().map(|p| (p.0, p.1)),
+        BLUE.stroke_width(2),
+    ))
+    .map_err(|x| e(&x))?
+    .label("regolith force (/tag/wrench)")
+    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    if let Some(th) = threshold_n {
+        c.draw_series(LineSeries::new([(t0, th), (t1, th)], RED.stroke_width(1)))
+            .map_err(|x| e(&x))?
+            .label(format!("spring threshold {th} N"))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+    }
+    c.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|x| e(&x))?;
+
+    // compression
+    let cy = range(data.arm.iter().map(|p| p.compression_m * 100.0), true);
+    let mut c = ChartBuilder::on(&panels[1])
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, cy.0..cy.1.max(1.0))
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("arm compression (cm)")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new(
+        data.arm.iter().map(|p| (p.t, p.compression_m * 100.0)),
+        GREEN.stroke_width(2),
+    ))
+    .map_err(|x| e(&x))?;
+    let engaged: Vec<(f64, f64)> = data
+        .arm
+        .iter()
+        .filter(|p| p.engaged)
+        .map(|p| (p.t, p.compression_m * 100.0))
+        .collect();
+    if !engaged.is_empty() {
+        c.draw_series(engaged.iter().map(|p| Circle::new(*p, 2, RED.filled())))
+            .map_err(|x| e(&x))?
+            .label("spring engaged")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, RED.filled()));
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 15))
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+
+    // bus velocity
+    let vy = range(data.odom.iter().map(|p| p.2 * 100.0), true);
+    let mut c = ChartBuilder::on(&panels[2])
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t0..t1, vy.0..vy.1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("bus vertical velocity (cm/s)")
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new(
+        data.odom.iter().map(|p| (p.0, p.2 * 100.0)),
+        BLACK.stroke_width(2),
+    ))
+    .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new([(t0, 0.0), (t1, 0.0)], BLACK.mix(0.3)))
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// Predicted or simulated depth against the experiment, per source, with the
+/// 1:1 line (the study's Fig. 1). Glass beads filled, dry sand hollow.
+pub fn lab_comparison(p: &[CasePrediction], out: &Path) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (900, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let mm = |v: f64| v * 1000.0;
+    let hi = p
+        .iter()
+        .flat_map(|c| {
+            [
+                c.u2003,
+                c.kd2013,
+                c.case.pkdgrav,
+                c.case.gdci,
+                c.case.experiment,
+            ]
+        })
+        .fold(0.0, f64::max);
+    let hi = mm(hi) * 1.08;
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            "Lab impacts at 1 g: depth against experiment",
+            ("sans-serif", 24),
+        )
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..hi, 0.0..hi)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("experimental depth (mm)")
+        .y_desc("model depth (mm)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new([(0.0, 0.0), (hi, hi)], BLACK.mix(0.5)))
+        .map_err(|x| e(&x))?
+        .label("1:1")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.5)));
+    type Pick = fn(&CasePrediction) -> f64;
+    let sources: [(&str, Pick, RGBColor); 4] = [
+        ("U2003", |c| c.u2003, RGBColor(31, 119, 180)),
+        ("KD2013 (L = D)", |c| c.kd2013, RGBColor(255, 127, 14)),
+        ("PKDGRAV", |c| c.case.pkdgrav, RGBColor(44, 160, 44)),
+        ("GDC-I", |c| c.case.gdci, RGBColor(214, 39, 40)),
+    ];
+    for (name, pick, col) in sources {
+        let pts: Vec<(f64, f64, bool)> = p
+            .iter()
+            .map(|c| {
+                (
+                    mm(c.case.experiment),
+                    mm(pick(c)),
+                    c.case.target == "glass_beads",
+                )
+            })
+            .collect();
+        c.draw_series(pts.iter().map(|&(x, y, glass)| {
+            let style = if glass {
+                col.filled()
+            } else {
+                col.stroke_width(2)
+            };
+            Circle::new((x, y), 6, style)
+        }))
+        .map_err(|x| e(&x))?
+        .label(name)
+        .legend(move |(x, y)| Circle::new((x + 10, y), 6, col.filled()));
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
+    root.draw(&Text::new(
+        "filled: glass beads, hollow: dry sand",
+        (560, 740),
+        ("sans-serif", 16),
+    ))
+    .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

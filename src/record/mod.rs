@@ -1,0 +1,46 @@
+//! MCAP bags in the rosbag2 convention: writing a run, reading any bag.
+//!
+//! Owns: the topic layout ([`topics`]), the writer ([`BagWriter`], an
+//! [`Observer`](crate::session::Observer)), the reader ([`read_bag`]) and the
+//! message types and schema texts ([`msgs`]).
+//! Profile `ros2`, `ros2msg` schemas generated from `msgs/`, `cdr` messages
+//! with the 4-byte encapsulation header, zstd chunks with CRCs. The writer
+//! closes a chunk and flushes the file every second of simulated time, so a
+//! run killed mid-way leaves a bag whose complete chunks are readable.
+//! May use: `telemetry`, `scenario` (for the stamps), `session` (the trait).
+
+pub mod msgs;
+mod reader;
+mod writer;
+
+pub use reader::{read_bag, ArmPoint, BagData, BagError, TopicInfo};
+pub use writer::{BagWriter, WriteError};
+
+/// Topic names and types the twin writes.
+pub mod topics {
+    pub const WRENCH: &str = "/tag/wrench";
+    pub const ARM_STATE: &str = "/tag/arm_state";
+    pub const JOINT_STATES: &str = "/joint_states";
+    pub const ODOM: &str = "/spacecraft/odom";
+    pub const IMU: &str = "/spacecraft/imu";
+    pub const CLOCK: &str = "/clock";
+    pub const ROBOT_DESCRIPTION: &str = "/robot_description";
+    pub const SCENARIO: &str = "/twin/scenario";
+    /// frame of the wrench
+    pub const HEAD_FRAME: &str = "tagsam_head";
+    /// fixed frame: surface at z = 0, z up
+    pub const SURFACE_FRAME: &str = "surface";
+    pub const BUS_FRAME: &str = "bus";
+    pub const SPRING_JOINT: &str = "tagsam_compression";
+}
+
+/// QoS profile YAML as rosbag2 writes it in `offered_qos_profiles`.
+/// reliability: 1 reliable, 2 best effort; durability: 1 transient local, 2 volatile.
+pub fn qos_yaml(reliable: bool, transient_local: bool) -> String {
+    let inf = "\n    sec: 9223372036\n    nsec: 854775807";
+    format!(
+        "- history: 3\n  depth: 0\n  reliability: {}\n  durability: {}\n  deadline:{inf}\n  lifespan:{inf}\n  liveliness: 1\n  liveliness_lease_duration:{inf}\n  avoid_ros_namespace_conventions: false",
+        if reliable { 1 } else { 2 },
+        if transient_local { 1 } else { 2 }
+    )
+}

@@ -1,0 +1,207 @@
+use super::msgs::*;
+use super::topics::*;
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::Path;
+
+/// A bag-reading failure, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum BagError {
+    #[error("{file}: cannot read: {msg}")]
+    Io { file: String, msg: String },
+    #[error("{file}: not an MCAP file ({msg})")]
+    NotMcap { file: String, msg: String },
+}
+
+/// One channel of a bag.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TopicInfo {
+    pub topic: String,
+    /// schema name, normalised to `pkg/msg/Type`
+    pub msg_type: String,
+    pub encoding: String,
+    pub count: u64,
+    /// messages decoded into telemetry (0 for topics the twin does not use)
+    pub decoded: u64,
+    /// the first decode error on this topic
+    pub error: Option<String>,
+}
+
+/// A sample of the arm state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmPoint {
+    pub t: f64,
+    pub compression_m: f64,
+    pub spring_force_n: f64,
+    pub engaged: bool,
+}
+
+/// What a bag holds, as telemetry. Times are header stamps in seconds,
+/// each series sorted by time.
+#[derive(Debug, Clone, Default)]
+pub struct BagData {
+    pub profile: String,
+    pub library: String,
+    pub topics: Vec<TopicInfo>,
+    /// (t, vertical force on the head, N)
+    pub wrench: Vec<(f64, f64)>,
+    pub arm: Vec<ArmPoint>,
+    /// (t, bus z, bus vz)
+    pub odom: Vec<(f64, f64, f64)>,
+    /// (t, specific force z)
+    pub imu: Vec<(f64, f64)>,
+    pub robot_description: Option<String>,
+    pub scenario: Option<String>,
+    pub messages: u64,
+    /// why reading stopped early (truncated file, bad chunk), if it did
+    pub damage: Option<String>,
+}
+
+fn normalise(ty: &str) -> String {
+    let p: Vec<&str> = ty.split('/').collect();
+    match p[..] {
+        [pkg, t] => format!("{pkg}/msg/{t}"),
+        _ => ty.to_string(),
+    }
+}
+
+/// Read the header record: (profile, library).
+fn header(file: &str, bytes: &[u8]) -> Result<(String, String), BagError> {
+    let bad = |m: &str| BagError::NotMcap {
+        file: file.into(),
+        msg: m.into(),
+    };
+    if bytes.len() < 8 || &bytes[..8] != b"\x89MCAP0\r\n" {
+        return Err(bad("no MCAP magic at the start"));
+    }
+    let rec = &bytes[8..];
+    if rec.len() < 9 || rec[0] != 0x01 {
+        return Err(bad("no header record after the magic"));
+    }
+    let body = &rec[9..];
+    let s = |b: &[u8]| -> Option<(String, usize)> {
+        let n = u32::from_le_bytes(b.get(..4)?.try_into().ok()?) as usize;
+        Some((
+            String::from_utf8_lossy(b.get(4..4 + n)?).into_owned(),
+            4 + n,
+        ))
+    };
+    let (profile, used) = s(body).ok_or_else(|| bad("short header record"))?;
+    let (library, _) = s(&body[used..]).unwrap_or_default();
+    Ok((profile, library))
+}
+
+/// Read every complete message of a rosbag2-style MCAP file. Chunk CRCs are
+/// checked before any message of a chunk is used; a truncated or damaged file
+/// gives what was complete and says what was lost in `damage`. Unknown topics
+/// and schemas are counted and skipped.
+pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
+    let file = path.display().to_string();
+    let mut f = std::fs::File::open(path).map_err(|e| BagError::Io {
+        file: file.clone(),
+        msg: e.to_string(),
+    })?;
+    let mut bytes = vec![];
+    f.read_to_end(&mut bytes).map_err(|e| BagError::Io {
+        file: file.clone(),
+        msg: e.to_string(),
+    })?;
+    let (profile, library) = header(&file, &bytes)?;
+    let opts = mcap::sans_io::LinearReaderOptions::default()
+        .with_prevalidate_chunk_crcs(true)
+        .with_skip_end_magic(false);
+    let reader = mcap::io::MessageReader::new_with_options(&bytes[..], opts);
+    let mut data = BagData {
+        profile,
+        library,
+        ..Default::default()
+    };
+    let mut topics: BTreeMap<u16, TopicInfo> = BTreeMap::new();
+    for m in reader {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                data.damage = Some(format!(
+                    "reading stopped after {} complete messages: {e}",
+                    data.messages
+                ));
+                break;
+            }
+        };
+        data.messages += 1;
+        let ch = &m.channel;
+        let ty = ch
+            .schema
+            .as_ref()
+            .map(|s| normalise(&s.name))
+            .unwrap_or_default();
+        let info = topics.entry(ch.id).or_insert_with(|| TopicInfo {
+            topic: ch.topic.clone(),
+            msg_type: ty.clone(),
+            encoding: ch.message_encoding.clone(),
+            count: 0,
+            decoded: 0,
+            error: None,
+        });
+        info.count += 1;
+        if ch.message_encoding != "cdr" {
+            continue;
+        }
+        let t_of = |h: &Header| h.stamp.to_nanos() as f64 * 1e-9;
+        let r: Result<bool, CdrError> = (|| {
+            Ok(match (ch.topic.as_str(), ty.as_str()) {
+                (WRENCH, "geometry_msgs/msg/WrenchStamped") => {
+                    let w: WrenchStamped = from_cdr(&m.data)?;
+                    data.wrench.push((t_of(&w.header), w.wrench.force.z));
+                    true
+                }
+                (ARM_STATE, "twin_msgs/msg/ArmState") => {
+                    let a: ArmState = from_cdr(&m.data)?;
+                    data.arm.push(ArmPoint {
+                        t: t_of(&a.header),
+                        compression_m: a.compression_m,
+                        spring_force_n: a.spring_force_n,
+                        engaged: a.engaged,
+                    });
+                    true
+                }
+                (ODOM, "nav_msgs/msg/Odometry") => {
+                    let o: Odometry = from_cdr(&m.data)?;
+                    data.odom.push((
+                        t_of(&o.header),
+                        o.pose.pose.position.z,
+                        o.twist.twist.linear.z,
+                    ));
+                    true
+                }
+                (IMU, "sensor_msgs/msg/Imu") => {
+                    let i: Imu = from_cdr(&m.data)?;
+                    data.imu.push((t_of(&i.header), i.linear_acceleration.z));
+                    true
+                }
+                (ROBOT_DESCRIPTION, "std_msgs/msg/String") => {
+                    data.robot_description = Some(from_cdr::<StringMsg>(&m.data)?.data);
+                    true
+                }
+                (SCENARIO, "std_msgs/msg/String") => {
+                    data.scenario = Some(from_cdr::<StringMsg>(&m.data)?.data);
+                    true
+                }
+                _ => false,
+            })
+        })();
+        match r {
+            Ok(true) => info.decoded += 1,
+            Ok(false) => {}
+            Err(e) => {
+                info.error.get_or_insert(e.to_string());
+            }
+        }
+    }
+    data.wrench.sort_by(|a, b| a.0.total_cmp(&b.0));
+    data.arm.sort_by(|a, b| a.t.total_cmp(&b.t));
+    data.odom.sort_by(|a, b| a.0.total_cmp(&b.0));
+    data.imu.sort_by(|a, b| a.0.total_cmp(&b.0));
+    data.topics = topics.into_values().collect();
+    Ok(data)
+}

@@ -1,0 +1,274 @@
+use super::msgs::{self, *};
+use super::{qos_yaml, topics::*};
+use crate::scenario::{Impactor, Scenario};
+use crate::session::{Observer, ObserverError};
+use crate::telemetry::{Sample, Summary};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+/// A bag-writing failure, naming the file.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("{file}: {msg}")]
+    Io { file: String, msg: String },
+}
+
+struct Channels {
+    wrench: u16,
+    arm: u16,
+    joints: u16,
+    odom: u16,
+    imu: u16,
+    clock: u16,
+}
+
+/// Writes a run as a rosbag2-style MCAP file.
+pub struct BagWriter {
+    path: PathBuf,
+    w: Option<mcap::Writer<BufWriter<File>>>,
+    ch: Option<Channels>,
+    seq: BTreeMap<u16, u32>,
+    flush_every: u64,
+    since_flush: u64,
+    /// messages written
+    pub messages: u64,
+}
+
+impl BagWriter {
+    /// Create the file (and its directory).
+    pub fn create(path: &Path) -> Result<Self, WriteError> {
+        let file = path.display().to_string();
+        let io = |e: &dyn std::fmt::Display| WriteError::Io {
+            file: file.clone(),
+            msg: e.to_string(),
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).map_err(|e| io(&e))?;
+        }
+        let f = File::create(path).map_err(|e| io(&e))?;
+        let w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(format!("twin {}", crate::VERSION))
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(256 * 1024))
+            .create(BufWriter::new(f))
+            .map_err(|e| io(&e))?;
+        Ok(BagWriter {
+            path: path.to_path_buf(),
+            w: Some(w),
+            ch: None,
+            seq: BTreeMap::new(),
+            flush_every: 100,
+            since_flush: 0,
+            messages: 0,
+        })
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> ObserverError {
+        Box::new(WriteError::Io {
+            file: self.path.display().to_string(),
+            msg: e.to_string(),
+        })
+    }
+
+    fn channel(
+        &mut self,
+        topic: &str,
+        ty: &str,
+        reliable: bool,
+        latched: bool,
+    ) -> Result<u16, ObserverError> {
+        let schema = msgs::schema_text(ty).map_err(|e| self.err(e))?;
+        let w = self.w.as_mut().expect("open");
+        let sid = w
+            .add_schema(ty, "ros2msg", schema.as_bytes())
+            .map_err(|e| format!("{}: {e}", topic))?;
+        let meta = BTreeMap::from([(
+            "offered_qos_profiles".to_string(),
+            qos_yaml(reliable, latched),
+        )]);
+        Ok(w.add_channel(sid, topic, "cdr", &meta)
+            .map_err(|e| format!("{}: {e}", topic))?)
+    }
+
+    fn put<T: RosMessage>(
+        &mut self,
+        channel: u16,
+        stamp_ns: i64,
+        m: &T,
+    ) -> Result<(), ObserverError> {
+        let data = to_cdr(m).map_err(|e| self.err(e))?;
+        let seq = self.seq.entry(channel).or_insert(0);
+        *seq += 1;
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: *seq,
+            log_time: stamp_ns.max(0) as u64,
+            publish_time: stamp_ns.max(0) as u64,
+        };
+        let r = self
+            .w
+            .as_mut()
+            .expect("open")
+            .write_to_known_channel(&header, &data);
+        r.map_err(|e| self.err(e))?;
+        self.messages += 1;
+        Ok(())
+    }
+}
+
+impl Observer for BagWriter {
+    fn start(&mut self, s: &Scenario) -> Result<(), ObserverError> {
+        let resolved = serde_json::to_string_pretty(s).map_err(|e| self.err(e))?;
+        self.flush_every = s.output_rate_hz.round().max(1.0) as u64;
+        let meta = mcap::records::Metadata {
+            name: "twin".into(),
+            metadata: BTreeMap::from([
+                ("twin_version".to_string(), crate::VERSION.to_string()),
+                ("scenario_name".to_string(), s.name.clone()),
+                ("scenario_file".to_string(), s.source.clone()),
+                ("scenario_resolved".to_string(), resolved.clone()),
+            ]),
+        };
+        self.w
+            .as_mut()
+            .expect("open")
+            .write_metadata(&meta)
+            .map_err(|e| self.err(e))?;
+        if let Impactor::Lander { urdf_text, .. } = &s.impactor {
+            let c = self.channel(ROBOT_DESCRIPTION, StringMsg::TYPE, true, true)?;
+            self.put(
+                c,
+                0,
+                &StringMsg {
+                    data: urdf_text.clone(),
+                },
+            )?;
+        }
+        let c = self.channel(SCENARIO, StringMsg::TYPE, true, true)?;
+        self.put(c, 0, &StringMsg { data: resolved })?;
+        self.ch = Some(Channels {
+            wrench: self.channel(WRENCH, WrenchStamped::TYPE, true, false)?,
+            arm: self.channel(ARM_STATE, ArmState::TYPE, true, false)?,
+            joints: self.channel(JOINT_STATES, JointState::TYPE, true, false)?,
+            odom: self.channel(ODOM, Odometry::TYPE, true, false)?,
+            imu: self.channel(IMU, Imu::TYPE, true, false)?,
+            clock: self.channel(CLOCK, Clock::TYPE, false, false)?,
+        });
+        Ok(())
+    }
+
+    fn sample(&mut self, s: &Sample) -> Result<(), ObserverError> {
+        let ns = s.stamp_ns;
+        let ch = self.ch.as_ref().expect("started");
+        let (cw, ca, cj, co, ci, cc) = (ch.wrench, ch.arm, ch.joints, ch.odom, ch.imu, ch.clock);
+        self.put(
+            cc,
+            ns,
+            &Clock {
+                clock: Time::from_nanos(ns),
+            },
+        )?;
+        self.put(
+            cw,
+            ns,
+            &WrenchStamped {
+                header: Header::new(ns, HEAD_FRAME),
+                wrench: Wrench {
+                    force: Vector3::z(s.ground_force_n),
+                    torque: Vector3::default(),
+                },
+            },
+        )?;
+        self.put(
+            ca,
+            ns,
+            &ArmState {
+                header: Header::new(ns, HEAD_FRAME),
+                compression_m: s.compression_m,
+                spring_force_n: s.spring_force_n,
+                engaged: s.engaged,
+            },
+        )?;
+        self.put(
+            cj,
+            ns,
+            &JointState {
+                header: Header::new(ns, BUS_FRAME),
+                name: vec![SPRING_JOINT.to_string()],
+                position: vec![s.compression_m],
+                velocity: vec![s.compression_rate_mps],
+                effort: vec![s.spring_force_n],
+            },
+        )?;
+        self.put(
+            co,
+            ns,
+            &Odometry {
+                header: Header::new(ns, SURFACE_FRAME),
+                child_frame_id: BUS_FRAME.into(),
+                pose: PoseWithCovariance {
+                    pose: Pose {
+                        position: Vector3::z(s.bus_z_m),
+                        orientation: Quaternion::default(),
+                    },
+                    covariance: [0.0; 36],
+                },
+                twist: TwistWithCovariance {
+                    twist: Twist {
+                        linear: Vector3::z(s.bus_vz_mps),
+                        angular: Vector3::default(),
+                    },
+                    covariance: [0.0; 36],
+                },
+            },
+        )?;
+        self.put(
+            ci,
+            ns,
+            &Imu {
+                header: Header::new(ns, BUS_FRAME),
+                orientation: Quaternion::default(),
+                orientation_covariance: [0.0; 9],
+                angular_velocity: Vector3::default(),
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration: Vector3::z(s.bus_specific_force_z_mps2),
+                linear_acceleration_covariance: [0.0; 9],
+            },
+        )?;
+        self.since_flush += 1;
+        if self.since_flush >= self.flush_every {
+            self.since_flush = 0;
+            // closes the chunk and flushes the file: a crash after this loses nothing before it
+            self.w
+                .as_mut()
+                .expect("open")
+                .flush()
+                .map_err(|e| self.err(e))?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, summary: &Summary) -> Result<(), ObserverError> {
+        let json = serde_json::to_string(summary).map_err(|e| self.err(e))?;
+        let mut w = self.w.take().expect("finish once");
+        w.write_metadata(&mcap::records::Metadata {
+            name: "twin_summary".into(),
+            metadata: BTreeMap::from([("summary_json".to_string(), json)]),
+        })
+        .map_err(|e| self.err(e))?;
+        w.finish().map_err(|e| self.err(e))?;
+        Ok(())
+    }
+}
+
+impl Drop for BagWriter {
+    fn drop(&mut self) {
+        // a run that failed mid-way still gets a complete, readable file
+        if let Some(mut w) = self.w.take() {
+            let _ = w.finish();
+        }
+    }
+}

@@ -1,0 +1,344 @@
+//! The reduced-order touchdown model (`model = "rom"`).
+//!
+//! Two bodies on a vertical line, z up, surface at z = 0: the bus (with the
+//! arm) and the TAGSAM head, joined by the constant-force spring of
+//! [`crate::dem::spring`]. While the arm is locked they move as one; while it
+//! strokes each body feels the spring force. The regolith pushes on the head
+//! with an empirical law ([`crate::laws`]): Ballouz et al. (2021) eq. 13 by
+//! default (U^(4/3) drag, lithostatic term with the effective density of
+//! whatever moves with the head, strength gamma sigma_bulk A), or KD2013 for
+//! spheres in 1 g lab beds. The ground pushes only while the head moves down,
+//! holds a static load up to its strength when the head is at rest, and never
+//! pulls: each step the resistance is the smaller of the law's value and the
+//! force that would just stop the head.
+//!
+//! A rigid sphere is the same model with no spring and no head.
+//!
+//! Integration: semi-implicit (symplectic) Euler at a fixed step that divides
+//! the output interval; state changes of the arm are resolved at velocity
+//! level (stick/slip) and the hard stops are perfectly inelastic.
+//! Must not do I/O.
+
+use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
+use crate::laws::{Ballouz2021, Kd2013, PenetrationLaw};
+use crate::math::Real;
+use crate::scenario::{Backaway, Impactor, Law, Scenario};
+use crate::telemetry::Sample;
+
+/// The ground law in use.
+#[derive(Debug, Clone, Copy)]
+pub enum GroundLaw {
+    Ballouz2021(Ballouz2021),
+    Kd2013(Kd2013),
+}
+
+impl PenetrationLaw for GroundLaw {
+    fn drag(&self, u: Real) -> Real {
+        match self {
+            GroundLaw::Ballouz2021(l) => l.drag(u),
+            GroundLaw::Kd2013(l) => l.drag(u),
+        }
+    }
+    fn strength(&self, z: Real, delta: Real) -> Real {
+        match self {
+            GroundLaw::Ballouz2021(l) => l.strength(z, delta),
+            GroundLaw::Kd2013(l) => l.strength(z, delta),
+        }
+    }
+}
+
+/// Plain parameters of the model, derived from a scenario.
+#[derive(Debug, Clone)]
+pub struct RomParams {
+    /// mass above the spring (bus and arm); the sphere's mass for a sphere, kg
+    pub bus_mass: Real,
+    /// mass below the spring (0 for a sphere), kg
+    pub head_mass: Real,
+    /// effective volume of the head (the sphere's volume), m^3
+    pub head_volume: Real,
+    /// bus centre of mass above the head's lowest point at zero compression, m
+    pub bus_com_above_bottom: Real,
+    pub spring: Option<SpringParams>,
+    pub law: GroundLaw,
+    pub gravity: Real,
+    pub dt: Real,
+    /// integration steps per output sample
+    pub steps_per_sample: u64,
+    pub approach_speed: Real,
+    pub start_height: Real,
+    pub backaway: Option<Backaway>,
+}
+
+impl RomParams {
+    /// Derive from a resolved scenario.
+    pub fn from_scenario(s: &Scenario) -> Self {
+        let r = &s.regolith;
+        let (bus_mass, head_mass, head_volume, h0, spring, area, length) = match &s.impactor {
+            Impactor::Lander { model, .. } => (
+                model.bus_mass,
+                model.head_mass,
+                model.head_volume,
+                model.bus_com_above_head_bottom,
+                Some(model.spring),
+                model.contact_area,
+                2.0 * model.head_radius,
+            ),
+            Impactor::Sphere {
+                radius_m,
+                density_kg_m3,
+            } => {
+                let v = 4.0 / 3.0 * std::f64::consts::PI * radius_m.powi(3);
+                (
+                    density_kg_m3 * v,
+                    0.0,
+                    v,
+                    *radius_m,
+                    None,
+                    std::f64::consts::PI * radius_m * radius_m,
+                    2.0 * radius_m,
+                )
+            }
+        };
+        let law = match s.law {
+            Law::Ballouz2021 => GroundLaw::Ballouz2021(Ballouz2021 {
+                mu: r.mu(),
+                packing: r.packing_fraction,
+                grain_density: r.grain_density_kg_m3,
+                area,
+                g: s.gravity_mps2,
+                gamma: r.compressive_ratio,
+                sigma_bulk: r.bulk_cohesion_pa(),
+            }),
+            Law::Kd2013 => GroundLaw::Kd2013(Kd2013 {
+                mu: r.mu(),
+                rho: r.bulk_density(),
+                l: length,
+                g: s.gravity_mps2,
+            }),
+        };
+        let interval = 1.0 / s.output_rate_hz;
+        let steps_per_sample = (interval / s.timestep_s).ceil().max(1.0) as u64;
+        RomParams {
+            bus_mass,
+            head_mass,
+            head_volume,
+            bus_com_above_bottom: h0,
+            spring,
+            law,
+            gravity: s.gravity_mps2,
+            dt: interval / steps_per_sample as Real,
+            steps_per_sample,
+            approach_speed: s.approach.speed_mps,
+            start_height: s.approach.start_height_m,
+            backaway: s.approach.backaway,
+        }
+    }
+
+    pub fn total_mass(&self) -> Real {
+        self.bus_mass + self.head_mass
+    }
+}
+
+/// The model's state.
+#[derive(Debug, Clone)]
+pub struct Rom {
+    pub p: RomParams,
+    pub step: u64,
+    /// height of the head's lowest point, m
+    pub head_z: Real,
+    pub head_v: Real,
+    pub bus_v: Real,
+    /// arm compression, m
+    pub c: Real,
+    pub mode: ArmMode,
+    /// regolith force on the head during the last step, N
+    pub ground_force: Real,
+    /// compressive force through the arm during the last step, N
+    pub arm_force: Real,
+    /// bus acceleration during the last step, m/s^2
+    pub bus_a: Real,
+    pub thrust: Real,
+    /// first contact time, s
+    pub contact_t: Option<Real>,
+    /// burn start time, s
+    pub burn_t: Option<Real>,
+    /// bus velocity when the burn started
+    pub burn_start_bus_v: Option<Real>,
+    pub burn_done: bool,
+}
+
+impl Rom {
+    pub fn new(p: RomParams) -> Self {
+        let g = p.gravity;
+        // enter the surface at exactly the approach speed: v0^2 = U^2 - 2 g h
+        let v0 = -(p.approach_speed.powi(2) - 2.0 * g * p.start_height)
+            .max(0.0)
+            .sqrt();
+        Rom {
+            step: 0,
+            head_z: p.start_height,
+            head_v: v0,
+            bus_v: v0,
+            c: 0.0,
+            mode: ArmMode::Locked,
+            ground_force: 0.0,
+            arm_force: 0.0,
+            bus_a: -g,
+            thrust: 0.0,
+            contact_t: None,
+            burn_t: None,
+            burn_start_bus_v: None,
+            burn_done: false,
+            p,
+        }
+    }
+
+    /// Simulation time, s.
+    pub fn t(&self) -> Real {
+        self.step as Real * self.p.dt
+    }
+
+    /// Height of the bus centre of mass, m.
+    pub fn bus_z(&self) -> Real {
+        self.head_z + self.p.bus_com_above_bottom - self.c
+    }
+
+    /// The spring is engaged: stroking, or held away from its 0 stop.
+    pub fn engaged(&self) -> bool {
+        self.mode != ArmMode::Locked || self.c > 0.0
+    }
+
+    /// Effective density of what moves with the head.
+    fn head_delta(&self, locked: bool) -> Real {
+        if locked {
+            self.p.total_mass() / self.p.head_volume
+        } else {
+            self.p.head_mass / self.p.head_volume
+        }
+    }
+
+    /// Regolith resistance on a body of `mass` whose velocity is `v` now and
+    /// would be `v_free` at the end of the step without the ground.
+    fn ground(&self, v: Real, v_free: Real, mass: Real, delta: Real) -> Real {
+        let depth = -self.head_z;
+        if depth <= 0.0 || v_free >= 0.0 {
+            return 0.0;
+        }
+        let full = self.p.law.resistance((-v).max(0.0), depth, delta);
+        let stop = -mass * v_free / self.p.dt;
+        full.min(stop)
+    }
+
+    /// Advance one step.
+    pub fn advance(&mut self) {
+        let p = &self.p;
+        let (dt, g, big_m, m) = (p.dt, p.gravity, p.bus_mass, p.head_mass);
+        let mt = big_m + m;
+        let t = self.t();
+
+        // back-away burn
+        if let (Some(b), Some(tc)) = (p.backaway, self.contact_t) {
+            if self.burn_t.is_none() && t >= tc + b.after_s {
+                self.burn_t = Some(t);
+                self.burn_start_bus_v = Some(self.bus_v);
+            }
+            if self.burn_t.is_some() && !self.burn_done {
+                if b.departure_speed_mps.is_some_and(|d| self.bus_v >= d) {
+                    self.burn_done = true;
+                }
+            }
+            self.thrust = if self.burn_t.is_some() && !self.burn_done {
+                mt * (b.accel_mps2 + g)
+            } else {
+                0.0
+            };
+        }
+        let thrust = self.thrust;
+        let bus_v0 = self.bus_v;
+
+        if self.mode == ArmMode::Locked {
+            let v = self.head_v;
+            let v_free = v + dt * (thrust / mt - g);
+            let r = self.ground(v, v_free, mt, self.head_delta(true));
+            let a = (r + thrust) / mt - g;
+            let required = big_m * (a + g) - thrust;
+            let next = match p.spring {
+                Some(s) => lock_or_slide(&s, self.c, required),
+                None => ArmMode::Locked,
+            };
+            if next == ArmMode::Locked {
+                self.head_v = v + a * dt;
+                self.bus_v = self.head_v;
+                self.ground_force = r;
+                self.arm_force = required;
+            } else {
+                self.mode = next;
+            }
+        }
+        if self.mode != ArmMode::Locked {
+            let s = p.spring.expect("only a spring can slide");
+            let dir = self.mode.direction();
+            let n = s.sliding_force(self.c, dir);
+            let v_free = self.head_v + dt * (-g - n / m);
+            let r = self.ground(self.head_v, v_free, m, self.head_delta(false));
+            let vh = v_free + dt * r / m;
+            let vb = self.bus_v + dt * ((n + thrust) / big_m - g);
+            self.ground_force = r;
+            self.arm_force = n;
+            if dir * (vh - vb) <= 0.0 {
+                // the stroke stops: both move with the common momentum velocity
+                let v = (m * vh + big_m * vb) / mt;
+                self.head_v = v;
+                self.bus_v = v;
+                self.mode = ArmMode::Locked;
+            } else {
+                self.head_v = vh;
+                self.bus_v = vb;
+            }
+        }
+
+        // positions
+        let z_old = self.head_z;
+        self.head_z += self.head_v * dt;
+        if self.mode != ArmMode::Locked {
+            let s = p.spring.expect("sliding implies a spring");
+            self.c += (self.head_v - self.bus_v) * dt;
+            if self.c <= 0.0 || self.c >= s.stroke_m {
+                self.c = self.c.clamp(0.0, s.stroke_m);
+                let v = (m * self.head_v + big_m * self.bus_v) / mt;
+                self.head_v = v;
+                self.bus_v = v;
+                self.mode = ArmMode::Locked;
+            }
+        }
+        self.bus_a = (self.bus_v - bus_v0) / dt;
+        if self.contact_t.is_none() && z_old > 0.0 && self.head_z <= 0.0 {
+            // interpolate the crossing within the step
+            self.contact_t = Some(t + dt * z_old / (z_old - self.head_z));
+        } else if self.contact_t.is_none() && z_old <= 0.0 {
+            self.contact_t = Some(t);
+        }
+        self.step += 1;
+    }
+
+    /// The current state as an output sample.
+    pub fn sample(&self) -> Sample {
+        let t = self.t();
+        Sample {
+            t,
+            stamp_ns: (t * 1e9).round() as i64,
+            ground_force_n: self.ground_force,
+            compression_m: self.c,
+            compression_rate_mps: self.head_v - self.bus_v,
+            spring_force_n: self.arm_force,
+            engaged: self.engaged(),
+            bus_z_m: self.bus_z(),
+            bus_vz_mps: self.bus_v,
+            bus_az_mps2: self.bus_a,
+            bus_specific_force_z_mps2: self.bus_a + self.p.gravity,
+            head_z_m: self.head_z,
+            head_vz_mps: self.head_v,
+            thrust_n: self.thrust,
+        }
+    }
+}

@@ -1,0 +1,558 @@
+//! Scenario files: the TOML as raw serde structs (unknown keys rejected, with
+//! the key named), then a resolved, validated [`Scenario`] in SI units.
+//!
+//! Owns: the file format, defaults, validation and the embedded default
+//! scenario. May use: `math`, `laws`, `lander`, `dem`.
+
+use crate::lander::{LanderError, LanderModel, OSIRIS_REX_URDF};
+use crate::math::Real;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The embedded default scenario (`scenarios/bennu_nightingale.toml`).
+pub const DEFAULT_SCENARIO: &str = include_str!("../scenarios/bennu_nightingale.toml");
+/// How the default scenario is named in messages.
+pub const DEFAULT_SCENARIO_NAME: &str = "<embedded>/scenarios/bennu_nightingale.toml";
+
+/// A scenario problem. `Display` names the file and, where there is one, the key.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}: {msg}")]
+    Parse { file: String, msg: String },
+    #[error("{file}: `{key}`: {msg}")]
+    Invalid {
+        file: String,
+        key: String,
+        msg: String,
+    },
+    #[error("{file}: `lander.urdf`: {source}")]
+    Lander {
+        file: String,
+        #[source]
+        source: LanderError,
+    },
+}
+
+// ---------------------------------------------------------------- raw stage
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    description: Option<String>,
+    #[serde(default)]
+    model: Model,
+    #[serde(default)]
+    law: Law,
+    duration_s: Real,
+    gravity_mps2: Real,
+    timestep_s: Option<Real>,
+    seed: Option<u64>,
+    lander: RawLander,
+    approach: RawApproach,
+    regolith: RawRegolith,
+    #[serde(default)]
+    output: RawOutput,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLander {
+    urdf: Option<String>,
+    sphere: Option<RawSphere>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSphere {
+    radius_m: Real,
+    density_kg_m3: Real,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawApproach {
+    speed_mps: Real,
+    start_height_m: Option<Real>,
+    backaway_after_s: Option<Real>,
+    backaway_accel_mps2: Option<Real>,
+    departure_speed_mps: Option<Real>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRegolith {
+    packing_fraction: Real,
+    grain_density_kg_m3: Real,
+    friction_angle_deg: Real,
+    #[serde(default)]
+    cohesion_pa: Real,
+    grain_radius_m: Real,
+    compressive_ratio: Option<Real>,
+    bulk_cohesion_ratio: Option<Real>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOutput {
+    #[serde(default = "default_rate")]
+    rate_hz: Real,
+}
+
+impl Default for RawOutput {
+    fn default() -> Self {
+        RawOutput {
+            rate_hz: default_rate(),
+        }
+    }
+}
+
+fn default_rate() -> Real {
+    100.0
+}
+
+// ----------------------------------------------------------- resolved stage
+
+/// Which model of the touchdown runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Model {
+    /// The reduced-order model: empirical force laws and the arm spring.
+    #[default]
+    Rom,
+    /// The soft-sphere DEM model.
+    Dem,
+}
+
+/// Which empirical law gives the ground force in the reduced-order model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// Ballouz et al. (2021) eq. 13: U^(4/3) drag, lithostatic, cohesive strength.
+    #[default]
+    Ballouz2021,
+    /// Katsuragi & Durian (2013) with L = D (spheres in 1 g lab beds).
+    Kd2013,
+}
+
+/// What hits the ground.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Impactor {
+    /// The URDF lander (bus, arm spring, head).
+    Lander {
+        /// where the URDF came from
+        urdf_path: String,
+        model: LanderModel,
+        /// the URDF text (published on /robot_description)
+        #[serde(skip)]
+        urdf_text: String,
+    },
+    /// A rigid sphere (lab drops, boulders).
+    Sphere { radius_m: Real, density_kg_m3: Real },
+}
+
+/// The back-away burn.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Backaway {
+    /// the burn starts this long after first contact, s
+    pub after_s: Real,
+    /// net upward acceleration of a free lander during the burn, m/s^2
+    pub accel_mps2: Real,
+    /// the burn stops at this upward bus speed, m/s (None: burns to the end)
+    pub departure_speed_mps: Option<Real>,
+}
+
+/// The approach.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Approach {
+    /// downward speed at first contact, m/s
+    pub speed_mps: Real,
+    /// height of the impactor's lowest point above the surface at t = 0, m
+    pub start_height_m: Real,
+    pub backaway: Option<Backaway>,
+}
+
+/// The regolith, SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Regolith {
+    pub packing_fraction: Real,
+    pub grain_density_kg_m3: Real,
+    pub friction_angle_deg: Real,
+    /// grain-grain cohesive strength sigma_c, Pa
+    pub cohesion_pa: Real,
+    pub grain_radius_m: Real,
+    /// gamma: compressive over cohesive strength
+    pub compressive_ratio: Real,
+    /// sigma_bulk / sigma_c
+    pub bulk_cohesion_ratio: Real,
+}
+
+impl Regolith {
+    /// mu = tan(phi)
+    pub fn mu(&self) -> Real {
+        self.friction_angle_deg.to_radians().tan()
+    }
+    /// bulk density rho = P rho_g, kg/m^3
+    pub fn bulk_density(&self) -> Real {
+        self.packing_fraction * self.grain_density_kg_m3
+    }
+    /// bulk cohesive strength sigma_bulk = ratio sigma_c, Pa
+    pub fn bulk_cohesion_pa(&self) -> Real {
+        self.bulk_cohesion_ratio * self.cohesion_pa
+    }
+}
+
+/// A resolved, validated scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scenario {
+    pub name: String,
+    pub description: Option<String>,
+    pub model: Model,
+    pub law: Law,
+    pub duration_s: Real,
+    pub gravity_mps2: Real,
+    /// integration step, s (derived when not given)
+    pub timestep_s: Real,
+    pub seed: u64,
+    pub impactor: Impactor,
+    pub approach: Approach,
+    pub regolith: Regolith,
+    pub output_rate_hz: Real,
+    /// the file it came from
+    pub source: String,
+}
+
+/// The densest packing of equal spheres (FCC/HCP), an upper bound for P.
+pub const MAX_PACKING: Real = 0.7405;
+
+impl Scenario {
+    /// Load and resolve a scenario file (URDF paths relative to it).
+    pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        let dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        Self::from_str_in(&text, &file, UrdfSource::Dir(&dir))
+    }
+
+    /// The embedded default scenario (with the embedded URDF).
+    pub fn default_embedded() -> Self {
+        Self::from_str_in(
+            DEFAULT_SCENARIO,
+            DEFAULT_SCENARIO_NAME,
+            UrdfSource::Embedded,
+        )
+        .expect("embedded scenario is valid")
+    }
+
+    /// Parse and resolve scenario text; `file` names it in errors.
+    pub fn from_str_in(
+        text: &str,
+        file: &str,
+        urdf: UrdfSource<'_>,
+    ) -> Result<Self, ScenarioError> {
+        let raw: RawScenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            file: file.into(),
+            msg: e.to_string().trim_end().to_string(),
+        })?;
+        resolve(raw, file, urdf)
+    }
+}
+
+/// Where relative URDF paths are looked up.
+#[derive(Debug, Clone, Copy)]
+pub enum UrdfSource<'a> {
+    /// relative to this directory (the scenario file's)
+    Dir(&'a Path),
+    /// the embedded scenario: `osiris_rex.urdf` is the embedded copy
+    Embedded,
+}
+
+fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenario, ScenarioError> {
+    let bad = |key: &str, msg: String| ScenarioError::Invalid {
+        file: file.into(),
+        key: key.into(),
+        msg,
+    };
+    let finite = |key: &str, v: Real| {
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(bad(key, format!("must be a finite number (got {v})")))
+        }
+    };
+    let positive = |key: &str, v: Real| {
+        finite(key, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, format!("must be > 0 (got {v})")))
+        }
+    };
+    let non_negative = |key: &str, v: Real| {
+        finite(key, v)?;
+        if v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, format!("must be >= 0 (got {v})")))
+        }
+    };
+    if raw.name.trim().is_empty() {
+        return Err(bad("name", "must not be empty".into()));
+    }
+    let duration_s = positive("duration_s", raw.duration_s)?;
+    if duration_s > 1.0e5 {
+        return Err(bad(
+            "duration_s",
+            format!("{duration_s} s is beyond what a touchdown needs (max 1e5 s)"),
+        ));
+    }
+    let gravity = non_negative("gravity_mps2", raw.gravity_mps2)?;
+    if raw.model == Model::Dem {
+        return Err(bad("model", "\"dem\" is not available in this build yet: use \"rom\" (the DEM engine is issue #3/#4)".into()));
+    }
+
+    let r = &raw.regolith;
+    let p = positive("regolith.packing_fraction", r.packing_fraction)?;
+    if p > MAX_PACKING {
+        return Err(bad(
+            "regolith.packing_fraction",
+            format!("{p} is above {MAX_PACKING}, the densest packing of equal spheres"),
+        ));
+    }
+    let regolith = Regolith {
+        packing_fraction: p,
+        grain_density_kg_m3: positive("regolith.grain_density_kg_m3", r.grain_density_kg_m3)?,
+        friction_angle_deg: {
+            let v = positive("regolith.friction_angle_deg", r.friction_angle_deg)?;
+            if v >= 90.0 {
+                return Err(bad(
+                    "regolith.friction_angle_deg",
+                    format!("must be below 90 degrees (got {v})"),
+                ));
+            }
+            v
+        },
+        cohesion_pa: non_negative("regolith.cohesion_pa", r.cohesion_pa)?,
+        grain_radius_m: positive("regolith.grain_radius_m", r.grain_radius_m)?,
+        compressive_ratio: positive(
+            "regolith.compressive_ratio",
+            r.compressive_ratio.unwrap_or(10.0),
+        )?,
+        bulk_cohesion_ratio: non_negative(
+            "regolith.bulk_cohesion_ratio",
+            r.bulk_cohesion_ratio.unwrap_or(0.2),
+        )?,
+    };
+
+    let impactor = match (&raw.lander.urdf, &raw.lander.sphere) {
+        (Some(_), Some(_)) => {
+            return Err(bad(
+                "lander",
+                "give either `urdf` or `sphere`, not both".into(),
+            ))
+        }
+        (None, None) => {
+            return Err(bad(
+                "lander",
+                "needs `urdf = \"...\"` or `sphere = { radius_m, density_kg_m3 }`".into(),
+            ))
+        }
+        (None, Some(s)) => Impactor::Sphere {
+            radius_m: positive("lander.sphere.radius_m", s.radius_m)?,
+            density_kg_m3: positive("lander.sphere.density_kg_m3", s.density_kg_m3)?,
+        },
+        (Some(u), None) => {
+            let (path, text) = match urdf {
+                UrdfSource::Embedded
+                    if Path::new(u).file_name() == Some("osiris_rex.urdf".as_ref()) =>
+                {
+                    (
+                        "<embedded>/urdf/osiris_rex.urdf".to_string(),
+                        OSIRIS_REX_URDF.to_string(),
+                    )
+                }
+                UrdfSource::Embedded => {
+                    return Err(bad(
+                        "lander.urdf",
+                        format!("the embedded scenario can only use osiris_rex.urdf (got {u})"),
+                    ))
+                }
+                UrdfSource::Dir(d) => {
+                    let p = crate::lander::resolve_relative(d, u);
+                    let text = std::fs::read_to_string(&p).map_err(|e| {
+                        bad(
+                            "lander.urdf",
+                            format!(
+                                "cannot read {} ({e}; the path is relative to the scenario file)",
+                                p.display()
+                            ),
+                        )
+                    })?;
+                    (p.display().to_string(), text)
+                }
+            };
+            let model =
+                LanderModel::from_urdf(&text, &path).map_err(|source| ScenarioError::Lander {
+                    file: file.into(),
+                    source,
+                })?;
+            Impactor::Lander {
+                urdf_path: path,
+                model,
+                urdf_text: text,
+            }
+        }
+    };
+
+    let a = &raw.approach;
+    let speed = positive("approach.speed_mps", a.speed_mps)?;
+    let any_burn = a.backaway_after_s.is_some()
+        || a.backaway_accel_mps2.is_some()
+        || a.departure_speed_mps.is_some();
+    let backaway = if any_burn {
+        let after = a.backaway_after_s.ok_or_else(|| {
+            bad(
+                "approach.backaway_after_s",
+                "required when a back-away burn is configured".into(),
+            )
+        })?;
+        let accel = a.backaway_accel_mps2.ok_or_else(|| {
+            bad(
+                "approach.backaway_accel_mps2",
+                "required when a back-away burn is configured".into(),
+            )
+        })?;
+        Some(Backaway {
+            after_s: non_negative("approach.backaway_after_s", after)?,
+            accel_mps2: positive("approach.backaway_accel_mps2", accel)?,
+            departure_speed_mps: a
+                .departure_speed_mps
+                .map(|v| positive("approach.departure_speed_mps", v))
+                .transpose()?,
+        })
+    } else {
+        None
+    };
+    // Start a short way above the surface: 0.5 s of travel, at most 5 cm, and
+    // never so high that gravity would add more than a quarter of U^2 on the way.
+    let mut start = (0.5 * speed).min(0.05);
+    if gravity > 0.0 {
+        start = start.min(speed * speed / (4.0 * gravity));
+    }
+    if let Some(h) = a.start_height_m {
+        start = non_negative("approach.start_height_m", h)?;
+        if gravity > 0.0 && 2.0 * gravity * start >= speed * speed {
+            return Err(bad(
+                "approach.start_height_m",
+                format!("{start} m is too high: falling from it under {gravity} m/s^2 already exceeds {speed} m/s"),
+            ));
+        }
+    }
+    let rate = positive("output.rate_hz", raw.output.rate_hz)?;
+    if rate > 10_000.0 {
+        return Err(bad(
+            "output.rate_hz",
+            format!("must be at most 10000 Hz (got {rate})"),
+        ));
+    }
+    let length = match &impactor {
+        Impactor::Lander { model, .. } => model.head_radius,
+        Impactor::Sphere { radius_m, .. } => *radius_m,
+    };
+    // Step: 1/2000 of the time to cross the impactor's radius at the approach
+    // speed, at most 1e-4 s and at most a tenth of the output interval.
+    let default_dt = (5e-4 * length / speed).min(1e-4).min(0.1 / rate);
+    let timestep_s = match raw.timestep_s {
+        Some(v) => {
+            let v = positive("timestep_s", v)?;
+            if v > 0.1 / rate {
+                return Err(bad(
+                    "timestep_s",
+                    format!(
+                        "{v} s must be at most a tenth of the output interval ({} s)",
+                        0.1 / rate
+                    ),
+                ));
+            }
+            v
+        }
+        None => default_dt,
+    };
+    Ok(Scenario {
+        name: raw.name,
+        description: raw.description,
+        model: raw.model,
+        law: raw.law,
+        duration_s,
+        gravity_mps2: gravity,
+        timestep_s,
+        seed: raw.seed.unwrap_or(0),
+        impactor,
+        approach: Approach {
+            speed_mps: speed,
+            start_height_m: start,
+            backaway,
+        },
+        regolith,
+        output_rate_hz: rate,
+        source: file.into(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_embedded_default_resolves() {
+        let s = Scenario::default_embedded();
+        assert_eq!(s.name, "bennu-nightingale");
+        assert_eq!(s.model, Model::Rom);
+        assert_eq!(s.law, Law::Ballouz2021);
+        assert!((s.regolith.bulk_density() - 700.0).abs() < 1e-9);
+        assert!(matches!(s.impactor, Impactor::Lander { .. }));
+        assert_eq!(s.approach.backaway.unwrap().after_s, 6.0);
+    }
+
+    fn err(text: &str) -> String {
+        Scenario::from_str_in(text, "t.toml", UrdfSource::Embedded)
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn errors_name_the_key() {
+        let e = err(&DEFAULT_SCENARIO.replace("friction_angle_deg", "friction_angel_deg"));
+        assert!(
+            e.contains("t.toml") && e.contains("friction_angel_deg"),
+            "{e}"
+        );
+        let e =
+            err(&DEFAULT_SCENARIO
+                .replace("grain_density_kg_m3 = 2000", "grain_density_kg_m3 = -2000"));
+        assert!(
+            e.contains("`regolith.grain_density_kg_m3`") && e.contains("> 0"),
+            "{e}"
+        );
+        let e = err(&DEFAULT_SCENARIO.replace("packing_fraction = 0.35", "packing_fraction = 0.8"));
+        assert!(
+            e.contains("`regolith.packing_fraction`") && e.contains("0.7405"),
+            "{e}"
+        );
+        let e = err(&DEFAULT_SCENARIO.replace("model = \"rom\"", "model = \"fem\""));
+        assert!(e.contains("model") && e.contains("fem"), "{e}");
+    }
+}

@@ -1,0 +1,220 @@
+//! The step loop: advances a model, hands samples to observers, tracks the
+//! summary, honours cancellation and real-time pacing.
+//!
+//! Owns: [`Observer`] (the MCAP recorder and, later, the ROS publisher
+//! implement it), [`RunControl`], [`run`]. May use: `scenario`, `rom`,
+//! `telemetry`, `dem`.
+
+use crate::math::Real;
+use crate::rom::{Rom, RomParams};
+use crate::scenario::{Law, Model, Scenario};
+use crate::telemetry::{Outcome, Sample, Summary};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Error type observers return.
+pub type ObserverError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Something that watches a run. Every method has a do-nothing default;
+/// errors stop the run, and `finish` is always called and checked.
+pub trait Observer {
+    fn start(&mut self, _scenario: &Scenario) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    fn sample(&mut self, _s: &Sample) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    fn finish(&mut self, _summary: &Summary) -> Result<(), ObserverError> {
+        Ok(())
+    }
+}
+
+/// Keeps every sample in memory.
+#[derive(Debug, Default)]
+pub struct Collect(pub Vec<Sample>);
+
+impl Observer for Collect {
+    fn sample(&mut self, s: &Sample) -> Result<(), ObserverError> {
+        self.0.push(*s);
+        Ok(())
+    }
+}
+
+/// How a run is driven.
+#[derive(Default)]
+pub struct RunControl<'a> {
+    /// set to stop early (Ctrl-C); the run finishes cleanly
+    pub cancel: Option<&'a AtomicBool>,
+    /// simulated seconds per wall second (None or 0: as fast as possible)
+    pub real_time_factor: Option<Real>,
+    /// called with the fraction done, at most every output sample
+    pub progress: Option<&'a dyn Fn(Real)>,
+}
+
+/// A run failure.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("observer failed: {0}")]
+    Observer(ObserverError),
+    #[error("the model became non-finite at t = {t} s ({what}); try a smaller timestep_s")]
+    NonFinite { t: Real, what: &'static str },
+    #[error("model `{0:?}` cannot run in this build")]
+    Unsupported(Model),
+}
+
+/// Run a scenario to its end (or until cancelled).
+pub fn run(
+    s: &Scenario,
+    observers: &mut [&mut dyn Observer],
+    ctl: &RunControl<'_>,
+) -> Result<Summary, RunError> {
+    if s.model != Model::Rom {
+        return Err(RunError::Unsupported(s.model));
+    }
+    let mut rom = Rom::new(RomParams::from_scenario(s));
+    for o in observers.iter_mut() {
+        o.start(s).map_err(RunError::Observer)?;
+    }
+    let total_steps = (s.duration_s / rom.p.dt).round() as u64;
+    let mut tr = Tracker::default();
+    let wall0 = Instant::now();
+    let mut interrupted = false;
+    let mut samples = 0u64;
+    let emit =
+        |rom: &Rom, obs: &mut [&mut dyn Observer], samples: &mut u64| -> Result<(), RunError> {
+            let smp = rom.sample();
+            for o in obs.iter_mut() {
+                o.sample(&smp).map_err(RunError::Observer)?;
+            }
+            *samples += 1;
+            Ok(())
+        };
+    emit(&rom, observers, &mut samples)?;
+    while rom.step < total_steps {
+        rom.advance();
+        tr.observe(&rom);
+        if rom.step % rom.p.steps_per_sample == 0 {
+            let smp = rom.sample();
+            for (v, what) in [
+                (smp.head_z_m, "head height"),
+                (smp.ground_force_n, "ground force"),
+                (smp.bus_vz_mps, "bus velocity"),
+                (smp.spring_force_n, "arm force"),
+            ] {
+                if !v.is_finite() {
+                    return Err(RunError::NonFinite { t: smp.t, what });
+                }
+            }
+            emit(&rom, observers, &mut samples)?;
+            if let Some(p) = ctl.progress {
+                p(rom.step as Real / total_steps as Real);
+            }
+            if let Some(rtf) = ctl.real_time_factor.filter(|r| *r > 0.0) {
+                let due = Duration::from_secs_f64(rom.t() / rtf);
+                let now = wall0.elapsed();
+                if due > now {
+                    std::thread::sleep(due - now);
+                }
+            }
+            if ctl.cancel.is_some_and(|c| c.load(Ordering::SeqCst)) {
+                interrupted = true;
+                break;
+            }
+        }
+    }
+    let summary = tr.summary(s, &rom, samples, interrupted);
+    let mut first_err = None;
+    for o in observers.iter_mut() {
+        if let Err(e) = o.finish(&summary) {
+            first_err.get_or_insert(e);
+        }
+    }
+    match first_err {
+        Some(e) => Err(RunError::Observer(e)),
+        None => Ok(summary),
+    }
+}
+
+#[derive(Debug, Default)]
+struct Tracker {
+    peak: Real,
+    peak_t: Real,
+    max_depth: Real,
+    depth_at_1s: Option<Real>,
+    max_c: Real,
+    engaged_s: Real,
+    contact_s: Real,
+    ever_engaged: bool,
+    bounced: bool,
+    prev_depth: Real,
+}
+
+impl Tracker {
+    fn observe(&mut self, rom: &Rom) {
+        let dt = rom.p.dt;
+        let t = rom.t();
+        let depth = -rom.head_z;
+        if rom.ground_force > self.peak {
+            self.peak = rom.ground_force;
+            self.peak_t = t;
+        }
+        self.max_depth = self.max_depth.max(depth);
+        self.max_c = self.max_c.max(rom.c);
+        if rom.engaged() {
+            self.engaged_s += dt;
+            self.ever_engaged = true;
+        }
+        if depth > 0.0 {
+            self.contact_s += dt;
+        }
+        if let Some(tc) = rom.contact_t {
+            if self.depth_at_1s.is_none() && t >= tc + 1.0 {
+                // linear interpolation to exactly 1 s after contact
+                let f = ((tc + 1.0) - (t - dt)) / dt;
+                self.depth_at_1s = Some((self.prev_depth + f * (depth - self.prev_depth)).max(0.0));
+            }
+            if rom.burn_t.is_none() && self.prev_depth > 0.0 && depth <= 0.0 && rom.head_v > 0.0 {
+                self.bounced = true;
+            }
+        }
+        self.prev_depth = depth;
+    }
+
+    fn summary(&self, s: &Scenario, rom: &Rom, samples: u64, interrupted: bool) -> Summary {
+        let outcome = if rom.contact_t.is_none() {
+            Outcome::NoContact
+        } else if self.bounced {
+            Outcome::Bounced
+        } else if self.ever_engaged {
+            Outcome::Resisted
+        } else {
+            Outcome::Penetrated
+        };
+        Summary {
+            scenario: s.name.clone(),
+            model: "rom".into(),
+            law: match s.law {
+                Law::Ballouz2021 => "ballouz2021".into(),
+                Law::Kd2013 => "kd2013".into(),
+            },
+            peak_force_n: self.peak,
+            peak_force_time_s: self.peak_t,
+            max_depth_m: self.max_depth.max(0.0),
+            depth_at_1s_m: self.depth_at_1s,
+            final_depth_m: (-rom.head_z).max(0.0),
+            max_arm_compression_m: self.max_c,
+            spring_engaged_s: self.engaged_s,
+            bus_speed_at_backaway_mps: rom.burn_start_bus_v.map(|v| -v),
+            contact_time_s: rom.contact_t,
+            backaway_time_s: rom.burn_t,
+            contact_duration_s: self.contact_s,
+            outcome,
+            timestep_s: rom.p.dt,
+            steps: rom.step,
+            samples,
+            simulated_s: rom.t(),
+            interrupted,
+            bag: None,
+        }
+    }
+}

@@ -1,0 +1,217 @@
+//! Time series of a touchdown: what the head feels, what the arm does, where
+//! the bus is. Owns: the per-sample record ([`Sample`]), the run summary
+//! ([`Summary`]) and plain-text renderings of both. May use: `math`.
+
+use crate::math::Real;
+use serde::Serialize;
+
+/// One output sample, SI units, z up, surface at z = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    /// simulation time, s
+    pub t: Real,
+    /// the same time in integer nanoseconds (message stamps)
+    pub stamp_ns: i64,
+    /// vertical force of the regolith on the head (upward positive), N
+    pub ground_force_n: Real,
+    /// arm compression, m
+    pub compression_m: Real,
+    /// rate of compression, m/s
+    pub compression_rate_mps: Real,
+    /// compressive force through the arm, N
+    pub spring_force_n: Real,
+    /// the arm spring is engaged (stroking, or held off its 0 stop)
+    pub engaged: bool,
+    /// height of the bus centre of mass, m
+    pub bus_z_m: Real,
+    /// bus vertical velocity, m/s
+    pub bus_vz_mps: Real,
+    /// bus vertical acceleration, m/s^2
+    pub bus_az_mps2: Real,
+    /// what a bus accelerometer reads (specific force a - g), m/s^2
+    pub bus_specific_force_z_mps2: Real,
+    /// height of the head's lowest point, m (negative inside the bed)
+    pub head_z_m: Real,
+    /// head vertical velocity, m/s
+    pub head_vz_mps: Real,
+    /// thrust on the bus, N
+    pub thrust_n: Real,
+}
+
+impl Sample {
+    /// Depth of the head's lowest point below the initial surface, m (0 above it).
+    pub fn depth_m(&self) -> Real {
+        (-self.head_z_m).max(0.0)
+    }
+}
+
+/// How the touchdown ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// The head sank in without triggering the arm spring.
+    Penetrated,
+    /// The surface was strong enough to engage the arm spring (and the head did not bounce).
+    Resisted,
+    /// The head left the surface moving upward before any back-away burn.
+    Bounced,
+    /// The impactor never reached the surface.
+    NoContact,
+}
+
+impl Outcome {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Outcome::Penetrated => "penetrated",
+            Outcome::Resisted => "resisted",
+            Outcome::Bounced => "bounced",
+            Outcome::NoContact => "no_contact",
+        }
+    }
+}
+
+/// The numbers a run is judged by. Depths are of the head's lowest point
+/// below the initial surface; times from t = 0 unless stated.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub model: String,
+    pub law: String,
+    /// largest regolith force on the head, N
+    pub peak_force_n: Real,
+    /// when it occurred, s
+    pub peak_force_time_s: Real,
+    pub max_depth_m: Real,
+    /// depth 1 s after first contact (None if the run ended before)
+    pub depth_at_1s_m: Option<Real>,
+    /// depth at the end of the run (0 once the head has left the surface)
+    pub final_depth_m: Real,
+    pub max_arm_compression_m: Real,
+    /// total time the spring was engaged, s
+    pub spring_engaged_s: Real,
+    /// downward bus speed when the burn started (positive = descending)
+    pub bus_speed_at_backaway_mps: Option<Real>,
+    /// first contact, s
+    pub contact_time_s: Option<Real>,
+    /// back-away burn start, s
+    pub backaway_time_s: Option<Real>,
+    /// total time the head was below the surface, s
+    pub contact_duration_s: Real,
+    pub outcome: Outcome,
+    /// integration step, s
+    pub timestep_s: Real,
+    pub steps: u64,
+    pub samples: u64,
+    /// simulated time, s
+    pub simulated_s: Real,
+    /// the run stopped early (Ctrl-C)
+    pub interrupted: bool,
+    /// the bag written, if any
+    pub bag: Option<String>,
+}
+
+/// Column names of [`csv_row`], in order.
+pub const CSV_HEADER: &str = "stamp_ns,force_z_n,compression_m,spring_force_n,engaged,bus_z_m,bus_vz_mps,bus_specific_force_z_mps2,compression_rate_mps,head_z_m,head_vz_mps,thrust_n";
+
+/// One CSV line (no newline). Floats are written in Rust's shortest
+/// round-trip form, so parsing them back gives the same f64.
+pub fn csv_row(s: &Sample) -> String {
+    format!(
+        "{},{:?},{:?},{:?},{},{:?},{:?},{:?},{:?},{:?},{:?},{:?}",
+        s.stamp_ns,
+        s.ground_force_n,
+        s.compression_m,
+        s.spring_force_n,
+        s.engaged as u8,
+        s.bus_z_m,
+        s.bus_vz_mps,
+        s.bus_specific_force_z_mps2,
+        s.compression_rate_mps,
+        s.head_z_m,
+        s.head_vz_mps,
+        s.thrust_n
+    )
+}
+
+fn opt(v: Option<Real>, scale: Real, unit: &str, prec: usize) -> String {
+    v.map(|v| format!("{:.prec$} {unit}", v * scale))
+        .unwrap_or_else(|| "-".into())
+}
+
+/// The human summary of a run.
+pub fn render_summary(s: &Summary) -> String {
+    let mut o = String::new();
+    o.push_str(&format!(
+        "scenario  {} (model {}, law {})\n",
+        s.scenario, s.model, s.law
+    ));
+    o.push_str(&format!(
+        "outcome   {}{}\n",
+        s.outcome.as_str(),
+        if s.interrupted { " (interrupted)" } else { "" }
+    ));
+    o.push_str(&format!(
+        "contact   at {}, in contact for {:.2} s\n",
+        opt(s.contact_time_s, 1.0, "s", 3),
+        s.contact_duration_s
+    ));
+    o.push_str(&format!(
+        "force     peak {:.2} N at {:.3} s\n",
+        s.peak_force_n, s.peak_force_time_s
+    ));
+    o.push_str(&format!(
+        "depth     max {:.1} cm, 1 s after contact {}, final {:.1} cm\n",
+        s.max_depth_m * 100.0,
+        opt(s.depth_at_1s_m, 100.0, "cm", 1),
+        s.final_depth_m * 100.0
+    ));
+    o.push_str(&format!(
+        "arm       max compression {:.1} cm, spring engaged {:.2} s\n",
+        s.max_arm_compression_m * 100.0,
+        s.spring_engaged_s
+    ));
+    o.push_str(&format!(
+        "back-away at {}, bus descending at {} when it started\n",
+        opt(s.backaway_time_s, 1.0, "s", 3),
+        opt(s.bus_speed_at_backaway_mps, 100.0, "cm/s", 2)
+    ));
+    o.push_str(&format!(
+        "numerics  {:.3} s simulated, dt {:.2e} s, {} steps, {} samples\n",
+        s.simulated_s, s.timestep_s, s.steps, s.samples
+    ));
+    if let Some(b) = &s.bag {
+        o.push_str(&format!("bag       {b}\n"));
+    }
+    o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_round_trips_exactly() {
+        let s = Sample {
+            t: 0.1,
+            stamp_ns: 100_000_000,
+            ground_force_n: 15.379_999_999_999_1,
+            compression_m: 0.0,
+            compression_rate_mps: -0.0,
+            spring_force_n: 1.0 / 3.0,
+            engaged: false,
+            bus_z_m: 1.84,
+            bus_vz_mps: -0.1,
+            bus_az_mps2: 1e-7,
+            bus_specific_force_z_mps2: 7.01e-5,
+            head_z_m: -1e-300,
+            head_vz_mps: 0.1,
+            thrust_n: 0.0,
+        };
+        let row = csv_row(&s);
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!(f.len(), CSV_HEADER.split(',').count());
+        assert_eq!(f[1].parse::<f64>().unwrap(), s.ground_force_n);
+        assert_eq!(f[3].parse::<f64>().unwrap(), s.spring_force_n);
+        assert_eq!(f[9].parse::<f64>().unwrap(), s.head_z_m);
+    }
+}
