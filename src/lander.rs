@@ -23,12 +23,8 @@ pub const OSIRIS_REX_URDF: &str = include_str!("../urdf/osiris_rex.urdf");
 /// A URDF problem, naming the file and the element.
 #[derive(Debug, thiserror::Error)]
 pub enum LanderError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {err}")]
+    Io { file: String, err: std::io::Error },
     #[error("{file}: not valid URDF: {msg}")]
     Parse { file: String, msg: String },
     #[error("{file}: {element}: {msg}")]
@@ -89,9 +85,9 @@ impl LanderModel {
     /// Load from a file.
     pub fn from_file(path: &Path) -> Result<Self, LanderError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| LanderError::Io {
+        let text = std::fs::read_to_string(path).map_err(|err| LanderError::Io {
             file: file.clone(),
-            source,
+            err,
         })?;
         Self::from_urdf(&text, &file)
     }

@@ -158,6 +158,8 @@ pub struct Rom {
     /// bus acceleration during the last step, m/s^2
     pub bus_a: Real,
     pub thrust: Real,
+    /// an extra upward force on the head, N (scripted tests, GNC experiments)
+    pub head_external_force: Real,
     /// first contact time, s
     pub contact_t: Option<Real>,
     /// burn start time, s
@@ -185,6 +187,7 @@ impl Rom {
             arm_force: 0.0,
             bus_a: -g,
             thrust: 0.0,
+            head_external_force: 0.0,
             contact_t: None,
             burn_t: None,
             burn_start_bus_v: None,
@@ -254,13 +257,14 @@ impl Rom {
             };
         }
         let thrust = self.thrust;
+        let fx = self.head_external_force;
         let bus_v0 = self.bus_v;
 
         if self.mode == ArmMode::Locked {
             let v = self.head_v;
-            let v_free = v + dt * (thrust / mt - g);
+            let v_free = v + dt * ((thrust + fx) / mt - g);
             let r = self.ground(v, v_free, mt, self.head_delta(true));
-            let a = (r + thrust) / mt - g;
+            let a = (r + thrust + fx) / mt - g;
             let required = big_m * (a + g) - thrust;
             let next = match p.spring {
                 Some(s) => lock_or_slide(&s, self.c, required),
@@ -279,7 +283,7 @@ impl Rom {
             let s = p.spring.expect("only a spring can slide");
             let dir = self.mode.direction();
             let n = s.sliding_force(self.c, dir);
-            let v_free = self.head_v + dt * (-g - n / m);
+            let v_free = self.head_v + dt * ((fx - n) / m - g);
             let r = self.ground(self.head_v, v_free, m, self.head_delta(false));
             let vh = v_free + dt * r / m;
             let vb = self.bus_v + dt * ((n + thrust) / big_m - g);
@@ -340,5 +344,154 @@ impl Rom {
             head_vz_mps: self.head_v,
             thrust_n: self.thrust,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::laws::final_depth;
+    use crate::scenario::{Scenario, UrdfSource};
+
+    fn free_lander(dt: Real) -> Rom {
+        let s = Scenario::default_embedded();
+        let mut p = RomParams::from_scenario(&s);
+        p.gravity = 0.0;
+        p.dt = dt;
+        p.start_height = 1.0e3; // never touches the ground
+        p.approach_speed = 0.0;
+        p.backaway = None;
+        Rom::new(p)
+    }
+
+    /// A scripted force ramp on the head: the arm is rigid until the force
+    /// through it reaches 67 N, pushes with F(c) while compressing, stops hard
+    /// at full stroke, pushes with 48 N while re-expanding, and locks at 0.
+    #[test]
+    fn spring_force_ramp() {
+        let dt = 1e-4;
+        let mut rom = free_lander(dt);
+        let s = rom.p.spring.unwrap();
+        let (big_m, mt) = (rom.p.bus_mass, rom.p.total_mass());
+        let ramp = |t: Real| {
+            if t < 1.0 {
+                200.0 * t
+            } else if t < 2.0 {
+                200.0 * (2.0 - t)
+            } else {
+                0.0
+            }
+        };
+        let (mut engaged_at, mut stop_at, mut expand_at, mut locked0_at) = (None, None, None, None);
+        let mut max_c: Real = 0.0;
+        while rom.t() < 4.0 {
+            let t = rom.t();
+            rom.head_external_force = ramp(t);
+            let before = rom.mode;
+            rom.advance();
+            max_c = max_c.max(rom.c);
+            assert!(rom.c >= 0.0 && rom.c <= s.stroke_m);
+            match rom.mode {
+                ArmMode::Compressing => {
+                    engaged_at.get_or_insert(t);
+                    // pushes with F(c) at the compression the step started from
+                    assert!(
+                        (rom.arm_force - s.compression_force(rom.c)).abs() < 0.01,
+                        "{} at c {}",
+                        rom.arm_force,
+                        rom.c
+                    );
+                }
+                ArmMode::Expanding => {
+                    expand_at.get_or_insert(t);
+                    assert_eq!(rom.arm_force, s.expansion_n);
+                }
+                ArmMode::Locked => {
+                    assert_eq!(rom.head_v, rom.bus_v, "locked bodies move together");
+                    if before == ArmMode::Compressing && rom.c == s.stroke_m {
+                        stop_at.get_or_insert(t);
+                    }
+                    if before == ArmMode::Expanding && rom.c == 0.0 {
+                        locked0_at.get_or_insert(t);
+                    }
+                }
+            }
+        }
+        // engages when the arm carries 67 N: F_ext M / (M + m) = 67
+        let f_engage = ramp(engaged_at.expect("engaged"));
+        assert!(
+            (f_engage * big_m / mt - s.threshold_n).abs() < 200.0 * dt * 2.0,
+            "engaged at {f_engage} N"
+        );
+        assert!(
+            stop_at.is_some() && max_c == s.stroke_m,
+            "hit the full-stroke hard stop"
+        );
+        // re-expands once the arm force needed to stay locked drops below 48 N
+        let f_expand = ramp(expand_at.expect("expanded"));
+        assert!(
+            expand_at.unwrap() > 1.0
+                && (f_expand * big_m / mt - s.expansion_n).abs() < 200.0 * dt * 2.0,
+            "{f_expand}"
+        );
+        assert!(
+            locked0_at.is_some() && rom.c == 0.0 && rom.mode == ArmMode::Locked,
+            "back on the 0 stop"
+        );
+    }
+
+    /// Below the threshold the arm never moves, even on the ground.
+    #[test]
+    fn loose_regolith_never_engages_the_spring() {
+        let s = Scenario::default_embedded();
+        let mut rom = Rom::new(RomParams::from_scenario(&s));
+        while rom.t() < s.duration_s {
+            rom.advance();
+            assert_eq!(rom.mode, ArmMode::Locked);
+            assert_eq!(rom.c, 0.0);
+            assert!(rom.ground_force >= 0.0, "the ground never pulls");
+        }
+    }
+
+    /// A sphere under KD2013 stops where the law's own integration says.
+    #[test]
+    fn sphere_final_depth_matches_the_law() {
+        let text = r#"
+name = "steel-sand"
+law = "kd2013"
+duration_s = 0.3
+gravity_mps2 = 9.81
+[lander]
+sphere = { radius_m = 0.0127, density_kg_m3 = 7600 }
+[approach]
+speed_mps = 4.58
+[regolith]
+packing_fraction = 0.57
+grain_density_kg_m3 = 2631.578947368421
+friction_angle_deg = 35
+grain_radius_m = 0.00035
+[output]
+rate_hz = 1000
+"#;
+        let s = Scenario::from_str_in(text, "t.toml", UrdfSource::Embedded).unwrap();
+        let mut rom = Rom::new(RomParams::from_scenario(&s));
+        let mut max_depth: Real = 0.0;
+        while rom.t() < s.duration_s {
+            rom.advance();
+            max_depth = max_depth.max(-rom.head_z);
+        }
+        let law = Kd2013 {
+            mu: 35f64.to_radians().tan(),
+            rho: 1500.0,
+            l: 0.0254,
+            g: 9.81,
+        };
+        let d = final_depth(&law, 0.0127, 7600.0, 4.58, 9.81);
+        assert!(
+            (max_depth - d).abs() / d < 0.005,
+            "ROM {max_depth} vs law {d}"
+        );
+        // it comes to rest and stays: the ground holds its weight, never pulls
+        assert!(rom.head_v.abs() < 1e-9 && (-rom.head_z - max_depth).abs() < 1e-9);
     }
 }

@@ -17,12 +17,8 @@ pub const DEFAULT_SCENARIO_NAME: &str = "<embedded>/scenarios/bennu_nightingale.
 /// A scenario problem. `Display` names the file and, where there is one, the key.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {err}")]
+    Io { file: String, err: std::io::Error },
     #[error("{file}: {msg}")]
     Parse { file: String, msg: String },
     #[error("{file}: `{key}`: {msg}")]
@@ -31,12 +27,8 @@ pub enum ScenarioError {
         key: String,
         msg: String,
     },
-    #[error("{file}: `lander.urdf`: {source}")]
-    Lander {
-        file: String,
-        #[source]
-        source: LanderError,
-    },
+    #[error("{file}: `lander.urdf`: {err}")]
+    Lander { file: String, err: LanderError },
 }
 
 // ---------------------------------------------------------------- raw stage
@@ -236,9 +228,9 @@ impl Scenario {
     /// Load and resolve a scenario file (URDF paths relative to it).
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let text = std::fs::read_to_string(path).map_err(|err| ScenarioError::Io {
             file: file.clone(),
-            source,
+            err,
         })?;
         let dir = path
             .parent()
@@ -405,9 +397,9 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
                 }
             };
             let model =
-                LanderModel::from_urdf(&text, &path).map_err(|source| ScenarioError::Lander {
+                LanderModel::from_urdf(&text, &path).map_err(|err| ScenarioError::Lander {
                     file: file.into(),
-                    source,
+                    err,
                 })?;
             Impactor::Lander {
                 urdf_path: path,

@@ -183,10 +183,10 @@ impl Tracker {
     fn summary(&self, s: &Scenario, rom: &Rom, samples: u64, interrupted: bool) -> Summary {
         let outcome = if rom.contact_t.is_none() {
             Outcome::NoContact
-        } else if self.bounced {
-            Outcome::Bounced
         } else if self.ever_engaged {
             Outcome::Resisted
+        } else if self.bounced {
+            Outcome::Bounced
         } else {
             Outcome::Penetrated
         };

@@ -51,9 +51,9 @@ impl Sample {
 pub enum Outcome {
     /// The head sank in without triggering the arm spring.
     Penetrated,
-    /// The surface was strong enough to engage the arm spring (and the head did not bounce).
+    /// The surface was strong enough to engage the arm spring (which may then push the bus back up).
     Resisted,
-    /// The head left the surface moving upward before any back-away burn.
+    /// The head left the surface moving upward before any back-away burn, without the spring engaging.
     Bounced,
     /// The impactor never reached the surface.
     NoContact,
@@ -170,11 +170,18 @@ pub fn render_summary(s: &Summary) -> String {
         s.max_arm_compression_m * 100.0,
         s.spring_engaged_s
     ));
-    o.push_str(&format!(
-        "back-away at {}, bus descending at {} when it started\n",
-        opt(s.backaway_time_s, 1.0, "s", 3),
-        opt(s.bus_speed_at_backaway_mps, 100.0, "cm/s", 2)
-    ));
+    match (s.backaway_time_s, s.bus_speed_at_backaway_mps) {
+        (Some(t), Some(v)) => o.push_str(&format!(
+            "back-away at {t:.3} s, when the bus was {} at {:.2} cm/s\n",
+            if v >= 0.0 {
+                "descending"
+            } else {
+                "already rising"
+            },
+            v.abs() * 100.0
+        )),
+        _ => o.push_str("back-away none\n"),
+    }
     o.push_str(&format!(
         "numerics  {:.3} s simulated, dt {:.2e} s, {} steps, {} samples\n",
         s.simulated_s, s.timestep_s, s.steps, s.samples

@@ -1,0 +1,165 @@
+//! Bags: what the twin writes reads back exactly; bags from other tools
+//! read; damaged bags give what was complete and say what was lost.
+
+use std::path::Path;
+use twin::record::{read_bag, BagWriter};
+use twin::scenario::Scenario;
+use twin::session::{run, Collect, Observer, RunControl};
+
+fn record(path: &Path) -> Vec<twin::telemetry::Sample> {
+    let s = Scenario::default_embedded();
+    let mut bag = BagWriter::create(path).unwrap();
+    let mut col = Collect::default();
+    {
+        let mut obs: Vec<&mut dyn Observer> = vec![&mut bag, &mut col];
+        run(&s, &mut obs, &RunControl::default()).unwrap();
+    }
+    drop(bag);
+    col.0
+}
+
+#[test]
+fn a_recorded_run_reads_back_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.mcap");
+    let samples = record(&p);
+    let d = read_bag(&p).unwrap();
+    assert_eq!(d.profile, "ros2");
+    assert!(d.library.starts_with("twin "), "{}", d.library);
+    assert!(d.damage.is_none());
+    assert_eq!(d.wrench.len(), samples.len());
+    for (k, s) in samples.iter().enumerate() {
+        assert_eq!(d.wrench[k], (s.stamp_ns as f64 * 1e-9, s.ground_force_n));
+        assert_eq!(d.arm[k].compression_m, s.compression_m);
+        assert_eq!(d.arm[k].spring_force_n, s.spring_force_n);
+        assert_eq!(d.arm[k].engaged, s.engaged);
+        assert_eq!(d.odom[k].1, s.bus_z_m);
+        assert_eq!(d.odom[k].2, s.bus_vz_mps);
+        assert_eq!(d.imu[k].1, s.bus_specific_force_z_mps2);
+    }
+    let topics: Vec<(&str, &str, u64)> = d
+        .topics
+        .iter()
+        .map(|t| (t.topic.as_str(), t.msg_type.as_str(), t.count))
+        .collect();
+    let n = samples.len() as u64;
+    for want in [
+        ("/tag/wrench", "geometry_msgs/msg/WrenchStamped", n),
+        ("/tag/arm_state", "twin_msgs/msg/ArmState", n),
+        ("/joint_states", "sensor_msgs/msg/JointState", n),
+        ("/spacecraft/odom", "nav_msgs/msg/Odometry", n),
+        ("/spacecraft/imu", "sensor_msgs/msg/Imu", n),
+        ("/clock", "rosgraph_msgs/msg/Clock", n),
+        ("/robot_description", "std_msgs/msg/String", 1),
+        ("/twin/scenario", "std_msgs/msg/String", 1),
+    ] {
+        assert!(topics.contains(&want), "{want:?} not in {topics:?}");
+    }
+    assert_eq!(
+        d.robot_description.as_deref(),
+        Some(twin::lander::OSIRIS_REX_URDF)
+    );
+    let sc: serde_json::Value = serde_json::from_str(d.scenario.as_deref().unwrap()).unwrap();
+    assert_eq!(sc["name"], "bennu-nightingale");
+}
+
+/// tests/fixtures/foreign_mcap_ros2.mcap was written by Foxglove's
+/// mcap-ros2-support (tests/fixtures/make_foreign_bag.py), with a topic of an
+/// unknown type the twin must skip.
+#[test]
+fn reads_a_bag_written_by_mcap_ros2_support() {
+    let d = read_bag(Path::new("tests/fixtures/foreign_mcap_ros2.mcap")).unwrap();
+    assert!(d.damage.is_none(), "{:?}", d.damage);
+    assert_eq!(d.wrench.len(), 50);
+    assert_eq!(d.arm.len(), 50);
+    assert_eq!(d.odom.len(), 50);
+    assert_eq!(d.imu.len(), 50);
+    for i in 0..50 {
+        let t = (1.0f64 + 0.1 * i as f64) * 1e9;
+        let t = t.round() * 1e-9;
+        let fi = i as f64;
+        assert!((d.wrench[i].0 - t).abs() < 1e-9);
+        assert_eq!(d.wrench[i].1, 10.0 + fi);
+        assert_eq!(d.arm[i].compression_m, 0.001 * fi);
+        assert_eq!(d.arm[i].engaged, i >= 25);
+        assert_eq!(d.arm[i].spring_force_n, if i >= 25 { 67.0 } else { 0.0 });
+        assert_eq!(d.odom[i].1, 2.0 - 0.01 * fi);
+        assert_eq!(d.odom[i].2, -0.1 + 0.002 * fi);
+        assert_eq!(d.imu[i].1, 0.01 * fi);
+    }
+    let unknown = d
+        .topics
+        .iter()
+        .find(|t| t.topic == "/extra/unknown")
+        .expect("counted");
+    assert_eq!(
+        (unknown.count, unknown.decoded, unknown.msg_type.as_str()),
+        (50, 0, "acme_msgs/msg/Blob")
+    );
+}
+
+#[test]
+fn a_truncated_bag_gives_its_complete_chunks() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.mcap");
+    let samples = record(&p);
+    let bytes = std::fs::read(&p).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 6 / 10]).unwrap();
+    let d = read_bag(&cut).unwrap();
+    let why = d.damage.expect("damage reported");
+    assert!(why.contains("complete messages"), "{why}");
+    assert!(
+        d.wrench.len() > samples.len() / 3 && d.wrench.len() < samples.len(),
+        "{}",
+        d.wrench.len()
+    );
+    // what was kept is exact
+    for (k, w) in d.wrench.iter().enumerate() {
+        assert_eq!(w.1, samples[k].ground_force_n);
+    }
+}
+
+#[test]
+fn a_corrupt_chunk_is_not_used() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("run.mcap");
+    let samples = record(&p);
+    let mut bytes = std::fs::read(&p).unwrap();
+    // walk the records (magic, then opcode u8 + length u64 + body) to the third chunk
+    let (mut pos, mut chunks) = (8usize, 0);
+    let target = loop {
+        let op = bytes[pos];
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        if op == 0x06 {
+            chunks += 1;
+            if chunks == 3 {
+                break pos + 9 + len / 2;
+            }
+        }
+        pos += 9 + len;
+    };
+    bytes[target] ^= 0xff;
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    let d = read_bag(&bad).unwrap();
+    assert!(d.damage.is_some());
+    assert!(d.wrench.len() < samples.len());
+    for (k, w) in d.wrench.iter().enumerate() {
+        assert_eq!(
+            w.1, samples[k].ground_force_n,
+            "no corrupt value is handed out"
+        );
+    }
+}
+
+#[test]
+fn not_a_bag_is_named() {
+    let e = read_bag(Path::new("Cargo.toml")).unwrap_err().to_string();
+    assert!(
+        e.contains("Cargo.toml") && e.contains("not an MCAP file"),
+        "{e}"
+    );
+    let e = read_bag(Path::new("no/such.mcap")).unwrap_err().to_string();
+    assert!(e.contains("no/such.mcap"), "{e}");
+}

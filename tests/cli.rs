@@ -1,0 +1,294 @@
+//! End-to-end checks through the binary: exit codes, output, the scenario
+//! corpus (good files run; each bad file names its error), the default
+//! scenario against the flight, and bags left by interrupted runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn twin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .expect("spawn twin")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn run_json(scenario: Option<&Path>, dir: &Path) -> serde_json::Value {
+    let bag = dir.join("run.mcap");
+    let mut args = vec!["run".to_string()];
+    if let Some(s) = scenario {
+        args.push(s.display().to_string());
+    }
+    args.extend(["--json", "--no-plot", "--out"].map(String::from));
+    args.push(bag.display().to_string());
+    let a: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = twin(&a);
+    assert_eq!(o.status.code(), Some(0), "{:?}: {}", scenario, stderr(&o));
+    serde_json::from_str(&stdout(&o)).expect("one JSON object")
+}
+
+fn toml_files(dir: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+/// The flight: still descending at about 0.04 m/s when the back-away began,
+/// head about 0.48 m deep. The acceptance bands: 0.03-0.07 m/s, 0.40-0.60 m.
+#[test]
+fn default_scenario_matches_the_flight() {
+    let dir = tempfile::tempdir().unwrap();
+    let j = run_json(None, dir.path());
+    let v = j["bus_speed_at_backaway_mps"].as_f64().unwrap();
+    let d = j["max_depth_m"].as_f64().unwrap();
+    assert!((0.03..=0.07).contains(&v), "bus speed at back-away {v}");
+    assert!((0.40..=0.60).contains(&d), "max depth {d}");
+    assert_eq!(j["outcome"], "penetrated");
+    assert_eq!(j["spring_engaged_s"].as_f64(), Some(0.0));
+    for key in [
+        "peak_force_n",
+        "max_depth_m",
+        "depth_at_1s_m",
+        "final_depth_m",
+        "max_arm_compression_m",
+        "spring_engaged_s",
+        "bus_speed_at_backaway_mps",
+        "contact_duration_s",
+        "outcome",
+        "bag",
+    ] {
+        assert!(!j[key].is_null(), "JSON key {key} missing in {j}");
+    }
+    // the loose-regolith drag at contact: 5.2 tan(35) 0.35 2000 0.13 0.1^(4/3) = 15.38 N
+    let f = j["peak_force_n"].as_f64().unwrap();
+    assert!((f - 15.38).abs() < 0.01, "peak force {f}");
+    assert!(dir.path().join("run.mcap").exists());
+}
+
+#[test]
+fn every_shipped_scenario_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = toml_files("scenarios");
+    files.extend(toml_files("scenarios/lab"));
+    assert!(files.len() >= 20, "{files:?}");
+    for f in files {
+        let j = run_json(Some(&f), dir.path());
+        assert!(j["max_depth_m"].as_f64().unwrap() > 0.0, "{f:?}: {j}");
+    }
+}
+
+/// Each bad file's first line is `# expect: <text>`; the run must exit 2
+/// and name that text (and the file) on stderr.
+#[test]
+fn bad_scenarios_name_their_error() {
+    let files = toml_files("tests/scenarios/bad");
+    assert!(files.len() >= 10);
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        let expect = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# expect: "))
+            .expect("expect line");
+        let o = twin(&[
+            "run",
+            f.to_str().unwrap(),
+            "--no-plot",
+            "--out",
+            "/dev/null",
+        ]);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{f:?}: {e}");
+        assert!(e.contains(expect), "{f:?}: expected `{expect}` in: {e}");
+        assert!(
+            e.contains(f.to_str().unwrap()),
+            "{f:?}: the file is not named in: {e}"
+        );
+        assert!(!e.contains("NaN"), "{e}");
+    }
+}
+
+#[test]
+fn the_lab_scenarios_are_the_lab_cases_and_match_the_laws() {
+    let lab = twin::laws::lab::LabData::embedded();
+    let preds = lab.predictions();
+    let dir = tempfile::tempdir().unwrap();
+    let files = toml_files("scenarios/lab");
+    assert_eq!(files.len(), 16);
+    for (f, p) in files.iter().zip(&preds) {
+        let s = twin::scenario::Scenario::from_file(f).unwrap();
+        assert_eq!(s.approach.speed_mps, p.case.speed, "{f:?}");
+        match s.impactor {
+            twin::scenario::Impactor::Sphere {
+                radius_m,
+                density_kg_m3,
+            } => {
+                assert_eq!(radius_m, 0.0127);
+                assert_eq!(
+                    Some(density_kg_m3),
+                    twin::laws::lab::projectile_density(&p.case.projectile)
+                );
+            }
+            _ => panic!("{f:?} is not a sphere"),
+        }
+        let mat = lab.material(&p.case);
+        assert!((s.regolith.bulk_density() - mat.bulk_density).abs() < 1e-9);
+        let j = run_json(Some(f), dir.path());
+        let d = j["max_depth_m"].as_f64().unwrap();
+        assert!(
+            (d - p.kd2013).abs() / p.kd2013 < 0.005,
+            "{f:?}: ROM {d} vs KD2013 {}",
+            p.kd2013
+        );
+    }
+}
+
+#[test]
+fn validate_laws_prints_the_reference_statistics_and_a_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let fig = dir.path().join("lab.png");
+    let o = twin(&["validate", "laws", "--plot", fig.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    let row = |a: &str, subset: &str| {
+        out.lines()
+            .find(|l| l.starts_with(a) && l.contains(subset))
+            .unwrap_or_else(|| panic!("no {a} {subset} row in\n{out}"))
+            .to_string()
+    };
+    assert!(row("U2003", "dry_sand").ends_with("0.39 +- 0.17"), "{out}");
+    assert!(
+        row("KD2013", "glass_beads").ends_with("0.16 +- 0.13"),
+        "{out}"
+    );
+    assert!(out.contains("best alpha 0.26"), "{out}");
+    let png = std::fs::read(&fig).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let o = twin(&["validate", "laws", "--json"]);
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!((j["grain_size_fit"]["r2"].as_f64().unwrap() - 0.984).abs() < 0.001);
+}
+
+#[test]
+fn plot_and_bag_info_work_on_twin_and_foreign_bags() {
+    let dir = tempfile::tempdir().unwrap();
+    run_json(None, dir.path());
+    for bag in [
+        dir.path().join("run.mcap"),
+        PathBuf::from("tests/fixtures/foreign_mcap_ros2.mcap"),
+    ] {
+        let fig = dir.path().join("fig.png");
+        let o = twin(&[
+            "plot",
+            bag.to_str().unwrap(),
+            "--out",
+            fig.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        assert!(std::fs::metadata(&fig).unwrap().len() > 10_000);
+        let o = twin(&["bag", "info", bag.to_str().unwrap(), "--json"]);
+        let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(j["profile"], "ros2");
+        assert!(j["damage"].is_null());
+    }
+    // a file that is not a bag: bad input
+    let o = twin(&[
+        "plot",
+        "Cargo.toml",
+        "--out",
+        dir.path().join("x.png").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("Cargo.toml: not an MCAP file"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn every_subcommand_has_help_with_examples() {
+    for args in [
+        vec!["--help"],
+        vec!["run", "--help"],
+        vec!["plot", "--help"],
+        vec!["validate", "laws", "--help"],
+        vec!["bag", "info", "--help"],
+        vec!["check", "--help"],
+    ] {
+        let o = twin(&args);
+        assert_eq!(o.status.code(), Some(0));
+        assert!(stdout(&o).contains("Example"), "{args:?}");
+    }
+    let o = twin(&["run", "--no-such-flag"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+fn interrupted_run(signal: &str) -> (Option<i32>, PathBuf, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let bag = dir.path().join("cut.mcap");
+    // 12 s simulated at 6x real time: about 2 s of wall clock
+    let child = Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args([
+            "run",
+            "--no-plot",
+            "--real-time-factor",
+            "6",
+            "--out",
+            bag.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1000));
+    let k = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(k.success());
+    let out = child.wait_with_output().unwrap();
+    (out.status.code(), bag, dir)
+}
+
+/// Ctrl-C: the run stops, finishes the bag (summary and all) and exits 130.
+#[test]
+fn ctrl_c_finishes_a_readable_bag() {
+    let (code, bag, _dir) = interrupted_run("-INT");
+    assert_eq!(code, Some(130));
+    let d = twin::record::read_bag(&bag).unwrap();
+    assert!(d.damage.is_none(), "{:?}", d.damage);
+    assert!(
+        d.wrench.len() > 100 && d.wrench.len() < 1201,
+        "{} wrench messages",
+        d.wrench.len()
+    );
+}
+
+/// A crash (SIGKILL): the file has no summary, but every chunk closed before
+/// the crash reads back (the writer closes a chunk each simulated second).
+#[test]
+fn a_killed_run_leaves_its_complete_chunks_readable() {
+    let (code, bag, _dir) = interrupted_run("-KILL");
+    assert_eq!(code, None, "killed by a signal");
+    let d = twin::record::read_bag(&bag).unwrap();
+    assert!(d.damage.is_some(), "a killed run cannot have a footer");
+    assert!(
+        d.wrench.len() >= 200,
+        "only {} wrench messages survived",
+        d.wrench.len()
+    );
+    assert!(d.robot_description.is_some() && d.scenario.is_some());
+    // every topic survived up to the same sample
+    assert_eq!(d.wrench.len(), d.odom.len());
+}
