@@ -93,9 +93,10 @@ pub fn touchdown(
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(|x| e(&x))?;
+    // width 1: plotters joins wide polylines with miters, which spike at impulses
     c.draw_series(LineSeries::new(
         data.wrench.iter().map(|p| (p.0, p.1)),
-        BLUE.stroke_width(2),
+        BLUE.stroke_width(1),
     ))
     .map_err(|x| e(&x))?
     .label("regolith force (/tag/wrench)")

@@ -22,9 +22,10 @@ Checks (any failure -> exit 1, with every problem listed on stderr; OK report on
     CSV floats are shortest round-trip strings, so float() gives back the exact f64), and
     message count of each sampled topic == number of CSV rows. Both decoders are compared.
   * log_time of every stamped message == its header stamp (Clock: its clock field).
-  * With --summary: peak_force_n and max_arm_compression_m lie within 2% above (never below)
-    the bag's max of wrench force.z and arm_state compression_m (the summary is taken over
-    every integration step, the bag at the output rate).
+  * With --summary: peak_force_n is never below the bag's max wrench force.z, and
+    max_arm_compression_m lies within 2% above the bag's max compression (the summary is
+    taken over every integration step, the bag at the output rate, and a force impulse can
+    be shorter than the output interval).
 Exit codes: 0 OK, 1 check failed, 2 usage error / file missing / readers not installed.
 """
 
@@ -483,9 +484,12 @@ def main(argv=None):
             else:
                 # The summary is taken over every integration step, the bag at the output
                 # rate: the bag's maximum can only be lower, and by little.
+                # Force peaks can be impulses shorter than the output interval, so only
+                # "never below" is checked for them; compression is smooth: within 2%.
                 s = float(summary[key])
-                if not (val <= s <= val * 1.02 + 1e-12):
-                    fail.add(f"{args.summary}: {key} = {s!r} is not within [bag max, bag max + 2%] "
+                upper = float("inf") if key == "peak_force_n" else val * 1.02 + 1e-12
+                if not (val <= s <= upper):
+                    fail.add(f"{args.summary}: {key} = {s!r} is not within [{val!r}, {upper!r}] "
                              f"(bag max of {what} = {val!r})")
 
     if fail:
