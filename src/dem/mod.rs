@@ -1,9 +1,19 @@
-//! The discrete element engine and its mechanisms.
+//! The soft-sphere discrete element engine and its mechanisms.
 //!
-//! Owns: mechanisms shared by every model of the lander, starting with the
-//! TAGSAM constant-force arm spring ([`spring`]); the soft-sphere engine
-//! (particles, contacts, neighbour search, walls) lands here next.
+//! Owns: grains as flat arrays ([`particles`]), the pkdgrav-family contact
+//! law composed by physical axis ([`law`]), rigid walls ([`walls`]), the
+//! world with neighbour lists, history and the deterministic parallel step
+//! ([`world`]), and the TAGSAM constant-force arm spring ([`spring`]).
 //! Must not do I/O or import serialisation, MCAP or ROS crates
 //! (a test in `tests/architecture.rs` keeps it so).
 
+pub mod law;
+pub mod particles;
 pub mod spring;
+pub mod walls;
+pub mod world;
+
+pub use law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, Twisting};
+pub use particles::Particles;
+pub use walls::{Shape, Wall};
+pub use world::{DemError, StepReport, WallLoad, World, WorldParams};

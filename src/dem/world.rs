@@ -1,0 +1,830 @@
+//! The world: grains, walls, a contact law, and the step.
+//!
+//! Step (velocity Verlet with half kicks, as LAMMPS/LIGGGHTS `nve/sphere`):
+//! half kick, drift, move walls, rebuild neighbours if any grain moved more
+//! than half the skin, forces at the new positions with the half-step
+//! velocities, second half kick.
+//!
+//! Neighbours: cell lists (cell = largest diameter + skin) with a Verlet skin;
+//! a half list (j > i) in CSR form, each row sorted by j, so per-contact
+//! history is carried across rebuilds by a merge and dropped when a contact
+//! opens. Grains are sorted by cell once at construction for locality.
+//!
+//! Determinism: every pair writes its force into its own slot; every grain
+//! then gathers its slots in a fixed order (its row, the transposed list, its
+//! wall contacts). No thread ever adds into shared memory, so the results are
+//! bit-identical for any number of threads.
+
+use super::law::{contact, ContactLaw, Geometry, History, Kinematics, Prepared};
+use super::particles::Particles;
+use super::walls::Wall;
+use crate::math::{Real, Vec3};
+use rayon::prelude::*;
+
+const CHUNK: usize = 1024;
+
+/// Settings of a world.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldParams {
+    pub gravity: Vec3,
+    /// the time step; None: the law's rule with `steps_per_collision`
+    pub dt: Option<Real>,
+    pub steps_per_collision: Real,
+    /// Verlet skin, m; None: 0.3 of the smallest radius
+    pub skin: Option<Real>,
+    /// stop with an error when an overlap exceeds this fraction of the smaller radius
+    pub max_overlap_fraction: Real,
+}
+
+impl Default for WorldParams {
+    fn default() -> Self {
+        WorldParams {
+            gravity: Vec3::zeros(),
+            dt: None,
+            steps_per_collision: 25.0,
+            skin: None,
+            max_overlap_fraction: 0.1,
+        }
+    }
+}
+
+/// Why a run stopped.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DemError {
+    #[error(
+        "step {step}: particle {particle} overlaps {other} by {percent:.1}% of the smaller radius (limit {limit:.1}%): \
+         the time step is likely too large, or k_n too soft for the speeds in this run"
+    )]
+    Overlap {
+        step: u64,
+        particle: u32,
+        other: String,
+        percent: Real,
+        limit: Real,
+    },
+    #[error("step {step}: particle {particle} has a non-finite {what}: the time step is likely too large (dt = {dt:e} s)")]
+    NonFinite {
+        step: u64,
+        particle: u32,
+        what: &'static str,
+        dt: Real,
+    },
+    #[error("setup: {0}")]
+    Setup(String),
+}
+
+/// What one wall received from the grains in the last step (about its reference point).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WallLoad {
+    pub force: Vec3,
+    pub torque: Vec3,
+    pub contacts: u32,
+}
+
+/// Figures of one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepReport {
+    pub step: u64,
+    pub time: Real,
+    /// grain-grain contacts (pairs with overlap)
+    pub contacts: usize,
+    pub rebuilt: bool,
+    /// largest overlap over the smaller radius
+    pub max_overlap_fraction: Real,
+}
+
+/// Counters for profiling.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    pub integrate_s: Real,
+    pub neighbours_s: Real,
+    pub contacts_s: Real,
+    pub rebuilds: u64,
+}
+
+#[derive(Debug, Default, Clone)]
+struct Neighbours {
+    start: Vec<u32>,
+    j: Vec<u32>,
+    hist: Vec<History>,
+    rev_start: Vec<u32>,
+    rev_k: Vec<u32>,
+    /// row ranges for parallel pair work, balanced by pair count
+    chunks: Vec<(usize, usize)>,
+    x_ref: Vec<Vec3>,
+    wall_ref: Vec<Vec3>,
+    // wall candidates: (particle, wall) sorted by wall then particle; history per slot
+    slot_particle: Vec<u32>,
+    slot_wall: Vec<u16>,
+    slot_hist: Vec<History>,
+    /// per particle: its wall slots (CSR)
+    pw_start: Vec<u32>,
+    pw_slot: Vec<u32>,
+}
+
+/// Grains, walls and the law.
+pub struct World {
+    pub particles: Particles,
+    pub walls: Vec<Wall>,
+    /// loads on each wall from the last step
+    pub wall_loads: Vec<WallLoad>,
+    law: Prepared,
+    pub params: WorldParams,
+    dt: Real,
+    skin: Real,
+    step: u64,
+    time: Real,
+    nl: Neighbours,
+    pf: Vec<Vec3>,
+    pti: Vec<Vec3>,
+    ptj: Vec<Vec3>,
+    wf: Vec<Vec3>,
+    wt_i: Vec<Vec3>,
+    wt_w: Vec<Vec3>,
+    wpoint: Vec<Vec3>,
+    pub timings: Timings,
+}
+
+impl World {
+    /// Build a world; computes the initial forces. Grains are reordered by
+    /// cell for locality (`particles.id` keeps the input order).
+    pub fn new(
+        mut particles: Particles,
+        walls: Vec<Wall>,
+        law: ContactLaw,
+        params: WorldParams,
+    ) -> Result<World, DemError> {
+        let n = particles.len();
+        if n == 0 {
+            return Err(DemError::Setup("no particles".into()));
+        }
+        if walls.len() > u16::MAX as usize {
+            return Err(DemError::Setup("too many walls".into()));
+        }
+        for i in 0..n {
+            let (r, m) = (particles.radius[i], particles.mass[i]);
+            if !(r > 0.0 && r.is_finite() && m > 0.0 && m.is_finite()) {
+                return Err(DemError::Setup(format!(
+                    "particle {}: radius {r} and mass {m} must be positive",
+                    particles.id[i]
+                )));
+            }
+            if !(particles.pos[i].iter().all(|v| v.is_finite())) {
+                return Err(DemError::Setup(format!(
+                    "particle {}: non-finite position",
+                    particles.id[i]
+                )));
+            }
+        }
+        if !(law.k_n > 0.0) {
+            return Err(DemError::Setup(format!(
+                "k_n must be > 0 (got {})",
+                law.k_n
+            )));
+        }
+        let (mut m_min, mut r_min, mut r_max) = (Real::INFINITY, Real::INFINITY, 0.0f64);
+        for i in 0..n {
+            if particles.mass[i] < m_min {
+                m_min = particles.mass[i];
+            }
+            r_min = r_min.min(particles.radius[i]);
+            r_max = r_max.max(particles.radius[i]);
+        }
+        let dt = match params.dt {
+            Some(dt) if dt > 0.0 && dt.is_finite() => dt,
+            Some(dt) => return Err(DemError::Setup(format!("dt must be > 0 (got {dt})"))),
+            None => law.time_step(m_min, r_min, params.steps_per_collision),
+        };
+        let skin = params.skin.unwrap_or(0.3 * r_min);
+        // sort by cell for locality
+        let grid = Grid::new(&particles.pos, 2.0 * r_max + skin);
+        let mut order: Vec<usize> = (0..n).collect();
+        let keys: Vec<usize> = particles.pos.iter().map(|p| grid.cell_of(*p)).collect();
+        order.sort_by_key(|&i| keys[i]);
+        particles.permute(&order);
+        let mut w = World {
+            wall_loads: vec![WallLoad::default(); walls.len()],
+            particles,
+            walls,
+            law: law.prepare(),
+            params,
+            dt,
+            skin,
+            step: 0,
+            time: 0.0,
+            nl: Neighbours::default(),
+            pf: vec![],
+            pti: vec![],
+            ptj: vec![],
+            wf: vec![],
+            wt_i: vec![],
+            wt_w: vec![],
+            wpoint: vec![],
+            timings: Timings::default(),
+        };
+        w.rebuild();
+        w.compute_forces(false)?;
+        Ok(w)
+    }
+
+    pub fn dt(&self) -> Real {
+        self.dt
+    }
+    pub fn skin(&self) -> Real {
+        self.skin
+    }
+    pub fn time(&self) -> Real {
+        self.time
+    }
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    pub fn law(&self) -> &ContactLaw {
+        &self.law.law
+    }
+    /// Current index of the particle the caller added as `id`.
+    pub fn index_of(&self, id: u32) -> Option<usize> {
+        self.particles.id.iter().position(|&x| x == id)
+    }
+
+    /// Number of neighbour pairs in the current list.
+    pub fn pair_count(&self) -> usize {
+        self.nl.j.len()
+    }
+
+    /// Grain-grain contacts with positive overlap now.
+    pub fn contact_count(&self) -> usize {
+        self.pf
+            .iter()
+            .zip(&self.nl.hist)
+            .filter(|(f, _)| f.norm_squared() > 0.0)
+            .count()
+    }
+
+    /// Advance one step.
+    pub fn step(&mut self) -> Result<StepReport, DemError> {
+        let t0 = std::time::Instant::now();
+        let dt = self.dt;
+        let half = 0.5 * dt;
+        let p = &mut self.particles;
+        let max_d2 = p
+            .pos
+            .par_chunks_mut(CHUNK)
+            .zip(p.vel.par_chunks_mut(CHUNK))
+            .zip(p.omega.par_chunks_mut(CHUNK))
+            .zip(p.force.par_chunks(CHUNK))
+            .zip(p.torque.par_chunks(CHUNK))
+            .zip(p.inv_mass.par_chunks(CHUNK))
+            .zip(p.inv_inertia.par_chunks(CHUNK))
+            .zip(self.nl.x_ref.par_chunks(CHUNK))
+            .map(|(((((((x, v), w), f), t), im), ii), xr)| {
+                let mut m: Real = 0.0;
+                for k in 0..x.len() {
+                    v[k] += f[k] * (half * im[k]);
+                    w[k] += t[k] * (half * ii[k]);
+                    x[k] += v[k] * dt;
+                    m = m.max((x[k] - xr[k]).norm_squared());
+                }
+                m
+            })
+            .reduce(|| 0.0, Real::max);
+        let mut max_wall: Real = 0.0;
+        for (k, w) in self.walls.iter_mut().enumerate() {
+            w.advance(dt);
+            max_wall = max_wall.max((w.shape.center() - self.nl.wall_ref[k]).norm());
+        }
+        self.step += 1;
+        self.time = self.step as Real * dt;
+        self.timings.integrate_s += t0.elapsed().as_secs_f64();
+        let max_d = max_d2.sqrt();
+        // two grains can approach by 2 max_d; a grain and a wall by max_d + max_wall
+        let rebuilt = 2.0 * max_d > self.skin || max_d + max_wall > self.skin;
+        if rebuilt {
+            let t1 = std::time::Instant::now();
+            self.rebuild();
+            self.timings.neighbours_s += t1.elapsed().as_secs_f64();
+            self.timings.rebuilds += 1;
+        }
+        let (contacts, max_frac) = self.compute_forces(true)?;
+        Ok(StepReport {
+            step: self.step,
+            time: self.time,
+            contacts,
+            rebuilt,
+            max_overlap_fraction: max_frac,
+        })
+    }
+
+    /// Pair and wall forces at the current positions; gathers them into
+    /// particle forces and (if `kick`) applies the second half kick.
+    fn compute_forces(&mut self, kick: bool) -> Result<(usize, Real), DemError> {
+        let t0 = std::time::Instant::now();
+        let dt = self.dt;
+        let law = self.law;
+        let p = &self.particles;
+        let nl = &mut self.nl;
+        // ---- pairs, in balanced row chunks, each writing only its own slots
+        let mut jobs = Vec::with_capacity(nl.chunks.len());
+        {
+            let (mut hist, mut pf, mut pti, mut ptj) = (
+                &mut nl.hist[..],
+                &mut self.pf[..],
+                &mut self.pti[..],
+                &mut self.ptj[..],
+            );
+            let mut done = 0usize;
+            for &(r0, r1) in &nl.chunks {
+                let len = nl.start[r1] as usize - done;
+                let (h, hr) = hist.split_at_mut(len);
+                let (a, ar) = pf.split_at_mut(len);
+                let (b, br) = pti.split_at_mut(len);
+                let (c, cr) = ptj.split_at_mut(len);
+                jobs.push((r0, r1, h, a, b, c));
+                hist = hr;
+                pf = ar;
+                pti = br;
+                ptj = cr;
+                done += len;
+            }
+        }
+        let start = &nl.start;
+        let jlist = &nl.j;
+        let lever = law.law.lever;
+        let results: Vec<(usize, Real, u32, u32)> = jobs
+            .into_par_iter()
+            .map(|(r0, r1, hist, pf, pti, ptj)| {
+                let base = start[r0] as usize;
+                let mut contacts = 0usize;
+                let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
+                for i in r0..r1 {
+                    let (xi, ri, mi) = (p.pos[i], p.radius[i], p.mass[i]);
+                    let (vi, wvi) = (p.vel[i], p.omega[i]);
+                    for k in start[i] as usize..start[i + 1] as usize {
+                        let j = jlist[k] as usize;
+                        let s = k - base;
+                        let rij = xi - p.pos[j];
+                        let rj = p.radius[j];
+                        let sum = ri + rj;
+                        let r2 = rij.norm_squared();
+                        if r2 >= sum * sum {
+                            hist[s] = History::default();
+                            pf[s] = Vec3::zeros();
+                            pti[s] = Vec3::zeros();
+                            ptj[s] = Vec3::zeros();
+                            continue;
+                        }
+                        let r = r2.sqrt();
+                        let n = rij / r;
+                        let g = Geometry::pair(lever, n, r, ri, rj, mi, p.mass[j]);
+                        let frac = g.d / ri.min(rj);
+                        if frac > worst {
+                            worst = frac;
+                            wi = i as u32;
+                            wj = j as u32;
+                        }
+                        let kin = Kinematics {
+                            v_i: vi,
+                            v_j: p.vel[j],
+                            w_i: wvi,
+                            w_j: p.omega[j],
+                        };
+                        let c = contact(&law, &g, &kin, &mut hist[s], dt);
+                        pf[s] = c.f;
+                        pti[s] = c.t_i;
+                        ptj[s] = c.t_j;
+                        contacts += 1;
+                    }
+                }
+                (contacts, worst, wi, wj)
+            })
+            .collect();
+        let contacts: usize = results.iter().map(|r| r.0).sum();
+        let (mut worst, mut who) = (0.0, None);
+        for r in &results {
+            if r.1 > worst {
+                worst = r.1;
+                who = Some((r.2, r.3));
+            }
+        }
+        // ---- walls: every candidate slot in parallel
+        let walls = &self.walls;
+        let wres: Vec<(Real, u32)> = nl
+            .slot_particle
+            .par_iter()
+            .zip(nl.slot_wall.par_iter())
+            .zip(nl.slot_hist.par_iter_mut())
+            .zip(self.wf.par_iter_mut())
+            .zip(self.wt_i.par_iter_mut())
+            .zip(self.wt_w.par_iter_mut())
+            .zip(self.wpoint.par_iter_mut())
+            .with_min_len(256)
+            .map(|((((((&i, &w), h), f), ti), tw), pt)| {
+                let i = i as usize;
+                let wall = &walls[w as usize];
+                let ri = p.radius[i];
+                match wall.shape.hit(p.pos[i], ri, 0.0) {
+                    Some(hit) if hit.d > 0.0 => {
+                        let g = Geometry::wall(lever, hit.n, hit.d, ri, p.mass[i]);
+                        let kin = Kinematics {
+                            v_i: p.vel[i],
+                            v_j: wall.velocity_at(hit.point),
+                            w_i: p.omega[i],
+                            w_j: wall.angular_velocity,
+                        };
+                        let c = contact(&law, &g, &kin, h, dt);
+                        *f = c.f;
+                        *ti = c.t_i;
+                        *tw = c.t_j;
+                        *pt = hit.point;
+                        (hit.d / ri, i as u32)
+                    }
+                    _ => {
+                        *h = History::default();
+                        *f = Vec3::zeros();
+                        *ti = Vec3::zeros();
+                        *tw = Vec3::zeros();
+                        (0.0, i as u32)
+                    }
+                }
+            })
+            .collect();
+        let mut worst_wall = None;
+        for (s, &(frac, i)) in wres.iter().enumerate() {
+            if frac > worst {
+                worst = frac;
+                worst_wall = Some((i, nl.slot_wall[s]));
+            }
+        }
+        // wall loads, in slot order
+        for l in self.wall_loads.iter_mut() {
+            *l = WallLoad::default();
+        }
+        for s in 0..nl.slot_particle.len() {
+            let f = self.wf[s];
+            if f.norm_squared() == 0.0 && self.wt_w[s].norm_squared() == 0.0 {
+                continue;
+            }
+            let w = nl.slot_wall[s] as usize;
+            let c = self.walls[w].shape.center();
+            let l = &mut self.wall_loads[w];
+            l.force -= f;
+            l.torque += (self.wpoint[s] - c).cross(&(-f)) + self.wt_w[s];
+            l.contacts += 1;
+        }
+        // ---- gather into particles (+ second half kick)
+        let g = self.params.gravity;
+        let half = 0.5 * dt;
+        let (pf, pti, ptj, wf, wti) = (&self.pf, &self.pti, &self.ptj, &self.wf, &self.wt_i);
+        let (rev_start, rev_k, pw_start, pw_slot) =
+            (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
+        let pm = &mut self.particles;
+        let bad = pm
+            .force
+            .par_chunks_mut(CHUNK)
+            .zip(pm.torque.par_chunks_mut(CHUNK))
+            .zip(pm.vel.par_chunks_mut(CHUNK))
+            .zip(pm.omega.par_chunks_mut(CHUNK))
+            .zip(pm.mass.par_chunks(CHUNK))
+            .zip(pm.inv_mass.par_chunks(CHUNK))
+            .zip(pm.inv_inertia.par_chunks(CHUNK))
+            .enumerate()
+            .map(|(c, ((((((fo, to), v), w), m), im), ii))| {
+                let mut bad = None;
+                for k in 0..fo.len() {
+                    let i = c * CHUNK + k;
+                    let mut f = g * m[k];
+                    let mut t = Vec3::zeros();
+                    for s in start[i] as usize..start[i + 1] as usize {
+                        f += pf[s];
+                        t += pti[s];
+                    }
+                    for q in rev_start[i] as usize..rev_start[i + 1] as usize {
+                        let s = rev_k[q] as usize;
+                        f -= pf[s];
+                        t += ptj[s];
+                    }
+                    for q in pw_start[i] as usize..pw_start[i + 1] as usize {
+                        let s = pw_slot[q] as usize;
+                        f += wf[s];
+                        t += wti[s];
+                    }
+                    fo[k] = f;
+                    to[k] = t;
+                    if kick {
+                        v[k] += f * (half * im[k]);
+                        w[k] += t * (half * ii[k]);
+                    }
+                    if bad.is_none()
+                        && !(f
+                            .iter()
+                            .chain(v[k].iter())
+                            .chain(w[k].iter())
+                            .all(|x| x.is_finite()))
+                    {
+                        bad = Some(i);
+                    }
+                }
+                bad
+            })
+            .reduce(
+                || None,
+                |a, b| match (a, b) {
+                    (Some(x), Some(y)) => Some(x.min(y)),
+                    (x, None) => x,
+                    (None, y) => y,
+                },
+            );
+        self.timings.contacts_s += t0.elapsed().as_secs_f64();
+        if let Some(i) = bad {
+            let pos_ok = self.particles.pos[i].iter().all(|x| x.is_finite());
+            return Err(DemError::NonFinite {
+                step: self.step,
+                particle: self.particles.id[i],
+                what: if pos_ok {
+                    "force or velocity"
+                } else {
+                    "position"
+                },
+                dt: self.dt,
+            });
+        }
+        let limit = self.params.max_overlap_fraction;
+        if worst > limit {
+            let ids = &self.particles.id;
+            let (particle, other) = match (worst_wall, who) {
+                (Some((i, w)), _) => (ids[i as usize], format!("wall {w}")),
+                (None, Some((i, j))) => (ids[i as usize], format!("particle {}", ids[j as usize])),
+                (None, None) => (0, "?".into()),
+            };
+            return Err(DemError::Overlap {
+                step: self.step,
+                particle,
+                other,
+                percent: worst * 100.0,
+                limit: limit * 100.0,
+            });
+        }
+        Ok((contacts, worst))
+    }
+
+    /// Rebuild the neighbour lists, carrying history over.
+    fn rebuild(&mut self) {
+        let p = &self.particles;
+        let n = p.len();
+        let skin = self.skin;
+        let r_max = p.radius.iter().cloned().fold(0.0, Real::max);
+        let grid = Grid::new(&p.pos, 2.0 * r_max + skin);
+        // counting sort of particles into cells
+        let cells: Vec<u32> = p.pos.par_iter().map(|x| grid.cell_of(*x) as u32).collect();
+        let mut cell_start = vec![0u32; grid.total + 1];
+        for &c in &cells {
+            cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..grid.total {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut cell_items = vec![0u32; n];
+        for (i, &c) in cells.iter().enumerate() {
+            cell_items[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        // rows, built in chunks
+        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                let mut counts = Vec::with_capacity(i1 - i0);
+                let mut js = Vec::with_capacity((i1 - i0) * 8);
+                for i in i0..i1 {
+                    let xi = p.pos[i];
+                    let ri = p.radius[i];
+                    let (cx, cy, cz) = grid.coords(xi);
+                    let before = js.len();
+                    for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
+                        for y in cy.saturating_sub(1)..=(cy + 1).min(grid.n[1] - 1) {
+                            for x in cx.saturating_sub(1)..=(cx + 1).min(grid.n[0] - 1) {
+                                let cell = grid.index(x, y, z);
+                                for &j in &cell_items
+                                    [cell_start[cell] as usize..cell_start[cell + 1] as usize]
+                                {
+                                    if (j as usize) <= i {
+                                        continue;
+                                    }
+                                    let cut = ri + p.radius[j as usize] + skin;
+                                    if (xi - p.pos[j as usize]).norm_squared() < cut * cut {
+                                        js.push(j);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    js[before..].sort_unstable();
+                    counts.push((js.len() - before) as u32);
+                }
+                (counts, js)
+            })
+            .collect();
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0u32);
+        let total: usize = rows.iter().map(|r| r.1.len()).sum();
+        let mut j = Vec::with_capacity(total);
+        for (counts, js) in rows {
+            for c in counts {
+                let last = *start.last().unwrap();
+                start.push(last + c);
+            }
+            j.extend(js);
+        }
+        // carry history: merge each row with the old one (both sorted by j)
+        let old = std::mem::take(&mut self.nl);
+        let mut hist = vec![History::default(); j.len()];
+        if !old.start.is_empty() {
+            let (os, oj, oh) = (&old.start, &old.j, &old.hist);
+            // rows are independent: do them in parallel chunks of rows
+            let starts = &start;
+            let jn = &j;
+            let pieces: Vec<(usize, Vec<History>)> = (0..n.div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                    let mut out = Vec::with_capacity((starts[i1] - starts[i0]) as usize);
+                    for i in i0..i1 {
+                        let (mut a, a1) = (os[i] as usize, os[i + 1] as usize);
+                        for k in starts[i] as usize..starts[i + 1] as usize {
+                            let jj = jn[k];
+                            while a < a1 && oj[a] < jj {
+                                a += 1;
+                            }
+                            out.push(if a < a1 && oj[a] == jj {
+                                oh[a]
+                            } else {
+                                History::default()
+                            });
+                        }
+                    }
+                    (starts[i0] as usize, out)
+                })
+                .collect();
+            for (at, h) in pieces {
+                hist[at..at + h.len()].copy_from_slice(&h);
+            }
+        }
+        // transposed list: for each particle, the pairs where it is j
+        let mut rev_start = vec![0u32; n + 1];
+        for &jj in &j {
+            rev_start[jj as usize + 1] += 1;
+        }
+        for i in 0..n {
+            rev_start[i + 1] += rev_start[i];
+        }
+        let mut fill = rev_start.clone();
+        let mut rev_k = vec![0u32; j.len()];
+        for i in 0..n {
+            for k in start[i] as usize..start[i + 1] as usize {
+                let jj = j[k] as usize;
+                rev_k[fill[jj] as usize] = k as u32;
+                fill[jj] += 1;
+            }
+        }
+        // balanced chunks of rows (~4096 pairs or 1024 rows each)
+        let mut chunks = vec![];
+        let mut r0 = 0;
+        for i in 0..n {
+            if (start[i + 1] - start[r0]) as usize >= 4096 || i + 1 - r0 >= CHUNK {
+                chunks.push((r0, i + 1));
+                r0 = i + 1;
+            }
+        }
+        if r0 < n {
+            chunks.push((r0, n));
+        }
+        // wall candidates
+        let reach = skin;
+        let mut slot_particle = vec![];
+        let mut slot_wall = vec![];
+        let mut slot_hist = vec![];
+        for (w, wall) in self.walls.iter().enumerate() {
+            let cand: Vec<u32> = (0..n as u32)
+                .into_par_iter()
+                .filter(|&i| {
+                    wall.shape
+                        .hit(p.pos[i as usize], p.radius[i as usize], reach)
+                        .is_some()
+                })
+                .collect();
+            // old slots of this wall, sorted by particle
+            let olds: Vec<(u32, History)> = old
+                .slot_particle
+                .iter()
+                .zip(&old.slot_wall)
+                .zip(&old.slot_hist)
+                .filter(|((_, &ow), _)| ow as usize == w)
+                .map(|((&i, _), h)| (i, *h))
+                .collect();
+            let mut a = 0;
+            for i in cand {
+                while a < olds.len() && olds[a].0 < i {
+                    a += 1;
+                }
+                slot_hist.push(if a < olds.len() && olds[a].0 == i {
+                    olds[a].1
+                } else {
+                    History::default()
+                });
+                slot_particle.push(i);
+                slot_wall.push(w as u16);
+            }
+        }
+        let mut pw_start = vec![0u32; n + 1];
+        for &i in &slot_particle {
+            pw_start[i as usize + 1] += 1;
+        }
+        for i in 0..n {
+            pw_start[i + 1] += pw_start[i];
+        }
+        let mut fill = pw_start.clone();
+        let mut pw_slot = vec![0u32; slot_particle.len()];
+        for (s, &i) in slot_particle.iter().enumerate() {
+            pw_slot[fill[i as usize] as usize] = s as u32;
+            fill[i as usize] += 1;
+        }
+        let npairs = j.len();
+        let nslots = slot_particle.len();
+        self.nl = Neighbours {
+            start,
+            j,
+            hist,
+            rev_start,
+            rev_k,
+            chunks,
+            x_ref: p.pos.clone(),
+            wall_ref: self.walls.iter().map(|w| w.shape.center()).collect(),
+            slot_particle,
+            slot_wall,
+            slot_hist,
+            pw_start,
+            pw_slot,
+        };
+        self.pf.resize(npairs, Vec3::zeros());
+        self.pti.resize(npairs, Vec3::zeros());
+        self.ptj.resize(npairs, Vec3::zeros());
+        self.wf.resize(nslots, Vec3::zeros());
+        self.wt_i.resize(nslots, Vec3::zeros());
+        self.wt_w.resize(nslots, Vec3::zeros());
+        self.wpoint.resize(nslots, Vec3::zeros());
+    }
+}
+
+/// A uniform grid over the particles' bounding box.
+struct Grid {
+    lo: Vec3,
+    inv: Real,
+    n: [usize; 3],
+    total: usize,
+}
+
+impl Grid {
+    fn new(pos: &[Vec3], cell: Real) -> Self {
+        let mut lo = Vec3::repeat(Real::INFINITY);
+        let mut hi = Vec3::repeat(Real::NEG_INFINITY);
+        for p in pos {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        let mut cell = cell;
+        // keep the grid bounded (sparse worlds): at most 2^22 cells
+        loop {
+            let n: Vec<usize> = (0..3)
+                .map(|k| (((hi[k] - lo[k]) / cell).floor() as usize + 1).max(1))
+                .collect();
+            let total = n[0] * n[1] * n[2];
+            if total <= 1 << 22 {
+                return Grid {
+                    lo,
+                    inv: 1.0 / cell,
+                    n: [n[0], n[1], n[2]],
+                    total,
+                };
+            }
+            cell *= 1.5;
+        }
+    }
+
+    #[inline]
+    fn coords(&self, p: Vec3) -> (usize, usize, usize) {
+        let c = |k: usize| (((p[k] - self.lo[k]) * self.inv).max(0.0) as usize).min(self.n[k] - 1);
+        (c(0), c(1), c(2))
+    }
+
+    #[inline]
+    fn index(&self, x: usize, y: usize, z: usize) -> usize {
+        (z * self.n[1] + y) * self.n[0] + x
+    }
+
+    #[inline]
+    fn cell_of(&self, p: Vec3) -> usize {
+        let (x, y, z) = self.coords(p);
+        self.index(x, y, z)
+    }
+}

@@ -1,0 +1,408 @@
+//! The DEM engine against closed forms, and determinism across thread counts.
+
+use twin::dem::law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding};
+use twin::dem::{Particles, Shape, Wall, World, WorldParams};
+use twin::math::{Real, Vec3};
+
+const R: Real = 0.01;
+const RHO: Real = 2800.0;
+const KN: Real = 5000.0;
+
+fn grains(eps: Real, mu_s: Real) -> ContactLaw {
+    ContactLaw::pkdgrav(&GrainParams {
+        k_n: KN,
+        eps_n: eps,
+        eps_t: eps,
+        mu_s,
+        mu_r: 0.0,
+        mu_t: 0.0,
+        beta: 0.0,
+        cohesion_pa: 0.0,
+    })
+}
+
+fn mass() -> Real {
+    RHO * 4.0 / 3.0 * std::f64::consts::PI * R * R * R
+}
+
+/// Two equal spheres head-on: the restitution is eps_n, the contact lasts
+/// t_c = pi sqrt((m / (2 k_n)) (1 + 1/b^2)). The dashpot sees the half-step
+/// velocity (as in LAMMPS and LIGGGHTS `nve/sphere`), an O(dt) error in eps:
+/// 1000 steps per collision keep it below 1e-3 for eps >= 0.3.
+#[test]
+fn head_on_collision_restitution_and_duration() {
+    for eps in [0.3, 0.55, 0.9] {
+        let law = grains(eps, 0.0);
+        let mut p = Particles::default();
+        let u = 0.05;
+        p.push(
+            Vec3::new(-R - 1e-4, 0.0, 0.0),
+            Vec3::new(u, 0.0, 0.0),
+            R,
+            mass(),
+        );
+        p.push(
+            Vec3::new(R + 1e-4, 0.0, 0.0),
+            Vec3::new(-u, 0.0, 0.0),
+            R,
+            mass(),
+        );
+        let params = WorldParams {
+            steps_per_collision: 1000.0,
+            ..Default::default()
+        };
+        let mut w = World::new(p, vec![], law, params).unwrap();
+        let tc = law.contact_time(mass());
+        let (mut in_contact, mut t_in, mut t_out) = (false, 0.0, 0.0);
+        for _ in 0..10_000 {
+            let r = w.step().unwrap();
+            if r.contacts > 0 && !in_contact {
+                in_contact = true;
+                t_in = r.time;
+            }
+            if r.contacts == 0 && in_contact {
+                t_out = r.time;
+                break;
+            }
+        }
+        let (a, b) = (w.index_of(0).unwrap(), w.index_of(1).unwrap());
+        let v_rel = (w.particles.vel[b] - w.particles.vel[a]).x;
+        let e = v_rel / (2.0 * u);
+        assert!((e - eps).abs() < 1e-3, "eps {eps}: measured {e}");
+        let dur = t_out - t_in;
+        assert!(
+            (dur - tc).abs() / tc < 0.01,
+            "eps {eps}: duration {dur} vs {tc}"
+        );
+    }
+}
+
+/// eps = 1, no friction: kinetic energy is conserved across a collision.
+#[test]
+fn elastic_collision_conserves_energy() {
+    let law = grains(1.0, 0.0);
+    let mut p = Particles::default();
+    p.push(
+        Vec3::new(-R - 1e-4, 0.0, 0.0),
+        Vec3::new(0.05, 0.0, 0.0),
+        R,
+        mass(),
+    );
+    p.push(
+        Vec3::new(R + 1e-4, 0.002, 0.0),
+        Vec3::new(-0.05, 0.0, 0.0),
+        R,
+        mass(),
+    );
+    let mut w = World::new(
+        p,
+        vec![],
+        law,
+        WorldParams {
+            steps_per_collision: 200.0,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let e0 = w.particles.kinetic_energy();
+    let mut touched = false;
+    for _ in 0..5000 {
+        let r = w.step().unwrap();
+        touched |= r.contacts > 0;
+        if touched && r.contacts == 0 {
+            break;
+        }
+    }
+    assert!(touched);
+    let e1 = w.particles.kinetic_energy() + w.particles.rotational_energy();
+    assert!(
+        ((e1 - e0) / e0).abs() < 1e-6,
+        "relative energy change {}",
+        (e1 - e0) / e0
+    );
+}
+
+fn floor() -> Wall {
+    Wall::fixed(Shape::Plane {
+        point: Vec3::zeros(),
+        normal: Vec3::z(),
+    })
+}
+
+/// A sphere resting on a plane under gravity settles to overlap m g / k_n.
+#[test]
+fn resting_sphere_overlap_is_mg_over_kn() {
+    let g = 9.81;
+    let mut p = Particles::default();
+    p.push(Vec3::new(0.0, 0.0, R), Vec3::zeros(), R, mass());
+    let params = WorldParams {
+        gravity: Vec3::new(0.0, 0.0, -g),
+        ..Default::default()
+    };
+    let mut w = World::new(p, vec![floor()], grains(0.3, 0.5), params).unwrap();
+    for _ in 0..20_000 {
+        w.step().unwrap();
+    }
+    let d = R - w.particles.pos[0].z;
+    let expect = mass() * g / KN;
+    assert!(
+        (d - expect).abs() / expect < 1e-6,
+        "overlap {d} vs {expect}"
+    );
+    // and the floor carries the weight
+    assert!((w.wall_loads[0].force.z + mass() * g).abs() < 1e-9 * mass() * g + 1e-15);
+}
+
+/// A sphere launched sliding (no spin) decelerates at mu_s g until it rolls
+/// without slipping at 5/7 of its initial speed.
+#[test]
+fn sliding_sphere_at_the_friction_cap() {
+    let (g, mu, v0) = (9.81, 0.3, 0.5);
+    let mut p = Particles::default();
+    p.push(
+        Vec3::new(0.0, 0.0, R - mass() * g / KN),
+        Vec3::new(v0, 0.0, 0.0),
+        R,
+        mass(),
+    );
+    let params = WorldParams {
+        gravity: Vec3::new(0.0, 0.0, -g),
+        steps_per_collision: 50.0,
+        ..Default::default()
+    };
+    let mut w = World::new(p, vec![floor()], grains(0.3, mu), params).unwrap();
+    let dt = w.dt();
+    // measure over the sliding phase: 0.02 s (sliding lasts 2 v0 / (7 mu g) = 0.049 s)
+    let n = (0.02 / dt) as usize;
+    let mut v_prev = w.particles.vel[0].x;
+    for _ in 0..200 {
+        w.step().unwrap();
+        v_prev = w.particles.vel[0].x;
+    }
+    let t_prev = w.time();
+    for _ in 0..n {
+        w.step().unwrap();
+    }
+    let a = (w.particles.vel[0].x - v_prev) / (w.time() - t_prev);
+    assert!(
+        (a + mu * g).abs() / (mu * g) < 0.01,
+        "sliding deceleration {a} vs {}",
+        -mu * g
+    );
+    for _ in 0..(0.1 / dt) as usize {
+        w.step().unwrap();
+    }
+    let v = w.particles.vel[0].x;
+    assert!(
+        (v - 5.0 / 7.0 * v0).abs() / v0 < 0.01,
+        "rolling speed {v} vs {}",
+        5.0 / 7.0 * v0
+    );
+    let wy = w.particles.omega[0].y;
+    assert!(
+        (wy * R - v).abs() / v < 0.01,
+        "rolls without slipping: w r = {} v = {v}",
+        wy * R
+    );
+}
+
+/// A sphere rolling on a plane with a saturated rolling spring feels the
+/// moment mu_r |f_n| R and slows at a = mu_r g / (1 + I/(m R^2)) = mu_r g / 1.4.
+#[test]
+fn rolling_sphere_slows_at_the_rolling_cap() {
+    let (g, mu_r, v0) = (9.81, 0.05, 0.3);
+    let law = ContactLaw {
+        k_n: KN,
+        damping: Damping::Restitution {
+            eps_n: 0.3,
+            eps_t: 0.3,
+        },
+        sliding: Some(Sliding {
+            k_s: KN * 2.0 / 7.0,
+            mu_s: 1.0,
+        }),
+        rolling: Some(Rolling {
+            k_r: KN / 4.0,
+            mu: mu_r,
+            damping_scale: 0.25,
+        }),
+        twisting: None,
+        cohesion: None,
+        lever: Lever::ReducedRadius,
+    };
+    let mut p = Particles::default();
+    p.push(
+        Vec3::new(0.0, 0.0, R - mass() * g / KN),
+        Vec3::new(v0, 0.0, 0.0),
+        R,
+        mass(),
+    );
+    let params = WorldParams {
+        gravity: Vec3::new(0.0, 0.0, -g),
+        steps_per_collision: 50.0,
+        ..Default::default()
+    };
+    let mut w = World::new(p, vec![floor()], law, params).unwrap();
+    w.particles.omega[0] = Vec3::new(0.0, v0 / R, 0.0);
+    let dt = w.dt();
+    for _ in 0..(0.05 / dt) as usize {
+        w.step().unwrap();
+    }
+    let (v1, t1) = (w.particles.vel[0].x, w.time());
+    for _ in 0..(0.1 / dt) as usize {
+        w.step().unwrap();
+    }
+    let a = (w.particles.vel[0].x - v1) / (w.time() - t1);
+    let expect = -mu_r * g / 1.4;
+    assert!(
+        (a - expect).abs() / expect.abs() < 0.01,
+        "rolling deceleration {a} vs {expect}"
+    );
+}
+
+/// A grain hanging under a cohesive ceiling stays while its weight is below
+/// the pull-off force sigma beta^2 l_ij^2 (l_ij -> 2 R against a wall) and
+/// falls off above it.
+#[test]
+fn cohesive_contact_holds_below_pull_off_and_breaks_above() {
+    let sigma = 50.0;
+    let beta = 0.5;
+    let law = ContactLaw::pkdgrav(&GrainParams {
+        k_n: KN,
+        eps_n: 0.3,
+        eps_t: 0.3,
+        mu_s: 0.0,
+        mu_r: 0.0,
+        mu_t: 0.0,
+        beta,
+        cohesion_pa: sigma,
+    });
+    let pull_off = sigma * beta * beta * (2.0 * R) * (2.0 * R);
+    let ceiling = Wall::fixed(Shape::Plane {
+        point: Vec3::new(0.0, 0.0, 0.1),
+        normal: -Vec3::z(),
+    });
+    for (ratio, stays) in [(0.9, true), (1.1, false)] {
+        let g = ratio * pull_off / mass();
+        // start at rest at the equilibrium overlap (or barely touching when there is none)
+        let d0 = ((pull_off - mass() * g) / KN).max(1e-9);
+        let mut p = Particles::default();
+        p.push(Vec3::new(0.0, 0.0, 0.1 - R + d0), Vec3::zeros(), R, mass());
+        let params = WorldParams {
+            gravity: Vec3::new(0.0, 0.0, -g),
+            steps_per_collision: 50.0,
+            ..Default::default()
+        };
+        let mut w = World::new(p, vec![ceiling], law, params).unwrap();
+        for _ in 0..20_000 {
+            w.step().unwrap();
+        }
+        let gap = 0.1 - w.particles.pos[0].z - R;
+        assert_eq!(gap < 0.0, stays, "weight {ratio} x pull-off: gap {gap}");
+    }
+}
+
+fn pile(n: usize) -> (Particles, Vec<Wall>) {
+    // deterministic pseudo-random positions on a loose lattice
+    let mut s: u64 = 0x9E3779B97F4A7C15;
+    let mut rnd = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as Real / (1u64 << 53) as Real
+    };
+    let mut p = Particles::default();
+    let side = 13;
+    for k in 0..n {
+        let (x, y, z) = (k % side, (k / side) % side, k / (side * side));
+        let r = R * (0.6 + 0.4 * rnd());
+        let pos = Vec3::new(
+            0.011 + 0.022 * x as Real,
+            0.011 + 0.022 * y as Real,
+            0.011 + 0.0215 * z as Real,
+        );
+        let i = p.push_sphere(pos, r, RHO);
+        p.vel[i] = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.05;
+    }
+    (p, Wall::open_box(0.3, 0.3))
+}
+
+fn run_pile(threads: usize) -> Vec<Vec3> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let (p, walls) = pile(2000);
+        let law = ContactLaw::pkdgrav(&GrainParams {
+            k_n: KN,
+            eps_n: 0.5,
+            eps_t: 0.5,
+            mu_s: 0.8,
+            mu_r: 1.05,
+            mu_t: 1.3,
+            beta: 0.5,
+            cohesion_pa: 10.0,
+        });
+        let params = WorldParams {
+            gravity: Vec3::new(0.0, 0.0, -9.81),
+            ..Default::default()
+        };
+        let mut w = World::new(p, walls, law, params).unwrap();
+        let mut contacts = 0;
+        for _ in 0..1000 {
+            contacts = w.step().unwrap().contacts;
+        }
+        assert!(contacts > 200, "the pile is in contact ({contacts})");
+        let mut out = vec![Vec3::zeros(); w.particles.len()];
+        for (k, &id) in w.particles.id.iter().enumerate() {
+            out[id as usize] = w.particles.pos[k];
+        }
+        out
+    })
+}
+
+/// The same input gives bit-identical trajectories with 1 and 2 threads.
+#[test]
+fn one_and_two_threads_are_bit_identical() {
+    let a = run_pile(1);
+    let b = run_pile(2);
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        assert!(
+            x.iter()
+                .zip(y.iter())
+                .all(|(u, v)| u.to_bits() == v.to_bits()),
+            "particle {i}: {x:?} vs {y:?}"
+        );
+    }
+}
+
+/// Too large a step is caught with the particle and the likely cause named.
+#[test]
+fn overlap_error_names_particle_and_cause() {
+    let mut p = Particles::default();
+    p.push(Vec3::new(-R, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), R, mass());
+    p.push(
+        Vec3::new(R + 1e-4, 0.0, 0.0),
+        Vec3::new(-2.0, 0.0, 0.0),
+        R,
+        mass(),
+    );
+    let params = WorldParams {
+        dt: Some(2e-4),
+        ..Default::default()
+    };
+    let mut w = World::new(p, vec![], grains(0.5, 0.0), params).unwrap();
+    let mut err = None;
+    for _ in 0..100 {
+        if let Err(e) = w.step() {
+            err = Some(e.to_string());
+            break;
+        }
+    }
+    let e = err.expect("overlap detected");
+    assert!(
+        e.contains("particle") && e.contains("time step is likely too large"),
+        "{e}"
+    );
+}
