@@ -5,6 +5,7 @@
 //! `math` <- `laws`, `dem` <- `lander` <- `scenario` <- `rom` <- `session`;
 //! `telemetry` <- `record`, `plot`; `cli` uses everything.
 
+pub mod bench;
 pub mod cli;
 pub mod dem;
 pub mod lander;
@@ -12,6 +13,7 @@ pub mod laws;
 pub mod math;
 pub mod plot;
 pub mod record;
+pub mod regolith;
 pub mod rom;
 pub mod scenario;
 pub mod session;

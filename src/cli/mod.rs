@@ -4,6 +4,7 @@
 //! 130 interrupted by Ctrl-C (the bag is still finished and readable).
 
 mod bag;
+mod bench;
 mod check;
 mod plot;
 mod run;
@@ -27,7 +28,8 @@ twin run scenarios/tagsam_cohesive.toml --out out/cohesive.mcap --json\n  \
 twin plot out/bennu-nightingale.mcap --out fig.png\n  \
 twin validate laws --plot out/lab.png\n  \
 twin bag info out/bennu-nightingale.mcap\n  \
-twin check scenarios/*.toml"
+twin check scenarios/*.toml\n  \
+twin bench impact --bed ../shared/bench/bed_20k.data"
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -55,6 +57,9 @@ twin plot tests/fixtures/foreign_mcap_ros2.mcap --out foreign.png   # bags from 
     /// Inspect bags
     #[command(subcommand)]
     Bag(BagCommand),
+    /// Benchmarks that print figures (speed, memory, physics checks)
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Check scenario files without running them (exit 2 on the first bad one)
     #[command(after_help = "Example:\n  twin check scenarios/*.toml scenarios/lab/*.toml")]
     Check(CheckArgs),
@@ -130,6 +135,39 @@ pub struct BagInfoArgs {
     pub json: bool,
 }
 
+#[derive(Subcommand, Debug)]
+pub enum BenchCommand {
+    /// The impact bench of shared/bench/: a 0.15 m sphere at 0.1 m/s into a settled bed,
+    /// the same law, bed and steps as the LAMMPS and LIGGGHTS runs measured there
+    #[command(after_help = "Examples:\n  \
+twin bench impact --bed ../shared/bench/bed_20k.data                 # 10 000 steps, all cores\n  \
+twin bench impact --bed ../shared/bench/bed_100k.data --threads 2 --json\n  \
+twin bench impact --bed ../shared/bench/bed_20k.data --steps 1000 --threads 1 --vtk out/vtk")]
+    Impact(BenchImpactArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchImpactArgs {
+    /// Bed in LAMMPS data format (atom_style sphere: id type diameter density x y z)
+    #[arg(long)]
+    pub bed: PathBuf,
+    /// Side file with L, xc, yc, zc [default: BED.vars]
+    #[arg(long)]
+    pub vars: Option<PathBuf>,
+    /// Steps [default: 10000, or 5000 above 50 000 grains, as the peers ran]
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Threads [default: all cores]
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print one JSON object
+    #[arg(long)]
+    pub json: bool,
+    /// Write a .vtp snapshot of the grains at the end into this directory
+    #[arg(long, value_name = "DIR")]
+    pub vtk: Option<PathBuf>,
+}
+
 #[derive(clap::Args, Debug)]
 pub struct CheckArgs {
     #[arg(required = true)]
@@ -177,6 +215,7 @@ pub fn main() -> i32 {
         Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),
         Command::Bag(BagCommand::Info(a)) => bag::info(a),
         Command::Check(a) => check::check(a),
+        Command::Bench(BenchCommand::Impact(a)) => bench::impact(a),
     };
     match r {
         Ok(code) => code,

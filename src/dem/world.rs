@@ -107,6 +107,8 @@ struct Neighbours {
     start: Vec<u32>,
     j: Vec<u32>,
     hist: Vec<History>,
+    /// 1 while the pair is in contact (its force slot is valid), else 0
+    active: Vec<u8>,
     rev_start: Vec<u32>,
     rev_k: Vec<u32>,
     /// row ranges for parallel pair work, balanced by pair count
@@ -326,8 +328,9 @@ impl World {
         // ---- pairs, in balanced row chunks, each writing only its own slots
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
-            let (mut hist, mut pf, mut pti, mut ptj) = (
+            let (mut hist, mut act, mut pf, mut pti, mut ptj) = (
                 &mut nl.hist[..],
+                &mut nl.active[..],
                 &mut self.pf[..],
                 &mut self.pti[..],
                 &mut self.ptj[..],
@@ -336,11 +339,13 @@ impl World {
             for &(r0, r1) in &nl.chunks {
                 let len = nl.start[r1] as usize - done;
                 let (h, hr) = hist.split_at_mut(len);
+                let (q, qr) = act.split_at_mut(len);
                 let (a, ar) = pf.split_at_mut(len);
                 let (b, br) = pti.split_at_mut(len);
                 let (c, cr) = ptj.split_at_mut(len);
-                jobs.push((r0, r1, h, a, b, c));
+                jobs.push((r0, r1, h, q, a, b, c));
                 hist = hr;
+                act = qr;
                 pf = ar;
                 pti = br;
                 ptj = cr;
@@ -352,7 +357,7 @@ impl World {
         let lever = law.law.lever;
         let results: Vec<(usize, Real, u32, u32)> = jobs
             .into_par_iter()
-            .map(|(r0, r1, hist, pf, pti, ptj)| {
+            .map(|(r0, r1, hist, act, pf, pti, ptj)| {
                 let base = start[r0] as usize;
                 let mut contacts = 0usize;
                 let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
@@ -367,10 +372,11 @@ impl World {
                         let sum = ri + rj;
                         let r2 = rij.norm_squared();
                         if r2 >= sum * sum {
-                            hist[s] = History::default();
-                            pf[s] = Vec3::zeros();
-                            pti[s] = Vec3::zeros();
-                            ptj[s] = Vec3::zeros();
+                            if act[s] != 0 {
+                                // the contact opened: forget it
+                                act[s] = 0;
+                                hist[s] = History::default();
+                            }
                             continue;
                         }
                         let r = r2.sqrt();
@@ -392,6 +398,7 @@ impl World {
                         pf[s] = c.f;
                         pti[s] = c.t_i;
                         ptj[s] = c.t_j;
+                        act[s] = 1;
                         contacts += 1;
                     }
                 }
@@ -475,6 +482,7 @@ impl World {
         let g = self.params.gravity;
         let half = 0.5 * dt;
         let (pf, pti, ptj, wf, wti) = (&self.pf, &self.pti, &self.ptj, &self.wf, &self.wt_i);
+        let active = &nl.active;
         let (rev_start, rev_k, pw_start, pw_slot) =
             (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
         let pm = &mut self.particles;
@@ -495,13 +503,17 @@ impl World {
                     let mut f = g * m[k];
                     let mut t = Vec3::zeros();
                     for s in start[i] as usize..start[i + 1] as usize {
-                        f += pf[s];
-                        t += pti[s];
+                        if active[s] != 0 {
+                            f += pf[s];
+                            t += pti[s];
+                        }
                     }
                     for q in rev_start[i] as usize..rev_start[i + 1] as usize {
                         let s = rev_k[q] as usize;
-                        f -= pf[s];
-                        t += ptj[s];
+                        if active[s] != 0 {
+                            f -= pf[s];
+                            t += ptj[s];
+                        }
                     }
                     for q in pw_start[i] as usize..pw_start[i + 1] as usize {
                         let s = pw_slot[q] as usize;
@@ -639,12 +651,13 @@ impl World {
         // carry history: merge each row with the old one (both sorted by j)
         let old = std::mem::take(&mut self.nl);
         let mut hist = vec![History::default(); j.len()];
+        let mut active = vec![0u8; j.len()];
         if !old.start.is_empty() {
-            let (os, oj, oh) = (&old.start, &old.j, &old.hist);
+            let (os, oj, oh, oa) = (&old.start, &old.j, &old.hist, &old.active);
             // rows are independent: do them in parallel chunks of rows
             let starts = &start;
             let jn = &j;
-            let pieces: Vec<(usize, Vec<History>)> = (0..n.div_ceil(CHUNK))
+            let pieces: Vec<(usize, Vec<(History, u8)>)> = (0..n.div_ceil(CHUNK))
                 .into_par_iter()
                 .map(|c| {
                     let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
@@ -657,9 +670,9 @@ impl World {
                                 a += 1;
                             }
                             out.push(if a < a1 && oj[a] == jj {
-                                oh[a]
+                                (oh[a], oa[a])
                             } else {
-                                History::default()
+                                (History::default(), 0)
                             });
                         }
                     }
@@ -667,7 +680,10 @@ impl World {
                 })
                 .collect();
             for (at, h) in pieces {
-                hist[at..at + h.len()].copy_from_slice(&h);
+                for (k, (hh, aa)) in h.into_iter().enumerate() {
+                    hist[at + k] = hh;
+                    active[at + k] = aa;
+                }
             }
         }
         // transposed list: for each particle, the pairs where it is j
@@ -755,6 +771,7 @@ impl World {
             start,
             j,
             hist,
+            active,
             rev_start,
             rev_k,
             chunks,

@@ -11,6 +11,7 @@
 
 pub mod msgs;
 mod reader;
+pub mod vtk;
 mod writer;
 
 pub use reader::{read_bag, ArmPoint, BagData, BagError, TopicInfo};

@@ -1,0 +1,149 @@
+use super::{BenchImpactArgs, Failure, Outcome};
+use crate::bench::{accept_ranges, impact_world, peer_speeds, run_impact};
+use crate::math::Vec3;
+use crate::regolith::lammps::{read_data, read_vars};
+
+/// Peak resident memory of this process, MiB (Linux /proc; 0 elsewhere).
+pub fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .map(|l| l.to_string())
+        })
+        .and_then(|l| {
+            l.split_whitespace()
+                .nth(1)
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(0.0)
+}
+
+pub fn impact(a: BenchImpactArgs) -> Outcome {
+    let bed = read_data(&a.bed).map_err(Failure::input)?;
+    let vars_path = a.vars.clone().unwrap_or_else(|| {
+        let mut s = a.bed.as_os_str().to_owned();
+        s.push(".vars");
+        s.into()
+    });
+    let vars = read_vars(&vars_path).map_err(Failure::input)?;
+    let get = |k: &str| {
+        vars.get(k).copied().ok_or_else(|| {
+            Failure::input(anyhow::anyhow!("{}: missing `{k}=`", vars_path.display()))
+        })
+    };
+    let (l, c) = (get("L")?, Vec3::new(get("xc")?, get("yc")?, get("zc")?));
+    let n = bed.particles.len();
+    let steps = a.steps.unwrap_or(if n > 50_000 { 5_000 } else { 10_000 });
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(Failure::runtime)?;
+    let quiet = a.json;
+    if !quiet {
+        eprintln!(
+            "impact bench: {} grains from {}, {steps} steps, {threads} thread(s)",
+            n,
+            a.bed.display()
+        );
+    }
+    let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
+        let b = indicatif::ProgressBar::new(steps);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}",
+            )
+            .expect("template"),
+        );
+        b
+    });
+    let r = pool.install(|| -> Result<_, Failure> {
+        let mut w = impact_world(&bed, l, c).map_err(Failure::runtime)?;
+        let progress = |s: u64| {
+            if let Some(b) = &bar {
+                b.set_position(s);
+            }
+        };
+        let r = run_impact(&mut w, steps, threads, &progress).map_err(Failure::runtime)?;
+        if let Some(dir) = &a.vtk {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
+            let f = dir.join(format!("impact_{:06}.vtp", w.steps()));
+            crate::record::vtk::write_particles(&f, &w.particles, w.time())
+                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", f.display())))?;
+        }
+        Ok(r)
+    })?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let mut r = r;
+    r.peak_rss_mb = peak_rss_mb();
+    let acc = accept_ranges(n);
+    let inside = |v: f64, k: usize| acc.map(|a| v >= a[k].0 && v <= a[k].1);
+    if a.json {
+        let mut v = serde_json::to_value(&r).map_err(Failure::runtime)?;
+        if let Some(a) = acc {
+            v["physics_matches_peers"] = serde_json::Value::Bool(
+                inside(r.kinetic_energy_j, 0) == Some(true)
+                    && inside(r.mean_contacts_per_particle, 1) == Some(true)
+                    && inside(r.mean_impactor_force_n, 2) == Some(true),
+            );
+            v["accept_ranges"] = serde_json::json!({"kinetic_energy_j": a[0], "mean_contacts_per_particle": a[1], "mean_impactor_force_n": a[2]});
+        }
+        if let Some((lmp, lig)) = peer_speeds(n) {
+            v["ratio_to_lammps_2ranks"] = serde_json::json!(r.particle_steps_per_s / lmp);
+            v["ratio_to_liggghts_2ranks"] = serde_json::json!(r.particle_steps_per_s / lig);
+        }
+        println!("{v}");
+    } else {
+        let mark = |v: f64, k: usize| match (inside(v, k), acc) {
+            (Some(true), Some(a)) => format!("ok, accept {}-{}", a[k].0, a[k].1),
+            (Some(false), Some(a)) => format!("OUTSIDE accept {}-{}", a[k].0, a[k].1),
+            _ => "no reference".into(),
+        };
+        println!("particles               {}", r.particles);
+        println!(
+            "steps                   {} (dt {:e} s), {} neighbour rebuilds",
+            r.steps, r.dt_s, r.neighbour_rebuilds
+        );
+        println!("threads                 {}", r.threads);
+        println!("wall time               {:.2} s", r.wall_s);
+        println!("particle-steps/s        {:.3e}", r.particle_steps_per_s);
+        println!(
+            "kinetic energy (end)    {:.4} J  [{}]",
+            r.kinetic_energy_j,
+            mark(r.kinetic_energy_j, 0)
+        );
+        println!(
+            "contacts per particle   {:.3}  [{}]",
+            r.mean_contacts_per_particle,
+            mark(r.mean_contacts_per_particle, 1)
+        );
+        println!(
+            "impactor |F_z|          {:.2} N  [{}]",
+            r.mean_impactor_force_n,
+            mark(r.mean_impactor_force_n, 2)
+        );
+        println!("peak RSS                {:.0} MiB", r.peak_rss_mb);
+        println!(
+            "time split              integrate {:.2} s, neighbours {:.2} s, contacts+gather {:.2} s",
+            r.integrate_s, r.neighbours_s, r.contacts_s
+        );
+        if let Some((lmp, lig)) = peer_speeds(n) {
+            println!(
+                "vs peers (2 ranks)      {:.2}x LAMMPS ({lmp:.2e}), {:.2}x LIGGGHTS ({lig:.2e}) [shared/bench/README.md figures]",
+                r.particle_steps_per_s / lmp,
+                r.particle_steps_per_s / lig
+            );
+        }
+    }
+    Ok(0)
+}
