@@ -96,6 +96,11 @@ pub struct BenchResult {
     pub integrate_s: Real,
     pub neighbours_s: Real,
     pub contacts_s: Real,
+    pub pairs_s: Real,
+    pub walls_s: Real,
+    pub gather_s: Real,
+    /// neighbour pairs (j > i) per particle at the end
+    pub pairs_per_particle: Real,
 }
 
 /// Run `steps` steps of the bench; `progress(step)` is called every 100 steps.
@@ -137,6 +142,10 @@ pub fn run_impact(
         integrate_s: w.timings.integrate_s,
         neighbours_s: w.timings.neighbours_s,
         contacts_s: w.timings.contacts_s,
+        pairs_s: w.timings.pairs_s,
+        walls_s: w.timings.walls_s,
+        gather_s: w.timings.gather_s,
+        pairs_per_particle: w.pair_count() as Real / n as Real,
     })
 }
 

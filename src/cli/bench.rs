@@ -134,8 +134,12 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         );
         println!("peak RSS                {:.0} MiB", r.peak_rss_mb);
         println!(
-            "time split              integrate {:.2} s, neighbours {:.2} s, contacts+gather {:.2} s",
-            r.integrate_s, r.neighbours_s, r.contacts_s
+            "time split              integrate {:.2} s, neighbours {:.2} s, pair forces {:.2} s, walls {:.2} s, gather+kick {:.2} s",
+            r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
+        );
+        println!(
+            "neighbour pairs         {:.2} per particle (half list)",
+            r.pairs_per_particle
         );
         if let Some((lmp, lig)) = peer_speeds(n) {
             println!(

@@ -99,6 +99,10 @@ pub struct Timings {
     pub integrate_s: Real,
     pub neighbours_s: Real,
     pub contacts_s: Real,
+    /// parts of contacts_s: the pair loop, the walls, the gather with the second kick
+    pub pairs_s: Real,
+    pub walls_s: Real,
+    pub gather_s: Real,
     pub rebuilds: u64,
 }
 
@@ -137,9 +141,11 @@ pub struct World {
     step: u64,
     time: Real,
     nl: Neighbours,
-    pf: Vec<Vec3>,
-    pti: Vec<Vec3>,
-    ptj: Vec<Vec3>,
+    /// per pair slot: the force on i and the torque on j (read by j's gather)
+    pj: Vec<JSide>,
+    /// per particle: the sum over its own row (force, torque on i)
+    acc_f: Vec<Vec3>,
+    acc_t: Vec<Vec3>,
     wf: Vec<Vec3>,
     wt_i: Vec<Vec3>,
     wt_w: Vec<Vec3>,
@@ -215,9 +221,9 @@ impl World {
             step: 0,
             time: 0.0,
             nl: Neighbours::default(),
-            pf: vec![],
-            pti: vec![],
-            ptj: vec![],
+            pj: vec![],
+            acc_f: vec![],
+            acc_t: vec![],
             wf: vec![],
             wt_i: vec![],
             wt_w: vec![],
@@ -256,11 +262,7 @@ impl World {
 
     /// Grain-grain contacts with positive overlap now.
     pub fn contact_count(&self) -> usize {
-        self.pf
-            .iter()
-            .zip(&self.nl.hist)
-            .filter(|(f, _)| f.norm_squared() > 0.0)
-            .count()
+        self.nl.active.iter().filter(|a| **a != 0).count()
     }
 
     /// Advance one step.
@@ -328,28 +330,25 @@ impl World {
         // ---- pairs, in balanced row chunks, each writing only its own slots
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
-            let (mut hist, mut act, mut pf, mut pti, mut ptj) = (
-                &mut nl.hist[..],
-                &mut nl.active[..],
-                &mut self.pf[..],
-                &mut self.pti[..],
-                &mut self.ptj[..],
-            );
-            let mut done = 0usize;
+            let (mut hist, mut act, mut pj) =
+                (&mut nl.hist[..], &mut nl.active[..], &mut self.pj[..]);
+            let (mut af, mut at) = (&mut self.acc_f[..], &mut self.acc_t[..]);
+            let (mut done, mut rows_done) = (0usize, 0usize);
             for &(r0, r1) in &nl.chunks {
                 let len = nl.start[r1] as usize - done;
                 let (h, hr) = hist.split_at_mut(len);
                 let (q, qr) = act.split_at_mut(len);
-                let (a, ar) = pf.split_at_mut(len);
-                let (b, br) = pti.split_at_mut(len);
-                let (c, cr) = ptj.split_at_mut(len);
-                jobs.push((r0, r1, h, q, a, b, c));
+                let (x, xr) = pj.split_at_mut(len);
+                let (fa, far) = af.split_at_mut(r1 - rows_done);
+                let (ta, tar) = at.split_at_mut(r1 - rows_done);
+                jobs.push((r0, r1, h, q, x, fa, ta));
                 hist = hr;
                 act = qr;
-                pf = ar;
-                pti = br;
-                ptj = cr;
+                pj = xr;
+                af = far;
+                at = tar;
                 done += len;
+                rows_done = r1;
             }
         }
         let start = &nl.start;
@@ -357,13 +356,14 @@ impl World {
         let lever = law.law.lever;
         let results: Vec<(usize, Real, u32, u32)> = jobs
             .into_par_iter()
-            .map(|(r0, r1, hist, act, pf, pti, ptj)| {
+            .map(|(r0, r1, hist, act, pj, acc_f, acc_t)| {
                 let base = start[r0] as usize;
                 let mut contacts = 0usize;
                 let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
                 for i in r0..r1 {
                     let (xi, ri, mi) = (p.pos[i], p.radius[i], p.mass[i]);
                     let (vi, wvi) = (p.vel[i], p.omega[i]);
+                    let (mut fsum, mut tsum) = (Vec3::zeros(), Vec3::zeros());
                     for k in start[i] as usize..start[i + 1] as usize {
                         let j = jlist[k] as usize;
                         let s = k - base;
@@ -395,16 +395,19 @@ impl World {
                             w_j: p.omega[j],
                         };
                         let c = contact(&law, &g, &kin, &mut hist[s], dt);
-                        pf[s] = c.f;
-                        pti[s] = c.t_i;
-                        ptj[s] = c.t_j;
+                        fsum += c.f;
+                        tsum += c.t_i;
+                        pj[s] = JSide { f: c.f, t: c.t_j };
                         act[s] = 1;
                         contacts += 1;
                     }
+                    acc_f[i - r0] = fsum;
+                    acc_t[i - r0] = tsum;
                 }
                 (contacts, worst, wi, wj)
             })
             .collect();
+        let t_pairs = t0.elapsed().as_secs_f64();
         let contacts: usize = results.iter().map(|r| r.0).sum();
         let (mut worst, mut who) = (0.0, None);
         for r in &results {
@@ -478,10 +481,12 @@ impl World {
             l.torque += (self.wpoint[s] - c).cross(&(-f)) + self.wt_w[s];
             l.contacts += 1;
         }
+        let t_walls = t0.elapsed().as_secs_f64();
         // ---- gather into particles (+ second half kick)
         let g = self.params.gravity;
         let half = 0.5 * dt;
-        let (pf, pti, ptj, wf, wti) = (&self.pf, &self.pti, &self.ptj, &self.wf, &self.wt_i);
+        let (pj, acc_f, acc_t, wf, wti) =
+            (&self.pj, &self.acc_f, &self.acc_t, &self.wf, &self.wt_i);
         let active = &nl.active;
         let (rev_start, rev_k, pw_start, pw_slot) =
             (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
@@ -500,19 +505,14 @@ impl World {
                 let mut bad = None;
                 for k in 0..fo.len() {
                     let i = c * CHUNK + k;
-                    let mut f = g * m[k];
-                    let mut t = Vec3::zeros();
-                    for s in start[i] as usize..start[i + 1] as usize {
-                        if active[s] != 0 {
-                            f += pf[s];
-                            t += pti[s];
-                        }
-                    }
+                    let mut f = g * m[k] + acc_f[i];
+                    let mut t = acc_t[i];
                     for q in rev_start[i] as usize..rev_start[i + 1] as usize {
                         let s = rev_k[q] as usize;
                         if active[s] != 0 {
-                            f -= pf[s];
-                            t += ptj[s];
+                            let x = &pj[s];
+                            f -= x.f;
+                            t += x.t;
                         }
                     }
                     for q in pw_start[i] as usize..pw_start[i + 1] as usize {
@@ -526,13 +526,8 @@ impl World {
                         v[k] += f * (half * im[k]);
                         w[k] += t * (half * ii[k]);
                     }
-                    if bad.is_none()
-                        && !(f
-                            .iter()
-                            .chain(v[k].iter())
-                            .chain(w[k].iter())
-                            .all(|x| x.is_finite()))
-                    {
+                    // NaN and infinities survive a sum: one test covers all six
+                    if bad.is_none() && !(f.sum() + v[k].sum() + w[k].sum()).is_finite() {
                         bad = Some(i);
                     }
                 }
@@ -546,7 +541,11 @@ impl World {
                     (None, y) => y,
                 },
             );
-        self.timings.contacts_s += t0.elapsed().as_secs_f64();
+        let t_all = t0.elapsed().as_secs_f64();
+        self.timings.contacts_s += t_all;
+        self.timings.pairs_s += t_pairs;
+        self.timings.walls_s += t_walls - t_pairs;
+        self.timings.gather_s += t_all - t_walls;
         if let Some(i) = bad {
             let pos_ok = self.particles.pos[i].iter().all(|x| x.is_finite());
             return Err(DemError::NonFinite {
@@ -783,14 +782,21 @@ impl World {
             pw_start,
             pw_slot,
         };
-        self.pf.resize(npairs, Vec3::zeros());
-        self.pti.resize(npairs, Vec3::zeros());
-        self.ptj.resize(npairs, Vec3::zeros());
+        self.pj.resize(npairs, JSide::default());
+        self.acc_f.resize(n, Vec3::zeros());
+        self.acc_t.resize(n, Vec3::zeros());
         self.wf.resize(nslots, Vec3::zeros());
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
     }
+}
+
+/// What particle j reads from a pair slot: the force on i (j gets -f) and the torque on j.
+#[derive(Debug, Clone, Copy, Default)]
+struct JSide {
+    f: Vec3,
+    t: Vec3,
 }
 
 /// A uniform grid over the particles' bounding box.
