@@ -5,7 +5,7 @@
 //! (kinetic energy at the end; mean contacts per particle and mean impactor
 //! force over the second half of the steps). May use: `dem`, `regolith`.
 
-use crate::dem::law::{ContactLaw, Damping, Lever, Rolling, Sliding};
+use crate::dem::law::{ContactLaw, Damping, Lever, Rolling, Sliding, SlipReset};
 use crate::dem::{DemError, Shape, Wall, World, WorldParams};
 use crate::math::{Real, Vec3};
 use crate::regolith::lammps::Bed;
@@ -28,7 +28,8 @@ pub mod params {
 
 /// The peers' law: linear normal spring with mass-proportional damping,
 /// tangential history spring with Coulomb cap, rolling spring-slider with the
-/// reduced-radius lever and no rolling damping, no twisting.
+/// reduced-radius lever and no rolling damping, no twisting; on slip the
+/// spring and dashpot together carry the cap, as in LAMMPS.
 pub fn bench_law() -> ContactLaw {
     use params::*;
     ContactLaw {
@@ -49,6 +50,7 @@ pub fn bench_law() -> ContactLaw {
         twisting: None,
         cohesion: None,
         lever: Lever::ReducedRadius,
+        slip: SlipReset::SpringAndDashpot,
     }
 }
 
@@ -103,6 +105,16 @@ pub struct BenchResult {
     pub pairs_per_particle: Real,
 }
 
+/// One line of the peers' thermo output: step, kinetic energy (J),
+/// contacts per particle, impactor force z (N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thermo {
+    pub step: u64,
+    pub kinetic_energy_j: Real,
+    pub contacts_per_particle: Real,
+    pub impactor_force_z_n: Real,
+}
+
 /// Run `steps` steps of the bench; `progress(step)` is called every 100 steps.
 pub fn run_impact(
     w: &mut World,
@@ -110,6 +122,31 @@ pub fn run_impact(
     threads: usize,
     progress: &dyn Fn(u64),
 ) -> Result<BenchResult, DemError> {
+    run_impact_with(w, steps, threads, progress, None)
+}
+
+/// [`run_impact`] with a thermo callback every N steps (and at step 0).
+pub fn run_impact_with(
+    w: &mut World,
+    steps: u64,
+    threads: usize,
+    progress: &dyn Fn(u64),
+    thermo: Option<(u64, &dyn Fn(Thermo))>,
+) -> Result<BenchResult, DemError> {
+    let th = |w: &World, step: u64| {
+        if let Some((every, f)) = thermo {
+            if step % every.max(1) == 0 {
+                f(Thermo {
+                    step,
+                    kinetic_energy_j: w.particles.kinetic_energy(),
+                    contacts_per_particle: 2.0 * w.contact_count() as Real
+                        / w.particles.len() as Real,
+                    impactor_force_z_n: w.wall_loads[w.walls.len() - 1].force.z,
+                });
+            }
+        }
+    };
+    th(w, 0);
     let n = w.particles.len();
     let t0 = std::time::Instant::now();
     let (mut sum_c, mut sum_f, mut count) = (0.0, 0.0, 0u64);
@@ -124,6 +161,7 @@ pub fn run_impact(
         if s % 100 == 0 {
             progress(s);
         }
+        th(w, s);
     }
     let wall_s = t0.elapsed().as_secs_f64();
     let c = count.max(1) as Real;

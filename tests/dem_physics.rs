@@ -1,6 +1,6 @@
 //! The DEM engine against closed forms, and determinism across thread counts.
 
-use twin::dem::law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding};
+use twin::dem::law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, SlipReset};
 use twin::dem::{Particles, Shape, Wall, World, WorldParams};
 use twin::math::{Real, Vec3};
 
@@ -229,6 +229,7 @@ fn rolling_sphere_slows_at_the_rolling_cap() {
         twisting: None,
         cohesion: None,
         lever: Lever::ReducedRadius,
+        slip: SlipReset::Spring,
     };
     let mut p = Particles::default();
     p.push(

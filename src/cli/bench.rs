@@ -1,5 +1,5 @@
 use super::{BenchImpactArgs, Failure, Outcome};
-use crate::bench::{accept_ranges, impact_world, peer_speeds, run_impact};
+use crate::bench::{accept_ranges, impact_world, peer_speeds, run_impact_with, Thermo};
 use crate::math::Vec3;
 use crate::regolith::lammps::{read_data, read_vars};
 
@@ -71,7 +71,15 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
                 b.set_position(s);
             }
         };
-        let r = run_impact(&mut w, steps, threads, &progress).map_err(Failure::runtime)?;
+        let print = |t: Thermo| {
+            eprintln!(
+                "thermo {:>7} {:.6e} {:.4} {:.4}",
+                t.step, t.kinetic_energy_j, t.contacts_per_particle, t.impactor_force_z_n
+            )
+        };
+        let thermo = a.thermo.map(|n| (n, &print as &dyn Fn(Thermo)));
+        let r =
+            run_impact_with(&mut w, steps, threads, &progress, thermo).map_err(Failure::runtime)?;
         if let Some(dir) = &a.vtk {
             std::fs::create_dir_all(dir)
                 .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;

@@ -163,6 +163,10 @@ pub struct BenchImpactArgs {
     /// Print one JSON object
     #[arg(long)]
     pub json: bool,
+    /// Print step, kinetic energy, contacts per particle and impactor force every N steps
+    /// (the peers' thermo columns), to stderr
+    #[arg(long, value_name = "N")]
+    pub thermo: Option<u64>,
     /// Write a .vtp snapshot of the grains at the end into this directory
     #[arg(long, value_name = "DIR")]
     pub vtk: Option<PathBuf>,

@@ -69,6 +69,15 @@ pub enum Lever {
     ReducedRadius,
 }
 
+/// What a slider's stored displacement becomes when the force reaches its cap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SlipReset {
+    /// xi = -F_cap / k: the spring alone carries the cap (pkdgrav, Spheral; physics.md 3.1).
+    Spring,
+    /// xi = -(F_cap + C v) / k: spring and dashpot together carry it (LAMMPS `linear_history`, `rolling sds`).
+    SpringAndDashpot,
+}
+
 /// A contact law: the normal axis always, the others optional.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactLaw {
@@ -81,6 +90,7 @@ pub struct ContactLaw {
     /// cohesive pull per area of contact (sigma_coh beta^2; the pull is this times l_ij^2), Pa
     pub cohesion: Option<Real>,
     pub lever: Lever,
+    pub slip: SlipReset,
 }
 
 /// Grain-level parameters of the pkdgrav model (SI).
@@ -135,6 +145,7 @@ impl ContactLaw {
             }),
             cohesion: (g.cohesion_pa > 0.0 && g.beta > 0.0).then_some(g.cohesion_pa * b2),
             lever: Lever::Pkdgrav,
+            slip: SlipReset::Spring,
         }
     }
 
@@ -349,12 +360,15 @@ fn reproject(x: Vec3, n: Vec3) -> Vec3 {
 /// One spring-dashpot-slider: F = -k xi - C v, capped at `cap`; on slip the
 /// displacement is reset so the spring alone carries the cap.
 #[inline(always)]
-fn slider(x: &mut Vec3, v: Vec3, k: Real, c: Real, cap: Real) -> Vec3 {
+fn slider(x: &mut Vec3, v: Vec3, k: Real, c: Real, cap: Real, reset: SlipReset) -> Vec3 {
     let mut f = -(*x * k) - v * c;
     let f2 = f.norm_squared();
     if f2 > cap * cap {
         f *= cap / f2.sqrt();
-        *x = -f / k;
+        *x = match reset {
+            SlipReset::Spring => -f / k,
+            SlipReset::SpringAndDashpot => -(f + v * c) / k,
+        };
     }
     f
 }
@@ -385,7 +399,7 @@ pub fn contact(
     }
     if let Some(s) = law.sliding {
         h.slide = reproject(h.slide, n) + v_s * dt;
-        let ft = slider(&mut h.slide, v_s, s.k_s, c_s, s.mu_s * cap_n);
+        let ft = slider(&mut h.slide, v_s, s.k_s, c_s, s.mu_s * cap_n, law.slip);
         f += ft;
         let nxf = n.cross(&ft);
         t_i -= nxf * g.l_i;
@@ -394,7 +408,14 @@ pub fn contact(
     if let Some(r) = law.rolling {
         let v_r = k.w_i.cross(&n) * g.roll_i - k.w_j.cross(&n) * g.roll_j;
         h.roll = reproject(h.roll, n) + v_r * dt;
-        let fr = slider(&mut h.roll, v_r, r.k_r, r.damping_scale * c_n, r.mu * cap_n);
+        let fr = slider(
+            &mut h.roll,
+            v_r,
+            r.k_r,
+            r.damping_scale * c_n,
+            r.mu * cap_n,
+            law.slip,
+        );
         let m = n.cross(&fr) * g.roll_arm;
         t_i += m;
         t_j -= m;
@@ -455,6 +476,7 @@ mod tests {
             twisting: None,
             cohesion: None,
             lever: Lever::Pkdgrav,
+            slip: SlipReset::Spring,
         };
         let g = Geometry::wall(Lever::Pkdgrav, Vec3::z(), 0.001, 0.01, 0.001);
         let k = Kinematics {

@@ -13,7 +13,7 @@ pub mod spring;
 pub mod walls;
 pub mod world;
 
-pub use law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, Twisting};
+pub use law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, SlipReset, Twisting};
 pub use particles::Particles;
 pub use walls::{Shape, Wall};
 pub use world::{DemError, StepReport, WallLoad, World, WorldParams};
