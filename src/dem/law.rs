@@ -271,21 +271,32 @@ pub struct Geometry {
 }
 
 impl Geometry {
-    /// A grain pair; `r` the centre distance, `n` the unit normal.
+    /// A grain pair; `r` the centre distance and `inv_r` its inverse, `n` the unit normal.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn pair(lever: Lever, n: Vec3, r: Real, ri: Real, rj: Real, mi: Real, mj: Real) -> Self {
+    pub fn pair(
+        lever: Lever,
+        n: Vec3,
+        r: Real,
+        inv_r: Real,
+        ri: Real,
+        rj: Real,
+        mi: Real,
+        mj: Real,
+    ) -> Self {
         let d = ri + rj - r;
-        let l_i = (ri * ri - rj * rj + r * r) / (2.0 * r);
+        let l_i = (ri * ri - rj * rj + r * r) * (0.5 * inv_r);
         let l_j = r - l_i;
-        let msum = mi + mj;
+        let inv_msum = 1.0 / (mi + mj);
         let (roll_i, roll_j, roll_arm) = match lever {
-            Lever::Pkdgrav => (l_i, l_j, 2.0 * l_i * l_j / (l_i + l_j)),
+            // l_i + l_j = r
+            Lever::Pkdgrav => (l_i, l_j, 2.0 * l_i * l_j * inv_r),
             Lever::ReducedRadius => {
                 let rs = ri * rj / (ri + rj);
                 (rs, rs, rs)
             }
         };
+        let m_eff = mi * mj * inv_msum;
         Geometry {
             n,
             d,
@@ -294,8 +305,8 @@ impl Geometry {
             roll_i,
             roll_j,
             roll_arm,
-            m_ij: 2.0 * mi * mj / msum,
-            m_eff: mi * mj / msum,
+            m_ij: 2.0 * m_eff,
+            m_eff,
         }
     }
 

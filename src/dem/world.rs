@@ -141,6 +141,8 @@ pub struct World {
     step: u64,
     time: Real,
     nl: Neighbours,
+    /// positions and radii packed together for the neighbour distance test
+    xr: Vec<Xr>,
     /// per pair slot: the force on i and the torque on j (read by j's gather)
     pj: Vec<JSide>,
     /// per particle: the sum over its own row (force, torque on i)
@@ -207,7 +209,16 @@ impl World {
         // sort by cell for locality
         let grid = Grid::new(&particles.pos, 2.0 * r_max + skin);
         let mut order: Vec<usize> = (0..n).collect();
-        let keys: Vec<usize> = particles.pos.iter().map(|p| grid.cell_of(*p)).collect();
+        // Z-order (Morton) of the cells: chunks of consecutive grains are compact
+        // blobs, so most pairs fall inside one chunk
+        let keys: Vec<u64> = particles
+            .pos
+            .iter()
+            .map(|p| {
+                let (x, y, z) = grid.coords(*p);
+                morton3(x as u64, y as u64, z as u64)
+            })
+            .collect();
         order.sort_by_key(|&i| keys[i]);
         particles.permute(&order);
         let mut w = World {
@@ -221,6 +232,7 @@ impl World {
             step: 0,
             time: 0.0,
             nl: Neighbours::default(),
+            xr: vec![],
             pj: vec![],
             acc_f: vec![],
             acc_t: vec![],
@@ -230,6 +242,16 @@ impl World {
             wpoint: vec![],
             timings: Timings::default(),
         };
+        w.xr = w
+            .particles
+            .pos
+            .iter()
+            .zip(&w.particles.radius)
+            .map(|(p, r)| Xr {
+                x: [p.x, p.y, p.z],
+                r: *r,
+            })
+            .collect();
         w.rebuild();
         w.compute_forces(false)?;
         Ok(w)
@@ -281,13 +303,15 @@ impl World {
             .zip(p.inv_mass.par_chunks(CHUNK))
             .zip(p.inv_inertia.par_chunks(CHUNK))
             .zip(self.nl.x_ref.par_chunks(CHUNK))
-            .map(|(((((((x, v), w), f), t), im), ii), xr)| {
+            .zip(self.xr.par_chunks_mut(CHUNK))
+            .map(|((((((((x, v), w), f), t), im), ii), xref), packed)| {
                 let mut m: Real = 0.0;
                 for k in 0..x.len() {
                     v[k] += f[k] * (half * im[k]);
                     w[k] += t[k] * (half * ii[k]);
                     x[k] += v[k] * dt;
-                    m = m.max((x[k] - xr[k]).norm_squared());
+                    packed[k].x = [x[k].x, x[k].y, x[k].z];
+                    m = m.max((x[k] - xref[k]).norm_squared());
                 }
                 m
             })
@@ -353,6 +377,7 @@ impl World {
         }
         let start = &nl.start;
         let jlist = &nl.j;
+        let xr = &self.xr;
         let lever = law.law.lever;
         let results: Vec<(usize, Real, u32, u32)> = jobs
             .into_par_iter()
@@ -360,15 +385,18 @@ impl World {
                 let base = start[r0] as usize;
                 let mut contacts = 0usize;
                 let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
+                acc_f.fill(Vec3::zeros());
+                acc_t.fill(Vec3::zeros());
                 for i in r0..r1 {
                     let (xi, ri, mi) = (p.pos[i], p.radius[i], p.mass[i]);
                     let (vi, wvi) = (p.vel[i], p.omega[i]);
-                    let (mut fsum, mut tsum) = (Vec3::zeros(), Vec3::zeros());
+                    let (mut fsum, mut tsum) = (acc_f[i - r0], acc_t[i - r0]);
                     for k in start[i] as usize..start[i + 1] as usize {
                         let j = jlist[k] as usize;
                         let s = k - base;
-                        let rij = xi - p.pos[j];
-                        let rj = p.radius[j];
+                        let q = &xr[j];
+                        let rij = Vec3::new(xi.x - q.x[0], xi.y - q.x[1], xi.z - q.x[2]);
+                        let rj = q.r;
                         let sum = ri + rj;
                         let r2 = rij.norm_squared();
                         if r2 >= sum * sum {
@@ -380,8 +408,9 @@ impl World {
                             continue;
                         }
                         let r = r2.sqrt();
-                        let n = rij / r;
-                        let g = Geometry::pair(lever, n, r, ri, rj, mi, p.mass[j]);
+                        let inv_r = 1.0 / r;
+                        let n = rij * inv_r;
+                        let g = Geometry::pair(lever, n, r, inv_r, ri, rj, mi, p.mass[j]);
                         let frac = g.d / ri.min(rj);
                         if frac > worst {
                             worst = frac;
@@ -397,7 +426,13 @@ impl World {
                         let c = contact(&law, &g, &kin, &mut hist[s], dt);
                         fsum += c.f;
                         tsum += c.t_i;
-                        pj[s] = JSide { f: c.f, t: c.t_j };
+                        if j < r1 {
+                            // j is this chunk's own: sum it here
+                            acc_f[j - r0] -= c.f;
+                            acc_t[j - r0] += c.t_j;
+                        } else {
+                            pj[s] = JSide { f: c.f, t: c.t_j };
+                        }
                         act[s] = 1;
                         contacts += 1;
                     }
@@ -418,7 +453,7 @@ impl World {
         }
         // ---- walls: every candidate slot in parallel
         let walls = &self.walls;
-        let wres: Vec<(Real, u32)> = nl
+        let (wworst, wslot) = nl
             .slot_particle
             .par_iter()
             .zip(nl.slot_wall.par_iter())
@@ -427,8 +462,9 @@ impl World {
             .zip(self.wt_i.par_iter_mut())
             .zip(self.wt_w.par_iter_mut())
             .zip(self.wpoint.par_iter_mut())
-            .with_min_len(256)
-            .map(|((((((&i, &w), h), f), ti), tw), pt)| {
+            .enumerate()
+            .with_min_len(512)
+            .map(|(slot, ((((((&i, &w), h), f), ti), tw), pt))| {
                 let i = i as usize;
                 let wall = &walls[w as usize];
                 let ri = p.radius[i];
@@ -446,24 +482,31 @@ impl World {
                         *ti = c.t_i;
                         *tw = c.t_j;
                         *pt = hit.point;
-                        (hit.d / ri, i as u32)
+                        (hit.d / ri, slot)
                     }
                     _ => {
                         *h = History::default();
                         *f = Vec3::zeros();
                         *ti = Vec3::zeros();
                         *tw = Vec3::zeros();
-                        (0.0, i as u32)
+                        (0.0, slot)
                     }
                 }
             })
-            .collect();
+            .reduce(
+                || (0.0, usize::MAX),
+                |a, b| {
+                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            );
         let mut worst_wall = None;
-        for (s, &(frac, i)) in wres.iter().enumerate() {
-            if frac > worst {
-                worst = frac;
-                worst_wall = Some((i, nl.slot_wall[s]));
-            }
+        if wworst > worst {
+            worst = wworst;
+            worst_wall = Some((nl.slot_particle[wslot], nl.slot_wall[wslot]));
         }
         // wall loads, in slot order
         for l in self.wall_loads.iter_mut() {
@@ -685,24 +728,8 @@ impl World {
                 }
             }
         }
-        // transposed list: for each particle, the pairs where it is j
-        let mut rev_start = vec![0u32; n + 1];
-        for &jj in &j {
-            rev_start[jj as usize + 1] += 1;
-        }
-        for i in 0..n {
-            rev_start[i + 1] += rev_start[i];
-        }
-        let mut fill = rev_start.clone();
-        let mut rev_k = vec![0u32; j.len()];
-        for i in 0..n {
-            for k in start[i] as usize..start[i + 1] as usize {
-                let jj = j[k] as usize;
-                rev_k[fill[jj] as usize] = k as u32;
-                fill[jj] += 1;
-            }
-        }
-        // balanced chunks of rows (~4096 pairs or 1024 rows each)
+        // balanced chunks of rows (~4096 pairs or 1024 rows each); fixed by
+        // the list alone, never by the thread count
         let mut chunks = vec![];
         let mut r0 = 0;
         for i in 0..n {
@@ -713,6 +740,36 @@ impl World {
         }
         if r0 < n {
             chunks.push((r0, n));
+        }
+        // transposed list of the pairs whose j lies in a later chunk than i
+        // (pairs inside a chunk are summed by the chunk itself)
+        let mut chunk_end = vec![0u32; n];
+        for &(a, b) in &chunks {
+            for e in &mut chunk_end[a..b] {
+                *e = b as u32;
+            }
+        }
+        let mut rev_start = vec![0u32; n + 1];
+        for i in 0..n {
+            for &jj in &j[start[i] as usize..start[i + 1] as usize] {
+                if jj >= chunk_end[i] {
+                    rev_start[jj as usize + 1] += 1;
+                }
+            }
+        }
+        for i in 0..n {
+            rev_start[i + 1] += rev_start[i];
+        }
+        let mut fill = rev_start.clone();
+        let mut rev_k = vec![0u32; rev_start[n] as usize];
+        for i in 0..n {
+            for k in start[i] as usize..start[i + 1] as usize {
+                let jj = j[k] as usize;
+                if jj as u32 >= chunk_end[i] {
+                    rev_k[fill[jj] as usize] = k as u32;
+                    fill[jj] += 1;
+                }
+            }
         }
         // wall candidates
         let reach = skin;
@@ -792,6 +849,28 @@ impl World {
     }
 }
 
+/// Interleave the low 21 bits of x, y, z.
+fn morton3(x: u64, y: u64, z: u64) -> u64 {
+    fn spread(mut v: u64) -> u64 {
+        v &= 0x1f_ffff;
+        v = (v | v << 32) & 0x1f00000000ffff;
+        v = (v | v << 16) & 0x1f0000ff0000ff;
+        v = (v | v << 8) & 0x100f00f00f00f00f;
+        v = (v | v << 4) & 0x10c30c30c30c30c3;
+        v = (v | v << 2) & 0x1249249249249249;
+        v
+    }
+    spread(x) | spread(y) << 1 | spread(z) << 2
+}
+
+/// A position and radius in one 32-byte record.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(32))]
+struct Xr {
+    x: [Real; 3],
+    r: Real,
+}
+
 /// What particle j reads from a pair slot: the force on i (j gets -f) and the torque on j.
 #[derive(Debug, Clone, Copy, Default)]
 struct JSide {
@@ -849,5 +928,19 @@ impl Grid {
     fn cell_of(&self, p: Vec3) -> usize {
         let (x, y, z) = self.coords(p);
         self.index(x, y, z)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::morton3;
+
+    #[test]
+    fn morton_interleaves_bits() {
+        assert_eq!(morton3(1, 0, 0), 1);
+        assert_eq!(morton3(0, 1, 0), 2);
+        assert_eq!(morton3(0, 0, 1), 4);
+        assert_eq!(morton3(3, 3, 3), 0b111111);
+        assert_eq!(morton3(0x1f_ffff, 0, 0), 0x1249249249249249);
     }
 }
