@@ -125,24 +125,28 @@ pub fn run_impact(
     run_impact_with(w, steps, threads, progress, None)
 }
 
-/// [`run_impact`] with a thermo callback every N steps (and at step 0).
+/// The peers' thermo line for the world's current state.
+pub fn thermo(w: &World, step: u64) -> Thermo {
+    Thermo {
+        step,
+        kinetic_energy_j: w.particles.kinetic_energy(),
+        contacts_per_particle: 2.0 * w.contact_count() as Real / w.particles.len() as Real,
+        impactor_force_z_n: w.wall_loads[w.walls.len() - 1].force.z,
+    }
+}
+
+/// [`run_impact`] calling `observe(world, step)` at step 0 and every `every` steps.
 pub fn run_impact_with(
     w: &mut World,
     steps: u64,
     threads: usize,
     progress: &dyn Fn(u64),
-    thermo: Option<(u64, &dyn Fn(Thermo))>,
+    observe: Option<(u64, &dyn Fn(&World, u64))>,
 ) -> Result<BenchResult, DemError> {
     let th = |w: &World, step: u64| {
-        if let Some((every, f)) = thermo {
+        if let Some((every, f)) = observe {
             if step % every.max(1) == 0 {
-                f(Thermo {
-                    step,
-                    kinetic_energy_j: w.particles.kinetic_energy(),
-                    contacts_per_particle: 2.0 * w.contact_count() as Real
-                        / w.particles.len() as Real,
-                    impactor_force_z_n: w.wall_loads[w.walls.len() - 1].force.z,
-                });
+                f(w, step);
             }
         }
     };

@@ -1,5 +1,6 @@
 use super::{BenchImpactArgs, Failure, Outcome};
-use crate::bench::{accept_ranges, impact_world, peer_speeds, run_impact_with, Thermo};
+use crate::bench::{accept_ranges, impact_world, peer_speeds, run_impact_with, thermo};
+use crate::dem::World;
 use crate::math::Vec3;
 use crate::regolith::lammps::{read_data, read_vars};
 
@@ -71,18 +72,43 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
                 b.set_position(s);
             }
         };
-        let print = |t: Thermo| {
-            eprintln!(
-                "thermo {:>7} {:.6e} {:.4} {:.4}",
-                t.step, t.kinetic_energy_j, t.contacts_per_particle, t.impactor_force_z_n
-            )
-        };
-        let thermo = a.thermo.map(|n| (n, &print as &dyn Fn(Thermo)));
-        let r =
-            run_impact_with(&mut w, steps, threads, &progress, thermo).map_err(Failure::runtime)?;
         if let Some(dir) = &a.vtk {
             std::fs::create_dir_all(dir)
                 .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
+        }
+        let vtk_failed = std::sync::Mutex::new(None);
+        let observe = |w: &World, step: u64| {
+            if a.thermo.is_some_and(|n| step % n.max(1) == 0) {
+                let t = thermo(w, step);
+                eprintln!(
+                    "thermo {:>7} {:.6e} {:.4} {:.4}",
+                    t.step, t.kinetic_energy_j, t.contacts_per_particle, t.impactor_force_z_n
+                );
+            }
+            if let (Some(dir), Some(n)) = (&a.vtk, a.vtk_every) {
+                if step % n.max(1) == 0 {
+                    let f = dir.join(format!("impact_{step:06}.vtp"));
+                    if let Err(e) = crate::record::vtk::write_particles(&f, &w.particles, w.time())
+                    {
+                        vtk_failed
+                            .lock()
+                            .unwrap()
+                            .get_or_insert(format!("{}: {e}", f.display()));
+                    }
+                }
+            }
+        };
+        let every = [a.thermo, a.vtk_every]
+            .into_iter()
+            .flatten()
+            .fold(0u64, |g, n| gcd(g, n.max(1)));
+        let obs = (every > 0).then_some((every, &observe as &dyn Fn(&World, u64)));
+        let r =
+            run_impact_with(&mut w, steps, threads, &progress, obs).map_err(Failure::runtime)?;
+        if let Some(e) = vtk_failed.lock().unwrap().take() {
+            return Err(Failure::runtime(anyhow::anyhow!(e)));
+        }
+        if let Some(dir) = &a.vtk {
             let f = dir.join(format!("impact_{:06}.vtp", w.steps()));
             crate::record::vtk::write_particles(&f, &w.particles, w.time())
                 .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", f.display())))?;
@@ -158,4 +184,12 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         }
     }
     Ok(0)
+}
+
+fn gcd(a: u64, b: u64) -> u64 {
+    if b == 0 {
+        a
+    } else {
+        gcd(b, a % b)
+    }
 }

@@ -167,9 +167,13 @@ pub struct BenchImpactArgs {
     /// (the peers' thermo columns), to stderr
     #[arg(long, value_name = "N")]
     pub thermo: Option<u64>,
-    /// Write a .vtp snapshot of the grains at the end into this directory
+    /// Write .vtp snapshots of the grains (ParaView) into this directory: at the end,
+    /// and every --vtk-every steps
     #[arg(long, value_name = "DIR")]
     pub vtk: Option<PathBuf>,
+    /// Snapshot interval in steps (with --vtk)
+    #[arg(long, value_name = "N", requires = "vtk")]
+    pub vtk_every: Option<u64>,
 }
 
 #[derive(clap::Args, Debug)]
