@@ -32,7 +32,7 @@ fn main() {
             .build()
             .unwrap();
         let r = pool.install(|| {
-            let mut w = impact_world(&bed, vars["L"], c).expect("world");
+            let mut w = impact_world(bed.clone(), vars["L"], c).expect("world");
             run_impact(&mut w, steps, threads, &|_| {}).expect("run")
         });
         println!(

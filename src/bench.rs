@@ -54,9 +54,9 @@ pub fn bench_law() -> ContactLaw {
     }
 }
 
-/// Build the bench world from a bed: box walls of side `l`, the impactor at `c`.
-/// Wall 5 is the impactor.
-pub fn impact_world(bed: &Bed, l: Real, c: Vec3) -> Result<World, DemError> {
+/// Build the bench world from a bed (consumed: the grains move into the world):
+/// box walls of side `l`, the impactor at `c`. Wall 5 is the impactor.
+pub fn impact_world(bed: Bed, l: Real, c: Vec3) -> Result<World, DemError> {
     let mut walls = Wall::open_box(l, l);
     walls.push(Wall::moving(
         Shape::Sphere {
@@ -73,7 +73,7 @@ pub fn impact_world(bed: &Bed, l: Real, c: Vec3) -> Result<World, DemError> {
         max_overlap_fraction: 0.5,
         ..Default::default()
     };
-    World::new(bed.particles.clone(), walls, bench_law(), p)
+    World::new(bed.particles, walls, bench_law(), p)
 }
 
 /// The figures of a bench run.

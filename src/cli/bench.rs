@@ -65,10 +65,13 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         );
         b
     });
-    let r = pool.install(|| -> Result<_, Failure> {
-        let mut w = impact_world(&bed, l, c).map_err(Failure::runtime)?;
+    let bar_ref = &bar;
+    let a_ref = &a;
+    let r = pool.install(move || -> Result<_, Failure> {
+        let (bar, a) = (bar_ref, a_ref);
+        let mut w = impact_world(bed, l, c).map_err(Failure::runtime)?;
         let progress = |s: u64| {
-            if let Some(b) = &bar {
+            if let Some(b) = bar {
                 b.set_position(s);
             }
         };

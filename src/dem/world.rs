@@ -696,37 +696,35 @@ impl World {
         let mut active = vec![0u8; j.len()];
         if !old.start.is_empty() {
             let (os, oj, oh, oa) = (&old.start, &old.j, &old.hist, &old.active);
-            // rows are independent: do them in parallel chunks of rows
-            let starts = &start;
-            let jn = &j;
-            let pieces: Vec<(usize, Vec<(History, u8)>)> = (0..n.div_ceil(CHUNK))
-                .into_par_iter()
-                .map(|c| {
-                    let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                    let mut out = Vec::with_capacity((starts[i1] - starts[i0]) as usize);
-                    for i in i0..i1 {
-                        let (mut a, a1) = (os[i] as usize, os[i + 1] as usize);
-                        for k in starts[i] as usize..starts[i + 1] as usize {
-                            let jj = jn[k];
-                            while a < a1 && oj[a] < jj {
-                                a += 1;
-                            }
-                            out.push(if a < a1 && oj[a] == jj {
-                                (oh[a], oa[a])
-                            } else {
-                                (History::default(), 0)
-                            });
+            // rows are independent: merge them in parallel blocks, writing in place
+            let mut blocks = Vec::with_capacity(n.div_ceil(CHUNK));
+            let (mut hr, mut ar) = (&mut hist[..], &mut active[..]);
+            for c in 0..n.div_ceil(CHUNK) {
+                let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                let len = (start[i1] - start[i0]) as usize;
+                let (h, hrest) = hr.split_at_mut(len);
+                let (q, arest) = ar.split_at_mut(len);
+                blocks.push((i0, i1, h, q));
+                hr = hrest;
+                ar = arest;
+            }
+            let (starts, jn) = (&start, &j);
+            blocks.into_par_iter().for_each(|(i0, i1, h, q)| {
+                let base = starts[i0] as usize;
+                for i in i0..i1 {
+                    let (mut a, a1) = (os[i] as usize, os[i + 1] as usize);
+                    for k in starts[i] as usize..starts[i + 1] as usize {
+                        let jj = jn[k];
+                        while a < a1 && oj[a] < jj {
+                            a += 1;
+                        }
+                        if a < a1 && oj[a] == jj {
+                            h[k - base] = oh[a];
+                            q[k - base] = oa[a];
                         }
                     }
-                    (starts[i0] as usize, out)
-                })
-                .collect();
-            for (at, h) in pieces {
-                for (k, (hh, aa)) in h.into_iter().enumerate() {
-                    hist[at + k] = hh;
-                    active[at + k] = aa;
                 }
-            }
+            });
         }
         // balanced chunks of rows (~4096 pairs or 1024 rows each); fixed by
         // the list alone, never by the thread count
