@@ -57,6 +57,11 @@ pub fn bench_law() -> ContactLaw {
 /// Build the bench world from a bed (consumed: the grains move into the world):
 /// box walls of side `l`, the impactor at `c`. Wall 5 is the impactor.
 pub fn impact_world(bed: Bed, l: Real, c: Vec3) -> Result<World, DemError> {
+    impact_world_with_skin(bed, l, c, params::SKIN)
+}
+
+/// [`impact_world`] with another Verlet skin (a speed setting: the physics is the same).
+pub fn impact_world_with_skin(bed: Bed, l: Real, c: Vec3, skin: Real) -> Result<World, DemError> {
     let mut walls = Wall::open_box(l, l);
     walls.push(Wall::moving(
         Shape::Sphere {
@@ -69,7 +74,7 @@ pub fn impact_world(bed: Bed, l: Real, c: Vec3) -> Result<World, DemError> {
     let p = WorldParams {
         gravity: Vec3::new(0.0, 0.0, -params::GRAVITY),
         dt: Some(params::DT),
-        skin: Some(params::SKIN),
+        skin: Some(skin),
         max_overlap_fraction: 0.5,
         ..Default::default()
     };

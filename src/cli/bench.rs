@@ -1,5 +1,5 @@
 use super::{BenchImpactArgs, Failure, Outcome};
-use crate::bench::{accept_ranges, impact_world, peer_speeds, run_impact_with, thermo};
+use crate::bench::{accept_ranges, impact_world_with_skin, peer_speeds, run_impact_with, thermo};
 use crate::dem::World;
 use crate::math::Vec3;
 use crate::regolith::lammps::{read_data, read_vars};
@@ -69,7 +69,7 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
     let a_ref = &a;
     let r = pool.install(move || -> Result<_, Failure> {
         let (bar, a) = (bar_ref, a_ref);
-        let mut w = impact_world(bed, l, c).map_err(Failure::runtime)?;
+        let mut w = impact_world_with_skin(bed, l, c, a.skin).map_err(Failure::runtime)?;
         let progress = |s: u64| {
             if let Some(b) = bar {
                 b.set_position(s);

@@ -163,6 +163,9 @@ pub struct BenchImpactArgs {
     /// Print one JSON object
     #[arg(long)]
     pub json: bool,
+    /// Verlet skin, m (a speed setting; the peers use 0.003)
+    #[arg(long, default_value_t = 0.003)]
+    pub skin: f64,
     /// Print step, kinetic energy, contacts per particle and impactor force every N steps
     /// (the peers' thermo columns), to stderr
     #[arg(long, value_name = "N")]
