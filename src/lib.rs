@@ -12,8 +12,10 @@ pub mod laws;
 pub mod math;
 pub mod plot;
 pub mod record;
+pub mod rng;
 pub mod rom;
 pub mod scenario;
+pub mod sensors;
 pub mod session;
 pub mod telemetry;
 

@@ -6,6 +6,7 @@
 
 use crate::lander::{LanderError, LanderModel, OSIRIS_REX_URDF};
 use crate::math::Real;
+pub use crate::sensors::Sensors;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -51,6 +52,37 @@ struct RawScenario {
     regolith: RawRegolith,
     #[serde(default)]
     output: RawOutput,
+    sensors: Option<RawSensors>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensors {
+    #[serde(default)]
+    topics: Topics,
+    #[serde(default)]
+    velocity_noise_mps: Real,
+    #[serde(default)]
+    position_noise_m: Real,
+    #[serde(default)]
+    accel_noise_mps2: Real,
+    #[serde(default)]
+    accel_bias_mps2: Real,
+    #[serde(default)]
+    compression_noise_m: Real,
+    #[serde(default)]
+    force_noise_n: Real,
+}
+
+/// Which topics a bag carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+enum Topics {
+    /// every topic the twin writes
+    #[default]
+    All,
+    /// what a spacecraft measures: odometry, IMU, arm state
+    Flight,
 }
 
 #[derive(Debug, Deserialize)]
@@ -217,6 +249,8 @@ pub struct Scenario {
     pub approach: Approach,
     pub regolith: Regolith,
     pub output_rate_hz: Real,
+    /// sensor noise for the bag (None: exact values of the model)
+    pub sensors: Option<Sensors>,
     /// the file it came from
     pub source: String,
 }
@@ -483,6 +517,21 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
         }
         None => default_dt,
     };
+    let sensors = match &raw.sensors {
+        None => None,
+        Some(r) => Some(Sensors {
+            flight_like: r.topics == Topics::Flight,
+            velocity_noise_mps: non_negative("sensors.velocity_noise_mps", r.velocity_noise_mps)?,
+            position_noise_m: non_negative("sensors.position_noise_m", r.position_noise_m)?,
+            accel_noise_mps2: non_negative("sensors.accel_noise_mps2", r.accel_noise_mps2)?,
+            accel_bias_mps2: finite("sensors.accel_bias_mps2", r.accel_bias_mps2)?,
+            compression_noise_m: non_negative(
+                "sensors.compression_noise_m",
+                r.compression_noise_m,
+            )?,
+            force_noise_n: non_negative("sensors.force_noise_n", r.force_noise_n)?,
+        }),
+    };
     Ok(Scenario {
         name: raw.name,
         description: raw.description,
@@ -500,6 +549,7 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
         },
         regolith,
         output_rate_hz: rate,
+        sensors,
         source: file.into(),
     })
 }

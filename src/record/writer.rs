@@ -16,9 +16,9 @@ pub enum WriteError {
 }
 
 struct Channels {
-    wrench: u16,
+    wrench: Option<u16>,
     arm: u16,
-    joints: u16,
+    joints: Option<u16>,
     odom: u16,
     imu: u16,
     clock: u16,
@@ -30,6 +30,8 @@ pub struct BagWriter {
     w: Option<mcap::Writer<BufWriter<File>>>,
     ch: Option<Channels>,
     seq: BTreeMap<u16, u32>,
+    sensors: Option<crate::sensors::SensorModel>,
+    flight_like: bool,
     flush_every: u64,
     since_flush: u64,
     /// messages written
@@ -60,6 +62,8 @@ impl BagWriter {
             w: Some(w),
             ch: None,
             seq: BTreeMap::new(),
+            sensors: None,
+            flight_like: false,
             flush_every: 100,
             since_flush: 0,
             messages: 0,
@@ -123,14 +127,22 @@ impl Observer for BagWriter {
     fn start(&mut self, s: &Scenario) -> Result<(), ObserverError> {
         let resolved = serde_json::to_string_pretty(s).map_err(|e| self.err(e))?;
         self.flush_every = s.output_rate_hz.round().max(1.0) as u64;
+        self.sensors = s
+            .sensors
+            .map(|p| crate::sensors::SensorModel::new(p, s.seed, s.gravity_mps2));
+        self.flight_like = s.sensors.is_some_and(|p| p.flight_like);
+        let mut metadata = BTreeMap::from([
+            ("twin_version".to_string(), crate::VERSION.to_string()),
+            ("scenario_name".to_string(), s.name.clone()),
+        ]);
+        if !self.flight_like {
+            // a flight-like bag keeps the truth out: telemetry only
+            metadata.insert("scenario_file".to_string(), s.source.clone());
+            metadata.insert("scenario_resolved".to_string(), resolved.clone());
+        }
         let meta = mcap::records::Metadata {
             name: "twin".into(),
-            metadata: BTreeMap::from([
-                ("twin_version".to_string(), crate::VERSION.to_string()),
-                ("scenario_name".to_string(), s.name.clone()),
-                ("scenario_file".to_string(), s.source.clone()),
-                ("scenario_resolved".to_string(), resolved.clone()),
-            ]),
+            metadata,
         };
         self.w
             .as_mut()
@@ -147,12 +159,23 @@ impl Observer for BagWriter {
                 },
             )?;
         }
-        let c = self.channel(SCENARIO, StringMsg::TYPE, true, true)?;
-        self.put(c, 0, &StringMsg { data: resolved })?;
+        let full = !self.flight_like;
+        if full {
+            let c = self.channel(SCENARIO, StringMsg::TYPE, true, true)?;
+            self.put(c, 0, &StringMsg { data: resolved })?;
+        }
         self.ch = Some(Channels {
-            wrench: self.channel(WRENCH, WrenchStamped::TYPE, true, false)?,
+            wrench: if full {
+                Some(self.channel(WRENCH, WrenchStamped::TYPE, true, false)?)
+            } else {
+                None
+            },
             arm: self.channel(ARM_STATE, ArmState::TYPE, true, false)?,
-            joints: self.channel(JOINT_STATES, JointState::TYPE, true, false)?,
+            joints: if full {
+                Some(self.channel(JOINT_STATES, JointState::TYPE, true, false)?)
+            } else {
+                None
+            },
             odom: self.channel(ODOM, Odometry::TYPE, true, false)?,
             imu: self.channel(IMU, Imu::TYPE, true, false)?,
             clock: self.channel(CLOCK, Clock::TYPE, false, false)?,
@@ -160,7 +183,9 @@ impl Observer for BagWriter {
         Ok(())
     }
 
-    fn sample(&mut self, s: &Sample) -> Result<(), ObserverError> {
+    fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
+        let measured = self.sensors.as_mut().map(|m| m.measure(truth));
+        let s = measured.as_ref().unwrap_or(truth);
         let ns = s.stamp_ns;
         let ch = self.ch.as_ref().expect("started");
         let (cw, ca, cj, co, ci, cc) = (ch.wrench, ch.arm, ch.joints, ch.odom, ch.imu, ch.clock);
@@ -171,17 +196,19 @@ impl Observer for BagWriter {
                 clock: Time::from_nanos(ns),
             },
         )?;
-        self.put(
-            cw,
-            ns,
-            &WrenchStamped {
-                header: Header::new(ns, HEAD_FRAME),
-                wrench: Wrench {
-                    force: Vector3::z(s.ground_force_n),
-                    torque: Vector3::default(),
+        if let Some(cw) = cw {
+            self.put(
+                cw,
+                ns,
+                &WrenchStamped {
+                    header: Header::new(ns, HEAD_FRAME),
+                    wrench: Wrench {
+                        force: Vector3::z(s.ground_force_n),
+                        torque: Vector3::default(),
+                    },
                 },
-            },
-        )?;
+            )?;
+        }
         self.put(
             ca,
             ns,
@@ -192,17 +219,19 @@ impl Observer for BagWriter {
                 engaged: s.engaged,
             },
         )?;
-        self.put(
-            cj,
-            ns,
-            &JointState {
-                header: Header::new(ns, BUS_FRAME),
-                name: vec![SPRING_JOINT.to_string()],
-                position: vec![s.compression_m],
-                velocity: vec![s.compression_rate_mps],
-                effort: vec![s.spring_force_n],
-            },
-        )?;
+        if let Some(cj) = cj {
+            self.put(
+                cj,
+                ns,
+                &JointState {
+                    header: Header::new(ns, BUS_FRAME),
+                    name: vec![SPRING_JOINT.to_string()],
+                    position: vec![s.compression_m],
+                    velocity: vec![s.compression_rate_mps],
+                    effort: vec![s.spring_force_n],
+                },
+            )?;
+        }
         self.put(
             co,
             ns,
@@ -254,11 +283,13 @@ impl Observer for BagWriter {
     fn finish(&mut self, summary: &Summary) -> Result<(), ObserverError> {
         let json = serde_json::to_string(summary).map_err(|e| self.err(e))?;
         let mut w = self.w.take().expect("finish once");
-        w.write_metadata(&mcap::records::Metadata {
-            name: "twin_summary".into(),
-            metadata: BTreeMap::from([("summary_json".to_string(), json)]),
-        })
-        .map_err(|e| self.err(e))?;
+        if !self.flight_like {
+            w.write_metadata(&mcap::records::Metadata {
+                name: "twin_summary".into(),
+                metadata: BTreeMap::from([("summary_json".to_string(), json)]),
+            })
+            .map_err(|e| self.err(e))?;
+        }
         w.finish().map_err(|e| self.err(e))?;
         Ok(())
     }

@@ -1,0 +1,72 @@
+//! Sensor models for flight-like telemetry: what a spacecraft's navigation,
+//! accelerometer and arm potentiometer would report, with seeded noise.
+//!
+//! - bus velocity and position (navigation solution): truth + white noise;
+//! - IMU: the mean specific force over each output interval,
+//!   (v_k - v_{k-1}) / interval + g, as an integrating (delta-v) accelerometer
+//!   reports it, + a constant bias + white noise;
+//! - arm compression: truth + white noise; the engaged flag is exact;
+//! - head force (only in full bags, no flight sensor measures it): truth + white noise.
+//!
+//! Owns: [`Sensors`] (the resolved `[sensors]` table) and [`SensorModel`].
+//! May use: `math`, `rng`, `telemetry`. No I/O.
+
+use crate::math::Real;
+use crate::rng::Rng;
+use crate::telemetry::Sample;
+use serde::Serialize;
+
+/// Noise levels (1 sigma, white, per output sample) and the topic set.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sensors {
+    /// write only what a spacecraft measures: odometry, IMU, arm state
+    /// (plus /robot_description and /clock); no wrench, no joint states,
+    /// no scenario or summary (which would give the truth away)
+    pub flight_like: bool,
+    pub velocity_noise_mps: Real,
+    pub position_noise_m: Real,
+    pub accel_noise_mps2: Real,
+    pub accel_bias_mps2: Real,
+    pub compression_noise_m: Real,
+    pub force_noise_n: Real,
+}
+
+/// Applies [`Sensors`] to a run's samples, in order.
+#[derive(Debug, Clone)]
+pub struct SensorModel {
+    pub p: Sensors,
+    rng: Rng,
+    gravity: Real,
+    prev: Option<(Real, Real)>,
+}
+
+impl SensorModel {
+    pub fn new(p: Sensors, seed: u64, gravity: Real) -> Self {
+        SensorModel {
+            p,
+            rng: Rng::new(seed),
+            gravity,
+            prev: None,
+        }
+    }
+
+    /// What the sensors report for a true sample (call in time order).
+    pub fn measure(&mut self, s: &Sample) -> Sample {
+        let mut m = *s;
+        let specific = match self.prev {
+            Some((t0, v0)) if s.t > t0 => (s.bus_vz_mps - v0) / (s.t - t0) + self.gravity,
+            _ => s.bus_specific_force_z_mps2,
+        };
+        self.prev = Some((s.t, s.bus_vz_mps));
+        let p = self.p;
+        let r = &mut self.rng;
+        m.bus_vz_mps += p.velocity_noise_mps * r.normal();
+        m.bus_z_m += p.position_noise_m * r.normal();
+        m.bus_specific_force_z_mps2 =
+            specific + p.accel_bias_mps2 + p.accel_noise_mps2 * r.normal();
+        m.compression_m += p.compression_noise_m * r.normal();
+        m.ground_force_n += p.force_noise_n * r.normal();
+        m.spring_force_n += p.force_noise_n * r.normal();
+        m
+    }
+}
