@@ -7,6 +7,7 @@
 
 pub mod cli;
 pub mod dem;
+pub mod invert;
 pub mod lander;
 pub mod laws;
 pub mod math;

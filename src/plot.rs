@@ -264,3 +264,177 @@ pub fn lab_comparison(p: &[CasePrediction], out: &Path) -> Result<(), PlotError>
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+/// `twin replay`'s figure: on the left each fitted channel, data (dots)
+/// against the posterior predictive (median line, 90% band); on the right a
+/// corner plot of (P, phi, log10 sigma_c, D): histograms on the diagonal,
+/// posterior samples below it.
+pub fn replay(
+    post: &crate::invert::Posterior,
+    pred: &[crate::invert::Predictive],
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
+    use crate::invert::data::Channel;
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1800, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root.titled(title, ("sans-serif", 24)).map_err(|x| e(&x))?;
+    let (left, right) = root.split_horizontally(900);
+    let panels = left.split_evenly((pred.len().max(1), 1));
+    let band = RGBColor(120, 160, 230);
+    for (p, area) in pred.iter().zip(panels.iter()) {
+        let (scale, label) = match p.kind {
+            Channel::Velocity => (100.0, "bus velocity (cm/s)".to_string()),
+            Channel::Accel => (
+                1000.0,
+                format!(
+                    "IMU specific force (mm/s^2, offset {:.2} removed)",
+                    p.offset * 1000.0
+                ),
+            ),
+            Channel::Compression => (100.0, "arm compression (cm)".to_string()),
+            Channel::Force => (1.0, "force on head (N)".to_string()),
+        };
+        let (t0, t1) = range(p.t.iter().copied(), false);
+        let ys = p.data.iter().chain(&p.lo).chain(&p.hi).map(|v| v * scale);
+        let (y0, y1) = range(ys, false);
+        let mut c = ChartBuilder::on(area)
+            .margin(10)
+            .x_label_area_size(32)
+            .y_label_area_size(64)
+            .caption(&label, ("sans-serif", 16))
+            .build_cartesian_2d(t0..t1, y0..y1)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh()
+            .x_desc("time (s)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+        c.draw_series(
+            p.t.iter()
+                .zip(&p.data)
+                .map(|(t, y)| Circle::new((*t, y * scale), 1, BLACK.mix(0.45).filled())),
+        )
+        .map_err(|x| e(&x))?
+        .label("data")
+        .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
+        let poly: Vec<(f64, f64)> =
+            p.t.iter()
+                .zip(&p.hi)
+                .map(|(t, v)| (*t, v * scale))
+                .chain(p.t.iter().zip(&p.lo).rev().map(|(t, v)| (*t, v * scale)))
+                .collect();
+        c.draw_series(std::iter::once(Polygon::new(poly, band.mix(0.5).filled())))
+            .map_err(|x| e(&x))?
+            .label("posterior predictive 90%")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band.filled()));
+        c.draw_series(LineSeries::new(
+            p.t.iter().zip(&p.median).map(|(t, v)| (*t, v * scale)),
+            RED.stroke_width(1),
+        ))
+        .map_err(|x| e(&x))?
+        .label("posterior predictive median")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|x| e(&x))?;
+    }
+
+    // corner plot
+    let floor = post.cohesion_pa.lo.max(1e-3) * 0.5;
+    let cols: [(String, Vec<f64>); 4] = [
+        (
+            "P".into(),
+            post.points.iter().map(|q| q.theta.packing).collect(),
+        ),
+        (
+            "phi (deg)".into(),
+            post.points.iter().map(|q| q.theta.friction_deg).collect(),
+        ),
+        (
+            "log10 sigma_c (Pa)".into(),
+            post.points
+                .iter()
+                .map(|q| q.theta.cohesion_pa.max(floor).log10())
+                .collect(),
+        ),
+        (
+            "D = tan(phi) P rho_g (kg/m^3)".into(),
+            post.points.iter().map(|q| q.drag_product).collect(),
+        ),
+    ];
+    let ranges: Vec<(f64, f64)> = cols
+        .iter()
+        .map(|c| range(c.1.iter().copied(), false))
+        .collect();
+    let cells = right.margin(10, 10, 10, 10).split_evenly((4, 4));
+    let stride = (post.points.len() / 1500).max(1);
+    for i in 0..4 {
+        for j in 0..4 {
+            let area = &cells[i * 4 + j];
+            if j > i {
+                continue;
+            }
+            let (x0, x1) = ranges[j];
+            if i == j {
+                let bins = 30;
+                let w = (x1 - x0) / bins as f64;
+                let mut h = vec![0u32; bins];
+                for v in &cols[j].1 {
+                    let k = (((v - x0) / w) as usize).min(bins - 1);
+                    h[k] += 1;
+                }
+                let top = *h.iter().max().unwrap_or(&1) as f64 * 1.1;
+                let mut c = ChartBuilder::on(area)
+                    .margin(4)
+                    .x_label_area_size(if i == 3 { 36 } else { 18 })
+                    .y_label_area_size(10)
+                    .caption(&cols[j].0, ("sans-serif", 13))
+                    .build_cartesian_2d(x0..x1, 0.0..top)
+                    .map_err(|x| e(&x))?;
+                c.configure_mesh()
+                    .disable_y_mesh()
+                    .y_labels(0)
+                    .x_labels(4)
+                    .label_style(("sans-serif", 11))
+                    .draw()
+                    .map_err(|x| e(&x))?;
+                c.draw_series(h.iter().enumerate().map(|(k, n)| {
+                    let a = x0 + k as f64 * w;
+                    Rectangle::new([(a, 0.0), (a + w, *n as f64)], band.filled())
+                }))
+                .map_err(|x| e(&x))?;
+            } else {
+                let (y0, y1) = ranges[i];
+                let mut c = ChartBuilder::on(area)
+                    .margin(4)
+                    .x_label_area_size(if i == 3 { 36 } else { 18 })
+                    .y_label_area_size(if j == 0 { 44 } else { 10 })
+                    .build_cartesian_2d(x0..x1, y0..y1)
+                    .map_err(|x| e(&x))?;
+                c.configure_mesh()
+                    .x_labels(4)
+                    .y_labels(if j == 0 { 4 } else { 0 })
+                    .label_style(("sans-serif", 11))
+                    .draw()
+                    .map_err(|x| e(&x))?;
+                c.draw_series(
+                    cols[j]
+                        .1
+                        .iter()
+                        .zip(&cols[i].1)
+                        .step_by(stride)
+                        .map(|(x, y)| Circle::new((*x, *y), 1, BLUE.mix(0.35).filled())),
+                )
+                .map_err(|x| e(&x))?;
+            }
+        }
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

@@ -226,6 +226,7 @@ fn every_subcommand_has_help_with_examples() {
         vec!["validate", "laws", "--help"],
         vec!["bag", "info", "--help"],
         vec!["check", "--help"],
+        vec!["replay", "--help"],
     ] {
         let o = twin(&args);
         assert_eq!(o.status.code(), Some(0));

@@ -6,6 +6,7 @@
 mod bag;
 mod check;
 mod plot;
+mod replay;
 mod run;
 mod validate;
 
@@ -27,6 +28,7 @@ twin run scenarios/tagsam_cohesive.toml --out out/cohesive.mcap --json\n  \
 twin plot out/bennu-nightingale.mcap --out fig.png\n  \
 twin validate laws --plot out/lab.png\n  \
 twin bag info out/bennu-nightingale.mcap\n  \
+twin replay bags/tag.mcap                 # what regolith did the touchdown feel?\n  \
 twin check scenarios/*.toml"
 )]
 pub struct Cli {
@@ -49,6 +51,25 @@ twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl
 twin plot tests/fixtures/foreign_mcap_ros2.mcap --out foreign.png   # bags from other tools work too"
     )]
     Plot(PlotArgs),
+    /// Infer the regolith (P, phi, sigma_c) from a touchdown bag, with honest uncertainty
+    #[command(
+        long_about = "Bayesian inversion of touchdown telemetry. Reads whichever of /spacecraft/odom \
+(bus velocity), /spacecraft/imu (specific force), /tag/arm_state (compression) and /tag/wrench \
+(head force) the bag holds, takes the lander from /robot_description and the site from \
+/twin/scenario when present (else --urdf, --scenario and the flags), detects first contact and \
+the approach speed, and samples the posterior of packing fraction P, friction angle phi and \
+cohesion sigma_c with the reduced-order touchdown model (the same code as `twin run`) as the \
+forward model. Reports medians and 90% intervals, the drag product tan(phi) P rho_g, \
+correlations, what the data do and do not constrain, the regime, and sampler diagnostics.",
+        after_help = "Examples:\n  \
+twin replay bags/tag.mcap\n  \
+twin replay bags/tag.mcap --json --plot out/tag-posterior.png\n  \
+twin replay out/cohesive.mcap --cohesion-prior point-mass --seed 7\n  \
+twin replay flight.mcap --urdf urdf/osiris_rex.urdf --grain-density 2400 --gravity 6.3e-5\n  \
+twin replay flight.mcap --noise velocity=1e-3,accel=2e-3,compression=1e-3\n\n\
+Not here yet: --publish and --play need the ROS 2 node (issue #5)."
+    )]
+    Replay(ReplayArgs),
     /// Validate the models against reference data
     #[command(subcommand)]
     Validate(ValidateCommand),
@@ -91,6 +112,73 @@ pub struct PlotArgs {
     /// Figure to write
     #[arg(long, short, value_name = "FIG.png")]
     pub out: PathBuf,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReplayArgs {
+    /// Bag to invert (any rosbag2-style MCAP)
+    pub bag: PathBuf,
+    /// Print the result as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+    /// Write a figure: data against the posterior predictive, and a corner plot
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
+    /// Site and lander from this scenario file (instead of the bag's /twin/scenario); its regolith is ignored
+    #[arg(long, value_name = "SCENARIO")]
+    pub scenario: Option<PathBuf>,
+    /// Lander URDF (instead of the bag's /robot_description)
+    #[arg(long, value_name = "URDF")]
+    pub urdf: Option<PathBuf>,
+    /// Grain density rho_g, kg/m^3 [default: the bag's scenario, else 2000]
+    #[arg(long, value_name = "X")]
+    pub grain_density: Option<f64>,
+    /// Surface gravity, m/s^2 [default: the bag's scenario, else 7e-5 (Bennu)]
+    #[arg(long, value_name = "G")]
+    pub gravity: Option<f64>,
+    /// Seed of the sampler (same seed, same answer)
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Posterior samples to keep (walkers x production steps)
+    #[arg(long, default_value_t = 14400)]
+    pub samples: usize,
+    /// Ensemble walkers (even, at least 10)
+    #[arg(long, default_value_t = 24)]
+    pub walkers: usize,
+    /// Burn-in steps
+    #[arg(long, default_value_t = 300)]
+    pub burn_in: usize,
+    /// Threads for the model evaluations (the result does not depend on it) [default: all cores, at most 8]
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Prior on P: uniform LO,HI
+    #[arg(long, value_name = "LO,HI", default_value = "0.1,0.74")]
+    pub packing_prior: String,
+    /// Prior on phi: uniform LO,HI degrees
+    #[arg(long, value_name = "LO,HI", default_value = "15,50")]
+    pub friction_prior: String,
+    /// Prior on sigma_c: log-uniform on the range; point-mass adds sigma_c = 0 with --point-mass-weight; uniform is uniform on [0, HI]
+    #[arg(long, value_enum, default_value = "log-uniform")]
+    pub cohesion_prior: CohesionPriorArg,
+    /// Range of sigma_c, Pa
+    #[arg(long, value_name = "LO,HI", default_value = "0.1,1000")]
+    pub cohesion_range: String,
+    /// Prior probability of sigma_c = 0 with --cohesion-prior point-mass
+    #[arg(long, value_name = "W", default_value_t = 0.5)]
+    pub point_mass_weight: f64,
+    /// Sensor noise (1 sigma) instead of estimating it: velocity=M/S,accel=M/S2,compression=M,force=N
+    #[arg(long, value_name = "CH=SIGMA,...")]
+    pub noise: Option<String>,
+    /// Step of the forward model, s
+    #[arg(long, value_name = "S", default_value_t = crate::invert::forward::DEFAULT_DT)]
+    pub dt: f64,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CohesionPriorArg {
+    LogUniform,
+    PointMass,
+    Uniform,
 }
 
 #[derive(Subcommand, Debug)]
@@ -174,6 +262,7 @@ pub fn main() -> i32 {
     let r = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Plot(a) => plot::plot(a),
+        Command::Replay(a) => replay::replay(a),
         Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),
         Command::Bag(BagCommand::Info(a)) => bag::info(a),
         Command::Check(a) => check::check(a),

@@ -1,0 +1,520 @@
+//! `twin replay BAG`: read the bag, decide what is known about the lander and
+//! the site, run the inversion, report.
+
+use super::{CohesionPriorArg, Failure, Outcome, ReplayArgs};
+use crate::invert::data::{Channel, Series, Telemetry};
+use crate::invert::forward::Site;
+use crate::invert::prior::{CohesionPrior, Priors};
+use crate::invert::{self, estimate::sig, Burn, Options, Posterior};
+use crate::lander::LanderModel;
+use crate::record::{read_bag, topics, BagData};
+use crate::rom::RomParams;
+use crate::scenario::{Backaway, Impactor, Law, Scenario};
+use anyhow::anyhow;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+
+fn pair(flag: &str, s: &str) -> Result<(f64, f64), Failure> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| Failure::input(anyhow!("--{flag} {s}: {e} (expected LO,HI)")))?;
+    match v[..] {
+        [a, b] if a.is_finite() && b.is_finite() && a < b => Ok((a, b)),
+        _ => Err(Failure::input(anyhow!(
+            "--{flag} {s}: expected LO,HI with LO < HI"
+        ))),
+    }
+}
+
+fn options(a: &ReplayArgs) -> Result<Options, Failure> {
+    let packing = pair("packing-prior", &a.packing_prior)?;
+    let friction_deg = pair("friction-prior", &a.friction_prior)?;
+    let (clo, chi) = pair("cohesion-range", &a.cohesion_range)?;
+    if packing.0 <= 0.0 || packing.1 > crate::scenario::MAX_PACKING {
+        return Err(Failure::input(anyhow!(
+            "--packing-prior {}: must lie in (0, {}]",
+            a.packing_prior,
+            crate::scenario::MAX_PACKING
+        )));
+    }
+    if friction_deg.0 <= 0.0 || friction_deg.1 >= 90.0 {
+        return Err(Failure::input(anyhow!(
+            "--friction-prior {}: must lie in (0, 90) degrees",
+            a.friction_prior
+        )));
+    }
+    let cohesion = match a.cohesion_prior {
+        CohesionPriorArg::LogUniform | CohesionPriorArg::PointMass if clo <= 0.0 => {
+            return Err(Failure::input(anyhow!(
+                "--cohesion-range {}: a log-uniform prior needs LO > 0 (use --cohesion-prior point-mass or uniform for 0)",
+                a.cohesion_range
+            )))
+        }
+        CohesionPriorArg::LogUniform => CohesionPrior::LogUniform { lo: clo, hi: chi },
+        CohesionPriorArg::PointMass => {
+            if !(a.point_mass_weight > 0.0 && a.point_mass_weight < 1.0) {
+                return Err(Failure::input(anyhow!(
+                    "--point-mass-weight {}: must be in (0, 1)",
+                    a.point_mass_weight
+                )));
+            }
+            CohesionPrior::PointMass {
+                lo: clo,
+                hi: chi,
+                weight: a.point_mass_weight,
+            }
+        }
+        CohesionPriorArg::Uniform => CohesionPrior::Uniform { hi: chi },
+    };
+    let mut noise = BTreeMap::new();
+    if let Some(n) = &a.noise {
+        for part in n.split(',').filter(|p| !p.trim().is_empty()) {
+            let (k, v) = part.split_once('=').ok_or_else(|| {
+                Failure::input(anyhow!("--noise {n}: `{part}` is not CHANNEL=SIGMA"))
+            })?;
+            let ch = Channel::ALL
+                .into_iter()
+                .find(|c| c.name() == k.trim())
+                .ok_or_else(|| {
+                    Failure::input(anyhow!(
+                        "--noise {n}: unknown channel `{k}` (velocity, accel, compression, force)"
+                    ))
+                })?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| Failure::input(anyhow!("--noise {n}: `{v}` is not a sigma >= 0")))?;
+            noise.insert(ch, v);
+        }
+    }
+    if !(a.dt > 0.0 && a.dt <= 0.01) {
+        return Err(Failure::input(anyhow!(
+            "--dt {}: must be in (0, 0.01] s",
+            a.dt
+        )));
+    }
+    if a.walkers < 10 || a.walkers % 2 != 0 {
+        return Err(Failure::input(anyhow!(
+            "--walkers {}: must be even and at least 10 (twice the 5 sampled coordinates)",
+            a.walkers
+        )));
+    }
+    if a.samples == 0 {
+        return Err(Failure::input(anyhow!("--samples must be at least 1")));
+    }
+    let mut o = Options {
+        priors: Priors {
+            packing,
+            friction_deg,
+            cohesion,
+        },
+        seed: a.seed,
+        samples: a.samples,
+        walkers: a.walkers,
+        burn_in: a.burn_in,
+        dt: a.dt,
+        noise,
+        ..Options::default()
+    };
+    if let Some(t) = a.threads {
+        o.threads = t.max(1);
+    }
+    Ok(o)
+}
+
+/// The telemetry the inversion can use, from whichever topics are present.
+pub fn telemetry(d: &BagData) -> Telemetry {
+    let opt = |s: Series| (!s.is_empty()).then_some(s);
+    Telemetry {
+        velocity: opt(Series::new(d.odom.iter().map(|p| (p.0, p.2)))),
+        accel: opt(Series::new(d.imu.iter().copied())),
+        compression: opt(Series::new(d.arm.iter().map(|p| (p.t, p.compression_m)))),
+        force: opt(Series::new(d.wrench.iter().copied())),
+        engaged: d.arm.iter().map(|p| (p.t, p.engaged)).collect(),
+    }
+}
+
+/// What is known: lander and site, with a line for each assumption.
+fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
+    let bag = a.bag.display().to_string();
+    let mut said = vec![];
+    let mut s = Scenario::default_embedded();
+    s.approach.backaway = None;
+    let mut site_from = "assumed (the embedded bennu_nightingale site)".to_string();
+    if let Some(p) = &a.scenario {
+        s = Scenario::from_file(p).map_err(Failure::input)?;
+        site_from = format!("from {}", p.display());
+    } else if let Some(text) = &d.scenario {
+        let v: Value = serde_json::from_str(text)
+            .map_err(|e| Failure::input(anyhow!("{bag}: {}: not JSON: {e}", topics::SCENARIO)))?;
+        let num = |path: &[&str]| -> Option<f64> {
+            let mut x = &v;
+            for k in path {
+                x = x.get(k)?;
+            }
+            x.as_f64()
+        };
+        let need = |path: &[&str]| {
+            num(path).ok_or_else(|| {
+                Failure::input(anyhow!(
+                    "{bag}: {}: no number at `{}`",
+                    topics::SCENARIO,
+                    path.join(".")
+                ))
+            })
+        };
+        if v.get("law")
+            .and_then(Value::as_str)
+            .is_some_and(|l| l != "ballouz2021")
+        {
+            return Err(Failure::input(anyhow!(
+                "{bag}: {}: law `{}`: replay inverts the TAGSAM law (ballouz2021) only",
+                topics::SCENARIO,
+                v["law"]
+            )));
+        }
+        if v.get("impactor").and_then(|i| i.get("sphere")).is_some() {
+            return Err(Failure::input(anyhow!(
+                "{bag}: {}: the impactor is a sphere: replay inverts lander touchdowns only",
+                topics::SCENARIO
+            )));
+        }
+        s.gravity_mps2 = need(&["gravity_mps2"])?;
+        s.regolith.grain_density_kg_m3 = need(&["regolith", "grain_density_kg_m3"])?;
+        s.regolith.compressive_ratio = need(&["regolith", "compressive_ratio"])?;
+        s.regolith.bulk_cohesion_ratio = need(&["regolith", "bulk_cohesion_ratio"])?;
+        s.approach.speed_mps = need(&["approach", "speed_mps"])?;
+        s.approach.backaway = match v.get("approach").and_then(|x| x.get("backaway")) {
+            Some(b) if !b.is_null() => Some(Backaway {
+                after_s: need(&["approach", "backaway", "after_s"])?,
+                accel_mps2: need(&["approach", "backaway", "accel_mps2"])?,
+                departure_speed_mps: num(&["approach", "backaway", "departure_speed_mps"]),
+            }),
+            _ => None,
+        };
+        site_from = format!(
+            "from the bag's {} (its regolith is not used)",
+            topics::SCENARIO
+        );
+    }
+    if s.law != Law::Ballouz2021 {
+        return Err(Failure::input(anyhow!(
+            "{}: replay inverts the TAGSAM law (ballouz2021) only",
+            s.source
+        )));
+    }
+    // lander: --urdf, else the bag's, else the scenario's
+    let lander = if let Some(u) = &a.urdf {
+        let m = LanderModel::from_file(u).map_err(Failure::input)?;
+        said.push(format!("lander    {} (--urdf)", u.display()));
+        Some((
+            m,
+            std::fs::read_to_string(u).unwrap_or_default(),
+            u.display().to_string(),
+        ))
+    } else if let Some(text) = &d.robot_description {
+        let m = LanderModel::from_urdf(text, &format!("{bag}: {}", topics::ROBOT_DESCRIPTION))
+            .map_err(Failure::input)?;
+        said.push(format!("lander    the bag's {}", topics::ROBOT_DESCRIPTION));
+        Some((m, text.clone(), topics::ROBOT_DESCRIPTION.to_string()))
+    } else {
+        None
+    };
+    match lander {
+        Some((model, urdf_text, urdf_path)) => {
+            s.impactor = Impactor::Lander {
+                urdf_path,
+                model,
+                urdf_text,
+            }
+        }
+        None => match &s.impactor {
+            Impactor::Lander { urdf_path, .. } => said.push(format!(
+                "lander    assumed: {urdf_path} (no /robot_description in the bag, no --urdf)"
+            )),
+            Impactor::Sphere { .. } => {
+                return Err(Failure::input(anyhow!(
+                    "{}: the impactor is a sphere: replay inverts lander touchdowns only",
+                    s.source
+                )))
+            }
+        },
+    }
+    if let Some(g) = a.gravity {
+        if !(g.is_finite() && g >= 0.0) {
+            return Err(Failure::input(anyhow!("--gravity {g}: must be >= 0")));
+        }
+        s.gravity_mps2 = g;
+        site_from += "; gravity from --gravity";
+    }
+    if let Some(r) = a.grain_density {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(Failure::input(anyhow!("--grain-density {r}: must be > 0")));
+        }
+        s.regolith.grain_density_kg_m3 = r;
+        site_from += "; grain density from --grain-density";
+    }
+    let Impactor::Lander { model, .. } = &s.impactor else {
+        unreachable!("checked above")
+    };
+    said.insert(
+        0,
+        format!(
+            "site      {site_from}: gravity {:e} m/s^2, grain density {} kg/m^3, gamma {}, sigma_bulk/sigma_c {}",
+            s.gravity_mps2,
+            s.regolith.grain_density_kg_m3,
+            s.regolith.compressive_ratio,
+            s.regolith.bulk_cohesion_ratio
+        ),
+    );
+    said.push(format!(
+        "          bus {:.0} kg, head {:.0} kg, head area {} m^2, spring {} N",
+        model.bus_mass, model.head_mass, model.contact_area, model.spring.threshold_n
+    ));
+    said.push(match s.approach.backaway {
+        Some(b) => format!(
+            "burn      known: {} s after contact, {} m/s^2 net, until {}",
+            b.after_s,
+            b.accel_mps2,
+            b.departure_speed_mps
+                .map(|v| format!("{v} m/s up"))
+                .unwrap_or_else(|| "the end".into())
+        ),
+        None => "burn      not known: looked for in the data".into(),
+    });
+    let site = Site {
+        area: model.contact_area,
+        base: RomParams::from_scenario(&s),
+        grain_density: s.regolith.grain_density_kg_m3,
+        compressive_ratio: s.regolith.compressive_ratio,
+        bulk_cohesion_ratio: s.regolith.bulk_cohesion_ratio,
+    };
+    Ok((site, said))
+}
+
+fn est(e: &invert::Estimate) -> Value {
+    json!({"median": e.median, "lo": e.lo, "hi": e.hi})
+}
+
+fn render_json(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> Value {
+    let pr = &p.prepared;
+    let dg = &p.diagnostics;
+    let corr: Vec<Vec<f64>> = p.correlation.iter().map(|r| r.to_vec()).collect();
+    json!({
+        "bag": a.bag.display().to_string(),
+        "regime": p.regime.as_str(),
+        "packing_fraction": est(&p.packing_fraction),
+        "friction_angle_deg": est(&p.friction_angle_deg),
+        "cohesion_pa": est(&p.cohesion_pa),
+        "drag_product_kg_m3": est(&p.drag_product_kg_m3),
+        "grain_density_kg_m3": p.grain_density,
+        "samples": p.points.len(),
+        "seconds": p.seconds,
+        "seed": a.seed,
+        "contact_time_s": est(&p.contact_time_s),
+        "approach_speed_mps": est(&p.approach_speed_mps),
+        "p_cohesion_zero": p.p_cohesion_zero,
+        "p_dense": p.p_dense,
+        "p_cohesive": p.p_cohesive,
+        "correlation": {"names": crate::invert::estimate::CORR_NAMES, "matrix": corr},
+        "constrained": p.constrained.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+        "statements": p.statements,
+        "warnings": p.warnings,
+        "notes": pr.notes,
+        "assumed": said,
+        "damage": d.damage,
+        "channels": pr.channels.iter().map(|c| json!({
+            "channel": c.kind.name(), "unit": c.kind.unit(), "samples": c.data.len(),
+            "noise": c.noise, "noise_given": c.noise_given, "sigma": c.sigma,
+        })).collect::<Vec<_>>(),
+        "window_s": [pr.window.0, pr.window.1],
+        "burn": match pr.burn {
+            Burn::Known { after_s } => json!({"known": true, "after_s": after_s}),
+            Burn::Detected { t, step } => json!({"known": false, "detected_at_s": t, "step_mps2": step}),
+            Burn::None => Value::Null,
+        },
+        "diagnostics": {
+            "sampler": dg.sampler, "walkers": dg.walkers, "burn_in_steps": dg.burn_in_steps,
+            "steps": dg.steps, "evaluations": dg.evaluations,
+            "acceptance_mean": dg.acceptance_mean, "acceptance_min": dg.acceptance_min,
+            "autocorr_steps": dg.autocorr_steps.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+            "split_rhat": dg.split_rhat.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
+            "effective_samples": dg.effective_samples, "steps_over_tau": dg.steps_over_tau,
+            "converged": dg.converged, "forward_dt_s": pr.dt,
+        },
+    })
+}
+
+fn render_text(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> String {
+    let pr = &p.prepared;
+    let dg = &p.diagnostics;
+    let mut o = String::new();
+    let lib = if d.library.is_empty() {
+        "?"
+    } else {
+        &d.library
+    };
+    o += &format!(
+        "bag       {} (profile {}, written by {lib})\n",
+        a.bag.display(),
+        d.profile
+    );
+    let used: Vec<String> = pr
+        .channels
+        .iter()
+        .map(|c| format!("{} {} samples", c.kind.name(), c.data.len()))
+        .collect();
+    o += &format!("telemetry {}\n", used.join(", "));
+    for s in said {
+        o += s;
+        o.push('\n');
+    }
+    o += &format!(
+        "contact   at {:.3} s ({}); approach {:.4} m/s\n",
+        pr.contact_t, pr.contact_by, pr.approach_speed
+    );
+    for c in &pr.channels {
+        o += &format!(
+            "noise     {:<12} {:.2e} {} ({}; likelihood sigma {:.2e} with the model floor)\n",
+            c.kind.name(),
+            c.noise,
+            c.kind.unit(),
+            if c.noise_given {
+                "given"
+            } else {
+                "estimated from the data"
+            },
+            c.sigma
+        );
+    }
+    for n in &pr.notes {
+        o += &format!("note      {n}\n");
+    }
+    o += &format!("fitted    {:.3}-{:.3} s\n\n", pr.window.0, pr.window.1);
+    o += &format!(
+        "regime    {} (Pr cohesion-dominated {:.2}, Pr P >= 0.6 {:.2})\n",
+        p.regime.as_str(),
+        p.p_cohesive,
+        p.p_dense
+    );
+    o += "          median   [5%, 95%]\n";
+    let row = |name: &str, e: &invert::Estimate, unit: &str| {
+        format!(
+            "{name:<9} {:>8} [{}, {}] {unit}\n",
+            sig(e.median),
+            sig(e.lo),
+            sig(e.hi)
+        )
+    };
+    o += &row("P", &p.packing_fraction, "");
+    o += &row("phi", &p.friction_angle_deg, "deg");
+    o += &row("sigma_c", &p.cohesion_pa, "Pa");
+    o += &row("D", &p.drag_product_kg_m3, "kg/m^3  (tan(phi) P rho_g)");
+    o += &row("t_c", &p.contact_time_s, "s");
+    o += &row("U", &p.approach_speed_mps, "m/s");
+    o += &format!(
+        "corr      P-phi {:+.2}, P-log sigma_c {:+.2}, phi-log sigma_c {:+.2}, D-log sigma_c {:+.2}\n",
+        p.correlation[0][1], p.correlation[0][2], p.correlation[1][2], p.correlation[3][2]
+    );
+    for s in &p.statements {
+        o += &format!("says      {s}\n");
+    }
+    let taus: Vec<String> = dg
+        .autocorr_steps
+        .iter()
+        .map(|(k, v)| format!("{k} {v:.0}"))
+        .collect();
+    let rh = dg.split_rhat.iter().map(|x| x.1).fold(0.0, f64::max);
+    o += &format!(
+        "sampler   {} walkers x {} steps after {} burn-in ({} model runs, {:.2} s); acceptance {:.2} (min {:.2}); tau {} steps; ESS {:.0}; max split R-hat {:.3}{}\n",
+        dg.walkers,
+        dg.steps,
+        dg.burn_in_steps,
+        dg.evaluations,
+        p.seconds,
+        dg.acceptance_mean,
+        dg.acceptance_min,
+        taus.join(", "),
+        dg.effective_samples,
+        rh,
+        if dg.converged { "" } else { " (NOT converged)" }
+    );
+    for w in &p.warnings {
+        o += &format!("warning   {w}\n");
+    }
+    o
+}
+
+pub fn replay(a: ReplayArgs) -> Outcome {
+    let opts = options(&a)?;
+    let d = read_bag(&a.bag).map_err(Failure::input)?;
+    let bag = a.bag.display().to_string();
+    let tel = telemetry(&d);
+    if tel.channels().is_empty() {
+        return Err(Failure::input(anyhow!(
+            "{bag}: no telemetry: looked for {} (nav_msgs/msg/Odometry), {} (sensor_msgs/msg/Imu), {} (twin_msgs/msg/ArmState), {} (geometry_msgs/msg/WrenchStamped); topics: {}{}",
+            topics::ODOM,
+            topics::IMU,
+            topics::ARM_STATE,
+            topics::WRENCH,
+            if d.topics.is_empty() {
+                "none".to_string()
+            } else {
+                d.topics
+                    .iter()
+                    .map(|t| match &t.error {
+                        Some(e) => format!("{} ({}: {e})", t.topic, t.msg_type),
+                        None => format!("{} ({})", t.topic, t.msg_type),
+                    })
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            },
+            d.damage.as_ref().map(|x| format!("; damage: {x}")).unwrap_or_default()
+        )));
+    }
+    if let Some(x) = &d.damage {
+        eprintln!("warning: {bag}: {x}; inverting what was complete");
+    }
+    for t in &d.topics {
+        if let Some(e) = &t.error {
+            eprintln!(
+                "warning: {bag}: {} ({}): {} of {} messages not decoded: {e}",
+                t.topic,
+                t.msg_type,
+                t.count - t.decoded,
+                t.count
+            );
+        }
+    }
+    let (site, said) = site(&a, &d)?;
+    let post = invert::invert(&tel, &site, &opts).map_err(|e| match e {
+        invert::InvertError::Options(_) => Failure::input(e),
+        _ => Failure::input(anyhow!("{bag}: {e}")),
+    })?;
+    if let Some(fig) = &a.plot {
+        if let Some(dir) = fig.parent().filter(|x| !x.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure::runtime(anyhow!("{}: {e}", dir.display())))?;
+        }
+        let pred = invert::predictive(&site, &post, 60, a.seed);
+        crate::plot::replay(&post, &pred, &format!("twin replay {bag}"), fig)
+            .map_err(Failure::runtime)?;
+    }
+    if a.json {
+        let mut v = render_json(&post, &a, &d, &said);
+        if let Some(f) = &a.plot {
+            v["plot"] = json!(f.display().to_string());
+        }
+        println!("{v}");
+    } else {
+        print!("{}", render_text(&post, &a, &d, &said));
+        if let Some(f) = &a.plot {
+            println!("plot      {}", f.display());
+        }
+    }
+    Ok(0)
+}

@@ -1,0 +1,268 @@
+//! Telemetry as the inversion sees it, and what is read from it before any
+//! model is run: noise levels, first contact, approach speed, the back-away
+//! burn.
+
+use crate::math::Real;
+
+/// One measured channel: times (s, increasing) and values.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Series {
+    pub t: Vec<Real>,
+    pub y: Vec<Real>,
+}
+
+impl Series {
+    pub fn new(points: impl IntoIterator<Item = (Real, Real)>) -> Self {
+        let mut p: Vec<(Real, Real)> = points
+            .into_iter()
+            .filter(|(t, y)| t.is_finite() && y.is_finite())
+            .collect();
+        p.sort_by(|a, b| a.0.total_cmp(&b.0));
+        p.dedup_by(|a, b| a.0 == b.0);
+        Series {
+            t: p.iter().map(|x| x.0).collect(),
+            y: p.iter().map(|x| x.1).collect(),
+        }
+    }
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+    /// Median sample interval, s.
+    pub fn interval(&self) -> Real {
+        let mut d: Vec<Real> = self.t.windows(2).map(|w| w[1] - w[0]).collect();
+        if d.is_empty() {
+            return 0.0;
+        }
+        median(&mut d)
+    }
+    /// The points with t in [lo, hi].
+    pub fn window(&self, lo: Real, hi: Real) -> Series {
+        let (t, y) = self
+            .t
+            .iter()
+            .zip(&self.y)
+            .filter(|(t, _)| **t >= lo && **t <= hi)
+            .map(|(t, y)| (*t, *y))
+            .unzip();
+        Series { t, y }
+    }
+}
+
+/// The four kinds of measurement the likelihood uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Channel {
+    /// bus vertical velocity (odometry), m/s
+    Velocity,
+    /// bus specific force along z (IMU), m/s^2
+    Accel,
+    /// arm compression, m
+    Compression,
+    /// regolith force on the head (wrench), N
+    Force,
+}
+
+impl Channel {
+    pub const ALL: [Channel; 4] = [
+        Channel::Velocity,
+        Channel::Accel,
+        Channel::Compression,
+        Channel::Force,
+    ];
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::Velocity => "velocity",
+            Channel::Accel => "accel",
+            Channel::Compression => "compression",
+            Channel::Force => "force",
+        }
+    }
+    pub fn unit(self) -> &'static str {
+        match self {
+            Channel::Velocity => "m/s",
+            Channel::Accel => "m/s^2",
+            Channel::Compression => "m",
+            Channel::Force => "N",
+        }
+    }
+    /// Smallest noise level used: about twice the worst rms error of the
+    /// coarse forward model against the 1e-4 s reference over the prior's
+    /// corners (`forward::tests::coarse_step_error_table`: 6.4e-5 m/s,
+    /// 2.6e-4 m/s^2, 5.3e-5 m, 1.5 N at dt = 2e-3 s). Below it, misfit is
+    /// model error, not information.
+    pub fn floor(self) -> Real {
+        match self {
+            Channel::Velocity => 1.0e-4,
+            Channel::Accel => 5.0e-4,
+            Channel::Compression => 1.0e-4,
+            Channel::Force => 1.5,
+        }
+    }
+}
+
+/// Telemetry values, whichever channels a bag had.
+#[derive(Debug, Clone, Default)]
+pub struct Telemetry {
+    pub velocity: Option<Series>,
+    pub accel: Option<Series>,
+    pub compression: Option<Series>,
+    pub force: Option<Series>,
+    /// the arm's "engaged" flag, if reported
+    pub engaged: Vec<(Real, bool)>,
+}
+
+impl Telemetry {
+    pub fn get(&self, c: Channel) -> Option<&Series> {
+        match c {
+            Channel::Velocity => self.velocity.as_ref(),
+            Channel::Accel => self.accel.as_ref(),
+            Channel::Compression => self.compression.as_ref(),
+            Channel::Force => self.force.as_ref(),
+        }
+        .filter(|s| !s.is_empty())
+    }
+    pub fn channels(&self) -> Vec<Channel> {
+        Channel::ALL
+            .into_iter()
+            .filter(|c| self.get(*c).is_some())
+            .collect()
+    }
+}
+
+/// Median of a slice (reorders it); 0 for empty input.
+pub fn median(x: &mut [Real]) -> Real {
+    if x.is_empty() {
+        return 0.0;
+    }
+    x.sort_by(|a, b| a.total_cmp(b));
+    let n = x.len();
+    if n % 2 == 1 {
+        x[n / 2]
+    } else {
+        0.5 * (x[n / 2 - 1] + x[n / 2])
+    }
+}
+
+/// White-noise level of a series with a smooth signal: the normalised
+/// median absolute deviation of second differences,
+/// sigma = 1.4826 MAD(y[i+1] - 2 y[i] + y[i-1]) / sqrt(6)
+/// (a difference-based estimator in the spirit of Gasser, Sroka &
+/// Jennen-Steinmetz 1986; the median ignores the few kinks at contact,
+/// spring transitions and the burn). Returns 0 for fewer than 5 points.
+///
+/// ```
+/// use twin::invert::data::{noise_level, Series};
+/// let mut r = twin::rng::Rng::new(1);
+/// let s = Series::new((0..2000).map(|i| (i as f64 * 0.02, (i as f64 * 0.01).sin() + 0.1 * r.normal())));
+/// assert!((noise_level(&s) - 0.1).abs() < 0.01);
+/// ```
+pub fn noise_level(s: &Series) -> Real {
+    if s.len() < 5 {
+        return 0.0;
+    }
+    let mut d: Vec<Real> = s.y.windows(3).map(|w| w[2] - 2.0 * w[1] + w[0]).collect();
+    let m = median(&mut d.clone());
+    let mut dev: Vec<Real> = d.iter_mut().map(|x| (*x - m).abs()).collect();
+    1.4826 * median(&mut dev) / 6f64.sqrt()
+}
+
+/// The largest upward step in a series' level between two adjacent windows
+/// of `w` samples, searched over indices `range`: (index of the first
+/// sample after the step, step size, step over its standard error).
+pub fn largest_step(y: &[Real], w: usize, sigma: Real, from: usize) -> Option<(usize, Real, Real)> {
+    if y.len() < 2 * w + 1 || w == 0 {
+        return None;
+    }
+    let mut pre: Vec<Real> = vec![0.0; y.len() + 1];
+    for (i, v) in y.iter().enumerate() {
+        pre[i + 1] = pre[i] + v;
+    }
+    let mean = |a: usize, b: usize| (pre[b] - pre[a]) / (b - a) as Real;
+    let se = sigma.max(1e-300) * (2.0 / w as Real).sqrt();
+    let mut best: Option<(usize, Real, Real)> = None;
+    for k in from.max(w)..=y.len() - w {
+        let d = mean(k, k + w) - mean(k - w, k);
+        if best.is_none_or(|b| d > b.1) {
+            best = Some((k, d, d / se));
+        }
+    }
+    best
+}
+
+/// The first upward step of at least `z` standard errors: (index, size).
+pub fn first_step(y: &[Real], w: usize, sigma: Real, z: Real) -> Option<(usize, Real)> {
+    if y.len() < 2 * w + 1 || w == 0 {
+        return None;
+    }
+    let se = sigma.max(1e-300) * (2.0 / w as Real).sqrt();
+    let mut pre: Vec<Real> = vec![0.0; y.len() + 1];
+    for (i, v) in y.iter().enumerate() {
+        pre[i + 1] = pre[i] + v;
+    }
+    let mean = |a: usize, b: usize| (pre[b] - pre[a]) / (b - a) as Real;
+    let mut k = w;
+    while k + w <= y.len() {
+        let d = mean(k, k + w) - mean(k - w, k);
+        if d > z * se {
+            // refine: the step is where the two-segment split fits best near k
+            let lo = k.saturating_sub(w).max(1);
+            let hi = (k + w).min(y.len() - 1);
+            let best = (lo..=hi)
+                .map(|j| {
+                    let a = mean(j.saturating_sub(w), j);
+                    let b = mean(j, (j + w).min(y.len()));
+                    (j, b - a)
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .expect("non-empty");
+            return Some(best);
+        }
+        k += 1;
+    }
+    None
+}
+
+/// Local slope of a series by least squares over a centred window of
+/// `half` samples each side (at the ends, the window is cut).
+pub fn local_slope(s: &Series, half: usize) -> Vec<Real> {
+    let n = s.len();
+    (0..n)
+        .map(|i| {
+            let a = i.saturating_sub(half);
+            let b = (i + half + 1).min(n);
+            let m = (b - a) as Real;
+            let tm = s.t[a..b].iter().sum::<Real>() / m;
+            let ym = s.y[a..b].iter().sum::<Real>() / m;
+            let (mut sxy, mut sxx) = (0.0, 0.0);
+            for j in a..b {
+                sxy += (s.t[j] - tm) * (s.y[j] - ym);
+                sxx += (s.t[j] - tm).powi(2);
+            }
+            if sxx > 0.0 {
+                sxy / sxx
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_are_found_where_they_are() {
+        let mut r = crate::rng::Rng::new(5);
+        let y: Vec<Real> = (0..300)
+            .map(|i| if i >= 120 { 0.012 } else { 0.0 } + 0.002 * r.normal())
+            .collect();
+        let (k, d) = first_step(&y, 10, 0.002, 6.0).unwrap();
+        assert!((118..=122).contains(&k), "{k}");
+        assert!((d - 0.012).abs() < 0.003, "{d}");
+        let flat: Vec<Real> = (0..300).map(|_| 0.002 * r.normal()).collect();
+        assert!(first_step(&flat, 10, 0.002, 6.0).is_none());
+    }
+}

@@ -1,0 +1,395 @@
+//! From a chain to an answer: quantiles, correlations, what the data do and
+//! do not constrain, the regime, and the convergence diagnostics.
+
+use super::prior::{CohesionPrior, Point, DIM, ID, IP, IS, ITC, IU};
+use super::sampler::{autocorr_time, split_rhat, Chain};
+use super::{forward::Site, Options, Prepared};
+use crate::laws::TAGSAM_DRAG_COEFF;
+use crate::math::Real;
+use serde::Serialize;
+
+/// Median and the 5% / 95% quantiles.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Estimate {
+    pub median: Real,
+    pub lo: Real,
+    pub hi: Real,
+}
+
+impl Estimate {
+    /// From unsorted values (linear interpolation between order statistics).
+    pub fn of(v: &[Real]) -> Self {
+        let mut s = v.to_vec();
+        s.sort_by(|a, b| a.total_cmp(b));
+        Estimate {
+            median: quantile(&s, 0.5),
+            lo: quantile(&s, 0.05),
+            hi: quantile(&s, 0.95),
+        }
+    }
+    pub fn contains(&self, x: Real) -> bool {
+        x >= self.lo && x <= self.hi
+    }
+}
+
+/// Quantile q of sorted values.
+pub fn quantile(sorted: &[Real], q: Real) -> Real {
+    if sorted.is_empty() {
+        return Real::NAN;
+    }
+    let h = (sorted.len() - 1) as Real * q;
+    let k = h.floor() as usize;
+    let f = h - k as Real;
+    if k + 1 < sorted.len() {
+        sorted[k] + f * (sorted[k + 1] - sorted[k])
+    } else {
+        sorted[k]
+    }
+}
+
+/// Which kind of regolith the posterior says this is (physics.md sec. 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Regime {
+    /// P <= ~0.5, drag-governed
+    Loose,
+    /// P >= ~0.6, strength and jamming govern
+    DenseFrictional,
+    /// cohesive strength exceeds the drag at the approach speed
+    Cohesive,
+}
+
+impl Regime {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Regime::Loose => "loose",
+            Regime::DenseFrictional => "dense-frictional",
+            Regime::Cohesive => "cohesive",
+        }
+    }
+}
+
+/// Convergence diagnostics of the production chain.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diagnostics {
+    pub sampler: &'static str,
+    pub walkers: usize,
+    pub burn_in_steps: usize,
+    pub steps: usize,
+    pub evaluations: u64,
+    pub acceptance_mean: Real,
+    pub acceptance_min: Real,
+    /// integrated autocorrelation time per coordinate, steps
+    pub autocorr_steps: Vec<(String, Real)>,
+    /// effective samples: walkers x steps / max tau
+    pub effective_samples: Real,
+    /// split R-hat over the walkers' half-chains, per coordinate
+    pub split_rhat: Vec<(String, Real)>,
+    /// chain length over the largest tau (emcee advises >= 50 for a reliable tau)
+    pub steps_over_tau: Real,
+    pub converged: bool,
+}
+
+/// The answer.
+#[derive(Debug, Clone)]
+pub struct Posterior {
+    pub regime: Regime,
+    pub packing_fraction: Estimate,
+    pub friction_angle_deg: Estimate,
+    pub cohesion_pa: Estimate,
+    pub drag_product_kg_m3: Estimate,
+    pub contact_time_s: Estimate,
+    pub approach_speed_mps: Estimate,
+    /// posterior probability that sigma_c = 0 (point-mass prior only)
+    pub p_cohesion_zero: Option<Real>,
+    /// Pr(P >= 0.6)
+    pub p_dense: Real,
+    /// Pr(cohesion dominates the drag at the approach speed)
+    pub p_cohesive: Real,
+    /// correlations of (P, phi, log10 sigma_c, D)
+    pub correlation: [[Real; 4]; 4],
+    pub constrained: Vec<(String, String)>,
+    pub statements: Vec<String>,
+    pub warnings: Vec<String>,
+    pub diagnostics: Diagnostics,
+    pub points: Vec<Point>,
+    /// the highest-density sample
+    pub best: Point,
+    pub prepared: Prepared,
+    pub grain_density: Real,
+    pub seconds: Real,
+}
+
+pub const NAMES: [&str; DIM] = ["P", "ln D*", "s (cohesion)", "t_c", "U"];
+pub const CORR_NAMES: [&str; 4] = ["P", "phi", "log10 sigma_c", "D"];
+
+fn pearson(a: &[Real], b: &[Real]) -> Real {
+    let n = a.len() as Real;
+    let ma = a.iter().sum::<Real>() / n;
+    let mb = b.iter().sum::<Real>() / n;
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma).powi(2);
+        sbb += (y - mb).powi(2);
+    }
+    if saa <= 0.0 || sbb <= 0.0 {
+        0.0
+    } else {
+        sab / (saa * sbb).sqrt()
+    }
+}
+
+pub(super) fn summarise(
+    site: &Site,
+    prep: Prepared,
+    chain: Chain,
+    opts: &Options,
+    evaluations: u64,
+    seconds: Real,
+) -> Posterior {
+    let sp = prep.space;
+    let mut points = Vec::with_capacity(chain.steps * chain.walkers);
+    let mut best = (Real::NEG_INFINITY, None);
+    for s in 0..chain.steps {
+        for w in 0..chain.walkers {
+            let x = chain.at(s, w);
+            let pt = sp.decode(x).expect("chain stays in the support");
+            let lp = chain.lp[s * chain.walkers + w];
+            if lp > best.0 {
+                best = (lp, Some(pt));
+            }
+            points.push(pt);
+        }
+    }
+    let col = |f: &dyn Fn(&Point) -> Real| -> Vec<Real> { points.iter().map(f).collect() };
+    let p = col(&|q| q.theta.packing);
+    let phi = col(&|q| q.theta.friction_deg);
+    let sc = col(&|q| q.theta.cohesion_pa);
+    let d = col(&|q| q.drag_product);
+    let lsc_floor = match opts.priors.cohesion {
+        CohesionPrior::LogUniform { lo, .. } | CohesionPrior::PointMass { lo, .. } => lo,
+        CohesionPrior::Uniform { hi } => hi * 1e-6,
+    };
+    let lsc: Vec<Real> = sc.iter().map(|v| v.max(lsc_floor).log10()).collect();
+    let cols = [&p, &phi, &lsc, &d];
+    let mut correlation = [[0.0; 4]; 4];
+    for i in 0..4 {
+        for j in 0..4 {
+            correlation[i][j] = if i == j {
+                1.0
+            } else {
+                pearson(cols[i], cols[j])
+            };
+        }
+    }
+    let est = |v: &[Real]| Estimate::of(v);
+    let (ep, ephi, esc, ed) = (est(&p), est(&phi), est(&sc), est(&d));
+    let n = points.len() as Real;
+    let p_cohesion_zero = matches!(opts.priors.cohesion, CohesionPrior::PointMass { .. })
+        .then(|| sc.iter().filter(|v| **v == 0.0).count() as Real / n);
+    let p_dense = p.iter().filter(|v| **v >= 0.6).count() as Real / n;
+    // cohesion dominates when gamma sigma_bulk > 5.2 mu rho U^(4/3) (laws::cohesion_dominance_threshold)
+    let p_cohesive = points
+        .iter()
+        .filter(|q| {
+            let strength = site.compressive_ratio * site.bulk_cohesion_ratio * q.theta.cohesion_pa;
+            strength > TAGSAM_DRAG_COEFF * q.drag_product * q.u.powf(4.0 / 3.0)
+        })
+        .count() as Real
+        / n;
+    let regime = if p_cohesive > 0.5 {
+        Regime::Cohesive
+    } else if p_dense > 0.5 {
+        Regime::DenseFrictional
+    } else {
+        Regime::Loose
+    };
+
+    // identifiability: posterior 90% width over the prior's, in the prior's own scale
+    let pr = &opts.priors;
+    let width_ratio = |e: &Estimate, lo: Real, hi: Real| (e.hi - e.lo) / (0.9 * (hi - lo));
+    let mut constrained = vec![];
+    let mut statements = vec![];
+    let word = |r: Real| {
+        if r < 0.35 {
+            "constrained"
+        } else if r < 0.75 {
+            "weakly constrained"
+        } else {
+            "not constrained"
+        }
+    };
+    let rp = width_ratio(&ep, pr.packing.0, pr.packing.1);
+    let rphi = width_ratio(&ephi, pr.friction_deg.0, pr.friction_deg.1);
+    let d_rel = 0.5 * (ed.hi - ed.lo) / ed.median;
+    constrained.push(("packing_fraction".to_string(), word(rp).to_string()));
+    constrained.push(("friction_angle_deg".to_string(), word(rphi).to_string()));
+    let dword = if d_rel < 0.3 {
+        "constrained"
+    } else {
+        "weakly constrained"
+    };
+    let dtext = format!(
+        "tan(phi) P rho_g = {:.0} +- {:.0} kg/m^3 (90%)",
+        ed.median,
+        0.5 * (ed.hi - ed.lo)
+    );
+    if rp >= 0.35 && rphi >= 0.35 {
+        statements.push(format!(
+            "P and phi not constrained separately (90% widths {:.0}% and {:.0}% of the prior's; correlation {:+.2}): only the drag product {dtext}",
+            100.0 * rp,
+            100.0 * rphi,
+            correlation[0][1]
+        ));
+    } else {
+        statements.push(format!(
+            "P {} ({:.2}-{:.2}), phi {} ({:.0}-{:.0} deg); {dtext}",
+            word(rp),
+            ep.lo,
+            ep.hi,
+            word(rphi),
+            ephi.lo,
+            ephi.hi
+        ));
+    }
+    // cohesion, in its prior's scale
+    let (cw, ctext) = match pr.cohesion {
+        CohesionPrior::LogUniform { lo, hi } | CohesionPrior::PointMass { lo, hi, .. } => {
+            let e = Estimate::of(&lsc);
+            let r = width_ratio(&e, lo.log10(), hi.log10());
+            let span = hi.log10() - lo.log10();
+            let at_floor = e.lo <= lo.log10() + 0.15 * span;
+            let at_top = e.hi >= hi.log10() - 0.05 * span;
+            let t = if at_floor && !at_top && r < 0.75 {
+                format!(
+                    "sigma_c: only an upper bound, sigma_c < {} Pa (95%); weaker cohesion cannot be told from none",
+                    sig(esc.hi)
+                )
+            } else if r < 0.75 {
+                format!(
+                    "sigma_c {} : {}-{} Pa (90%)",
+                    word(r),
+                    sig(esc.lo),
+                    sig(esc.hi)
+                )
+            } else {
+                "sigma_c not constrained (posterior close to its prior)".to_string()
+            };
+            (
+                if at_floor && !at_top && r < 0.75 {
+                    "upper bound only"
+                } else {
+                    word(r)
+                },
+                t,
+            )
+        }
+        CohesionPrior::Uniform { hi } => {
+            let r = width_ratio(&esc, 0.0, hi);
+            let t = if esc.lo <= 0.05 * hi && r < 0.75 {
+                format!(
+                    "sigma_c: only an upper bound, sigma_c < {} Pa (95%)",
+                    sig(esc.hi)
+                )
+            } else {
+                format!(
+                    "sigma_c {}: {}-{} Pa (90%)",
+                    word(r),
+                    sig(esc.lo),
+                    sig(esc.hi)
+                )
+            };
+            (word(r), t)
+        }
+    };
+    constrained.push(("cohesion_pa".to_string(), cw.to_string()));
+    constrained.push(("drag_product_kg_m3".to_string(), dword.to_string()));
+    statements.push(ctext);
+    if let Some(z) = p_cohesion_zero {
+        statements.push(format!(
+            "posterior probability of sigma_c = 0: {z:.2} (prior {})",
+            match pr.cohesion {
+                CohesionPrior::PointMass { weight, .. } => weight,
+                _ => 0.0,
+            }
+        ));
+    }
+
+    let mut warnings = vec![];
+    if p_dense > 0.05 {
+        warnings.push(format!(
+            "P >= 0.6 has posterior probability {p_dense:.2}: there the reduced-order force laws (fitted on loose beds, P <= 0.4) do not hold (strength and jamming govern); a DEM-based inversion is needed to weigh that part"
+        ));
+    }
+
+    // diagnostics
+    let acc = chain.acceptance();
+    let acc_mean = acc.iter().sum::<Real>() / acc.len() as Real;
+    let acc_min = acc.iter().cloned().fold(Real::INFINITY, Real::min);
+    let dims = [IP, ID, IS, ITC, IU];
+    let taus: Vec<(String, Real)> = dims
+        .iter()
+        .map(|i| (NAMES[*i].to_string(), autocorr_time(&chain, *i)))
+        .collect();
+    let rhats: Vec<(String, Real)> = dims
+        .iter()
+        .map(|i| (NAMES[*i].to_string(), split_rhat(&chain, *i)))
+        .collect();
+    let tau_max = taus.iter().map(|t| t.1).fold(1.0, Real::max);
+    let rhat_max = rhats.iter().map(|t| t.1).fold(1.0, Real::max);
+    let steps_over_tau = chain.steps as Real / tau_max;
+    let converged = rhat_max < 1.1 && acc_mean > 0.1 && steps_over_tau >= 20.0;
+    if !converged {
+        warnings.push(format!(
+            "convergence not shown: max split R-hat {rhat_max:.3}, mean acceptance {acc_mean:.2}, chain {steps_over_tau:.0} autocorrelation times long; run with more --samples or --burn-in"
+        ));
+    }
+    let diagnostics = Diagnostics {
+        sampler:
+            "affine-invariant ensemble: stretch (a = 2, 20%) and differential-evolution (80%) moves",
+        walkers: chain.walkers,
+        burn_in_steps: opts.burn_in,
+        steps: chain.steps,
+        evaluations,
+        acceptance_mean: acc_mean,
+        acceptance_min: acc_min,
+        autocorr_steps: taus,
+        effective_samples: (chain.steps * chain.walkers) as Real / tau_max,
+        split_rhat: rhats,
+        steps_over_tau,
+        converged,
+    };
+    Posterior {
+        regime,
+        packing_fraction: ep,
+        friction_angle_deg: ephi,
+        cohesion_pa: esc,
+        drag_product_kg_m3: ed,
+        contact_time_s: est(&col(&|q| q.tc)),
+        approach_speed_mps: est(&col(&|q| q.u)),
+        p_cohesion_zero,
+        p_dense,
+        p_cohesive,
+        correlation,
+        constrained,
+        statements,
+        warnings,
+        diagnostics,
+        best: best.1.expect("at least one sample"),
+        points,
+        grain_density: site.grain_density,
+        prepared: prep,
+        seconds,
+    }
+}
+
+/// Three significant figures, plainly.
+pub fn sig(x: Real) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    let mag = x.abs().log10().floor() as i32;
+    let dec = (2 - mag).max(0) as usize;
+    format!("{x:.dec$}")
+}

@@ -1,0 +1,711 @@
+//! Bayesian inversion of touchdown telemetry for the regolith's packing
+//! fraction P, friction angle phi and cohesion sigma_c.
+//!
+//! - [`forward`]: the reduced-order touchdown of [`crate::rom`] (the code
+//!   `twin run` uses) at a coarser step, started at first contact, with only
+//!   the regolith changed per evaluation;
+//! - [`data`]: telemetry values, noise levels, contact and burn detection;
+//! - [`prior`]: the stated priors and the sampling coordinates;
+//! - [`sampler`]: the affine-invariant ensemble (stretch move) and its
+//!   diagnostics;
+//! - [`estimate`]: quantiles, correlations, identifiability and regime.
+//!
+//! The likelihood runs over the whole time series of every channel present
+//! (bus velocity, IMU specific force, arm compression, head force), each with
+//! independent Gaussian noise of a level estimated from the data (or given),
+//! plus the forward model's own error floor in quadrature; the IMU's constant
+//! bias is marginalised analytically (flat prior). The contact time t_c and
+//! the approach speed U are sampled with the regolith (uniform priors around
+//! what the data show).
+//!
+//! Owns: everything above. Receives telemetry values, never bags or ROS
+//! messages (the CLI does that I/O). May use: `laws`, `rom`, `scenario`,
+//! `telemetry`, `math`, `rng`.
+
+pub mod data;
+pub mod estimate;
+pub mod forward;
+pub mod prior;
+pub mod sampler;
+
+use crate::math::Real;
+use crate::rng::Rng;
+use data::{Channel, Series, Telemetry};
+use forward::{Site, Track};
+use prior::{Point, Priors, Space, DIM, ID, IP, IS, ITC, IU};
+use std::collections::BTreeMap;
+
+pub use estimate::{Estimate, Posterior, Regime};
+
+/// Why an inversion cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum InvertError {
+    #[error("no usable telemetry: none of {0} has enough samples (at least 10)")]
+    NoTelemetry(String),
+    #[error("no first contact found in the telemetry (looked for: {0})")]
+    NoContact(String),
+    #[error("the bus is not descending before contact (velocity {0:.4} m/s, z up)")]
+    NotDescending(Real),
+    #[error("{0}")]
+    Options(String),
+}
+
+/// How to run an inversion.
+#[derive(Debug, Clone)]
+pub struct Options {
+    pub priors: Priors,
+    pub seed: u64,
+    /// posterior samples kept (walkers x production steps, rounded up)
+    pub samples: usize,
+    pub walkers: usize,
+    pub burn_in: usize,
+    /// threads for the log-density evaluations (results do not depend on it)
+    pub threads: usize,
+    /// step of the forward model, s
+    pub dt: Real,
+    /// noise levels given instead of estimated (1 sigma, channel units)
+    pub noise: BTreeMap<Channel, Real>,
+    /// half-width of the contact-time prior around the detected contact, s
+    pub contact_window_s: Real,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            priors: Priors::default(),
+            seed: 1,
+            samples: 14400,
+            walkers: 24,
+            burn_in: 300,
+            threads: std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+                .min(8),
+            dt: forward::DEFAULT_DT,
+            noise: BTreeMap::new(),
+            contact_window_s: 0.3,
+        }
+    }
+}
+
+/// One channel as the likelihood uses it.
+#[derive(Debug, Clone)]
+pub struct ChannelData {
+    pub kind: Channel,
+    pub data: Series,
+    /// the sensor noise (1 sigma): estimated or given
+    pub noise: Real,
+    /// true when `noise` was given, not estimated
+    pub noise_given: bool,
+    /// noise used in the likelihood: sqrt(noise^2 + floor^2)
+    pub sigma: Real,
+    /// averaging interval of the IMU (its median sample interval), s
+    pub width: Real,
+}
+
+/// The back-away burn as the inversion treats it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Burn {
+    /// given by the site (scenario): modelled, the whole series is fitted
+    Known { after_s: Real },
+    /// found in the data but its thrust is not known: data from it on are not used
+    Detected { t: Real, step: Real },
+    /// none given and none found
+    None,
+}
+
+/// What was read from the data before sampling.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub channels: Vec<ChannelData>,
+    /// detected first contact, s (bag time)
+    pub contact_t: Real,
+    /// how it was detected
+    pub contact_by: String,
+    /// approach speed from the data before contact, m/s
+    pub approach_speed: Real,
+    pub burn: Burn,
+    /// the fitted window, s
+    pub window: (Real, Real),
+    pub space: Space,
+    /// the forward model step, s
+    pub dt: Real,
+    pub notes: Vec<String>,
+}
+
+/// Read noise levels, contact, approach speed and burn from the telemetry.
+pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared, InvertError> {
+    let present: Vec<Channel> = tel
+        .channels()
+        .into_iter()
+        .filter(|c| tel.get(*c).is_some_and(|s| s.len() >= 10))
+        .collect();
+    if present.is_empty() {
+        return Err(InvertError::NoTelemetry(
+            "bus velocity (odometry), IMU specific force, arm compression, head force".into(),
+        ));
+    }
+    let mut notes = vec![];
+    let noise_of = |c: Channel, s: &Series| -> (Real, bool) {
+        match opts.noise.get(&c) {
+            Some(v) => (*v, true),
+            None => (data::noise_level(s), false),
+        }
+    };
+    let eff = |c: Channel, n: Real| (n * n + c.floor() * c.floor()).sqrt();
+
+    // first contact: a step up in the IMU or the head force, the arm
+    // engaging, or the velocity's slope changing; the earliest credible one
+    let mut found: Vec<(Real, String)> = vec![];
+    for c in [Channel::Accel, Channel::Force] {
+        if let Some(s) = tel.get(c).filter(|s| s.len() >= 10) {
+            let (n, _) = noise_of(c, s);
+            let w = ((0.2 / s.interval().max(1e-6)).round() as usize).clamp(3, s.len() / 3);
+            if let Some((k, d)) = data::first_step(&s.y, w, eff(c, n), 5.0) {
+                found.push((
+                    s.t[k],
+                    format!(
+                        "{} step of {d:.3e} {} at {:.3} s",
+                        c.name(),
+                        c.unit(),
+                        s.t[k]
+                    ),
+                ));
+            }
+        }
+    }
+    // the velocity's slope only when no IMU or force channel could show the step
+    let has_step_channel = [Channel::Accel, Channel::Force]
+        .iter()
+        .any(|c| tel.get(*c).is_some_and(|s| s.len() >= 10));
+    if found.is_empty() && !has_step_channel {
+        if let Some(s) = tel.get(Channel::Velocity).filter(|s| s.len() >= 10) {
+            let half = ((0.25 / s.interval().max(1e-6)).round() as usize).max(2);
+            let slope = data::local_slope(s, half);
+            let (n, _) = noise_of(Channel::Velocity, s);
+            // noise of a local slope over 2 half + 1 points spaced dt
+            let h = half as Real;
+            let sd = eff(Channel::Velocity, n)
+                / (s.interval() * (h * (h + 1.0) * (2.0 * h + 1.0) / 3.0).sqrt());
+            // neighbouring local slopes share most of their points: a higher bar
+            if let Some((k, d)) = data::first_step(&slope, half, sd, 10.0) {
+                found.push((
+                    s.t[k],
+                    format!("velocity slope change of {d:.3e} m/s^2 at {:.3} s", s.t[k]),
+                ));
+            }
+        }
+    }
+    if let Some((t, _)) = tel.engaged.iter().find(|(_, e)| *e) {
+        found.push((*t, format!("arm engaged at {t:.3} s")));
+    }
+    let (contact_t, contact_by) = found
+        .into_iter()
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .ok_or_else(|| {
+            InvertError::NoContact(
+                "a step in the IMU specific force or the head force, the arm engaging, a change of the bus velocity's slope"
+                    .into(),
+            )
+        })?;
+
+    // approach speed from the velocity before contact
+    let approach_speed = match tel.get(Channel::Velocity) {
+        Some(v) => {
+            let pre = v.window(Real::NEG_INFINITY, contact_t - 0.05);
+            let vz = if pre.len() >= 3 {
+                pre.y.iter().sum::<Real>() / pre.len() as Real
+            } else {
+                v.y[0]
+            };
+            if vz >= 0.0 {
+                return Err(InvertError::NotDescending(vz));
+            }
+            -vz
+        }
+        None => {
+            let u = site.base.approach_speed;
+            notes.push(format!(
+                "no velocity telemetry: approach speed prior centred on the site's {u} m/s"
+            ));
+            u
+        }
+    };
+
+    // the back-away burn
+    let t_first = present
+        .iter()
+        .filter_map(|c| tel.get(*c).map(|s| s.t[0]))
+        .fold(Real::INFINITY, Real::min);
+    let t_last = present
+        .iter()
+        .filter_map(|c| tel.get(*c).map(|s| *s.t.last().unwrap()))
+        .fold(Real::NEG_INFINITY, Real::max);
+    let mut burn = Burn::None;
+    let mut window = (t_first, t_last);
+    if let Some(b) = site.base.backaway {
+        burn = Burn::Known { after_s: b.after_s };
+    } else {
+        let detected = if let Some(s) = tel.get(Channel::Accel) {
+            let (n, _) = noise_of(Channel::Accel, s);
+            let w = ((0.2 / s.interval().max(1e-6)).round() as usize).clamp(3, s.len() / 3);
+            let from =
+                s.t.iter()
+                    .position(|t| *t > contact_t + 0.5)
+                    .unwrap_or(s.len());
+            data::largest_step(&s.y, w, eff(Channel::Accel, n), from)
+                .filter(|(_, d, z)| *z > 8.0 && *d > 0.0)
+                .map(|(k, d, _)| (s.t[k], s.t[k.saturating_sub(1)], d))
+        } else if let Some(s) = tel.get(Channel::Velocity) {
+            let half = ((0.25 / s.interval().max(1e-6)).round() as usize).max(2);
+            let slope = data::local_slope(s, half);
+            let from =
+                s.t.iter()
+                    .position(|t| *t > contact_t + 0.5)
+                    .unwrap_or(s.len());
+            let (n, _) = noise_of(Channel::Velocity, s);
+            let h = half as Real;
+            let sd = eff(Channel::Velocity, n)
+                / (s.interval() * (h * (h + 1.0) * (2.0 * h + 1.0) / 3.0).sqrt());
+            data::largest_step(&slope, half, sd, from)
+                .filter(|(_, d, z)| *z > 8.0 && *d > 0.0)
+                .map(|(k, d, _)| {
+                    let t0 = s.t[k.saturating_sub(half)];
+                    (s.t[k], t0, d)
+                })
+        } else {
+            None
+        };
+        if let Some((t, before, step)) = detected {
+            burn = Burn::Detected { t, step };
+            window.1 = before;
+            notes.push(format!(
+                "back-away burn found at {t:.3} s (specific force up {step:.4} m/s^2); its thrust is not known (no scenario): data from {before:.3} s on are not fitted"
+            ));
+        }
+    }
+
+    let mut channels = vec![];
+    for c in present {
+        let s = tel.get(c).expect("present").window(window.0, window.1);
+        if s.len() < 5 {
+            continue;
+        }
+        let (noise, given) = noise_of(c, &s);
+        channels.push(ChannelData {
+            kind: c,
+            width: s.interval(),
+            sigma: eff(c, noise),
+            noise,
+            noise_given: given,
+            data: s,
+        });
+    }
+    let space = Space {
+        priors: opts.priors,
+        grain_density: site.grain_density,
+        tc: (
+            contact_t - opts.contact_window_s,
+            contact_t + opts.contact_window_s,
+        ),
+        u: (0.5 * approach_speed, 1.5 * approach_speed),
+        kappa: site.compressive_ratio * site.bulk_cohesion_ratio
+            / (crate::laws::TAGSAM_DRAG_COEFF * approach_speed.powf(4.0 / 3.0)),
+    };
+    Ok(Prepared {
+        channels,
+        contact_t,
+        contact_by,
+        approach_speed,
+        burn,
+        window,
+        space,
+        dt: site.step_for(opts.dt),
+        notes,
+    })
+}
+
+/// Predicted value of a channel at bag time `t`.
+pub fn predict(tr: &Track, c: &ChannelData, tc: Real, t: Real) -> Real {
+    let tau = t - tc;
+    match c.kind {
+        Channel::Velocity => tr.velocity(tau),
+        Channel::Accel => tr.specific_force(tau, c.width),
+        Channel::Compression => tr.compression(tau),
+        Channel::Force => tr.force(tau),
+    }
+}
+
+/// Run the forward model for a point, long enough for the fitted window.
+pub fn simulate(site: &Site, prep: &Prepared, pt: &Point) -> Track {
+    let duration = (prep.window.1 - pt.tc).max(0.0) + 2.0 * prep.dt;
+    site.run(&pt.theta, pt.u, duration, prep.dt)
+}
+
+/// Share of samples the likelihood allows to be outliers, and their scale in
+/// sigmas (Hogg, Bovy & Lang 2010, arXiv:1008.4686, sec. 5: a mixture of the
+/// sensor's Gaussian and a broad component). The broad component absorbs the
+/// forward model's step-quantised events (a hard stop of the arm is a
+/// one-sample IMU spike that moves by a whole sample when the event moves by
+/// one 2 ms model step) instead of letting one sample swing the likelihood
+/// by hundreds; for Gaussian residuals below 3 sigma it changes the
+/// log-likelihood's slope by under 10%.
+pub const OUTLIER_SHARE: Real = 0.01;
+pub const OUTLIER_SCALE: Real = 10.0;
+
+/// -log of the noise density of a residual in sigmas, up to a constant.
+fn neg_log_density(z: Real) -> Real {
+    let core = (1.0 - OUTLIER_SHARE) * (-0.5 * z * z).exp();
+    let wide =
+        OUTLIER_SHARE / OUTLIER_SCALE * (-0.5 * z * z / (OUTLIER_SCALE * OUTLIER_SCALE)).exp();
+    -(core + wide).ln()
+}
+
+/// Log likelihood (up to a constant) of a forward run: independent samples,
+/// each a mixture of Gaussian sensor noise and a broad outlier component;
+/// the IMU's constant offset is profiled out (its least-squares value, the
+/// mean residual: for Gaussian noise the same as marginalising it under a
+/// flat prior, up to a constant).
+pub fn log_likelihood_of(tr: &Track, prep: &Prepared, tc: Real) -> Real {
+    let mut ll = 0.0;
+    let mut r = vec![];
+    for c in &prep.channels {
+        r.clear();
+        r.extend(
+            c.data
+                .t
+                .iter()
+                .zip(&c.data.y)
+                .map(|(t, y)| y - predict(tr, c, tc, *t)),
+        );
+        let offset = if c.kind == Channel::Accel {
+            r.iter().sum::<Real>() / r.len() as Real
+        } else {
+            0.0
+        };
+        for v in &r {
+            ll -= neg_log_density((v - offset) / c.sigma);
+        }
+    }
+    ll
+}
+
+/// Log posterior (up to a constant) at sampling coordinates x.
+pub fn log_posterior(site: &Site, prep: &Prepared, x: &[Real]) -> Real {
+    let lp = prep.space.log_prior(x);
+    if !lp.is_finite() {
+        return lp;
+    }
+    let pt = prep.space.decode(x).expect("inside the support");
+    let tr = simulate(site, prep, &pt);
+    let ll = log_likelihood_of(&tr, prep, pt.tc);
+    if ll.is_finite() {
+        lp + ll
+    } else {
+        Real::NEG_INFINITY
+    }
+}
+
+/// Sample the posterior.
+pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior, InvertError> {
+    let t0 = std::time::Instant::now();
+    if opts.walkers < 2 * DIM || opts.walkers % 2 != 0 {
+        return Err(InvertError::Options(format!(
+            "walkers must be even and at least {} (got {})",
+            2 * DIM,
+            opts.walkers
+        )));
+    }
+    let pr = &opts.priors;
+    if !(pr.packing.0 > 0.0
+        && pr.packing.0 < pr.packing.1
+        && pr.packing.1 <= crate::scenario::MAX_PACKING)
+        || !(pr.friction_deg.0 > 0.0
+            && pr.friction_deg.0 < pr.friction_deg.1
+            && pr.friction_deg.1 < 90.0)
+    {
+        return Err(InvertError::Options(format!(
+            "prior ranges must be increasing, P within (0, {}], phi within (0, 90) deg (got P {:?}, phi {:?})",
+            crate::scenario::MAX_PACKING,
+            pr.packing,
+            pr.friction_deg
+        )));
+    }
+    let mut prep = prepare(tel, site, opts)?;
+    let prep_eval = prep.clone();
+    let lp = |x: &[Real]| log_posterior(site, &prep_eval, x);
+    let mut rng = Rng::new(opts.seed);
+
+    // start: the best of prior draws (t_c, U at what the data show), polished by Nelder-Mead
+    let sp = &prep.space;
+    let mut starts: Vec<(Vec<Real>, Real)> = (0..64)
+        .map(|_| {
+            let th = opts.priors.draw(&mut rng);
+            sp.encode(&th, prep.contact_t, prep.approach_speed).to_vec()
+        })
+        .map(|x| {
+            let v = lp(&x);
+            (x, v)
+        })
+        .collect();
+    starts.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let neg = |x: &[Real]| -lp(x);
+    let steps = [0.03, 0.1, 0.5, 0.01, 0.02 * prep.approach_speed];
+    let mut best: (Vec<Real>, Real) = (starts[0].0.clone(), starts[0].1);
+    let mut evaluations = 64u64;
+    // two Nelder-Mead polishes, one per thread
+    let polished: Vec<(Vec<Real>, Real, usize)> = std::thread::scope(|sc| {
+        let hs: Vec<_> = starts
+            .iter()
+            .take(2)
+            .map(|(x, _)| sc.spawn(|| sampler::nelder_mead(&neg, x, &steps, 400)))
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("no panic"))
+            .collect()
+    });
+    for (xb, fb, n) in polished {
+        evaluations += n as u64;
+        if -fb > best.1 {
+            best = (xb, -fb);
+        }
+    }
+    // walkers: spread over the drag-product band in P and around the start in the rest
+    let xb = best.0.clone();
+    let sp = &prep_eval.space;
+    let d = sp
+        .decode(&xb)
+        .map(|q| q.drag_product)
+        .unwrap_or(xb[ID].exp());
+    let p_lo = sp
+        .priors
+        .packing
+        .0
+        .max(d / (site.grain_density * sp.priors.friction_deg.1.to_radians().tan()));
+    let p_hi = sp
+        .priors
+        .packing
+        .1
+        .min(d / (site.grain_density * sp.priors.friction_deg.0.to_radians().tan()));
+    let (s0, s1) = sp.s_range();
+    let mut init = vec![];
+    let mut tries = 0;
+    while init.len() < opts.walkers {
+        tries += 1;
+        let mut x = xb.clone();
+        x[IP] = if p_hi > p_lo {
+            rng.range(p_lo, p_hi)
+        } else {
+            xb[IP]
+        };
+        x[ID] += 0.01 * rng.normal();
+        x[IS] = (x[IS] + 0.05 * (s1 - s0) * rng.normal()).clamp(s0, s1);
+        x[ITC] += 0.005 * rng.normal();
+        x[IU] *= 1.0 + 0.002 * rng.normal();
+        if tries > 100 * opts.walkers {
+            // fall back to a tight ball around the start
+            x = xb
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v + 1e-4 * steps[i] * rng.normal())
+                .collect();
+        }
+        if lp(&x).is_finite() {
+            init.push(x);
+        }
+        evaluations += 1;
+    }
+    let production = opts.samples.div_ceil(opts.walkers).max(1);
+    // burn-in in three stages (1/2, 1/4, 1/4); after the first two, walkers
+    // stuck in a low-density pocket are moved onto healthy ones (Hou et al.
+    // 2012, ApJ 745, 198, sec. 3.3); the production chain runs untouched
+    let mut pos = init;
+    let mut pruned = 0;
+    let stages = [
+        opts.burn_in / 2,
+        opts.burn_in / 4,
+        opts.burn_in - opts.burn_in / 2 - opts.burn_in / 4,
+    ];
+    for (k, n) in stages.into_iter().enumerate() {
+        if n == 0 {
+            continue;
+        }
+        let b = sampler::stretch(&lp, &pos, n, &mut rng, opts.threads);
+        evaluations += b.evaluations;
+        pos = (0..opts.walkers)
+            .map(|w| b.at(b.steps - 1, w).to_vec())
+            .collect();
+        if k < 2 {
+            let moved = sampler::prune_stuck(&b, &mut pos, &mut rng);
+            pruned += moved;
+        }
+    }
+    if pruned > 0 {
+        prep.notes.push(format!(
+            "burn-in moved {pruned} stuck walker(s) onto healthy ones"
+        ));
+    }
+    let chain = sampler::stretch(&lp, &pos, production, &mut rng, opts.threads);
+    evaluations += chain.evaluations;
+    Ok(estimate::summarise(
+        site,
+        prep,
+        chain,
+        opts,
+        evaluations,
+        t0.elapsed().as_secs_f64(),
+    ))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+    use crate::sensors::{SensorModel, Sensors};
+    use crate::session::{run, Collect, Observer, RunControl};
+
+    /// Flight-like noise levels (those of bags/tag.mcap).
+    pub(crate) const FLIGHT: Sensors = Sensors {
+        flight_like: true,
+        velocity_noise_mps: 1.0e-3,
+        position_noise_m: 0.01,
+        accel_noise_mps2: 2.0e-3,
+        accel_bias_mps2: 3.0e-4,
+        compression_noise_m: 1.0e-3,
+        force_noise_n: 0.5,
+    };
+
+    /// Telemetry of a scenario as flight-like sensors would report it.
+    pub(crate) fn synthetic(s: &Scenario, sensors: Sensors, seed: u64) -> Telemetry {
+        let mut col = Collect::default();
+        {
+            let mut obs: Vec<&mut dyn Observer> = vec![&mut col];
+            run(s, &mut obs, &RunControl::default()).unwrap();
+        }
+        let mut m = SensorModel::new(sensors, seed, s.gravity_mps2);
+        let ms: Vec<_> = col.0.iter().map(|x| m.measure(x)).collect();
+        Telemetry {
+            velocity: Some(Series::new(ms.iter().map(|x| (x.t, x.bus_vz_mps)))),
+            accel: Some(Series::new(
+                ms.iter().map(|x| (x.t, x.bus_specific_force_z_mps2)),
+            )),
+            compression: Some(Series::new(ms.iter().map(|x| (x.t, x.compression_m)))),
+            force: None,
+            engaged: ms.iter().map(|x| (x.t, x.engaged)).collect(),
+        }
+    }
+
+    /// The whole pipeline on telemetry values (no bag): loose dry regolith
+    /// seen by flight-like sensors, the burn known from the site.
+    #[test]
+    fn recovers_the_drag_product_from_values() {
+        let mut s = forward::tests::scenario(0.35, 35.0, 0.0);
+        s.output_rate_hz = 50.0;
+        let tel = synthetic(&s, FLIGHT, 7);
+        let site = forward::tests::site_of(&s);
+        let opts = Options {
+            samples: 1600,
+            walkers: 16,
+            burn_in: 150,
+            ..Options::default()
+        };
+        let post = invert(&tel, &site, &opts).unwrap();
+        let d = 35f64.to_radians().tan() * 0.35 * 2000.0;
+        assert!(
+            post.drag_product_kg_m3.contains(d),
+            "{:?} vs {d}",
+            post.drag_product_kg_m3
+        );
+        assert!(post.packing_fraction.contains(0.35) && post.friction_angle_deg.contains(35.0));
+        assert!((post.contact_time_s.median - 0.5).abs() < 0.01);
+        assert_eq!(post.regime, Regime::Loose);
+        assert!(matches!(post.prepared.burn, Burn::Known { .. }));
+    }
+
+    #[test]
+    fn no_telemetry_and_no_contact_are_errors() {
+        let s = Scenario::default_embedded();
+        let site = forward::tests::site_of(&s);
+        let e = invert(&Telemetry::default(), &site, &Options::default()).unwrap_err();
+        assert!(e.to_string().contains("no usable telemetry"), "{e}");
+        // a bus that never touches: flat IMU, constant velocity
+        let mut r = Rng::new(3);
+        let tel = Telemetry {
+            velocity: Some(Series::new(
+                (0..300).map(|i| (i as Real * 0.02, -0.1 + 1e-3 * r.normal())),
+            )),
+            accel: Some(Series::new(
+                (0..300).map(|i| (i as Real * 0.02, 2e-3 * r.normal())),
+            )),
+            ..Default::default()
+        };
+        let e = invert(&tel, &site, &Options::default()).unwrap_err();
+        assert!(e.to_string().contains("no first contact"), "{e}");
+    }
+}
+
+/// Posterior predictive of one channel: the data, and the 5/50/95% band of
+/// the model over posterior draws, at the data's times.
+#[derive(Debug, Clone)]
+pub struct Predictive {
+    pub kind: Channel,
+    pub t: Vec<Real>,
+    pub data: Vec<Real>,
+    pub lo: Vec<Real>,
+    pub median: Vec<Real>,
+    pub hi: Vec<Real>,
+    /// the IMU offset profiled out of the data (subtracted), channel units
+    pub offset: Real,
+}
+
+/// Run the model for `draws` posterior samples (chosen with `seed`).
+pub fn predictive(site: &Site, post: &Posterior, draws: usize, seed: u64) -> Vec<Predictive> {
+    let prep = &post.prepared;
+    let mut rng = Rng::new(seed);
+    let picks: Vec<Point> = (0..draws.max(1))
+        .map(|_| post.points[rng.below(post.points.len())])
+        .collect();
+    let tracks: Vec<(Track, Real)> = picks
+        .iter()
+        .map(|p| (simulate(site, prep, p), p.tc))
+        .collect();
+    let best = simulate(site, prep, &post.best);
+    prep.channels
+        .iter()
+        .map(|c| {
+            let offset = if c.kind == Channel::Accel {
+                c.data
+                    .t
+                    .iter()
+                    .zip(&c.data.y)
+                    .map(|(t, y)| y - predict(&best, c, post.best.tc, *t))
+                    .sum::<Real>()
+                    / c.data.len() as Real
+            } else {
+                0.0
+            };
+            let mut lo = vec![];
+            let mut med = vec![];
+            let mut hi = vec![];
+            for t in &c.data.t {
+                let mut v: Vec<Real> = tracks
+                    .iter()
+                    .map(|(tr, tc)| predict(tr, c, *tc, *t))
+                    .collect();
+                v.sort_by(|a, b| a.total_cmp(b));
+                lo.push(estimate::quantile(&v, 0.05));
+                med.push(estimate::quantile(&v, 0.5));
+                hi.push(estimate::quantile(&v, 0.95));
+            }
+            Predictive {
+                kind: c.kind,
+                t: c.data.t.clone(),
+                data: c.data.y.iter().map(|y| y - offset).collect(),
+                lo,
+                median: med,
+                hi,
+                offset,
+            }
+        })
+        .collect()
+}

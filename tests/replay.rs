@@ -1,0 +1,353 @@
+//! `twin replay` end to end: synthetic bags made here with known regolith
+//! (loose dry, loose cohesive, denser cohesive with the spring engaged), a
+//! bag written by a foreign writer, and damaged or useless bags. Every true
+//! parameter must fall inside its 90% interval and the drag product
+//! tan(phi) P rho_g must come back within 10%.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use twin::record::BagWriter;
+use twin::scenario::{Scenario, Sensors};
+use twin::session::{run, Observer, RunControl};
+
+const FLIGHT: Sensors = Sensors {
+    flight_like: true,
+    velocity_noise_mps: 1.0e-3,
+    position_noise_m: 0.01,
+    accel_noise_mps2: 2.0e-3,
+    accel_bias_mps2: 3.0e-4,
+    compression_noise_m: 1.0e-3,
+    force_noise_n: 0.5,
+};
+
+/// Record the default Nightingale touchdown with this regolith and these sensors at 50 Hz.
+fn bag(dir: &Path, name: &str, p: f64, phi: f64, sc: f64, sensors: Sensors, seed: u64) -> PathBuf {
+    let mut s = Scenario::default_embedded();
+    s.name = name.into();
+    s.regolith.packing_fraction = p;
+    s.regolith.friction_angle_deg = phi;
+    s.regolith.cohesion_pa = sc;
+    s.output_rate_hz = 50.0;
+    s.sensors = Some(sensors);
+    s.seed = seed;
+    let path = dir.join(format!("{name}.mcap"));
+    let mut w = BagWriter::create(&path).unwrap();
+    {
+        let mut obs: Vec<&mut dyn Observer> = vec![&mut w];
+        run(&s, &mut obs, &RunControl::default()).unwrap();
+    }
+    path
+}
+
+fn twin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .expect("spawn twin")
+}
+
+fn replay_json(bag: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["replay", bag.to_str().unwrap(), "--json"];
+    args.extend_from_slice(extra);
+    let o = twin(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{bag:?}: {err}");
+    serde_json::from_slice(&o.stdout).expect("one JSON object")
+}
+
+/// The acceptance checks of the issue, with the numbers in the message.
+fn assert_recovers(j: &serde_json::Value, p: f64, phi: f64, sc: f64, rho_g: f64) {
+    let inside = |key: &str, truth: f64| {
+        let e = &j[key];
+        let (lo, hi) = (e["lo"].as_f64().unwrap(), e["hi"].as_f64().unwrap());
+        assert!(
+            lo <= truth && truth <= hi,
+            "{key}: truth {truth} outside the 90% interval [{lo}, {hi}]\n{j}"
+        );
+    };
+    inside("packing_fraction", p);
+    inside("friction_angle_deg", phi);
+    inside("cohesion_pa", sc);
+    let d = phi.to_radians().tan() * p * rho_g;
+    inside("drag_product_kg_m3", d);
+    let m = j["drag_product_kg_m3"]["median"].as_f64().unwrap();
+    assert!(
+        (m - d).abs() / d < 0.10,
+        "drag product {m} vs truth {d}\n{j}"
+    );
+    for key in [
+        "regime",
+        "packing_fraction",
+        "friction_angle_deg",
+        "cohesion_pa",
+        "drag_product_kg_m3",
+        "grain_density_kg_m3",
+        "samples",
+        "seconds",
+        "diagnostics",
+    ] {
+        assert!(!j[key].is_null(), "JSON key {key} missing");
+    }
+    for q in ["median", "lo", "hi"] {
+        assert!(j["packing_fraction"][q].is_f64());
+    }
+}
+
+/// Flight-like bag (odometry, IMU, arm state only; no scenario, so the burn
+/// is found in the data and the site is the embedded default), loose dry
+/// regolith. sigma_c = 0 needs a prior that holds 0: the point mass.
+#[test]
+fn loose_dry_flight_like() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bag(dir.path(), "loose-dry", 0.35, 35.0, 0.0, FLIGHT, 11);
+    let j = replay_json(&b, &["--cohesion-prior", "point-mass"]);
+    assert_recovers(&j, 0.35, 35.0, 0.0, 2000.0);
+    assert_eq!(j["regime"], "loose");
+    assert_eq!(j["constrained"]["friction_angle_deg"], "not constrained");
+    assert_eq!(j["constrained"]["drag_product_kg_m3"], "constrained");
+    assert!(j["p_cohesion_zero"].as_f64().unwrap() > 0.3, "{j}");
+    assert!(j["burn"]["detected_at_s"].as_f64().unwrap() > 6.3);
+    // the flight-like bag does not carry the truth
+    let d = twin::record::read_bag(&b).unwrap();
+    assert!(d.scenario.is_none() && d.wrench.is_empty());
+}
+
+/// Full topics with noise (head force, scenario: the burn is known), loose and cohesive.
+#[test]
+fn loose_cohesive_full_topics() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = Sensors {
+        flight_like: false,
+        ..FLIGHT
+    };
+    let b = bag(dir.path(), "loose-cohesive", 0.3, 30.0, 20.0, s, 12);
+    let j = replay_json(&b, &[]);
+    assert_recovers(&j, 0.3, 30.0, 20.0, 2000.0);
+    assert_eq!(j["constrained"]["cohesion_pa"], "constrained", "{j}");
+    assert_eq!(j["burn"]["known"], true);
+    let chans: Vec<&str> = j["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["channel"].as_str().unwrap())
+        .collect();
+    assert_eq!(chans, ["velocity", "accel", "compression", "force"]);
+}
+
+/// Denser (P 0.5, phi 40) and cohesive enough (200 Pa) to engage the arm spring.
+#[test]
+fn denser_cohesive_spring_engaged() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bag(dir.path(), "dense-cohesive", 0.5, 40.0, 200.0, FLIGHT, 13);
+    let d = twin::record::read_bag(&b).unwrap();
+    assert!(d.arm.iter().any(|a| a.engaged), "the spring must engage");
+    let j = replay_json(&b, &[]);
+    assert_recovers(&j, 0.5, 40.0, 200.0, 2000.0);
+    assert_eq!(j["regime"], "cohesive");
+}
+
+/// tests/fixtures/foreign_tag_mcap_ros2.mcap: written by Foxglove's mcap-ros2-support
+/// (tests/fixtures/make_foreign_tag.py), flight-like topics with its own
+/// noise, messages out of log-time order, an extra topic of an unknown type.
+#[test]
+fn bag_from_a_foreign_writer() {
+    let fx = Path::new("tests/fixtures/foreign_tag_mcap_ros2.mcap");
+    let truth: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string("tests/fixtures/foreign_tag_mcap_ros2.json").unwrap(),
+    )
+    .unwrap();
+    let t = |k: &str| truth[k].as_f64().unwrap();
+    let j = replay_json(fx, &["--cohesion-prior", "point-mass"]);
+    assert_recovers(
+        &j,
+        t("packing_fraction"),
+        t("friction_angle_deg"),
+        t("cohesion_pa"),
+        t("grain_density_kg_m3"),
+    );
+}
+
+#[test]
+fn same_seed_same_answer_and_a_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bag(dir.path(), "seeded", 0.35, 35.0, 0.0, FLIGHT, 14);
+    let fig = dir.path().join("post.png");
+    let small = [
+        "--samples",
+        "1600",
+        "--walkers",
+        "16",
+        "--burn-in",
+        "100",
+        "--seed",
+        "5",
+    ];
+    let mut with_fig = small.to_vec();
+    with_fig.extend(["--plot", fig.to_str().unwrap(), "--threads", "1"]);
+    let a = replay_json(&b, &with_fig);
+    let c = replay_json(&b, &small);
+    for k in [
+        "packing_fraction",
+        "friction_angle_deg",
+        "cohesion_pa",
+        "drag_product_kg_m3",
+    ] {
+        assert_eq!(a[k], c[k], "{k}: one thread and all threads, same seed");
+    }
+    let png = std::fs::read(&fig).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // the human report says what was assumed and what is constrained
+    let o = twin(&[
+        "replay",
+        b.to_str().unwrap(),
+        "--samples",
+        "1600",
+        "--walkers",
+        "16",
+        "--burn-in",
+        "100",
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "site      assumed",
+        "lander    the bag's /robot_description",
+        "tan(phi) P rho_g",
+        "split R-hat",
+        "regime    loose",
+    ] {
+        assert!(out.contains(want), "`{want}` not in\n{out}");
+    }
+}
+
+/// Damage: a truncated bag and a bag with a flipped byte give partial
+/// results with a warning; a bag with nothing to invert, or whose telemetry
+/// topics carry the wrong schema, is refused with the topics named. Never a panic.
+#[test]
+fn bad_bags_are_told_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bag(dir.path(), "good", 0.35, 35.0, 0.0, FLIGHT, 15);
+    let bytes = std::fs::read(&b).unwrap();
+    let quick = ["--samples", "800", "--walkers", "16", "--burn-in", "60"];
+
+    // truncated at 70%: what is complete is used, and the damage is said
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    let mut args = vec!["replay", cut.to_str().unwrap(), "--json"];
+    args.extend(quick);
+    let o = twin(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("complete messages"),
+        "{err}"
+    );
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["damage"].is_string());
+
+    // a flipped byte in the middle: a chunk fails its CRC
+    let mut flipped = bytes.clone();
+    let k = flipped.len() / 2;
+    flipped[k] ^= 0x5a;
+    let fl = dir.path().join("flipped.mcap");
+    std::fs::write(&fl, &flipped).unwrap();
+    let mut args = vec!["replay", fl.to_str().unwrap()];
+    args.extend(quick);
+    let o = twin(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(matches!(o.status.code(), Some(0) | Some(2)), "{err}");
+    assert!(err.contains("warning") || err.contains("error"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+
+    // cut before any telemetry: refused, naming what was looked for
+    let head = dir.path().join("head.mcap");
+    std::fs::write(&head, &bytes[..600.min(bytes.len())]).unwrap();
+    let o = twin(&["replay", head.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no telemetry")
+            && err.contains("/spacecraft/odom")
+            && err.contains("/spacecraft/imu"),
+        "{err}"
+    );
+
+    // telemetry topics with the wrong schema are not decoded: refused, naming the topics
+    let o = twin(&["replay", "tests/fixtures/wrong_schema.mcap"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("/spacecraft/odom (std_msgs/msg/String"),
+        "{err}"
+    );
+
+    // not a bag at all
+    let o = twin(&["replay", "Cargo.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not an MCAP file"));
+}
+
+/// The coverage study: over noisy synthetic bags with parameters drawn from
+/// the prior, the fraction of true values inside the 90% intervals.
+/// `cargo test --release --test replay -- --ignored coverage --nocapture`
+#[test]
+#[ignore = "slow: about 20 inversions"]
+fn coverage() {
+    let n: usize = std::env::var("TWIN_COVERAGE_BAGS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(24);
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = twin::rng::Rng::new(2024);
+    let mut hits = [0usize; 4];
+    let mut rows = vec![];
+    for i in 0..n {
+        let p = r.range(0.1, 0.74);
+        let phi = r.range(15.0, 50.0);
+        let sc = (r.range(0.1f64.ln(), 1000f64.ln())).exp();
+        let s = Sensors {
+            flight_like: false,
+            ..FLIGHT
+        };
+        let b = bag(
+            dir.path(),
+            &format!("cov{i}"),
+            p,
+            phi,
+            sc,
+            s,
+            100 + i as u64,
+        );
+        let j = replay_json(&b, &["--seed", &i.to_string()]);
+        let d = phi.to_radians().tan() * p * 2000.0;
+        let truths = [
+            ("packing_fraction", p),
+            ("friction_angle_deg", phi),
+            ("cohesion_pa", sc),
+            ("drag_product_kg_m3", d),
+        ];
+        let mut row = format!("{i:>2} P {p:.3} phi {phi:.1} sc {sc:8.2} D {d:6.0}:");
+        for (k, (key, t)) in truths.iter().enumerate() {
+            let e = &j[key];
+            let (lo, hi) = (e["lo"].as_f64().unwrap(), e["hi"].as_f64().unwrap());
+            let inside = lo <= *t && *t <= hi;
+            hits[k] += inside as usize;
+            row += &format!(" {}[{lo:.3}, {hi:.3}]", if inside { " " } else { "!" });
+        }
+        row += &format!(" rhat-ok {}", j["diagnostics"]["converged"]);
+        println!("{row}");
+        rows.push(row);
+    }
+    let names = ["P", "phi", "sigma_c", "D"];
+    let total: usize = hits.iter().sum();
+    for (k, h) in hits.iter().enumerate() {
+        println!(
+            "coverage {}: {h}/{n} = {:.2}",
+            names[k],
+            *h as f64 / n as f64
+        );
+    }
+    let frac = total as f64 / (4 * n) as f64;
+    println!("coverage all: {total}/{} = {frac:.3}", 4 * n);
+    // binomial: 0.9 +- 3 sd for 4n trials (the four are correlated; a loose band)
+    assert!(frac > 0.75 && frac < 0.99, "coverage {frac}");
+}
