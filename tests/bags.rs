@@ -163,3 +163,19 @@ fn not_a_bag_is_named() {
     let e = read_bag(Path::new("no/such.mcap")).unwrap_err().to_string();
     assert!(e.contains("no/such.mcap"), "{e}");
 }
+
+/// tests/fixtures/wrong_schema.mcap (make_foreign_tag.py): the telemetry
+/// topics carry std_msgs/msg/String. Decoding by the bag's schema finds no
+/// telemetry fields and says which one is missing, per topic.
+#[test]
+fn a_wrong_schema_is_named_not_misread() {
+    let d = read_bag(Path::new("tests/fixtures/wrong_schema.mcap")).unwrap();
+    assert!(d.odom.is_empty() && d.imu.is_empty() && d.arm.is_empty());
+    for t in &d.topics {
+        let e = t.error.as_deref().unwrap_or("");
+        assert!(
+            t.decoded == 0 && e.contains("no numeric field `header.stamp.sec`"),
+            "{t:?}"
+        );
+    }
+}

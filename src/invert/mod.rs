@@ -157,20 +157,27 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
     // first contact: a step up in the IMU or the head force, the arm
     // engaging, or the velocity's slope changing; the earliest credible one
     let mut found: Vec<(Real, String)> = vec![];
+    // detection compares against the sensor noise alone (the model floor is
+    // not noise), over windows of 0.2, 0.5 and 1 s: the shortest that shows
+    // a 5-sigma step wins (a weak contact needs the longer ones)
     for c in [Channel::Accel, Channel::Force] {
         if let Some(s) = tel.get(c).filter(|s| s.len() >= 10) {
             let (n, _) = noise_of(c, s);
-            let w = ((0.2 / s.interval().max(1e-6)).round() as usize).clamp(3, s.len() / 3);
-            if let Some((k, d)) = data::first_step(&s.y, w, eff(c, n), 5.0) {
-                found.push((
-                    s.t[k],
-                    format!(
-                        "{} step of {d:.3e} {} at {:.3} s",
-                        c.name(),
-                        c.unit(),
-                        s.t[k]
-                    ),
-                ));
+            let sd = n.max(1e-3 * c.floor());
+            for win in [0.2, 0.5, 1.0] {
+                let w = ((win / s.interval().max(1e-6)).round() as usize).clamp(3, s.len() / 3);
+                if let Some((k, d)) = data::first_step(&s.y, w, sd, 5.0) {
+                    found.push((
+                        s.t[k],
+                        format!(
+                            "{} step of {d:.3e} {} at {:.3} s",
+                            c.name(),
+                            c.unit(),
+                            s.t[k]
+                        ),
+                    ));
+                    break;
+                }
             }
         }
     }
@@ -611,8 +618,11 @@ pub(crate) mod tests {
         };
         let post = invert(&tel, &site, &opts).unwrap();
         let d = 35f64.to_radians().tan() * 0.35 * 2000.0;
+        // one noise draw: the median within 2% (interval coverage is the
+        // business of tests/replay.rs and the coverage study)
+        let m = post.drag_product_kg_m3.median;
         assert!(
-            post.drag_product_kg_m3.contains(d),
+            (m - d).abs() / d < 0.02,
             "{:?} vs {d}",
             post.drag_product_kg_m3
         );

@@ -9,6 +9,7 @@
 //! run killed mid-way leaves a bag whose complete chunks are readable.
 //! May use: `telemetry`, `scenario` (for the stamps), `session` (the trait).
 
+pub mod dynamic;
 pub mod msgs;
 mod reader;
 mod writer;

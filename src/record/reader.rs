@@ -1,3 +1,4 @@
+use super::dynamic::{DynError, Schema, Value};
 use super::msgs::*;
 use super::topics::*;
 use std::collections::BTreeMap;
@@ -91,7 +92,9 @@ fn header(file: &str, bytes: &[u8]) -> Result<(String, String), BagError> {
     Ok((profile, library))
 }
 
-/// Read every complete message of a rosbag2-style MCAP file. Chunk CRCs are
+/// Read every complete message of a rosbag2-style MCAP file. Messages are
+/// decoded by the `ros2msg` schema in the bag ([`super::dynamic`]: fields by
+/// name), or by the twin's own layouts when a channel has none. Chunk CRCs are
 /// checked before any message of a chunk is used; a truncated or damaged file
 /// gives what was complete and says what was lost in `damage`. Unknown topics
 /// and schemas are counted and skipped.
@@ -117,6 +120,7 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
         ..Default::default()
     };
     let mut topics: BTreeMap<u16, TopicInfo> = BTreeMap::new();
+    let mut schemas: BTreeMap<u16, Result<Schema, DynError>> = BTreeMap::new();
     for m in reader {
         let m = match m {
             Ok(m) => m,
@@ -147,54 +151,25 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
         if ch.message_encoding != "cdr" {
             continue;
         }
-        let t_of = |h: &Header| h.stamp.to_nanos() as f64 * 1e-9;
-        let r: Result<bool, CdrError> = (|| {
-            Ok(match (ch.topic.as_str(), ty.as_str()) {
-                (WRENCH, "geometry_msgs/msg/WrenchStamped") => {
-                    let w: WrenchStamped = from_cdr(&m.data)?;
-                    data.wrench.push((t_of(&w.header), w.wrench.force.z));
-                    true
-                }
-                (ARM_STATE, "twin_msgs/msg/ArmState") => {
-                    let a: ArmState = from_cdr(&m.data)?;
-                    data.arm.push(ArmPoint {
-                        t: t_of(&a.header),
-                        compression_m: a.compression_m,
-                        spring_force_n: a.spring_force_n,
-                        engaged: a.engaged,
-                    });
-                    true
-                }
-                (ODOM, "nav_msgs/msg/Odometry") => {
-                    let o: Odometry = from_cdr(&m.data)?;
-                    data.odom.push((
-                        t_of(&o.header),
-                        o.pose.pose.position.z,
-                        o.twist.twist.linear.z,
-                    ));
-                    true
-                }
-                (IMU, "sensor_msgs/msg/Imu") => {
-                    let i: Imu = from_cdr(&m.data)?;
-                    data.imu.push((t_of(&i.header), i.linear_acceleration.z));
-                    true
-                }
-                (ROBOT_DESCRIPTION, "std_msgs/msg/String") => {
-                    data.robot_description = Some(from_cdr::<StringMsg>(&m.data)?.data);
-                    true
-                }
-                (SCENARIO, "std_msgs/msg/String") => {
-                    data.scenario = Some(from_cdr::<StringMsg>(&m.data)?.data);
-                    true
-                }
-                _ => false,
-            })
-        })();
+        // decode by the bag's own schema when it has one (ros2msg), else by
+        // the twin's layout for the type name
+        let dynamic =
+            match ch.schema.as_ref().filter(|s| s.encoding == "ros2msg") {
+                Some(sc) => Some(schemas.entry(sc.id).or_insert_with(|| {
+                    Schema::parse(&sc.name, &String::from_utf8_lossy(&sc.data))
+                })),
+                None => None,
+            };
+        let r: Result<bool, String> = match dynamic {
+            Some(Ok(schema)) => decode_by_schema(schema, &ch.topic, &m.data, &mut data),
+            Some(Err(e)) if is_telemetry(&ch.topic) => Err(e.to_string()),
+            _ => decode_typed(&ch.topic, &ty, &m.data, &mut data).map_err(|e| e.to_string()),
+        };
         match r {
             Ok(true) => info.decoded += 1,
             Ok(false) => {}
             Err(e) => {
-                info.error.get_or_insert(e.to_string());
+                info.error.get_or_insert(e);
             }
         }
     }
@@ -204,4 +179,107 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
     data.imu.sort_by(|a, b| a.0.total_cmp(&b.0));
     data.topics = topics.into_values().collect();
     Ok(data)
+}
+
+fn is_telemetry(topic: &str) -> bool {
+    matches!(
+        topic,
+        WRENCH | ARM_STATE | ODOM | IMU | ROBOT_DESCRIPTION | SCENARIO
+    )
+}
+
+/// Take what the twin uses from a message decoded by its own schema: fields
+/// by name, whatever their order or numeric type. A missing field is an
+/// error naming it.
+fn decode_by_schema(
+    schema: &Schema,
+    topic: &str,
+    bytes: &[u8],
+    data: &mut BagData,
+) -> Result<bool, String> {
+    if !is_telemetry(topic) {
+        return Ok(false);
+    }
+    let v = schema.decode(bytes).map_err(|e| e.to_string())?;
+    let num = |path: &str| -> Result<f64, String> {
+        v.get(path)
+            .and_then(Value::as_f64)
+            .ok_or_else(|| format!("the schema has no numeric field `{path}`"))
+    };
+    // as the typed path does: integer nanoseconds, then seconds
+    let stamp = || -> Result<f64, String> {
+        let ns =
+            num("header.stamp.sec")? as i64 * 1_000_000_000 + num("header.stamp.nanosec")? as i64;
+        Ok(ns as f64 * 1e-9)
+    };
+    let text = || -> Result<String, String> {
+        v.get("data")
+            .and_then(Value::as_str)
+            .map(str::to_string)
+            .ok_or_else(|| "the schema has no string field `data`".to_string())
+    };
+    match topic {
+        WRENCH => data.wrench.push((stamp()?, num("wrench.force.z")?)),
+        ARM_STATE => data.arm.push(ArmPoint {
+            t: stamp()?,
+            compression_m: num("compression_m")?,
+            spring_force_n: num("spring_force_n").unwrap_or(0.0),
+            engaged: v.get("engaged").and_then(Value::as_bool).unwrap_or(false),
+        }),
+        ODOM => data.odom.push((
+            stamp()?,
+            num("pose.pose.position.z")?,
+            num("twist.twist.linear.z")?,
+        )),
+        IMU => data.imu.push((stamp()?, num("linear_acceleration.z")?)),
+        ROBOT_DESCRIPTION => data.robot_description = Some(text()?),
+        SCENARIO => data.scenario = Some(text()?),
+        _ => return Ok(false),
+    }
+    Ok(true)
+}
+
+/// The twin's compiled-in layouts, for channels without a ros2msg schema.
+fn decode_typed(topic: &str, ty: &str, bytes: &[u8], data: &mut BagData) -> Result<bool, CdrError> {
+    let t_of = |h: &Header| h.stamp.to_nanos() as f64 * 1e-9;
+    Ok(match (topic, ty) {
+        (WRENCH, "geometry_msgs/msg/WrenchStamped") => {
+            let w: WrenchStamped = from_cdr(bytes)?;
+            data.wrench.push((t_of(&w.header), w.wrench.force.z));
+            true
+        }
+        (ARM_STATE, "twin_msgs/msg/ArmState") => {
+            let a: ArmState = from_cdr(bytes)?;
+            data.arm.push(ArmPoint {
+                t: t_of(&a.header),
+                compression_m: a.compression_m,
+                spring_force_n: a.spring_force_n,
+                engaged: a.engaged,
+            });
+            true
+        }
+        (ODOM, "nav_msgs/msg/Odometry") => {
+            let o: Odometry = from_cdr(bytes)?;
+            data.odom.push((
+                t_of(&o.header),
+                o.pose.pose.position.z,
+                o.twist.twist.linear.z,
+            ));
+            true
+        }
+        (IMU, "sensor_msgs/msg/Imu") => {
+            let i: Imu = from_cdr(bytes)?;
+            data.imu.push((t_of(&i.header), i.linear_acceleration.z));
+            true
+        }
+        (ROBOT_DESCRIPTION, "std_msgs/msg/String") => {
+            data.robot_description = Some(from_cdr::<StringMsg>(bytes)?.data);
+            true
+        }
+        (SCENARIO, "std_msgs/msg/String") => {
+            data.scenario = Some(from_cdr::<StringMsg>(bytes)?.data);
+            true
+        }
+        _ => false,
+    })
 }
