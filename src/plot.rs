@@ -337,12 +337,16 @@ pub fn replay(
         .map_err(|x| e(&x))?
         .label("posterior predictive median")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|x| e(&x))?;
+        if std::ptr::eq(p, &pred[0]) {
+            // one legend, on the first panel, where the curve leaves room
+            c.configure_series_labels()
+                .position(SeriesLabelPosition::LowerRight)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()
+                .map_err(|x| e(&x))?;
+        }
     }
 
     // corner plot

@@ -296,6 +296,9 @@ fn coverage() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(24);
+    // TWIN_COVERAGE_FLIGHT=1: flight-like bags (no scenario, no head force:
+    // the burn is found in the data and not fitted)
+    let flight = std::env::var("TWIN_COVERAGE_FLIGHT").is_ok_and(|v| v == "1");
     let dir = tempfile::tempdir().unwrap();
     let mut r = twin::rng::Rng::new(2024);
     let mut hits = [0usize; 4];
@@ -305,7 +308,7 @@ fn coverage() {
         let phi = r.range(15.0, 50.0);
         let sc = (r.range(0.1f64.ln(), 1000f64.ln())).exp();
         let s = Sensors {
-            flight_like: false,
+            flight_like: flight,
             ..FLIGHT
         };
         let b = bag(
