@@ -317,6 +317,7 @@ fn render_json(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> V
         "seed": a.seed,
         "contact_time_s": est(&p.contact_time_s),
         "approach_speed_mps": est(&p.approach_speed_mps),
+        "imu_offset_mps2": p.accel_offset,
         "p_cohesion_zero": p.p_cohesion_zero,
         "p_dense": p.p_dense,
         "p_cohesive": p.p_cohesive,
@@ -416,6 +417,12 @@ fn render_text(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> S
     o += &row("D", &p.drag_product_kg_m3, "kg/m^3  (tan(phi) P rho_g)");
     o += &row("t_c", &p.contact_time_s, "s");
     o += &row("U", &p.approach_speed_mps, "m/s");
+    if let Some(b) = p.accel_offset {
+        o += &format!(
+            "IMU bias  {} m/s^2 (at the best fit; profiled out)\n",
+            sig(b)
+        );
+    }
     o += &format!(
         "corr      P-phi {:+.2}, P-log sigma_c {:+.2}, phi-log sigma_c {:+.2}, D-log sigma_c {:+.2}\n",
         p.correlation[0][1], p.correlation[0][2], p.correlation[1][2], p.correlation[3][2]

@@ -191,31 +191,38 @@ pub fn largest_step(y: &[Real], w: usize, sigma: Real, from: usize) -> Option<(u
     best
 }
 
-/// The first upward step of at least `z` standard errors: (index, size).
+/// The first upward step of at least `z` standard errors between the mean
+/// of the `w` samples from k on and the mean of the (up to) `w` samples
+/// before k (at least 3, so a step near the start of a series is seen):
+/// (index of the first sample after the step, size).
 pub fn first_step(y: &[Real], w: usize, sigma: Real, z: Real) -> Option<(usize, Real)> {
-    if y.len() < 2 * w + 1 || w == 0 {
+    if y.len() < w + 3 || w == 0 {
         return None;
     }
-    let se = sigma.max(1e-300) * (2.0 / w as Real).sqrt();
     let mut pre: Vec<Real> = vec![0.0; y.len() + 1];
     for (i, v) in y.iter().enumerate() {
         pre[i + 1] = pre[i] + v;
     }
     let mean = |a: usize, b: usize| (pre[b] - pre[a]) / (b - a) as Real;
-    let mut k = w;
+    let sigma = sigma.max(1e-300);
+    let mut k = 3;
     while k + w <= y.len() {
-        let d = mean(k, k + w) - mean(k - w, k);
+        let before = w.min(k);
+        let d = mean(k, k + w) - mean(k - before, k);
+        let se = sigma * (1.0 / before as Real + 1.0 / w as Real).sqrt();
         if d > z * se {
-            // refine: the step is where the two-segment split fits best near k
-            let lo = k.saturating_sub(w).max(1);
-            let hi = (k + w).min(y.len() - 1);
-            let best = (lo..=hi)
+            // refine: the split near k with the largest standardised contrast
+            let lo = k.saturating_sub(w).max(3);
+            let hi = (k + w).min(y.len() - 3);
+            let best = (lo..=hi.max(lo))
                 .map(|j| {
-                    let a = mean(j.saturating_sub(w), j);
-                    let b = mean(j, (j + w).min(y.len()));
-                    (j, b - a)
+                    let na = w.min(j);
+                    let nb = w.min(y.len() - j);
+                    let c = mean(j, j + nb) - mean(j - na, j);
+                    (j, c, c / (1.0 / na as Real + 1.0 / nb as Real).sqrt())
                 })
-                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .max_by(|a, b| a.2.total_cmp(&b.2))
+                .map(|(j, c, _)| (j, c))
                 .expect("non-empty");
             return Some(best);
         }
@@ -264,5 +271,11 @@ mod tests {
         assert!((d - 0.012).abs() < 0.003, "{d}");
         let flat: Vec<Real> = (0..300).map(|_| 0.002 * r.normal()).collect();
         assert!(first_step(&flat, 10, 0.002, 6.0).is_none());
+        // a weak step 25 samples in, seen by a 50-sample window (shorter pre-window)
+        let weak: Vec<Real> = (0..300)
+            .map(|i| if i >= 25 { 0.0024 } else { 0.0 } + 0.002 * r.normal())
+            .collect();
+        let (k, _) = first_step(&weak, 50, 0.002, 5.0).unwrap();
+        assert!((20..=30).contains(&k), "{k}");
     }
 }

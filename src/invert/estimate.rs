@@ -115,6 +115,8 @@ pub struct Posterior {
     pub points: Vec<Point>,
     /// the highest-density sample
     pub best: Point,
+    /// the IMU's constant offset (bias) at the best sample, m/s^2 (profiled out of the fit)
+    pub accel_offset: Option<Real>,
     pub prepared: Prepared,
     pub grain_density: Real,
     pub seconds: Real,
@@ -360,8 +362,24 @@ pub(super) fn summarise(
         steps_over_tau,
         converged,
     };
+    let best = best.1.expect("at least one sample");
+    let accel_offset = prep
+        .channels
+        .iter()
+        .find(|c| c.kind == super::data::Channel::Accel)
+        .map(|c| {
+            let tr = super::simulate(site, &prep, &best);
+            c.data
+                .t
+                .iter()
+                .zip(&c.data.y)
+                .map(|(t, y)| y - super::predict(&tr, c, best.tc, *t))
+                .sum::<Real>()
+                / c.data.len() as Real
+        });
     Posterior {
         regime,
+        accel_offset,
         packing_fraction: ep,
         friction_angle_deg: ephi,
         cohesion_pa: esc,
@@ -376,7 +394,7 @@ pub(super) fn summarise(
         statements,
         warnings,
         diagnostics,
-        best: best.1.expect("at least one sample"),
+        best,
         points,
         grain_density: site.grain_density,
         prepared: prep,

@@ -158,8 +158,8 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
     // engaging, or the velocity's slope changing; the earliest credible one
     let mut found: Vec<(Real, String)> = vec![];
     // detection compares against the sensor noise alone (the model floor is
-    // not noise), over windows of 0.2, 0.5 and 1 s: the shortest that shows
-    // a 5-sigma step wins (a weak contact needs the longer ones)
+    // not noise), over windows of 0.2, 0.5 and 1 s (a weak contact needs the
+    // longer ones); the earliest 5-sigma step of any window and channel wins
     for c in [Channel::Accel, Channel::Force] {
         if let Some(s) = tel.get(c).filter(|s| s.len() >= 10) {
             let (n, _) = noise_of(c, s);
@@ -176,7 +176,6 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
                             s.t[k]
                         ),
                     ));
-                    break;
                 }
             }
         }
