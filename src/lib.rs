@@ -8,14 +8,17 @@
 pub mod bench;
 pub mod cli;
 pub mod dem;
+pub mod invert;
 pub mod lander;
 pub mod laws;
 pub mod math;
 pub mod plot;
 pub mod record;
 pub mod regolith;
+pub mod rng;
 pub mod rom;
 pub mod scenario;
+pub mod sensors;
 pub mod session;
 pub mod telemetry;
 
