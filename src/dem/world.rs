@@ -726,6 +726,14 @@ impl World {
                 }
             });
         }
+        // keep only what the wall merge needs of the old lists: free the rest now
+        let mut old = old;
+        let (old_sp, old_sw, old_sh) = (
+            std::mem::take(&mut old.slot_particle),
+            std::mem::take(&mut old.slot_wall),
+            std::mem::take(&mut old.slot_hist),
+        );
+        drop(old);
         // balanced chunks of rows (~4096 pairs or 1024 rows each); fixed by
         // the list alone, never by the thread count
         let mut chunks = vec![];
@@ -784,11 +792,10 @@ impl World {
                 })
                 .collect();
             // old slots of this wall, sorted by particle
-            let olds: Vec<(u32, History)> = old
-                .slot_particle
+            let olds: Vec<(u32, History)> = old_sp
                 .iter()
-                .zip(&old.slot_wall)
-                .zip(&old.slot_hist)
+                .zip(&old_sw)
+                .zip(&old_sh)
                 .filter(|((_, &ow), _)| ow as usize == w)
                 .map(|((&i, _), h)| (i, *h))
                 .collect();
@@ -837,6 +844,9 @@ impl World {
             pw_start,
             pw_slot,
         };
+        // exact sizes: growing by doubling would hold twice the memory
+        self.pj.clear();
+        self.pj.shrink_to_fit();
         self.pj.resize(npairs, JSide::default());
         self.acc_f.resize(n, Vec3::zeros());
         self.acc_t.resize(n, Vec3::zeros());
