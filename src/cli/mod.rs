@@ -162,8 +162,10 @@ pub struct ReplayArgs {
     /// Prior on phi: uniform LO,HI degrees
     #[arg(long, value_name = "LO,HI", default_value = "15,50")]
     pub friction_prior: String,
-    /// Prior on sigma_c: log-uniform on the range; point-mass adds sigma_c = 0 with --point-mass-weight; uniform is uniform on [0, HI]
-    #[arg(long, value_enum, default_value = "log-uniform")]
+    /// Prior on sigma_c. point-mass (default): log-uniform on the range plus a point mass at
+    /// sigma_c = 0 of --point-mass-weight, so a dry bed is a possible answer; log-uniform: the
+    /// range alone (sigma_c >= LO); uniform: uniform on [0, HI]
+    #[arg(long, value_enum, default_value = "point-mass")]
     pub cohesion_prior: CohesionPriorArg,
     /// Range of sigma_c, Pa
     #[arg(long, value_name = "LO,HI", default_value = "0.1,1000")]

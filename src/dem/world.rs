@@ -570,7 +570,9 @@ impl World {
                         w[k] += t * (half * ii[k]);
                     }
                     // NaN and infinities survive a sum: one test covers all six
-                    if bad.is_none() && !(f.sum() + v[k].sum() + w[k].sum()).is_finite() {
+                    let (vk, wk) = (v[k], w[k]);
+                    let probe = f.x + f.y + f.z + vk.x + vk.y + vk.z + wk.x + wk.y + wk.z;
+                    if bad.is_none() && !probe.is_finite() {
                         bad = Some(i);
                     }
                 }
