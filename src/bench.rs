@@ -108,6 +108,10 @@ pub struct BenchResult {
     pub gather_s: Real,
     /// neighbour pairs (j > i) per particle at the end
     pub pairs_per_particle: Real,
+    /// fraction of pairs reaching across chunks
+    pub cross_chunk_fraction: Real,
+    /// grain-wall candidates at the end
+    pub wall_slots: usize,
 }
 
 /// One line of the peers' thermo output: step, kinetic energy (J),
@@ -193,6 +197,8 @@ pub fn run_impact_with(
         walls_s: w.timings.walls_s,
         gather_s: w.timings.gather_s,
         pairs_per_particle: w.pair_count() as Real / n as Real,
+        cross_chunk_fraction: w.cross_pair_count() as Real / w.pair_count().max(1) as Real,
+        wall_slots: w.wall_slot_count(),
     })
 }
 

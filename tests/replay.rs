@@ -287,7 +287,8 @@ fn bad_bags_are_told_apart() {
 }
 
 /// The coverage study: over noisy synthetic bags with parameters drawn from
-/// the prior, the fraction of true values inside the 90% intervals.
+/// the default prior (sigma_c: point mass 0.5 at 0, else log-uniform), the
+/// fraction of true values inside the 90% intervals.
 /// `cargo test --release --test replay -- --ignored coverage --nocapture`
 #[test]
 #[ignore = "slow: about 20 inversions"]
@@ -306,7 +307,12 @@ fn coverage() {
     for i in 0..n {
         let p = r.range(0.1, 0.74);
         let phi = r.range(15.0, 50.0);
-        let sc = (r.range(0.1f64.ln(), 1000f64.ln())).exp();
+        // the default prior: sigma_c = 0 with weight 0.5, else log-uniform 0.1-1000 Pa
+        let sc = if r.range(0.0, 1.0) < 0.5 {
+            0.0
+        } else {
+            (r.range(0.1f64.ln(), 1000f64.ln())).exp()
+        };
         let s = Sensors {
             flight_like: flight,
             ..FLIGHT

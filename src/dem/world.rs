@@ -277,6 +277,16 @@ impl World {
         self.particles.id.iter().position(|&x| x == id)
     }
 
+    /// Number of grain-wall candidate slots in the current list.
+    pub fn wall_slot_count(&self) -> usize {
+        self.nl.slot_particle.len()
+    }
+
+    /// Number of neighbour pairs whose j lies in another chunk (gathered through the transposed list).
+    pub fn cross_pair_count(&self) -> usize {
+        self.nl.rev_k.len()
+    }
+
     /// Number of neighbour pairs in the current list.
     pub fn pair_count(&self) -> usize {
         self.nl.j.len()
