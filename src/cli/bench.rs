@@ -175,8 +175,10 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
             r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
         );
         println!(
-            "neighbour pairs         {:.2} per particle (half list)",
-            r.pairs_per_particle
+            "neighbour pairs         {:.2} per particle (half list), {:.0}% across chunks; {} wall candidates",
+            r.pairs_per_particle,
+            100.0 * r.cross_chunk_fraction,
+            r.wall_slots
         );
         if let Some((lmp, lig)) = peer_speeds(n) {
             println!(

@@ -123,6 +123,8 @@ struct Neighbours {
     slot_particle: Vec<u32>,
     slot_wall: Vec<u16>,
     slot_hist: Vec<History>,
+    /// 1 while the slot is in contact (its force is valid)
+    slot_active: Vec<u8>,
     /// per particle: its wall slots (CSR)
     pw_start: Vec<u32>,
     pw_slot: Vec<u32>,
@@ -468,13 +470,14 @@ impl World {
             .par_iter()
             .zip(nl.slot_wall.par_iter())
             .zip(nl.slot_hist.par_iter_mut())
+            .zip(nl.slot_active.par_iter_mut())
             .zip(self.wf.par_iter_mut())
             .zip(self.wt_i.par_iter_mut())
             .zip(self.wt_w.par_iter_mut())
             .zip(self.wpoint.par_iter_mut())
             .enumerate()
             .with_min_len(512)
-            .map(|(slot, ((((((&i, &w), h), f), ti), tw), pt))| {
+            .map(|(slot, (((((((&i, &w), h), act), f), ti), tw), pt))| {
                 let i = i as usize;
                 let wall = &walls[w as usize];
                 let ri = p.radius[i];
@@ -492,13 +495,15 @@ impl World {
                         *ti = c.t_i;
                         *tw = c.t_j;
                         *pt = hit.point;
+                        *act = 1;
                         (hit.d / ri, slot)
                     }
                     _ => {
-                        *h = History::default();
-                        *f = Vec3::zeros();
-                        *ti = Vec3::zeros();
-                        *tw = Vec3::zeros();
+                        if *act != 0 {
+                            // the contact opened: forget it
+                            *act = 0;
+                            *h = History::default();
+                        }
                         (0.0, slot)
                     }
                 }
@@ -523,10 +528,10 @@ impl World {
             *l = WallLoad::default();
         }
         for s in 0..nl.slot_particle.len() {
-            let f = self.wf[s];
-            if f.norm_squared() == 0.0 && self.wt_w[s].norm_squared() == 0.0 {
+            if nl.slot_active[s] == 0 {
                 continue;
             }
+            let f = self.wf[s];
             let w = nl.slot_wall[s] as usize;
             let c = self.walls[w].shape.center();
             let l = &mut self.wall_loads[w];
@@ -541,6 +546,7 @@ impl World {
         let (pj, acc_f, acc_t, wf, wti) =
             (&self.pj, &self.acc_f, &self.acc_t, &self.wf, &self.wt_i);
         let active = &nl.active;
+        let slot_active = &nl.slot_active;
         let (rev_start, rev_k, pw_start, pw_slot) =
             (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
         let pm = &mut self.particles;
@@ -570,8 +576,10 @@ impl World {
                     }
                     for q in pw_start[i] as usize..pw_start[i + 1] as usize {
                         let s = pw_slot[q] as usize;
-                        f += wf[s];
-                        t += wti[s];
+                        if slot_active[s] != 0 {
+                            f += wf[s];
+                            t += wti[s];
+                        }
                     }
                     fo[k] = f;
                     to[k] = t;
@@ -740,6 +748,7 @@ impl World {
         }
         // keep only what the wall merge needs of the old lists: free the rest now
         let mut old = old;
+        let old_sa = std::mem::take(&mut old.slot_active);
         let (old_sp, old_sw, old_sh) = (
             std::mem::take(&mut old.slot_particle),
             std::mem::take(&mut old.slot_wall),
@@ -794,6 +803,7 @@ impl World {
         let mut slot_particle = vec![];
         let mut slot_wall = vec![];
         let mut slot_hist = vec![];
+        let mut slot_active = vec![];
         for (w, wall) in self.walls.iter().enumerate() {
             let cand: Vec<u32> = (0..n as u32)
                 .into_par_iter()
@@ -804,23 +814,26 @@ impl World {
                 })
                 .collect();
             // old slots of this wall, sorted by particle
-            let olds: Vec<(u32, History)> = old_sp
+            let olds: Vec<(u32, History, u8)> = old_sp
                 .iter()
                 .zip(&old_sw)
                 .zip(&old_sh)
-                .filter(|((_, &ow), _)| ow as usize == w)
-                .map(|((&i, _), h)| (i, *h))
+                .zip(&old_sa)
+                .filter(|(((_, &ow), _), _)| ow as usize == w)
+                .map(|(((&i, _), h), &a)| (i, *h, a))
                 .collect();
             let mut a = 0;
             for i in cand {
                 while a < olds.len() && olds[a].0 < i {
                     a += 1;
                 }
-                slot_hist.push(if a < olds.len() && olds[a].0 == i {
-                    olds[a].1
+                let (h, act) = if a < olds.len() && olds[a].0 == i {
+                    (olds[a].1, olds[a].2)
                 } else {
-                    History::default()
-                });
+                    (History::default(), 0)
+                };
+                slot_hist.push(h);
+                slot_active.push(act);
                 slot_particle.push(i);
                 slot_wall.push(w as u16);
             }
@@ -853,6 +866,7 @@ impl World {
             slot_particle,
             slot_wall,
             slot_hist,
+            slot_active,
             pw_start,
             pw_slot,
         };
