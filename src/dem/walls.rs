@@ -80,8 +80,8 @@ impl Shape {
         }
     }
 
-    /// Contact of a sphere (p, r). `reach`: also report hits with gap up to
-    /// `-reach`... i.e. d > -reach (used with reach = 0 for contacts).
+    /// Contact of a sphere (p, r): reported when the overlap d > -reach, so
+    /// `reach = 0` gives contacts and `reach = skin` neighbour candidates.
     #[inline]
     pub fn hit(&self, p: Vec3, r: Real, reach: Real) -> Option<WallHit> {
         let mk = |dist: Real, n: Vec3, point: Vec3| {
