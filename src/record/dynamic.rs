@@ -145,6 +145,18 @@ fn full_name(t: &str, pkg: &str) -> String {
     }
 }
 
+/// The message types (`pkg/msg/Type`) the fields of one definition refer to,
+/// in field order (used to assemble schema texts).
+pub(crate) fn message_dependencies(name: &str, text: &str) -> Result<Vec<String>, DynError> {
+    Ok(parse_def(name, text)?
+        .into_iter()
+        .filter_map(|f| match f.ty {
+            Ty::Msg(m) => Some(m),
+            Ty::Prim(_) => None,
+        })
+        .collect())
+}
+
 fn parse_def(name: &str, text: &str) -> Result<Vec<Field>, DynError> {
     let pkg = name.split('/').next().unwrap_or("").to_string();
     let bad = |m: String| DynError::Schema(name.to_string(), m);

@@ -346,11 +346,6 @@ pub const MSG_FILES: &[(&str, &str)] = &[
     ),
 ];
 
-const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string", "wstring",
-];
-
 /// A schema-generation problem.
 #[derive(Debug, thiserror::Error)]
 #[error("msgs: {0}")]
@@ -364,42 +359,10 @@ fn msg_text(name: &str) -> Result<&'static str, SchemaError> {
         .ok_or_else(|| SchemaError(format!("no definition for `{name}` in msgs/")))
 }
 
-/// The complex (non-primitive) field types of a definition, as full names.
+/// The complex (non-primitive) field types of a definition, as full names
+/// (the same .msg parser that decodes bags by their schemas).
 fn dependencies(name: &str, text: &str) -> Result<Vec<String>, SchemaError> {
-    let pkg = name.split('/').next().unwrap_or("");
-    let mut out = vec![];
-    for (i, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let mut parts = line.split_whitespace();
-        let ty = parts.next().unwrap_or("");
-        let field = parts
-            .next()
-            .ok_or_else(|| SchemaError(format!("{name} line {}: no field name", i + 1)))?;
-        if field.contains('=') || parts.clone().next() == Some("=") {
-            continue; // constant
-        }
-        let base = ty.split('[').next().unwrap_or(ty);
-        let base = base.split("<=").next().unwrap_or(base);
-        if PRIMITIVES.contains(&base) {
-            continue;
-        }
-        let full = match base.split('/').collect::<Vec<_>>()[..] {
-            [t] => format!("{pkg}/msg/{t}"),
-            [p, t] => format!("{p}/msg/{t}"),
-            [p, "msg", t] => format!("{p}/msg/{t}"),
-            _ => {
-                return Err(SchemaError(format!(
-                    "{name} line {}: bad type `{ty}`",
-                    i + 1
-                )))
-            }
-        };
-        out.push(full);
-    }
-    Ok(out)
+    super::dynamic::message_dependencies(name, text).map_err(|e| SchemaError(e.to_string()))
 }
 
 /// The ros2msg schema of `name`: its definition, then every dependency
