@@ -3,7 +3,7 @@
 //! and what it may import (dependencies point downwards only):
 //!
 //! `math` <- `laws`, `dem` <- `lander` <- `scenario` <- `rom` <- `session`;
-//! `telemetry` <- `record`, `plot`; `cli` uses everything.
+//! `telemetry` <- `record`, `plot`; `session`, `record` <- `ros`; `cli` uses everything.
 
 pub mod bench;
 pub mod cli;
@@ -17,6 +17,7 @@ pub mod record;
 pub mod regolith;
 pub mod rng;
 pub mod rom;
+pub mod ros;
 pub mod scenario;
 pub mod sensors;
 pub mod session;

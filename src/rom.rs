@@ -14,6 +14,14 @@
 //!
 //! A rigid sphere is the same model with no spring and no head.
 //!
+//! Commands: a [`Command`] (velocity hold, thrust force, coast; from GNC
+//! software through `twin node`) replaces the scheduled back-away from the
+//! moment it is set: once `command` is `Some`, the thrust is the command's,
+//! never the schedule's. Velocity hold is a bounded proportional controller
+//! on the bus thrust: `F = M_t (g + (v* - v) / tau)`, clamped to
+//! `|F| <= M_t a_max` (see [`CommandLimits`]). With `command = None` the
+//! model is exactly the scheduled one.
+//!
 //! Integration: semi-implicit (symplectic) Euler at a fixed step that divides
 //! the output interval; state changes of the arm are resolved at velocity
 //! level (stick/slip) and the hard stops are perfectly inelastic.
@@ -47,6 +55,36 @@ impl PenetrationLaw for GroundLaw {
     }
 }
 
+/// A thrust command on the bus (vertical: the model is one-dimensional).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Command {
+    /// hold this bus vertical velocity, m/s (z up)
+    Velocity(Real),
+    /// apply this thrust force on the bus, N (z up)
+    Force(Real),
+    /// no thrust
+    Coast,
+}
+
+/// Bounds of the velocity-hold controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandLimits {
+    /// the most acceleration the thrusters give the whole lander, m/s^2
+    pub max_accel_mps2: Real,
+    /// time constant of the velocity hold, s
+    pub tau_s: Real,
+}
+
+impl Default for CommandLimits {
+    /// 0.05 m/s^2 (about 65 N on the 1300 kg lander, a few 22 N thrusters), tau 0.5 s.
+    fn default() -> Self {
+        CommandLimits {
+            max_accel_mps2: 0.05,
+            tau_s: 0.5,
+        }
+    }
+}
+
 /// Plain parameters of the model, derived from a scenario.
 #[derive(Debug, Clone)]
 pub struct RomParams {
@@ -67,6 +105,8 @@ pub struct RomParams {
     pub approach_speed: Real,
     pub start_height: Real,
     pub backaway: Option<Backaway>,
+    /// bounds of the velocity hold under a [`Command`]
+    pub command_limits: CommandLimits,
 }
 
 impl RomParams {
@@ -131,6 +171,7 @@ impl RomParams {
             approach_speed: s.approach.speed_mps,
             start_height: s.approach.start_height_m,
             backaway: s.approach.backaway,
+            command_limits: CommandLimits::default(),
         }
     }
 
@@ -167,6 +208,8 @@ pub struct Rom {
     /// bus velocity when the burn started
     pub burn_start_bus_v: Option<Real>,
     pub burn_done: bool,
+    /// the GNC command in force; `Some` replaces the scheduled back-away
+    pub command: Option<Command>,
 }
 
 impl Rom {
@@ -192,6 +235,7 @@ impl Rom {
             burn_t: None,
             burn_start_bus_v: None,
             burn_done: false,
+            command: None,
             p,
         }
     }
@@ -239,8 +283,18 @@ impl Rom {
         let mt = big_m + m;
         let t = self.t();
 
-        // back-away burn
-        if let (Some(b), Some(tc)) = (p.backaway, self.contact_t) {
+        if let Some(cmd) = self.command {
+            self.thrust = match cmd {
+                Command::Velocity(v) => {
+                    let l = p.command_limits;
+                    let f_max = mt * l.max_accel_mps2;
+                    (mt * (g + (v - self.bus_v) / l.tau_s)).clamp(-f_max, f_max)
+                }
+                Command::Force(f) => f,
+                Command::Coast => 0.0,
+            };
+        } else if let (Some(b), Some(tc)) = (p.backaway, self.contact_t) {
+            // the scheduled back-away burn
             if self.burn_t.is_none() && t >= tc + b.after_s {
                 self.burn_t = Some(t);
                 self.burn_start_bus_v = Some(self.bus_v);
@@ -493,5 +547,50 @@ rate_hz = 1000
         );
         // it comes to rest and stays: the ground holds its weight, never pulls
         assert!(rom.head_v.abs() < 1e-9 && (-rom.head_z - max_depth).abs() < 1e-9);
+    }
+
+    /// Velocity hold reaches the commanded velocity within the bound on
+    /// thrust, and replaces the scheduled back-away.
+    #[test]
+    fn velocity_command_is_held_within_the_thrust_bound() {
+        let mut rom = free_lander(1e-3);
+        rom.p.gravity = 7e-5;
+        let mt = rom.p.total_mass();
+        let l = rom.p.command_limits;
+        rom.command = Some(Command::Velocity(0.1));
+        let mut max_thrust: Real = 0.0;
+        while rom.t() < 20.0 {
+            rom.advance();
+            max_thrust = max_thrust.max(rom.thrust.abs());
+        }
+        assert!((rom.bus_v - 0.1).abs() < 1e-4, "{}", rom.bus_v);
+        assert!(max_thrust <= mt * l.max_accel_mps2 + 1e-9);
+        // saturated at first: the fastest change the bound allows
+        assert!((max_thrust - mt * l.max_accel_mps2).abs() < 1e-9);
+        // holding against gravity needs M g of thrust
+        assert!((rom.thrust - mt * 7e-5).abs() < 1e-3, "{}", rom.thrust);
+    }
+
+    /// A force command is the thrust; coast is none; and either one stops the
+    /// scheduled back-away from firing after contact.
+    #[test]
+    fn force_and_coast_commands_override_the_schedule() {
+        let s = Scenario::default_embedded();
+        let mut rom = Rom::new(RomParams::from_scenario(&s));
+        assert!(rom.p.backaway.is_some());
+        rom.command = Some(Command::Coast);
+        while rom.t() < s.duration_s {
+            rom.advance();
+            assert_eq!(rom.thrust, 0.0);
+        }
+        assert!(rom.contact_t.is_some() && rom.burn_t.is_none());
+        let mut rom = free_lander(1e-3);
+        rom.command = Some(Command::Force(13.0));
+        let mt = rom.p.total_mass();
+        for _ in 0..1000 {
+            rom.advance();
+        }
+        assert_eq!(rom.thrust, 13.0);
+        assert!((rom.bus_v - 13.0 / mt).abs() < 1e-9);
     }
 }

@@ -1,12 +1,13 @@
 //! The step loop: advances a model, hands samples to observers, tracks the
 //! summary, honours cancellation and real-time pacing.
 //!
-//! Owns: [`Observer`] (the MCAP recorder and, later, the ROS publisher
-//! implement it), [`RunControl`], [`run`]. May use: `scenario`, `rom`,
-//! `telemetry`, `dem`.
+//! Owns: [`Observer`] (the MCAP recorder and the ROS publisher implement
+//! it), [`RunControl`], [`run`] (a scenario from start to end), and [`Live`]
+//! (a touchdown driven sample by sample, taking commands and resets between
+//! samples: `twin node`). May use: `scenario`, `rom`, `telemetry`, `dem`.
 
 use crate::math::Real;
-use crate::rom::{Rom, RomParams};
+use crate::rom::{Command, Rom, RomParams};
 use crate::scenario::{Law, Model, Scenario};
 use crate::telemetry::{Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -132,6 +133,98 @@ pub fn run(
     match first_err {
         Some(e) => Err(RunError::Observer(e)),
         None => Ok(summary),
+    }
+}
+
+/// A touchdown driven live, one output sample at a time, with commands and
+/// resets between samples. Time never runs backwards: a reset restarts the
+/// touchdown (start height, scheduled approach, no command) while the clock
+/// keeps counting, so `/clock` and bag log times stay monotonic.
+pub struct Live {
+    scenario: Scenario,
+    pub rom: Rom,
+    tr: Tracker,
+    /// simulation time at the last reset, ns
+    offset_ns: i64,
+    samples: u64,
+    resets: u64,
+}
+
+impl Live {
+    pub fn new(s: &Scenario) -> Result<Self, RunError> {
+        if s.model != Model::Rom {
+            return Err(RunError::Unsupported(s.model));
+        }
+        Ok(Live {
+            scenario: s.clone(),
+            rom: Rom::new(RomParams::from_scenario(s)),
+            tr: Tracker::default(),
+            offset_ns: 0,
+            samples: 0,
+            resets: 0,
+        })
+    }
+
+    /// Simulation time since the start of the session (across resets), ns.
+    pub fn stamp_ns(&self) -> i64 {
+        self.offset_ns + self.rom.sample().stamp_ns
+    }
+
+    /// Output interval, s.
+    pub fn interval_s(&self) -> Real {
+        self.rom.p.dt * self.rom.p.steps_per_sample as Real
+    }
+
+    /// Put a command in force from the next step on.
+    pub fn command(&mut self, c: Command) {
+        self.rom.command = Some(c);
+    }
+
+    /// Restart the touchdown; the clock keeps running.
+    pub fn reset(&mut self) {
+        self.offset_ns = self.stamp_ns();
+        self.rom = Rom::new(RomParams::from_scenario(&self.scenario));
+        self.tr = Tracker::default();
+        self.resets += 1;
+    }
+
+    pub fn resets(&self) -> u64 {
+        self.resets
+    }
+
+    /// The current state, stamped with session time.
+    pub fn sample(&mut self) -> Sample {
+        let mut smp = self.rom.sample();
+        smp.stamp_ns += self.offset_ns;
+        smp.t = smp.stamp_ns as Real * 1e-9;
+        self.samples += 1;
+        smp
+    }
+
+    /// Advance one output interval and return the new sample.
+    pub fn tick(&mut self) -> Result<Sample, RunError> {
+        for _ in 0..self.rom.p.steps_per_sample {
+            self.rom.advance();
+            self.tr.observe(&self.rom);
+        }
+        let smp = self.sample();
+        for (v, what) in [
+            (smp.head_z_m, "head height"),
+            (smp.ground_force_n, "ground force"),
+            (smp.bus_vz_mps, "bus velocity"),
+            (smp.spring_force_n, "arm force"),
+        ] {
+            if !v.is_finite() {
+                return Err(RunError::NonFinite { t: smp.t, what });
+            }
+        }
+        Ok(smp)
+    }
+
+    /// Summary of the touchdown since the last reset.
+    pub fn summary(&self, interrupted: bool) -> Summary {
+        self.tr
+            .summary(&self.scenario, &self.rom, self.samples, interrupted)
     }
 }
 

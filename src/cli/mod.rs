@@ -6,6 +6,7 @@
 mod bag;
 mod bench;
 mod check;
+mod node;
 mod plot;
 mod replay;
 mod run;
@@ -30,6 +31,7 @@ twin plot out/bennu-nightingale.mcap --out fig.png\n  \
 twin validate laws --plot out/lab.png\n  \
 twin bag info out/bennu-nightingale.mcap\n  \
 twin replay bags/tag.mcap                 # what regolith did the touchdown feel?\n  \
+twin node --localhost-only --record out/session.mcap   # the twin as a ROS 2 node\n  \
 twin check scenarios/*.toml\n  \
 twin bench impact --bed ../shared/bench/bed_20k.data"
 )]
@@ -47,6 +49,28 @@ twin run scenarios/lab/case08_steel_glass_beads.toml --json\n  \
 twin run scenarios/tagsam_dense.toml --out out/dense.mcap --csv out/dense.csv\n  \
 twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl-C finishes the bag)")]
     Run(RunArgs),
+    /// Run the twin as a ROS 2 node beside GNC software: publishes what the spacecraft
+    /// feels, takes approach commands, and is the /clock
+    #[command(
+        long_about = "Run the twin as the ROS 2 node /tag/touchdown_twin (DDS through ros2-client; \
+no ROS install needed). Publishes /tag/wrench, /tag/arm_state, /joint_states, /spacecraft/odom, \
+/spacecraft/imu (reliable), /clock (rosgraph_msgs/Clock, best effort: the twin is the clock) and \
+/robot_description (transient local). Subscribes /tag/approach_cmd (twin_msgs/ApproachCommand: \
+MODE_VELOCITY holds velocity_mps.z with a bounded controller, MODE_FORCE applies force_n.z, \
+MODE_COAST cuts thrust; the first command replaces the scenario's scheduled back-away) and \
+/twin/reset (std_msgs/Empty: restart the touchdown; the clock keeps running). Bad commands \
+(NaN/inf, unknown mode, |velocity| > 5 m/s, |force| > 5000 N) are logged naming the field and \
+ignored. The DDS domain is ROS_DOMAIN_ID (default 0). Logs go to stderr (RUST_LOG, default \
+warn,twin=info); the session report goes to stdout at exit (Ctrl-C).",
+        after_help = "Examples:\n  \
+twin node --localhost-only                       # default scenario, 100 Hz, wall-clock time\n  \
+twin node scenarios/tagsam_dense.toml --rate 1000 --record out/session.mcap\n  \
+ROS_DOMAIN_ID=7 twin node --real-time-factor 0 --duration 12 --json   # as fast as possible, then exit\n\n\
+Commands from a ROS 2 shell:\n  \
+ros2 topic pub --once /tag/approach_cmd twin_msgs/msg/ApproachCommand '{mode: 0, velocity_mps: {z: 0.1}}'\n  \
+ros2 topic pub --once /twin/reset std_msgs/msg/Empty '{}'"
+    )]
+    Node(NodeArgs),
     /// Plot a bag: force on the head, arm compression and bus velocity against time
     #[command(
         after_help = "Examples:\n  twin plot out/bennu-nightingale.mcap --out fig.png\n  \
@@ -108,6 +132,30 @@ pub struct RunArgs {
     /// Simulated seconds per wall-clock second (0 = as fast as possible)
     #[arg(long, value_name = "X", default_value_t = 0.0)]
     pub real_time_factor: f64,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct NodeArgs {
+    /// Scenario file (TOML); default: the embedded scenarios/bennu_nightingale.toml
+    pub scenario: Option<PathBuf>,
+    /// Record the session (every published sample and the accepted commands) to this MCAP bag
+    #[arg(long, value_name = "BAG")]
+    pub record: Option<PathBuf>,
+    /// Publishing rate, Hz [default: the scenario's output rate_hz]
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Simulated seconds per wall-clock second (1 = wall clock, 0 = as fast as possible)
+    #[arg(long, value_name = "X", default_value_t = 1.0)]
+    pub real_time_factor: f64,
+    /// Announce and listen on 127.0.0.1 only (development machines)
+    #[arg(long)]
+    pub localhost_only: bool,
+    /// Exit after this much simulated time, s [default: run until Ctrl-C]
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Print the session report as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -310,6 +358,7 @@ pub fn main() -> i32 {
     };
     let r = match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Node(a) => node::node(a),
         Command::Plot(a) => plot::plot(a),
         Command::Replay(a) => replay::replay(a),
         Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),

@@ -10,11 +10,13 @@
 //! May use: `telemetry`, `scenario` (for the stamps), `session` (the trait).
 
 pub mod dynamic;
+mod frame;
 pub mod msgs;
 mod reader;
 pub mod vtk;
 mod writer;
 
+pub use frame::Frame;
 pub use reader::{read_bag, ArmPoint, BagData, BagError, TopicInfo};
 pub use writer::{BagWriter, WriteError};
 
@@ -28,6 +30,10 @@ pub mod topics {
     pub const CLOCK: &str = "/clock";
     pub const ROBOT_DESCRIPTION: &str = "/robot_description";
     pub const SCENARIO: &str = "/twin/scenario";
+    /// GNC commands to the twin (`twin node` subscribes; its bags record the accepted ones)
+    pub const APPROACH_CMD: &str = "/tag/approach_cmd";
+    /// std_msgs/Empty: restart the touchdown (`twin node`)
+    pub const RESET: &str = "/twin/reset";
     /// frame of the wrench
     pub const HEAD_FRAME: &str = "tagsam_head";
     /// fixed frame: surface at z = 0, z up

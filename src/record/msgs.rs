@@ -195,6 +195,13 @@ pub struct StringMsg {
 }
 ros_type!(StringMsg, "std_msgs/msg/String");
 
+/// std_msgs/msg/Empty (on the wire: the one placeholder byte rosidl adds)
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Empty {
+    pub structure_needs_at_least_one_member: u8,
+}
+ros_type!(Empty, "std_msgs/msg/Empty");
+
 /// twin_msgs/msg/ApproachCommand
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct ApproachCommand {
@@ -291,6 +298,10 @@ pub const MSG_FILES: &[(&str, &str)] = &[
     (
         "std_msgs/msg/String",
         include_str!("../../msgs/std/std_msgs/msg/String.msg"),
+    ),
+    (
+        "std_msgs/msg/Empty",
+        include_str!("../../msgs/std/std_msgs/msg/Empty.msg"),
     ),
     (
         "geometry_msgs/msg/Vector3",

@@ -22,6 +22,9 @@ struct Channels {
     odom: u16,
     imu: u16,
     clock: u16,
+    /// created on the first command / reset
+    cmd: Option<u16>,
+    reset: Option<u16>,
 }
 
 /// Writes a run as a rosbag2-style MCAP file.
@@ -123,6 +126,39 @@ impl BagWriter {
     }
 }
 
+impl BagWriter {
+    /// Record a command the node accepted, at the simulation time it took
+    /// effect (log time); the message is stored as received.
+    pub fn record_command(
+        &mut self,
+        stamp_ns: i64,
+        cmd: &ApproachCommand,
+    ) -> Result<(), ObserverError> {
+        let c = match self.ch.as_ref().expect("started").cmd {
+            Some(c) => c,
+            None => {
+                let c = self.channel(APPROACH_CMD, ApproachCommand::TYPE, true, false)?;
+                self.ch.as_mut().expect("started").cmd = Some(c);
+                c
+            }
+        };
+        self.put(c, stamp_ns, cmd)
+    }
+
+    /// Record a reset of the touchdown, at the simulation time it happened.
+    pub fn record_reset(&mut self, stamp_ns: i64) -> Result<(), ObserverError> {
+        let c = match self.ch.as_ref().expect("started").reset {
+            Some(c) => c,
+            None => {
+                let c = self.channel(RESET, Empty::TYPE, true, false)?;
+                self.ch.as_mut().expect("started").reset = Some(c);
+                c
+            }
+        };
+        self.put(c, stamp_ns, &Empty::default())
+    }
+}
+
 impl Observer for BagWriter {
     fn start(&mut self, s: &Scenario) -> Result<(), ObserverError> {
         let resolved = serde_json::to_string_pretty(s).map_err(|e| self.err(e))?;
@@ -179,6 +215,8 @@ impl Observer for BagWriter {
             odom: self.channel(ODOM, Odometry::TYPE, true, false)?,
             imu: self.channel(IMU, Imu::TYPE, true, false)?,
             clock: self.channel(CLOCK, Clock::TYPE, false, false)?,
+            cmd: None,
+            reset: None,
         });
         Ok(())
     }
@@ -189,84 +227,17 @@ impl Observer for BagWriter {
         let ns = s.stamp_ns;
         let ch = self.ch.as_ref().expect("started");
         let (cw, ca, cj, co, ci, cc) = (ch.wrench, ch.arm, ch.joints, ch.odom, ch.imu, ch.clock);
-        self.put(
-            cc,
-            ns,
-            &Clock {
-                clock: Time::from_nanos(ns),
-            },
-        )?;
+        let f = super::Frame::of(s);
+        self.put(cc, ns, &f.clock)?;
         if let Some(cw) = cw {
-            self.put(
-                cw,
-                ns,
-                &WrenchStamped {
-                    header: Header::new(ns, HEAD_FRAME),
-                    wrench: Wrench {
-                        force: Vector3::z(s.ground_force_n),
-                        torque: Vector3::default(),
-                    },
-                },
-            )?;
+            self.put(cw, ns, &f.wrench)?;
         }
-        self.put(
-            ca,
-            ns,
-            &ArmState {
-                header: Header::new(ns, HEAD_FRAME),
-                compression_m: s.compression_m,
-                spring_force_n: s.spring_force_n,
-                engaged: s.engaged,
-            },
-        )?;
+        self.put(ca, ns, &f.arm)?;
         if let Some(cj) = cj {
-            self.put(
-                cj,
-                ns,
-                &JointState {
-                    header: Header::new(ns, BUS_FRAME),
-                    name: vec![SPRING_JOINT.to_string()],
-                    position: vec![s.compression_m],
-                    velocity: vec![s.compression_rate_mps],
-                    effort: vec![s.spring_force_n],
-                },
-            )?;
+            self.put(cj, ns, &f.joints)?;
         }
-        self.put(
-            co,
-            ns,
-            &Odometry {
-                header: Header::new(ns, SURFACE_FRAME),
-                child_frame_id: BUS_FRAME.into(),
-                pose: PoseWithCovariance {
-                    pose: Pose {
-                        position: Vector3::z(s.bus_z_m),
-                        orientation: Quaternion::default(),
-                    },
-                    covariance: [0.0; 36],
-                },
-                twist: TwistWithCovariance {
-                    twist: Twist {
-                        linear: Vector3::z(s.bus_vz_mps),
-                        angular: Vector3::default(),
-                    },
-                    covariance: [0.0; 36],
-                },
-            },
-        )?;
-        self.put(
-            ci,
-            ns,
-            &Imu {
-                header: Header::new(ns, BUS_FRAME),
-                orientation: Quaternion::default(),
-                orientation_covariance: [0.0; 9],
-                angular_velocity: Vector3::default(),
-                angular_velocity_covariance: [0.0; 9],
-                linear_acceleration: Vector3::z(s.bus_specific_force_z_mps2),
-                linear_acceleration_covariance: [0.0; 9],
-            },
-        )?;
+        self.put(co, ns, &f.odom)?;
+        self.put(ci, ns, &f.imu)?;
         self.since_flush += 1;
         if self.since_flush >= self.flush_every {
             self.since_flush = 0;

@@ -1,0 +1,107 @@
+use super::{Failure, NodeArgs, Outcome};
+use crate::record::BagWriter;
+use crate::ros::{self, NodeConfig, NodeError};
+use crate::scenario::Scenario;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+pub fn node(a: NodeArgs) -> Outcome {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,twin=info"))
+        .format_timestamp_millis()
+        .try_init()
+        .ok();
+    let mut scenario = match &a.scenario {
+        Some(p) => Scenario::from_file(p).map_err(Failure::input)?,
+        None => Scenario::default_embedded(),
+    };
+    if !(a.real_time_factor >= 0.0 && a.real_time_factor.is_finite()) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--real-time-factor must be >= 0 (got {})",
+            a.real_time_factor
+        )));
+    }
+    if let Some(r) = a.rate {
+        if !(r > 0.0 && r <= 100_000.0) {
+            return Err(Failure::input(anyhow::anyhow!(
+                "--rate must be in (0, 100000] Hz (got {r})"
+            )));
+        }
+        scenario.output_rate_hz = r;
+    }
+    if let Some(d) = a.duration {
+        if !(d > 0.0 && d.is_finite()) {
+            return Err(Failure::input(anyhow::anyhow!(
+                "--duration must be > 0 s (got {d})"
+            )));
+        }
+    }
+    let domain_id = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| {
+                Failure::input(anyhow::anyhow!(
+                    "ROS_DOMAIN_ID must be an integer 0..=232 (got `{s}`)"
+                ))
+            })?,
+        _ => 0,
+    };
+    if std::env::var_os("ROS_DISTRO").is_none() {
+        // ros2-client warns without it; it speaks Jazzy (16-byte Gids)
+        std::env::set_var("ROS_DISTRO", "jazzy");
+    }
+    let mut bag = match &a.record {
+        Some(p) => Some(BagWriter::create(p).map_err(Failure::runtime)?),
+        None => None,
+    };
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let c = cancel.clone();
+        let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
+    }
+    let cfg = NodeConfig {
+        domain_id,
+        localhost_only: a.localhost_only,
+        real_time_factor: a.real_time_factor,
+        duration_s: a.duration,
+    };
+    let report = ros::run(&scenario, &cfg, bag.as_mut(), &cancel).map_err(|e| match e {
+        NodeError::Run(crate::session::RunError::Unsupported(_)) => Failure::input(e),
+        e => Failure::runtime(e),
+    })?;
+    if a.json {
+        let mut v = serde_json::to_value(&report).map_err(Failure::runtime)?;
+        if let Some(p) = &a.record {
+            v["bag"] = serde_json::Value::String(p.display().to_string());
+        }
+        println!("{v}");
+    } else {
+        println!(
+            "samples   {} in {:.2} s wall, {:.2} s simulated: {:.1} Hz, real-time factor {:.3}",
+            report.samples,
+            report.wall_s,
+            report.simulated_s,
+            report.publish_rate_hz,
+            report.real_time_factor_achieved
+        );
+        println!(
+            "late      {} samples more than one interval late (max lag {:.1} ms)",
+            report.late_samples,
+            report.max_lag_s * 1e3
+        );
+        println!(
+            "commands  {} accepted, {} rejected, {} dropped (queue full); {} resets; {} publish errors",
+            report.commands_accepted,
+            report.commands_rejected,
+            report.commands_dropped,
+            report.resets,
+            report.publish_errors
+        );
+        if let Some(p) = &a.record {
+            println!("bag       {}", p.display());
+        }
+    }
+    Ok(if report.interrupted { 130 } else { 0 })
+}

@@ -1,0 +1,521 @@
+//! The ROS 2 node (`twin node`): the twin beside GNC software.
+//!
+//! Owns: the node `/tag/touchdown_twin` with ros2-client (RustDDS, no ROS
+//! install needed), its publishers and subscriptions, the real-time loop
+//! ([`run`]) and command checking ([`command`]). May use: `session` (the
+//! live touchdown), `record` (message types, the frame layout, the bag
+//! writer), `telemetry`, `scenario`.
+//!
+//! Topics (QoS stated explicitly; ros2-client's subscription default is
+//! best effort, unlike rclcpp's):
+//!
+//! | topic | type | QoS | dir |
+//! |---|---|---|---|
+//! | `/tag/wrench` | geometry_msgs/msg/WrenchStamped | reliable, volatile, keep last 10 | pub |
+//! | `/tag/arm_state` | twin_msgs/msg/ArmState | same | pub |
+//! | `/joint_states` | sensor_msgs/msg/JointState | same | pub |
+//! | `/spacecraft/odom` | nav_msgs/msg/Odometry | same | pub |
+//! | `/spacecraft/imu` | sensor_msgs/msg/Imu | same | pub |
+//! | `/clock` | rosgraph_msgs/msg/Clock | best effort, keep last 1 (rclcpp ClockQoS) | pub |
+//! | `/robot_description` | std_msgs/msg/String | reliable, transient local, keep last 1 | pub |
+//! | `/tag/approach_cmd` | twin_msgs/msg/ApproachCommand | reliable, volatile, keep last 10 | sub |
+//! | `/twin/reset` | std_msgs/msg/Empty | reliable, volatile, keep last 10 | sub |
+//!
+//! The twin is the clock: it publishes `rosgraph_msgs/Clock` itself and
+//! does not use ros2-client's `use_sim_time` (which speaks
+//! `builtin_interfaces/Time` on `/clock`, interop-notes A.5).
+//!
+//! Threads: RustDDS runs its own; a small tokio runtime runs the spinner and
+//! the two subscription tasks, which check each message and hand it to the
+//! loop through a bounded queue; the loop (the calling thread) drains the
+//! queue, advances the model one output interval, publishes, records, and
+//! sleeps until the next sample is due.
+
+pub mod command;
+
+use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
+use crate::record::{topics, BagWriter, Frame};
+use crate::scenario::{Impactor, Scenario};
+use crate::session::{Live, Observer, ObserverError, RunError};
+use crate::telemetry::{Sample, Summary};
+use futures::StreamExt;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// How the node runs.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    /// DDS domain (`ROS_DOMAIN_ID`; the crate does not read it itself)
+    pub domain_id: u16,
+    /// announce and listen on 127.0.0.1 only
+    pub localhost_only: bool,
+    /// simulated seconds per wall second; 0 = as fast as possible
+    pub real_time_factor: f64,
+    /// stop after this much simulated time, s (None: until cancelled)
+    pub duration_s: Option<f64>,
+}
+
+/// What a session of the node did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct NodeReport {
+    pub samples: u64,
+    pub simulated_s: f64,
+    pub wall_s: f64,
+    /// simulated over wall time
+    pub real_time_factor_achieved: f64,
+    /// samples (each one message per topic) per wall second
+    pub publish_rate_hz: f64,
+    /// samples published later than due by more than one interval
+    pub late_samples: u64,
+    pub max_lag_s: f64,
+    pub commands_accepted: u64,
+    pub commands_rejected: u64,
+    /// accepted but dropped because the queue to the loop was full
+    pub commands_dropped: u64,
+    /// put in force by the loop (and recorded in the bag)
+    pub commands_applied: u64,
+    pub resets: u64,
+    pub publish_errors: u64,
+    pub interrupted: bool,
+    /// the touchdown since the last reset
+    pub summary: Summary,
+}
+
+/// A node failure, naming the topic or the part that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("ROS 2 node: {what}: {msg}")]
+    Create { what: String, msg: String },
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error("bag: {0}")]
+    Bag(ObserverError),
+}
+
+fn create_err(what: impl Into<String>) -> impl FnOnce(ros2_client::CreateError) -> NodeError {
+    let what = what.into();
+    move |e| NodeError::Create {
+        what,
+        msg: format!("{e:?}"),
+    }
+}
+
+/// Reliable, volatile, keep last 10 (the rclcpp default), waiting at most
+/// 5 ms for a full send window so a stalled subscriber cannot stall the loop.
+const RELIABLE: QosProfile = QosProfile::publisher_default()
+    .reliability(Reliability::Reliable {
+        when_full: WhenFull::Wait(Duration::from_millis(5)),
+    })
+    .durability(Durability::Volatile)
+    .history(History::KeepLast { depth: 10 });
+
+/// What the subscription tasks hand to the loop.
+enum Inbox {
+    Command(crate::rom::Command, ApproachCommand),
+    Reset,
+}
+
+/// At most `per_s` lines a second; counts what it held back.
+struct RateLog {
+    window: Instant,
+    lines: u32,
+    held: u64,
+    per_s: u32,
+}
+
+impl RateLog {
+    fn new(per_s: u32) -> Self {
+        RateLog {
+            window: Instant::now(),
+            lines: 0,
+            held: 0,
+            per_s,
+        }
+    }
+    fn warn(&mut self, msg: impl FnOnce() -> String) {
+        if self.window.elapsed() >= Duration::from_secs(1) {
+            if self.held > 0 {
+                log::warn!("... and {} more like these in the last second", self.held);
+            }
+            self.window = Instant::now();
+            self.lines = 0;
+            self.held = 0;
+        }
+        if self.lines < self.per_s {
+            self.lines += 1;
+            log::warn!("{}", msg());
+        } else {
+            self.held += 1;
+        }
+    }
+}
+
+/// Split `/ns/base` into a ros2-client name.
+fn name(topic: &str) -> Result<Name, NodeError> {
+    let (ns, base) = topic.rsplit_once('/').unwrap_or(("", topic));
+    let ns = if ns.is_empty() { "/" } else { ns };
+    Name::new(ns, base).map_err(|e| NodeError::Create {
+        what: topic.to_string(),
+        msg: format!("{e:?}"),
+    })
+}
+
+/// `pkg/msg/Type` as a ros2-client type name.
+fn type_name<M: RosMessage>() -> MessageTypeName {
+    let mut parts = M::TYPE.split('/');
+    let pkg = parts.next().unwrap_or("");
+    let ty = parts.last().unwrap_or("");
+    MessageTypeName::new(pkg, ty)
+}
+
+fn publisher<M: RosMessage>(
+    node: &mut Node,
+    topic: &str,
+    qos: QosProfile,
+) -> Result<Publisher<M>, NodeError> {
+    let t = node
+        .create_topic(&name(topic)?, type_name::<M>(), &qos)
+        .map_err(create_err(topic))?;
+    node.create_publisher::<M>(&t, None)
+        .map_err(create_err(topic))
+}
+
+/// The per-sample publishers: the ROS side of the [`Observer`] trait.
+pub struct RosPublisher {
+    clock: Publisher<msgs::Clock>,
+    wrench: Publisher<msgs::WrenchStamped>,
+    arm: Publisher<msgs::ArmState>,
+    joints: Publisher<msgs::JointState>,
+    odom: Publisher<msgs::Odometry>,
+    imu: Publisher<msgs::Imu>,
+    description: Publisher<StringMsg>,
+    sensors: Option<crate::sensors::SensorModel>,
+    errors: u64,
+    log: RateLog,
+}
+
+impl RosPublisher {
+    pub fn new(node: &mut Node) -> Result<Self, NodeError> {
+        let clock_qos = QosProfile::subscription_default()
+            .reliability_best_effort()
+            .durability(Durability::Volatile)
+            .history(History::KeepLast { depth: 1 });
+        let latched = RELIABLE
+            .durability(Durability::TransientLocal)
+            .history(History::KeepLast { depth: 1 });
+        Ok(RosPublisher {
+            clock: publisher(node, topics::CLOCK, clock_qos)?,
+            wrench: publisher(node, topics::WRENCH, RELIABLE)?,
+            arm: publisher(node, topics::ARM_STATE, RELIABLE)?,
+            joints: publisher(node, topics::JOINT_STATES, RELIABLE)?,
+            odom: publisher(node, topics::ODOM, RELIABLE)?,
+            imu: publisher(node, topics::IMU, RELIABLE)?,
+            description: publisher(node, topics::ROBOT_DESCRIPTION, latched)?,
+            sensors: None,
+            errors: 0,
+            log: RateLog::new(5),
+        })
+    }
+
+    fn check<M: std::fmt::Debug>(&mut self, topic: &str, r: ros2_client::WriteResult<(), M>) {
+        if let Err(e) = r {
+            self.errors += 1;
+            self.log
+                .warn(|| format!("{topic}: publish failed: {e:?} (the node keeps going)"));
+        }
+    }
+}
+
+impl Observer for RosPublisher {
+    fn start(&mut self, s: &Scenario) -> Result<(), ObserverError> {
+        self.sensors = s
+            .sensors
+            .map(|p| crate::sensors::SensorModel::new(p, s.seed, s.gravity_mps2));
+        if let Impactor::Lander { urdf_text, .. } = &s.impactor {
+            let r = self.description.publish(StringMsg {
+                data: urdf_text.clone(),
+            });
+            self.check(topics::ROBOT_DESCRIPTION, r);
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
+        let measured = self.sensors.as_mut().map(|m| m.measure(truth));
+        let f = Frame::of(measured.as_ref().unwrap_or(truth));
+        let r = self.clock.publish(f.clock);
+        self.check(topics::CLOCK, r);
+        let r = self.wrench.publish(f.wrench);
+        self.check(topics::WRENCH, r);
+        let r = self.arm.publish(f.arm);
+        self.check(topics::ARM_STATE, r);
+        let r = self.joints.publish(f.joints);
+        self.check(topics::JOINT_STATES, r);
+        let r = self.odom.publish(f.odom);
+        self.check(topics::ODOM, r);
+        let r = self.imu.publish(f.imu);
+        self.check(topics::IMU, r);
+        Ok(())
+    }
+}
+
+/// The DDS context: ROS_DOMAIN_ID, and loopback only if asked (without it
+/// RustDDS announces on every interface; interop-notes A.2).
+fn context(cfg: &NodeConfig) -> Result<Context, NodeError> {
+    if cfg.localhost_only {
+        let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(cfg.domain_id)
+            .with_only_networks([std::net::IpAddr::from([127, 0, 0, 1])])
+            .build()
+            .map_err(|e| NodeError::Create {
+                what: "DDS participant (loopback only)".into(),
+                msg: format!("{e:?}"),
+            })?;
+        Context::from_domain_participant(dp).map_err(create_err("ROS context"))
+    } else {
+        Context::with_options(ros2_client::ContextOptions::new().domain_id(cfg.domain_id))
+            .map_err(create_err("ROS context"))
+    }
+}
+
+/// Run the node until `cancel` is set or `cfg.duration_s` of simulated
+/// time has passed. Bad commands are logged and counted, never fatal.
+pub fn run(
+    scenario: &Scenario,
+    cfg: &NodeConfig,
+    mut bag: Option<&mut BagWriter>,
+    cancel: &AtomicBool,
+) -> Result<NodeReport, NodeError> {
+    let mut live = Live::new(scenario)?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .thread_name("twin-ros")
+        .build()
+        .map_err(|e| NodeError::Create {
+            what: "tokio runtime".into(),
+            msg: e.to_string(),
+        })?;
+    let ctx = context(cfg)?;
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/tag", "touchdown_twin").map_err(|e| NodeError::Create {
+                what: "node name".into(),
+                msg: format!("{e:?}"),
+            })?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| NodeError::Create {
+            what: "node /tag/touchdown_twin".into(),
+            msg: format!("{e:?}"),
+        })?;
+    let mut pubs = RosPublisher::new(&mut node)?;
+    let cmd_topic = node
+        .create_topic(
+            &name(topics::APPROACH_CMD)?,
+            type_name::<ApproachCommand>(),
+            &RELIABLE,
+        )
+        .map_err(create_err(topics::APPROACH_CMD))?;
+    let cmd_sub = node
+        .create_subscription::<ApproachCommand>(&cmd_topic, None)
+        .map_err(create_err(topics::APPROACH_CMD))?;
+    let reset_topic = node
+        .create_topic(&name(topics::RESET)?, type_name::<Empty>(), &RELIABLE)
+        .map_err(create_err(topics::RESET))?;
+    let reset_sub = node
+        .create_subscription::<Empty>(&reset_topic, None)
+        .map_err(create_err(topics::RESET))?;
+    let spinner = node.spinner().map_err(create_err("spinner"))?;
+    rt.spawn(async move {
+        if let Err(e) = spinner.spin().await {
+            log::error!("ROS spinner stopped: {e:?}");
+        }
+    });
+
+    // commands: checked here, queued for the loop; the queue is bounded so
+    // a flood costs memory only up to its size
+    let (tx, rx) = mpsc::sync_channel::<Inbox>(4096);
+    let accepted = Arc::new(AtomicU64::new(0));
+    let rejected = Arc::new(AtomicU64::new(0));
+    let dropped = Arc::new(AtomicU64::new(0));
+    {
+        let (tx, accepted, rejected, dropped) = (
+            tx.clone(),
+            accepted.clone(),
+            rejected.clone(),
+            dropped.clone(),
+        );
+        rt.spawn(async move {
+            let mut log = RateLog::new(10);
+            let mut lateral_warned = false;
+            let mut s = std::pin::pin!(cmd_sub.async_stream());
+            while let Some(r) = s.next().await {
+                let m = match r {
+                    Ok((m, _info)) => m,
+                    Err(e) => {
+                        rejected.fetch_add(1, Ordering::Relaxed);
+                        log.warn(|| format!("/tag/approach_cmd: undecodable message: {e:?}"));
+                        continue;
+                    }
+                };
+                match command::validate(&m) {
+                    Ok(c) => {
+                        if let (Some(f), false) = (command::lateral(&m), lateral_warned) {
+                            lateral_warned = true;
+                            log::warn!(
+                                "/tag/approach_cmd: `{f}` ignored: the model is vertical (z) only"
+                            );
+                        }
+                        accepted.fetch_add(1, Ordering::Relaxed);
+                        if tx.try_send(Inbox::Command(c, m)).is_err() {
+                            dropped.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    Err(e) => {
+                        rejected.fetch_add(1, Ordering::Relaxed);
+                        log.warn(|| e.to_string());
+                    }
+                }
+            }
+        });
+    }
+    {
+        let tx = tx.clone();
+        rt.spawn(async move {
+            let mut s = std::pin::pin!(reset_sub.async_stream());
+            while let Some(r) = s.next().await {
+                match r {
+                    Ok(_) => {
+                        let _ = tx.try_send(Inbox::Reset);
+                    }
+                    Err(e) => log::warn!("/twin/reset: undecodable message: {e:?}"),
+                }
+            }
+        });
+    }
+    drop(tx);
+    log::info!(
+        "node /tag/touchdown_twin up: domain {}, {}, {} Hz, real-time factor {}",
+        cfg.domain_id,
+        if cfg.localhost_only {
+            "loopback only"
+        } else {
+            "all interfaces"
+        },
+        1.0 / live.interval_s(),
+        cfg.real_time_factor
+    );
+
+    let bag_err = |e| NodeError::Bag(e);
+    let obs_err = |e: ObserverError| NodeError::Create {
+        what: "publisher".into(),
+        msg: e.to_string(),
+    };
+    pubs.start(scenario).map_err(obs_err)?;
+    if let Some(b) = bag.as_deref_mut() {
+        b.start(scenario).map_err(bag_err)?;
+    }
+    let interval = live.interval_s();
+    let rtf = cfg.real_time_factor;
+    let mut smp = live.sample();
+    let wall0 = Instant::now();
+    let t0 = smp.t;
+    let (mut samples, mut late, mut max_lag) = (0u64, 0u64, 0f64);
+    let mut applied = 0u64;
+    let mut interrupted = false;
+    let result: Result<(), NodeError> = (|| loop {
+        pubs.sample(&smp).map_err(obs_err)?;
+        if let Some(b) = bag.as_deref_mut() {
+            b.sample(&smp).map_err(bag_err)?;
+        }
+        samples += 1;
+        if cancel.load(Ordering::SeqCst) {
+            interrupted = true;
+            return Ok(());
+        }
+        if cfg
+            .duration_s
+            .is_some_and(|d| smp.t - t0 >= d - 0.5 * interval)
+        {
+            return Ok(());
+        }
+        // what arrived during the last interval takes effect from this step on
+        while let Ok(m) = rx.try_recv() {
+            let ns = live.stamp_ns();
+            match m {
+                Inbox::Command(c, raw) => {
+                    live.command(c);
+                    applied += 1;
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record_command(ns, &raw).map_err(bag_err)?;
+                    }
+                }
+                Inbox::Reset => {
+                    live.reset();
+                    log::info!(
+                        "/twin/reset: touchdown restarted at t = {:.3} s",
+                        ns as f64 * 1e-9
+                    );
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record_reset(ns).map_err(bag_err)?;
+                    }
+                }
+            }
+        }
+        smp = live.tick()?;
+        if rtf > 0.0 {
+            let due = Duration::from_secs_f64((smp.t - t0) / rtf);
+            let now = wall0.elapsed();
+            if due > now {
+                std::thread::sleep(due - now);
+            } else {
+                let lag = (now - due).as_secs_f64();
+                max_lag = max_lag.max(lag);
+                if lag > interval / rtf {
+                    late += 1;
+                }
+            }
+        }
+    })();
+    let wall = wall0.elapsed().as_secs_f64();
+    let summary = live.summary(interrupted);
+    // the bag is finished even when the loop failed
+    let finished = match bag {
+        Some(b) => b.finish(&summary).map_err(NodeError::Bag),
+        None => Ok(()),
+    };
+    let errors = pubs.errors;
+    drop(pubs);
+    drop(node);
+    rt.shutdown_timeout(Duration::from_millis(200));
+    result?;
+    finished?;
+    let sim = smp.t - t0;
+    Ok(NodeReport {
+        samples,
+        simulated_s: sim,
+        wall_s: wall,
+        real_time_factor_achieved: if wall > 0.0 { sim / wall } else { 0.0 },
+        publish_rate_hz: if wall > 0.0 {
+            samples as f64 / wall
+        } else {
+            0.0
+        },
+        late_samples: late,
+        max_lag_s: max_lag,
+        commands_accepted: accepted.load(Ordering::Relaxed),
+        commands_rejected: rejected.load(Ordering::Relaxed),
+        commands_dropped: dropped.load(Ordering::Relaxed),
+        commands_applied: applied,
+        resets: live.resets(),
+        publish_errors: errors,
+        interrupted,
+        summary,
+    })
+}
