@@ -146,6 +146,7 @@ pub struct Live {
     tr: Tracker,
     /// simulation time at the last reset, ns
     offset_ns: i64,
+    offset_s: Real,
     samples: u64,
     resets: u64,
 }
@@ -160,6 +161,7 @@ impl Live {
             rom: Rom::new(RomParams::from_scenario(s)),
             tr: Tracker::default(),
             offset_ns: 0,
+            offset_s: 0.0,
             samples: 0,
             resets: 0,
         })
@@ -183,6 +185,7 @@ impl Live {
     /// Restart the touchdown; the clock keeps running.
     pub fn reset(&mut self) {
         self.offset_ns = self.stamp_ns();
+        self.offset_s += self.rom.t();
         self.rom = Rom::new(RomParams::from_scenario(&self.scenario));
         self.tr = Tracker::default();
         self.resets += 1;
@@ -196,7 +199,7 @@ impl Live {
     pub fn sample(&mut self) -> Sample {
         let mut smp = self.rom.sample();
         smp.stamp_ns += self.offset_ns;
-        smp.t = smp.stamp_ns as Real * 1e-9;
+        smp.t += self.offset_s;
         self.samples += 1;
         smp
     }
@@ -309,5 +312,53 @@ impl Tracker {
             interrupted,
             bag: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The live driver without commands is `run`, sample for sample: the
+    /// node publishes the same touchdown `twin run` records.
+    #[test]
+    fn live_without_commands_is_run() {
+        let s = Scenario::default_embedded();
+        let mut c = Collect::default();
+        let summary = run(&s, &mut [&mut c], &RunControl::default()).unwrap();
+        let mut live = Live::new(&s).unwrap();
+        let mut got = vec![live.sample()];
+        while got.len() < c.0.len() {
+            got.push(live.tick().unwrap());
+        }
+        assert_eq!(got, c.0);
+        let ls = live.summary(false);
+        assert_eq!(ls.peak_force_n, summary.peak_force_n);
+        assert_eq!(ls.backaway_time_s, summary.backaway_time_s);
+        assert!(ls.backaway_time_s.is_some());
+    }
+
+    /// A reset restarts the touchdown but never the clock; a command is
+    /// cleared by it.
+    #[test]
+    fn reset_restarts_the_touchdown_not_the_clock() {
+        let s = Scenario::default_embedded();
+        let mut live = Live::new(&s).unwrap();
+        let first = live.sample();
+        live.command(Command::Velocity(-0.3));
+        let mut last = first;
+        for _ in 0..150 {
+            last = live.tick().unwrap();
+        }
+        assert!(last.head_z_m < 0.0, "in the ground after 1.5 s");
+        live.reset();
+        let after = live.sample();
+        assert_eq!(after.stamp_ns, last.stamp_ns, "the clock does not jump");
+        assert_eq!(after.head_z_m, first.head_z_m);
+        assert_eq!(after.bus_vz_mps, first.bus_vz_mps);
+        assert_eq!(live.rom.command, None);
+        let next = live.tick().unwrap();
+        assert_eq!(next.stamp_ns - after.stamp_ns, 10_000_000);
+        assert_eq!(live.resets(), 1);
     }
 }

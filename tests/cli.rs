@@ -227,6 +227,7 @@ fn every_subcommand_has_help_with_examples() {
         vec!["bag", "info", "--help"],
         vec!["check", "--help"],
         vec!["replay", "--help"],
+        vec!["node", "--help"],
     ] {
         let o = twin(&args);
         assert_eq!(o.status.code(), Some(0));
@@ -234,6 +235,49 @@ fn every_subcommand_has_help_with_examples() {
     }
     let o = twin(&["run", "--no-such-flag"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// `twin node` refuses bad settings with exit 2 before it touches the
+/// network (so these run anywhere, without DDS).
+#[test]
+fn node_rejects_bad_settings_before_starting() {
+    let run = |args: &[&str], env: Option<(&str, &str)>| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_twin"));
+        c.arg("node").args(args).env_remove("ROS_DOMAIN_ID");
+        if let Some((k, v)) = env {
+            c.env(k, v);
+        }
+        c.output().expect("spawn twin")
+    };
+    for (args, env, expect) in [
+        (
+            vec!["--rate", "0"],
+            None,
+            "--rate must be in (0, 100000] Hz",
+        ),
+        (vec!["--rate", "NaN"], None, "--rate must be in"),
+        (
+            vec!["--real-time-factor=-1"],
+            None,
+            "--real-time-factor must be >= 0",
+        ),
+        (vec!["--duration", "0"], None, "--duration must be > 0"),
+        (
+            vec![],
+            Some(("ROS_DOMAIN_ID", "abc")),
+            "ROS_DOMAIN_ID must be an integer 0..=232 (got `abc`)",
+        ),
+        (
+            vec![],
+            Some(("ROS_DOMAIN_ID", "300")),
+            "ROS_DOMAIN_ID must be an integer",
+        ),
+        (vec!["no/such/scenario.toml"], None, "no/such/scenario.toml"),
+    ] {
+        let o = run(&args, env);
+        assert_eq!(o.status.code(), Some(2), "{args:?} {env:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
 }
 
 fn interrupted_run(signal: &str) -> (Option<i32>, PathBuf, tempfile::TempDir) {

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# DDS interop test of `twin node` against a real peer (Eclipse Cyclone DDS, PyPI
+# `cyclonedds`), run ONLY inside a private network namespace that has nothing but
+# loopback (multicast routed to lo), so nothing can reach any other address
+# (interop-notes B.1). Needs root (unshare --net), a built target/debug/twin (or
+# $TWIN) and .venv with tests/ros/requirements.txt.
+#
+#   tests/ros/interop.sh [OUTDIR]        # default out/ci/ros
+#   RATE=1000 RTF=1 tests/ros/interop.sh # publishing rate and real-time factor
+#
+# What it checks (peer.py test): the node's topics decode with the right frames and
+# stamps; /twin/reset restarts the touchdown while /clock keeps counting; a velocity
+# command shows up in /spacecraft/odom and in the wrench before the scheduled
+# back-away could; thrust steps show up in /spacecraft/imu (latency measured); bad
+# commands are rejected with a log line naming the field while publishing goes on; a
+# 10 kHz, 5 s command flood is survived. Then: the node's report and log, and its bag.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+root=$PWD
+out=${1:-out/ci/ros}
+
+if [[ "${TWIN_IN_NETNS:-}" != 1 ]]; then
+  command -v unshare >/dev/null || { echo "interop: needs unshare (util-linux)" >&2; exit 1; }
+  exec unshare --net env TWIN_IN_NETNS=1 bash "$0" "$@"
+fi
+
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+# the namespace must hold nothing but loopback
+others=$(ip -o link show | awk -F': ' '$2 != "lo" {print $2}')
+if [[ -n "$others" ]]; then echo "interop: unexpected interfaces in the namespace: $others" >&2; exit 1; fi
+
+export CYCLONEDDS_URI='<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>'
+export ROS_DOMAIN_ID=17          # not 0: the node must read it (ros2-client does not)
+export ROS_DISTRO=jazzy
+rate=${RATE:-1000}
+rtf=${RTF:-1}
+twin=${TWIN:-$root/target/debug/twin}
+py=$root/.venv/bin/python
+mkdir -p "$out"
+rm -f "$out"/node.mcap "$out"/node.json "$out"/node.log "$out"/peer.json
+
+echo "== twin node at $rate Hz, real-time factor $rtf, domain $ROS_DOMAIN_ID (netns, lo only)"
+RUST_LOG=warn,twin=info "$twin" node --localhost-only --rate "$rate" --real-time-factor "$rtf" \
+  --duration 120 --record "$out/node.mcap" --json >"$out/node.json" 2>"$out/node.log" &
+node=$!
+trap 'kill -9 $node 2>/dev/null || true' EXIT
+
+rc=0
+timeout 90 "$py" tests/ros/peer.py test --domain "$ROS_DOMAIN_ID" --rate "$rate" --out "$out/peer.json" || rc=$?
+kill -0 $node 2>/dev/null || { echo "interop: the node died during the test" >&2; tail -20 "$out/node.log" >&2; exit 1; }
+kill -INT $node
+node_rc=0
+timeout 20 tail --pid=$node -f /dev/null || { echo "interop: the node did not stop on SIGINT" >&2; exit 1; }
+wait $node || node_rc=$?
+trap - EXIT
+if [[ $rc != 0 ]]; then echo "interop: peer failed ($rc); node log tail:" >&2; tail -20 "$out/node.log" >&2; exit 1; fi
+[[ $node_rc == 130 ]] || { echo "interop: node exit $node_rc, expected 130 (interrupted)" >&2; tail -20 "$out/node.log" >&2; exit 1; }
+
+echo "== the node's report and log"
+cat "$out/node.json"
+"$py" - "$out/node.json" <<'EOF'
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert r["interrupted"] and r["resets"] == 1, r
+# the flood sends 45 000 good and 5 000 bad commands; a reliable keep-last-10 reader may
+# lose some when the peer outruns it, but most must get through and be judged
+assert r["commands_rejected"] >= 4 + 2500, f"bad commands rejected: {r['commands_rejected']}"
+assert r["commands_accepted"] >= 100 + 22500, f"commands accepted: {r['commands_accepted']}"
+assert r["publish_errors"] == 0, r["publish_errors"]
+EOF
+for field in '`velocity_mps.z` is NaN' '`mode` is 7' '`force_n.z` is 1000000000' '`force_n.x` is inf' \
+             '`mode` is 9' '`velocity_mps.x/y` ignored'; do
+  grep -qF "$field" "$out/node.log" || { echo "interop: no log line naming $field" >&2; exit 1; }
+done
+if grep -E 'panicked|ERROR twin' "$out/node.log"; then echo "interop: node errors" >&2; exit 1; fi
+
+echo "== the node's bag"
+"$py" tests/ros/peer.py check-bag "$out/node.mcap" --report "$out/node.json"
+echo "interop: ok ($out)"

@@ -1,0 +1,479 @@
+#!/usr/bin/env python3
+"""A real DDS peer for `twin node`: Eclipse Cyclone DDS (PyPI `cyclonedds`), no ROS.
+
+Run by tests/ros/interop.sh inside a private network namespace. Modes:
+
+  peer.py test --domain D --rate HZ --out result.json
+      subscribes /tag/wrench, /tag/arm_state, /clock, /spacecraft/odom and
+      /spacecraft/imu, decodes them, and drives the node through /twin/reset and
+      /tag/approach_cmd; asserts counts and effects; measures the publish rate,
+      the real-time factor and the command-to-effect latency. Exit 1 on failure.
+  peer.py flood --domain D --hz 10000 --seconds 5
+      writes ApproachCommands at HZ for SECONDS (one in ten bad), then prints
+      how many it wrote.
+  peer.py check-bag BAG --report node.json
+      the node's bag: every topic present, commands and resets recorded.
+
+Types are IDL-equivalent dataclasses named as ROS 2 RMWs name them
+(`pkg::msg::dds_::Type_`); QoS as the node offers (interop-notes B.2).
+"""
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import cyclonedds.idl.types as t
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: t.int32 = 0
+    nanosec: t.uint32 = 0
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time = field(default_factory=Time)
+    frame_id: str = ""
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: t.float64 = 0.0
+    y: t.float64 = 0.0
+    z: t.float64 = 0.0
+
+
+@dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    x: t.float64 = 0.0
+    y: t.float64 = 0.0
+    z: t.float64 = 0.0
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: t.float64 = 0.0
+    y: t.float64 = 0.0
+    z: t.float64 = 0.0
+    w: t.float64 = 1.0
+
+
+@dataclass
+class Wrench(IdlStruct, typename="geometry_msgs::msg::dds_::Wrench_"):
+    force: Vector3 = field(default_factory=Vector3)
+    torque: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class WrenchStamped(IdlStruct, typename="geometry_msgs::msg::dds_::WrenchStamped_"):
+    header: Header = field(default_factory=Header)
+    wrench: Wrench = field(default_factory=Wrench)
+
+
+@dataclass
+class ArmState(IdlStruct, typename="twin_msgs::msg::dds_::ArmState_"):
+    header: Header = field(default_factory=Header)
+    compression_m: t.float64 = 0.0
+    spring_force_n: t.float64 = 0.0
+    engaged: bool = False
+
+
+@dataclass
+class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: Time = field(default_factory=Time)
+
+
+@dataclass
+class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+    position: Point = field(default_factory=Point)
+    orientation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class PoseWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovariance_"):
+    pose: Pose = field(default_factory=Pose)
+    covariance: t.array[t.float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+@dataclass
+class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
+    linear: Vector3 = field(default_factory=Vector3)
+    angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class TwistWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::TwistWithCovariance_"):
+    twist: Twist = field(default_factory=Twist)
+    covariance: t.array[t.float64, 36] = field(default_factory=lambda: [0.0] * 36)
+
+
+@dataclass
+class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+    twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
+
+
+@dataclass
+class Imu(IdlStruct, typename="sensor_msgs::msg::dds_::Imu_"):
+    header: Header = field(default_factory=Header)
+    orientation: Quaternion = field(default_factory=Quaternion)
+    orientation_covariance: t.array[t.float64, 9] = field(default_factory=lambda: [0.0] * 9)
+    angular_velocity: Vector3 = field(default_factory=Vector3)
+    angular_velocity_covariance: t.array[t.float64, 9] = field(default_factory=lambda: [0.0] * 9)
+    linear_acceleration: Vector3 = field(default_factory=Vector3)
+    linear_acceleration_covariance: t.array[t.float64, 9] = field(default_factory=lambda: [0.0] * 9)
+
+
+@dataclass
+class ApproachCommand(IdlStruct, typename="twin_msgs::msg::dds_::ApproachCommand_"):
+    header: Header = field(default_factory=Header)
+    mode: t.uint8 = 0
+    velocity_mps: Vector3 = field(default_factory=Vector3)
+    force_n: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
+    structure_needs_at_least_one_member: t.uint8 = 0
+
+
+MODE_VELOCITY, MODE_FORCE, MODE_COAST = 0, 1, 2
+
+RELIABLE = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(10),
+)
+# a deep reader queue: at 1 kHz Python polls in bursts
+RELIABLE_READER = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.Volatile,
+    Policy.History.KeepLast(2000),
+)
+CLOCK_QOS = Qos(
+    Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(1)
+)
+
+
+class Failed(Exception):
+    pass
+
+
+def check(cond, msg):
+    if not cond:
+        raise Failed(msg)
+
+
+def ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class Peer:
+    """Readers on the node's topics; `poll()` moves what arrived into lists of (wall, msg)."""
+
+    def __init__(self, domain):
+        self.dp = DomainParticipant(domain)
+        self.readers = {}
+        self.got = {}
+        for name, ty, qos in [
+            ("wrench", WrenchStamped, RELIABLE_READER),
+            ("arm", ArmState, RELIABLE_READER),
+            ("odom", Odometry, RELIABLE_READER),
+            ("imu", Imu, RELIABLE_READER),
+            ("clock", Clock, CLOCK_QOS),
+        ]:
+            topic = {
+                "wrench": "rt/tag/wrench",
+                "arm": "rt/tag/arm_state",
+                "odom": "rt/spacecraft/odom",
+                "imu": "rt/spacecraft/imu",
+                "clock": "rt/clock",
+            }[name]
+            self.readers[name] = DataReader(self.dp, Topic(self.dp, topic, ty, qos=qos), qos=qos)
+            self.got[name] = []
+        self.cmd = DataWriter(
+            self.dp, Topic(self.dp, "rt/tag/approach_cmd", ApproachCommand, qos=RELIABLE), qos=RELIABLE
+        )
+        self.reset = DataWriter(
+            self.dp, Topic(self.dp, "rt/twin/reset", Empty, qos=RELIABLE), qos=RELIABLE
+        )
+
+    def poll(self):
+        now = time.monotonic()
+        n = 0
+        for name, r in self.readers.items():
+            for m in r.take(N=5000):
+                self.got[name].append((now, m))
+                n += 1
+        return n
+
+    def wait(self, what, cond, timeout):
+        """Poll until cond() is true; fail naming `what` after `timeout` s."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.poll()
+            v = cond()
+            if v:
+                return v
+            time.sleep(0.0002)
+        raise Failed(f"timed out after {timeout} s waiting for {what}")
+
+    def send(self, mode, vz=0.0, fz=0.0, vx=0.0):
+        self.cmd.write(
+            ApproachCommand(
+                mode=mode, velocity_mps=Vector3(x=vx, z=vz), force_n=Vector3(z=fz)
+            )
+        )
+        return time.monotonic()
+
+
+def test(args):
+    p = Peer(args.domain)
+    rate = args.rate
+    res = {}
+
+    # 1. the node's topics arrive and decode
+    p.wait("200 /tag/wrench messages", lambda: len(p.got["wrench"]) >= 200, 30)
+    p.wait("/tag/arm_state and /clock", lambda: len(p.got["arm"]) >= 100 and len(p.got["clock"]) >= 50, 10)
+    w = [m for _, m in p.got["wrench"]]
+    check(all(m.header.frame_id == "tagsam_head" for m in w), "wrench frame_id is not tagsam_head")
+    st = [ns(m.header.stamp) for m in w]
+    check(all(b > a for a, b in zip(st, st[1:])), "wrench stamps not strictly increasing")
+    gaps = {b - a for a, b in zip(st, st[1:])}
+    check(gaps == {round(1e9 / rate)}, f"wrench stamps not every {1e3 / rate} ms: {sorted(gaps)[:5]}")
+    a = [m for _, m in p.got["arm"]]
+    check(all(m.header.frame_id == "tagsam_head" and m.compression_m >= 0.0 for m in a), "arm_state fields")
+    ck = [ns(m.clock) for _, m in p.got["clock"]]
+    check(all(b > a for a, b in zip(ck, ck[1:])), "/clock not increasing")
+    check(p.cmd.get_matched_subscriptions() and p.reset.get_matched_subscriptions(),
+          "the node's /tag/approach_cmd or /twin/reset reader did not match")
+    time.sleep(0.3)  # interop-notes B.4.1: let both sides finish matching
+
+    # 2. reset: the touchdown restarts (bus back up at the start height), the clock goes on
+    p.poll()
+    z_before = p.got["odom"][-1][1].pose.pose.position.z
+    clock_before = ns(p.got["clock"][-1][1].clock)
+    n_odom = len(p.got["odom"])
+    p.reset.write(Empty())
+    p.wait("the reset to lift the bus back to its start height",
+           lambda: any(m.pose.pose.position.z > z_before + 0.01 for _, m in p.got["odom"][n_odom:]), 5)
+    check(ns(p.got["clock"][-1][1].clock) > clock_before, "/clock went backwards at the reset")
+
+    # 3. contact after the reset, then a velocity command: up at 0.1 m/s
+    n_w = len(p.got["wrench"])
+    p.wait("contact (wrench force > 0) after the reset",
+           lambda: any(m.wrench.force.z > 0 for _, m in p.got["wrench"][n_w:]), 10)
+    contact_ns = next(ns(m.header.stamp) for _, m in p.got["wrench"][n_w:] if m.wrench.force.z > 0)
+    time.sleep(0.3)
+    p.poll()
+    vz_before = p.got["odom"][-1][1].twist.twist.linear.z
+    f_before = p.got["wrench"][-1][1].wrench.force.z
+    check(vz_before < -0.05, f"bus should be descending before the command: vz {vz_before}")
+    check(f_before > 0.0, f"head should be pushed by the regolith before the command: {f_before} N")
+    n_o, n_w = len(p.got["odom"]), len(p.got["wrench"])
+    p.send(MODE_VELOCITY, vz=0.1, vx=0.02)  # lateral part ignored, with a warning
+    up = p.wait("/spacecraft/odom to show the commanded climb (vz >= 0.05 m/s)",
+                lambda: next((m for _, m in p.got["odom"][n_o:] if m.twist.twist.linear.z >= 0.05), None), 15)
+    first_up = next(m for _, m in p.got["odom"][n_o:] if m.twist.twist.linear.z > 0)
+    check(ns(first_up.header.stamp) < contact_ns + 5.9e9,
+          "the climb began no earlier than the scheduled back-away: the command had no effect")
+    p.wait("the wrench to drop to 0 (head lifted out of the regolith's push) for 50 samples",
+           lambda: len(p.got["wrench"]) - n_w > 50 and all(m.wrench.force.z == 0.0 for _, m in p.got["wrench"][-50:]), 10)
+    res["velocity_step"] = {
+        "vz_before_mps": vz_before, "force_before_n": f_before,
+        "vz_after_mps": up.twist.twist.linear.z,
+        "climb_started_after_contact_s": (ns(first_up.header.stamp) - contact_ns) * 1e-9,
+    }
+
+    # 4. command-to-effect latency: thrust steps in force mode, seen in /spacecraft/imu
+    #    (specific force = thrust / mass while the head is free of the ground)
+    p.send(MODE_FORCE, fz=20.0)
+    time.sleep(0.3)
+    p.poll()
+    v20 = p.got["imu"][-1][1].linear_acceleration.z
+    check(v20 > 0, f"imu specific force {v20} under 20 N thrust")
+    mass = 20.0 / v20
+    lat = []
+    for i in range(args.latency_samples):
+        f = 40.0 if i % 2 == 0 else 20.0
+        expect, prev = f / mass, (60.0 - f) / mass
+        n_i = len(p.got["imu"])
+        t_send = p.send(MODE_FORCE, fz=f)
+
+        def seen():
+            for wall, m in p.got["imu"][n_i:]:
+                if abs(m.linear_acceleration.z - expect) < 0.25 * abs(expect - prev):
+                    return wall
+            return None
+
+        t_seen = p.wait(f"thrust step {i} in /spacecraft/imu", seen, 5)
+        lat.append(t_seen - t_send)
+        time.sleep(0.01)
+    lat.sort()
+    res["latency_ms"] = {
+        "n": len(lat), "median": 1e3 * statistics.median(lat),
+        "p99": 1e3 * lat[min(len(lat) - 1, math.ceil(0.99 * len(lat)) - 1)], "max": 1e3 * lat[-1],
+    }
+    p.send(MODE_COAST)
+
+    # 5. bad commands: rejected, the node keeps publishing
+    for c in [ApproachCommand(mode=MODE_VELOCITY, velocity_mps=Vector3(z=float("nan"))),
+              ApproachCommand(mode=7),
+              ApproachCommand(mode=MODE_FORCE, force_n=Vector3(z=1e9)),
+              ApproachCommand(mode=MODE_FORCE, force_n=Vector3(x=float("inf")))]:
+        p.cmd.write(c)
+    n_w = len(p.got["wrench"])
+    p.wait("wrench to keep flowing after bad commands", lambda: len(p.got["wrench"]) - n_w >= rate // 2, 5)
+
+    # 6. steady publishing: rate and real-time factor over a quiet window
+    for r in p.readers.values():
+        r.take(N=100000)
+    for k in p.got:
+        p.got[k] = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < args.window:
+        p.poll()
+        time.sleep(0.001)
+    res["steady"] = window_stats(p, rate, time.monotonic() - t0)
+
+    # 7. flood: 10 kHz of commands for 5 s from a second participant; the node must keep publishing
+    for k in p.got:
+        p.got[k] = []
+    flood = subprocess.Popen([sys.executable, __file__, "flood", "--domain", str(args.domain),
+                              "--hz", str(args.flood_hz), "--seconds", str(args.flood_seconds)],
+                             stdout=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while flood.poll() is None and time.monotonic() - t0 < args.flood_seconds + 30:
+        p.poll()
+        time.sleep(0.001)
+    check(flood.poll() is not None, "flood writer did not finish")
+    out, _ = flood.communicate(timeout=10)
+    check(flood.returncode == 0, f"flood writer failed ({flood.returncode})")
+    res["flood"] = json.loads(out)
+    res["flood"]["during"] = window_stats(p, rate, time.monotonic() - t0)
+    check(res["flood"]["during"]["wrench"] >= 0.5 * rate * args.flood_seconds,
+          f"publishing collapsed during the flood: {res['flood']['during']}")
+    n_w = len(p.got["wrench"])
+    p.wait("wrench after the flood", lambda: len(p.got["wrench"]) - n_w >= rate // 2, 5)
+
+    print(json.dumps(res, indent=1))
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(res, f, indent=1)
+
+
+def window_stats(p, rate, wall):
+    w = p.got["wrench"]
+    st = [ns(m.header.stamp) for _, m in w]
+    missing = sum(round((b - a) * rate / 1e9) - 1 for a, b in zip(st, st[1:]))
+    ck = [ns(m.clock) for _, m in p.got["clock"]]
+    sim = (ck[-1] - ck[0]) * 1e-9 if len(ck) > 1 else 0.0
+    span = (p.got["clock"][-1][0] - p.got["clock"][0][0]) if len(ck) > 1 else 0.0
+    return {
+        "wall_s": wall, "wrench": len(w), "arm": len(p.got["arm"]), "odom": len(p.got["odom"]),
+        "imu": len(p.got["imu"]), "clock": len(ck),
+        "wrench_rate_hz": len(w) / wall, "wrench_missing_in_sequence": missing,
+        "real_time_factor": sim / span if span > 0 else 0.0,
+    }
+
+
+def flood(args):
+    dp = DomainParticipant(args.domain)
+    w = DataWriter(dp, Topic(dp, "rt/tag/approach_cmd", ApproachCommand, qos=RELIABLE), qos=RELIABLE)
+    end = time.monotonic() + 10
+    while not w.get_matched_subscriptions():
+        if time.monotonic() > end:
+            print("flood: the node's reader never matched", file=sys.stderr)
+            sys.exit(1)
+        time.sleep(0.01)
+    time.sleep(0.3)
+    good = ApproachCommand(mode=MODE_VELOCITY, velocity_mps=Vector3(z=0.1))
+    bad = ApproachCommand(mode=9)
+    period = 1.0 / args.hz
+    n = int(args.hz * args.seconds)
+    t0 = time.monotonic()
+    bads = 0
+    for i in range(n):
+        due = t0 + i * period
+        while time.monotonic() < due:
+            pass
+        if i % 10 == 9:
+            w.write(bad)
+            bads += 1
+        else:
+            w.write(good)
+    wall = time.monotonic() - t0
+    print(json.dumps({"sent": n, "bad": bads, "wall_s": wall, "hz": n / wall}))
+
+
+def check_bag(args):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    rep = json.load(open(args.report))
+    counts, cmds, stamps = {}, [], []
+    with open(args.bag, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        check(r.get_header().profile == "ros2", "bag profile")
+        for schema, ch, m, msg in r.iter_decoded_messages():
+            counts[ch.topic] = counts.get(ch.topic, 0) + 1
+            if ch.topic == "/tag/approach_cmd":
+                check(schema.name == "twin_msgs/msg/ApproachCommand", schema.name)
+                cmds.append(msg)
+            if ch.topic == "/clock":
+                stamps.append(m.log_time)
+    for t in ["/tag/wrench", "/tag/arm_state", "/joint_states", "/spacecraft/odom", "/spacecraft/imu", "/clock"]:
+        check(counts.get(t) == rep["samples"], f"{t}: {counts.get(t)} in the bag, {rep['samples']} published")
+    check(all(b > a for a, b in zip(stamps, stamps[1:])), "bag /clock log times not increasing across the reset")
+    check(counts.get("/tag/approach_cmd") == rep["commands_applied"],
+          f"/tag/approach_cmd: {counts.get('/tag/approach_cmd')} in the bag, {rep['commands_applied']} applied")
+    check(rep["commands_applied"] <= rep["commands_accepted"] - rep["commands_dropped"], "applied > accepted")
+    check(counts.get("/twin/reset") == rep["resets"] == 1, f"/twin/reset: {counts.get('/twin/reset')}")
+    check(any(c.mode == MODE_VELOCITY and c.velocity_mps.z == 0.1 for c in cmds), "the velocity command")
+    check(all(math.isfinite(c.velocity_mps.z) and c.mode <= 2 for c in cmds), "a rejected command was recorded")
+    print(json.dumps({"bag": args.bag, "counts": counts}))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    a = sub.add_parser("test")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--rate", type=int, default=1000)
+    a.add_argument("--out")
+    a.add_argument("--window", type=float, default=5.0)
+    a.add_argument("--latency-samples", type=int, default=100)
+    a.add_argument("--flood-hz", type=float, default=10000)
+    a.add_argument("--flood-seconds", type=float, default=5)
+    a = sub.add_parser("flood")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--hz", type=float, default=10000)
+    a.add_argument("--seconds", type=float, default=5)
+    a = sub.add_parser("check-bag")
+    a.add_argument("bag")
+    a.add_argument("--report", required=True)
+    args = ap.parse_args()
+    try:
+        {"test": test, "flood": flood, "check-bag": check_bag}[args.cmd](args)
+    except Failed as e:
+        print(f"FAIL: {e}", file=sys.stderr)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()
