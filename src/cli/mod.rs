@@ -61,7 +61,7 @@ MODE_COAST cuts thrust; the first command replaces the scenario's scheduled back
 /twin/reset (std_msgs/Empty: restart the touchdown; the clock keeps running). Bad commands \
 (NaN/inf, unknown mode, |velocity| > 5 m/s, |force| > 5000 N) are logged naming the field and \
 ignored. The DDS domain is ROS_DOMAIN_ID (default 0). Logs go to stderr (RUST_LOG, default \
-warn,twin=info); the session report goes to stdout at exit (Ctrl-C).",
+warn,twin=info,rustdds::network::udp_sender=error); the session report goes to stdout at exit (Ctrl-C).",
         after_help = "Examples:\n  \
 twin node --localhost-only                       # default scenario, 100 Hz, wall-clock time\n  \
 twin node scenarios/tagsam_dense.toml --rate 1000 --record out/session.mcap\n  \

@@ -6,10 +6,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 pub fn node(a: NodeArgs) -> Outcome {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,twin=info"))
-        .format_timestamp_millis()
-        .try_init()
-        .ok();
+    // RustDDS warns on every datagram over 1500 bytes (batched samples, the
+    // URDF), which is fine on loopback and floods the log at 1 kHz; RUST_LOG
+    // replaces this default
+    env_logger::Builder::from_env(
+        env_logger::Env::default()
+            .default_filter_or("warn,twin=info,rustdds::network::udp_sender=error"),
+    )
+    .format_timestamp_millis()
+    .try_init()
+    .ok();
     let mut scenario = match &a.scenario {
         Some(p) => Scenario::from_file(p).map_err(Failure::input)?,
         None => Scenario::default_embedded(),
@@ -99,6 +105,12 @@ pub fn node(a: NodeArgs) -> Outcome {
             report.resets,
             report.publish_errors
         );
+        if let Some(l) = report.command_latency_ms {
+            println!(
+                "latency   arrival to first published effect: median {:.2} ms, p99 {:.2} ms, max {:.2} ms ({} commands)",
+                l.median, l.p99, l.max, l.n
+            );
+        }
         if let Some(p) = &a.record {
             println!("bag       {}", p.display());
         }

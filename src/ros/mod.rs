@@ -80,11 +80,39 @@ pub struct NodeReport {
     pub commands_dropped: u64,
     /// put in force by the loop (and recorded in the bag)
     pub commands_applied: u64,
+    /// from a command's arrival at the node to the publication of the first
+    /// sample it acted on (the node's share of command-to-effect latency)
+    pub command_latency_ms: Option<Percentiles>,
     pub resets: u64,
     pub publish_errors: u64,
     pub interrupted: bool,
     /// the touchdown since the last reset
     pub summary: Summary,
+}
+
+/// Median, 99th percentile and maximum of a set of durations.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Percentiles {
+    pub n: usize,
+    pub median: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+impl Percentiles {
+    fn of(mut v: Vec<f64>) -> Option<Self> {
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        Some(Percentiles {
+            n: v.len(),
+            median: at(0.5),
+            p99: at(0.99),
+            max: v[v.len() - 1],
+        })
+    }
 }
 
 /// A node failure, naming the topic or the part that failed.
@@ -117,7 +145,8 @@ const RELIABLE: QosProfile = QosProfile::publisher_default()
 
 /// What the subscription tasks hand to the loop.
 enum Inbox {
-    Command(crate::rom::Command, ApproachCommand),
+    /// the model's command, the message as received, when it was received
+    Command(crate::rom::Command, ApproachCommand, Instant),
     Reset,
 }
 
@@ -373,7 +402,7 @@ pub fn run(
                             );
                         }
                         accepted.fetch_add(1, Ordering::Relaxed);
-                        if tx.try_send(Inbox::Command(c, m)).is_err() {
+                        if tx.try_send(Inbox::Command(c, m, Instant::now())).is_err() {
                             dropped.fetch_add(1, Ordering::Relaxed);
                         }
                     }
@@ -428,9 +457,15 @@ pub fn run(
     let t0 = smp.t;
     let (mut samples, mut late, mut max_lag) = (0u64, 0u64, 0f64);
     let mut applied = 0u64;
+    // arrival times of the commands the next published sample acts on
+    let mut pending: Vec<Instant> = vec![];
+    let mut latencies: Vec<f64> = vec![];
     let mut interrupted = false;
     let result: Result<(), NodeError> = (|| loop {
         pubs.sample(&smp).map_err(obs_err)?;
+        for t in pending.drain(..) {
+            latencies.push(t.elapsed().as_secs_f64() * 1e3);
+        }
         if let Some(b) = bag.as_deref_mut() {
             b.sample(&smp).map_err(bag_err)?;
         }
@@ -449,9 +484,10 @@ pub fn run(
         while let Ok(m) = rx.try_recv() {
             let ns = live.stamp_ns();
             match m {
-                Inbox::Command(c, raw) => {
+                Inbox::Command(c, raw, at) => {
                     live.command(c);
                     applied += 1;
+                    pending.push(at);
                     if let Some(b) = bag.as_deref_mut() {
                         b.record_command(ns, &raw).map_err(bag_err)?;
                     }
@@ -513,9 +549,40 @@ pub fn run(
         commands_rejected: rejected.load(Ordering::Relaxed),
         commands_dropped: dropped.load(Ordering::Relaxed),
         commands_applied: applied,
+        command_latency_ms: Percentiles::of(latencies),
         resets: live.resets(),
         publish_errors: errors,
         interrupted,
         summary,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_are_nearest_rank() {
+        let p = Percentiles::of((1..=200).map(f64::from).rev().collect()).unwrap();
+        assert_eq!((p.n, p.median, p.p99, p.max), (200, 100.0, 198.0, 200.0));
+        let p = Percentiles::of(vec![3.0]).unwrap();
+        assert_eq!((p.median, p.p99, p.max), (3.0, 3.0, 3.0));
+        assert!(Percentiles::of(vec![]).is_none());
+    }
+
+    #[test]
+    fn topic_and_type_names_split_as_ros2_client_wants() {
+        assert_eq!(name("/tag/wrench").unwrap().to_string(), "/tag/wrench");
+        assert_eq!(name("/clock").unwrap().to_string(), "/clock");
+        assert_eq!(
+            name("/spacecraft/odom").unwrap().to_string(),
+            "/spacecraft/odom"
+        );
+        let t = type_name::<ApproachCommand>();
+        assert_eq!(t.dds_msg_type(), "twin_msgs::msg::dds_::ApproachCommand_");
+        assert_eq!(
+            type_name::<msgs::Clock>().dds_msg_type(),
+            "rosgraph_msgs::msg::dds_::Clock_"
+        );
+    }
 }

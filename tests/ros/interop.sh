@@ -69,6 +69,8 @@ assert r["interrupted"] and r["resets"] == 1, r
 assert r["commands_rejected"] >= 4 + 2500, f"bad commands rejected: {r['commands_rejected']}"
 assert r["commands_accepted"] >= 100 + 22500, f"commands accepted: {r['commands_accepted']}"
 assert r["publish_errors"] == 0, r["publish_errors"]
+assert r["commands_applied"] == r["commands_accepted"] - r["commands_dropped"], r
+assert r["command_latency_ms"]["n"] == r["commands_applied"], r["command_latency_ms"]
 EOF
 for field in '`velocity_mps.z` is NaN' '`mode` is 7' '`force_n.z` is 1000000000' '`force_n.x` is inf' \
              '`mode` is 9' '`velocity_mps.x/y` ignored'; do
