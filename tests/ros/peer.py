@@ -148,6 +148,11 @@ class ApproachCommand(IdlStruct, typename="twin_msgs::msg::dds_::ApproachCommand
 
 
 @dataclass
+class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+    data: str = ""
+
+
+@dataclass
 class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
     structure_needs_at_least_one_member: t.uint8 = 0
 
@@ -164,6 +169,11 @@ RELIABLE_READER = Qos(
     Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
     Policy.Durability.Volatile,
     Policy.History.KeepLast(2000),
+)
+LATCHED = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(1),
 )
 CLOCK_QOS = Qos(
     Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(1)
@@ -196,6 +206,7 @@ class Peer:
             ("odom", Odometry, RELIABLE_READER),
             ("imu", Imu, RELIABLE_READER),
             ("clock", Clock, CLOCK_QOS),
+            ("description", String, LATCHED),
         ]:
             topic = {
                 "wrench": "rt/tag/wrench",
@@ -203,6 +214,7 @@ class Peer:
                 "odom": "rt/spacecraft/odom",
                 "imu": "rt/spacecraft/imu",
                 "clock": "rt/clock",
+                "description": "rt/robot_description",
             }[name]
             self.readers[name] = DataReader(self.dp, Topic(self.dp, topic, ty, qos=qos), qos=qos)
             self.got[name] = []
@@ -250,6 +262,10 @@ def test(args):
     # 1. the node's topics arrive and decode
     p.wait("200 /tag/wrench messages", lambda: len(p.got["wrench"]) >= 200, 30)
     p.wait("/tag/arm_state and /clock", lambda: len(p.got["arm"]) >= 100 and len(p.got["clock"]) >= 50, 10)
+    # published once when the node started, before this reader matched: transient local delivers it
+    p.wait("/robot_description (transient local)", lambda: p.got["description"], 5)
+    check(len(p.got["description"]) == 1 and "<robot" in p.got["description"][0][1].data
+          and "tagsam_compression" in p.got["description"][0][1].data, "/robot_description is not the URDF")
     w = [m for _, m in p.got["wrench"]]
     check(all(m.header.frame_id == "tagsam_head" for m in w), "wrench frame_id is not tagsam_head")
     st = [ns(m.header.stamp) for m in w]
