@@ -6,7 +6,7 @@
 # $TWIN) and .venv with tests/ros/requirements.txt.
 #
 #   tests/ros/interop.sh [OUTDIR]        # default out/ci/ros
-#   RATE=1000 RTF=1 tests/ros/interop.sh # publishing rate and real-time factor
+#   RATE=500 tests/ros/interop.sh      # another publishing rate (the timings assume RTF=1)
 #
 # What it checks (peer.py test): the node's topics decode with the right frames and
 # stamps; /twin/reset restarts the touchdown while /clock keeps counting; a velocity
@@ -42,13 +42,13 @@ mkdir -p "$out"
 rm -f "$out"/node.mcap "$out"/node.json "$out"/node.log "$out"/peer.json
 
 echo "== twin node at $rate Hz, real-time factor $rtf, domain $ROS_DOMAIN_ID (netns, lo only)"
-RUST_LOG=warn,twin=info "$twin" node --localhost-only --rate "$rate" --real-time-factor "$rtf" \
+"$twin" node --localhost-only --rate "$rate" --real-time-factor "$rtf" \
   --duration 120 --record "$out/node.mcap" --json >"$out/node.json" 2>"$out/node.log" &
 node=$!
 trap 'kill -9 $node 2>/dev/null || true' EXIT
 
 rc=0
-timeout 90 "$py" tests/ros/peer.py test --domain "$ROS_DOMAIN_ID" --rate "$rate" --out "$out/peer.json" || rc=$?
+timeout 90 "$py" tests/ros/peer.py test --domain "$ROS_DOMAIN_ID" --rate "$rate" --rtf "$rtf" --out "$out/peer.json" || rc=$?
 kill -0 $node 2>/dev/null || { echo "interop: the node died during the test" >&2; tail -20 "$out/node.log" >&2; exit 1; }
 kill -INT $node
 node_rc=0

@@ -365,7 +365,12 @@ def test(args):
     while time.monotonic() - t0 < args.window:
         p.poll()
         time.sleep(0.001)
-    res["steady"] = window_stats(p, rate, time.monotonic() - t0)
+    res["steady"] = st = window_stats(p, rate, time.monotonic() - t0)
+    check(st["wrench_missing_in_sequence"] == 0, f"reliable /tag/wrench lost samples: {st}")
+    if args.rtf > 0:
+        # the node must keep up: rate and simulated time against the peer's own clock
+        check(st["wrench_rate_hz"] >= 0.9 * rate * args.rtf, f"publishing fell behind {rate} Hz: {st}")
+        check(abs(st["real_time_factor"] / args.rtf - 1) < 0.05, f"real-time factor off: {st}")
 
     # 7. flood: 10 kHz of commands for 5 s from a second participant; the node must keep publishing
     for k in p.got:
@@ -471,6 +476,7 @@ def main():
     a = sub.add_parser("test")
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--rate", type=int, default=1000)
+    a.add_argument("--rtf", type=float, default=1.0, help="the node's --real-time-factor")
     a.add_argument("--out")
     a.add_argument("--window", type=float, default=5.0)
     a.add_argument("--latency-samples", type=int, default=100)
