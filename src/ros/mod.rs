@@ -99,7 +99,56 @@ pub struct Percentiles {
     pub max: f64,
 }
 
+/// A latency histogram in 10 us bins up to 1 s (the last bin holds
+/// everything slower): bounded memory however long the node runs.
+struct Hist {
+    bins: Vec<u32>,
+    n: usize,
+    max_ms: f64,
+}
+
+impl Hist {
+    const BIN_MS: f64 = 0.01;
+    fn new() -> Self {
+        Hist {
+            bins: vec![0; 100_000],
+            n: 0,
+            max_ms: 0.0,
+        }
+    }
+    fn add(&mut self, ms: f64) {
+        let i = ((ms / Self::BIN_MS) as usize).min(self.bins.len() - 1);
+        self.bins[i] = self.bins[i].saturating_add(1);
+        self.n += 1;
+        self.max_ms = self.max_ms.max(ms);
+    }
+    /// Nearest-rank percentiles, each the upper edge of its bin (never above the max).
+    fn percentiles(&self) -> Option<Percentiles> {
+        if self.n == 0 {
+            return None;
+        }
+        let at = |q: f64| {
+            let rank = ((q * self.n as f64).ceil() as usize).clamp(1, self.n);
+            let mut seen = 0usize;
+            for (i, c) in self.bins.iter().enumerate() {
+                seen += *c as usize;
+                if seen >= rank {
+                    return ((i + 1) as f64 * Self::BIN_MS).min(self.max_ms);
+                }
+            }
+            self.max_ms
+        };
+        Some(Percentiles {
+            n: self.n,
+            median: at(0.5),
+            p99: at(0.99),
+            max: self.max_ms,
+        })
+    }
+}
+
 impl Percentiles {
+    #[cfg(test)]
     fn of(mut v: Vec<f64>) -> Option<Self> {
         if v.is_empty() {
             return None;
@@ -459,12 +508,12 @@ pub fn run(
     let mut applied = 0u64;
     // arrival times of the commands the next published sample acts on
     let mut pending: Vec<Instant> = vec![];
-    let mut latencies: Vec<f64> = vec![];
+    let mut latencies = Hist::new();
     let mut interrupted = false;
     let result: Result<(), NodeError> = (|| loop {
         pubs.sample(&smp).map_err(obs_err)?;
         for t in pending.drain(..) {
-            latencies.push(t.elapsed().as_secs_f64() * 1e3);
+            latencies.add(t.elapsed().as_secs_f64() * 1e3);
         }
         if let Some(b) = bag.as_deref_mut() {
             b.sample(&smp).map_err(bag_err)?;
@@ -549,7 +598,7 @@ pub fn run(
         commands_rejected: rejected.load(Ordering::Relaxed),
         commands_dropped: dropped.load(Ordering::Relaxed),
         commands_applied: applied,
-        command_latency_ms: Percentiles::of(latencies),
+        command_latency_ms: latencies.percentiles(),
         resets: live.resets(),
         publish_errors: errors,
         interrupted,
@@ -568,6 +617,26 @@ mod tests {
         let p = Percentiles::of(vec![3.0]).unwrap();
         assert_eq!((p.median, p.p99, p.max), (3.0, 3.0, 3.0));
         assert!(Percentiles::of(vec![]).is_none());
+    }
+
+    /// The histogram agrees with the exact percentiles to one bin.
+    #[test]
+    fn histogram_percentiles_match_exact_ones() {
+        let v: Vec<f64> = (0..5000)
+            .map(|i| 0.3 + (i as f64 * 0.7919).rem_euclid(40.0))
+            .collect();
+        let mut h = Hist::new();
+        for x in &v {
+            h.add(*x);
+        }
+        h.add(5000.0); // beyond the last bin
+        let mut w = v.clone();
+        w.push(5000.0);
+        let (a, b) = (h.percentiles().unwrap(), Percentiles::of(w).unwrap());
+        assert_eq!((a.n, a.max), (b.n, b.max));
+        assert!((a.median - b.median).abs() <= Hist::BIN_MS, "{a:?} {b:?}");
+        assert!((a.p99 - b.p99).abs() <= Hist::BIN_MS, "{a:?} {b:?}");
+        assert!(Hist::new().percentiles().is_none());
     }
 
     #[test]
