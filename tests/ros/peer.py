@@ -286,15 +286,19 @@ def test(args):
     clock_before = ns(p.got["clock"][-1][1].clock)
     n_odom = len(p.got["odom"])
     p.reset.write(Empty())
-    p.wait("the reset to lift the bus back to its start height",
-           lambda: any(m.pose.pose.position.z > z_before + 0.01 for _, m in p.got["odom"][n_odom:]), 5)
+    first_reset = p.wait("the reset to lift the bus back to its start height",
+                         lambda: next((m for _, m in p.got["odom"][n_odom:]
+                                       if m.pose.pose.position.z > z_before + 0.01), None), 5)
+    reset_ns = ns(first_reset.header.stamp)
     check(ns(p.got["clock"][-1][1].clock) > clock_before, "/clock went backwards at the reset")
 
-    # 3. contact after the reset, then a velocity command: up at 0.1 m/s
-    n_w = len(p.got["wrench"])
-    p.wait("contact (wrench force > 0) after the reset",
-           lambda: any(m.wrench.force.z > 0 for _, m in p.got["wrench"][n_w:]), 10)
-    contact_ns = next(ns(m.header.stamp) for _, m in p.got["wrench"][n_w:] if m.wrench.force.z > 0)
+    # 3. contact after the reset (by stamp: each topic's queue is drained at its own moment,
+    #    so wrench samples from before the reset may still arrive), then a velocity command
+    def contact():
+        return next((ns(m.header.stamp) for _, m in p.got["wrench"]
+                     if ns(m.header.stamp) > reset_ns and m.wrench.force.z > 0), None)
+
+    contact_ns = p.wait("contact (wrench force > 0) after the reset", contact, 10)
     time.sleep(0.3)
     p.poll()
     vz_before = p.got["odom"][-1][1].twist.twist.linear.z
