@@ -276,8 +276,8 @@ def test(args):
     check(all(m.header.frame_id == "tagsam_head" and m.compression_m >= 0.0 for m in a), "arm_state fields")
     ck = [ns(m.clock) for _, m in p.got["clock"]]
     check(all(b > a for a, b in zip(ck, ck[1:])), "/clock not increasing")
-    check(p.cmd.get_matched_subscriptions() and p.reset.get_matched_subscriptions(),
-          "the node's /tag/approach_cmd or /twin/reset reader did not match")
+    p.wait("the node's /tag/approach_cmd and /twin/reset readers to match",
+           lambda: p.cmd.get_matched_subscriptions() and p.reset.get_matched_subscriptions(), 5)
     time.sleep(0.3)  # interop-notes B.4.1: let both sides finish matching
 
     # 2. reset: the touchdown restarts (bus back up at the start height), the clock goes on
