@@ -3,7 +3,8 @@
 # `cyclonedds`), run ONLY inside a private network namespace that has nothing but
 # loopback (multicast routed to lo), so nothing can reach any other address
 # (interop-notes B.1). Needs root (unshare --net), a built target/debug/twin (or
-# $TWIN) and .venv with tests/ros/requirements.txt.
+# $TWIN) and .venv with tests/ros/requirements.txt and tests/python/requirements.txt
+# (mcap-ros2-support reads the node's bag); .ci/run installs both.
 #
 #   tests/ros/interop.sh [OUTDIR]        # default out/ci/ros
 #   RATE=500 tests/ros/interop.sh      # another publishing rate (the timings assume RTF=1)
