@@ -1,12 +1,13 @@
 //! The step loop: advances a model, hands samples to observers, tracks the
 //! summary, honours cancellation and real-time pacing.
 //!
-//! Owns: [`Observer`] (the MCAP recorder and, later, the ROS publisher
-//! implement it), [`RunControl`], [`run`]. May use: `scenario`, `rom`,
-//! `telemetry`, `dem`.
+//! Owns: [`Observer`] (the MCAP recorder and the ROS publisher implement
+//! it), [`RunControl`], [`run`] (a scenario from start to end), and [`Live`]
+//! (a touchdown driven sample by sample, taking commands and resets between
+//! samples: `twin node`). May use: `scenario`, `rom`, `telemetry`, `dem`.
 
 use crate::math::Real;
-use crate::rom::{Rom, RomParams};
+use crate::rom::{Command, Rom, RomParams};
 use crate::scenario::{Law, Model, Scenario};
 use crate::telemetry::{Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -135,6 +136,101 @@ pub fn run(
     }
 }
 
+/// A touchdown driven live, one output sample at a time, with commands and
+/// resets between samples. Time never runs backwards: a reset restarts the
+/// touchdown (start height, scheduled approach, no command) while the clock
+/// keeps counting, so `/clock` and bag log times stay monotonic.
+pub struct Live {
+    scenario: Scenario,
+    pub rom: Rom,
+    tr: Tracker,
+    /// simulation time at the last reset, ns
+    offset_ns: i64,
+    offset_s: Real,
+    samples: u64,
+    resets: u64,
+}
+
+impl Live {
+    pub fn new(s: &Scenario) -> Result<Self, RunError> {
+        if s.model != Model::Rom {
+            return Err(RunError::Unsupported(s.model));
+        }
+        Ok(Live {
+            scenario: s.clone(),
+            rom: Rom::new(RomParams::from_scenario(s)),
+            tr: Tracker::default(),
+            offset_ns: 0,
+            offset_s: 0.0,
+            samples: 0,
+            resets: 0,
+        })
+    }
+
+    /// Simulation time since the start of the session (across resets), ns.
+    pub fn stamp_ns(&self) -> i64 {
+        self.offset_ns + self.rom.sample().stamp_ns
+    }
+
+    /// Output interval, s.
+    pub fn interval_s(&self) -> Real {
+        self.rom.p.dt * self.rom.p.steps_per_sample as Real
+    }
+
+    /// Put a command in force from the next step on.
+    pub fn command(&mut self, c: Command) {
+        self.rom.command = Some(c);
+    }
+
+    /// Restart the touchdown; the clock keeps running.
+    pub fn reset(&mut self) {
+        self.offset_ns = self.stamp_ns();
+        self.offset_s += self.rom.t();
+        self.rom = Rom::new(RomParams::from_scenario(&self.scenario));
+        self.tr = Tracker::default();
+        self.resets += 1;
+    }
+
+    pub fn resets(&self) -> u64 {
+        self.resets
+    }
+
+    /// The current state, stamped with session time.
+    pub fn sample(&mut self) -> Sample {
+        let mut smp = self.rom.sample();
+        smp.stamp_ns += self.offset_ns;
+        smp.t += self.offset_s;
+        self.samples += 1;
+        smp
+    }
+
+    /// Advance one output interval and return the new sample.
+    pub fn tick(&mut self) -> Result<Sample, RunError> {
+        for _ in 0..self.rom.p.steps_per_sample {
+            self.rom.advance();
+            self.tr.observe(&self.rom);
+        }
+        let smp = self.sample();
+        for (v, what) in [
+            (smp.head_z_m, "head height"),
+            (smp.ground_force_n, "ground force"),
+            (smp.bus_vz_mps, "bus velocity"),
+            (smp.spring_force_n, "arm force"),
+        ] {
+            if !v.is_finite() {
+                return Err(RunError::NonFinite { t: smp.t, what });
+            }
+        }
+        Ok(smp)
+    }
+
+    /// Summary of the touchdown since the last reset.
+    pub fn summary(&self, interrupted: bool) -> Summary {
+        self.tr
+            .summary(&self.scenario, &self.rom, self.samples, interrupted)
+    }
+}
+
 #[derive(Debug, Default)]
 struct Tracker {
     peak: Real,
@@ -216,5 +312,53 @@ impl Tracker {
             interrupted,
             bag: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The live driver without commands is `run`, sample for sample: the
+    /// node publishes the same touchdown `twin run` records.
+    #[test]
+    fn live_without_commands_is_run() {
+        let s = Scenario::default_embedded();
+        let mut c = Collect::default();
+        let summary = run(&s, &mut [&mut c], &RunControl::default()).unwrap();
+        let mut live = Live::new(&s).unwrap();
+        let mut got = vec![live.sample()];
+        while got.len() < c.0.len() {
+            got.push(live.tick().unwrap());
+        }
+        assert_eq!(got, c.0);
+        let ls = live.summary(false);
+        assert_eq!(ls.peak_force_n, summary.peak_force_n);
+        assert_eq!(ls.backaway_time_s, summary.backaway_time_s);
+        assert!(ls.backaway_time_s.is_some());
+    }
+
+    /// A reset restarts the touchdown but never the clock; a command is
+    /// cleared by it.
+    #[test]
+    fn reset_restarts_the_touchdown_not_the_clock() {
+        let s = Scenario::default_embedded();
+        let mut live = Live::new(&s).unwrap();
+        let first = live.sample();
+        live.command(Command::Velocity(-0.3));
+        let mut last = first;
+        for _ in 0..150 {
+            last = live.tick().unwrap();
+        }
+        assert!(last.head_z_m < 0.0, "in the ground after 1.5 s");
+        live.reset();
+        let after = live.sample();
+        assert_eq!(after.stamp_ns, last.stamp_ns, "the clock does not jump");
+        assert_eq!(after.head_z_m, first.head_z_m);
+        assert_eq!(after.bus_vz_mps, first.bus_vz_mps);
+        assert_eq!(live.rom.command, None);
+        let next = live.tick().unwrap();
+        assert_eq!(next.stamp_ns - after.stamp_ns, 10_000_000);
+        assert_eq!(live.resets(), 1);
     }
 }
