@@ -63,6 +63,21 @@ pub enum RunError {
     Unsupported(Model),
 }
 
+/// Stop with the quantity named when the model has gone non-finite.
+fn check_finite(smp: &Sample) -> Result<(), RunError> {
+    for (v, what) in [
+        (smp.head_z_m, "head height"),
+        (smp.ground_force_n, "ground force"),
+        (smp.bus_vz_mps, "bus velocity"),
+        (smp.spring_force_n, "arm force"),
+    ] {
+        if !v.is_finite() {
+            return Err(RunError::NonFinite { t: smp.t, what });
+        }
+    }
+    Ok(())
+}
+
 /// Run a scenario to its end (or until cancelled).
 pub fn run(
     s: &Scenario,
@@ -95,17 +110,7 @@ pub fn run(
         rom.advance();
         tr.observe(&rom);
         if rom.step % rom.p.steps_per_sample == 0 {
-            let smp = rom.sample();
-            for (v, what) in [
-                (smp.head_z_m, "head height"),
-                (smp.ground_force_n, "ground force"),
-                (smp.bus_vz_mps, "bus velocity"),
-                (smp.spring_force_n, "arm force"),
-            ] {
-                if !v.is_finite() {
-                    return Err(RunError::NonFinite { t: smp.t, what });
-                }
-            }
+            check_finite(&rom.sample())?;
             emit(&rom, observers, &mut samples)?;
             if let Some(p) = ctl.progress {
                 p(rom.step as Real / total_steps as Real);
@@ -211,16 +216,7 @@ impl Live {
             self.tr.observe(&self.rom);
         }
         let smp = self.sample();
-        for (v, what) in [
-            (smp.head_z_m, "head height"),
-            (smp.ground_force_n, "ground force"),
-            (smp.bus_vz_mps, "bus velocity"),
-            (smp.spring_force_n, "arm force"),
-        ] {
-            if !v.is_finite() {
-                return Err(RunError::NonFinite { t: smp.t, what });
-            }
-        }
+        check_finite(&smp)?;
         Ok(smp)
     }
 

@@ -349,6 +349,17 @@ impl Failure {
 
 pub type Outcome = Result<i32, Failure>;
 
+/// `--real-time-factor` must be a finite number >= 0 (0: as fast as possible).
+fn check_real_time_factor(x: f64) -> Result<(), Failure> {
+    if x >= 0.0 && x.is_finite() {
+        Ok(())
+    } else {
+        Err(Failure::input(anyhow::anyhow!(
+            "--real-time-factor must be >= 0 (got {x})"
+        )))
+    }
+}
+
 /// Parse arguments, run, and return the exit code.
 pub fn main() -> i32 {
     let cli = match Cli::try_parse() {

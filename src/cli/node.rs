@@ -20,12 +20,7 @@ pub fn node(a: NodeArgs) -> Outcome {
         Some(p) => Scenario::from_file(p).map_err(Failure::input)?,
         None => Scenario::default_embedded(),
     };
-    if !(a.real_time_factor >= 0.0 && a.real_time_factor.is_finite()) {
-        return Err(Failure::input(anyhow::anyhow!(
-            "--real-time-factor must be >= 0 (got {})",
-            a.real_time_factor
-        )));
-    }
+    super::check_real_time_factor(a.real_time_factor)?;
     if let Some(r) = a.rate {
         if !(r > 0.0 && r <= 100_000.0) {
             return Err(Failure::input(anyhow::anyhow!(
