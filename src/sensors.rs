@@ -31,6 +31,19 @@ pub struct Sensors {
     pub force_noise_n: Real,
 }
 
+impl Sensors {
+    /// Flight-like noise levels (those of bags/tag.mcap and scenarios/tag_flight.toml).
+    pub const FLIGHT: Sensors = Sensors {
+        flight_like: true,
+        velocity_noise_mps: 1.0e-3,
+        position_noise_m: 0.01,
+        accel_noise_mps2: 2.0e-3,
+        accel_bias_mps2: 3.0e-4,
+        compression_noise_m: 1.0e-3,
+        force_noise_n: 0.5,
+    };
+}
+
 /// Applies [`Sensors`] to a run's samples, in order.
 #[derive(Debug, Clone)]
 pub struct SensorModel {

@@ -153,11 +153,8 @@ fn resting_sphere_overlap_is_mg_over_kn() {
     assert!((w.wall_loads[0].force.z + mass() * g).abs() < 1e-9 * mass() * g + 1e-15);
 }
 
-/// A sphere launched sliding (no spin) decelerates at mu_s g until it rolls
-/// without slipping at 5/7 of its initial speed.
-#[test]
-fn sliding_sphere_at_the_friction_cap() {
-    let (g, mu, v0) = (9.81, 0.3, 0.5);
+/// One grain resting at its equilibrium overlap on the floor, moving at v0 along x.
+fn launched_on_floor(g: Real, v0: Real) -> (Particles, WorldParams) {
     let mut p = Particles::default();
     p.push(
         Vec3::new(0.0, 0.0, R - mass() * g / KN),
@@ -170,6 +167,15 @@ fn sliding_sphere_at_the_friction_cap() {
         steps_per_collision: 50.0,
         ..Default::default()
     };
+    (p, params)
+}
+
+/// A sphere launched sliding (no spin) decelerates at mu_s g until it rolls
+/// without slipping at 5/7 of its initial speed.
+#[test]
+fn sliding_sphere_at_the_friction_cap() {
+    let (g, mu, v0) = (9.81, 0.3, 0.5);
+    let (p, params) = launched_on_floor(g, v0);
     let mut w = World::new(p, vec![floor()], grains(0.3, mu), params).unwrap();
     let dt = w.dt();
     // measure over the sliding phase: 0.02 s (sliding lasts 2 v0 / (7 mu g) = 0.049 s)
@@ -231,18 +237,7 @@ fn rolling_sphere_slows_at_the_rolling_cap() {
         lever: Lever::ReducedRadius,
         slip: SlipReset::Spring,
     };
-    let mut p = Particles::default();
-    p.push(
-        Vec3::new(0.0, 0.0, R - mass() * g / KN),
-        Vec3::new(v0, 0.0, 0.0),
-        R,
-        mass(),
-    );
-    let params = WorldParams {
-        gravity: Vec3::new(0.0, 0.0, -g),
-        steps_per_collision: 50.0,
-        ..Default::default()
-    };
+    let (p, params) = launched_on_floor(g, v0);
     let mut w = World::new(p, vec![floor()], law, params).unwrap();
     w.particles.omega[0] = Vec3::new(0.0, v0 / R, 0.0);
     let dt = w.dt();

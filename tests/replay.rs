@@ -10,15 +10,7 @@ use twin::record::BagWriter;
 use twin::scenario::{Scenario, Sensors};
 use twin::session::{run, Observer, RunControl};
 
-const FLIGHT: Sensors = Sensors {
-    flight_like: true,
-    velocity_noise_mps: 1.0e-3,
-    position_noise_m: 0.01,
-    accel_noise_mps2: 2.0e-3,
-    accel_bias_mps2: 3.0e-4,
-    compression_noise_m: 1.0e-3,
-    force_noise_n: 0.5,
-};
+const FLIGHT: Sensors = Sensors::FLIGHT;
 
 /// Record the default Nightingale touchdown with this regolith and these sensors at 50 Hz.
 fn bag(dir: &Path, name: &str, p: f64, phi: f64, sc: f64, sensors: Sensors, seed: u64) -> PathBuf {
@@ -197,16 +189,9 @@ fn same_seed_same_answer_and_a_figure() {
     let png = std::fs::read(&fig).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // the human report says what was assumed and what is constrained
-    let o = twin(&[
-        "replay",
-        b.to_str().unwrap(),
-        "--samples",
-        "1600",
-        "--walkers",
-        "16",
-        "--burn-in",
-        "100",
-    ]);
+    let mut args = vec!["replay", b.to_str().unwrap()];
+    args.extend(&small[..6]); // the same run, default seed
+    let o = twin(&args);
     let out = String::from_utf8_lossy(&o.stdout);
     for want in [
         "site      assumed",

@@ -570,16 +570,7 @@ pub(crate) mod tests {
     use crate::sensors::{SensorModel, Sensors};
     use crate::session::{run, Collect, Observer, RunControl};
 
-    /// Flight-like noise levels (those of bags/tag.mcap).
-    pub(crate) const FLIGHT: Sensors = Sensors {
-        flight_like: true,
-        velocity_noise_mps: 1.0e-3,
-        position_noise_m: 0.01,
-        accel_noise_mps2: 2.0e-3,
-        accel_bias_mps2: 3.0e-4,
-        compression_noise_m: 1.0e-3,
-        force_noise_n: 0.5,
-    };
+    const FLIGHT: Sensors = Sensors::FLIGHT;
 
     /// Telemetry of a scenario as flight-like sensors would report it.
     pub(crate) fn synthetic(s: &Scenario, sensors: Sensors, seed: u64) -> Telemetry {
