@@ -97,21 +97,21 @@ pub fn run(
     let mut interrupted = false;
     let mut samples = 0u64;
     let emit =
-        |rom: &Rom, obs: &mut [&mut dyn Observer], samples: &mut u64| -> Result<(), RunError> {
-            let smp = rom.sample();
+        |smp: &Sample, obs: &mut [&mut dyn Observer], samples: &mut u64| -> Result<(), RunError> {
             for o in obs.iter_mut() {
-                o.sample(&smp).map_err(RunError::Observer)?;
+                o.sample(smp).map_err(RunError::Observer)?;
             }
             *samples += 1;
             Ok(())
         };
-    emit(&rom, observers, &mut samples)?;
+    emit(&rom.sample(), observers, &mut samples)?;
     while rom.step < total_steps {
         rom.advance();
         tr.observe(&rom);
         if rom.step % rom.p.steps_per_sample == 0 {
-            check_finite(&rom.sample())?;
-            emit(&rom, observers, &mut samples)?;
+            let smp = rom.sample();
+            check_finite(&smp)?;
+            emit(&smp, observers, &mut samples)?;
             if let Some(p) = ctl.progress {
                 p(rom.step as Real / total_steps as Real);
             }
