@@ -5,3 +5,4 @@
 //! May use: `dem`, `math`.
 
 pub mod lammps;
+pub mod psd;
