@@ -7,12 +7,14 @@
 //! Must not do I/O or import serialisation, MCAP or ROS crates
 //! (a test in `tests/architecture.rs` keeps it so).
 
+pub mod body;
 pub mod law;
 pub mod particles;
 pub mod spring;
 pub mod walls;
 pub mod world;
 
+pub use body::{Assembly, RigidBody};
 pub use law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, SlipReset, Twisting};
 pub use particles::Particles;
 pub use walls::{Shape, Wall};

@@ -71,6 +71,54 @@ impl Shape {
         }
     }
 
+    /// The shape moved from a body frame to the world: rotated by `q`, then
+    /// translated by `x`. Boxes stay axis-aligned (only their centre moves):
+    /// use disks and cylinders on bodies that rotate.
+    pub fn transformed(&self, q: &nalgebra::UnitQuaternion<Real>, x: Vec3) -> Shape {
+        let p = |v: Vec3| q * v + x;
+        match *self {
+            Shape::Plane { point, normal } => Shape::Plane {
+                point: p(point),
+                normal: q * normal,
+            },
+            Shape::Disk {
+                center,
+                normal,
+                radius,
+            } => Shape::Disk {
+                center: p(center),
+                normal: q * normal,
+                radius,
+            },
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                half_length,
+                inside,
+            } => Shape::Cylinder {
+                center: p(center),
+                axis: q * axis,
+                radius,
+                half_length,
+                inside,
+            },
+            Shape::Box { center, half } => Shape::Box {
+                center: p(center),
+                half,
+            },
+            Shape::Sphere {
+                center,
+                radius,
+                inside,
+            } => Shape::Sphere {
+                center: p(center),
+                radius,
+                inside,
+            },
+        }
+    }
+
     /// Signed gap between a grain's surface and the wall (negative = overlap).
     /// Used for neighbour candidates; exact for every shape.
     pub fn gap(&self, p: Vec3, r: Real) -> Real {

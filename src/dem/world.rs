@@ -299,8 +299,19 @@ impl World {
         self.nl.active.iter().filter(|a| **a != 0).count()
     }
 
-    /// Advance one step.
+    /// Advance one step; walls move with their prescribed velocity and spin.
     pub fn step(&mut self) -> Result<StepReport, DemError> {
+        self.step_inner(true)
+    }
+
+    /// Advance one step with the walls where the caller has put them: a
+    /// driver of rigid bodies sets `walls` (pose at the end of the step,
+    /// material velocity at mid-step) before calling this.
+    pub fn step_driven(&mut self) -> Result<StepReport, DemError> {
+        self.step_inner(false)
+    }
+
+    fn step_inner(&mut self, move_walls: bool) -> Result<StepReport, DemError> {
         let t0 = std::time::Instant::now();
         let dt = self.dt;
         let half = 0.5 * dt;
@@ -330,7 +341,9 @@ impl World {
             .reduce(|| 0.0, Real::max);
         let mut max_wall: Real = 0.0;
         for (k, w) in self.walls.iter_mut().enumerate() {
-            w.advance(dt);
+            if move_walls {
+                w.advance(dt);
+            }
             max_wall = max_wall.max((w.shape.center() - self.nl.wall_ref[k]).norm());
         }
         self.step += 1;
