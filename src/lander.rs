@@ -63,6 +63,40 @@ pub struct LanderModel {
     pub contact_area: Real,
     /// effective head volume, m^3
     pub head_volume: Real,
+    /// head centre of mass minus bus centre of mass at zero compression, m (bus frame)
+    pub head_com_from_bus: [Real; 3],
+    /// the head's collision primitives, placed about the head's centre of mass
+    pub head_primitives: Vec<Primitive>,
+}
+
+/// A collision primitive of the head, about the head's centre of mass at
+/// zero compression, axes of the bus frame.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Primitive {
+    /// the `<collision name>` (or `#k`)
+    pub name: String,
+    pub shape: PrimitiveShape,
+    /// centre, m
+    pub center: [Real; 3],
+    /// the primitive's local z axis (a cylinder's axis), unit
+    pub axis: [Real; 3],
+}
+
+/// URDF collision geometry the DEM can collide grains with.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PrimitiveShape {
+    Cylinder {
+        radius: Real,
+        length: Real,
+    },
+    Sphere {
+        radius: Real,
+    },
+    /// full edge lengths (stays axis-aligned in the DEM)
+    Box {
+        size: [Real; 3],
+    },
 }
 
 impl LanderModel {
@@ -222,6 +256,7 @@ impl LanderModel {
         }
         let mut bottom = Real::INFINITY;
         let mut radius: Real = 0.0;
+        let mut prims = Vec::new();
         let head = robot
             .links
             .iter()
@@ -241,9 +276,27 @@ impl LanderModel {
                     c.name.clone().unwrap_or_default()
                 );
                 let pose = poses[&l.name] * pose_of(&c.origin);
-                let (low, r) = lowest_point(&c.geometry, &pose).map_err(|m| inv(el, m))?;
+                let (low, r) = lowest_point(&c.geometry, &pose).map_err(|m| inv(el.clone(), m))?;
                 bottom = bottom.min(low);
                 radius = radius.max(r);
+                let shape = match &c.geometry {
+                    urdf_rs::Geometry::Cylinder { radius, length }
+                    | urdf_rs::Geometry::Capsule { radius, length } => PrimitiveShape::Cylinder {
+                        radius: *radius,
+                        length: *length,
+                    },
+                    urdf_rs::Geometry::Sphere { radius } => {
+                        PrimitiveShape::Sphere { radius: *radius }
+                    }
+                    urdf_rs::Geometry::Box { size } => PrimitiveShape::Box { size: size.0 },
+                    urdf_rs::Geometry::Mesh { .. } => unreachable!("lowest_point rejects meshes"),
+                };
+                prims.push((
+                    c.name.clone().unwrap_or_else(|| format!("#{}", i + 1)),
+                    shape,
+                    pose.translation.vector,
+                    pose.rotation * Vec3::z(),
+                ));
             }
         }
         if !bottom.is_finite() {
@@ -253,6 +306,19 @@ impl LanderModel {
             ));
         }
         let bus_inertia = inertia_of(root_link);
+        let head_com =
+            poses[&head.name] * nalgebra::Point3::from(Vec3::from(head.inertial.origin.xyz.0));
+        let head_primitives = prims
+            .into_iter()
+            .map(
+                |(name, shape, c, a): (String, PrimitiveShape, Vec3, Vec3)| Primitive {
+                    name,
+                    shape,
+                    center: (c - head_com.coords).into(),
+                    axis: a.into(),
+                },
+            )
+            .collect();
         Ok(LanderModel {
             name: robot.name.clone(),
             bus_mass,
@@ -266,6 +332,8 @@ impl LanderModel {
             spring_joint: joint.name.clone(),
             contact_area,
             head_volume,
+            head_com_from_bus: (head_com - bus_com).into(),
+            head_primitives,
         })
     }
 }
