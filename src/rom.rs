@@ -85,6 +85,66 @@ impl Default for CommandLimits {
     }
 }
 
+/// The thrusters: a GNC [`Command`], or else the scheduled back-away burn
+/// after first contact. One implementation for the reduced-order and the
+/// DEM models (vertical thrust on the bus, z up).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Propulsion {
+    /// the GNC command in force; `Some` replaces the scheduled back-away
+    pub command: Option<Command>,
+    /// thrust in the last step, N (up)
+    pub thrust: Real,
+    /// burn start time, s
+    pub burn_t: Option<Real>,
+    /// bus velocity when the burn started
+    pub burn_start_bus_v: Option<Real>,
+    pub burn_done: bool,
+}
+
+impl Propulsion {
+    /// The thrust for the step starting at `t` (bus vertical velocity
+    /// `bus_v`, lander mass `mt`, gravity `g` down), N up.
+    #[allow(clippy::too_many_arguments)]
+    pub fn update(
+        &mut self,
+        t: Real,
+        contact_t: Option<Real>,
+        bus_v: Real,
+        mt: Real,
+        g: Real,
+        limits: &CommandLimits,
+        backaway: Option<Backaway>,
+    ) -> Real {
+        if let Some(cmd) = self.command {
+            self.thrust = match cmd {
+                Command::Velocity(v) => {
+                    let f_max = mt * limits.max_accel_mps2;
+                    (mt * (g + (v - bus_v) / limits.tau_s)).clamp(-f_max, f_max)
+                }
+                Command::Force(f) => f,
+                Command::Coast => 0.0,
+            };
+        } else if let (Some(b), Some(tc)) = (backaway, contact_t) {
+            if self.burn_t.is_none() && t >= tc + b.after_s {
+                self.burn_t = Some(t);
+                self.burn_start_bus_v = Some(bus_v);
+            }
+            if self.burn_t.is_some()
+                && !self.burn_done
+                && b.departure_speed_mps.is_some_and(|d| bus_v >= d)
+            {
+                self.burn_done = true;
+            }
+            self.thrust = if self.burn_t.is_some() && !self.burn_done {
+                mt * (b.accel_mps2 + g)
+            } else {
+                0.0
+            };
+        }
+        self.thrust
+    }
+}
+
 /// Plain parameters of the model, derived from a scenario.
 #[derive(Debug, Clone)]
 pub struct RomParams {
@@ -198,18 +258,12 @@ pub struct Rom {
     pub arm_force: Real,
     /// bus acceleration during the last step, m/s^2
     pub bus_a: Real,
-    pub thrust: Real,
+    /// the thrusters: command or scheduled back-away
+    pub prop: Propulsion,
     /// an extra upward force on the head, N (scripted tests, GNC experiments)
     pub head_external_force: Real,
     /// first contact time, s
     pub contact_t: Option<Real>,
-    /// burn start time, s
-    pub burn_t: Option<Real>,
-    /// bus velocity when the burn started
-    pub burn_start_bus_v: Option<Real>,
-    pub burn_done: bool,
-    /// the GNC command in force; `Some` replaces the scheduled back-away
-    pub command: Option<Command>,
 }
 
 impl Rom {
@@ -229,13 +283,9 @@ impl Rom {
             ground_force: 0.0,
             arm_force: 0.0,
             bus_a: -g,
-            thrust: 0.0,
+            prop: Propulsion::default(),
             head_external_force: 0.0,
             contact_t: None,
-            burn_t: None,
-            burn_start_bus_v: None,
-            burn_done: false,
-            command: None,
             p,
         }
     }
@@ -283,34 +333,15 @@ impl Rom {
         let mt = big_m + m;
         let t = self.t();
 
-        if let Some(cmd) = self.command {
-            self.thrust = match cmd {
-                Command::Velocity(v) => {
-                    let l = p.command_limits;
-                    let f_max = mt * l.max_accel_mps2;
-                    (mt * (g + (v - self.bus_v) / l.tau_s)).clamp(-f_max, f_max)
-                }
-                Command::Force(f) => f,
-                Command::Coast => 0.0,
-            };
-        } else if let (Some(b), Some(tc)) = (p.backaway, self.contact_t) {
-            // the scheduled back-away burn
-            if self.burn_t.is_none() && t >= tc + b.after_s {
-                self.burn_t = Some(t);
-                self.burn_start_bus_v = Some(self.bus_v);
-            }
-            if self.burn_t.is_some() && !self.burn_done {
-                if b.departure_speed_mps.is_some_and(|d| self.bus_v >= d) {
-                    self.burn_done = true;
-                }
-            }
-            self.thrust = if self.burn_t.is_some() && !self.burn_done {
-                mt * (b.accel_mps2 + g)
-            } else {
-                0.0
-            };
-        }
-        let thrust = self.thrust;
+        let thrust = self.prop.update(
+            t,
+            self.contact_t,
+            self.bus_v,
+            mt,
+            g,
+            &p.command_limits,
+            p.backaway,
+        );
         let fx = self.head_external_force;
         let bus_v0 = self.bus_v;
 
@@ -396,7 +427,7 @@ impl Rom {
             bus_specific_force_z_mps2: self.bus_a + self.p.gravity,
             head_z_m: self.head_z,
             head_vz_mps: self.head_v,
-            thrust_n: self.thrust,
+            thrust_n: self.prop.thrust,
         }
     }
 }
@@ -557,18 +588,22 @@ rate_hz = 1000
         rom.p.gravity = 7e-5;
         let mt = rom.p.total_mass();
         let l = rom.p.command_limits;
-        rom.command = Some(Command::Velocity(0.1));
+        rom.prop.command = Some(Command::Velocity(0.1));
         let mut max_thrust: Real = 0.0;
         while rom.t() < 20.0 {
             rom.advance();
-            max_thrust = max_thrust.max(rom.thrust.abs());
+            max_thrust = max_thrust.max(rom.prop.thrust.abs());
         }
         assert!((rom.bus_v - 0.1).abs() < 1e-4, "{}", rom.bus_v);
         assert!(max_thrust <= mt * l.max_accel_mps2 + 1e-9);
         // saturated at first: the fastest change the bound allows
         assert!((max_thrust - mt * l.max_accel_mps2).abs() < 1e-9);
         // holding against gravity needs M g of thrust
-        assert!((rom.thrust - mt * 7e-5).abs() < 1e-3, "{}", rom.thrust);
+        assert!(
+            (rom.prop.thrust - mt * 7e-5).abs() < 1e-3,
+            "{}",
+            rom.prop.thrust
+        );
     }
 
     /// A force command is the thrust; coast is none; and either one stops the
@@ -578,19 +613,19 @@ rate_hz = 1000
         let s = Scenario::default_embedded();
         let mut rom = Rom::new(RomParams::from_scenario(&s));
         assert!(rom.p.backaway.is_some());
-        rom.command = Some(Command::Coast);
+        rom.prop.command = Some(Command::Coast);
         while rom.t() < s.duration_s {
             rom.advance();
-            assert_eq!(rom.thrust, 0.0);
+            assert_eq!(rom.prop.thrust, 0.0);
         }
-        assert!(rom.contact_t.is_some() && rom.burn_t.is_none());
+        assert!(rom.contact_t.is_some() && rom.prop.burn_t.is_none());
         let mut rom = free_lander(1e-3);
-        rom.command = Some(Command::Force(13.0));
+        rom.prop.command = Some(Command::Force(13.0));
         let mt = rom.p.total_mass();
         for _ in 0..1000 {
             rom.advance();
         }
-        assert_eq!(rom.thrust, 13.0);
+        assert_eq!(rom.prop.thrust, 13.0);
         assert!((rom.bus_v - 13.0 / mt).abs() < 1e-9);
     }
 }

@@ -7,7 +7,7 @@
 //! samples: `twin node`). May use: `scenario`, `rom`, `telemetry`, `dem`.
 
 use crate::math::Real;
-use crate::rom::{Command, Rom, RomParams};
+use crate::rom::{Command, Propulsion, Rom, RomParams};
 use crate::scenario::{Law, Model, Scenario};
 use crate::telemetry::{Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -61,6 +61,8 @@ pub enum RunError {
     NonFinite { t: Real, what: &'static str },
     #[error("model `{0:?}` cannot run in this build")]
     Unsupported(Model),
+    #[error("DEM touchdown: {0}")]
+    Dem(#[from] crate::touchdown::TouchdownError),
 }
 
 /// Stop with the quantity named when the model has gone non-finite.
@@ -84,14 +86,11 @@ pub fn run(
     observers: &mut [&mut dyn Observer],
     ctl: &RunControl<'_>,
 ) -> Result<Summary, RunError> {
-    if s.model != Model::Rom {
-        return Err(RunError::Unsupported(s.model));
-    }
-    let mut rom = Rom::new(RomParams::from_scenario(s));
+    let mut rom = model_for(s)?;
     for o in observers.iter_mut() {
         o.start(s).map_err(RunError::Observer)?;
     }
-    let total_steps = (s.duration_s / rom.p.dt).round() as u64;
+    let total_steps = (s.duration_s / rom.dt()).round() as u64;
     let mut tr = Tracker::default();
     let wall0 = Instant::now();
     let mut interrupted = false;
@@ -105,15 +104,16 @@ pub fn run(
             Ok(())
         };
     emit(&rom.sample(), observers, &mut samples)?;
-    while rom.step < total_steps {
-        rom.advance();
-        tr.observe(&rom);
-        if rom.step % rom.p.steps_per_sample == 0 {
+    let per_sample = rom.steps_per_sample();
+    while rom.steps() < total_steps {
+        rom.advance()?;
+        tr.observe(rom.as_ref());
+        if rom.steps() % per_sample == 0 {
             let smp = rom.sample();
             check_finite(&smp)?;
             emit(&smp, observers, &mut samples)?;
             if let Some(p) = ctl.progress {
-                p(rom.step as Real / total_steps as Real);
+                p(rom.steps() as Real / total_steps as Real);
             }
             if let Some(rtf) = ctl.real_time_factor.filter(|r| *r > 0.0) {
                 let due = Duration::from_secs_f64(rom.t() / rtf);
@@ -128,7 +128,7 @@ pub fn run(
             }
         }
     }
-    let summary = tr.summary(s, &rom, samples, interrupted);
+    let summary = tr.summary(s, rom.as_ref(), samples, interrupted);
     let mut first_err = None;
     for o in observers.iter_mut() {
         if let Err(e) = o.finish(&summary) {
@@ -147,7 +147,7 @@ pub fn run(
 /// keeps counting, so `/clock` and bag log times stay monotonic.
 pub struct Live {
     scenario: Scenario,
-    pub rom: Rom,
+    model: Box<dyn Touchdown + Send>,
     tr: Tracker,
     /// simulation time at the last reset, ns
     offset_ns: i64,
@@ -158,12 +158,9 @@ pub struct Live {
 
 impl Live {
     pub fn new(s: &Scenario) -> Result<Self, RunError> {
-        if s.model != Model::Rom {
-            return Err(RunError::Unsupported(s.model));
-        }
         Ok(Live {
             scenario: s.clone(),
-            rom: Rom::new(RomParams::from_scenario(s)),
+            model: model_for(s)?,
             tr: Tracker::default(),
             offset_ns: 0,
             offset_s: 0.0,
@@ -174,24 +171,24 @@ impl Live {
 
     /// Simulation time since the start of the session (across resets), ns.
     pub fn stamp_ns(&self) -> i64 {
-        self.offset_ns + self.rom.sample().stamp_ns
+        self.offset_ns + self.model.sample().stamp_ns
     }
 
     /// Output interval, s.
     pub fn interval_s(&self) -> Real {
-        self.rom.p.dt * self.rom.p.steps_per_sample as Real
+        self.model.dt() * self.model.steps_per_sample() as Real
     }
 
     /// Put a command in force from the next step on.
     pub fn command(&mut self, c: Command) {
-        self.rom.command = Some(c);
+        self.model.propulsion_mut().command = Some(c);
     }
 
     /// Restart the touchdown; the clock keeps running.
     pub fn reset(&mut self) {
         self.offset_ns = self.stamp_ns();
-        self.offset_s += self.rom.t();
-        self.rom = Rom::new(RomParams::from_scenario(&self.scenario));
+        self.offset_s += self.model.t();
+        self.model = model_for(&self.scenario).expect("the scenario built a model before");
         self.tr = Tracker::default();
         self.resets += 1;
     }
@@ -202,7 +199,7 @@ impl Live {
 
     /// The current state, stamped with session time.
     pub fn sample(&mut self) -> Sample {
-        let mut smp = self.rom.sample();
+        let mut smp = self.model.sample();
         smp.stamp_ns += self.offset_ns;
         smp.t += self.offset_s;
         self.samples += 1;
@@ -211,9 +208,9 @@ impl Live {
 
     /// Advance one output interval and return the new sample.
     pub fn tick(&mut self) -> Result<Sample, RunError> {
-        for _ in 0..self.rom.p.steps_per_sample {
-            self.rom.advance();
-            self.tr.observe(&self.rom);
+        for _ in 0..self.model.steps_per_sample() {
+            self.model.advance()?;
+            self.tr.observe(self.model.as_ref());
         }
         let smp = self.sample();
         check_finite(&smp)?;
@@ -222,8 +219,100 @@ impl Live {
 
     /// Summary of the touchdown since the last reset.
     pub fn summary(&self, interrupted: bool) -> Summary {
-        self.tr
-            .summary(&self.scenario, &self.rom, self.samples, interrupted)
+        self.tr.summary(
+            &self.scenario,
+            self.model.as_ref(),
+            self.samples,
+            interrupted,
+        )
+    }
+
+    /// The GNC command in force, if any.
+    pub fn command_in_force(&self) -> Option<Command> {
+        self.model.propulsion().command
+    }
+}
+
+/// What the session needs from a touchdown model (the reduced-order model
+/// and the DEM touchdown implement it).
+pub trait Touchdown {
+    /// Advance one integration step.
+    fn advance(&mut self) -> Result<(), RunError>;
+    /// Integration steps taken.
+    fn steps(&self) -> u64;
+    fn dt(&self) -> Real;
+    fn steps_per_sample(&self) -> u64;
+    fn t(&self) -> Real {
+        self.steps() as Real * self.dt()
+    }
+    /// The current state as an output sample.
+    fn sample(&self) -> Sample;
+    /// The figures the summary tracks every step.
+    fn probe(&self) -> Probe;
+    fn propulsion(&self) -> &Propulsion;
+    fn propulsion_mut(&mut self) -> &mut Propulsion;
+    /// "rom" or "dem"
+    fn kind(&self) -> &'static str;
+}
+
+/// Per-step figures of a model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Probe {
+    /// regolith force on the head, N (up)
+    pub ground_force: Real,
+    /// height of the head's lowest point above the surface, m
+    pub head_z: Real,
+    pub head_v: Real,
+    pub compression: Real,
+    pub engaged: bool,
+    pub contact_t: Option<Real>,
+}
+
+impl Touchdown for Rom {
+    fn advance(&mut self) -> Result<(), RunError> {
+        Rom::advance(self);
+        Ok(())
+    }
+    fn steps(&self) -> u64 {
+        self.step
+    }
+    fn dt(&self) -> Real {
+        self.p.dt
+    }
+    fn steps_per_sample(&self) -> u64 {
+        self.p.steps_per_sample
+    }
+    fn sample(&self) -> Sample {
+        Rom::sample(self)
+    }
+    fn probe(&self) -> Probe {
+        Probe {
+            ground_force: self.ground_force,
+            head_z: self.head_z,
+            head_v: self.head_v,
+            compression: self.c,
+            engaged: self.engaged(),
+            contact_t: self.contact_t,
+        }
+    }
+    fn propulsion(&self) -> &Propulsion {
+        &self.prop
+    }
+    fn propulsion_mut(&mut self) -> &mut Propulsion {
+        &mut self.prop
+    }
+    fn kind(&self) -> &'static str {
+        "rom"
+    }
+}
+
+/// The model a scenario asks for.
+pub fn model_for(s: &Scenario) -> Result<Box<dyn Touchdown + Send>, RunError> {
+    match s.model {
+        Model::Rom => Ok(Box::new(Rom::new(RomParams::from_scenario(s)))),
+        Model::Dem => Ok(Box::new(
+            crate::touchdown::DemTouchdown::new(s).map_err(RunError::Dem)?,
+        )),
     }
 }
 
@@ -242,17 +331,19 @@ struct Tracker {
 }
 
 impl Tracker {
-    fn observe(&mut self, rom: &Rom) {
-        let dt = rom.p.dt;
-        let t = rom.t();
+    fn observe(&mut self, m: &dyn Touchdown) {
+        let dt = m.dt();
+        let t = m.t();
+        let rom = m.probe();
+        let prop = m.propulsion();
         let depth = -rom.head_z;
         if rom.ground_force > self.peak {
             self.peak = rom.ground_force;
             self.peak_t = t;
         }
         self.max_depth = self.max_depth.max(depth);
-        self.max_c = self.max_c.max(rom.c);
-        if rom.engaged() {
+        self.max_c = self.max_c.max(rom.compression);
+        if rom.engaged {
             self.engaged_s += dt;
             self.ever_engaged = true;
         }
@@ -265,14 +356,16 @@ impl Tracker {
                 let f = ((tc + 1.0) - (t - dt)) / dt;
                 self.depth_at_1s = Some((self.prev_depth + f * (depth - self.prev_depth)).max(0.0));
             }
-            if rom.burn_t.is_none() && self.prev_depth > 0.0 && depth <= 0.0 && rom.head_v > 0.0 {
+            if prop.burn_t.is_none() && self.prev_depth > 0.0 && depth <= 0.0 && rom.head_v > 0.0 {
                 self.bounced = true;
             }
         }
         self.prev_depth = depth;
     }
 
-    fn summary(&self, s: &Scenario, rom: &Rom, samples: u64, interrupted: bool) -> Summary {
+    fn summary(&self, s: &Scenario, m: &dyn Touchdown, samples: u64, interrupted: bool) -> Summary {
+        let rom = m.probe();
+        let prop = m.propulsion();
         let outcome = if rom.contact_t.is_none() {
             Outcome::NoContact
         } else if self.ever_engaged {
@@ -284,7 +377,7 @@ impl Tracker {
         };
         Summary {
             scenario: s.name.clone(),
-            model: "rom".into(),
+            model: m.kind().into(),
             law: match s.law {
                 Law::Ballouz2021 => "ballouz2021".into(),
                 Law::Kd2013 => "kd2013".into(),
@@ -296,15 +389,15 @@ impl Tracker {
             final_depth_m: (-rom.head_z).max(0.0),
             max_arm_compression_m: self.max_c,
             spring_engaged_s: self.engaged_s,
-            bus_speed_at_backaway_mps: rom.burn_start_bus_v.map(|v| -v),
+            bus_speed_at_backaway_mps: prop.burn_start_bus_v.map(|v| -v),
             contact_time_s: rom.contact_t,
-            backaway_time_s: rom.burn_t,
+            backaway_time_s: prop.burn_t,
             contact_duration_s: self.contact_s,
             outcome,
-            timestep_s: rom.p.dt,
-            steps: rom.step,
+            timestep_s: m.dt(),
+            steps: m.steps(),
             samples,
-            simulated_s: rom.t(),
+            simulated_s: m.t(),
             interrupted,
             bag: None,
         }
@@ -352,7 +445,7 @@ mod tests {
         assert_eq!(after.stamp_ns, last.stamp_ns, "the clock does not jump");
         assert_eq!(after.head_z_m, first.head_z_m);
         assert_eq!(after.bus_vz_mps, first.bus_vz_mps);
-        assert_eq!(live.rom.command, None);
+        assert_eq!(live.command_in_force(), None);
         let next = live.tick().unwrap();
         assert_eq!(next.stamp_ns - after.stamp_ns, 10_000_000);
         assert_eq!(live.resets(), 1);
