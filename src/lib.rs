@@ -22,6 +22,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod session;
 pub mod telemetry;
+pub mod touchdown;
 
 /// The twin's version, stamped into every bag.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

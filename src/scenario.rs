@@ -53,6 +53,67 @@ struct RawScenario {
     #[serde(default)]
     output: RawOutput,
     sensors: Option<RawSensors>,
+    grains: Option<Grains>,
+    dem: Option<RawDem>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDem {
+    steps_per_collision: Option<Real>,
+    max_overlap_fraction: Option<Real>,
+    #[serde(default)]
+    head_only_constant_velocity: bool,
+}
+
+/// Grain contact parameters of a DEM run (the pkdgrav law of physics.md
+/// 3.1), SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Grains {
+    /// normal stiffness, N/m
+    pub k_n: Real,
+    pub eps_n: Real,
+    pub eps_t: Real,
+    pub mu_s: Real,
+    pub mu_r: Real,
+    pub mu_t: Real,
+    /// shape factor
+    pub beta: Real,
+    /// grain-grain cohesive strength sigma_c, Pa
+    #[serde(default)]
+    pub cohesion_pa: Real,
+}
+
+impl Grains {
+    pub fn params(&self) -> crate::dem::GrainParams {
+        crate::dem::GrainParams {
+            k_n: self.k_n,
+            eps_n: self.eps_n,
+            eps_t: self.eps_t,
+            mu_s: self.mu_s,
+            mu_r: self.mu_r,
+            mu_t: self.mu_t,
+            beta: self.beta,
+            cohesion_pa: self.cohesion_pa,
+        }
+    }
+}
+
+/// The DEM side of a `model = "dem"` scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DemSetup {
+    /// the bed file (relative paths resolved against the scenario's directory)
+    pub bed_path: PathBuf,
+    /// how to build the bed when the file is absent (`[regolith.build]`)
+    pub bed_build: Option<toml::Value>,
+    pub grains: Grains,
+    pub steps_per_collision: Real,
+    pub max_overlap_fraction: Real,
+    /// the head alone at constant velocity (drag experiments)
+    pub head_only_constant_velocity: bool,
+    /// the step if the file gives one (else the law's rule)
+    pub timestep_s: Option<Real>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -120,6 +181,10 @@ struct RawRegolith {
     grain_radius_m: Real,
     compressive_ratio: Option<Real>,
     bulk_cohesion_ratio: Option<Real>,
+    /// DEM: the bed file
+    bed: Option<String>,
+    /// DEM: how to build the bed when the file is absent
+    build: Option<toml::Value>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -253,6 +318,8 @@ pub struct Scenario {
     pub sensors: Option<Sensors>,
     /// the file it came from
     pub source: String,
+    /// the DEM side (`model = "dem"`)
+    pub dem: Option<DemSetup>,
 }
 
 /// The densest packing of equal spheres (FCC/HCP), an upper bound for P.
@@ -346,9 +413,6 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
         ));
     }
     let gravity = non_negative("gravity_mps2", raw.gravity_mps2)?;
-    if raw.model == Model::Dem {
-        return Err(bad("model", "\"dem\" is not available in this build yet: use \"rom\" (the DEM engine is issue #3/#4)".into()));
-    }
 
     let r = &raw.regolith;
     let p = positive("regolith.packing_fraction", r.packing_fraction)?;
@@ -474,7 +538,12 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
     };
     // Start a short way above the surface: 0.5 s of travel, at most 5 cm, and
     // never so high that gravity would add more than a quarter of U^2 on the way.
-    let mut start = (0.5 * speed).min(0.05);
+    // (DEM: 5 mm, the grains are paid for every step of the approach)
+    let mut start = if raw.model == Model::Dem {
+        0.005
+    } else {
+        (0.5 * speed).min(0.05)
+    };
     if gravity > 0.0 {
         start = start.min(speed * speed / (4.0 * gravity));
     }
@@ -532,7 +601,92 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
             force_noise_n: non_negative("sensors.force_noise_n", r.force_noise_n)?,
         }),
     };
+    let dem = match raw.model {
+        Model::Rom => {
+            for (key, given) in [
+                ("regolith.bed", raw.regolith.bed.is_some()),
+                ("regolith.build", raw.regolith.build.is_some()),
+                ("grains", raw.grains.is_some()),
+                ("dem", raw.dem.is_some()),
+            ] {
+                if given {
+                    return Err(bad(key, "only used by model = \"dem\"".into()));
+                }
+            }
+            None
+        }
+        Model::Dem => {
+            let bed = raw.regolith.bed.as_ref().ok_or_else(|| {
+                bad(
+                    "regolith.bed",
+                    "model = \"dem\" needs a bed file (built on first use from [regolith.build])"
+                        .into(),
+                )
+            })?;
+            let bed_path = match urdf {
+                UrdfSource::Dir(d) => crate::lander::resolve_relative(d, bed),
+                UrdfSource::Embedded => PathBuf::from(bed),
+            };
+            let g = raw.grains.ok_or_else(|| {
+                bad(
+                    "grains",
+                    "model = \"dem\" needs the [grains] contact parameters".into(),
+                )
+            })?;
+            positive("grains.k_n", g.k_n)?;
+            for (key, v) in [("grains.eps_n", g.eps_n), ("grains.eps_t", g.eps_t)] {
+                positive(key, v)?;
+                if v > 1.0 {
+                    return Err(bad(
+                        key,
+                        format!("a restitution coefficient is at most 1 (got {v})"),
+                    ));
+                }
+            }
+            for (key, v) in [
+                ("grains.mu_s", g.mu_s),
+                ("grains.mu_r", g.mu_r),
+                ("grains.mu_t", g.mu_t),
+                ("grains.beta", g.beta),
+                ("grains.cohesion_pa", g.cohesion_pa),
+            ] {
+                non_negative(key, v)?;
+            }
+            if g.cohesion_pa > 0.0 && g.beta == 0.0 {
+                return Err(bad(
+                    "grains.cohesion_pa",
+                    "the pkdgrav cohesion acts over the contact area beta^2 l^2: it needs beta > 0"
+                        .into(),
+                ));
+            }
+            let d = raw.dem.as_ref();
+            let spc = positive(
+                "dem.steps_per_collision",
+                d.and_then(|d| d.steps_per_collision).unwrap_or(20.0),
+            )?;
+            let mof = positive(
+                "dem.max_overlap_fraction",
+                d.and_then(|d| d.max_overlap_fraction).unwrap_or(0.2),
+            )?;
+            if !matches!(impactor, Impactor::Lander { .. }) {
+                return Err(bad(
+                    "lander",
+                    "model = \"dem\" needs the URDF lander".into(),
+                ));
+            }
+            Some(DemSetup {
+                bed_path,
+                bed_build: raw.regolith.build.clone(),
+                grains: g,
+                steps_per_collision: spc,
+                max_overlap_fraction: mof,
+                head_only_constant_velocity: d.is_some_and(|d| d.head_only_constant_velocity),
+                timestep_s: raw.timestep_s,
+            })
+        }
+    };
     Ok(Scenario {
+        dem,
         name: raw.name,
         description: raw.description,
         model: raw.model,

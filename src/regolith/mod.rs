@@ -6,3 +6,15 @@
 
 pub mod lammps;
 pub mod psd;
+
+/// A bed ready for the DEM touchdown, from its file (built first from
+/// `build` when the file is absent). Placeholder until the bed builders land.
+pub fn bed_input(
+    path: &std::path::Path,
+    _build: Option<&toml::Value>,
+) -> Result<crate::touchdown::BedInput, String> {
+    Err(format!(
+        "{}: bed files are not supported yet",
+        path.display()
+    ))
+}

@@ -1,0 +1,542 @@
+//! The DEM touchdown (`model = "dem"`): the URDF lander as rigid bodies
+//! driven by the grain forces of a regolith bed.
+//!
+//! Ten degrees of freedom, as in Ballouz et al. (2021) section 2:
+//! - the bus (with the arm): a 6-DOF [`RigidBody`];
+//! - the arm: a prismatic joint along the bus's arm axis (always aligned
+//!   with the bus) carrying the constant-force spring of
+//!   [`crate::dem::spring`] (the same stick-slip element the reduced-order
+//!   model uses): locked while the force it must carry is inside the
+//!   holding band, else stroking with F(c) (compressing) or the expansion
+//!   force; hard stops at 0 and at full stroke are perfectly inelastic;
+//! - the head: 3 rotational DOF about its centre of mass, which sits on the
+//!   arm (a ball joint at the head's centre of mass: grain torques spin the
+//!   head, not the bus).
+//!
+//! Forces: the head's collision primitives from the URDF are walls of the
+//! grain world; their loads give the force and torque on the head. The arm
+//! carries the force along its axis (the spring, or whatever the locked arm
+//! needs) and transmits the lateral part to the bus; the bus also feels the
+//! thrust of [`Propulsion`] (command or scheduled back-away) along its arm
+//! axis and gravity. Approximation: while locked, the lateral dynamics treat
+//! bus and head as one translating body and the bus's rotation ignores the
+//! head's inertia (8 kg against 1292 kg).
+//!
+//! Time stepping: one world step per lander step. Each step the lander is
+//! advanced by symplectic Euler with the grain loads of the last world step
+//! (velocities, then positions; rotations by the body's exact free-rotor
+//! splitting after the torque kick), the head's primitives are placed at
+//! the new pose with their material velocity, then the grains take their
+//! velocity-Verlet step against them ([`World::step_driven`]).
+//! Must not do I/O.
+
+use crate::dem::body::{Assembly, RigidBody};
+use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
+use crate::dem::{ContactLaw, DemError, Particles, Shape, Wall, World, WorldParams};
+use crate::lander::{LanderModel, PrimitiveShape};
+use crate::math::{Real, Vec3};
+use crate::rom::{CommandLimits, Propulsion};
+use crate::scenario::Backaway;
+use crate::telemetry::Sample;
+use nalgebra::{Matrix3, UnitQuaternion};
+
+/// Why a DEM touchdown cannot start or stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum TouchdownError {
+    #[error("{0}")]
+    Dem(#[from] DemError),
+    #[error("{0}")]
+    Setup(String),
+}
+
+/// A regolith bed ready for a world: grains, container walls, the height
+/// of its free surface.
+#[derive(Debug, Clone)]
+pub struct BedInput {
+    pub particles: Particles,
+    pub walls: Vec<Wall>,
+    /// z of the free surface, m
+    pub surface_z: Real,
+    /// where the bed's centre is in x, y (the head comes down over it)
+    pub center_xy: [Real; 2],
+}
+
+/// How the run is set up.
+#[derive(Debug, Clone)]
+pub struct TouchdownParams {
+    pub law: ContactLaw,
+    pub world: WorldParams,
+    /// gravity magnitude, m/s^2 (down)
+    pub gravity: Real,
+    /// output interval, s (the step divides it)
+    pub interval_s: Real,
+    /// downward speed of the whole lander at t = 0, m/s
+    pub approach_speed: Real,
+    /// height of the head's lowest point above the surface at t = 0, m
+    pub start_height: Real,
+    pub backaway: Option<Backaway>,
+    pub command_limits: CommandLimits,
+    /// the head alone, held at the approach velocity (no spring, no bus):
+    /// the porous-bed drag experiments
+    pub head_only_constant_velocity: bool,
+}
+
+/// The coupled lander and bed.
+pub struct DemTouchdown {
+    pub world: World,
+    pub bus: RigidBody,
+    pub head: RigidBody,
+    head_asm: Assembly,
+    /// unit arm axis from bus toward head, bus principal frame
+    arm_b: Vec3,
+    /// head centre of mass minus bus centre of mass at zero compression, bus principal frame
+    offset_b: Vec3,
+    /// head centre of mass above the head's lowest point
+    head_com_above_bottom: Real,
+    spring: SpringParams,
+    pub c: Real,
+    pub c_dot: Real,
+    pub mode: ArmMode,
+    pub prop: Propulsion,
+    p: TouchdownParams,
+    surface_z: Real,
+    dt: Real,
+    steps_per_sample: u64,
+    step: u64,
+    /// grain load on the head from the last world step (force, torque about its centre of mass)
+    head_force: Vec3,
+    head_torque: Vec3,
+    head_contacts: u32,
+    /// compressive force through the arm in the last step, N
+    pub arm_force: Real,
+    bus_a: Vec3,
+    pub contact_t: Option<Real>,
+    /// an extra force on the head, N (scripted tests, GNC experiments)
+    pub head_external_force: Vec3,
+}
+
+/// Head collision primitives as wall shapes about the head's centre of mass
+/// (world axes at the start). A cylinder becomes its lateral surface and two
+/// cap disks; a primitive inside another (the inner cylinder and the
+/// deflector cone inside the closed outer shell) is unreachable for grains
+/// and dropped, so no surface is counted twice.
+pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
+    let prims = &model.head_primitives;
+    let contained = |b: usize| {
+        let pb = &prims[b];
+        prims.iter().enumerate().any(|(a, pa)| {
+            if a == b {
+                return false;
+            }
+            match (pa.shape, pb.shape) {
+                (
+                    PrimitiveShape::Cylinder {
+                        radius: ra,
+                        length: la,
+                    },
+                    PrimitiveShape::Cylinder {
+                        radius: rb,
+                        length: lb,
+                    },
+                ) => {
+                    let (axa, axb) = (Vec3::from(pa.axis), Vec3::from(pb.axis));
+                    if axa.cross(&axb).norm() > 1e-9 {
+                        return false;
+                    }
+                    let d = Vec3::from(pb.center) - Vec3::from(pa.center);
+                    let s = d.dot(&axa);
+                    let lateral = (d - axa * s).norm();
+                    let inside =
+                        rb + lateral <= ra + 1e-12 && s.abs() + lb / 2.0 <= la / 2.0 + 1e-12;
+                    // of two identical cylinders keep the first
+                    let same =
+                        (ra - rb).abs() < 1e-12 && (la - lb).abs() < 1e-12 && d.norm() < 1e-12;
+                    inside && (!same || a < b)
+                }
+                _ => false,
+            }
+        })
+    };
+    let mut out = Vec::new();
+    for (k, p) in prims.iter().enumerate() {
+        if contained(k) {
+            continue;
+        }
+        let c = Vec3::from(p.center);
+        let axis = Vec3::from(p.axis).normalize();
+        match p.shape {
+            PrimitiveShape::Cylinder { radius, length } => {
+                out.push(Shape::Cylinder {
+                    center: c,
+                    axis,
+                    radius,
+                    half_length: length / 2.0,
+                    inside: false,
+                });
+                for sgn in [-1.0, 1.0] {
+                    out.push(Shape::Disk {
+                        center: c + axis * (sgn * length / 2.0),
+                        normal: axis * sgn,
+                        radius,
+                    });
+                }
+            }
+            PrimitiveShape::Sphere { radius } => out.push(Shape::Sphere {
+                center: c,
+                radius,
+                inside: false,
+            }),
+            PrimitiveShape::Box { size } => out.push(Shape::Box {
+                center: c,
+                half: Vec3::from(size) * 0.5,
+            }),
+        }
+    }
+    out
+}
+
+fn tensor(m: &[[Real; 3]; 3]) -> Matrix3<Real> {
+    Matrix3::from_fn(|i, j| m[i][j])
+}
+
+impl DemTouchdown {
+    /// Put the lander above the bed and build the world.
+    pub fn build(
+        model: &LanderModel,
+        bed: BedInput,
+        p: TouchdownParams,
+    ) -> Result<Self, TouchdownError> {
+        let shapes = head_shapes(model);
+        if shapes.is_empty() {
+            return Err(TouchdownError::Setup(
+                "the head has no collision primitives".into(),
+            ));
+        }
+        let up = Vec3::z();
+        let head_com_above_bottom = model.bus_com_above_head_bottom + model.head_com_from_bus[2];
+        let head_x = Vec3::new(
+            bed.center_xy[0],
+            bed.center_xy[1],
+            bed.surface_z + p.start_height + head_com_above_bottom,
+        );
+        let bus_x = head_x - Vec3::from(model.head_com_from_bus);
+        let (mut bus, q_bus) =
+            RigidBody::from_tensor(model.bus_mass, tensor(&model.bus_inertia), bus_x);
+        let (mut head, q_head) =
+            RigidBody::from_tensor(model.head_mass, tensor(&model.head_inertia), head_x);
+        let v0 = -p.approach_speed * up;
+        bus.v = v0;
+        head.v = v0;
+        // shapes in the head's principal frame
+        let to_body = q_head.inverse();
+        let shapes_b: Vec<Shape> = shapes
+            .iter()
+            .map(|s| s.transformed(&to_body, Vec3::zeros()))
+            .collect();
+        let first_wall = bed.walls.len();
+        let head_asm = Assembly {
+            shapes: shapes_b,
+            first_wall,
+        };
+        let mut walls = bed.walls;
+        walls.extend(head_asm.walls(&head));
+        // the step divides the output interval
+        let mut wp = p.world;
+        let dt_rule = match wp.dt {
+            Some(dt) => dt,
+            None => {
+                let (mut m_min, mut r_min) = (Real::INFINITY, Real::INFINITY);
+                for i in 0..bed.particles.len() {
+                    m_min = m_min.min(bed.particles.mass[i]);
+                    r_min = r_min.min(bed.particles.radius[i]);
+                }
+                p.law.time_step(m_min, r_min, wp.steps_per_collision)
+            }
+        };
+        let steps_per_sample = (p.interval_s / dt_rule).ceil().max(1.0) as u64;
+        let dt = p.interval_s / steps_per_sample as Real;
+        wp.dt = Some(dt);
+        wp.gravity = -p.gravity * up;
+        let world = World::new(bed.particles, walls, p.law, wp)?;
+        let arm_b = q_bus.inverse() * (-up);
+        let offset_b = q_bus.inverse() * Vec3::from(model.head_com_from_bus);
+        let mut t = DemTouchdown {
+            world,
+            bus,
+            head,
+            head_asm,
+            arm_b,
+            offset_b,
+            head_com_above_bottom,
+            spring: model.spring,
+            c: 0.0,
+            c_dot: 0.0,
+            mode: ArmMode::Locked,
+            prop: Propulsion::default(),
+            surface_z: bed.surface_z,
+            dt,
+            steps_per_sample,
+            step: 0,
+            head_force: Vec3::zeros(),
+            head_torque: Vec3::zeros(),
+            head_contacts: 0,
+            arm_force: 0.0,
+            bus_a: -p.gravity * up,
+            contact_t: None,
+            head_external_force: Vec3::zeros(),
+            p,
+        };
+        t.read_loads();
+        Ok(t)
+    }
+
+    pub fn dt(&self) -> Real {
+        self.dt
+    }
+    pub fn steps_per_sample(&self) -> u64 {
+        self.steps_per_sample
+    }
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+    pub fn t(&self) -> Real {
+        self.step as Real * self.dt
+    }
+    /// Grain force on the head in the last step (world frame), N.
+    pub fn head_force(&self) -> Vec3 {
+        self.head_force
+    }
+    /// Grains touching the head.
+    pub fn head_contacts(&self) -> u32 {
+        self.head_contacts
+    }
+    /// Height of the head's lowest point above the bed surface, m.
+    pub fn head_z(&self) -> Real {
+        self.head.x.z - self.head_com_above_bottom - self.surface_z
+    }
+    /// The spring is engaged: stroking, or held away from its 0 stop.
+    pub fn engaged(&self) -> bool {
+        self.mode != ArmMode::Locked || self.c > 0.0
+    }
+
+    fn read_loads(&mut self) {
+        let (f, t, n) = self
+            .head_asm
+            .load(&self.head, &self.world.walls, &self.world.wall_loads);
+        self.head_force = f;
+        self.head_torque = t;
+        self.head_contacts = n;
+    }
+
+    /// World arm axis (bus toward head).
+    fn arm(&self) -> Vec3 {
+        self.bus.q * self.arm_b
+    }
+
+    /// Advance one step.
+    pub fn advance(&mut self) -> Result<(), TouchdownError> {
+        let dt = self.dt;
+        let g = self.p.gravity;
+        let gv = Vec3::new(0.0, 0.0, -g);
+        let (big_m, m) = (self.bus.mass, self.head.mass);
+        let mt = big_m + m;
+        let t = self.t();
+        let fg = self.head_force + self.head_external_force;
+        let v_bus0 = self.bus.v;
+
+        if self.p.head_only_constant_velocity {
+            // drag experiment: the head ploughs on at the approach speed
+            self.head.v = -self.p.approach_speed * Vec3::z();
+            self.head.kick(Vec3::zeros(), self.head_torque, dt);
+            self.head.x += self.head.v * dt;
+            self.head.rotate_free(dt);
+            self.bus.x += self.head.v * dt;
+            self.bus.v = self.head.v;
+            self.arm_force = -fg.z;
+        } else {
+            let a_hat = self.arm();
+            let thrust = self.prop.update(
+                t,
+                self.contact_t,
+                self.bus.v.z,
+                mt,
+                g,
+                &self.p.command_limits,
+                self.p.backaway,
+            );
+            let tv = -a_hat * thrust; // along the bus's up axis
+            let f_ax = fg.dot(&a_hat);
+            let t_ax = tv.dot(&a_hat);
+            let r = self.head.x - self.bus.x;
+            let mut to_bus = fg + gv * m; // what the arm passes to the bus while locked
+            if self.mode == ArmMode::Locked {
+                let required = (m * t_ax - big_m * f_ax) / mt;
+                let next = lock_or_slide(&self.spring, self.c, required);
+                if next == ArmMode::Locked {
+                    self.bus.v += ((fg + tv) / mt + gv) * dt;
+                    self.c_dot = 0.0;
+                    self.arm_force = required;
+                } else {
+                    self.mode = next;
+                }
+            }
+            if self.mode != ArmMode::Locked {
+                let dir = self.mode.direction();
+                let n = self.spring.sliding_force(self.c, dir);
+                let lateral = (fg + gv * m) - a_hat * (fg + gv * m).dot(&a_hat);
+                to_bus = lateral - a_hat * n;
+                let vh_ax = self.head.v.dot(&a_hat) + dt * ((f_ax + n) / m + gv.dot(&a_hat));
+                self.bus.v += dt * ((tv + to_bus) / big_m + gv);
+                let vb_ax = self.bus.v.dot(&a_hat);
+                self.arm_force = n;
+                let c_dot = vb_ax - vh_ax;
+                if dir * c_dot <= 0.0 {
+                    // the stroke stops: common momentum along the arm
+                    let v = (m * vh_ax + big_m * vb_ax) / mt;
+                    self.bus.v += a_hat * (v - vb_ax);
+                    self.c_dot = 0.0;
+                    self.mode = ArmMode::Locked;
+                } else {
+                    self.c_dot = c_dot;
+                }
+            }
+            // rotations: the arm's force acts on the bus at the head's centre
+            // of mass; grain torques about the head's centre spin the head
+            self.bus.kick(Vec3::zeros(), r.cross(&to_bus), dt);
+            self.head.kick(Vec3::zeros(), self.head_torque, dt);
+            // positions
+            self.bus.drift(dt);
+            self.head.rotate_free(dt);
+            if self.mode != ArmMode::Locked {
+                self.c += self.c_dot * dt;
+                if self.c <= 0.0 || self.c >= self.spring.stroke_m {
+                    self.c = self.c.clamp(0.0, self.spring.stroke_m);
+                    let a_hat = self.arm();
+                    let vb_ax = self.bus.v.dot(&a_hat);
+                    let vh_ax = vb_ax - self.c_dot;
+                    let v = (m * vh_ax + big_m * vb_ax) / mt;
+                    self.bus.v += a_hat * (v - vb_ax);
+                    self.c_dot = 0.0;
+                    self.mode = ArmMode::Locked;
+                }
+            }
+            // the head on the arm
+            let a_hat = self.arm();
+            let up_b = -self.arm_b;
+            let r = self.bus.q * (self.offset_b + up_b * self.c);
+            self.head.x = self.bus.x + r;
+            self.head.v = self.bus.v + self.bus.omega().cross(&r) - a_hat * self.c_dot;
+        }
+        self.bus_a = (self.bus.v - v_bus0) / dt;
+        self.head_asm.place(&self.head, &mut self.world.walls);
+        self.world.step_driven()?;
+        self.step += 1;
+        self.read_loads();
+        if self.contact_t.is_none() && self.head_contacts > 0 {
+            self.contact_t = Some(self.t());
+        }
+        Ok(())
+    }
+
+    /// The current state as an output sample (vertical components, as the
+    /// reduced-order model reports them).
+    pub fn sample(&self) -> Sample {
+        let t = self.t();
+        let g = self.p.gravity;
+        Sample {
+            t,
+            stamp_ns: (t * 1e9).round() as i64,
+            ground_force_n: self.head_force.z,
+            compression_m: self.c,
+            compression_rate_mps: self.c_dot,
+            spring_force_n: self.arm_force,
+            engaged: self.engaged(),
+            bus_z_m: self.bus.x.z - self.surface_z,
+            bus_vz_mps: self.bus.v.z,
+            bus_az_mps2: self.bus_a.z,
+            bus_specific_force_z_mps2: self.bus_a.z + g,
+            head_z_m: self.head_z(),
+            head_vz_mps: self.head.v.z,
+            thrust_n: self.prop.thrust,
+        }
+    }
+
+    /// The head's orientation (world from principal frame).
+    pub fn head_orientation(&self) -> UnitQuaternion<Real> {
+        self.head.q
+    }
+}
+
+impl crate::session::Touchdown for DemTouchdown {
+    fn advance(&mut self) -> Result<(), crate::session::RunError> {
+        DemTouchdown::advance(self).map_err(crate::session::RunError::Dem)
+    }
+    fn steps(&self) -> u64 {
+        self.step
+    }
+    fn dt(&self) -> Real {
+        self.dt
+    }
+    fn steps_per_sample(&self) -> u64 {
+        self.steps_per_sample
+    }
+    fn sample(&self) -> Sample {
+        DemTouchdown::sample(self)
+    }
+    fn probe(&self) -> crate::session::Probe {
+        crate::session::Probe {
+            ground_force: self.head_force.z,
+            head_z: self.head_z(),
+            head_v: self.head.v.z,
+            compression: self.c,
+            engaged: self.engaged(),
+            contact_t: self.contact_t,
+        }
+    }
+    fn propulsion(&self) -> &Propulsion {
+        &self.prop
+    }
+    fn propulsion_mut(&mut self) -> &mut Propulsion {
+        &mut self.prop
+    }
+    fn kind(&self) -> &'static str {
+        "dem"
+    }
+}
+
+impl DemTouchdown {
+    /// Build the run a `model = "dem"` scenario describes.
+    pub fn new(s: &crate::scenario::Scenario) -> Result<Self, TouchdownError> {
+        let dem = s
+            .dem
+            .as_ref()
+            .ok_or_else(|| TouchdownError::Setup("the scenario has no DEM setup".into()))?;
+        let model = match &s.impactor {
+            crate::scenario::Impactor::Lander { model, .. } => model,
+            _ => {
+                return Err(TouchdownError::Setup(
+                    "the DEM touchdown needs the URDF lander".into(),
+                ))
+            }
+        };
+        let bed = crate::regolith::bed_input(&dem.bed_path, dem.bed_build.as_ref())
+            .map_err(TouchdownError::Setup)?;
+        let p = TouchdownParams {
+            law: ContactLaw::pkdgrav(&dem.grains.params()),
+            world: WorldParams {
+                dt: dem.timestep_s,
+                steps_per_collision: dem.steps_per_collision,
+                max_overlap_fraction: dem.max_overlap_fraction,
+                ..WorldParams::default()
+            },
+            gravity: s.gravity_mps2,
+            interval_s: 1.0 / s.output_rate_hz,
+            approach_speed: s.approach.speed_mps,
+            start_height: s.approach.start_height_m,
+            backaway: s.approach.backaway,
+            command_limits: CommandLimits::default(),
+            head_only_constant_velocity: dem.head_only_constant_velocity,
+        };
+        DemTouchdown::build(model, bed, p)
+    }
+}

@@ -1,0 +1,231 @@
+//! Rigid bodies driven by grains, and the DEM lander's arm spring.
+
+use twin::dem::body::{Assembly, RigidBody};
+use twin::dem::law::{ContactLaw, GrainParams};
+use twin::dem::spring::ArmMode;
+use twin::dem::{Particles, Shape, World, WorldParams};
+use twin::lander::{LanderModel, OSIRIS_REX_URDF};
+use twin::math::{Real, Vec3};
+use twin::rom::CommandLimits;
+use twin::touchdown::{head_shapes, BedInput, DemTouchdown, TouchdownParams};
+
+fn law(mu_s: Real) -> ContactLaw {
+    ContactLaw::pkdgrav(&GrainParams {
+        k_n: 5000.0,
+        eps_n: 0.5,
+        eps_t: 0.5,
+        mu_s,
+        mu_r: 0.0,
+        mu_t: 0.0,
+        beta: 0.0,
+        cohesion_pa: 0.0,
+    })
+}
+
+/// A grain strikes a free plate off its axis: the plate picks up spin
+/// about its centre of mass, and grain + plate conserve linear momentum and
+/// angular momentum about a fixed point (the torques are summed from the
+/// contacts with the moment arm from the centre of mass). Velocity-Verlet
+/// coupling: the body gets the same forces at the same half kicks as the
+/// grain, so linear momentum holds to round-off; angular momentum to the
+/// discretisation of the contact point, O(dt^2).
+#[test]
+fn off_axis_impact_spins_the_body_and_conserves_momentum() {
+    for mu_s in [0.0, 0.5] {
+        let mut p = Particles::default();
+        let r = 0.01;
+        let rho = 2800.0;
+        p.push_sphere(Vec3::new(0.06, 0.01, 0.0105), r, rho);
+        p.vel[0] = Vec3::new(0.02, 0.0, -0.1);
+        let m_g = p.mass[0];
+        let mut body = RigidBody::new(0.05, Vec3::new(1e-4, 2e-4, 2.5e-4), Vec3::zeros());
+        let asm = Assembly {
+            shapes: vec![Shape::Disk {
+                center: Vec3::zeros(),
+                normal: Vec3::z(),
+                radius: 0.1,
+            }],
+            first_wall: 0,
+        };
+        let walls = asm.walls(&body);
+        let mut w = World::new(
+            p,
+            walls,
+            law(mu_s),
+            WorldParams {
+                steps_per_collision: 200.0,
+                ..WorldParams::default()
+            },
+        )
+        .unwrap();
+        let dt = w.dt();
+        let momentum = |w: &World, b: &RigidBody| {
+            let (x, v, om, i) = (
+                w.particles.pos[0],
+                w.particles.vel[0],
+                w.particles.omega[0],
+                w.particles.inertia[0],
+            );
+            let p = v * m_g + b.v * b.mass;
+            let l =
+                x.cross(&(v * m_g)) + om * i + b.x.cross(&(b.v * b.mass)) + b.angular_momentum();
+            (p, l)
+        };
+        let (p0, l0) = momentum(&w, &body);
+        let (mut f, mut t, _) = asm.load(&body, &w.walls, &w.wall_loads);
+        let mut touched = false;
+        for _ in 0..4000 {
+            body.kick(f, t, 0.5 * dt);
+            body.drift(dt);
+            asm.place(&body, &mut w.walls);
+            w.step_driven().unwrap();
+            let (f1, t1, n) = asm.load(&body, &w.walls, &w.wall_loads);
+            touched |= n > 0;
+            f = f1;
+            t = t1;
+            body.kick(f, t, 0.5 * dt);
+        }
+        assert!(touched && w.wall_loads[0].contacts == 0, "hit and left");
+        let (p1, l1) = momentum(&w, &body);
+        assert!(
+            (p1 - p0).norm() < 1e-12 * p0.norm().max(1e-9),
+            "{p0:?} -> {p1:?}"
+        );
+        let spin = body.omega();
+        // the blow at +x from the centre, pushing down, spins the plate about -y
+        assert!(spin.y > 1e-3, "spin {spin:?}");
+        assert!(
+            (l1 - l0).norm() < 1e-6 * l0.norm(),
+            "mu_s {mu_s}: L {l0:?} -> {l1:?}"
+        );
+    }
+}
+
+fn lander() -> LanderModel {
+    LanderModel::from_urdf(OSIRIS_REX_URDF, "osiris_rex.urdf").unwrap()
+}
+
+/// A lander with one far-away grain: only the scripted force acts.
+fn free_lander(g: Real) -> DemTouchdown {
+    let mut p = Particles::default();
+    p.push_sphere(Vec3::new(50.0, 50.0, -50.0), 0.01, 2800.0);
+    DemTouchdown::build(
+        &lander(),
+        BedInput {
+            particles: p,
+            walls: vec![],
+            surface_z: 0.0,
+            center_xy: [0.0, 0.0],
+        },
+        TouchdownParams {
+            law: law(0.0),
+            world: WorldParams {
+                dt: Some(1e-4),
+                ..WorldParams::default()
+            },
+            gravity: g,
+            interval_s: 0.01,
+            approach_speed: 0.0,
+            start_height: 1.0,
+            backaway: None,
+            command_limits: CommandLimits::default(),
+            head_only_constant_velocity: false,
+        },
+    )
+    .unwrap()
+}
+
+/// The head's primitives from the URDF: the closed outer shell (lateral
+/// surface and two caps); the inner cylinder and the cone sections inside
+/// it are unreachable and dropped.
+#[test]
+fn head_is_the_closed_outer_shell() {
+    let shapes = head_shapes(&lander());
+    assert_eq!(shapes.len(), 3, "{shapes:?}");
+    let radii: Vec<Real> = shapes
+        .iter()
+        .map(|s| match s {
+            Shape::Cylinder { radius, .. } | Shape::Disk { radius, .. } => *radius,
+            _ => 0.0,
+        })
+        .collect();
+    assert!(radii.iter().all(|r| (r - 0.15).abs() < 1e-12));
+}
+
+/// A scripted force ramp on the head: the arm stays rigid until it carries
+/// 67 N, then strokes pushing F(c); at full stroke it is rigid again; with
+/// the push lowered below 48 N it re-expands at 48 N to the stop at 0.
+#[test]
+fn scripted_force_ramp_reproduces_the_spring() {
+    let mut t = free_lander(0.0);
+    let s = lander().spring;
+    let (big_m, m) = (t.bus.mass, t.head.mass);
+    let push = |time: Real| -> Real {
+        if time < 2.0 {
+            50.0 * time // up to 100 N
+        } else if time < 6.0 {
+            100.0
+        } else {
+            30.0
+        }
+    };
+    let (mut engaged_at, mut full_at, mut expanding_at, mut back_at) = (None, None, None, None);
+    let mut last_mode = ArmMode::Locked;
+    let mut last_required = 0.0;
+    for _ in 0..100_000 {
+        let time = t.t();
+        t.head_external_force = Vec3::new(0.0, 0.0, push(time));
+        t.advance().unwrap();
+        match t.mode {
+            ArmMode::Compressing => {
+                if last_mode == ArmMode::Locked && engaged_at.is_none() {
+                    engaged_at = Some((time, last_required));
+                }
+                // the arm pushes with F(c) at the compression of the step's start
+                assert!(
+                    (t.arm_force - s.compression_force(t.c - t.c_dot * t.dt())).abs() < 1e-9,
+                    "{} vs F({})",
+                    t.arm_force,
+                    t.c
+                );
+            }
+            ArmMode::Expanding => {
+                expanding_at.get_or_insert(time);
+                assert_eq!(t.arm_force, s.expansion_n);
+            }
+            ArmMode::Locked => {
+                if t.c >= s.stroke_m && full_at.is_none() {
+                    full_at = Some(time);
+                }
+                if expanding_at.is_some() && t.c == 0.0 && back_at.is_none() {
+                    back_at = Some(time);
+                }
+            }
+        }
+        last_mode = t.mode;
+        last_required = t.arm_force;
+        if back_at.is_some() {
+            break;
+        }
+    }
+    let (t_eng, arm_at_eng) = engaged_at.expect("the spring engaged");
+    // locked: the arm carries M R / (M + m) of the push R; it gives way past 67 N
+    let r_eng = 67.0 * (big_m + m) / big_m;
+    assert!(
+        (push(t_eng) - r_eng).abs() < 0.01,
+        "engaged at R = {} N",
+        push(t_eng)
+    );
+    assert!(arm_at_eng <= 67.0 && arm_at_eng > 66.99, "{arm_at_eng}");
+    let t_full = full_at.expect("reached the stop at full stroke");
+    assert!(t_full < 6.0);
+    let t_exp = expanding_at.expect("re-expanded");
+    assert!((t_exp - 6.0).abs() < 0.01, "expansion started at {t_exp}");
+    eprintln!(
+        "engaged {t_eng} full {t_full} expanding {t_exp} back {back_at:?} steps {}",
+        t.steps()
+    );
+    back_at.expect("back at the stop at 0");
+    // the head never went past either stop
+    assert!(t.c == 0.0);
+}
