@@ -442,3 +442,71 @@ pub fn replay(
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+/// Several runs together (a `twin sweep`): force on the head, arm
+/// compression and head depth against time, one colour per run.
+pub fn sweep(
+    runs: &[(String, &[crate::telemetry::Sample])],
+    title: &str,
+    threshold_n: Option<f64>,
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1100, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root.titled(title, ("sans-serif", 26)).map_err(|x| e(&x))?;
+    let panels = root.split_evenly((3, 1));
+    let all = || runs.iter().flat_map(|r| r.1.iter());
+    let (t0, t1) = range(all().map(|s| s.t), false);
+    type Get = fn(&crate::telemetry::Sample) -> f64;
+    let quantities: [(&str, Get); 3] = [
+        ("force on head (N)", |s| s.ground_force_n),
+        ("arm compression (cm)", |s| s.compression_m * 100.0),
+        ("head depth (cm)", |s| s.depth_m() * 100.0),
+    ];
+    for (k, (label, get)) in quantities.iter().enumerate() {
+        let mut y = range(all().map(get), true);
+        if k == 0 {
+            if let Some(th) = threshold_n {
+                y.1 = y.1.max(th * 1.1);
+            }
+        }
+        let mut c = ChartBuilder::on(&panels[k])
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(70)
+            .build_cartesian_2d(t0..t1, y.0..y.1.max(y.0 + 1e-6))
+            .map_err(|x| e(&x))?;
+        c.configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(*label)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(|x| e(&x))?;
+        for (i, (name, samples)) in runs.iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            c.draw_series(LineSeries::new(
+                samples.iter().map(|s| (s.t, get(s))),
+                colour.stroke_width(1),
+            ))
+            .map_err(|x| e(&x))?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+        if k == 0 {
+            if let Some(th) = threshold_n {
+                c.draw_series(LineSeries::new([(t0, th), (t1, th)], RED.mix(0.5)))
+                    .map_err(|x| e(&x))?;
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(|x| e(&x))?;
+        }
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

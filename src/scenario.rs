@@ -340,6 +340,48 @@ impl Scenario {
         Self::from_str_in(&text, &file, UrdfSource::Dir(&dir))
     }
 
+    /// Load a scenario file with some keys replaced first (`--set
+    /// approach.speed_mps=0.2`): each override is a dotted key path and a
+    /// TOML value; tables on the path are created when missing.
+    pub fn from_file_with(
+        path: &Path,
+        overrides: &[(String, toml::Value)],
+    ) -> Result<Self, ScenarioError> {
+        if overrides.is_empty() {
+            return Self::from_file(path);
+        }
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|err| ScenarioError::Io {
+            file: file.clone(),
+            err,
+        })?;
+        let mut doc: toml::Table = toml::from_str(&text).map_err(|e| ScenarioError::Parse {
+            file: file.clone(),
+            msg: e.to_string().trim_end().to_string(),
+        })?;
+        for (key, value) in overrides {
+            let parts: Vec<&str> = key.split('.').collect();
+            let mut t = &mut doc;
+            for part in &parts[..parts.len() - 1] {
+                let entry = t
+                    .entry(part.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                t = entry.as_table_mut().ok_or_else(|| ScenarioError::Invalid {
+                    file: file.clone(),
+                    key: key.clone(),
+                    msg: format!("`{part}` is not a table"),
+                })?;
+            }
+            t.insert(parts[parts.len() - 1].to_string(), value.clone());
+        }
+        let text = toml::to_string(&doc).expect("a table serialises");
+        let dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        Self::from_str_in(&text, &file, UrdfSource::Dir(&dir))
+    }
+
     /// The embedded default scenario (with the embedded URDF).
     pub fn default_embedded() -> Self {
         Self::from_str_in(

@@ -337,3 +337,43 @@ fn a_killed_run_leaves_its_complete_chunks_readable() {
     // every topic survived up to the same sample
     assert_eq!(d.wrench.len(), d.odom.len());
 }
+
+/// `twin sweep` runs the cases zipped, fits the exponent, and refuses bad
+/// keys and values before running anything (exit 2, naming the key).
+#[test]
+fn sweep_fits_and_rejects_bad_sets() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().display().to_string();
+    let o = twin(&[
+        "sweep",
+        "scenarios/bennu_nightingale.toml",
+        "--set",
+        "approach.speed_mps=0.05,0.1,0.2",
+        "--fit",
+        "--json",
+        "--out-dir",
+        &d,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["runs"].as_array().unwrap().len(), 3);
+    // the ROM's drag is U^(4/3): the fit must find it
+    let b = v["fit"]["exponent"].as_f64().unwrap();
+    assert!((b - 4.0 / 3.0).abs() < 0.01, "exponent {b}");
+    for (set, needle) in [
+        ("approach.speed_mps=0.1,fast", "speed_mps"),
+        ("approach.no_such_key=1", "no_such_key"),
+        ("approach.speed_mps", "KEY=V1,V2"),
+    ] {
+        let o = twin(&[
+            "sweep",
+            "scenarios/bennu_nightingale.toml",
+            "--set",
+            set,
+            "--out-dir",
+            &d,
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{set}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{set}: {}", stderr(&o));
+    }
+}

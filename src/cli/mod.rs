@@ -10,6 +10,7 @@ mod node;
 mod plot;
 mod replay;
 mod run;
+mod sweep;
 mod validate;
 
 use clap::{Parser, Subcommand};
@@ -49,6 +50,14 @@ twin run scenarios/lab/case08_steel_glass_beads.toml --json\n  \
 twin run scenarios/tagsam_dense.toml --out out/dense.mcap --csv out/dense.csv\n  \
 twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl-C finishes the bag)")]
     Run(RunArgs),
+    /// Run one scenario over several values of some of its keys; table, power-law fit, overlay plot
+    #[command(after_help = "Examples:\n  \
+twin sweep scenarios/dem_porous_p30.toml --set approach.speed_mps=0.05,0.1,0.2,0.4 --fit --plot out/drag.png\n  \
+twin sweep scenarios/dem_cohesive.toml --set grains.cohesion_pa=0,50,200 --plot out/cohesion.png\n  \
+twin sweep scenarios/tagsam_cohesive.toml --set regolith.cohesion_pa=0,100,300,1000 --json\n\n\
+Several --set are zipped (the k-th values go together), not crossed. Each run writes its bag to \
+--out-dir [default: out/sweep-<scenario name>/].")]
+    Sweep(SweepArgs),
     /// Run the twin as a ROS 2 node beside GNC software: publishes what the spacecraft
     /// feels, takes approach commands, and is the /clock
     #[command(
@@ -132,6 +141,27 @@ pub struct RunArgs {
     /// Simulated seconds per wall-clock second (0 = as fast as possible)
     #[arg(long, value_name = "X", default_value_t = 0.0)]
     pub real_time_factor: f64,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepArgs {
+    /// Scenario file (TOML)
+    pub scenario: PathBuf,
+    /// KEY=V1,V2,...: a dotted scenario key and its values (TOML syntax; repeat to zip keys)
+    #[arg(long, value_name = "KEY=V1,V2,...", required = true)]
+    pub set: Vec<String>,
+    /// Fit peak force = a x^b against the first key's values
+    #[arg(long)]
+    pub fit: bool,
+    /// Overlay the runs (force, compression, depth against time) in this figure
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
+    /// Directory for the runs' bags [default: out/sweep-<scenario name>]
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Print the summaries (and the fit) as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -371,6 +401,7 @@ pub fn main() -> i32 {
     };
     let r = match cli.command {
         Command::Run(a) => run::run(a),
+        Command::Sweep(a) => sweep::sweep(a),
         Command::Node(a) => node::node(a),
         Command::Plot(a) => plot::plot(a),
         Command::Replay(a) => replay::replay(a),
