@@ -50,6 +50,18 @@ pub struct RunControl<'a> {
     pub real_time_factor: Option<Real>,
     /// called with the fraction done, at most every output sample
     pub progress: Option<&'a dyn Fn(Real)>,
+    /// 3-D snapshots (DEM models): every this many simulated seconds, at
+    /// an output sample, and at the start
+    pub snapshot: Option<(Real, &'a dyn Fn(&Snapshot<'_>) -> Result<(), ObserverError>)>,
+}
+
+/// What a 3-D snapshot shows: the grains and the lander's surfaces.
+pub struct Snapshot<'a> {
+    pub t: Real,
+    /// index of this snapshot (0, 1, ...)
+    pub index: u64,
+    pub particles: &'a crate::dem::Particles,
+    pub lander: Vec<crate::dem::Shape>,
 }
 
 /// A run failure.
@@ -104,6 +116,20 @@ pub fn run(
             Ok(())
         };
     emit(&rom.sample(), observers, &mut samples)?;
+    let mut snaps = 0u64;
+    let snapshot = |m: &dyn Touchdown, snaps: &mut u64| -> Result<(), RunError> {
+        if let Some((every, f)) = ctl.snapshot {
+            if m.t() + 1e-9 >= *snaps as Real * every {
+                if let Some(mut s) = m.snapshot() {
+                    s.index = *snaps;
+                    f(&s).map_err(RunError::Observer)?;
+                }
+                *snaps += 1;
+            }
+        }
+        Ok(())
+    };
+    snapshot(rom.as_ref(), &mut snaps)?;
     let per_sample = rom.steps_per_sample();
     while rom.steps() < total_steps {
         rom.advance()?;
@@ -112,6 +138,7 @@ pub fn run(
             let smp = rom.sample();
             check_finite(&smp)?;
             emit(&smp, observers, &mut samples)?;
+            snapshot(rom.as_ref(), &mut snaps)?;
             if let Some(p) = ctl.progress {
                 p(rom.steps() as Real / total_steps as Real);
             }
@@ -253,6 +280,10 @@ pub trait Touchdown {
     fn propulsion_mut(&mut self) -> &mut Propulsion;
     /// "rom" or "dem"
     fn kind(&self) -> &'static str;
+    /// Grains and lander surfaces now (models with grains).
+    fn snapshot(&self) -> Option<Snapshot<'_>> {
+        None
+    }
 }
 
 /// Per-step figures of a model.

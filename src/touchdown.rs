@@ -502,6 +502,14 @@ impl crate::session::Touchdown for DemTouchdown {
     fn kind(&self) -> &'static str {
         "dem"
     }
+    fn snapshot(&self) -> Option<crate::session::Snapshot<'_>> {
+        Some(crate::session::Snapshot {
+            t: self.t(),
+            index: 0,
+            particles: &self.world.particles,
+            lander: self.head_asm.world_shapes(&self.head),
+        })
+    }
 }
 
 impl DemTouchdown {

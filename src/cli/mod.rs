@@ -48,7 +48,8 @@ pub enum Command {
 twin run                                   # embedded scenarios/bennu_nightingale.toml -> out/bennu-nightingale.mcap\n  \
 twin run scenarios/lab/case08_steel_glass_beads.toml --json\n  \
 twin run scenarios/tagsam_dense.toml --out out/dense.mcap --csv out/dense.csv\n  \
-twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl-C finishes the bag)")]
+twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl-C finishes the bag)\n  \
+twin run scenarios/dem_friction_high.toml --vtp out/vtp   # DEM touchdown, with ParaView snapshots")]
     Run(RunArgs),
     /// Run one scenario over several values of some of its keys; table, power-law fit, overlay plot
     #[command(after_help = "Examples:\n  \
@@ -141,6 +142,15 @@ pub struct RunArgs {
     /// Simulated seconds per wall-clock second (0 = as fast as possible)
     #[arg(long, value_name = "X", default_value_t = 0.0)]
     pub real_time_factor: f64,
+    /// DEM runs: write VTK snapshots (grains_NNNNN.vtp, head_NNNNN.vtp) for ParaView into DIR
+    #[arg(long, value_name = "DIR")]
+    pub vtp: Option<PathBuf>,
+    /// Simulated seconds between snapshots
+    #[arg(long, value_name = "S", default_value_t = 0.1, requires = "vtp")]
+    pub vtp_every: f64,
+    /// Replace a scenario key before running (TOML value; repeatable), e.g. --set approach.speed_mps=0.2
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 #[derive(clap::Args, Debug)]

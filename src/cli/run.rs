@@ -33,10 +33,34 @@ impl Observer for CsvOut {
 }
 
 pub fn run(a: RunArgs) -> Outcome {
+    let overrides: Vec<(String, toml::Value)> = a
+        .set
+        .iter()
+        .map(|s| {
+            s.split_once('=')
+                .map(|(k, v)| (k.trim().to_string(), super::sweep::parse_value(v)))
+                .ok_or_else(|| Failure::input(anyhow::anyhow!("--set {s}: expected KEY=VALUE")))
+        })
+        .collect::<Result<_, _>>()?;
     let scenario = match &a.scenario {
-        Some(p) => Scenario::from_file(p).map_err(Failure::input)?,
-        None => Scenario::default_embedded(),
+        Some(p) => Scenario::from_file_with(p, &overrides).map_err(Failure::input)?,
+        None if overrides.is_empty() => Scenario::default_embedded(),
+        None => {
+            return Err(Failure::input(anyhow::anyhow!(
+                "--set needs a scenario file (the embedded default is fixed)"
+            )))
+        }
     };
+    if !(a.vtp_every > 0.0 && a.vtp_every.is_finite()) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--vtp-every must be > 0 (got {})",
+            a.vtp_every
+        )));
+    }
+    if let Some(d) = &a.vtp {
+        std::fs::create_dir_all(d)
+            .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
+    }
     super::check_real_time_factor(a.real_time_factor)?;
     let bag_path = a
         .out
@@ -64,28 +88,58 @@ pub fn run(a: RunArgs) -> Outcome {
         // a second handler registration (tests calling run twice) is harmless to ignore
         let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
     }
-    let bar = (a.real_time_factor > 0.0 && std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .then(|| {
-            let b = indicatif::ProgressBar::new(1000);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{spinner} [{elapsed_precise}] {bar:40} {percent}% sim {msg}",
-                )
-                .expect("valid template"),
-            );
-            b
-        });
+    let dem = scenario.model == crate::scenario::Model::Dem;
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let bar = ((a.real_time_factor > 0.0 || dem) && terminal).then(|| {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {bar:40} {percent}% sim {msg}",
+            )
+            .expect("valid template"),
+        );
+        b
+    });
     let duration = scenario.duration_s;
+    let tenth = std::cell::Cell::new(0i64);
+    let wall0 = std::time::Instant::now();
     let progress = |f: f64| {
         if let Some(b) = &bar {
             b.set_position((f * 1000.0) as u64);
             b.set_message(format!("{:.2} / {duration} s", f * duration));
+        } else if dem && (f * 10.0).floor() as i64 > tenth.get() {
+            // long DEM runs without a terminal (CI logs): a line every 10%
+            tenth.set((f * 10.0).floor() as i64);
+            let el = wall0.elapsed().as_secs_f64();
+            eprintln!(
+                "{:>3.0}%  sim {:.2} / {duration} s  wall {el:.0} s  (about {:.0} s left)",
+                f * 100.0,
+                f * duration,
+                el * (1.0 - f) / f.max(1e-9)
+            );
         }
+    };
+    let vtp_dir = a.vtp.clone();
+    let write_snapshot = |s: &session::Snapshot<'_>| -> Result<(), session::ObserverError> {
+        let d = vtp_dir.as_ref().expect("set with --vtp");
+        let g = d.join(format!("grains_{:05}.vtp", s.index));
+        crate::record::vtk::write_particles(&g, s.particles, s.t)
+            .map_err(|e| format!("{}: {e}", g.display()))?;
+        let h = d.join(format!("head_{:05}.vtp", s.index));
+        crate::record::vtk::write_shapes(&h, &s.lander, s.t)
+            .map_err(|e| format!("{}: {e}", h.display()))?;
+        Ok(())
     };
     let ctl = RunControl {
         cancel: Some(&cancel),
         real_time_factor: Some(a.real_time_factor),
         progress: Some(&progress),
+        snapshot: a.vtp.as_ref().map(|_| {
+            (
+                a.vtp_every,
+                &write_snapshot as &dyn Fn(&session::Snapshot<'_>) -> _,
+            )
+        }),
     };
     let mut observers: Vec<&mut dyn Observer> = vec![&mut bag];
     if let Some(c) = csv.as_mut() {

@@ -149,6 +149,7 @@ pub fn sweep(a: SweepArgs) -> Outcome {
             cancel: Some(&cancel),
             real_time_factor: None,
             progress: Some(&progress),
+            snapshot: None,
         };
         let t0 = std::time::Instant::now();
         let mut obs: Vec<&mut dyn Observer> = vec![&mut bag, &mut col];

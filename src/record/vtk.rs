@@ -2,7 +2,8 @@
 //! points with `id`, `radius`, `velocity`, `force` (use a Glyph filter
 //! with scale array `radius` to see spheres). Written by the twin, no VTK library.
 
-use crate::dem::Particles;
+use crate::dem::{Particles, Shape};
+use crate::math::Vec3;
 use std::io::Write;
 use std::path::Path;
 
@@ -70,10 +71,180 @@ pub fn write_particles(path: &Path, p: &Particles, time_s: f64) -> std::io::Resu
     w.flush()
 }
 
+/// Write wall shapes (a rigid body's primitives) as triangles: cylinders
+/// and disks with 48 segments, spheres 24 x 12, boxes as 12 triangles;
+/// planes as a 1 m square about their point.
+pub fn write_shapes(path: &Path, shapes: &[Shape], time_s: f64) -> std::io::Result<()> {
+    let mut pts: Vec<Vec3> = Vec::new();
+    let mut tris: Vec<[usize; 3]> = Vec::new();
+    let seg = 48usize;
+    let frame = |n: Vec3| {
+        let a = if n.x.abs() < 0.9 {
+            Vec3::x()
+        } else {
+            Vec3::y()
+        };
+        let u = n.cross(&a).normalize();
+        (u, n.cross(&u))
+    };
+    for s in shapes {
+        match *s {
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                half_length,
+                ..
+            } => {
+                let (u, v) = frame(axis);
+                let b = pts.len();
+                for k in 0..seg {
+                    let a = k as f64 / seg as f64 * std::f64::consts::TAU;
+                    let r = (u * a.cos() + v * a.sin()) * radius;
+                    pts.push(center + r - axis * half_length);
+                    pts.push(center + r + axis * half_length);
+                }
+                for k in 0..seg {
+                    let (i0, i1) = (b + 2 * k, b + 2 * ((k + 1) % seg));
+                    tris.push([i0, i1, i0 + 1]);
+                    tris.push([i1, i1 + 1, i0 + 1]);
+                }
+            }
+            Shape::Disk {
+                center,
+                normal,
+                radius,
+            } => {
+                let (u, v) = frame(normal);
+                let b = pts.len();
+                pts.push(center);
+                for k in 0..seg {
+                    let a = k as f64 / seg as f64 * std::f64::consts::TAU;
+                    pts.push(center + (u * a.cos() + v * a.sin()) * radius);
+                }
+                for k in 0..seg {
+                    tris.push([b, b + 1 + k, b + 1 + (k + 1) % seg]);
+                }
+            }
+            Shape::Sphere { center, radius, .. } => {
+                let (nu, nv) = (24usize, 12usize);
+                let b = pts.len();
+                for j in 0..=nv {
+                    let th = j as f64 / nv as f64 * std::f64::consts::PI;
+                    for i in 0..nu {
+                        let ph = i as f64 / nu as f64 * std::f64::consts::TAU;
+                        pts.push(
+                            center
+                                + Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
+                                    * radius,
+                        );
+                    }
+                }
+                for j in 0..nv {
+                    for i in 0..nu {
+                        let a = b + j * nu + i;
+                        let c = b + j * nu + (i + 1) % nu;
+                        tris.push([a, c, a + nu]);
+                        tris.push([c, c + nu, a + nu]);
+                    }
+                }
+            }
+            Shape::Box { center, half } => {
+                let b = pts.len();
+                for k in 0..8 {
+                    let sx = if k & 1 == 0 { -1.0 } else { 1.0 };
+                    let sy = if k & 2 == 0 { -1.0 } else { 1.0 };
+                    let sz = if k & 4 == 0 { -1.0 } else { 1.0 };
+                    pts.push(center + Vec3::new(sx * half.x, sy * half.y, sz * half.z));
+                }
+                for f in [
+                    [0, 1, 3, 2],
+                    [4, 6, 7, 5],
+                    [0, 4, 5, 1],
+                    [2, 3, 7, 6],
+                    [0, 2, 6, 4],
+                    [1, 5, 7, 3],
+                ] {
+                    tris.push([b + f[0], b + f[1], b + f[2]]);
+                    tris.push([b + f[0], b + f[2], b + f[3]]);
+                }
+            }
+            Shape::Plane { point, normal } => {
+                let (u, v) = frame(normal);
+                let b = pts.len();
+                for (x, y) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+                    pts.push(point + u * x + v * y);
+                }
+                tris.push([b, b + 1, b + 2]);
+                tris.push([b, b + 2, b + 3]);
+            }
+        }
+    }
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(
+        w,
+        "<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>"
+    )?;
+    writeln!(w, "<FieldData><DataArray type=\"Float64\" Name=\"TIME\" NumberOfTuples=\"1\" format=\"ascii\">{time_s:?}</DataArray></FieldData>")?;
+    writeln!(w, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", pts.len(), tris.len())?;
+    writeln!(
+        w,
+        "<Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
+    )?;
+    for x in &pts {
+        writeln!(w, "{:?} {:?} {:?}", x.x, x.y, x.z)?;
+    }
+    writeln!(w, "</DataArray></Points>")?;
+    writeln!(
+        w,
+        "<Polys><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
+    )?;
+    for t in &tris {
+        writeln!(w, "{} {} {}", t[0], t[1], t[2])?;
+    }
+    writeln!(
+        w,
+        "</DataArray><DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
+    )?;
+    for k in 1..=tris.len() {
+        writeln!(w, "{}", 3 * k)?;
+    }
+    writeln!(w, "</DataArray></Polys>")?;
+    writeln!(w, "</Piece>\n</PolyData>\n</VTKFile>")?;
+    w.flush()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::Vec3;
+
+    #[test]
+    fn shapes_are_closed_triangle_lists() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("h.vtp");
+        let shapes = [
+            Shape::Cylinder {
+                center: Vec3::zeros(),
+                axis: Vec3::z(),
+                radius: 0.15,
+                half_length: 0.17,
+                inside: false,
+            },
+            Shape::Disk {
+                center: Vec3::zeros(),
+                normal: Vec3::z(),
+                radius: 0.15,
+            },
+        ];
+        write_shapes(&f, &shapes, 1.0).unwrap();
+        let text = std::fs::read_to_string(&f).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        let piece = doc.descendants().find(|n| n.has_tag_name("Piece")).unwrap();
+        // 48 segments: the tube has 96 points and 96 triangles, the disk 49 and 48
+        assert_eq!(piece.attribute("NumberOfPoints"), Some("145"));
+        assert_eq!(piece.attribute("NumberOfPolys"), Some("144"));
+    }
 
     #[test]
     fn writes_well_formed_polydata() {
