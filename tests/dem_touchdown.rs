@@ -229,3 +229,81 @@ fn scripted_force_ramp_reproduces_the_spring() {
     // the head never went past either stop
     assert!(t.c == 0.0);
 }
+
+/// A small lattice bed in an open box: 14 x 14 x 4 grains of 1 cm, 0.4 m wide.
+fn lattice_bed() -> BedInput {
+    let mut p = Particles::default();
+    let (n, gap) = (14, 0.0205);
+    for k in 0..4 {
+        for j in 0..n {
+            for i in 0..n {
+                let jitter = 1e-4 * (((i * 7 + j * 13 + k * 29) % 11) as Real - 5.0);
+                p.push_sphere(
+                    Vec3::new(
+                        0.057 + i as Real * gap + jitter,
+                        0.057 + j as Real * gap,
+                        0.0101 + k as Real * gap,
+                    ),
+                    0.01,
+                    2800.0,
+                );
+            }
+        }
+    }
+    BedInput {
+        particles: p,
+        walls: twin::dem::Wall::open_box(0.4, 0.4),
+        surface_z: 0.0101 + 3.0 * gap + 0.01,
+        center_xy: [0.2, 0.2],
+    }
+}
+
+fn lattice_touchdown(threads: usize, steps: usize) -> (Vec<Vec3>, twin::telemetry::Sample) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut t = DemTouchdown::build(
+            &lander(),
+            lattice_bed(),
+            TouchdownParams {
+                law: ContactLaw::pkdgrav(&GrainParams {
+                    k_n: 5000.0,
+                    eps_n: 0.55,
+                    eps_t: 0.55,
+                    mu_s: 1.0,
+                    mu_r: 1.05,
+                    mu_t: 1.3,
+                    beta: 0.5,
+                    cohesion_pa: 0.0,
+                }),
+                world: WorldParams::default(),
+                gravity: 7e-5,
+                interval_s: 0.01,
+                approach_speed: 0.1,
+                start_height: 0.002,
+                backaway: None,
+                command_limits: CommandLimits::default(),
+                head_only_constant_velocity: false,
+            },
+        )
+        .unwrap();
+        for _ in 0..steps {
+            t.advance().unwrap();
+        }
+        (t.world.particles.pos.clone(), t.sample())
+    })
+}
+
+/// The coupled lander and grains give bit-identical trajectories with 1
+/// and 2 threads; the head is in contact and feels the grains.
+#[test]
+fn dem_touchdown_is_deterministic_across_threads() {
+    let (p1, s1) = lattice_touchdown(1, 2500);
+    let (p2, s2) = lattice_touchdown(2, 2500);
+    assert_eq!(s1, s2);
+    assert!(p1 == p2, "positions differ");
+    assert!(s1.ground_force_n > 1.0, "{s1:?}");
+    assert!(s1.head_z_m < 0.0, "{s1:?}");
+}
