@@ -306,18 +306,21 @@ fn interrupted_run(signal: &str) -> (Option<i32>, PathBuf, tempfile::TempDir) {
     (out.status.code(), bag, dir)
 }
 
-/// Ctrl-C: the run stops, finishes the bag (summary and all) and exits 130.
+/// Ctrl-C, or SIGTERM (a supervisor, `docker stop`, systemd): the run
+/// stops, finishes the bag (summary and all) and exits 130.
 #[test]
-fn ctrl_c_finishes_a_readable_bag() {
-    let (code, bag, _dir) = interrupted_run("-INT");
-    assert_eq!(code, Some(130));
-    let d = twin::record::read_bag(&bag).unwrap();
-    assert!(d.damage.is_none(), "{:?}", d.damage);
-    assert!(
-        d.wrench.len() > 100 && d.wrench.len() < 1201,
-        "{} wrench messages",
-        d.wrench.len()
-    );
+fn ctrl_c_and_sigterm_finish_a_readable_bag() {
+    for signal in ["-INT", "-TERM"] {
+        let (code, bag, _dir) = interrupted_run(signal);
+        assert_eq!(code, Some(130), "{signal}");
+        let d = twin::record::read_bag(&bag).unwrap();
+        assert!(d.damage.is_none(), "{signal}: {:?}", d.damage);
+        assert!(
+            d.wrench.len() > 100 && d.wrench.len() < 1201,
+            "{signal}: {} wrench messages",
+            d.wrench.len()
+        );
+    }
 }
 
 /// A crash (SIGKILL): the file has no summary, but every chunk closed before
