@@ -82,10 +82,21 @@ fn every_shipped_scenario_runs() {
     let mut files = toml_files("scenarios");
     files.extend(toml_files("scenarios/lab"));
     assert!(files.len() >= 20, "{files:?}");
+    let mut dem = 0;
     for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        if text.lines().any(|l| l.trim() == "model = \"dem\"") {
+            // DEM touchdowns take minutes (and build their beds): here they
+            // are resolved and checked; they run in `twin sweep`/`twin run`
+            dem += 1;
+            let o = twin(&["check", f.to_str().unwrap()]);
+            assert_eq!(o.status.code(), Some(0), "{f:?}: {}", stderr(&o));
+            continue;
+        }
         let j = run_json(Some(&f), dir.path());
         assert!(j["max_depth_m"].as_f64().unwrap() > 0.0, "{f:?}: {j}");
     }
+    assert!(dem >= 4, "the four DEM regime scenarios ship");
 }
 
 /// Each bad file's first line is `# expect: <text>`; the run must exit 2
