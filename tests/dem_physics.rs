@@ -170,6 +170,25 @@ fn launched_on_floor(g: Real, v0: Real) -> (Particles, WorldParams) {
     (p, params)
 }
 
+/// On a smooth wall a launched grain keeps its speed and never spins (no
+/// tangential force at all); on the same wall, rough, friction slows it.
+#[test]
+fn a_smooth_wall_has_no_friction() {
+    let (g, v0) = (9.81, 0.1);
+    let run = |wall: Wall| {
+        let (p, params) = launched_on_floor(g, v0);
+        let mut w = World::new(p, vec![wall], grains(0.5, 0.5), params).unwrap();
+        for _ in 0..2000 {
+            w.step().unwrap();
+        }
+        (w.particles.vel[0].x, w.particles.omega[0].norm())
+    };
+    let (v, spin) = run(floor().smooth());
+    assert!((v - v0).abs() < 1e-12 && spin == 0.0, "v {v}, spin {spin}");
+    let (v, _) = run(floor());
+    assert!(v < 0.9 * v0, "rough floor: v {v}");
+}
+
 /// A sphere launched sliding (no spin) decelerates at mu_s g until it rolls
 /// without slipping at 5/7 of its initial speed.
 #[test]

@@ -29,6 +29,18 @@ pub enum Shape {
         half_length: Real,
         inside: bool,
     },
+    /// A thin-walled open tube (zero thickness) of `radius` along `axis`
+    /// through `center`, `half_length` either side: grains touch it from
+    /// inside or outside, and at its two rim circles (the lifted cylinder of
+    /// an angle-of-repose test, which grains leave from below and pile
+    /// around). A `Cylinder` container, by contrast, pushes every grain
+    /// outside it back in.
+    Tube {
+        center: Vec3,
+        axis: Vec3,
+        radius: Real,
+        half_length: Real,
+    },
     /// A solid box (grains outside), axis-aligned half extents.
     Box { center: Vec3, half: Vec3 },
     /// A sphere; `inside`: grains are inside it (a bowl), else outside (an impactor).
@@ -56,6 +68,7 @@ impl Shape {
             Shape::Plane { point, .. } => point,
             Shape::Disk { center, .. }
             | Shape::Cylinder { center, .. }
+            | Shape::Tube { center, .. }
             | Shape::Box { center, .. }
             | Shape::Sphere { center, .. } => center,
         }
@@ -66,6 +79,7 @@ impl Shape {
             Shape::Plane { point, .. } => *point = c,
             Shape::Disk { center, .. }
             | Shape::Cylinder { center, .. }
+            | Shape::Tube { center, .. }
             | Shape::Box { center, .. }
             | Shape::Sphere { center, .. } => *center = c,
         }
@@ -138,6 +152,38 @@ impl Shape {
                     mk(rho - radius, u, point)
                 }
             }
+            Shape::Tube {
+                center,
+                axis,
+                radius,
+                half_length,
+            } => {
+                let v = p - center;
+                let s = v.dot(&axis);
+                let radial = v - axis * s;
+                let rho = radial.norm();
+                if rho == 0.0 {
+                    return None; // on the axis: never within a radius of a sane tube
+                }
+                let u = radial / rho;
+                if s.abs() <= half_length {
+                    // the lateral surface, from whichever side the grain is on
+                    let gap = rho - radius;
+                    if gap == 0.0 {
+                        return None;
+                    }
+                    mk(gap.abs(), u * gap.signum(), center + axis * s + u * radius)
+                } else {
+                    // the nearer rim circle
+                    let rim = center + axis * (half_length * s.signum()) + u * radius;
+                    let w = p - rim;
+                    let dist = w.norm();
+                    if dist == 0.0 {
+                        return None;
+                    }
+                    mk(dist, w / dist, rim)
+                }
+            }
             Shape::Disk {
                 center,
                 normal,
@@ -199,6 +245,9 @@ pub struct Wall {
     pub velocity: Vec3,
     /// spin about the shape's reference point, rad/s
     pub angular_velocity: Vec3,
+    /// a smooth wall: the normal spring-dashpot (and cohesion) only, no
+    /// sliding, rolling or twisting resistance (a polished tube)
+    pub smooth: bool,
 }
 
 impl Wall {
@@ -207,6 +256,7 @@ impl Wall {
             shape,
             velocity: Vec3::zeros(),
             angular_velocity: Vec3::zeros(),
+            smooth: false,
         }
     }
 
@@ -215,7 +265,14 @@ impl Wall {
             shape,
             velocity,
             angular_velocity: Vec3::zeros(),
+            smooth: false,
         }
+    }
+
+    /// The same wall, smooth (frictionless).
+    pub fn smooth(mut self) -> Self {
+        self.smooth = true;
+        self
     }
 
     /// The five walls of an open-top box container [0, lx] x [0, ly] x [0, inf).
@@ -252,7 +309,7 @@ impl Wall {
             let rot = nalgebra::Rotation3::new(w * dt);
             match &mut self.shape {
                 Shape::Plane { normal, .. } | Shape::Disk { normal, .. } => *normal = rot * *normal,
-                Shape::Cylinder { axis, .. } => *axis = rot * *axis,
+                Shape::Cylinder { axis, .. } | Shape::Tube { axis, .. } => *axis = rot * *axis,
                 Shape::Box { .. } | Shape::Sphere { .. } => {}
             }
         }
@@ -322,5 +379,34 @@ mod tests {
         assert!((h.d - 0.005).abs() < 1e-12 && (h.n - Vec3::z()).norm() < 1e-12);
         let h = b.hit(Vec3::new(0.0, 0.0, 0.095), r, 0.0).unwrap();
         assert!((h.d - 0.015).abs() < 1e-12 && (h.n - Vec3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_tube_is_touched_from_both_sides_and_at_its_rims() {
+        let r = 0.01;
+        let tube = Shape::Tube {
+            center: Vec3::new(0.0, 0.0, 0.5),
+            axis: Vec3::z(),
+            radius: 0.3,
+            half_length: 0.5,
+        };
+        // inside: pushed towards the axis
+        let h = tube.hit(Vec3::new(0.295, 0.0, 0.5), r, 0.0).unwrap();
+        assert!((h.d - 0.005).abs() < 1e-12 && (h.n + Vec3::x()).norm() < 1e-12);
+        // outside: pushed away from it (a Cylinder container would pull it in)
+        let h = tube.hit(Vec3::new(0.0, 0.305, 0.2), r, 0.0).unwrap();
+        assert!((h.d - 0.005).abs() < 1e-12 && (h.n - Vec3::y()).norm() < 1e-12);
+        // far from the wall on either side: no contact
+        assert!(tube.hit(Vec3::new(0.1, 0.0, 0.5), r, 0.0).is_none());
+        assert!(tube.hit(Vec3::new(0.5, 0.0, 0.5), r, 0.0).is_none());
+        // below the bottom rim, just under the wall: the rim circle
+        let h = tube.hit(Vec3::new(0.3, 0.0, -0.008), r, 0.0).unwrap();
+        assert!((h.d - 0.002).abs() < 1e-12 && (h.n + Vec3::z()).norm() < 1e-12);
+        // below the rim and inside the tube's radius: free to leave
+        assert!(tube.hit(Vec3::new(0.2, 0.0, -0.005), r, 0.0).is_none());
+        // it moves with its centre
+        let mut w = Wall::moving(tube, Vec3::new(0.0, 0.0, 0.1));
+        w.advance(1.0);
+        assert!((w.shape.center().z - 0.6).abs() < 1e-12);
     }
 }

@@ -137,6 +137,8 @@ pub struct World {
     /// loads on each wall from the last step
     pub wall_loads: Vec<WallLoad>,
     law: Prepared,
+    /// the law without sliding, rolling and twisting, for smooth walls
+    law_smooth: Prepared,
     pub params: WorldParams,
     dt: Real,
     skin: Real,
@@ -228,6 +230,13 @@ impl World {
             particles,
             walls,
             law: law.prepare(),
+            law_smooth: ContactLaw {
+                sliding: None,
+                rolling: None,
+                twisting: None,
+                ..law
+            }
+            .prepare(),
             params,
             dt,
             skin,
@@ -361,6 +370,7 @@ impl World {
         let t0 = std::time::Instant::now();
         let dt = self.dt;
         let law = self.law;
+        let law_smooth = self.law_smooth;
         let p = &self.particles;
         let nl = &mut self.nl;
         // ---- pairs, in balanced row chunks, each writing only its own slots
@@ -490,7 +500,8 @@ impl World {
                             w_i: p.omega[i],
                             w_j: wall.angular_velocity,
                         };
-                        let c = contact(&law, &g, &kin, h, dt);
+                        let wl = if wall.smooth { &law_smooth } else { &law };
+                        let c = contact(wl, &g, &kin, h, dt);
                         *f = c.f;
                         *ti = c.t_i;
                         *tw = c.t_j;
