@@ -1,8 +1,10 @@
 //! Regolith beds: bed files, and (with the DEM touchdown) bed builders and
 //! bulk tests. Owns: reading and writing beds in the LAMMPS data format
 //! (`atom_style sphere`: id type diameter density x y z), so the twin and
-//! the peer codes (LAMMPS, LIGGGHTS) read the identical bed.
+//! the peer codes (LAMMPS, LIGGGHTS) read the identical bed; the
+//! angle-of-repose test and the study's friction calibration table ([`repose`]).
 //! May use: `dem`, `math`.
 
 pub mod lammps;
 pub mod psd;
+pub mod repose;
