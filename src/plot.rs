@@ -1,8 +1,9 @@
 //! Figures people would rather look at than read: a touchdown (force, arm
-//! compression and bus velocity against time, like the study's Fig. 4) and
-//! the lab comparison of the impact laws (like its Fig. 1). PNG via plotters
+//! compression and bus velocity against time, like the study's Fig. 4), the
+//! lab comparison of the impact laws (like its Fig. 1), and the angle-of-
+//! repose pile and table of `twin calibrate repose`. PNG via plotters
 //! with an embedded font (DejaVu Sans), so no system fonts are needed.
-//! May use: `record` (bag data), `laws` (lab predictions).
+//! May use: `record` (bag data), `laws` (lab predictions), `regolith` (repose results).
 
 use crate::laws::lab::CasePrediction;
 use crate::record::BagData;
@@ -439,6 +440,189 @@ pub fn replay(
             }
         }
     }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// `twin calibrate repose`'s figure of one pile: the free surface h(r) of
+/// every sector (highest grain top per radial bin; fitted bins dark), each
+/// sector's fitted line, and the reference angle through the fitted bins.
+pub fn repose_pile(
+    r: &crate::regolith::repose::Repose,
+    reference_deg: Option<f64>,
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let s = &r.slope;
+    let (_, xmax) = range(s.surface.iter().map(|p| p.r), true);
+    let (_, ymax) = range(s.surface.iter().map(|p| p.h), true);
+    let xmax = xmax.min(1.3 * r.pile_radius.max(0.05));
+    let caption = match reference_deg {
+        Some(p) => format!(
+            "Angle of repose {:.1} +- {:.1} deg (study {p:.1}), beta {}, mu_s {}",
+            s.phi_deg, s.phi_sd_deg, r.setup.grains.beta, r.setup.grains.mu_s
+        ),
+        None => format!(
+            "Angle of repose {:.1} +- {:.1} deg, beta {}, mu_s {}",
+            s.phi_deg, s.phi_sd_deg, r.setup.grains.beta, r.setup.grains.mu_s
+        ),
+    };
+    let mut c = ChartBuilder::on(&root)
+        .caption(caption, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..xmax, 0.0..ymax)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("distance from the axis r (m)")
+        .y_desc("surface height h (m)")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
+    let blue = RGBColor(31, 119, 180);
+    c.draw_series(
+        s.surface
+            .iter()
+            .filter(|p| p.r <= xmax)
+            .map(|p| Circle::new((p.r, p.h), 3, BLACK.mix(0.25).filled())),
+    )
+    .map_err(|x| e(&x))?
+    .label("highest grain top per bin")
+    .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.mix(0.25).filled()));
+    c.draw_series(
+        s.surface
+            .iter()
+            .filter(|p| p.fitted)
+            .map(|p| Circle::new((p.r, p.h), 3, blue.filled())),
+    )
+    .map_err(|x| e(&x))?
+    .label("fitted (25-75% of the peak)")
+    .legend(move |(x, y)| Circle::new((x + 10, y), 3, blue.filled()));
+    let red = RGBColor(214, 39, 40);
+    for (k, f) in s.sectors.iter().enumerate() {
+        let t = f.phi_deg.to_radians().tan();
+        let line = LineSeries::new(
+            [
+                (f.r_from, f.intercept - t * f.r_from),
+                (f.r_to, f.intercept - t * f.r_to),
+            ],
+            red.stroke_width(2),
+        );
+        let d = c.draw_series(line).map_err(|x| e(&x))?;
+        if k == 0 {
+            d.label("sector fits")
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], red.stroke_width(2)));
+        }
+    }
+    if let Some(p) = reference_deg {
+        let pts: Vec<&crate::regolith::repose::SurfacePoint> =
+            s.surface.iter().filter(|p| p.fitted).collect();
+        if !pts.is_empty() {
+            let n = pts.len() as f64;
+            let (mr, mh) = (
+                pts.iter().map(|p| p.r).sum::<f64>() / n,
+                pts.iter().map(|p| p.h).sum::<f64>() / n,
+            );
+            let t = p.to_radians().tan();
+            let (r0, r1) = (mr - mh / t * 0.9, mr + mh / t * 0.9);
+            c.draw_series(LineSeries::new(
+                [
+                    (r0.max(0.0), mh - t * (r0.max(0.0) - mr)),
+                    (r1, mh - t * (r1 - mr)),
+                ],
+                BLACK.stroke_width(2),
+            ))
+            .map_err(|x| e(&x))?
+            .label(format!("study phi {p:.1} deg"))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+        }
+    }
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// Measured against reference angle of repose for table rows
+/// `(row, reference, measured, sd)`, degrees, with the 1:1 line and +-2 deg.
+pub fn repose_table(rows: &[(usize, f64, f64, f64)], out: &Path) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (800, 760)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let lo = rows
+        .iter()
+        .flat_map(|r| [r.1, r.2 - r.3])
+        .fold(f64::INFINITY, f64::min)
+        .min(15.0)
+        - 2.0;
+    let hi = rows
+        .iter()
+        .flat_map(|r| [r.1, r.2 + r.3])
+        .fold(f64::NEG_INFINITY, f64::max)
+        .max(40.0)
+        + 2.0;
+    let mut c = ChartBuilder::on(&root)
+        .caption(
+            "Angle of repose: twin against the study",
+            ("sans-serif", 24),
+        )
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(lo..hi, lo..hi)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("study phi (deg), friction-calibration.csv")
+        .y_desc("measured phi (deg), mean +- sd over sectors")
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new([(lo, lo), (hi, hi)], BLACK.mix(0.6)))
+        .map_err(|x| e(&x))?
+        .label("1:1")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.6)));
+    for d in [-2.0, 2.0] {
+        c.draw_series(LineSeries::new(
+            [(lo, lo + d), (hi, hi + d)],
+            BLACK.mix(0.25),
+        ))
+        .map_err(|x| e(&x))?;
+    }
+    let blue = RGBColor(31, 119, 180);
+    c.draw_series(
+        rows.iter().map(|&(_, x, y, sd)| {
+            PathElement::new([(x, y - sd), (x, y + sd)], blue.stroke_width(2))
+        }),
+    )
+    .map_err(|x| e(&x))?;
+    c.draw_series(
+        rows.iter()
+            .map(|&(_, x, y, _)| Circle::new((x, y), 6, blue.filled())),
+    )
+    .map_err(|x| e(&x))?
+    .label("table rows (thin lines: +-2 deg)")
+    .legend(move |(x, y)| Circle::new((x + 10, y), 6, blue.filled()));
+    c.draw_series(rows.iter().map(|&(row, x, y, _)| {
+        Text::new(format!("{row}"), (x + 0.4, y + 0.4), ("sans-serif", 14))
+    }))
+    .map_err(|x| e(&x))?;
+    c.configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }

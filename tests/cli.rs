@@ -228,6 +228,7 @@ fn every_subcommand_has_help_with_examples() {
         vec!["check", "--help"],
         vec!["replay", "--help"],
         vec!["node", "--help"],
+        vec!["calibrate", "repose", "--help"],
     ] {
         let o = twin(&args);
         assert_eq!(o.status.code(), Some(0));
@@ -336,4 +337,46 @@ fn a_killed_run_leaves_its_complete_chunks_readable() {
     assert!(d.robot_description.is_some() && d.scenario.is_some());
     // every topic survived up to the same sample
     assert_eq!(d.wrench.len(), d.odom.len());
+}
+
+/// `twin calibrate repose` checks its whole input before it runs anything:
+/// each bad argument exits 2 and names the flag, file or line.
+#[test]
+fn calibrate_repose_rejects_bad_arguments() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad_table = dir.path().join("bad.csv");
+    std::fs::write(
+        &bad_table,
+        "mu_s,mu_r,mu_t,beta,phi_deg\n1,1.05,1.3,0.5,steep\n",
+    )
+    .unwrap();
+    let bad = bad_table.display().to_string();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["--mu-s=-1"], "--mu-s"),
+        (vec!["--beta=nan"], "--beta"),
+        (vec!["--count", "0"], "--count"),
+        (vec!["--eps-n", "1.5"], "--eps-n"),
+        (vec!["--r-min", "0.02"], "--r-min"),
+        (vec!["--lift-speed", "0"], "--lift-speed"),
+        (vec!["--threads", "0"], "--threads"),
+        (vec!["--table", "--rows", "99"], "--rows"),
+        (vec!["--table", "--rows", "1,x"], "--rows"),
+        (vec!["--table", "/no/such/table.csv"], "/no/such/table.csv"),
+        (vec!["--table", &bad], "line 2"),
+        (vec!["--rows", "1"], "--table"),
+        (vec!["--table", "--mu-s", "0.5"], "--mu-s"),
+        (vec!["--no-such-flag"], "--no-such-flag"),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec!["calibrate", "repose"];
+        args.extend(extra.iter().copied());
+        let o = twin(&args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(
+            e.contains(want),
+            "{args:?}: stderr should name `{want}`: {e}"
+        );
+        assert!(stdout(&o).is_empty(), "{args:?}");
+    }
 }

@@ -5,6 +5,7 @@
 
 mod bag;
 mod bench;
+mod calibrate;
 mod check;
 mod node;
 mod plot;
@@ -105,6 +106,9 @@ Not here yet: --publish and --play need the ROS 2 node (issue #5)."
     /// Benchmarks that print figures (speed, memory, physics checks)
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Bulk calibration: measure bulk properties of grain parameters on beds
+    #[command(subcommand)]
+    Calibrate(calibrate::CalibrateCommand),
     /// Check scenario files without running them (exit 2 on the first bad one)
     #[command(after_help = "Example:\n  twin check scenarios/*.toml scenarios/lab/*.toml")]
     Check(CheckArgs),
@@ -378,6 +382,7 @@ pub fn main() -> i32 {
         Command::Bag(BagCommand::Info(a)) => bag::info(a),
         Command::Check(a) => check::check(a),
         Command::Bench(BenchCommand::Impact(a)) => bench::impact(a),
+        Command::Calibrate(c) => calibrate::calibrate(c),
     };
     match r {
         Ok(code) => code,

@@ -1,0 +1,563 @@
+//! `twin calibrate`: bulk properties of grain parameters, measured on beds.
+//! `twin calibrate repose`: the angle of repose (regolith::repose), for one
+//! set of grain parameters or for rows of the study's calibration table.
+//!
+//! The clap types of this subcommand live here rather than in cli/mod.rs,
+//! so the subcommands added for issue #4 touch mod.rs in two lines each.
+
+use super::{Failure, Outcome};
+use crate::dem::GrainParams;
+use crate::math::Real;
+use crate::regolith::psd::PowerLaw;
+use crate::regolith::repose::{self, CalibrationRow, Progress, Repose, ReposeSetup};
+use std::path::PathBuf;
+
+#[derive(clap::Subcommand, Debug)]
+pub enum CalibrateCommand {
+    /// Angle of repose phi of grain parameters: a cylinder lift on a rough floor,
+    /// against the study's (mu_s, mu_r, mu_t, beta) -> phi calibration table
+    #[command(
+        long_about = "Angle of repose phi of a set of pkdgrav grain parameters. A thin tube on a \
+floor of fixed grains is filled with grains from the size distribution (default: the study's \
+power law, radii 0.5-1.5 cm, exponent -2.5, 2800 kg/m^3, eps_n = eps_t = 0.55), they settle, the \
+tube rises slowly, and once the pile is at rest (kinetic energy per grain below --rest-energy \
+x m g d) the free surface is fitted in azimuthal sectors: the highest grain top per radial bin, \
+a line between 25% and 75% of the sector's peak height (leaving out the top cap and the foot), \
+phi = atan(-slope). Prints the mean and spread over sectors, the grains, steps and run time. \
+In the pkdgrav law the rolling cap is mu_r beta and the twisting cap mu_t beta mu_s, so beta = 0 \
+turns rolling and twisting off. With --table, runs rows of friction-calibration.csv (the \
+embedded copy of shared/data/, or FILE) and prints measured against reference phi. Progress \
+goes to stderr.",
+        after_help = "Examples:\n  \
+twin calibrate repose                                   # mu_s 1, mu_r 1.05, mu_t 1.3, beta 0.5 (study: 34.4 deg)\n  \
+twin calibrate repose --mu-s 0.5 --beta 0.1 --json --plot out/repose.png\n  \
+twin calibrate repose --beta 0 --count 1500 --seed 2    # a smaller, quicker pile\n  \
+twin calibrate repose --table                           # rows 1,7,10,11: 23.3, 18.8, 31.1, 34.4 deg\n  \
+twin calibrate repose --table --rows 0,3,8,11 --json\n  \
+twin calibrate repose --table my-table.csv --rows all --plot out/table.png"
+    )]
+    Repose(ReposeArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ReposeArgs {
+    /// Sliding friction coefficient
+    #[arg(long, default_value_t = 1.0)]
+    pub mu_s: f64,
+    /// Rolling friction coefficient (cap mu_r beta)
+    #[arg(long, default_value_t = 1.05)]
+    pub mu_r: f64,
+    /// Twisting friction coefficient (cap mu_t beta mu_s)
+    #[arg(long, default_value_t = 1.3)]
+    pub mu_t: f64,
+    /// Shape factor beta (0: rolling and twisting off)
+    #[arg(long, default_value_t = 0.5)]
+    pub beta: f64,
+    /// Normal restitution
+    #[arg(long, default_value_t = repose::STUDY_EPS)]
+    pub eps_n: f64,
+    /// Tangential restitution
+    #[arg(long, default_value_t = repose::STUDY_EPS)]
+    pub eps_t: f64,
+    /// Normal stiffness, N/m [default: the 1% rule: the weight of a 35 deg cone of the grains overlaps a mean grain at its base by 1% of its radius]
+    #[arg(long, value_name = "N/M")]
+    pub k_n: Option<f64>,
+    /// Smallest grain radius, m
+    #[arg(long, value_name = "M", default_value_t = PowerLaw::STUDY.r_min)]
+    pub r_min: f64,
+    /// Largest grain radius, m
+    #[arg(long, value_name = "M", default_value_t = PowerLaw::STUDY.r_max)]
+    pub r_max: f64,
+    /// Differential exponent of the power-law size distribution
+    #[arg(long, default_value_t = PowerLaw::STUDY.exponent, allow_negative_numbers = true)]
+    pub exponent: f64,
+    /// Grain density, kg/m^3
+    #[arg(long, default_value_t = repose::STUDY_DENSITY)]
+    pub density: f64,
+    /// Grains in the pile (the fixed floor grains come on top)
+    #[arg(long, short = 'n', value_name = "N", default_value_t = 3000)]
+    pub count: usize,
+    /// Seed of the sizes and the fill (same seed, same pile)
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Gravity, m/s^2 (phi of cohesionless grains does not depend on it while overlaps stay small)
+    #[arg(long, value_name = "G", default_value_t = crate::math::G_EARTH)]
+    pub gravity: f64,
+    /// Tube lift speed, m/s
+    #[arg(long, value_name = "M/S", default_value_t = 0.1)]
+    pub lift_speed: f64,
+    /// Settled column height over its radius (high: the tube is narrow next to the pile)
+    #[arg(long, default_value_t = 6.0)]
+    pub aspect: f64,
+    /// Steps per collision time (sets dt)
+    #[arg(long, default_value_t = 25.0)]
+    pub steps_per_collision: f64,
+    /// At rest: kinetic energy per grain below this fraction of m g d (mean grain)
+    #[arg(long, value_name = "X", default_value_t = 1e-5)]
+    pub rest_energy: f64,
+    /// Longest simulated time of the settling and of the final rest, s each
+    #[arg(long, value_name = "S", default_value_t = 4.0)]
+    pub max_phase_time: f64,
+    /// Azimuthal sectors of the slope fit
+    #[arg(long, default_value_t = 8)]
+    pub sectors: usize,
+    /// Run rows of a calibration table: the embedded friction-calibration.csv, or FILE
+    #[arg(long, value_name = "FILE", num_args = 0..=1,
+          conflicts_with_all = ["mu_s", "mu_r", "mu_t", "beta"])]
+    pub table: Option<Option<PathBuf>>,
+    /// Table rows to run, 0-based data rows (line = row + 2), or `all` [default: 1,7,10,11]
+    #[arg(long, value_name = "LIST", requires = "table")]
+    pub rows: Option<String>,
+    /// Threads [default: all cores]
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+    /// Figure: the pile's surface and fits (one run), or measured against reference phi (--table)
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
+}
+
+/// Rows run by `--table` without `--rows`: low to high phi (23.3, 18.8, 31.1, 34.4 deg).
+pub const DEFAULT_ROWS: [usize; 4] = [1, 7, 10, 11];
+
+pub fn calibrate(c: CalibrateCommand) -> Outcome {
+    match c {
+        CalibrateCommand::Repose(a) => repose_cmd(a),
+    }
+}
+
+fn bad(msg: String) -> Failure {
+    Failure::input(anyhow::anyhow!(msg))
+}
+
+fn setup_of(a: &ReposeArgs, mu_s: Real, mu_r: Real, mu_t: Real, beta: Real) -> ReposeSetup {
+    ReposeSetup {
+        grains: GrainParams {
+            k_n: a.k_n.unwrap_or(0.0),
+            eps_n: a.eps_n,
+            eps_t: a.eps_t,
+            mu_s,
+            mu_r,
+            mu_t,
+            beta,
+            cohesion_pa: 0.0,
+        },
+        psd: PowerLaw {
+            r_min: a.r_min,
+            r_max: a.r_max,
+            exponent: a.exponent,
+        },
+        density: a.density,
+        count: a.count,
+        seed: a.seed,
+        gravity: a.gravity,
+        aspect: a.aspect,
+        lift_speed: a.lift_speed,
+        steps_per_collision: a.steps_per_collision,
+        rest_energy: a.rest_energy,
+        max_phase_time: a.max_phase_time,
+        sectors: a.sectors,
+    }
+}
+
+/// `0,3,8` or `all`, checked against the table's length.
+fn parse_rows(s: Option<&str>, n: usize) -> Result<Vec<usize>, Failure> {
+    let Some(s) = s else {
+        return Ok(DEFAULT_ROWS.iter().copied().filter(|&r| r < n).collect());
+    };
+    if s.trim() == "all" {
+        return Ok((0..n).collect());
+    }
+    let mut v = vec![];
+    for f in s.split(',') {
+        let r: usize = f.trim().parse().map_err(|_| {
+            bad(format!(
+                "--rows: `{}` is not a row number (0-based data rows, or `all`)",
+                f.trim()
+            ))
+        })?;
+        if r >= n {
+            return Err(bad(format!(
+                "--rows: row {r} is past the table's last row {}",
+                n - 1
+            )));
+        }
+        v.push(r);
+    }
+    if v.is_empty() {
+        return Err(bad("--rows: no rows".into()));
+    }
+    Ok(v)
+}
+
+/// The reference phi of the embedded table for exactly these coefficients, if it has them.
+fn reference_for(mu_s: Real, mu_r: Real, mu_t: Real, beta: Real) -> Option<Real> {
+    repose::study_table()
+        .into_iter()
+        .find(|r| r.mu_s == mu_s && r.mu_r == mu_r && r.mu_t == mu_t && r.beta == beta)
+        .map(|r| r.phi_deg)
+}
+
+fn repose_cmd(a: ReposeArgs) -> Outcome {
+    // the whole input is checked before anything runs
+    let jobs: Vec<(Option<usize>, ReposeSetup, Option<Real>)> = match &a.table {
+        None => {
+            let s = setup_of(&a, a.mu_s, a.mu_r, a.mu_t, a.beta);
+            vec![(None, s, reference_for(a.mu_s, a.mu_r, a.mu_t, a.beta))]
+        }
+        Some(file) => {
+            let (rows, name): (Vec<CalibrationRow>, String) = match file {
+                None => (
+                    repose::study_table(),
+                    "embedded friction-calibration.csv".into(),
+                ),
+                Some(p) => {
+                    let text = std::fs::read_to_string(p)
+                        .map_err(|e| bad(format!("{}: {e}", p.display())))?;
+                    let rows = repose::parse_table(&text)
+                        .map_err(|e| bad(format!("{}: {e}", p.display())))?;
+                    (rows, p.display().to_string())
+                }
+            };
+            let pick = parse_rows(a.rows.as_deref(), rows.len())?;
+            eprintln!(
+                "repose: {} row(s) of {name}: {}",
+                pick.len(),
+                pick.iter()
+                    .map(|r| r.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            );
+            pick.into_iter()
+                .map(|k| {
+                    let r = rows[k];
+                    (
+                        Some(k),
+                        setup_of(&a, r.mu_s, r.mu_r, r.mu_t, r.beta),
+                        Some(r.phi_deg),
+                    )
+                })
+                .collect()
+        }
+    };
+    for (_, s, _) in &jobs {
+        s.validate().map_err(|e| bad(flag_names(&e)))?;
+    }
+    if let Some(0) = a.threads {
+        return Err(bad("--threads must be at least 1".into()));
+    }
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        pool = pool.num_threads(t);
+    }
+    let pool = pool.build().map_err(Failure::runtime)?;
+    let total = jobs.len();
+    let mut results: Vec<(Option<usize>, Repose, Option<Real>)> = vec![];
+    for (k, (row, s, reference)) in jobs.into_iter().enumerate() {
+        let tag = match row {
+            Some(r) => format!("row {r} ({}/{total})", k + 1),
+            None => "run".into(),
+        };
+        let g = s.grains;
+        eprintln!(
+            "repose {tag}: mu_s {} mu_r {} mu_t {} beta {}, {} grains{}",
+            g.mu_s,
+            g.mu_r,
+            g.mu_t,
+            g.beta,
+            s.count,
+            reference
+                .map(|p| format!(", study phi {p} deg"))
+                .unwrap_or_default()
+        );
+        let t0 = std::time::Instant::now();
+        let mut last_phase = "";
+        let mut last_print = 0.0;
+        let mut progress = |p: &Progress| {
+            let el = t0.elapsed().as_secs_f64();
+            if p.phase != last_phase || el - last_print > 3.0 {
+                eprintln!(
+                    "  {:<6} t {:6.3} s  step {:>7}  E/(N m g d) {:9.2e}  tube bottom {:6.3} m  fastest {:.3} m/s at ({:.3}, {:.3}, {:.3}) m  [{:.0} s]",
+                    p.phase, p.time, p.steps, p.energy, p.tube_bottom, p.max_speed,
+                    p.fastest_at.x, p.fastest_at.y, p.fastest_at.z, el
+                );
+                last_phase = p.phase;
+                last_print = el;
+            }
+        };
+        let r = pool
+            .install(|| repose::run(&s, &mut progress))
+            .map_err(|e| Failure::runtime(anyhow::anyhow!("repose {tag}: {e}")))?;
+        eprintln!(
+            "  done: phi {:.1} +- {:.1} deg in {:.0} s ({} steps){}",
+            r.slope.phi_deg,
+            r.slope.phi_sd_deg,
+            r.wall_s,
+            r.steps,
+            if r.settled() {
+                ""
+            } else {
+                ", NOT fully at rest (a phase hit its time limit)"
+            }
+        );
+        results.push((row, r, reference));
+    }
+    if let Some(p) = &a.plot {
+        if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d)
+                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
+        }
+        if a.table.is_some() {
+            let pts: Vec<(usize, Real, Real, Real)> = results
+                .iter()
+                .filter_map(|(row, r, reference)| {
+                    Some((
+                        row.unwrap_or(0),
+                        (*reference)?,
+                        r.slope.phi_deg,
+                        r.slope.phi_sd_deg,
+                    ))
+                })
+                .collect();
+            crate::plot::repose_table(&pts, p).map_err(Failure::runtime)?;
+        } else {
+            let (_, r, reference) = &results[0];
+            crate::plot::repose_pile(r, *reference, p).map_err(Failure::runtime)?;
+        }
+    }
+    if a.json {
+        let v: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(row, r, reference)| to_json(*row, r, *reference))
+            .collect();
+        let out = if a.table.is_some() {
+            let diffs: Vec<Real> = results
+                .iter()
+                .filter_map(|(_, r, reference)| Some(r.slope.phi_deg - (*reference)?))
+                .collect();
+            serde_json::json!({"rows": v, "summary": summary_json(&diffs)})
+        } else {
+            v.into_iter().next().expect("one run")
+        };
+        println!("{out}");
+    } else if a.table.is_some() {
+        print_table(&results);
+    } else {
+        print_one(&results[0].1, results[0].2);
+    }
+    if let Some(p) = &a.plot {
+        if !a.json {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(0)
+}
+
+/// Setup messages start with the setting's field name; the user typed a flag.
+fn flag_names(msg: &str) -> String {
+    let field: String = msg
+        .chars()
+        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+        .collect();
+    let known = [
+        "mu_s",
+        "mu_r",
+        "mu_t",
+        "beta",
+        "eps_n",
+        "eps_t",
+        "k_n",
+        "density",
+        "gravity",
+        "aspect",
+        "lift_speed",
+        "steps_per_collision",
+        "rest_energy",
+        "max_phase_time",
+        "count",
+        "sectors",
+        "exponent",
+    ];
+    if known.contains(&field.as_str()) {
+        format!("--{}{}", field.replace('_', "-"), &msg[field.len()..])
+    } else {
+        // the size distribution: "radii must satisfy 0 < r_min <= r_max ..."
+        msg.replace("r_min", "--r-min").replace("r_max", "--r-max")
+    }
+}
+
+fn summary_json(diffs: &[Real]) -> serde_json::Value {
+    let n = diffs.len().max(1) as Real;
+    let mean_abs = diffs.iter().map(|d| d.abs()).sum::<Real>() / n;
+    let rms = (diffs.iter().map(|d| d * d).sum::<Real>() / n).sqrt();
+    let within = diffs.iter().filter(|d| d.abs() <= 2.0).count();
+    serde_json::json!({"rows": diffs.len(), "mean_abs_diff_deg": mean_abs, "rms_diff_deg": rms,
+        "mean_diff_deg": diffs.iter().sum::<Real>() / n, "within_2_deg": within})
+}
+
+fn to_json(row: Option<usize>, r: &Repose, reference: Option<Real>) -> serde_json::Value {
+    let g = r.setup.grains;
+    let s = &r.setup;
+    serde_json::json!({
+        "row": row,
+        "mu_s": g.mu_s, "mu_r": g.mu_r, "mu_t": g.mu_t, "beta": g.beta,
+        "eps_n": g.eps_n, "eps_t": g.eps_t, "k_n": r.k_n,
+        "phi_deg": r.slope.phi_deg,
+        "phi_sd_deg": r.slope.phi_sd_deg,
+        "phi_ref_deg": reference,
+        "diff_deg": reference.map(|p| r.slope.phi_deg - p),
+        "sectors": r.slope.sectors.iter().map(|f| serde_json::json!({"sector": f.sector,
+            "phi_deg": f.phi_deg, "bins": f.bins, "r_from_m": f.r_from, "r_to_m": f.r_to,
+            "peak_m": f.peak})).collect::<Vec<_>>(),
+        "grains": r.grains,
+        "floor_grains": r.floor_grains,
+        "lost_grains": r.lost,
+        "psd": {"r_min_m": s.psd.r_min, "r_max_m": s.psd.r_max, "exponent": s.psd.exponent},
+        "density_kg_m3": s.density,
+        "gravity_m_s2": s.gravity,
+        "lift_speed_m_s": s.lift_speed,
+        "seed": s.seed,
+        "column_radius_m": r.column_radius,
+        "column_height_m": r.column_height,
+        "floor_radius_m": r.floor_radius,
+        "pile_height_m": r.slope.height,
+        "pile_radius_m": r.pile_radius,
+        "dt_s": r.dt,
+        "steps": r.steps,
+        "sim_time_s": r.time,
+        "wall_s": r.wall_s,
+        "phases": r.phases.iter().map(|p| serde_json::json!({"phase": p.name, "steps": p.steps,
+            "sim_time_s": p.time, "wall_s": p.wall_s, "completed": p.completed})).collect::<Vec<_>>(),
+        "settled": r.settled(),
+        "final_energy": r.final_energy,
+        "max_overlap_fraction": r.max_overlap_fraction,
+    })
+}
+
+fn print_one(r: &Repose, reference: Option<Real>) {
+    let g = r.setup.grains;
+    let s = &r.setup;
+    println!(
+        "angle of repose         {:.1} +- {:.1} deg (mean +- sd over {} of {} sectors; min {:.1}, max {:.1})",
+        r.slope.phi_deg,
+        r.slope.phi_sd_deg,
+        r.slope.sectors.len(),
+        s.sectors,
+        r.slope
+            .sectors
+            .iter()
+            .map(|f| f.phi_deg)
+            .fold(Real::INFINITY, Real::min),
+        r.slope
+            .sectors
+            .iter()
+            .map(|f| f.phi_deg)
+            .fold(Real::NEG_INFINITY, Real::max),
+    );
+    if let Some(p) = reference {
+        println!(
+            "study (table)           {p:.1} deg  (difference {:+.1} deg)",
+            r.slope.phi_deg - p
+        );
+    }
+    println!(
+        "grains                  mu_s {} mu_r {} mu_t {} beta {} (rolling cap {:.3}, twisting cap {:.3}), eps {} / {}, k_n {:.0} N/m",
+        g.mu_s,
+        g.mu_r,
+        g.mu_t,
+        g.beta,
+        g.mu_r * g.beta,
+        g.mu_t * g.beta * g.mu_s,
+        g.eps_n,
+        g.eps_t,
+        r.k_n
+    );
+    println!(
+        "pile                    {} grains (radii {}-{} m, exponent {}, {} kg/m^3) on {} fixed floor grains; {} ran off the floor",
+        r.grains, s.psd.r_min, s.psd.r_max, s.psd.exponent, s.density, r.floor_grains, r.lost
+    );
+    println!(
+        "geometry                column {:.3} m radius x {:.3} m, lifted at {} m/s; pile {:.3} m high, toe at {:.3} m; g {} m/s^2",
+        r.column_radius, r.column_height, s.lift_speed, r.slope.height, r.pile_radius, s.gravity
+    );
+    println!(
+        "run                     {} steps of {:.3e} s ({:.2} s simulated), {:.1} s wall; largest overlap {:.2}% of a radius",
+        r.steps,
+        r.dt,
+        r.time,
+        r.wall_s,
+        100.0 * r.max_overlap_fraction
+    );
+    for p in &r.phases {
+        println!(
+            "  {:<6}                {:>7} steps, {:.2} s simulated, {:.1} s wall{}",
+            p.name,
+            p.steps,
+            p.time,
+            p.wall_s,
+            if p.completed {
+                ""
+            } else {
+                "  (cut at its time limit)"
+            }
+        );
+    }
+    println!(
+        "at rest                 {} (E/(N m g d) = {:.1e}, threshold {:.0e})",
+        if r.settled() { "yes" } else { "NO" },
+        r.final_energy,
+        s.rest_energy
+    );
+}
+
+fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
+    println!(
+        "{:>4} {:>5} {:>5} {:>5} {:>5} {:>8} {:>15} {:>7} {:>7} {:>8} {:>7}",
+        "row",
+        "mu_s",
+        "mu_r",
+        "mu_t",
+        "beta",
+        "phi_ref",
+        "phi (sd) deg",
+        "diff",
+        "grains",
+        "steps",
+        "wall s"
+    );
+    let mut diffs = vec![];
+    for (row, r, reference) in results {
+        let g = r.setup.grains;
+        let d = reference.map(|p| r.slope.phi_deg - p);
+        if let Some(d) = d {
+            diffs.push(d);
+        }
+        println!(
+            "{:>4} {:>5} {:>5} {:>5} {:>5} {:>8} {:>8.1} ({:>4.1}) {:>7} {:>7} {:>8} {:>7.0}{}",
+            row.map(|r| r.to_string()).unwrap_or_default(),
+            g.mu_s,
+            g.mu_r,
+            g.mu_t,
+            g.beta,
+            reference.map(|p| format!("{p:.1}")).unwrap_or_default(),
+            r.slope.phi_deg,
+            r.slope.phi_sd_deg,
+            d.map(|d| format!("{d:+.1}")).unwrap_or_default(),
+            r.grains,
+            r.steps,
+            r.wall_s,
+            if r.settled() { "" } else { "  not at rest" }
+        );
+    }
+    let s = summary_json(&diffs);
+    println!(
+        "\n{} rows: mean difference {:+.1} deg, mean |difference| {:.1} deg, rms {:.1} deg; {} within 2 deg",
+        diffs.len(),
+        s["mean_diff_deg"].as_f64().unwrap_or(0.0),
+        s["mean_abs_diff_deg"].as_f64().unwrap_or(0.0),
+        s["rms_diff_deg"].as_f64().unwrap_or(0.0),
+        s["within_2_deg"]
+    );
+}
