@@ -171,6 +171,7 @@ impl Assembly {
                 velocity: b.velocity_at(shape.center()),
                 angular_velocity: w,
                 shape,
+                smooth: false,
             })
             .collect()
     }

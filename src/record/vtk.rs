@@ -95,6 +95,12 @@ pub fn write_shapes(path: &Path, shapes: &[Shape], time_s: f64) -> std::io::Resu
                 radius,
                 half_length,
                 ..
+            }
+            | Shape::Tube {
+                center,
+                axis,
+                radius,
+                half_length,
             } => {
                 let (u, v) = frame(axis);
                 let b = pts.len();
