@@ -442,3 +442,72 @@ pub fn replay(
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+/// `twin bed info`'s figure: packing fraction by layer (left) and the
+/// grain-radius histogram (right).
+pub fn bed(
+    layers: &[(f64, f64)],
+    hist: &[(f64, f64, usize)],
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let (left, right) = root.split_horizontally(500);
+    let ztop = layers.iter().map(|l| l.0).fold(0.0, f64::max) * 1.05 + 1e-3;
+    let mut c = ChartBuilder::on(&left)
+        .caption(format!("packing by layer: {title}"), ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..0.8, 0.0..ztop)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("packing fraction")
+        .y_desc("z (m)")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(LineSeries::new(
+        layers.iter().map(|&(z, p)| (p, z)),
+        RGBColor(31, 119, 180).stroke_width(2),
+    ))
+    .map_err(|x| e(&x))?;
+    c.draw_series(
+        layers
+            .iter()
+            .map(|&(z, p)| Circle::new((p, z), 3, RGBColor(31, 119, 180).filled())),
+    )
+    .map_err(|x| e(&x))?;
+    let (rlo, rhi) = (
+        hist.first().map(|h| h.0 * 1e3).unwrap_or(0.0),
+        hist.last().map(|h| h.1 * 1e3).unwrap_or(1.0),
+    );
+    let rhi = if rhi > rlo { rhi } else { rlo + 1.0 };
+    let most = hist.iter().map(|h| h.2).max().unwrap_or(1).max(1) as f64 * 1.08;
+    let mut c = ChartBuilder::on(&right)
+        .caption("grain radii", ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(rlo..rhi, 0.0..most)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("radius (mm)")
+        .y_desc("grains")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(hist.iter().map(|&(lo, hi, n)| {
+        let hi = if hi > lo { hi } else { lo + 1e-3 };
+        Rectangle::new(
+            [(lo * 1e3, 0.0), (hi * 1e3, n as f64)],
+            RGBColor(44, 160, 44).mix(0.7).filled(),
+        )
+    }))
+    .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

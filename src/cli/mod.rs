@@ -4,6 +4,7 @@
 //! 130 interrupted by Ctrl-C (the bag is still finished and readable).
 
 mod bag;
+mod bed;
 mod bench;
 mod check;
 mod node;
@@ -33,6 +34,7 @@ twin bag info out/bennu-nightingale.mcap\n  \
 twin replay bags/tag.mcap                 # what regolith did the touchdown feel?\n  \
 twin node --localhost-only --record out/session.mcap   # the twin as a ROS 2 node\n  \
 twin check scenarios/*.toml\n  \
+twin bed build --kind porous --packing 0.3   # a regolith bed, built once and cached\n  \
 twin bench impact --bed ../shared/bench/bed_20k.data"
 )]
 pub struct Cli {
@@ -105,6 +107,9 @@ Not here yet: --publish and --play need the ROS 2 node (issue #5)."
     /// Benchmarks that print figures (speed, memory, physics checks)
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Build regolith beds (settled, porous at a target P, cohesive) and inspect them
+    #[command(subcommand)]
+    Bed(BedCommand),
     /// Check scenario files without running them (exit 2 on the first bad one)
     #[command(after_help = "Example:\n  twin check scenarios/*.toml scenarios/lab/*.toml")]
     Check(CheckArgs),
@@ -317,6 +322,87 @@ pub struct BenchImpactArgs {
     pub vtk_every: Option<u64>,
 }
 
+#[derive(Subcommand, Debug)]
+pub enum BedCommand {
+    /// Build a bed and save it (LAMMPS data, atom_style sphere, with the spec and
+    /// measurements in its header); an up-to-date file is left alone
+    #[command(
+        long_about = "Build a regolith bed from a spec: the [regolith.build] table of SCENARIO if \
+given (written to its [regolith] bed path), else the defaults of --kind, with the flags on top. \
+settled: power-law grains (r^-2.5, 0.5-1.5 cm) inserted at random in a cylinder (r 0.3 m), \
+settled under 2 m/s^2 with background damping, unloaded slowly to Bennu's 7e-5 m/s^2 and \
+relaxed undamped until every grain is slower than 1e-4 m/s. porous: zero gravity, grown to the \
+target packing fraction in a 0.6 x 0.6 x 0.4 m box by attaching grains to the loosest one \
+(Ringl et al. 2012). cohesive: frictionless settling to random close packing (P ~ 0.64). \
+Same spec and seed, same file, byte for byte. If the output exists with the same spec nothing \
+is built; with another spec it is an error unless --force.",
+        after_help = "Examples:\n  \
+twin bed build                                   # beds/settled.bed, 25 000 grains (minutes)\n  \
+twin bed build --kind porous --packing 0.2       # beds/porous-p0.2.bed\n  \
+twin bed build --kind cohesive --out beds/dense.bed --json\n  \
+twin bed build my_site.toml                      # its [regolith.build], to its [regolith] bed\n  \
+twin bed build --kind settled --count 2000 --seed 7 --force"
+    )]
+    Build(BedBuildArgs),
+    /// Count, packing per layer, coordination number, homogeneity and size histogram of a bed
+    #[command(after_help = "Examples:\n  \
+twin bed info beds/settled.bed\n  \
+twin bed info beds/porous.bed --json\n  \
+twin bed info beds/settled.bed --layer 0.01 --plot out/bed.png")]
+    Info(BedInfoArgs),
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BedKindArg {
+    Settled,
+    Porous,
+    Cohesive,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BedBuildArgs {
+    /// Scenario whose [regolith.build] table is the spec (and [regolith] bed the output)
+    pub scenario: Option<PathBuf>,
+    /// Kind of bed [default: the scenario's, else settled]
+    #[arg(long, value_enum)]
+    pub kind: Option<BedKindArg>,
+    /// Grains (settled, cohesive; for porous a cap)
+    #[arg(long, value_name = "N")]
+    pub count: Option<usize>,
+    /// Seed of every random choice
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Target packing fraction of a porous bed (0.15 to 0.40)
+    #[arg(long, value_name = "P")]
+    pub packing: Option<f64>,
+    /// Bed file to write [default: the scenario's [regolith] bed, else beds/<kind>[-...].bed]
+    #[arg(long, short, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Rebuild and overwrite even if the file exists
+    #[arg(long)]
+    pub force: bool,
+    /// Print one JSON object on stdout (no progress lines)
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BedInfoArgs {
+    pub bed: PathBuf,
+    /// Print one JSON object
+    #[arg(long)]
+    pub json: bool,
+    /// Figure: packing by layer and the size histogram
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
+    /// Layer thickness, m [default: 2 r_max]
+    #[arg(long, value_name = "M")]
+    pub layer: Option<f64>,
+    /// Contact tolerance: touching when the gap is below TOL (r_i + r_j)
+    #[arg(long, value_name = "TOL", default_value_t = crate::regolith::bed::DEFAULT_CONTACT_TOL)]
+    pub tol: f64,
+}
+
 #[derive(clap::Args, Debug)]
 pub struct CheckArgs {
     #[arg(required = true)]
@@ -377,6 +463,8 @@ pub fn main() -> i32 {
         Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),
         Command::Bag(BagCommand::Info(a)) => bag::info(a),
         Command::Check(a) => check::check(a),
+        Command::Bed(BedCommand::Build(a)) => bed::build(a),
+        Command::Bed(BedCommand::Info(a)) => bed::info(a),
         Command::Bench(BenchCommand::Impact(a)) => bench::impact(a),
     };
     match r {

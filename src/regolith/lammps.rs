@@ -201,6 +201,34 @@ pub fn write_data(
     w.flush()
 }
 
+/// Write spheres in the same format with header comment lines (each
+/// written as is, so each should start with `#`; keep lines under 256
+/// characters, which LIGGGHTS 3.8 needs). Rows: (diameter, density, position),
+/// ids from 1 in row order.
+pub fn write_spheres(
+    path: &Path,
+    title: &str,
+    comments: &[String],
+    bounds: [(Real, Real); 3],
+    rows: &[(Real, Real, Vec3)],
+) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{title}")?;
+    for c in comments {
+        writeln!(w, "{c}")?;
+    }
+    writeln!(w, "\n{} atoms\n1 atom types\n", rows.len())?;
+    for (k, name) in ["x", "y", "z"].iter().enumerate() {
+        writeln!(w, "{:?} {:?} {name}lo {name}hi", bounds[k].0, bounds[k].1)?;
+    }
+    writeln!(w, "\nAtoms # sphere\n")?;
+    for (n, (d, rho, x)) in rows.iter().enumerate() {
+        writeln!(w, "{} 1 {d:?} {rho:?} {:?} {:?} {:?}", n + 1, x.x, x.y, x.z)?;
+    }
+    w.flush()
+}
+
 /// Read a `.vars` side file (`key=value` lines).
 pub fn read_vars(path: &Path) -> Result<BTreeMap<String, Real>, BedError> {
     let file = path.display().to_string();

@@ -1,8 +1,16 @@
-//! Regolith beds: bed files, and (with the DEM touchdown) bed builders and
-//! bulk tests. Owns: reading and writing beds in the LAMMPS data format
+//! Regolith beds: bed builders (settled, porous at a target P, cohesive),
+//! bed files, and bulk measurements (packing, coordination, homogeneity).
+//! Owns: reading and writing beds in the LAMMPS data format
 //! (`atom_style sphere`: id type diameter density x y z), so the twin and
 //! the peer codes (LAMMPS, LIGGGHTS) read the identical bed.
-//! May use: `dem`, `math`.
+//! May use: `dem`, `math`, `rng`.
 
+pub mod bed;
+mod cells;
+pub mod growth;
 pub mod lammps;
+mod measure;
 pub mod psd;
+pub mod settle;
+
+pub use bed::{build, load_or_build, Bed, BedError, BedKind, BedSpec, Container, Measured};

@@ -101,8 +101,16 @@ mod tests {
         m1 /= n as Real;
         m3 /= n as Real;
         // closed-form moments; sampling error ~ sd / sqrt(n) ~ 0.2%
-        assert!((m1 / p.moment(1.0) - 1.0).abs() < 0.005, "{m1} vs {}", p.moment(1.0));
-        assert!((m3 / p.moment(3.0) - 1.0).abs() < 0.01, "{m3} vs {}", p.moment(3.0));
+        assert!(
+            (m1 / p.moment(1.0) - 1.0).abs() < 0.005,
+            "{m1} vs {}",
+            p.moment(1.0)
+        );
+        assert!(
+            (m3 / p.moment(3.0) - 1.0).abs() < 0.01,
+            "{m3} vs {}",
+            p.moment(3.0)
+        );
         assert!((below as Real / n as Real - 0.5).abs() < 0.005);
         // alpha = -2.5: the median is (a^-1.5/2 + b^-1.5/2)^(-2/3)
         let want = (0.5 * 0.005f64.powf(-1.5) + 0.5 * 0.015f64.powf(-1.5)).powf(-1.0 / 1.5);

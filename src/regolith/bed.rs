@@ -1,0 +1,947 @@
+//! Regolith beds: what to build ([`BedSpec`]), the built bed ([`Bed`]), its
+//! file, and [`build`] / [`load_or_build`], so settling is paid once and
+//! scenarios reference the file (`[regolith] bed = "beds/xyz.bed"`).
+//!
+//! Three kinds (physics.md section 4, scaled to 2 cores, see below):
+//! - `settled`: a continuous power-law size distribution (n(r) ~ r^-2.5,
+//!   0.5-1.5 cm), inserted at random without overlap in a cylinder and
+//!   settled with the DEM ([`super::settle`]);
+//! - `porous`: zero gravity, not settled, grown to a target packing fraction
+//!   P by the growth algorithm after Ringl et al. 2012 ([`super::growth`]);
+//! - `cohesive`: dense (P ~ 0.64) by frictionless settling; the cohesion
+//!   itself belongs to the touchdown's contact law, not to the geometry.
+//!
+//! Coordinates: floor at z = 0; a cylinder's axis is the z axis; a box spans
+//! [-lx/2, lx/2] x [-ly/2, ly/2] x [0, lz]. All units SI.
+//!
+//! Scaled down from the study's beds (physics.md table 4), so that a bed
+//! builds in minutes on 2 cores and a DEM touchdown on it stays affordable:
+//!
+//! | bed | study | default here |
+//! | --- | --- | --- |
+//! | settled | cylinder r 60 cm, 60 cm high, ~150 000 grains | r 30 cm, 60 cm wall, 25 000 grains (~0.4 m deep) |
+//! | porous | box 160 x 160 x 100 cm, r = 1 cm | box 60 x 60 x 40 cm, r = 1 cm (~10 000 grains at P 0.30) |
+//! | cohesive | bowl 90 cm across, 210 000 grains of 0.8-1.2 cm diameter, 2.5 g/cm^3, 1 micro-g | cylinder r 30 cm, 30 000 grains of 1.2-1.8 cm diameter (~0.3 m deep), 2.8 g/cm^3, 1 micro-g |
+//!
+//! The grain sizes of the settled and porous beds are the study's; the
+//! cohesive bed's grains are 1.5 times the study's, since its grains at the
+//! study's size would need ~90 000 for a 0.25 m deep bed. The TAGSAM head
+//! (about 0.3 m across) then sees a narrower bed: wall effects on a
+//! touchdown are the price, and the container is the knob to turn back up.
+
+use super::lammps;
+use super::psd::PowerLaw;
+use crate::dem::{GrainParams, Particles, Shape, Wall};
+use crate::math::{Real, Vec3};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Which bed to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BedKind {
+    /// power-law grains settled in a cylinder
+    #[default]
+    Settled,
+    /// grown to a target packing fraction in a box, zero gravity
+    Porous,
+    /// dense (P ~ 0.64) by frictionless settling in a cylinder
+    Cohesive,
+}
+
+impl BedKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            BedKind::Settled => "settled",
+            BedKind::Porous => "porous",
+            BedKind::Cohesive => "cohesive",
+        }
+    }
+}
+
+/// The contact law used while settling (the pkdgrav law of `dem::law`, SI).
+/// It shapes the bed's packing; the touchdown uses its own law.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SettleLaw {
+    /// normal spring, N/m
+    pub k_n: Real,
+    pub eps_n: Real,
+    pub eps_t: Real,
+    pub mu_s: Real,
+    pub mu_r: Real,
+    pub mu_t: Real,
+    /// shape factor (0: no rolling or twisting resistance)
+    pub beta: Real,
+    /// time step = the shortest contact time / this
+    pub steps_per_collision: Real,
+}
+
+impl SettleLaw {
+    /// The engine's parameters (no cohesion while settling).
+    pub fn grain_params(&self) -> GrainParams {
+        GrainParams {
+            k_n: self.k_n,
+            eps_n: self.eps_n,
+            eps_t: self.eps_t,
+            mu_s: self.mu_s,
+            mu_r: self.mu_r,
+            mu_t: self.mu_t,
+            beta: self.beta,
+            cohesion_pa: 0.0,
+        }
+    }
+}
+
+/// What to build. Every field has a default that depends on `kind`, so
+/// `[regolith.build] kind = "settled"` alone is a complete spec.
+/// Deserialises through [`RawBedSpec`] (unknown keys rejected).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(from = "RawBedSpec")]
+pub struct BedSpec {
+    pub kind: BedKind,
+    /// seed of every random choice (same seed, same bed, byte for byte)
+    pub seed: u64,
+    /// grains (settled, cohesive); for porous the target P decides the
+    /// count and this is a cap (the build fails if P needs more)
+    pub count: usize,
+    pub r_min_m: Real,
+    pub r_max_m: Real,
+    /// differential exponent of n(r) ~ r^exponent (0: uniform in r)
+    pub exponent: Real,
+    pub grain_density_kgm3: Real,
+    /// cylinder radius (settled, cohesive)
+    pub radius_m: Real,
+    /// cylinder wall height (settled, cohesive)
+    pub height_m: Real,
+    /// box [lx, ly, lz] (porous)
+    pub box_m: [Real; 3],
+    /// global packing fraction to grow to (porous, 0.15 to 0.40)
+    pub target_packing: Real,
+    /// gravity while settling (settled, cohesive), m/s^2
+    pub settle_gravity_mps2: Real,
+    /// gravity the bed is relaxed at and meant for (porous: 0), m/s^2
+    pub gravity_mps2: Real,
+    /// background viscous damping while settling (v *= exp(-c dt) each step), 1/s;
+    /// switched off for the final relaxation
+    pub settle_damping_per_s: Real,
+    /// "at rest": every grain slower than this after the final undamped relaxation, m/s
+    pub rest_speed_mps: Real,
+    /// the final undamped relaxation at `gravity_mps2`, s
+    pub relax_s: Real,
+    /// contact law while settling
+    pub settle: SettleLaw,
+}
+
+/// A spec as written in a file: every key optional (defaults by kind),
+/// unknown keys rejected.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBedSpec {
+    pub kind: Option<BedKind>,
+    pub seed: Option<u64>,
+    pub count: Option<usize>,
+    pub r_min_m: Option<Real>,
+    pub r_max_m: Option<Real>,
+    pub exponent: Option<Real>,
+    pub grain_density_kgm3: Option<Real>,
+    pub radius_m: Option<Real>,
+    pub height_m: Option<Real>,
+    pub box_m: Option<[Real; 3]>,
+    pub target_packing: Option<Real>,
+    pub settle_gravity_mps2: Option<Real>,
+    pub gravity_mps2: Option<Real>,
+    pub settle_damping_per_s: Option<Real>,
+    pub rest_speed_mps: Option<Real>,
+    pub relax_s: Option<Real>,
+    pub settle: Option<RawSettleLaw>,
+}
+
+/// [`SettleLaw`] as written in a file (every key optional).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawSettleLaw {
+    pub k_n: Option<Real>,
+    pub eps_n: Option<Real>,
+    pub eps_t: Option<Real>,
+    pub mu_s: Option<Real>,
+    pub mu_r: Option<Real>,
+    pub mu_t: Option<Real>,
+    pub beta: Option<Real>,
+    pub steps_per_collision: Option<Real>,
+}
+
+/// Bennu's surface gravity, m/s^2 (the settled bed's target).
+pub const BENNU_GRAVITY: Real = 7e-5;
+/// One micro-g, m/s^2 (the study's cohesive bed).
+pub const MICRO_G: Real = 9.81e-6;
+
+impl Default for BedSpec {
+    fn default() -> Self {
+        BedSpec::default_for(BedKind::Settled)
+    }
+}
+
+impl From<RawBedSpec> for BedSpec {
+    fn from(r: RawBedSpec) -> Self {
+        let d = BedSpec::default_for(r.kind.unwrap_or_default());
+        let s = r.settle.unwrap_or_default();
+        BedSpec {
+            kind: d.kind,
+            seed: r.seed.unwrap_or(d.seed),
+            count: r.count.unwrap_or(d.count),
+            r_min_m: r.r_min_m.unwrap_or(d.r_min_m),
+            r_max_m: r.r_max_m.unwrap_or(d.r_max_m),
+            exponent: r.exponent.unwrap_or(d.exponent),
+            grain_density_kgm3: r.grain_density_kgm3.unwrap_or(d.grain_density_kgm3),
+            radius_m: r.radius_m.unwrap_or(d.radius_m),
+            height_m: r.height_m.unwrap_or(d.height_m),
+            box_m: r.box_m.unwrap_or(d.box_m),
+            target_packing: r.target_packing.unwrap_or(d.target_packing),
+            settle_gravity_mps2: r.settle_gravity_mps2.unwrap_or(d.settle_gravity_mps2),
+            gravity_mps2: r.gravity_mps2.unwrap_or(d.gravity_mps2),
+            settle_damping_per_s: r.settle_damping_per_s.unwrap_or(d.settle_damping_per_s),
+            rest_speed_mps: r.rest_speed_mps.unwrap_or(d.rest_speed_mps),
+            relax_s: r.relax_s.unwrap_or(d.relax_s),
+            settle: SettleLaw {
+                k_n: s.k_n.unwrap_or(d.settle.k_n),
+                eps_n: s.eps_n.unwrap_or(d.settle.eps_n),
+                eps_t: s.eps_t.unwrap_or(d.settle.eps_t),
+                mu_s: s.mu_s.unwrap_or(d.settle.mu_s),
+                mu_r: s.mu_r.unwrap_or(d.settle.mu_r),
+                mu_t: s.mu_t.unwrap_or(d.settle.mu_t),
+                beta: s.beta.unwrap_or(d.settle.beta),
+                steps_per_collision: s
+                    .steps_per_collision
+                    .unwrap_or(d.settle.steps_per_collision),
+            },
+        }
+    }
+}
+
+impl BedSpec {
+    /// The defaults of a kind (see the module docs for the sizes and why).
+    ///
+    /// Settling (settled, cohesive): k_n = 5000 N/m keeps the overlaps
+    /// under about 5% of the smallest radius at the 0.4 m/s terminal speed
+    /// of the damped fall (2 m/s^2 / 5 1/s); eps_n = eps_t = 0.55 (the
+    /// study's); mu_s = 0.5 and no rolling friction for the settled bed (a
+    /// random packing near the study's 0.61), frictionless for the cohesive
+    /// bed (random close packing, ~0.64).
+    pub fn default_for(kind: BedKind) -> BedSpec {
+        let settle = SettleLaw {
+            k_n: 5000.0,
+            eps_n: 0.55,
+            eps_t: 0.55,
+            mu_s: 0.5,
+            mu_r: 0.0,
+            mu_t: 0.0,
+            beta: 0.0,
+            steps_per_collision: 20.0,
+        };
+        let base = BedSpec {
+            kind,
+            seed: 1,
+            count: 25_000,
+            r_min_m: PowerLaw::STUDY.r_min,
+            r_max_m: PowerLaw::STUDY.r_max,
+            exponent: PowerLaw::STUDY.exponent,
+            grain_density_kgm3: 2800.0,
+            radius_m: 0.30,
+            height_m: 0.60,
+            box_m: [0.6, 0.6, 0.4],
+            target_packing: 0.30,
+            settle_gravity_mps2: 2.0,
+            gravity_mps2: BENNU_GRAVITY,
+            settle_damping_per_s: 5.0,
+            rest_speed_mps: 1e-4,
+            relax_s: 0.2,
+            settle,
+        };
+        match kind {
+            BedKind::Settled => base,
+            BedKind::Porous => BedSpec {
+                count: 200_000,
+                r_min_m: 0.01,
+                r_max_m: 0.01,
+                gravity_mps2: 0.0,
+                settle_gravity_mps2: 0.0,
+                ..base
+            },
+            BedKind::Cohesive => BedSpec {
+                count: 30_000,
+                r_min_m: 0.006,
+                r_max_m: 0.009,
+                exponent: 0.0,
+                gravity_mps2: MICRO_G,
+                settle: SettleLaw {
+                    mu_s: 0.0,
+                    ..base.settle
+                },
+                ..base
+            },
+        }
+    }
+
+    /// The size distribution.
+    pub fn psd(&self) -> PowerLaw {
+        PowerLaw {
+            r_min: self.r_min_m,
+            r_max: self.r_max_m,
+            exponent: self.exponent,
+        }
+    }
+
+    /// The container the spec asks for.
+    pub fn container(&self) -> Container {
+        match self.kind {
+            BedKind::Porous => Container::Box {
+                lx: self.box_m[0],
+                ly: self.box_m[1],
+                lz: self.box_m[2],
+            },
+            BedKind::Settled | BedKind::Cohesive => Container::Cylinder {
+                radius: self.radius_m,
+                height: self.height_m,
+            },
+        }
+    }
+
+    /// Checks every field; the error names the key (as in `[regolith.build]`).
+    pub fn validate(&self) -> Result<(), BedError> {
+        let bad = |key: &str, msg: String| {
+            Err(BedError::Spec {
+                key: key.into(),
+                msg,
+            })
+        };
+        let pos = |key: &str, v: Real| -> Result<(), BedError> {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                bad(key, format!("must be > 0 (got {v})"))
+            }
+        };
+        let nonneg = |key: &str, v: Real| -> Result<(), BedError> {
+            if v >= 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                bad(key, format!("must be >= 0 (got {v})"))
+            }
+        };
+        pos("r_min_m", self.r_min_m)?;
+        pos("r_max_m", self.r_max_m)?;
+        if self.r_max_m < self.r_min_m {
+            return bad(
+                "r_max_m",
+                format!("must be >= r_min_m ({} < {})", self.r_max_m, self.r_min_m),
+            );
+        }
+        if self.r_max_m > 3.0 * self.r_min_m + 1e-12 {
+            return bad(
+                "r_max_m",
+                format!(
+                    "at most 3 r_min_m (got {} and {}): wider distributions need a smaller time step than the settling law's rule assumes",
+                    self.r_max_m, self.r_min_m
+                ),
+            );
+        }
+        if !self.exponent.is_finite() {
+            return bad("exponent", "must be finite".into());
+        }
+        pos("grain_density_kgm3", self.grain_density_kgm3)?;
+        if self.count == 0 || self.count > 2_000_000 {
+            return bad(
+                "count",
+                format!("must be 1 to 2 000 000 (got {})", self.count),
+            );
+        }
+        match self.kind {
+            BedKind::Porous => {
+                for (k, v) in self.box_m.iter().enumerate() {
+                    pos("box_m", *v)?;
+                    if *v < 6.0 * self.r_max_m {
+                        return bad(
+                            "box_m",
+                            format!(
+                                "side {k} ({v} m) must be at least 6 r_max_m (the 3 r neighbourhood of the growth)"
+                            ),
+                        );
+                    }
+                }
+                if !(0.15..=0.40).contains(&self.target_packing) {
+                    return bad(
+                        "target_packing",
+                        format!(
+                            "must be 0.15 to 0.40, the study's range (growth by attachment jams near 0.40; got {})",
+                            self.target_packing
+                        ),
+                    );
+                }
+                nonneg("gravity_mps2", self.gravity_mps2)?;
+            }
+            BedKind::Settled | BedKind::Cohesive => {
+                pos("radius_m", self.radius_m)?;
+                pos("height_m", self.height_m)?;
+                if self.radius_m < 4.0 * self.r_max_m {
+                    return bad(
+                        "radius_m",
+                        format!("must be at least 4 r_max_m (got {})", self.radius_m),
+                    );
+                }
+                pos("settle_gravity_mps2", self.settle_gravity_mps2)?;
+                nonneg("gravity_mps2", self.gravity_mps2)?;
+                if self.gravity_mps2 > self.settle_gravity_mps2 {
+                    return bad(
+                        "gravity_mps2",
+                        format!(
+                            "must not exceed settle_gravity_mps2 ({} > {})",
+                            self.gravity_mps2, self.settle_gravity_mps2
+                        ),
+                    );
+                }
+                nonneg("settle_damping_per_s", self.settle_damping_per_s)?;
+                pos("rest_speed_mps", self.rest_speed_mps)?;
+                nonneg("relax_s", self.relax_s)?;
+                let l = &self.settle;
+                pos("settle.k_n", l.k_n)?;
+                for (k, v) in [("settle.eps_n", l.eps_n), ("settle.eps_t", l.eps_t)] {
+                    if !(v > 0.0 && v <= 1.0) {
+                        return bad(k, format!("must be in (0, 1] (got {v})"));
+                    }
+                }
+                nonneg("settle.mu_s", l.mu_s)?;
+                nonneg("settle.mu_r", l.mu_r)?;
+                nonneg("settle.mu_t", l.mu_t)?;
+                nonneg("settle.beta", l.beta)?;
+                if !(l.steps_per_collision >= 5.0 && l.steps_per_collision.is_finite()) {
+                    return bad(
+                        "settle.steps_per_collision",
+                        format!("must be >= 5 (got {})", l.steps_per_collision),
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A spec from a TOML table such as `[regolith.build]`.
+    pub fn from_toml(v: toml::Value) -> Result<BedSpec, BedError> {
+        let raw: RawBedSpec = v.try_into().map_err(|e: toml::de::Error| BedError::Spec {
+            key: "regolith.build".into(),
+            msg: e.to_string().trim_end().to_string(),
+        })?;
+        let s = BedSpec::from(raw);
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// The canonical one-line JSON of the spec (what a bed file stores and
+    /// [`load_or_build`] compares).
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a spec serialises")
+    }
+}
+
+/// The container, floor at z = 0, open top.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Container {
+    /// axis = z through (0, 0)
+    Cylinder { radius: Real, height: Real },
+    /// [-lx/2, lx/2] x [-ly/2, ly/2] x [0, lz]
+    Box { lx: Real, ly: Real, lz: Real },
+}
+
+impl Container {
+    /// Floor and side walls (open top) as fixed DEM walls.
+    pub fn walls(&self) -> Vec<Wall> {
+        let plane = |point: Vec3, normal: Vec3| Wall::fixed(Shape::Plane { point, normal });
+        let mut w = vec![plane(Vec3::zeros(), Vec3::z())];
+        match *self {
+            Container::Cylinder { radius, height } => w.push(Wall::fixed(Shape::Cylinder {
+                center: Vec3::new(0.0, 0.0, 0.5 * height),
+                axis: Vec3::z(),
+                radius,
+                half_length: 0.5 * height,
+                inside: true,
+            })),
+            Container::Box { lx, ly, .. } => {
+                let (hx, hy) = (0.5 * lx, 0.5 * ly);
+                w.push(plane(Vec3::new(-hx, 0.0, 0.0), Vec3::x()));
+                w.push(plane(Vec3::new(hx, 0.0, 0.0), -Vec3::x()));
+                w.push(plane(Vec3::new(0.0, -hy, 0.0), Vec3::y()));
+                w.push(plane(Vec3::new(0.0, hy, 0.0), -Vec3::y()));
+            }
+        }
+        w
+    }
+
+    /// Horizontal cross-section, m^2.
+    pub fn area(&self) -> Real {
+        match *self {
+            Container::Cylinder { radius, .. } => std::f64::consts::PI * radius * radius,
+            Container::Box { lx, ly, .. } => lx * ly,
+        }
+    }
+
+    /// Wall height (box: lz).
+    pub fn height(&self) -> Real {
+        match *self {
+            Container::Cylinder { height, .. } => height,
+            Container::Box { lz, .. } => lz,
+        }
+    }
+
+    /// (lo, hi) per axis of the bounding box.
+    pub fn bounds(&self) -> [(Real, Real); 3] {
+        match *self {
+            Container::Cylinder { radius, height } => {
+                [(-radius, radius), (-radius, radius), (0.0, height)]
+            }
+            Container::Box { lx, ly, lz } => {
+                [(-0.5 * lx, 0.5 * lx), (-0.5 * ly, 0.5 * ly), (0.0, lz)]
+            }
+        }
+    }
+}
+
+/// Per-cell packing of a bed (cubes of `cell_m` fully inside the bulk region).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Homogeneity {
+    pub cell_m: Real,
+    pub cells: usize,
+    pub mean: Real,
+    /// population standard deviation of the cell packing fractions
+    pub sd: Real,
+    /// largest |cell P - mean|
+    pub max_dev: Real,
+}
+
+/// What was measured on a bed when it was built (stored in its file).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Measured {
+    /// bulk packing fraction ([`Bed::packing_fraction`])
+    pub packing: Real,
+    /// solid volume over the container's volume up to the surface (box: the whole box)
+    pub packing_global: Real,
+    /// mean contacts per bulk grain at `contact_tol`
+    pub coordination: Real,
+    pub contact_tol: Real,
+    pub surface_z_m: Real,
+    /// settled kinds: the largest grain speed at the end of the undamped relaxation, m/s
+    pub max_speed_mps: Option<Real>,
+    /// settled kinds: kinetic energy (translation + rotation) per grain then, J
+    pub kinetic_energy_per_grain_j: Option<Real>,
+    /// settled kinds: simulated time of the whole settling, s
+    pub settle_sim_s: Option<Real>,
+    pub settle_steps: Option<u64>,
+    /// porous: per-cell packing (5 cm cells)
+    pub homogeneity: Option<Homogeneity>,
+}
+
+/// A built bed: the grains in input order, their container and what was measured.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bed {
+    pub spec: BedSpec,
+    pub pos: Vec<Vec3>,
+    pub radius: Vec<Real>,
+    pub container: Container,
+    pub measured: Measured,
+    /// the twin version that built it
+    pub twin_version: String,
+}
+
+/// A problem with a bed: its spec, its file, or its build.
+#[derive(Debug, thiserror::Error)]
+pub enum BedError {
+    #[error("{file}: cannot read: {err}")]
+    Read { file: String, err: std::io::Error },
+    #[error("{file}: cannot write: {err}")]
+    Write { file: String, err: std::io::Error },
+    #[error("{file} line {line}: {msg}")]
+    Format {
+        file: String,
+        line: usize,
+        msg: String,
+    },
+    #[error("`{key}`: {msg}")]
+    Spec { key: String, msg: String },
+    #[error(
+        "{file} was built from a different spec ({diff}); rebuild it with `twin bed build [SCENARIO] --force --out {file}`, or delete it"
+    )]
+    Stale { file: String, diff: String },
+    #[error("building the {kind} bed: {msg}")]
+    Build { kind: &'static str, msg: String },
+}
+
+impl BedError {
+    /// True for bad input (a spec, or a file that is missing, unreadable or
+    /// malformed): exit code 2 in the CLI; false for a failed build or write.
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            BedError::Read { .. }
+                | BedError::Format { .. }
+                | BedError::Spec { .. }
+                | BedError::Stale { .. }
+        )
+    }
+}
+
+impl From<lammps::BedError> for BedError {
+    fn from(e: lammps::BedError) -> Self {
+        match e {
+            lammps::BedError::Io { file, err } => BedError::Read { file, err },
+            lammps::BedError::Format { file, line, msg } => BedError::Format { file, line, msg },
+        }
+    }
+}
+
+/// The title line of every twin bed file starts with this.
+pub const TITLE_MAGIC: &str = "twin bed v1";
+const META_SPEC: &str = "# twin-bed-spec ";
+const META_MEASURED: &str = "# twin-bed-measured ";
+const META_VERSION: &str = "# twin-bed-version ";
+/// LIGGGHTS 3.8 aborts on header lines of 256 characters or more (tried):
+/// the metadata JSON is split over comment lines of at most this many.
+const META_CHUNK: usize = 180;
+
+/// The twin version stamped into bed files.
+pub const TWIN_VERSION: &str = env!("CARGO_PKG_VERSION");
+
+impl Bed {
+    /// Grains as DEM particles (input order, density from the spec).
+    pub fn particles(&self) -> Particles {
+        let mut p = Particles::with_capacity(self.pos.len());
+        for (x, r) in self.pos.iter().zip(&self.radius) {
+            p.push_sphere(*x, *r, self.spec.grain_density_kgm3);
+        }
+        p
+    }
+
+    /// The container's floor and side walls (open top).
+    pub fn walls(&self) -> Vec<Wall> {
+        self.container.walls()
+    }
+
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Write the bed: LAMMPS data (`atom_style sphere`, readable by LAMMPS
+    /// and LIGGGHTS as is) with the spec, the measurements and the twin
+    /// version as JSON in `# twin-bed-*` header comments. Atomic: written
+    /// to a temporary file beside it, then renamed.
+    pub fn save(&self, path: &Path) -> Result<(), BedError> {
+        let file = path.display().to_string();
+        let werr = |err| BedError::Write {
+            file: file.clone(),
+            err,
+        };
+        let title = format!(
+            "{TITLE_MAGIC} (twin {}): {} bed, {} grains, P {:.4}; metadata in the twin-bed comments below",
+            self.twin_version,
+            self.spec.kind.name(),
+            self.len(),
+            self.measured.packing
+        );
+        let mut comments = vec![];
+        let mut chunks = |prefix: &str, json: &str| {
+            let mut rest = json;
+            while !rest.is_empty() {
+                let mut k = rest.len().min(META_CHUNK);
+                while !rest.is_char_boundary(k) {
+                    k -= 1;
+                }
+                comments.push(format!("{prefix}{}", &rest[..k]));
+                rest = &rest[k..];
+            }
+        };
+        chunks(META_VERSION, &self.twin_version);
+        chunks(META_SPEC, &self.spec.to_json());
+        chunks(
+            META_MEASURED,
+            &serde_json::to_string(&self.measured).expect("serialises"),
+        );
+        let rho = self.spec.grain_density_kgm3;
+        let rows: Vec<(Real, Real, Vec3)> = self
+            .pos
+            .iter()
+            .zip(&self.radius)
+            .map(|(x, r)| (2.0 * r, rho, *x))
+            .collect();
+        let mut bounds = self.container.bounds();
+        // LAMMPS wants every atom inside the box: raise its top over the grains
+        let top = self
+            .pos
+            .iter()
+            .zip(&self.radius)
+            .map(|(x, r)| x.z + r)
+            .fold(bounds[2].1, Real::max);
+        bounds[2].1 = top;
+        if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d).map_err(werr)?;
+        }
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "bed".into());
+        let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
+        let r = lammps::write_spheres(&tmp, &title, &comments, bounds, &rows)
+            .and_then(|_| std::fs::rename(&tmp, path));
+        if r.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        r.map_err(werr)
+    }
+
+    /// Read a bed file written by [`Bed::save`]; errors name the file and line.
+    pub fn load(path: &Path) -> Result<Bed, BedError> {
+        Ok(read_bed(path)?.0)
+    }
+
+    /// Parse bed file text; `file` names it in errors. Also returns the
+    /// stored spec JSON exactly as written (what caching compares).
+    pub fn parse(text: &str, file: &str) -> Result<(Bed, String), BedError> {
+        let bad = |line: usize, msg: String| BedError::Format {
+            file: file.into(),
+            line,
+            msg,
+        };
+        let title = text.lines().next().unwrap_or("").trim();
+        if !title.starts_with(TITLE_MAGIC) {
+            return Err(bad(
+                1,
+                format!(
+                    "not a twin bed file: the title does not start with `{TITLE_MAGIC}` (got `{}`); build one with `twin bed build`",
+                    title.chars().take(60).collect::<String>()
+                ),
+            ));
+        }
+        let (mut spec_s, mut meas_s, mut ver) = (String::new(), String::new(), String::new());
+        let (mut spec_at, mut meas_at) = (0, 0);
+        for (i, l) in text.lines().enumerate().skip(1) {
+            let l = l.trim_end_matches('\r');
+            if l.trim_start().starts_with("Atoms") {
+                break;
+            }
+            if let Some(c) = l.strip_prefix(META_SPEC) {
+                spec_at = if spec_at == 0 { i + 1 } else { spec_at };
+                spec_s.push_str(c);
+            } else if let Some(c) = l.strip_prefix(META_MEASURED) {
+                meas_at = if meas_at == 0 { i + 1 } else { meas_at };
+                meas_s.push_str(c);
+            } else if let Some(c) = l.strip_prefix(META_VERSION) {
+                ver.push_str(c);
+            }
+        }
+        if spec_at == 0 {
+            return Err(bad(
+                2,
+                format!(
+                    "no `{}` header lines: the bed's spec is missing",
+                    META_SPEC.trim()
+                ),
+            ));
+        }
+        let spec: BedSpec = serde_json::from_str(&spec_s)
+            .map_err(|e| bad(spec_at, format!("bad bed spec JSON: {e}")))?;
+        spec.validate()
+            .map_err(|e| bad(spec_at, format!("stored spec: {e}")))?;
+        let measured: Measured = if meas_at == 0 {
+            Measured::default()
+        } else {
+            serde_json::from_str(&meas_s)
+                .map_err(|e| bad(meas_at, format!("bad measurements JSON: {e}")))?
+        };
+        let data = lammps::parse_data(text, file)?;
+        let p = &data.particles;
+        // line of the k-th atom row, for messages
+        let row_line = |k: usize| -> usize {
+            let mut in_atoms = false;
+            let mut n = 0;
+            for (i, l) in text.lines().enumerate() {
+                let t = l.split('#').next().unwrap_or("").trim();
+                if !in_atoms {
+                    in_atoms = t.starts_with("Atoms");
+                    continue;
+                }
+                if t.is_empty() {
+                    continue;
+                }
+                if n == k {
+                    return i + 1;
+                }
+                n += 1;
+            }
+            0
+        };
+        let container = spec.container();
+        let (rlo, rhi) = (spec.r_min_m, spec.r_max_m);
+        let rho = spec.grain_density_kgm3;
+        for k in 0..p.len() {
+            let r = p.radius[k];
+            if r < rlo * (1.0 - 1e-12) || r > rhi * (1.0 + 1e-12) {
+                return Err(bad(
+                    row_line(k),
+                    format!("radius {r} m outside the spec's {rlo} to {rhi} m"),
+                ));
+            }
+            let rho_k = p.mass[k] / (4.0 / 3.0 * std::f64::consts::PI * r * r * r);
+            if ((rho_k - rho) / rho).abs() > 1e-9 {
+                return Err(bad(
+                    row_line(k),
+                    format!("density {rho_k} differs from the spec's grain_density_kgm3 {rho}"),
+                ));
+            }
+        }
+        if spec.kind != BedKind::Porous && p.len() != spec.count {
+            return Err(bad(
+                row_line(0).saturating_sub(2).max(1),
+                format!("{} atoms, the spec's count is {}", p.len(), spec.count),
+            ));
+        }
+        Ok((
+            Bed {
+                spec,
+                pos: p.pos.clone(),
+                radius: p.radius.clone(),
+                container,
+                measured,
+                twin_version: ver,
+            },
+            spec_s,
+        ))
+    }
+}
+
+fn read_bed(path: &Path) -> Result<(Bed, String), BedError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|err| BedError::Read {
+        file: file.clone(),
+        err,
+    })?;
+    Bed::parse(&text, &file)
+}
+
+/// Build a bed from its spec (deterministic for a seed, whatever the
+/// number of threads). `progress` receives the fraction done, 0 to 1.
+pub fn build(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Bed, BedError> {
+    spec.validate()?;
+    let (pos, radius, mut measured) = match spec.kind {
+        BedKind::Porous => {
+            let (pos, radius) = super::growth::grow(spec, progress)?;
+            (pos, radius, Measured::default())
+        }
+        BedKind::Settled | BedKind::Cohesive => {
+            let s = super::settle::settle(spec, progress)?;
+            let m = Measured {
+                max_speed_mps: Some(s.max_speed),
+                kinetic_energy_per_grain_j: Some(s.ke_per_grain),
+                settle_sim_s: Some(s.sim_time),
+                settle_steps: Some(s.steps),
+                ..Measured::default()
+            };
+            (s.pos, s.radius, m)
+        }
+    };
+    let mut bed = Bed {
+        spec: spec.clone(),
+        pos,
+        radius,
+        container: spec.container(),
+        measured: Measured::default(),
+        twin_version: TWIN_VERSION.to_string(),
+    };
+    measured.surface_z_m = bed.surface_z();
+    measured.packing = bed.packing_fraction();
+    measured.packing_global = bed.packing_global();
+    measured.contact_tol = DEFAULT_CONTACT_TOL;
+    measured.coordination = bed.coordination_number(DEFAULT_CONTACT_TOL);
+    if spec.kind == BedKind::Porous {
+        measured.homogeneity = Some(bed.homogeneity(HOMOGENEITY_CELL));
+    }
+    bed.measured = measured;
+    if let Some(f) = progress {
+        f(1.0);
+    }
+    Ok(bed)
+}
+
+/// Two grains count as touching when their gap is below this fraction of
+/// the sum of their radii (beds relaxed at micro-gravity barely overlap).
+pub const DEFAULT_CONTACT_TOL: Real = 0.01;
+/// Cell edge of the homogeneity check, m (physics.md section 4: 5 cm).
+pub const HOMOGENEITY_CELL: Real = 0.05;
+
+/// The bed at `path` if its stored spec equals `spec`; an error naming the
+/// file if it was built from another spec; else build it, save it
+/// (creating the directory, atomically) and return it.
+pub fn load_or_build(
+    path: &Path,
+    spec: &BedSpec,
+    progress: Option<&dyn Fn(Real)>,
+) -> Result<Bed, BedError> {
+    if path.exists() {
+        let (bed, stored) = read_bed(path)?;
+        let want = spec.to_json();
+        if stored == want {
+            return Ok(bed);
+        }
+        return Err(BedError::Stale {
+            file: path.display().to_string(),
+            diff: spec_diff(&stored, &want),
+        });
+    }
+    let bed = build(spec, progress)?;
+    bed.save(path)?;
+    Ok(bed)
+}
+
+/// The keys where two spec JSON texts differ, "key stored -> wanted".
+fn spec_diff(stored: &str, want: &str) -> String {
+    let (a, b) = match (
+        serde_json::from_str::<serde_json::Value>(stored),
+        serde_json::from_str::<serde_json::Value>(want),
+    ) {
+        (Ok(a), Ok(b)) => (a, b),
+        _ => return "the stored spec does not parse".into(),
+    };
+    let mut out = vec![];
+    fn walk(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        match (a, b) {
+            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let p = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    let null = serde_json::Value::Null;
+                    walk(
+                        &p,
+                        x.get(k).unwrap_or(&null),
+                        y.get(k).unwrap_or(&null),
+                        out,
+                    );
+                }
+            }
+            _ if a != b => out.push(format!("{prefix} {a} -> {b}")),
+            _ => {}
+        }
+    }
+    walk("", &a, &b, &mut out);
+    if out.is_empty() {
+        "the stored spec text differs in formatting only".into()
+    } else {
+        out.join(", ")
+    }
+}

@@ -1,0 +1,249 @@
+//! Settled beds in a cylinder (the `settled` and `cohesive` kinds): random
+//! insertion without overlap, then the DEM settles them in four phases.
+//!
+//! 1. Insertion: radii drawn from the spec's power law, placed largest
+//!    first at uniform random positions in the cylinder (no overlap with
+//!    grains or walls) up to a height where the grains fill 30% of it.
+//! 2. Fall and settle under `settle_gravity_mps2` (2 m/s^2 by default, so
+//!    the fall takes about a second rather than the hours it would take at
+//!    Bennu's 7e-5) with background viscous damping `settle_damping_per_s`
+//!    (every velocity and spin times exp(-c dt) after each step, as LAMMPS
+//!    `fix viscous`): the damped fall reaches at most g / c = 0.4 m/s,
+//!    which bounds the overlaps where the falling grains land. Ends when
+//!    the fastest grain is below 10 x `rest_speed_mps`.
+//! 3. Unloading: gravity falls exponentially (time constant 0.05 s, about
+//!    ten contact-network crossing times) to the target `gravity_mps2`,
+//!    still damped, so the elastic energy of the contacts (loaded at 2
+//!    m/s^2) is released slowly instead of launching the top grains into a
+//!    micro-gravity sky; then damped at the target until the fastest grain is
+//!    below rest_speed / 4.
+//! 4. Relaxation without damping for `relax_s` at the target gravity. The
+//!    bed is "at rest" if then every grain is slower than `rest_speed_mps`
+//!    (1e-4 m/s by default: a thousandth of the TAGSAM's 0.1 m/s contact
+//!    speed, and the speed a grain gains falling for 1.4 s at Bennu); the
+//!    build fails otherwise, saying so.
+//!
+//! The engine is deterministic for any number of threads and the damping
+//! is applied in a fixed order, so a seed gives the same bed everywhere.
+
+use super::bed::{BedError, BedKind, BedSpec, Container};
+use super::cells::Cells;
+use crate::dem::{ContactLaw, World, WorldParams};
+use crate::math::{Real, Vec3};
+use crate::rng::Rng;
+use std::f64::consts::PI;
+
+/// Grains filled to this packing fraction at insertion.
+pub const INSERT_PACKING: Real = 0.30;
+/// Time constant of the gravity ramp of phase 3, s.
+pub const UNLOAD_TAU_S: Real = 0.05;
+/// Longest simulated time of phase 2 before the build gives up, s.
+pub const MAX_SETTLE_S: Real = 30.0;
+
+/// A settled bed and how it came to rest.
+#[derive(Debug, Clone)]
+pub struct Settled {
+    /// in insertion order
+    pub pos: Vec<Vec3>,
+    pub radius: Vec<Real>,
+    /// the fastest grain at the end of the undamped relaxation, m/s
+    pub max_speed: Real,
+    /// translational plus rotational kinetic energy per grain then, J
+    pub ke_per_grain: Real,
+    /// simulated time of phases 2-4, s
+    pub sim_time: Real,
+    pub steps: u64,
+}
+
+/// Random sequential insertion of `radii` (placed in the given order) in a
+/// cylinder of `radius` between z = 0 and about `height` (raised by 2% each
+/// time a grain finds no room in 2000 tries).
+pub fn insert_in_cylinder(
+    radii: &[Real],
+    radius: Real,
+    height: Real,
+    rng: &mut Rng,
+) -> (Vec<Vec3>, Real) {
+    let r_max = radii.iter().copied().fold(0.0, Real::max);
+    let mut h = height;
+    let mut cells = Cells::new(
+        Vec3::new(-radius, -radius, 0.0),
+        Vec3::new(radius, radius, 2.0 * height),
+        2.0 * r_max,
+    );
+    let mut pos: Vec<Vec3> = Vec::with_capacity(radii.len());
+    for &r in radii {
+        let rc = radius - r;
+        let p = 'found: loop {
+            for _ in 0..2000 {
+                let (x, y) = (rng.range(-rc, rc), rng.range(-rc, rc));
+                if x * x + y * y > rc * rc {
+                    continue;
+                }
+                let p = Vec3::new(x, y, rng.range(r, (h - r).max(r)));
+                let hit = cells.any_near(p, r + r_max, |j| {
+                    let s = r + radii[j];
+                    (pos[j] - p).norm_squared() < s * s
+                });
+                if !hit {
+                    break 'found p;
+                }
+            }
+            h *= 1.02;
+        };
+        cells.insert(pos.len(), p);
+        pos.push(p);
+    }
+    (pos, h)
+}
+
+/// Settle the spec's grains in its cylinder (see the module docs).
+pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled, BedError> {
+    let kind = match spec.kind {
+        BedKind::Cohesive => "cohesive",
+        _ => "settled",
+    };
+    let fail = |msg: String| BedError::Build { kind, msg };
+    let Container::Cylinder { radius, height } = spec.container() else {
+        return Err(fail("settling needs a cylinder".into()));
+    };
+    let psd = spec.psd();
+    let mut rng = Rng::stream(spec.seed, 1);
+    let mut radii: Vec<Real> = (0..spec.count).map(|_| psd.sample(&mut rng)).collect();
+    radii.sort_by(|a, b| b.total_cmp(a));
+    let v_solid: Real = radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum();
+    let h_ins = v_solid / (INSERT_PACKING * PI * radius * radius) + 2.0 * spec.r_max_m;
+    let (pos, h_ins) = insert_in_cylinder(&radii, radius, h_ins, &mut rng);
+    if let Some(f) = progress {
+        f(0.02);
+    }
+    let mut p = crate::dem::Particles::with_capacity(radii.len());
+    for (x, r) in pos.iter().zip(&radii) {
+        p.push_sphere(*x, *r, spec.grain_density_kgm3);
+    }
+    let wall_h = height.max(h_ins + 2.0 * spec.r_max_m);
+    let walls = Container::Cylinder {
+        radius,
+        height: wall_h,
+    }
+    .walls();
+    let law = ContactLaw::pkdgrav(&spec.settle.grain_params());
+    let g_s = spec.settle_gravity_mps2;
+    let g_t = spec.gravity_mps2;
+    let params = WorldParams {
+        gravity: Vec3::new(0.0, 0.0, -g_s),
+        dt: None,
+        steps_per_collision: spec.settle.steps_per_collision,
+        skin: None,
+        max_overlap_fraction: 0.2,
+    };
+    let dem = |e: crate::dem::DemError| fail(e.to_string());
+    let mut w = World::new(p, walls, law, params).map_err(dem)?;
+    let dt = w.dt();
+    let damp = (-spec.settle_damping_per_s * dt).exp();
+    let check = ((0.005 / dt).round() as u64).max(1);
+    let max_speed = |w: &World| -> Real {
+        w.particles
+            .vel
+            .iter()
+            .map(|v| v.norm_squared())
+            .fold(0.0, Real::max)
+            .sqrt()
+    };
+    let damp_all = |w: &mut World| {
+        for v in w.particles.vel.iter_mut() {
+            *v *= damp;
+        }
+        for o in w.particles.omega.iter_mut() {
+            *o *= damp;
+        }
+    };
+    // phase 2: fall and settle; progress by the expected damped fall time
+    let fall = (h_ins - 0.5 * h_ins * INSERT_PACKING / 0.6)
+        / (g_s / spec.settle_damping_per_s).min((g_s * h_ins).sqrt())
+        + 0.3;
+    let report = |x: Real| {
+        if let Some(f) = progress {
+            f(x.clamp(0.0, 0.99));
+        }
+    };
+    let t0 = w.time();
+    loop {
+        w.step().map_err(dem)?;
+        damp_all(&mut w);
+        if w.steps() % check == 0 {
+            let t = w.time() - t0;
+            report(0.02 + 0.6 * (t / fall).min(1.0));
+            if t > 0.2 && max_speed(&w) < 10.0 * spec.rest_speed_mps {
+                break;
+            }
+            if t > MAX_SETTLE_S {
+                return Err(fail(format!(
+                    "not settled after {MAX_SETTLE_S} s at {g_s} m/s^2: fastest grain {:.3e} m/s",
+                    max_speed(&w)
+                )));
+            }
+        }
+    }
+    // phase 3: unload to the target gravity, damped
+    let t1 = w.time();
+    let ramp = UNLOAD_TAU_S * (g_s / g_t.max(1e-9 * g_s)).ln();
+    loop {
+        let t = w.time() - t1;
+        let g = if t >= ramp {
+            g_t
+        } else {
+            (g_s * (-t / UNLOAD_TAU_S).exp()).max(g_t)
+        };
+        w.params.gravity = Vec3::new(0.0, 0.0, -g);
+        w.step().map_err(dem)?;
+        damp_all(&mut w);
+        if w.steps() % check == 0 {
+            report(0.62 + 0.2 * (t / ramp).min(1.0));
+            if t >= ramp && max_speed(&w) < 0.25 * spec.rest_speed_mps {
+                break;
+            }
+            if t > ramp + MAX_SETTLE_S {
+                return Err(fail(format!(
+                    "not at rest {MAX_SETTLE_S} s after unloading to {g_t} m/s^2: fastest grain {:.3e} m/s",
+                    max_speed(&w)
+                )));
+            }
+        }
+    }
+    // phase 4: relax undamped
+    let t2 = w.time();
+    let n_relax = (spec.relax_s / dt).ceil() as u64;
+    for k in 0..n_relax {
+        w.step().map_err(dem)?;
+        if k % check == 0 {
+            report(0.85 + 0.14 * k as Real / n_relax.max(1) as Real);
+        }
+    }
+    let v_end = max_speed(&w);
+    let n = w.particles.len();
+    let ke = (w.particles.kinetic_energy() + w.particles.rotational_energy()) / n as Real;
+    if v_end > spec.rest_speed_mps {
+        return Err(fail(format!(
+            "not at rest after {} s undamped at {g_t} m/s^2: fastest grain {v_end:.3e} m/s > rest_speed_mps {:e}",
+            spec.relax_s, spec.rest_speed_mps
+        )));
+    }
+    let _ = t2;
+    // back to insertion order
+    let mut out_pos = vec![Vec3::zeros(); n];
+    let mut out_r = vec![0.0; n];
+    for k in 0..n {
+        let id = w.particles.id[k] as usize;
+        out_pos[id] = w.particles.pos[k];
+        out_r[id] = w.particles.radius[k];
+    }
+    Ok(Settled {
+        pos: out_pos,
+        radius: out_r,
+        max_speed: v_end,
+        ke_per_grain: ke,
+        sim_time: w.time(),
+        steps: w.steps(),
+    })
+}
