@@ -293,6 +293,10 @@ pub fn info(a: BedInfoArgs) -> Outcome {
         }
     }
     if let Some(png) = &a.plot {
+        if let Some(d) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d)
+                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
+        }
         crate::plot::bed(&layers, &hist, &a.bed.display().to_string(), png)
             .map_err(Failure::runtime)?;
         if !a.json {
