@@ -716,6 +716,19 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
                     "model = \"dem\" needs the URDF lander".into(),
                 ));
             }
+            if let Some(v) = &raw.regolith.build {
+                crate::regolith::BedSpec::from_toml(v.clone()).map_err(|e| match e {
+                    crate::regolith::BedError::Spec { key, msg }
+                        if key.starts_with("regolith.") =>
+                    {
+                        bad(&key, msg)
+                    }
+                    crate::regolith::BedError::Spec { key, msg } => {
+                        bad(&format!("regolith.build.{key}"), msg)
+                    }
+                    other => bad("regolith.build", other.to_string()),
+                })?;
+            }
             Some(DemSetup {
                 bed_path,
                 bed_build: raw.regolith.build.clone(),

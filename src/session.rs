@@ -74,7 +74,14 @@ pub enum RunError {
     #[error("model `{0:?}` cannot run in this build")]
     Unsupported(Model),
     #[error("DEM touchdown: {0}")]
-    Dem(#[from] crate::touchdown::TouchdownError),
+    Dem(crate::touchdown::TouchdownError),
+}
+
+impl RunError {
+    /// Bad input rather than a failed run (the CLI's exit code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(self, RunError::Dem(e) if e.is_input())
+    }
 }
 
 /// Stop with the quantity named when the model has gone non-finite.
@@ -409,9 +416,13 @@ impl Tracker {
         Summary {
             scenario: s.name.clone(),
             model: m.kind().into(),
-            law: match s.law {
-                Law::Ballouz2021 => "ballouz2021".into(),
-                Law::Kd2013 => "kd2013".into(),
+            law: if m.kind() == "dem" {
+                "pkdgrav".into()
+            } else {
+                match s.law {
+                    Law::Ballouz2021 => "ballouz2021".into(),
+                    Law::Kd2013 => "kd2013".into(),
+                }
             },
             peak_force_n: self.peak,
             peak_force_time_s: self.peak_t,

@@ -35,6 +35,7 @@ use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
 use crate::dem::{ContactLaw, DemError, Particles, Shape, Wall, World, WorldParams};
 use crate::lander::{LanderModel, PrimitiveShape};
 use crate::math::{Real, Vec3};
+use crate::regolith::{load_or_build, Bed, BedError, BedSpec};
 use crate::rom::{CommandLimits, Propulsion};
 use crate::scenario::Backaway;
 use crate::telemetry::Sample;
@@ -43,10 +44,55 @@ use nalgebra::{Matrix3, UnitQuaternion};
 /// Why a DEM touchdown cannot start or stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum TouchdownError {
-    #[error("{0}")]
+    #[error(transparent)]
     Dem(#[from] DemError),
     #[error("{0}")]
     Setup(String),
+    #[error(transparent)]
+    Bed(#[from] BedError),
+}
+
+impl TouchdownError {
+    /// Bad input (a bed file that is missing, malformed or stale; a bad spec).
+    pub fn is_input(&self) -> bool {
+        matches!(self, TouchdownError::Bed(e) if e.is_input())
+    }
+}
+
+/// The scenario's bed: loaded from its file, or built from `build` first
+/// (and cached in the file) when the file is absent. A long build reports
+/// its progress on stderr.
+pub fn load_bed(
+    path: &std::path::Path,
+    build: Option<&toml::Value>,
+) -> Result<BedInput, TouchdownError> {
+    let bed = match build {
+        Some(v) => {
+            let spec = BedSpec::from_toml(v.clone())?;
+            if !path.exists() {
+                eprintln!(
+                    "building the {} bed {} (once; cached for later runs)",
+                    spec.kind.name(),
+                    path.display()
+                );
+            }
+            let last = std::sync::atomic::AtomicI64::new(-1);
+            let progress = |f: Real| {
+                let k = (f * 10.0).floor() as i64;
+                if last.fetch_max(k, std::sync::atomic::Ordering::Relaxed) < k {
+                    eprintln!("  bed {:>3}%", k * 10);
+                }
+            };
+            load_or_build(path, &spec, Some(&progress))?
+        }
+        None => Bed::load(path)?,
+    };
+    Ok(BedInput {
+        particles: bed.particles(),
+        walls: bed.walls(),
+        surface_z: bed.surface_z(),
+        center_xy: [0.0, 0.0],
+    })
 }
 
 /// A regolith bed ready for a world: grains, container walls, the height
@@ -214,10 +260,20 @@ impl DemTouchdown {
         }
         let up = Vec3::z();
         let head_com_above_bottom = model.bus_com_above_head_bottom + model.head_com_from_bus[2];
+        // the head starts `start_height` above the highest grain under it
+        // (a rough surface has grains above its mean height)
+        let mut top = bed.surface_z;
+        for i in 0..bed.particles.len() {
+            let (x, r) = (bed.particles.pos[i], bed.particles.radius[i]);
+            let rho = (x.x - bed.center_xy[0]).hypot(x.y - bed.center_xy[1]);
+            if rho < model.head_radius + r {
+                top = top.max(x.z + r);
+            }
+        }
         let head_x = Vec3::new(
             bed.center_xy[0],
             bed.center_xy[1],
-            bed.surface_z + p.start_height + head_com_above_bottom,
+            top + p.start_height + head_com_above_bottom,
         );
         let bus_x = head_x - Vec3::from(model.head_com_from_bus);
         let (mut bus, q_bus) =
@@ -527,8 +583,7 @@ impl DemTouchdown {
                 ))
             }
         };
-        let bed = crate::regolith::bed_input(&dem.bed_path, dem.bed_build.as_ref())
-            .map_err(TouchdownError::Setup)?;
+        let bed = load_bed(&dem.bed_path, dem.bed_build.as_ref())?;
         let p = TouchdownParams {
             law: ContactLaw::pkdgrav(&dem.grains.params()),
             world: WorldParams {

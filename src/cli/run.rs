@@ -149,7 +149,13 @@ pub fn run(a: RunArgs) -> Outcome {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let mut summary = result.map_err(Failure::runtime)?;
+    let mut summary = result.map_err(|e| {
+        if e.is_input() {
+            Failure::input(e)
+        } else {
+            Failure::runtime(e)
+        }
+    })?;
     summary.bag = Some(bag_path.display().to_string());
 
     let fig = if a.no_plot {
