@@ -23,7 +23,11 @@ fn from_scenario(path: &Path) -> Result<(RawBedSpec, Option<PathBuf>), Failure> 
     let reg = v.get("regolith");
     let out = match reg.and_then(|r| r.get("bed")) {
         None => None,
-        Some(toml::Value::String(s)) => Some(PathBuf::from(s)),
+        // relative to the scenario's directory, as `twin run` resolves it
+        Some(toml::Value::String(s)) => Some(crate::lander::resolve_relative(
+            path.parent().unwrap_or(Path::new(".")),
+            s,
+        )),
         Some(_) => {
             return Err(Failure::input(anyhow::anyhow!(
                 "{file}: `regolith.bed` must be a path string"
