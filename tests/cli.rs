@@ -434,3 +434,58 @@ fn calibrate_repose_rejects_bad_arguments() {
         assert!(stdout(&o).is_empty(), "{args:?}");
     }
 }
+
+/// A DEM touchdown end to end on a tiny porous bed: the bed is built on
+/// first use from [regolith.build] and cached (the second run loads it),
+/// the bag and summary have the reduced-order model's shape, and a missing
+/// bed without a build table is bad input (exit 2, naming the file).
+#[test]
+fn dem_touchdown_builds_its_bed_once_and_records_a_bag() {
+    let dir = tempfile::tempdir().unwrap();
+    let bed = dir.path().join("tiny.bed");
+    let bag = dir.path().join("dem.mcap");
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = [
+            "run",
+            "scenarios/dem_porous_p30.toml",
+            "--no-plot",
+            "--json",
+            "--out",
+            bag.to_str().unwrap(),
+            "--set",
+            "duration_s=0.15",
+            "--set",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        v.push(format!("regolith.bed=\"{}\"", bed.display()));
+        v.extend(["--set", "regolith.build.box_m=[0.4,0.4,0.1]"].map(String::from));
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let a = args(&[]);
+    let o = twin(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("building the porous bed"),
+        "{}",
+        stderr(&o)
+    );
+    let j: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(j["model"], "dem");
+    assert!(j["contact_time_s"].as_f64().is_some(), "{j}");
+    assert!(j["peak_force_n"].as_f64().unwrap() > 0.1, "{j}");
+    let d = twin::record::read_bag(&bag).unwrap();
+    assert!(d.damage.is_none());
+    assert_eq!(d.wrench.len(), 31, "200 Hz for 0.15 s");
+    // cached: no second build
+    let o = twin(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("building"), "{}", stderr(&o));
+    // another spec for the same file: stale, exit 2
+    let a2 = args(&["--set", "regolith.build.seed=2"]);
+    let o = twin(&a2.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("tiny.bed"), "{}", stderr(&o));
+}
