@@ -708,7 +708,7 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
             )?;
             let mof = positive(
                 "dem.max_overlap_fraction",
-                d.and_then(|d| d.max_overlap_fraction).unwrap_or(0.2),
+                d.and_then(|d| d.max_overlap_fraction).unwrap_or(0.3),
             )?;
             if !matches!(impactor, Impactor::Lander { .. }) {
                 return Err(bad(

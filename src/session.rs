@@ -304,6 +304,10 @@ pub struct Probe {
     pub compression: Real,
     pub engaged: bool,
     pub contact_t: Option<Real>,
+    /// the head touches the ground (ROM: below the surface; DEM: grains on it)
+    pub in_contact: bool,
+    /// DEM: largest grain overlap over the smaller radius in the last step
+    pub overlap: Option<Real>,
 }
 
 impl Touchdown for Rom {
@@ -331,6 +335,8 @@ impl Touchdown for Rom {
             compression: self.c,
             engaged: self.engaged(),
             contact_t: self.contact_t,
+            in_contact: self.head_z < 0.0,
+            overlap: None,
         }
     }
     fn propulsion(&self) -> &Propulsion {
@@ -363,6 +369,7 @@ struct Tracker {
     max_c: Real,
     engaged_s: Real,
     contact_s: Real,
+    max_overlap: Option<Real>,
     ever_engaged: bool,
     bounced: bool,
     prev_depth: Real,
@@ -385,7 +392,10 @@ impl Tracker {
             self.engaged_s += dt;
             self.ever_engaged = true;
         }
-        if depth > 0.0 {
+        if let Some(o) = rom.overlap {
+            self.max_overlap = Some(self.max_overlap.unwrap_or(0.0).max(o));
+        }
+        if rom.in_contact {
             self.contact_s += dt;
         }
         if let Some(tc) = rom.contact_t {
@@ -435,6 +445,7 @@ impl Tracker {
             contact_time_s: rom.contact_t,
             backaway_time_s: prop.burn_t,
             contact_duration_s: self.contact_s,
+            max_overlap_fraction: self.max_overlap,
             outcome,
             timestep_s: m.dt(),
             steps: m.steps(),

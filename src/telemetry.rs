@@ -95,7 +95,7 @@ pub struct Summary {
     pub contact_time_s: Option<Real>,
     /// back-away burn start, s
     pub backaway_time_s: Option<Real>,
-    /// total time the head was below the surface, s
+    /// total time the head touched the ground (ROM: below the surface; DEM: grains on it), s
     pub contact_duration_s: Real,
     pub outcome: Outcome,
     /// integration step, s
@@ -108,6 +108,10 @@ pub struct Summary {
     pub interrupted: bool,
     /// the bag written, if any
     pub bag: Option<String>,
+    /// DEM: the largest grain overlap over the smaller radius in the run
+    /// (how soft the springs were; the run stops above the scenario's limit)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_overlap_fraction: Option<Real>,
 }
 
 /// Column names of [`csv_row`], in order.
@@ -186,6 +190,12 @@ pub fn render_summary(s: &Summary) -> String {
         "numerics  {:.3} s simulated, dt {:.2e} s, {} steps, {} samples\n",
         s.simulated_s, s.timestep_s, s.steps, s.samples
     ));
+    if let Some(o_max) = s.max_overlap_fraction {
+        o.push_str(&format!(
+            "grains    largest overlap {:.1}% of the smaller radius\n",
+            o_max * 100.0
+        ));
+    }
     if let Some(b) = &s.bag {
         o.push_str(&format!("bag       {b}\n"));
     }

@@ -159,6 +159,8 @@ pub struct DemTouchdown {
     pub contact_t: Option<Real>,
     /// an extra force on the head, N (scripted tests, GNC experiments)
     pub head_external_force: Vec3,
+    /// largest overlap over the smaller radius in the last step
+    last_overlap: Real,
 }
 
 /// Head collision primitives as wall shapes about the head's centre of mass
@@ -340,6 +342,7 @@ impl DemTouchdown {
             bus_a: -p.gravity * up,
             contact_t: None,
             head_external_force: Vec3::zeros(),
+            last_overlap: 0.0,
             p,
         };
         t.read_loads();
@@ -485,7 +488,8 @@ impl DemTouchdown {
         }
         self.bus_a = (self.bus.v - v_bus0) / dt;
         self.head_asm.place(&self.head, &mut self.world.walls);
-        self.world.step_driven()?;
+        let rep = self.world.step_driven()?;
+        self.last_overlap = rep.max_overlap_fraction;
         self.step += 1;
         self.read_loads();
         if self.contact_t.is_none() && self.head_contacts > 0 {
@@ -547,6 +551,8 @@ impl crate::session::Touchdown for DemTouchdown {
             compression: self.c,
             engaged: self.engaged(),
             contact_t: self.contact_t,
+            in_contact: self.head_contacts > 0,
+            overlap: Some(self.last_overlap),
         }
     }
     fn propulsion(&self) -> &Propulsion {
