@@ -10,7 +10,11 @@
 //!    (every velocity and spin times exp(-c dt) after each step, as LAMMPS
 //!    `fix viscous`): the damped fall reaches at most g / c = 0.4 m/s,
 //!    which bounds the overlaps where the falling grains land. Ends when
-//!    the fastest grain is below 10 x `rest_speed_mps`.
+//!    the bed as a whole (mass-weighted rms speed) is below 10 x
+//!    `rest_speed_mps` and its fastest grain below 100 x (a few surface
+//!    grains, frictionless ones above all, keep sliding over the bumpy
+//!    top at 2 m/s^2 long after the bed has stopped; at the target gravity
+//!    nothing drives them and the damping stops them in about a second).
 //! 3. Unloading: gravity falls exponentially (time constant 0.05 s, about
 //!    ten contact-network crossing times) to the target `gravity_mps2`,
 //!    still damped, so the elastic energy of the contacts (loaded at 2
@@ -150,6 +154,11 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
             .fold(0.0, Real::max)
             .sqrt()
     };
+    // sqrt(2 KE / total mass): the speed of the bed as a whole
+    let rms_speed = |w: &World| -> Real {
+        let m: Real = w.particles.mass.iter().sum();
+        (2.0 * w.particles.kinetic_energy() / m).sqrt()
+    };
     let damp_all = |w: &mut World| {
         for v in w.particles.vel.iter_mut() {
             *v *= damp;
@@ -174,7 +183,10 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         if w.steps() % check == 0 {
             let t = w.time() - t0;
             report(0.02 + 0.6 * (t / fall).min(1.0));
-            if t > 0.2 && max_speed(&w) < 10.0 * spec.rest_speed_mps {
+            if t > 0.2
+                && rms_speed(&w) < 10.0 * spec.rest_speed_mps
+                && max_speed(&w) < 100.0 * spec.rest_speed_mps
+            {
                 break;
             }
             if t > MAX_SETTLE_S {
