@@ -801,8 +801,12 @@ impl Bed {
             }
         }
         if spec.kind != BedKind::Porous && p.len() != spec.count {
+            let at = text
+                .lines()
+                .position(|l| l.split('#').next().unwrap_or("").trim().ends_with(" atoms"))
+                .map_or(1, |i| i + 1);
             return Err(bad(
-                row_line(0).saturating_sub(2).max(1),
+                at,
                 format!("{} atoms, the spec's count is {}", p.len(), spec.count),
             ));
         }

@@ -224,7 +224,6 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         }
     }
     // phase 4: relax undamped
-    let t2 = w.time();
     let n_relax = (spec.relax_s / dt).ceil() as u64;
     for k in 0..n_relax {
         w.step().map_err(dem)?;
@@ -241,7 +240,6 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
             spec.relax_s, spec.rest_speed_mps
         )));
     }
-    let _ = t2;
     // back to insertion order
     let mut out_pos = vec![Vec3::zeros(); n];
     let mut out_r = vec![0.0; n];
