@@ -20,7 +20,8 @@ pub enum CalibrateCommand {
         long_about = "Angle of repose phi of a set of pkdgrav grain parameters. A thin tube on a \
 floor of fixed grains is filled with grains from the size distribution (default: the study's \
 power law, radii 0.5-1.5 cm, exponent -2.5, 2800 kg/m^3, eps_n = eps_t = 0.55), they settle, the \
-tube rises slowly, and once the pile is at rest (kinetic energy per grain below --rest-energy \
+tube rises slowly (default: a column 3.5 radii high lifted at 0.1 m/s; a tall column collapses \
+and grains with little rolling resistance run out too flat, a slower lift builds a steeper pile), and once the pile is at rest (kinetic energy per grain below --rest-energy \
 x m g d) the free surface is fitted in azimuthal sectors: the highest grain top per radial bin, \
 a line between 25% and 75% of the sector's peak height (leaving out the top cap and the foot), \
 phi = atan(-slope). Prints the mean and spread over sectors, the grains, steps and run time. \
@@ -32,7 +33,7 @@ goes to stderr.",
 twin calibrate repose                                   # mu_s 1, mu_r 1.05, mu_t 1.3, beta 0.5 (study: 34.4 deg)\n  \
 twin calibrate repose --mu-s 0.5 --beta 0.1 --json --plot out/repose.png\n  \
 twin calibrate repose --beta 0 --count 1500 --seed 2    # a smaller, quicker pile\n  \
-twin calibrate repose --table                           # rows 1,7,10,11: 23.3, 18.8, 31.1, 34.4 deg\n  \
+twin calibrate repose --table                           # rows 1,7,10,11: 23.3, 18.8, 31.1, 34.4 deg (measured 20.7, 16.3, 29.7, 34.1)\n  \
 twin calibrate repose --table --rows 0,3,8,11 --json\n  \
 twin calibrate repose --table my-table.csv --rows all --plot out/table.png"
     )]
@@ -83,11 +84,11 @@ pub struct ReposeArgs {
     /// Gravity, m/s^2 (phi of cohesionless grains does not depend on it while overlaps stay small)
     #[arg(long, value_name = "G", default_value_t = crate::math::G_EARTH)]
     pub gravity: f64,
-    /// Tube lift speed, m/s
-    #[arg(long, value_name = "M/S", default_value_t = 0.1)]
+    /// Tube lift speed, m/s (slower: a steeper pile, most of all at low beta)
+    #[arg(long, value_name = "M/S", default_value_t = repose::DEFAULT_LIFT_SPEED)]
     pub lift_speed: f64,
-    /// Settled column height over its radius (high: the tube is narrow next to the pile)
-    #[arg(long, default_value_t = 6.0)]
+    /// Settled column height over its radius (6 and more: the column collapses and low-beta grains run out too flat)
+    #[arg(long, default_value_t = repose::DEFAULT_ASPECT)]
     pub aspect: f64,
     /// Steps per collision time (sets dt)
     #[arg(long, default_value_t = 25.0)]
@@ -514,7 +515,7 @@ fn print_one(r: &Repose, reference: Option<Real>) {
 
 fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
     println!(
-        "{:>4} {:>5} {:>5} {:>5} {:>5} {:>8} {:>15} {:>7} {:>7} {:>8} {:>7}",
+        "{:>4} {:>5} {:>5} {:>5} {:>5} {:>8} {:>15} {:>7} {:>7} {:>8} {:>7} {:>8}",
         "row",
         "mu_s",
         "mu_r",
@@ -525,7 +526,8 @@ fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
         "diff",
         "grains",
         "steps",
-        "wall s"
+        "wall s",
+        "overlap"
     );
     let mut diffs = vec![];
     for (row, r, reference) in results {
@@ -535,7 +537,7 @@ fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
             diffs.push(d);
         }
         println!(
-            "{:>4} {:>5} {:>5} {:>5} {:>5} {:>8} {:>8.1} ({:>4.1}) {:>7} {:>7} {:>8} {:>7.0}{}",
+            "{:>4} {:>5} {:>5} {:>5} {:>5} {:>8} {:>8.1} ({:>4.1}) {:>7} {:>7} {:>8} {:>7.0} {:>7.1}%{}",
             row.map(|r| r.to_string()).unwrap_or_default(),
             g.mu_s,
             g.mu_r,
@@ -548,6 +550,7 @@ fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
             r.grains,
             r.steps,
             r.wall_s,
+            100.0 * r.max_overlap_fraction,
             if r.settled() { "" } else { "  not at rest" }
         );
     }

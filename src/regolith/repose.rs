@@ -12,8 +12,9 @@
 //!    without overlap (random sequential addition) inside a thin-walled
 //!    smooth (frictionless) tube and settle under gravity, their speed capped at sqrt(g d) so
 //!    the loose fill does not crash down, until the kinetic energy is tiny;
-//! 3. lift: the tube rises at a slow prescribed speed; the grains flow out of
-//!    its bottom and build a cone around it;
+//! 3. lift: the tube rises at a slow prescribed speed (default 0.1 m/s, a
+//!    column 3.5 radii high: [`DEFAULT_LIFT_SPEED`]); the grains flow out of its
+//!    bottom and build a cone around it;
 //! 4. rest: when the tube has cleared the pile, the run waits until the
 //!    kinetic energy is tiny again; grains that run off the floor are frozen
 //!    where they are and left out of the measurement;
@@ -50,6 +51,31 @@ const COLUMN_PACKING: Real = 0.58;
 /// Packing fraction and the lowest angle assumed for sizing the floor.
 const PILE_PACKING: Real = 0.6;
 const FLOOR_PHI_MIN_DEG: Real = 15.0;
+
+/// Settled column height over its radius of the default protocol.
+///
+/// A column of height/diameter 1-2 lifted slowly is the usual calibration
+/// test (as Zhou et al. 2002); a tall one (6 radii, the first default)
+/// empties as a collapse and grains with little rolling resistance run out
+/// too flat (beta = 0, row 7: 11.2 deg against the study's 18.8). At
+/// 0.05 m/s the angle moves little between 2 and 3.5 radii (row 7: 22.2,
+/// 21.6 deg; row 11: 38.8, 36.8 deg), and 3.5 is the least squat of those.
+pub const DEFAULT_ASPECT: Real = 3.5;
+/// Tube lift speed of the default protocol, m/s.
+///
+/// The angle is not converged in the lift speed: a slower lift gives a
+/// steeper pile, most of all without rolling resistance (row 7, 3.5 radii:
+/// 16.3 and 14.2 deg (seeds 1, 2) at 0.1 m/s, 21.6 and 18.0 at 0.05, 25.1 at
+/// 0.025;
+/// row 11: 34.1 at 0.1, 36.8 at 0.05), so no lift within reach is
+/// quasi-static and the speed is part of the protocol. 0.1 m/s (a quarter of
+/// the free-fall speed sqrt(g d)) is nearest the study on rows 1, 7, 10, 11
+/// (20.7, 16.3, 29.7, 34.1 deg against 23.3, 18.8, 31.1, 34.4: -1.7 deg on
+/// average, at most 2.6 off); 0.05 m/s is steep by +2 to +4.5 on all four
+/// (27.7, 21.6, 33.3, 36.8). Seeds differ by 2-4 deg at beta = 0 (row 7
+/// above), so one seed per row cannot settle a 2 deg tolerance there, and
+/// the best speed lies between the two (about 0.07 m/s, not run).
+pub const DEFAULT_LIFT_SPEED: Real = 0.1;
 
 /// One row of the calibration table: grain friction and the phi the study measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -352,9 +378,9 @@ pub struct ReposeSetup {
 impl ReposeSetup {
     /// The study's beds (physics.md section 4: power-law radii 0.5-1.5 cm,
     /// exponent -2.5, 2.8 g/cm^3, eps_n = eps_t = 0.55) with this friction;
-    /// 3000 grains at 1 g in a column 6 times as high as wide (the tube is
-    /// then about a third of the pile's radius, so the column empties into
-    /// the growing cone without a final collapse), lifted at 0.1 m/s.
+    /// 3000 grains at 1 g in a column 3.5 times as high as wide (its radius),
+    /// lifted at 0.1 m/s (see [`DEFAULT_ASPECT`] and [`DEFAULT_LIFT_SPEED`]
+    /// for why).
     pub fn study(mu_s: Real, mu_r: Real, mu_t: Real, beta: Real) -> Self {
         ReposeSetup {
             grains: GrainParams {
@@ -372,8 +398,8 @@ impl ReposeSetup {
             count: 3000,
             seed: 1,
             gravity: crate::math::G_EARTH,
-            aspect: 6.0,
-            lift_speed: 0.1,
+            aspect: DEFAULT_ASPECT,
+            lift_speed: DEFAULT_LIFT_SPEED,
             steps_per_collision: 25.0,
             rest_energy: 1e-5,
             max_phase_time: 4.0,
