@@ -20,7 +20,7 @@ pub enum CalibrateCommand {
         long_about = "Angle of repose phi of a set of pkdgrav grain parameters. A thin tube on a \
 floor of fixed grains is filled with grains from the size distribution (default: the study's \
 power law, radii 0.5-1.5 cm, exponent -2.5, 2800 kg/m^3, eps_n = eps_t = 0.55), they settle, the \
-tube rises slowly (default: a column 3.5 radii high lifted at 0.1 m/s; a tall column collapses \
+tube rises slowly (default: a column 3.5 radii high lifted at 0.07 m/s; a tall column collapses \
 and grains with little rolling resistance run out too flat, a slower lift builds a steeper pile), and once the pile is at rest (kinetic energy per grain below --rest-energy \
 x m g d) the free surface is fitted in azimuthal sectors: the highest grain top per radial bin, \
 a line between 25% and 75% of the sector's peak height (leaving out the top cap and the foot), \
@@ -33,7 +33,7 @@ goes to stderr.",
 twin calibrate repose                                   # mu_s 1, mu_r 1.05, mu_t 1.3, beta 0.5 (study: 34.4 deg)\n  \
 twin calibrate repose --mu-s 0.5 --beta 0.1 --json --plot out/repose.png\n  \
 twin calibrate repose --beta 0 --count 1500 --seed 2    # a smaller, quicker pile\n  \
-twin calibrate repose --table                           # rows 1,7,10,11: 23.3, 18.8, 31.1, 34.4 deg (measured 20.7, 16.3, 29.7, 34.1)\n  \
+twin calibrate repose --table                           # rows 1,7,10,11: 23.3, 18.8, 31.1, 34.4 deg (measured 26.1, 16.8, 33.0, 33.9)\n  \
 twin calibrate repose --table --rows 0,3,8,11 --json\n  \
 twin calibrate repose --table my-table.csv --rows all --plot out/table.png"
     )]

@@ -12,7 +12,7 @@
 //!    without overlap (random sequential addition) inside a thin-walled
 //!    smooth (frictionless) tube and settle under gravity, their speed capped at sqrt(g d) so
 //!    the loose fill does not crash down, until the kinetic energy is tiny;
-//! 3. lift: the tube rises at a slow prescribed speed (default 0.1 m/s, a
+//! 3. lift: the tube rises at a slow prescribed speed (default 0.07 m/s, a
 //!    column 3.5 radii high: [`DEFAULT_LIFT_SPEED`]); the grains flow out of its
 //!    bottom and build a cone around it;
 //! 4. rest: when the tube has cleared the pile, the run waits until the
@@ -68,14 +68,14 @@ pub const DEFAULT_ASPECT: Real = 3.5;
 /// 16.3 and 14.2 deg (seeds 1, 2) at 0.1 m/s, 21.6 and 18.0 at 0.05, 25.1 at
 /// 0.025;
 /// row 11: 34.1 at 0.1, 36.8 at 0.05), so no lift within reach is
-/// quasi-static and the speed is part of the protocol. 0.1 m/s (a quarter of
-/// the free-fall speed sqrt(g d)) is nearest the study on rows 1, 7, 10, 11
-/// (20.7, 16.3, 29.7, 34.1 deg against 23.3, 18.8, 31.1, 34.4: -1.7 deg on
-/// average, at most 2.6 off); 0.05 m/s is steep by +2 to +4.5 on all four
-/// (27.7, 21.6, 33.3, 36.8). Seeds differ by 2-4 deg at beta = 0 (row 7
-/// above), so one seed per row cannot settle a 2 deg tolerance there, and
-/// the best speed lies between the two (about 0.07 m/s, not run).
-pub const DEFAULT_LIFT_SPEED: Real = 0.1;
+/// quasi-static and the speed is part of the protocol. On rows 1, 7, 10, 11
+/// (study 23.3, 18.8, 31.1, 34.4 deg; seed 1, 3000 grains): 0.05 m/s gives
+/// 27.7, 21.6, 33.3, 36.8 (steep by +2 to +4.5 on all four); 0.1 m/s gives
+/// 20.7, 16.3, 29.7, 34.1 (-1.7 on average); 0.07 m/s, between, gives 26.1,
+/// 16.8, 33.0, 33.9 (+0.5 on average, at most 2.8 off) and is the default.
+/// Seeds differ by 2-4 deg at beta = 0 (row 7 above), so one seed per row
+/// cannot settle a 2 deg tolerance there.
+pub const DEFAULT_LIFT_SPEED: Real = 0.07;
 
 /// One row of the calibration table: grain friction and the phi the study measured.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -379,7 +379,7 @@ impl ReposeSetup {
     /// The study's beds (physics.md section 4: power-law radii 0.5-1.5 cm,
     /// exponent -2.5, 2.8 g/cm^3, eps_n = eps_t = 0.55) with this friction;
     /// 3000 grains at 1 g in a column 3.5 times as high as wide (its radius),
-    /// lifted at 0.1 m/s (see [`DEFAULT_ASPECT`] and [`DEFAULT_LIFT_SPEED`]
+    /// lifted at 0.07 m/s (see [`DEFAULT_ASPECT`] and [`DEFAULT_LIFT_SPEED`]
     /// for why).
     pub fn study(mu_s: Real, mu_r: Real, mu_t: Real, beta: Real) -> Self {
         ReposeSetup {
