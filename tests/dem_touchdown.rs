@@ -259,6 +259,14 @@ fn lattice_bed() -> BedInput {
 }
 
 fn lattice_touchdown(threads: usize, steps: usize) -> (Vec<Vec3>, twin::telemetry::Sample) {
+    lattice_touchdown_with(threads, steps, false)
+}
+
+fn lattice_touchdown_with(
+    threads: usize,
+    steps: usize,
+    head_only: bool,
+) -> (Vec<Vec3>, twin::telemetry::Sample) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -285,7 +293,7 @@ fn lattice_touchdown(threads: usize, steps: usize) -> (Vec<Vec3>, twin::telemetr
                 start_height: 0.002,
                 backaway: None,
                 command_limits: CommandLimits::default(),
-                head_only_constant_velocity: false,
+                head_only_constant_velocity: head_only,
             },
         )
         .unwrap();
@@ -306,4 +314,13 @@ fn dem_touchdown_is_deterministic_across_threads() {
     assert!(p1 == p2, "positions differ");
     assert!(s1.ground_force_n > 1.0, "{s1:?}");
     assert!(s1.head_z_m < 0.0, "{s1:?}");
+}
+
+/// The drag experiment's mode: the head ploughs on at the approach speed
+/// whatever the grains push, and the arm never strokes.
+#[test]
+fn head_only_mode_holds_the_approach_speed() {
+    let (_, s) = lattice_touchdown_with(2, 2500, true);
+    assert_eq!(s.head_vz_mps, -0.1);
+    assert!(s.ground_force_n > 1.0 && s.compression_m == 0.0, "{s:?}");
 }

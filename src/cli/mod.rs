@@ -25,8 +25,9 @@ use std::path::PathBuf;
     about = "Digital twin of the OSIRIS-REx TAGSAM touchdown on asteroid regolith",
     long_about = "Digital twin of a spacecraft touching down on asteroid regolith, built around \
 NASA's OSIRIS-REx TAGSAM sampler at Bennu. Runs touchdown scenarios with a reduced-order \
-model (empirical force laws and the arm's constant-force spring), records ROS 2 style MCAP \
-bags, plots them, and validates the force laws against lab data.",
+model (empirical force laws and the arm's constant-force spring) or a soft-sphere DEM of the \
+grains (model = \"dem\"), records ROS 2 style MCAP bags, plots them, inverts them for the \
+regolith, and validates the force laws against lab data.",
     after_help = "Examples:\n  \
 twin run                                  # the embedded default scenario (Bennu, Nightingale)\n  \
 twin run scenarios/tagsam_cohesive.toml --out out/cohesive.mcap --json\n  \
@@ -37,6 +38,9 @@ twin replay bags/tag.mcap                 # what regolith did the touchdown feel
 twin node --localhost-only --record out/session.mcap   # the twin as a ROS 2 node\n  \
 twin check scenarios/*.toml\n  \
 twin bed build --kind porous --packing 0.3   # a regolith bed, built once and cached\n  \
+twin run scenarios/dem_friction_high.toml  # DEM touchdown on a grain bed (built on first use)\n  \
+twin sweep scenarios/dem_porous_p30.toml --set approach.speed_mps=0.05,0.1,0.2 --fit\n  \
+twin calibrate repose --table              # angle of repose against the study's calibration\n  \
 twin bench impact --bed ../shared/bench/bed_20k.data"
 )]
 pub struct Cli {
