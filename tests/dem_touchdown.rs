@@ -320,7 +320,8 @@ fn dem_touchdown_is_deterministic_across_threads() {
 /// whatever the grains push, and the arm never strokes.
 #[test]
 fn head_only_mode_holds_the_approach_speed() {
-    let (_, s) = lattice_touchdown_with(2, 2500, true);
+    // (an unstoppable head squeezes the 4-layer lattice against the floor: keep it short)
+    let (_, s) = lattice_touchdown_with(2, 400, true);
     assert_eq!(s.head_vz_mps, -0.1);
     assert!(s.ground_force_n > 1.0 && s.compression_m == 0.0, "{s:?}");
 }
