@@ -38,6 +38,26 @@ fn perr(out: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
     }
 }
 
+/// The legend every figure uses: white box, black border, at `pos`.
+fn legend<'a, DB, CT>(
+    c: &mut ChartContext<'a, DB, CT>,
+    pos: SeriesLabelPosition,
+    font: u32,
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError>
+where
+    DB: DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+{
+    c.configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", font))
+        .draw()
+        .map_err(|x| e(&x))
+}
+
 fn range(v: impl Iterator<Item = f64>, pad_zero: bool) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for x in v.filter(|x| x.is_finite()) {
@@ -108,12 +128,7 @@ pub fn touchdown(
             .label(format!("spring threshold {th} N"))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
     }
-    c.configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 15))
-        .draw()
-        .map_err(|x| e(&x))?;
+    legend(&mut c, SeriesLabelPosition::MiddleRight, 15, &e)?;
 
     // compression
     let cy = range(data.arm.iter().map(|p| p.compression_m * 100.0), true);
@@ -145,12 +160,7 @@ pub fn touchdown(
             .map_err(|x| e(&x))?
             .label("spring engaged")
             .legend(|(x, y)| Circle::new((x + 10, y), 3, RED.filled()));
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()
-            .map_err(|x| e(&x))?;
+        legend(&mut c, SeriesLabelPosition::MiddleRight, 15, &e)?;
     }
 
     // bus velocity
@@ -249,13 +259,7 @@ pub fn lab_comparison(p: &[CasePrediction], out: &Path) -> Result<(), PlotError>
         .label(name)
         .legend(move |(x, y)| Circle::new((x + 10, y), 6, col.filled()));
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|x| e(&x))?;
+    legend(&mut c, SeriesLabelPosition::UpperLeft, 16, &e)?;
     root.draw(&Text::new(
         "filled: glass beads, hollow: dry sand",
         (560, 740),
@@ -340,13 +344,7 @@ pub fn replay(
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
         if std::ptr::eq(p, &pred[0]) {
             // one legend, on the first panel, where the curve leaves room
-            c.configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .draw()
-                .map_err(|x| e(&x))?;
+            legend(&mut c, SeriesLabelPosition::LowerRight, 13, &e)?;
         }
     }
 
@@ -541,13 +539,7 @@ pub fn repose_pile(
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         }
     }
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|x| e(&x))?;
+    legend(&mut c, SeriesLabelPosition::UpperRight, 16, &e)?;
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
@@ -616,13 +608,7 @@ pub fn repose_table(rows: &[(usize, f64, f64, f64)], out: &Path) -> Result<(), P
         Text::new(format!("{row}"), (x + 0.4, y + 0.4), ("sans-serif", 14))
     }))
     .map_err(|x| e(&x))?;
-    c.configure_series_labels()
-        .position(SeriesLabelPosition::UpperLeft)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 16))
-        .draw()
-        .map_err(|x| e(&x))?;
+    legend(&mut c, SeriesLabelPosition::UpperLeft, 16, &e)?;
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
@@ -683,12 +669,7 @@ pub fn sweep(
                 c.draw_series(LineSeries::new([(t0, th), (t1, th)], RED.mix(0.5)))
                     .map_err(|x| e(&x))?;
             }
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()
-                .map_err(|x| e(&x))?;
+            legend(&mut c, SeriesLabelPosition::MiddleRight, 14, &e)?;
         }
     }
     root.present().map_err(|x| e(&x))?;
