@@ -38,6 +38,59 @@ fn perr(out: &Path) -> impl Fn(&dyn std::fmt::Display) -> PlotError + '_ {
     }
 }
 
+type Chart<'a, DB> = ChartContext<
+    'a,
+    DB,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// A panel of a time series: time on x, `y_desc` on y, the panels' margins and fonts.
+fn time_panel<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    t: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<Chart<'a, DB>, PlotError> {
+    let mut c = ChartBuilder::on(area)
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(70)
+        .build_cartesian_2d(t, y)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|x| e(&x))?;
+    Ok(c)
+}
+
+/// A whole figure with a caption (text, font size) and axis descriptions.
+fn captioned<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, plotters::coord::Shift>,
+    caption: (impl AsRef<str>, u32),
+    (x, y): (std::ops::Range<f64>, std::ops::Range<f64>),
+    (x_desc, y_desc): (&str, &str),
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<Chart<'a, DB>, PlotError> {
+    let mut c = ChartBuilder::on(area)
+        .caption(caption.0.as_ref(), ("sans-serif", caption.1))
+        .margin(16)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x, y)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style(("sans-serif", 16))
+        .draw()
+        .map_err(|x| e(&x))?;
+    Ok(c)
+}
+
 /// The legend every figure uses: white box, black border, at `pos`.
 fn legend<'a, DB, CT>(
     c: &mut ChartContext<'a, DB, CT>,
@@ -102,18 +155,7 @@ pub fn touchdown(
     if let Some(th) = threshold_n {
         fy.1 = fy.1.max(th * 1.1);
     }
-    let mut c = ChartBuilder::on(&panels[0])
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(70)
-        .build_cartesian_2d(t0..t1, fy.0..fy.1)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("force on head (N)")
-        .label_style(("sans-serif", 15))
-        .draw()
-        .map_err(|x| e(&x))?;
+    let mut c = time_panel(&panels[0], t0..t1, fy.0..fy.1, "force on head (N)", &e)?;
     // width 1: plotters joins wide polylines with miters, which spike at impulses
     c.draw_series(LineSeries::new(
         data.wrench.iter().map(|p| (p.0, p.1)),
@@ -132,18 +174,13 @@ pub fn touchdown(
 
     // compression
     let cy = range(data.arm.iter().map(|p| p.compression_m * 100.0), true);
-    let mut c = ChartBuilder::on(&panels[1])
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(70)
-        .build_cartesian_2d(t0..t1, cy.0..cy.1.max(1.0))
-        .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("arm compression (cm)")
-        .label_style(("sans-serif", 15))
-        .draw()
-        .map_err(|x| e(&x))?;
+    let mut c = time_panel(
+        &panels[1],
+        t0..t1,
+        cy.0..cy.1.max(1.0),
+        "arm compression (cm)",
+        &e,
+    )?;
     c.draw_series(LineSeries::new(
         data.arm.iter().map(|p| (p.t, p.compression_m * 100.0)),
         GREEN.stroke_width(2),
@@ -165,18 +202,13 @@ pub fn touchdown(
 
     // bus velocity
     let vy = range(data.odom.iter().map(|p| p.2 * 100.0), true);
-    let mut c = ChartBuilder::on(&panels[2])
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(70)
-        .build_cartesian_2d(t0..t1, vy.0..vy.1)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("bus vertical velocity (cm/s)")
-        .label_style(("sans-serif", 15))
-        .draw()
-        .map_err(|x| e(&x))?;
+    let mut c = time_panel(
+        &panels[2],
+        t0..t1,
+        vy.0..vy.1,
+        "bus vertical velocity (cm/s)",
+        &e,
+    )?;
     c.draw_series(LineSeries::new(
         data.odom.iter().map(|p| (p.0, p.2 * 100.0)),
         BLACK.stroke_width(2),
@@ -209,22 +241,13 @@ pub fn lab_comparison(p: &[CasePrediction], out: &Path) -> Result<(), PlotError>
         })
         .fold(0.0, f64::max);
     let hi = mm(hi) * 1.08;
-    let mut c = ChartBuilder::on(&root)
-        .caption(
-            "Lab impacts at 1 g: depth against experiment",
-            ("sans-serif", 24),
-        )
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..hi, 0.0..hi)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc("experimental depth (mm)")
-        .y_desc("model depth (mm)")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(|x| e(&x))?;
+    let mut c = captioned(
+        &root,
+        ("Lab impacts at 1 g: depth against experiment", 24),
+        (0.0..hi, 0.0..hi),
+        ("experimental depth (mm)", "model depth (mm)"),
+        &e,
+    )?;
     c.draw_series(LineSeries::new([(0.0, 0.0), (hi, hi)], BLACK.mix(0.5)))
         .map_err(|x| e(&x))?
         .label("1:1")
@@ -468,19 +491,13 @@ pub fn repose_pile(
             s.phi_deg, s.phi_sd_deg, r.setup.grains.beta, r.setup.grains.mu_s
         ),
     };
-    let mut c = ChartBuilder::on(&root)
-        .caption(caption, ("sans-serif", 22))
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..xmax, 0.0..ymax)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc("distance from the axis r (m)")
-        .y_desc("surface height h (m)")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(|x| e(&x))?;
+    let mut c = captioned(
+        &root,
+        (caption, 22),
+        (0.0..xmax, 0.0..ymax),
+        ("distance from the axis r (m)", "surface height h (m)"),
+        &e,
+    )?;
     let blue = RGBColor(31, 119, 180);
     c.draw_series(
         s.surface
@@ -563,22 +580,16 @@ pub fn repose_table(rows: &[(usize, f64, f64, f64)], out: &Path) -> Result<(), P
         .fold(f64::NEG_INFINITY, f64::max)
         .max(40.0)
         + 2.0;
-    let mut c = ChartBuilder::on(&root)
-        .caption(
-            "Angle of repose: twin against the study",
-            ("sans-serif", 24),
-        )
-        .margin(16)
-        .x_label_area_size(50)
-        .y_label_area_size(70)
-        .build_cartesian_2d(lo..hi, lo..hi)
-        .map_err(|x| e(&x))?;
-    c.configure_mesh()
-        .x_desc("study phi (deg), friction-calibration.csv")
-        .y_desc("measured phi (deg), mean +- sd over sectors")
-        .label_style(("sans-serif", 16))
-        .draw()
-        .map_err(|x| e(&x))?;
+    let mut c = captioned(
+        &root,
+        ("Angle of repose: twin against the study", 24),
+        (lo..hi, lo..hi),
+        (
+            "study phi (deg), friction-calibration.csv",
+            "measured phi (deg), mean +- sd over sectors",
+        ),
+        &e,
+    )?;
     c.draw_series(LineSeries::new([(lo, lo), (hi, hi)], BLACK.mix(0.6)))
         .map_err(|x| e(&x))?
         .label("1:1")
@@ -642,18 +653,7 @@ pub fn sweep(
                 y.1 = y.1.max(th * 1.1);
             }
         }
-        let mut c = ChartBuilder::on(&panels[k])
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(70)
-            .build_cartesian_2d(t0..t1, y.0..y.1.max(y.0 + 1e-6))
-            .map_err(|x| e(&x))?;
-        c.configure_mesh()
-            .x_desc("time (s)")
-            .y_desc(*label)
-            .label_style(("sans-serif", 15))
-            .draw()
-            .map_err(|x| e(&x))?;
+        let mut c = time_panel(&panels[k], t0..t1, y.0..y.1.max(y.0 + 1e-6), *label, &e)?;
         for (i, (name, samples)) in runs.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             c.draw_series(LineSeries::new(
