@@ -89,58 +89,19 @@ impl Shape {
     /// translated by `x`. Boxes stay axis-aligned (only their centre moves):
     /// use disks and cylinders on bodies that rotate.
     pub fn transformed(&self, q: &nalgebra::UnitQuaternion<Real>, x: Vec3) -> Shape {
-        let p = |v: Vec3| q * v + x;
-        match *self {
-            Shape::Plane { point, normal } => Shape::Plane {
-                point: p(point),
-                normal: q * normal,
-            },
-            Shape::Disk {
-                center,
-                normal,
-                radius,
-            } => Shape::Disk {
-                center: p(center),
-                normal: q * normal,
-                radius,
-            },
-            Shape::Cylinder {
-                center,
-                axis,
-                radius,
-                half_length,
-                inside,
-            } => Shape::Cylinder {
-                center: p(center),
-                axis: q * axis,
-                radius,
-                half_length,
-                inside,
-            },
-            Shape::Tube {
-                center,
-                axis,
-                radius,
-                half_length,
-            } => Shape::Tube {
-                center: p(center),
-                axis: q * axis,
-                radius,
-                half_length,
-            },
-            Shape::Box { center, half } => Shape::Box {
-                center: p(center),
-                half,
-            },
-            Shape::Sphere {
-                center,
-                radius,
-                inside,
-            } => Shape::Sphere {
-                center: p(center),
-                radius,
-                inside,
-            },
+        let mut s = *self;
+        s.set_center(q * self.center() + x);
+        s.rotate_directions(|v| q * v);
+        s
+    }
+
+    /// Turn the shape's normal or axis (planes, disks, cylinders, tubes;
+    /// spheres and axis-aligned boxes have none).
+    fn rotate_directions(&mut self, rot: impl Fn(Vec3) -> Vec3) {
+        match self {
+            Shape::Plane { normal, .. } | Shape::Disk { normal, .. } => *normal = rot(*normal),
+            Shape::Cylinder { axis, .. } | Shape::Tube { axis, .. } => *axis = rot(*axis),
+            Shape::Box { .. } | Shape::Sphere { .. } => {}
         }
     }
 
@@ -366,11 +327,7 @@ impl Wall {
         let w = self.angular_velocity;
         if w.norm_squared() > 0.0 {
             let rot = nalgebra::Rotation3::new(w * dt);
-            match &mut self.shape {
-                Shape::Plane { normal, .. } | Shape::Disk { normal, .. } => *normal = rot * *normal,
-                Shape::Cylinder { axis, .. } | Shape::Tube { axis, .. } => *axis = rot * *axis,
-                Shape::Box { .. } | Shape::Sphere { .. } => {}
-            }
+            self.shape.rotate_directions(|v| rot * v);
         }
     }
 }
