@@ -51,18 +51,10 @@ impl Cells {
     /// Calls `f` with every stored index whose cell lies within `reach` of `p`
     /// (a superset of the points within `reach`), in a fixed order.
     pub fn for_each_near(&self, p: Vec3, reach: Real, mut f: impl FnMut(usize)) {
-        let lo = [0, 1, 2].map(|k| self.coord(p[k] - reach, k));
-        let hi = [0, 1, 2].map(|k| self.coord(p[k] + reach, k));
-        for z in lo[2]..=hi[2] {
-            for y in lo[1]..=hi[1] {
-                let row = (z * self.n[1] + y) * self.n[0];
-                for x in lo[0]..=hi[0] {
-                    for &i in &self.cells[row + x] {
-                        f(i as usize);
-                    }
-                }
-            }
-        }
+        self.any_near(p, reach, |i| {
+            f(i);
+            false
+        });
     }
 
     /// True if `f` returns true for any index near `p` (stops at the first).
