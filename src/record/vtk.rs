@@ -11,22 +11,7 @@ use std::path::Path;
 pub fn write_particles(path: &Path, p: &Particles, time_s: f64) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     let n = p.len();
-    writeln!(w, "<?xml version=\"1.0\"?>")?;
-    writeln!(
-        w,
-        "<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">"
-    )?;
-    writeln!(w, "<PolyData>")?;
-    writeln!(w, "<FieldData><DataArray type=\"Float64\" Name=\"TIME\" NumberOfTuples=\"1\" format=\"ascii\">{time_s:?}</DataArray></FieldData>")?;
-    writeln!(w, "<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">")?;
-    writeln!(
-        w,
-        "<Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
-    )?;
-    for x in &p.pos {
-        writeln!(w, "{:?} {:?} {:?}", x.x, x.y, x.z)?;
-    }
-    writeln!(w, "</DataArray></Points>")?;
+    begin(&mut w, time_s, &p.pos, n, 0)?;
     writeln!(w, "<PointData Scalars=\"radius\" Vectors=\"velocity\">")?;
     writeln!(
         w,
@@ -52,23 +37,13 @@ pub fn write_particles(path: &Path, p: &Particles, time_s: f64) -> std::io::Resu
         writeln!(w, "</DataArray>")?;
     }
     writeln!(w, "</PointData>")?;
-    writeln!(
-        w,
-        "<Verts><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
+    cells(
+        &mut w,
+        "Verts",
+        (0..n).map(|i| i.to_string()),
+        (1..=n).map(|i| i.to_string()),
     )?;
-    for i in 0..n {
-        writeln!(w, "{i}")?;
-    }
-    writeln!(
-        w,
-        "</DataArray><DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
-    )?;
-    for i in 1..=n {
-        writeln!(w, "{i}")?;
-    }
-    writeln!(w, "</DataArray></Verts>")?;
-    writeln!(w, "</Piece>\n</PolyData>\n</VTKFile>")?;
-    w.flush()
+    end(w)
 }
 
 /// Write wall shapes (a rigid body's primitives) as triangles: cylinders
@@ -187,36 +162,68 @@ pub fn write_shapes(path: &Path, shapes: &[Shape], time_s: f64) -> std::io::Resu
         }
     }
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    begin(&mut w, time_s, &pts, 0, tris.len())?;
+    cells(
+        &mut w,
+        "Polys",
+        tris.iter().map(|t| format!("{} {} {}", t[0], t[1], t[2])),
+        (1..=tris.len()).map(|k| (3 * k).to_string()),
+    )?;
+    end(w)
+}
+
+type Out = std::io::BufWriter<std::fs::File>;
+
+/// The file's head: XML declaration, the time, the piece's counts, the points.
+fn begin(
+    w: &mut Out,
+    time_s: f64,
+    pts: &[Vec3],
+    verts: usize,
+    polys: usize,
+) -> std::io::Result<()> {
     writeln!(w, "<?xml version=\"1.0\"?>")?;
     writeln!(
         w,
         "<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>"
     )?;
     writeln!(w, "<FieldData><DataArray type=\"Float64\" Name=\"TIME\" NumberOfTuples=\"1\" format=\"ascii\">{time_s:?}</DataArray></FieldData>")?;
-    writeln!(w, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">", pts.len(), tris.len())?;
+    writeln!(w, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"{verts}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{polys}\">", pts.len())?;
     writeln!(
         w,
         "<Points><DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
     )?;
-    for x in &pts {
+    for x in pts {
         writeln!(w, "{:?} {:?} {:?}", x.x, x.y, x.z)?;
     }
-    writeln!(w, "</DataArray></Points>")?;
+    writeln!(w, "</DataArray></Points>")
+}
+
+/// A cell block (`Verts`, `Polys`): connectivity lines, then offsets.
+fn cells(
+    w: &mut Out,
+    tag: &str,
+    connectivity: impl Iterator<Item = String>,
+    offsets: impl Iterator<Item = String>,
+) -> std::io::Result<()> {
     writeln!(
         w,
-        "<Polys><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
+        "<{tag}><DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
     )?;
-    for t in &tris {
-        writeln!(w, "{} {} {}", t[0], t[1], t[2])?;
+    for c in connectivity {
+        writeln!(w, "{c}")?;
     }
     writeln!(
         w,
         "</DataArray><DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
     )?;
-    for k in 1..=tris.len() {
-        writeln!(w, "{}", 3 * k)?;
+    for o in offsets {
+        writeln!(w, "{o}")?;
     }
-    writeln!(w, "</DataArray></Polys>")?;
+    writeln!(w, "</DataArray></{tag}>")
+}
+
+fn end(mut w: Out) -> std::io::Result<()> {
     writeln!(w, "</Piece>\n</PolyData>\n</VTKFile>")?;
     w.flush()
 }
