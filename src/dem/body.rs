@@ -162,24 +162,29 @@ impl Assembly {
             .collect()
     }
 
+    /// A primitive as a wall at the body's pose, moving with its velocity and spin `w`.
+    fn wall(b: &RigidBody, w: Vec3, body_shape: &Shape) -> Wall {
+        let shape = body_shape.transformed(&b.q, b.x);
+        Wall {
+            velocity: b.velocity_at(shape.center()),
+            angular_velocity: w,
+            shape,
+            smooth: false,
+        }
+    }
+
     /// Walls at the body's pose, moving with its velocity and spin.
     pub fn walls(&self, b: &RigidBody) -> Vec<Wall> {
         let w = b.omega();
-        self.world_shapes(b)
-            .into_iter()
-            .map(|shape| Wall {
-                velocity: b.velocity_at(shape.center()),
-                angular_velocity: w,
-                shape,
-                smooth: false,
-            })
-            .collect()
+        self.shapes.iter().map(|s| Self::wall(b, w, s)).collect()
     }
 
-    /// Write the walls at the body's pose into the world's wall list.
+    /// Write the walls at the body's pose into the world's wall list (every
+    /// step of a driven body: no allocation).
     pub fn place(&self, b: &RigidBody, walls: &mut [Wall]) {
-        for (k, w) in self.walls(b).into_iter().enumerate() {
-            walls[self.first_wall + k] = w;
+        let w = b.omega();
+        for (k, s) in self.shapes.iter().enumerate() {
+            walls[self.first_wall + k] = Self::wall(b, w, s);
         }
     }
 
