@@ -15,6 +15,7 @@
 //! Damping is built from velocities only, never from the total force, so
 //! cohesion cannot feed it (a known NaN of other codes).
 
+use super::lanes::V;
 use crate::math::{Real, Vec3};
 
 /// How dashpot coefficients are set.
@@ -227,6 +228,20 @@ impl Prepared {
                 (s * self.sqrt_an, s * self.sqrt_at)
             }
             Damping::MassProportional { gamma_n, gamma_t } => (gamma_n * m_eff, gamma_t * m_eff),
+        }
+    }
+
+    /// [`dashpots`](Self::dashpots) for a batch of contacts.
+    #[inline(always)]
+    pub fn dashpots_lanes(&self, m_ij: V, m_eff: V) -> (V, V) {
+        match self.law.damping {
+            Damping::Restitution { .. } => {
+                let s = m_ij.sqrt();
+                (s * V::splat(self.sqrt_an), s * V::splat(self.sqrt_at))
+            }
+            Damping::MassProportional { gamma_n, gamma_t } => {
+                (V::splat(gamma_n) * m_eff, V::splat(gamma_t) * m_eff)
+            }
         }
     }
 }

@@ -1,16 +1,18 @@
 //! The soft-sphere discrete element engine and its mechanisms.
 //!
 //! Owns: grains as flat arrays ([`particles`]), the pkdgrav-family contact
-//! law composed by physical axis ([`law`]), rigid walls ([`walls`]), the
+//! law composed by physical axis ([`law`]; on batches of contacts, [`lanes`]), rigid walls ([`walls`]), the
 //! world with neighbour lists, history and the deterministic parallel step
 //! ([`world`]), and the TAGSAM constant-force arm spring ([`spring`]).
 //! Must not do I/O or import serialisation, MCAP or ROS crates
 //! (a test in `tests/architecture.rs` keeps it so).
 
 pub mod body;
+pub mod lanes;
 pub mod law;
 pub mod particles;
 pub mod spring;
+pub mod team;
 pub mod walls;
 pub mod world;
 

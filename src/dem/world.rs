@@ -15,13 +15,17 @@
 //! wall contacts). No thread ever adds into shared memory, so the results are
 //! bit-identical for any number of threads.
 
+use super::lanes::{self, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
 use super::law::{contact, ContactLaw, Geometry, History, Kinematics, Prepared};
 use super::particles::Particles;
+use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
 use rayon::prelude::*;
 
 const CHUNK: usize = 1024;
+/// wall slots per job
+const WALL_CHUNK: usize = 512;
 
 /// Settings of a world.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -114,7 +118,11 @@ struct Neighbours {
     /// 1 while the pair is in contact (its force slot is valid), else 0
     active: Vec<u8>,
     rev_start: Vec<u32>,
-    rev_k: Vec<u32>,
+    /// per grain j (CSR by rev_start): (pair slot, j-side slot) of the pairs
+    /// whose i lies in an earlier chunk
+    rev_k: Vec<[u32; 2]>,
+    /// per chunk: its first j-side slot (one more entry at the end)
+    chunk_xbase: Vec<u32>,
     /// row ranges for parallel pair work, balanced by pair count
     chunks: Vec<(usize, usize)>,
     x_ref: Vec<Vec3>,
@@ -156,6 +164,10 @@ pub struct World {
     wt_i: Vec<Vec3>,
     wt_w: Vec<Vec3>,
     wpoint: Vec<Vec3>,
+    /// per pair chunk: its pairs in contact this step, (i, pair slot, j-side slot)
+    cand: Vec<Vec<[u32; 3]>>,
+    /// the threads of the step (as many as the rayon pool the world was made in)
+    team: Team,
     pub timings: Timings,
 }
 
@@ -251,6 +263,8 @@ impl World {
             wt_i: vec![],
             wt_w: vec![],
             wpoint: vec![],
+            cand: vec![],
+            team: Team::new(rayon::current_num_threads()),
             timings: Timings::default(),
         };
         w.xr = w
@@ -325,29 +339,36 @@ impl World {
         let dt = self.dt;
         let half = 0.5 * dt;
         let p = &mut self.particles;
-        let max_d2 = p
+        let jobs: Vec<_> = p
             .pos
-            .par_chunks_mut(CHUNK)
-            .zip(p.vel.par_chunks_mut(CHUNK))
-            .zip(p.omega.par_chunks_mut(CHUNK))
-            .zip(p.force.par_chunks(CHUNK))
-            .zip(p.torque.par_chunks(CHUNK))
-            .zip(p.inv_mass.par_chunks(CHUNK))
-            .zip(p.inv_inertia.par_chunks(CHUNK))
-            .zip(self.nl.x_ref.par_chunks(CHUNK))
-            .zip(self.xr.par_chunks_mut(CHUNK))
-            .map(|((((((((x, v), w), f), t), im), ii), xref), packed)| {
-                let mut m: Real = 0.0;
-                for k in 0..x.len() {
-                    v[k] += f[k] * (half * im[k]);
-                    w[k] += t[k] * (half * ii[k]);
-                    x[k] += v[k] * dt;
-                    packed[k].x = [x[k].x, x[k].y, x[k].z];
-                    m = m.max((x[k] - xref[k]).norm_squared());
-                }
-                m
-            })
-            .reduce(|| 0.0, Real::max);
+            .chunks_mut(CHUNK)
+            .zip(p.vel.chunks_mut(CHUNK))
+            .zip(p.omega.chunks_mut(CHUNK))
+            .zip(p.force.chunks(CHUNK))
+            .zip(p.torque.chunks(CHUNK))
+            .zip(p.inv_mass.chunks(CHUNK))
+            .zip(p.inv_inertia.chunks(CHUNK))
+            .zip(self.nl.x_ref.chunks(CHUNK))
+            .zip(self.xr.chunks_mut(CHUNK))
+            .collect();
+        let max_d2 = self
+            .team
+            .map(
+                jobs,
+                |((((((((x, v), w), f), t), im), ii), xref), packed)| {
+                    let mut m: Real = 0.0;
+                    for k in 0..x.len() {
+                        v[k] += f[k] * (half * im[k]);
+                        w[k] += t[k] * (half * ii[k]);
+                        x[k] += v[k] * dt;
+                        packed[k].x = [x[k].x, x[k].y, x[k].z];
+                        m = m.max((x[k] - xref[k]).norm_squared());
+                    }
+                    m
+                },
+            )
+            .into_iter()
+            .fold(0.0, Real::max);
         let mut max_wall: Real = 0.0;
         for (k, w) in self.walls.iter_mut().enumerate() {
             if move_walls {
@@ -393,14 +414,22 @@ impl World {
                 (&mut nl.hist[..], &mut nl.active[..], &mut self.pj[..]);
             let (mut af, mut at) = (&mut self.acc_f[..], &mut self.acc_t[..]);
             let (mut done, mut rows_done) = (0usize, 0usize);
-            for &(r0, r1) in &nl.chunks {
+            for (c, &(r0, r1)) in nl.chunks.iter().enumerate() {
                 let len = nl.start[r1] as usize - done;
                 let (h, hr) = hist.split_at_mut(len);
                 let (q, qr) = act.split_at_mut(len);
-                let (x, xr) = pj.split_at_mut(len);
+                let (x, xr) = pj.split_at_mut((nl.chunk_xbase[c + 1] - nl.chunk_xbase[c]) as usize);
                 let (fa, far) = af.split_at_mut(r1 - rows_done);
                 let (ta, tar) = at.split_at_mut(r1 - rows_done);
-                jobs.push((r0, r1, h, q, x, fa, ta));
+                jobs.push(PairJob {
+                    r0,
+                    r1,
+                    hist: h,
+                    act: q,
+                    pj: x,
+                    acc_f: fa,
+                    acc_t: ta,
+                });
                 hist = hr;
                 act = qr;
                 pj = xr;
@@ -410,73 +439,18 @@ impl World {
                 rows_done = r1;
             }
         }
-        let start = &nl.start;
-        let jlist = &nl.j;
-        let xr = &self.xr;
-        let lever = law.law.lever;
-        let results: Vec<(usize, Real, u32, u32)> = jobs
-            .into_par_iter()
-            .map(|(r0, r1, hist, act, pj, acc_f, acc_t)| {
-                let base = start[r0] as usize;
-                let mut contacts = 0usize;
-                let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
-                acc_f.fill(Vec3::zeros());
-                acc_t.fill(Vec3::zeros());
-                for i in r0..r1 {
-                    let (xi, ri, mi) = (p.pos[i], p.radius[i], p.mass[i]);
-                    let (vi, wvi) = (p.vel[i], p.omega[i]);
-                    let (mut fsum, mut tsum) = (acc_f[i - r0], acc_t[i - r0]);
-                    for k in start[i] as usize..start[i + 1] as usize {
-                        let j = jlist[k] as usize;
-                        let s = k - base;
-                        let q = &xr[j];
-                        let rij = Vec3::new(xi.x - q.x[0], xi.y - q.x[1], xi.z - q.x[2]);
-                        let rj = q.r;
-                        let sum = ri + rj;
-                        let r2 = rij.norm_squared();
-                        if r2 >= sum * sum {
-                            if act[s] != 0 {
-                                // the contact opened: forget it
-                                act[s] = 0;
-                                hist[s] = History::default();
-                            }
-                            continue;
-                        }
-                        let r = r2.sqrt();
-                        let inv_r = 1.0 / r;
-                        let n = rij * inv_r;
-                        let g = Geometry::pair(lever, n, r, inv_r, ri, rj, mi, p.mass[j]);
-                        let frac = g.d / ri.min(rj);
-                        if frac > worst {
-                            worst = frac;
-                            wi = i as u32;
-                            wj = j as u32;
-                        }
-                        let kin = Kinematics {
-                            v_i: vi,
-                            v_j: p.vel[j],
-                            w_i: wvi,
-                            w_j: p.omega[j],
-                        };
-                        let c = contact(&law, &g, &kin, &mut hist[s], dt);
-                        fsum += c.f;
-                        tsum += c.t_i;
-                        if j < r1 {
-                            // j is this chunk's own: sum it here
-                            acc_f[j - r0] -= c.f;
-                            acc_t[j - r0] += c.t_j;
-                        } else {
-                            pj[s] = JSide { f: c.f, t: c.t_j };
-                        }
-                        act[s] = 1;
-                        contacts += 1;
-                    }
-                    acc_f[i - r0] = fsum;
-                    acc_t[i - r0] = tsum;
-                }
-                (contacts, worst, wi, wj)
-            })
-            .collect();
+        let ctx = PairCtx {
+            law: &law,
+            start: &nl.start,
+            jlist: &nl.j,
+            xr: &self.xr,
+            p,
+            dt,
+        };
+        let jobs: Vec<_> = jobs.into_iter().zip(self.cand.iter_mut()).collect();
+        let results = self
+            .team
+            .map(jobs, |(job, cand)| pair_chunk(&ctx, job, cand));
         let t_pairs = t0.elapsed().as_secs_f64();
         let contacts: usize = results.iter().map(|r| r.0).sum();
         let (mut worst, mut who) = (0.0, None);
@@ -488,60 +462,71 @@ impl World {
         }
         // ---- walls: every candidate slot in parallel
         let walls = &self.walls;
-        let (wworst, wslot) = nl
+        let lever = law.law.lever;
+        let jobs: Vec<_> = nl
             .slot_particle
-            .par_iter()
-            .zip(nl.slot_wall.par_iter())
-            .zip(nl.slot_hist.par_iter_mut())
-            .zip(nl.slot_active.par_iter_mut())
-            .zip(self.wf.par_iter_mut())
-            .zip(self.wt_i.par_iter_mut())
-            .zip(self.wt_w.par_iter_mut())
-            .zip(self.wpoint.par_iter_mut())
+            .chunks(WALL_CHUNK)
+            .zip(nl.slot_wall.chunks(WALL_CHUNK))
+            .zip(nl.slot_hist.chunks_mut(WALL_CHUNK))
+            .zip(nl.slot_active.chunks_mut(WALL_CHUNK))
+            .zip(self.wf.chunks_mut(WALL_CHUNK))
+            .zip(self.wt_i.chunks_mut(WALL_CHUNK))
+            .zip(self.wt_w.chunks_mut(WALL_CHUNK))
+            .zip(self.wpoint.chunks_mut(WALL_CHUNK))
             .enumerate()
-            .with_min_len(512)
-            .map(|(slot, (((((((&i, &w), h), act), f), ti), tw), pt))| {
-                let i = i as usize;
-                let wall = &walls[w as usize];
-                let ri = p.radius[i];
-                match wall.shape.hit(p.pos[i], ri, 0.0) {
-                    Some(hit) if hit.d > 0.0 => {
-                        let g = Geometry::wall(lever, hit.n, hit.d, ri, p.mass[i]);
-                        let kin = Kinematics {
-                            v_i: p.vel[i],
-                            v_j: wall.velocity_at(hit.point),
-                            w_i: p.omega[i],
-                            w_j: wall.angular_velocity,
-                        };
-                        let wl = if wall.smooth { &law_smooth } else { &law };
-                        let c = contact(wl, &g, &kin, h, dt);
-                        *f = c.f;
-                        *ti = c.t_i;
-                        *tw = c.t_j;
-                        *pt = hit.point;
-                        *act = 1;
-                        (hit.d / ri, slot)
-                    }
-                    _ => {
-                        if *act != 0 {
-                            // the contact opened: forget it
-                            *act = 0;
-                            *h = History::default();
+            .collect();
+        let (wworst, wslot) = self
+            .team
+            .map(
+                jobs,
+                |(b, (((((((sp, sw), hs), acts), fs), tis), tws), pts))| {
+                    let mut best = (0.0, usize::MAX);
+                    for k in 0..sp.len() {
+                        let slot = b * WALL_CHUNK + k;
+                        let i = sp[k] as usize;
+                        let wall = &walls[sw[k] as usize];
+                        let ri = p.radius[i];
+                        match wall.shape.hit(p.pos[i], ri, 0.0) {
+                            Some(hit) if hit.d > 0.0 => {
+                                let g = Geometry::wall(lever, hit.n, hit.d, ri, p.mass[i]);
+                                let kin = Kinematics {
+                                    v_i: p.vel[i],
+                                    v_j: wall.velocity_at(hit.point),
+                                    w_i: p.omega[i],
+                                    w_j: wall.angular_velocity,
+                                };
+                                let wl = if wall.smooth { &law_smooth } else { &law };
+                                let c = contact(wl, &g, &kin, &mut hs[k], dt);
+                                fs[k] = c.f;
+                                tis[k] = c.t_i;
+                                tws[k] = c.t_j;
+                                pts[k] = hit.point;
+                                acts[k] = 1;
+                                let frac = hit.d / ri;
+                                if frac > best.0 {
+                                    best = (frac, slot);
+                                }
+                            }
+                            _ => {
+                                if acts[k] != 0 {
+                                    // the contact opened: forget it
+                                    acts[k] = 0;
+                                    hs[k] = History::default();
+                                }
+                            }
                         }
-                        (0.0, slot)
                     }
-                }
-            })
-            .reduce(
-                || (0.0, usize::MAX),
-                |a, b| {
-                    if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
-                        b
-                    } else {
-                        a
-                    }
+                    best
                 },
-            );
+            )
+            .into_iter()
+            .fold((0.0, usize::MAX), |a, b| {
+                if b.0 > a.0 || (b.0 == a.0 && b.1 < a.1) {
+                    b
+                } else {
+                    a
+                }
+            });
         let mut worst_wall = None;
         if wworst > worst {
             worst = wworst;
@@ -574,26 +559,29 @@ impl World {
         let (rev_start, rev_k, pw_start, pw_slot) =
             (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
         let pm = &mut self.particles;
-        let bad = pm
+        let jobs: Vec<_> = pm
             .force
-            .par_chunks_mut(CHUNK)
-            .zip(pm.torque.par_chunks_mut(CHUNK))
-            .zip(pm.vel.par_chunks_mut(CHUNK))
-            .zip(pm.omega.par_chunks_mut(CHUNK))
-            .zip(pm.mass.par_chunks(CHUNK))
-            .zip(pm.inv_mass.par_chunks(CHUNK))
-            .zip(pm.inv_inertia.par_chunks(CHUNK))
+            .chunks_mut(CHUNK)
+            .zip(pm.torque.chunks_mut(CHUNK))
+            .zip(pm.vel.chunks_mut(CHUNK))
+            .zip(pm.omega.chunks_mut(CHUNK))
+            .zip(pm.mass.chunks(CHUNK))
+            .zip(pm.inv_mass.chunks(CHUNK))
+            .zip(pm.inv_inertia.chunks(CHUNK))
             .enumerate()
-            .map(|(c, ((((((fo, to), v), w), m), im), ii))| {
+            .collect();
+        let bad = self
+            .team
+            .map(jobs, |(c, ((((((fo, to), v), w), m), im), ii))| {
                 let mut bad = None;
                 for k in 0..fo.len() {
                     let i = c * CHUNK + k;
                     let mut f = g * m[k] + acc_f[i];
                     let mut t = acc_t[i];
                     for q in rev_start[i] as usize..rev_start[i + 1] as usize {
-                        let s = rev_k[q] as usize;
-                        if active[s] != 0 {
-                            let x = &pj[s];
+                        let [s, xs] = rev_k[q];
+                        if active[s as usize] != 0 {
+                            let x = &pj[xs as usize];
                             f -= x.f;
                             t += x.t;
                         }
@@ -620,14 +608,12 @@ impl World {
                 }
                 bad
             })
-            .reduce(
-                || None,
-                |a, b| match (a, b) {
-                    (Some(x), Some(y)) => Some(x.min(y)),
-                    (x, None) => x,
-                    (None, y) => y,
-                },
-            );
+            .into_iter()
+            .fold(None, |a: Option<usize>, b| match (a, b) {
+                (Some(x), Some(y)) => Some(x.min(y)),
+                (x, None) => x,
+                (None, y) => y,
+            });
         let t_all = t0.elapsed().as_secs_f64();
         self.timings.contacts_s += t_all;
         self.timings.pairs_s += t_pairs;
@@ -811,17 +797,26 @@ impl World {
         for i in 0..n {
             rev_start[i + 1] += rev_start[i];
         }
+        // the cross pairs are numbered in pair order, so each chunk's j-side
+        // slots are one contiguous block of `pj`
         let mut fill = rev_start.clone();
-        let mut rev_k = vec![0u32; rev_start[n] as usize];
-        for i in 0..n {
-            for k in start[i] as usize..start[i + 1] as usize {
-                let jj = j[k] as usize;
-                if jj as u32 >= chunk_end[i] {
-                    rev_k[fill[jj] as usize] = k as u32;
-                    fill[jj] += 1;
+        let mut rev_k = vec![[0u32; 2]; rev_start[n] as usize];
+        let mut chunk_xbase = Vec::with_capacity(chunks.len() + 1);
+        let mut x = 0u32;
+        for &(a, b) in &chunks {
+            chunk_xbase.push(x);
+            for i in a..b {
+                for k in start[i] as usize..start[i + 1] as usize {
+                    let jj = j[k] as usize;
+                    if jj as u32 >= chunk_end[i] {
+                        rev_k[fill[jj] as usize] = [k as u32, x];
+                        fill[jj] += 1;
+                        x += 1;
+                    }
                 }
             }
         }
+        chunk_xbase.push(x);
         // wall candidates
         let reach = skin;
         let mut slot_particle = vec![];
@@ -875,7 +870,6 @@ impl World {
             pw_slot[fill[i as usize] as usize] = s as u32;
             fill[i as usize] += 1;
         }
-        let npairs = j.len();
         let nslots = slot_particle.len();
         self.nl = Neighbours {
             start,
@@ -885,6 +879,7 @@ impl World {
             rev_start,
             rev_k,
             chunks,
+            chunk_xbase,
             x_ref: p.pos.clone(),
             wall_ref: self.walls.iter().map(|w| w.shape.center()).collect(),
             slot_particle,
@@ -897,14 +892,159 @@ impl World {
         // exact sizes: growing by doubling would hold twice the memory
         self.pj.clear();
         self.pj.shrink_to_fit();
-        self.pj.resize(npairs, JSide::default());
+        self.pj.resize(self.nl.rev_k.len(), JSide::default());
         self.acc_f.resize(n, Vec3::zeros());
         self.acc_t.resize(n, Vec3::zeros());
+        self.cand.resize_with(self.nl.chunks.len(), Vec::new);
         self.wf.resize(nslots, Vec3::zeros());
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
     }
+}
+
+/// What every pair chunk reads.
+struct PairCtx<'a> {
+    law: &'a Prepared,
+    start: &'a [u32],
+    jlist: &'a [u32],
+    xr: &'a [Xr],
+    p: &'a Particles,
+    dt: Real,
+}
+
+/// One chunk of rows and the slots it alone writes.
+struct PairJob<'a> {
+    r0: usize,
+    r1: usize,
+    hist: &'a mut [History],
+    act: &'a mut [u8],
+    pj: &'a mut [JSide],
+    acc_f: &'a mut [Vec3],
+    acc_t: &'a mut [Vec3],
+}
+
+/// The pair forces of one chunk: (contacts, worst overlap fraction, its i, j).
+/// With AVX2 where the CPU has it; the results are the same bits either way.
+fn pair_chunk(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usize, Real, u32, u32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above
+        return unsafe { pair_chunk_avx2(c, job, cand) };
+    }
+    pair_chunk_impl(c, job, cand)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_chunk_avx2(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usize, Real, u32, u32) {
+    pair_chunk_impl(c, job, cand)
+}
+
+/// Two passes: the distance test over every pair of the chunk (opened
+/// contacts forget their history), then the law on the contacts in batches
+/// of `LANES`, summed in pair order (the order of the scalar loop it
+/// replaced: same bits).
+#[inline(always)]
+fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usize, Real, u32, u32) {
+    let PairJob {
+        r0,
+        r1,
+        hist,
+        act,
+        pj,
+        acc_f,
+        acc_t,
+    } = job;
+    let (start, jlist, xr, p) = (c.start, c.jlist, c.xr, c.p);
+    let base = start[r0] as usize;
+    acc_f.fill(Vec3::zeros());
+    acc_t.fill(Vec3::zeros());
+    cand.clear();
+    // j-side slots: the chunk's cross pairs, numbered in pair order
+    let mut xs = 0u32;
+    for i in r0..r1 {
+        let qi = xr[i];
+        for k in start[i] as usize..start[i + 1] as usize {
+            let j = jlist[k] as usize;
+            let q = &xr[j];
+            let (dx, dy, dz) = (qi.x[0] - q.x[0], qi.x[1] - q.x[1], qi.x[2] - q.x[2]);
+            let sum = qi.r + q.r;
+            let cross = j >= r1;
+            if dx * dx + dy * dy + dz * dz < sum * sum {
+                cand.push([i as u32, k as u32, xs]);
+            } else if act[k - base] != 0 {
+                // the contact opened: forget it
+                act[k - base] = 0;
+                hist[k - base] = History::default();
+            }
+            xs += cross as u32;
+        }
+    }
+    let lever = c.law.law.lever;
+    let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
+    for b in cand.chunks(LANES) {
+        let n = b.len();
+        let (mut rij, mut r2) = (V3::zeros(), V::splat(0.0));
+        let (mut ri, mut rj, mut mi, mut mj) =
+            (V::splat(0.0), V::splat(0.0), V::splat(0.0), V::splat(0.0));
+        let mut kin = KinematicsX {
+            v_i: V3::zeros(),
+            v_j: V3::zeros(),
+            w_i: V3::zeros(),
+            w_j: V3::zeros(),
+        };
+        let mut hx = HistoryX {
+            slide: V3::zeros(),
+            roll: V3::zeros(),
+            twist: V::splat(0.0),
+        };
+        for l in 0..LANES {
+            // a short last batch repeats its first contact in the spare lanes
+            let [i, k, _] = b[if l < n { l } else { 0 }];
+            let (i, k) = (i as usize, k as usize);
+            let j = jlist[k] as usize;
+            let (qi, qj) = (&xr[i], &xr[j]);
+            let x = Vec3::new(qi.x[0] - qj.x[0], qi.x[1] - qj.x[1], qi.x[2] - qj.x[2]);
+            rij.set(l, x);
+            r2.0[l] = x.x * x.x + x.y * x.y + x.z * x.z;
+            ri.0[l] = qi.r;
+            rj.0[l] = qj.r;
+            mi.0[l] = p.mass[i];
+            mj.0[l] = p.mass[j];
+            kin.v_i.set(l, p.vel[i]);
+            kin.v_j.set(l, p.vel[j]);
+            kin.w_i.set(l, p.omega[i]);
+            kin.w_j.set(l, p.omega[j]);
+            hx.set(l, &hist[k - base]);
+        }
+        let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
+        let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
+        let frac = g.d / ri.min(rj);
+        for (l, &[i, k, x]) in b.iter().enumerate() {
+            let (i, k) = (i as usize, k as usize);
+            let j = jlist[k] as usize;
+            let s = k - base;
+            if frac.0[l] > worst {
+                worst = frac.0[l];
+                wi = i as u32;
+                wj = j as u32;
+            }
+            hist[s] = hx.get(l);
+            act[s] = 1;
+            let (f, t_i, t_j) = (out.f.get(l), out.t_i.get(l), out.t_j.get(l));
+            acc_f[i - r0] += f;
+            acc_t[i - r0] += t_i;
+            if j < r1 {
+                // j is this chunk's own: sum it here
+                acc_f[j - r0] -= f;
+                acc_t[j - r0] += t_j;
+            } else {
+                pj[x as usize] = JSide { f, t: t_j };
+            }
+        }
+    }
+    (cand.len(), worst, wi, wj)
 }
 
 /// Interleave the low 21 bits of x, y, z.
