@@ -157,9 +157,7 @@ pub struct World {
     xr: Vec<Xr>,
     /// per pair slot: the force on i and the torque on j (read by j's gather)
     pj: Vec<JSide>,
-    /// per particle: the sum over its own row (force, torque on i)
-    acc_f: Vec<Vec3>,
-    acc_t: Vec<Vec3>,
+    /// per wall slot: force and torque on the grain, torque on the wall, contact point
     wf: Vec<Vec3>,
     wt_i: Vec<Vec3>,
     wt_w: Vec<Vec3>,
@@ -257,8 +255,6 @@ impl World {
             nl: Neighbours::default(),
             xr: vec![],
             pj: vec![],
-            acc_f: vec![],
-            acc_t: vec![],
             wf: vec![],
             wt_i: vec![],
             wt_w: vec![],
@@ -405,14 +401,16 @@ impl World {
         let dt = self.dt;
         let law = self.law;
         let law_smooth = self.law_smooth;
-        let p = &self.particles;
         let nl = &mut self.nl;
+        let pm = &mut self.particles;
         // ---- pairs, in balanced row chunks, each writing only its own slots
+        // (the sums over a chunk's own rows go straight into their force and
+        // torque; the gather completes them)
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
             let (mut hist, mut act, mut pj) =
                 (&mut nl.hist[..], &mut nl.active[..], &mut self.pj[..]);
-            let (mut af, mut at) = (&mut self.acc_f[..], &mut self.acc_t[..]);
+            let (mut af, mut at) = (&mut pm.force[..], &mut pm.torque[..]);
             let (mut done, mut rows_done) = (0usize, 0usize);
             for (c, &(r0, r1)) in nl.chunks.iter().enumerate() {
                 let len = nl.start[r1] as usize - done;
@@ -427,8 +425,8 @@ impl World {
                     hist: h,
                     act: q,
                     pj: x,
-                    acc_f: fa,
-                    acc_t: ta,
+                    force: fa,
+                    torque: ta,
                 });
                 hist = hr;
                 act = qr;
@@ -444,7 +442,9 @@ impl World {
             start: &nl.start,
             jlist: &nl.j,
             xr: &self.xr,
-            p,
+            vel: &pm.vel,
+            omega: &pm.omega,
+            mass: &pm.mass,
             dt,
         };
         let jobs: Vec<_> = jobs.into_iter().zip(self.cand.iter_mut()).collect();
@@ -461,6 +461,7 @@ impl World {
             }
         }
         // ---- walls: every candidate slot in parallel
+        let p = &self.particles;
         let walls = &self.walls;
         let lever = law.law.lever;
         let jobs: Vec<_> = nl
@@ -552,8 +553,7 @@ impl World {
         // ---- gather into particles (+ second half kick)
         let g = self.params.gravity;
         let half = 0.5 * dt;
-        let (pj, acc_f, acc_t, wf, wti) =
-            (&self.pj, &self.acc_f, &self.acc_t, &self.wf, &self.wt_i);
+        let (pj, wf, wti) = (&self.pj, &self.wf, &self.wt_i);
         let active = &nl.active;
         let slot_active = &nl.slot_active;
         let (rev_start, rev_k, pw_start, pw_slot) =
@@ -576,8 +576,8 @@ impl World {
                 let mut bad = None;
                 for k in 0..fo.len() {
                     let i = c * CHUNK + k;
-                    let mut f = g * m[k] + acc_f[i];
-                    let mut t = acc_t[i];
+                    let mut f = g * m[k] + fo[k];
+                    let mut t = to[k];
                     for q in rev_start[i] as usize..rev_start[i + 1] as usize {
                         let [s, xs] = rev_k[q];
                         if active[s as usize] != 0 {
@@ -893,13 +893,25 @@ impl World {
         self.pj.clear();
         self.pj.shrink_to_fit();
         self.pj.resize(self.nl.rev_k.len(), JSide::default());
-        self.acc_f.resize(n, Vec3::zeros());
-        self.acc_t.resize(n, Vec3::zeros());
         self.cand.resize_with(self.nl.chunks.len(), Vec::new);
         self.wf.resize(nslots, Vec3::zeros());
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
+    }
+}
+
+#[inline(always)]
+fn gather1(a: &[Real], idx: &[usize; LANES]) -> V {
+    V(std::array::from_fn(|l| a[idx[l]]))
+}
+
+#[inline(always)]
+fn gather3(a: &[Vec3], idx: &[usize; LANES]) -> V3 {
+    V3 {
+        x: V(std::array::from_fn(|l| a[idx[l]].x)),
+        y: V(std::array::from_fn(|l| a[idx[l]].y)),
+        z: V(std::array::from_fn(|l| a[idx[l]].z)),
     }
 }
 
@@ -909,7 +921,9 @@ struct PairCtx<'a> {
     start: &'a [u32],
     jlist: &'a [u32],
     xr: &'a [Xr],
-    p: &'a Particles,
+    vel: &'a [Vec3],
+    omega: &'a [Vec3],
+    mass: &'a [Real],
     dt: Real,
 }
 
@@ -920,8 +934,9 @@ struct PairJob<'a> {
     hist: &'a mut [History],
     act: &'a mut [u8],
     pj: &'a mut [JSide],
-    acc_f: &'a mut [Vec3],
-    acc_t: &'a mut [Vec3],
+    /// the chunk's rows of the particle force and torque (partial sums until the gather)
+    force: &'a mut [Vec3],
+    torque: &'a mut [Vec3],
 }
 
 /// The pair forces of one chunk: (contacts, worst overlap fraction, its i, j).
@@ -953,10 +968,10 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usiz
         hist,
         act,
         pj,
-        acc_f,
-        acc_t,
+        force: acc_f,
+        torque: acc_t,
     } = job;
-    let (start, jlist, xr, p) = (c.start, c.jlist, c.xr, c.p);
+    let (start, jlist, xr) = (c.start, c.jlist, c.xr);
     let base = start[r0] as usize;
     acc_f.fill(Vec3::zeros());
     acc_t.fill(Vec3::zeros());
@@ -985,39 +1000,43 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usiz
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
     for b in cand.chunks(LANES) {
         let n = b.len();
-        let (mut rij, mut r2) = (V3::zeros(), V::splat(0.0));
-        let (mut ri, mut rj, mut mi, mut mj) =
-            (V::splat(0.0), V::splat(0.0), V::splat(0.0), V::splat(0.0));
-        let mut kin = KinematicsX {
-            v_i: V3::zeros(),
-            v_j: V3::zeros(),
-            w_i: V3::zeros(),
-            w_j: V3::zeros(),
+        // a short last batch repeats its first contact in the spare lanes;
+        // each lane vector is built from its four loads (no store and
+        // reload through memory)
+        let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
+        let ii: [usize; LANES] = std::array::from_fn(|l| b[at[l]][0] as usize);
+        let ss: [usize; LANES] = std::array::from_fn(|l| b[at[l]][1] as usize - base);
+        let jj: [usize; LANES] = std::array::from_fn(|l| jlist[ss[l] + base] as usize);
+        let pos = |idx: &[usize; LANES]| V3 {
+            x: V(std::array::from_fn(|l| xr[idx[l]].x[0])),
+            y: V(std::array::from_fn(|l| xr[idx[l]].x[1])),
+            z: V(std::array::from_fn(|l| xr[idx[l]].x[2])),
+        };
+        let rij = pos(&ii) - pos(&jj);
+        let r2 = rij.norm_squared();
+        let ri = V(std::array::from_fn(|l| xr[ii[l]].r));
+        let rj = V(std::array::from_fn(|l| xr[jj[l]].r));
+        let mi = gather1(c.mass, &ii);
+        let mj = gather1(c.mass, &jj);
+        let kin = KinematicsX {
+            v_i: gather3(c.vel, &ii),
+            v_j: gather3(c.vel, &jj),
+            w_i: gather3(c.omega, &ii),
+            w_j: gather3(c.omega, &jj),
         };
         let mut hx = HistoryX {
-            slide: V3::zeros(),
-            roll: V3::zeros(),
-            twist: V::splat(0.0),
+            slide: V3 {
+                x: V(std::array::from_fn(|l| hist[ss[l]].slide.x)),
+                y: V(std::array::from_fn(|l| hist[ss[l]].slide.y)),
+                z: V(std::array::from_fn(|l| hist[ss[l]].slide.z)),
+            },
+            roll: V3 {
+                x: V(std::array::from_fn(|l| hist[ss[l]].roll.x)),
+                y: V(std::array::from_fn(|l| hist[ss[l]].roll.y)),
+                z: V(std::array::from_fn(|l| hist[ss[l]].roll.z)),
+            },
+            twist: V(std::array::from_fn(|l| hist[ss[l]].twist)),
         };
-        for l in 0..LANES {
-            // a short last batch repeats its first contact in the spare lanes
-            let [i, k, _] = b[if l < n { l } else { 0 }];
-            let (i, k) = (i as usize, k as usize);
-            let j = jlist[k] as usize;
-            let (qi, qj) = (&xr[i], &xr[j]);
-            let x = Vec3::new(qi.x[0] - qj.x[0], qi.x[1] - qj.x[1], qi.x[2] - qj.x[2]);
-            rij.set(l, x);
-            r2.0[l] = x.x * x.x + x.y * x.y + x.z * x.z;
-            ri.0[l] = qi.r;
-            rj.0[l] = qj.r;
-            mi.0[l] = p.mass[i];
-            mj.0[l] = p.mass[j];
-            kin.v_i.set(l, p.vel[i]);
-            kin.v_j.set(l, p.vel[j]);
-            kin.w_i.set(l, p.omega[i]);
-            kin.w_j.set(l, p.omega[j]);
-            hx.set(l, &hist[k - base]);
-        }
         let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
         let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
         let frac = g.d / ri.min(rj);
