@@ -377,18 +377,21 @@ fn run_pile(threads: usize) -> Vec<Vec3> {
     })
 }
 
-/// The same input gives bit-identical trajectories with 1 and 2 threads.
+/// The same input gives bit-identical trajectories with 1, 2 and 3 threads
+/// (3: more threads than this machine kind has cores).
 #[test]
 fn one_and_two_threads_are_bit_identical() {
     let a = run_pile(1);
-    let b = run_pile(2);
-    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
-        assert!(
-            x.iter()
-                .zip(y.iter())
-                .all(|(u, v)| u.to_bits() == v.to_bits()),
-            "particle {i}: {x:?} vs {y:?}"
-        );
+    for threads in [2, 3] {
+        let b = run_pile(threads);
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert!(
+                x.iter()
+                    .zip(y.iter())
+                    .all(|(u, v)| u.to_bits() == v.to_bits()),
+                "{threads} threads, particle {i}: {x:?} vs {y:?}"
+            );
+        }
     }
 }
 

@@ -10,10 +10,17 @@
 //! history is carried across rebuilds by a merge and dropped when a contact
 //! opens. Grains are sorted by cell once at construction for locality.
 //!
+//! Pairs are tested a chunk of rows at a time; the contacts found go through
+//! the law in SIMD batches of four ([`lanes`], bit for bit the scalar law).
+//! The four phases of a step (kick and drift, pairs, walls, gather) run on
+//! the world's [`Team`], whose threads stay awake between phases.
+//!
 //! Determinism: every pair writes its force into its own slot; every grain
 //! then gathers its slots in a fixed order (its row, the transposed list, its
 //! wall contacts). No thread ever adds into shared memory, so the results are
-//! bit-identical for any number of threads.
+//! bit-identical for any number of threads. The threads are as many as the
+//! rayon pool the world is made in has (`ThreadPool::install`, or
+//! `RAYON_NUM_THREADS`).
 
 use super::lanes::{self, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
 use super::law::{contact, ContactLaw, Geometry, History, Kinematics, Prepared};
@@ -23,7 +30,7 @@ use super::walls::Wall;
 use crate::math::{Real, Vec3};
 use rayon::prelude::*;
 
-const CHUNK: usize = 1024;
+const CHUNK: usize = 512;
 /// wall slots per job
 const WALL_CHUNK: usize = 512;
 
