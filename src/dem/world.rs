@@ -30,7 +30,7 @@ use super::walls::Wall;
 use crate::math::{Real, Vec3};
 use rayon::prelude::*;
 
-const CHUNK: usize = 512;
+const CHUNK: usize = 1024;
 /// wall slots per job
 const WALL_CHUNK: usize = 512;
 
@@ -813,11 +813,11 @@ impl World {
         for &(a, b) in &chunks {
             chunk_xbase.push(x);
             for i in a..b {
-                for k in start[i] as usize..start[i + 1] as usize {
-                    let jj = j[k] as usize;
-                    if jj as u32 >= chunk_end[i] {
-                        rev_k[fill[jj] as usize] = [k as u32, x];
-                        fill[jj] += 1;
+                let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
+                for (k, &jj) in (k0..k1).zip(&j[k0..k1]) {
+                    if jj >= chunk_end[i] {
+                        rev_k[fill[jj as usize] as usize] = [k as u32, x];
+                        fill[jj as usize] += 1;
                         x += 1;
                     }
                 }
