@@ -489,3 +489,24 @@ fn dem_touchdown_builds_its_bed_once_and_records_a_bag() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("tiny.bed"), "{}", stderr(&o));
 }
+
+/// `twin bench impact --peers` checks the peers' inputs before the twin's run
+/// and names the missing file.
+#[test]
+fn bench_peers_folder_without_inputs_is_an_input_error() {
+    let dir = std::env::temp_dir().join(format!("twin-peers-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("liggghts")).unwrap();
+    std::fs::write(dir.join("liggghts/in.impact"), "# only one peer\n").unwrap();
+    let o = twin(&[
+        "bench",
+        "impact",
+        "--bed",
+        "/no/such/bed.data",
+        "--peers",
+        dir.to_str().unwrap(),
+    ]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("lammps/in.impact"), "names the missing input: {e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

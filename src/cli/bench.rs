@@ -23,6 +23,9 @@ pub fn peak_rss_mb() -> f64 {
 }
 
 pub fn impact(a: BenchImpactArgs) -> Outcome {
+    if let Some(dir) = &a.peers {
+        check_peers(dir)?; // before the twin's run, not after it
+    }
     let bed = read_data(&a.bed).map_err(Failure::input)?;
     let vars_path = a.vars.clone().unwrap_or_else(|| {
         let mut s = a.bed.as_os_str().to_owned();
@@ -123,6 +126,19 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
     }
     let mut r = r;
     r.peak_rss_mb = peak_rss_mb();
+    let peers = match &a.peers {
+        Some(dir) => Some(run_peers(
+            dir,
+            &a.bed,
+            &[("L", l), ("xc", c.x), ("yc", c.y), ("zc", c.z)],
+            steps,
+            threads,
+            n,
+            r.particle_steps_per_s,
+            quiet,
+        )?),
+        None => None,
+    };
     let acc = accept_ranges(n);
     let inside = |v: f64, k: usize| acc.map(|a| v >= a[k].0 && v <= a[k].1);
     if a.json {
@@ -138,6 +154,9 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         if let Some((lmp, lig)) = peer_speeds(n) {
             v["ratio_to_lammps_2ranks"] = serde_json::json!(r.particle_steps_per_s / lmp);
             v["ratio_to_liggghts_2ranks"] = serde_json::json!(r.particle_steps_per_s / lig);
+        }
+        if let Some(p) = &peers {
+            v["peers"] = serde_json::to_value(p).map_err(Failure::runtime)?;
         }
         println!("{v}");
     } else {
@@ -187,8 +206,158 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
                 r.particle_steps_per_s / lig
             );
         }
+        for p in peers.iter().flatten() {
+            println!(
+                "{:<24}{:.2} s with {} rank(s) ({:.2e} particle-steps/s): twin {:.2}x",
+                format!("{} (run now)", p.code),
+                p.loop_s,
+                p.ranks,
+                p.particle_steps_per_s,
+                p.twin_ratio
+            );
+        }
     }
     Ok(0)
+}
+
+/// One peer's run of the bench.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PeerRun {
+    pub code: &'static str,
+    pub ranks: usize,
+    /// the "Loop time" of its log, s
+    pub loop_s: f64,
+    pub particle_steps_per_s: f64,
+    /// the twin's particle-steps/s over the peer's
+    pub twin_ratio: f64,
+}
+
+/// The peers of `shared/bench/`: name, binary, input folder under the peers' folder.
+const PEERS: [(&str, &str, &str); 2] = [
+    ("LIGGGHTS", "liggghts", "liggghts"),
+    ("LAMMPS", "lmp", "lammps"),
+];
+
+/// Seconds of the `Loop time of T on N procs for S steps` line of a LAMMPS or LIGGGHTS log.
+pub fn loop_time(log: &str) -> Option<f64> {
+    log.lines()
+        .find_map(|l| l.strip_prefix("Loop time of "))
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+}
+
+/// The peers' folder holds both inputs.
+fn check_peers(dir: &std::path::Path) -> Result<(), Failure> {
+    for (_, _, sub) in PEERS {
+        let input = dir.join(sub).join("in.impact");
+        if !input.is_file() {
+            return Err(Failure::input(anyhow::anyhow!(
+                "--peers: no peer input {} (the folder should hold liggghts/in.impact and lammps/in.impact, as shared/bench/peers does)",
+                input.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn on_path(bin: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(bin).is_file()))
+}
+
+/// Run every peer found in `dir` on the bed; a code not on PATH is skipped with a note.
+#[allow(clippy::too_many_arguments)]
+fn run_peers(
+    dir: &std::path::Path,
+    bed: &std::path::Path,
+    vars: &[(&str, f64)],
+    steps: u64,
+    ranks: usize,
+    particles: usize,
+    twin_rate: f64,
+    quiet: bool,
+) -> Result<Vec<PeerRun>, Failure> {
+    let bed = std::fs::canonicalize(bed)
+        .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", bed.display())))?;
+    check_peers(dir)?;
+    let mut out = vec![];
+    for (code, bin, sub) in PEERS {
+        let input = dir.join(sub).join("in.impact");
+        if !on_path(bin) || (ranks > 1 && !on_path("mpirun")) {
+            eprintln!(
+                "note: {code} skipped: `{bin}`{} not found on PATH",
+                if ranks > 1 { " or `mpirun`" } else { "" }
+            );
+            continue;
+        }
+        let log = std::env::temp_dir().join(format!("twin-bench-{}-{sub}.log", std::process::id()));
+        let mut cmd = if ranks > 1 {
+            let mut c = std::process::Command::new("mpirun");
+            c.args([
+                "--allow-run-as-root",
+                "--bind-to",
+                "core",
+                "-x",
+                "OMP_NUM_THREADS=1",
+                "-np",
+            ])
+            .arg(ranks.to_string())
+            .arg(bin);
+            c
+        } else {
+            std::process::Command::new(bin)
+        };
+        cmd.current_dir(dir.join(sub))
+            .arg("-in")
+            .arg("in.impact")
+            .arg("-var")
+            .arg("datafile")
+            .arg(&bed)
+            .args(
+                vars.iter()
+                    .flat_map(|(k, v)| ["-var".to_string(), k.to_string(), v.to_string()]),
+            )
+            .args(["-var", "nsteps"])
+            .arg(steps.to_string())
+            .arg("-log")
+            .arg(&log)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+        if !quiet {
+            eprintln!("running {code} with {ranks} rank(s) ...");
+        }
+        let status = cmd.status().map_err(|e| {
+            Failure::runtime(anyhow::anyhow!("{code}: could not start `{bin}`: {e}"))
+        })?;
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let _ = std::fs::remove_file(&log);
+        let t = match (status.success(), loop_time(&text)) {
+            (true, Some(t)) => t,
+            _ => {
+                return Err(Failure::runtime(anyhow::anyhow!(
+                    "{code} ({}) failed ({status}); last lines of its log:\n{}",
+                    input.display(),
+                    text.lines()
+                        .rev()
+                        .take(5)
+                        .collect::<Vec<_>>()
+                        .into_iter()
+                        .rev()
+                        .collect::<Vec<_>>()
+                        .join("\n")
+                )))
+            }
+        };
+        let rate = particles as f64 * steps as f64 / t;
+        out.push(PeerRun {
+            code,
+            ranks,
+            loop_s: t,
+            particle_steps_per_s: rate,
+            twin_ratio: twin_rate / rate,
+        });
+    }
+    Ok(out)
 }
 
 fn gcd(a: u64, b: u64) -> u64 {
@@ -196,5 +365,20 @@ fn gcd(a: u64, b: u64) -> u64 {
         a
     } else {
         gcd(b, a % b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::loop_time;
+
+    #[test]
+    fn reads_the_loop_time_of_both_peers_logs() {
+        let lig = "Step Atoms KinEng\n 10000 20000 0.04\nLoop time of 11.8133 on 2 procs for 10000 steps with 20000 atoms, finish time Sat Dec 12 11:23:53 2026\n";
+        let lmp =
+            "Loop time of 15.9083 on 2 procs for 10000 steps with 20000 atoms\n\n99.6% CPU use";
+        assert_eq!(loop_time(lig), Some(11.8133));
+        assert_eq!(loop_time(lmp), Some(15.9083));
+        assert_eq!(loop_time("ERROR: Cannot open file"), None);
     }
 }

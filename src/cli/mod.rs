@@ -333,7 +333,8 @@ pub enum BenchCommand {
     #[command(after_help = "Examples:\n  \
 twin bench impact --bed ../shared/bench/bed_20k.data                 # 10 000 steps, all cores\n  \
 twin bench impact --bed ../shared/bench/bed_100k.data --threads 2 --json\n  \
-twin bench impact --bed ../shared/bench/bed_20k.data --steps 1000 --threads 1 --vtk out/vtk")]
+twin bench impact --bed ../shared/bench/bed_20k.data --steps 1000 --threads 1 --vtk out/vtk\n  \
+twin bench impact --bed ../shared/bench/bed_20k.data --threads 2 --peers ../shared/bench/peers   # + LIGGGHTS, LAMMPS now")]
     Impact(BenchImpactArgs),
 }
 
@@ -368,6 +369,12 @@ pub struct BenchImpactArgs {
     /// Snapshot interval in steps (with --vtk)
     #[arg(long, value_name = "N", requires = "vtk")]
     pub vtk_every: Option<u64>,
+    /// After the twin, run the peers' inputs in DIR (DIR/liggghts/in.impact,
+    /// DIR/lammps/in.impact, as in shared/bench/) on the same bed and steps with as
+    /// many MPI ranks as threads, back to back, and print the ratios (needs mpirun and
+    /// `liggghts` / `lmp` on PATH; a code not found is skipped with a note)
+    #[arg(long, value_name = "DIR")]
+    pub peers: Option<PathBuf>,
 }
 
 #[derive(Subcommand, Debug)]
