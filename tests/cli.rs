@@ -507,6 +507,9 @@ fn bench_peers_folder_without_inputs_is_an_input_error() {
     ]);
     let e = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{e}");
-    assert!(e.contains("lammps/in.impact"), "names the missing input: {e}");
+    assert!(
+        e.contains("lammps/in.impact"),
+        "names the missing input: {e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
