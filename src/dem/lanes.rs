@@ -127,11 +127,15 @@ impl V3 {
     pub fn get(&self, l: usize) -> Vec3 {
         Vec3::new(self.x.0[l], self.y.0[l], self.z.0[l])
     }
+    /// Lane `l` is `f(l)`. Each component vector is built from its own
+    /// loads (no scalar stores reloaded as a vector: a store-forwarding stall).
     #[inline(always)]
-    pub fn set(&mut self, l: usize, v: Vec3) {
-        self.x.0[l] = v.x;
-        self.y.0[l] = v.y;
-        self.z.0[l] = v.z;
+    pub fn from_fn(f: impl Fn(usize) -> Vec3) -> V3 {
+        V3 {
+            x: V(std::array::from_fn(|l| f(l).x)),
+            y: V(std::array::from_fn(|l| f(l).y)),
+            z: V(std::array::from_fn(|l| f(l).z)),
+        }
     }
     /// as nalgebra: a.x b.x + a.y b.y + a.z b.z
     #[inline(always)]
@@ -302,19 +306,12 @@ pub struct KinematicsX {
 impl KinematicsX {
     #[inline(always)]
     pub fn from_each(k: &[Kinematics; LANES]) -> KinematicsX {
-        let mut o = KinematicsX {
-            v_i: V3::zeros(),
-            v_j: V3::zeros(),
-            w_i: V3::zeros(),
-            w_j: V3::zeros(),
-        };
-        for (l, k) in k.iter().enumerate() {
-            o.v_i.set(l, k.v_i);
-            o.v_j.set(l, k.v_j);
-            o.w_i.set(l, k.w_i);
-            o.w_j.set(l, k.w_j);
+        KinematicsX {
+            v_i: V3::from_fn(|l| k[l].v_i),
+            v_j: V3::from_fn(|l| k[l].v_j),
+            w_i: V3::from_fn(|l| k[l].w_i),
+            w_j: V3::from_fn(|l| k[l].w_j),
         }
-        o
     }
 }
 
@@ -329,21 +326,16 @@ pub struct HistoryX {
 impl HistoryX {
     #[inline(always)]
     pub fn from_each(h: &[History; LANES]) -> HistoryX {
-        let mut o = HistoryX {
-            slide: V3::zeros(),
-            roll: V3::zeros(),
-            twist: V::splat(0.0),
-        };
-        for (l, h) in h.iter().enumerate() {
-            o.set(l, h);
-        }
-        o
+        HistoryX::from_fn(|l| &h[l])
     }
+    /// Lane `l` is `*f(l)`.
     #[inline(always)]
-    pub fn set(&mut self, l: usize, h: &History) {
-        self.slide.set(l, h.slide);
-        self.roll.set(l, h.roll);
-        self.twist.0[l] = h.twist;
+    pub fn from_fn<'a>(f: impl Fn(usize) -> &'a History) -> HistoryX {
+        HistoryX {
+            slide: V3::from_fn(|l| f(l).slide),
+            roll: V3::from_fn(|l| f(l).roll),
+            twist: V(std::array::from_fn(|l| f(l).twist)),
+        }
     }
     #[inline(always)]
     pub fn get(&self, l: usize) -> History {
@@ -554,8 +546,8 @@ mod tests {
                     w_j: Vec3::zeros(),
                 }; LANES];
                 let mut hs = [History::default(); LANES];
-                let (mut rij, mut r2, mut ri, mut rj, mut mi, mut mj) = (
-                    V3::zeros(),
+                let mut xs = [Vec3::zeros(); LANES];
+                let (mut r2, mut ri, mut rj, mut mi, mut mj) = (
                     V::splat(0.0),
                     V::splat(0.0),
                     V::splat(0.0),
@@ -568,7 +560,7 @@ mod tests {
                     let sep = (a + b) * (1.0 - 0.05 * (rng.next() + 1.0));
                     let x = dir * sep;
                     let (ma, mb) = (2800.0 * 4.19 * a * a * a, 2800.0 * 4.19 * b * b * b);
-                    rij.set(l, x);
+                    xs[l] = x;
                     r2.0[l] = x.norm_squared();
                     ri.0[l] = a;
                     rj.0[l] = b;
@@ -597,6 +589,7 @@ mod tests {
                 let gx = if round % 3 == 2 {
                     GeometryX::from_each(&gs)
                 } else {
+                    let rij = V3::from_fn(|l| xs[l]);
                     GeometryX::pair(law.lever, rij, r2, ri, rj, mi, mj)
                 };
                 let kx = KinematicsX::from_each(&ks);

@@ -908,20 +908,6 @@ impl World {
     }
 }
 
-#[inline(always)]
-fn gather1(a: &[Real], idx: &[usize; LANES]) -> V {
-    V(std::array::from_fn(|l| a[idx[l]]))
-}
-
-#[inline(always)]
-fn gather3(a: &[Vec3], idx: &[usize; LANES]) -> V3 {
-    V3 {
-        x: V(std::array::from_fn(|l| a[idx[l]].x)),
-        y: V(std::array::from_fn(|l| a[idx[l]].y)),
-        z: V(std::array::from_fn(|l| a[idx[l]].z)),
-    }
-}
-
 /// What every pair chunk reads.
 struct PairCtx<'a> {
     law: &'a Prepared,
@@ -1007,50 +993,30 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usiz
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
     for b in cand.chunks(LANES) {
         let n = b.len();
-        // a short last batch repeats its first contact in the spare lanes;
-        // each lane vector is built from its four loads (no store and
-        // reload through memory)
+        // a short last batch repeats its first contact in the spare lanes
         let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
         let ii: [usize; LANES] = std::array::from_fn(|l| b[at[l]][0] as usize);
         let ss: [usize; LANES] = std::array::from_fn(|l| b[at[l]][1] as usize - base);
         let jj: [usize; LANES] = std::array::from_fn(|l| jlist[ss[l] + base] as usize);
-        let pos = |idx: &[usize; LANES]| V3 {
-            x: V(std::array::from_fn(|l| xr[idx[l]].x[0])),
-            y: V(std::array::from_fn(|l| xr[idx[l]].x[1])),
-            z: V(std::array::from_fn(|l| xr[idx[l]].x[2])),
-        };
-        let rij = pos(&ii) - pos(&jj);
+        let rij =
+            V3::from_fn(|l| Vec3::from(xr[ii[l]].x)) - V3::from_fn(|l| Vec3::from(xr[jj[l]].x));
         let r2 = rij.norm_squared();
         let ri = V(std::array::from_fn(|l| xr[ii[l]].r));
         let rj = V(std::array::from_fn(|l| xr[jj[l]].r));
-        let mi = gather1(c.mass, &ii);
-        let mj = gather1(c.mass, &jj);
+        let mi = V(std::array::from_fn(|l| c.mass[ii[l]]));
+        let mj = V(std::array::from_fn(|l| c.mass[jj[l]]));
         let kin = KinematicsX {
-            v_i: gather3(c.vel, &ii),
-            v_j: gather3(c.vel, &jj),
-            w_i: gather3(c.omega, &ii),
-            w_j: gather3(c.omega, &jj),
+            v_i: V3::from_fn(|l| c.vel[ii[l]]),
+            v_j: V3::from_fn(|l| c.vel[jj[l]]),
+            w_i: V3::from_fn(|l| c.omega[ii[l]]),
+            w_j: V3::from_fn(|l| c.omega[jj[l]]),
         };
-        let mut hx = HistoryX {
-            slide: V3 {
-                x: V(std::array::from_fn(|l| hist[ss[l]].slide.x)),
-                y: V(std::array::from_fn(|l| hist[ss[l]].slide.y)),
-                z: V(std::array::from_fn(|l| hist[ss[l]].slide.z)),
-            },
-            roll: V3 {
-                x: V(std::array::from_fn(|l| hist[ss[l]].roll.x)),
-                y: V(std::array::from_fn(|l| hist[ss[l]].roll.y)),
-                z: V(std::array::from_fn(|l| hist[ss[l]].roll.z)),
-            },
-            twist: V(std::array::from_fn(|l| hist[ss[l]].twist)),
-        };
+        let mut hx = HistoryX::from_fn(|l| &hist[ss[l]]);
         let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
         let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
         let frac = g.d / ri.min(rj);
-        for (l, &[i, k, x]) in b.iter().enumerate() {
-            let (i, k) = (i as usize, k as usize);
-            let j = jlist[k] as usize;
-            let s = k - base;
+        for (l, &[_, _, x]) in b.iter().enumerate() {
+            let (i, j, s) = (ii[l], jj[l], ss[l]);
             if frac.0[l] > worst {
                 worst = frac.0[l];
                 wi = i as u32;
