@@ -334,18 +334,12 @@ fn run_peers(
         let t = match (status.success(), loop_time(&text)) {
             (true, Some(t)) => t,
             _ => {
+                let lines: Vec<&str> = text.lines().collect();
                 return Err(Failure::runtime(anyhow::anyhow!(
                     "{code} ({}) failed ({status}); last lines of its log:\n{}",
                     input.display(),
-                    text.lines()
-                        .rev()
-                        .take(5)
-                        .collect::<Vec<_>>()
-                        .into_iter()
-                        .rev()
-                        .collect::<Vec<_>>()
-                        .join("\n")
-                )))
+                    lines[lines.len().saturating_sub(5)..].join("\n")
+                )));
             }
         };
         let rate = particles as f64 * steps as f64 / t;
