@@ -10,7 +10,11 @@
 //!
 //! Work is handed out as owned jobs in a fixed list; whichever thread takes
 //! a job, its result lands in that job's place, so results never depend on
-//! the number of threads or on who ran what.
+//! the number of threads or on who ran what. Each thread starts on its own
+//! contiguous segment of the list, so in phase after phase the same grains
+//! go to the same core and stay in its cache (measured on the 20k impact
+//! bench, 2 threads: 3.05 -> 2.63 s, medians of 7 interleaved 3000-step
+//! runs, against one shared counter); a thread done early helps the others.
 
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering::*};
@@ -22,7 +26,8 @@ use std::time::{Duration, Instant};
 const SPIN: Duration = Duration::from_micros(50);
 const YIELD: Duration = Duration::from_millis(2);
 
-type Task = dyn Fn() + Sync;
+/// The task of an epoch, called once on every thread with its index (0 = the caller).
+type Task = dyn Fn(usize) + Sync;
 
 struct Shared {
     /// the task of the current epoch: valid from the epoch's bump until
@@ -61,7 +66,7 @@ impl Team {
                 let s = shared.clone();
                 std::thread::Builder::new()
                     .name(format!("dem-{k}"))
-                    .spawn(move || worker(&s))
+                    .spawn(move || worker(&s, k))
                     .expect("could not start a DEM worker thread")
             })
             .collect();
@@ -75,14 +80,14 @@ impl Team {
 
     /// Run `f` on every thread of the team at once; returns when all are done.
     /// A panic in any of them is raised here, after all have finished.
-    fn run(&self, f: &(dyn Fn() + Sync)) {
+    fn run(&self, f: &(dyn Fn(usize) + Sync)) {
         let s = &*self.shared;
         // SAFETY: the reference is only used by workers between the epoch
         // bump below and their decrement of `running`, and this function does
         // not return (nor unwind) before `running` is zero, so `f` outlives
         // every use.
         let task: &'static Task =
-            unsafe { std::mem::transmute::<&(dyn Fn() + Sync + '_), &'static Task>(f) };
+            unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync + '_), &'static Task>(f) };
         *s.task.lock().unwrap() = Some(task);
         s.running.store(self.workers.len(), SeqCst);
         s.epoch.fetch_add(1, SeqCst);
@@ -90,7 +95,7 @@ impl Team {
             let _g = s.park.lock().unwrap();
             s.wake.notify_all();
         }
-        let mine = catch_unwind(AssertUnwindSafe(f));
+        let mine = catch_unwind(AssertUnwindSafe(|| f(0)));
         let t0 = Instant::now();
         while s.running.load(Acquire) != 0 {
             if t0.elapsed() < SPIN {
@@ -116,19 +121,29 @@ impl Team {
         let n = jobs.len();
         let slots: Vec<Mutex<Option<J>>> = jobs.into_iter().map(|j| Mutex::new(Some(j))).collect();
         let out: Vec<Mutex<Option<R>>> = (0..n).map(|_| Mutex::new(None)).collect();
-        let next = AtomicUsize::new(0);
-        self.run(&|| loop {
-            let k = next.fetch_add(1, Relaxed);
-            if k >= n {
-                break;
+        // each thread owns one contiguous segment of the jobs and starts
+        // there, so the same data stays in the same core's cache from phase
+        // to phase; a thread done with its own segment helps with the others
+        let t = self.threads();
+        let seg = |s: usize| (s * n / t, (s + 1) * n / t);
+        let next: Vec<AtomicUsize> = (0..t).map(|s| AtomicUsize::new(seg(s).0)).collect();
+        self.run(&|me| {
+            for s in (0..t).map(|d| (me + d) % t) {
+                let end = seg(s).1;
+                loop {
+                    let k = next[s].fetch_add(1, Relaxed);
+                    if k >= end {
+                        break;
+                    }
+                    let job = slots[k]
+                        .lock()
+                        .unwrap()
+                        .take()
+                        .expect("each job is taken once");
+                    let r = f(job);
+                    *out[k].lock().unwrap() = Some(r);
+                }
             }
-            let job = slots[k]
-                .lock()
-                .unwrap()
-                .take()
-                .expect("each job is taken once");
-            let r = f(job);
-            *out[k].lock().unwrap() = Some(r);
         });
         out.into_iter()
             .map(|m| m.into_inner().unwrap().expect("every job ran"))
@@ -155,7 +170,7 @@ impl std::fmt::Debug for Team {
     }
 }
 
-fn worker(s: &Shared) {
+fn worker(s: &Shared, me: usize) {
     let mut seen = 0;
     loop {
         let t0 = Instant::now();
@@ -190,7 +205,7 @@ fn worker(s: &Shared) {
             .lock()
             .unwrap()
             .expect("a task is set for every epoch");
-        if catch_unwind(AssertUnwindSafe(task)).is_err() {
+        if catch_unwind(AssertUnwindSafe(|| task(me))).is_err() {
             s.panicked.store(true, SeqCst);
         }
         s.running.fetch_sub(1, Release);
