@@ -6,9 +6,13 @@
 //! velocities, second half kick.
 //!
 //! Neighbours: cell lists (cell = largest diameter + skin) with a Verlet skin;
-//! a half list (j > i) in CSR form, each row sorted by j, so per-contact
-//! history is carried across rebuilds by a merge and dropped when a contact
-//! opens. Grains are sorted by cell once at construction for locality.
+//! a half list (j > i) in CSR form, each row sorted by j. Per-contact
+//! history lives in a compact list of the pairs in contact (pair order, per
+//! chunk of rows), merged with each step's contacts and carried across
+//! rebuilds; a contact that opens is dropped. Only 18% of the neighbour
+//! pairs of a settled bed touch, so this holds a fifth of a per-pair array
+//! (20k bench: peak RSS 25 -> 19 MiB). Grains are sorted by cell once at
+//! construction for locality.
 //!
 //! Pairs are tested a chunk of rows at a time; the contacts found go through
 //! the law in SIMD batches of four ([`lanes`], bit for bit the scalar law).
@@ -121,13 +125,10 @@ pub struct Timings {
 struct Neighbours {
     start: Vec<u32>,
     j: Vec<u32>,
-    hist: Vec<History>,
-    /// 1 while the pair is in contact (its force slot is valid), else 0
-    active: Vec<u8>,
     rev_start: Vec<u32>,
-    /// per grain j (CSR by rev_start): (pair slot, j-side slot) of the pairs
-    /// whose i lies in an earlier chunk
-    rev_k: Vec<[u32; 2]>,
+    /// per grain j (CSR by rev_start): the j-side slots of the pairs whose i
+    /// lies in an earlier chunk
+    rev_k: Vec<u32>,
     /// per chunk: its first j-side slot (one more entry at the end)
     chunk_xbase: Vec<u32>,
     /// row ranges for parallel pair work, balanced by pair count
@@ -162,15 +163,20 @@ pub struct World {
     nl: Neighbours,
     /// positions and radii packed together for the neighbour distance test
     xr: Vec<Xr>,
-    /// per pair slot: the force on i and the torque on j (read by j's gather)
+    /// per cross pair (j in a later chunk than i): the force on i and the
+    /// torque on j, read by j's gather, valid where `pj_on` is 1
     pj: Vec<JSide>,
+    pj_on: Vec<u8>,
     /// per wall slot: force and torque on the grain, torque on the wall, contact point
     wf: Vec<Vec3>,
     wt_i: Vec<Vec3>,
     wt_w: Vec<Vec3>,
     wpoint: Vec<Vec3>,
-    /// per pair chunk: its pairs in contact this step, (i, pair slot, j-side slot)
-    cand: Vec<Vec<[u32; 3]>>,
+    /// per pair chunk: its pairs in contact at the last force computation,
+    /// with their histories, in pair order
+    contacts: Vec<Contacts>,
+    /// the lists of the step before, reused as the next step's buffers
+    spare: Vec<Contacts>,
     /// the threads of the step (as many as the rayon pool the world was made in)
     team: Team,
     pub timings: Timings,
@@ -262,11 +268,13 @@ impl World {
             nl: Neighbours::default(),
             xr: vec![],
             pj: vec![],
+            pj_on: vec![],
             wf: vec![],
             wt_i: vec![],
             wt_w: vec![],
             wpoint: vec![],
-            cand: vec![],
+            contacts: vec![],
+            spare: vec![],
             team: Team::new(rayon::current_num_threads()),
             timings: Timings::default(),
         };
@@ -322,7 +330,7 @@ impl World {
 
     /// Grain-grain contacts with positive overlap now.
     pub fn contact_count(&self) -> usize {
-        self.nl.active.iter().filter(|a| **a != 0).count()
+        self.contacts.iter().map(|c| c.pairs.len()).sum()
     }
 
     /// Advance one step; walls move with their prescribed velocity and spin.
@@ -413,34 +421,39 @@ impl World {
         // ---- pairs, in balanced row chunks, each writing only its own slots
         // (the sums over a chunk's own rows go straight into their force and
         // torque; the gather completes them)
+        let old = std::mem::take(&mut self.contacts);
+        let mut new = std::mem::take(&mut self.spare);
+        new.resize_with(nl.chunks.len(), Contacts::default);
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
-            let (mut hist, mut act, mut pj) =
-                (&mut nl.hist[..], &mut nl.active[..], &mut self.pj[..]);
+            let (mut pj, mut on) = (&mut self.pj[..], &mut self.pj_on[..]);
             let (mut af, mut at) = (&mut pm.force[..], &mut pm.torque[..]);
-            let (mut done, mut rows_done) = (0usize, 0usize);
-            for (c, &(r0, r1)) in nl.chunks.iter().enumerate() {
-                let len = nl.start[r1] as usize - done;
-                let (h, hr) = hist.split_at_mut(len);
-                let (q, qr) = act.split_at_mut(len);
-                let (x, xr) = pj.split_at_mut((nl.chunk_xbase[c + 1] - nl.chunk_xbase[c]) as usize);
+            let mut rows_done = 0usize;
+            for ((c, &(r0, r1)), (was, now)) in nl
+                .chunks
+                .iter()
+                .enumerate()
+                .zip(old.iter().zip(new.iter_mut()))
+            {
+                let nx = (nl.chunk_xbase[c + 1] - nl.chunk_xbase[c]) as usize;
+                let (x, xr) = pj.split_at_mut(nx);
+                let (o, or) = on.split_at_mut(nx);
                 let (fa, far) = af.split_at_mut(r1 - rows_done);
                 let (ta, tar) = at.split_at_mut(r1 - rows_done);
                 jobs.push(PairJob {
                     r0,
                     r1,
-                    hist: h,
-                    act: q,
+                    was,
+                    now,
                     pj: x,
+                    on: o,
                     force: fa,
                     torque: ta,
                 });
-                hist = hr;
-                act = qr;
                 pj = xr;
+                on = or;
                 af = far;
                 at = tar;
-                done += len;
                 rows_done = r1;
             }
         }
@@ -454,10 +467,9 @@ impl World {
             mass: &pm.mass,
             dt,
         };
-        let jobs: Vec<_> = jobs.into_iter().zip(self.cand.iter_mut()).collect();
-        let results = self
-            .team
-            .map(jobs, |(job, cand)| pair_chunk(&ctx, job, cand));
+        let results = self.team.map(jobs, |job| pair_chunk(&ctx, job));
+        self.contacts = new;
+        self.spare = old;
         let t_pairs = t0.elapsed().as_secs_f64();
         let contacts: usize = results.iter().map(|r| r.0).sum();
         let (mut worst, mut who) = (0.0, None);
@@ -560,8 +572,7 @@ impl World {
         // ---- gather into particles (+ second half kick)
         let g = self.params.gravity;
         let half = 0.5 * dt;
-        let (pj, wf, wti) = (&self.pj, &self.wf, &self.wt_i);
-        let active = &nl.active;
+        let (pj, pj_on, wf, wti) = (&self.pj, &self.pj_on, &self.wf, &self.wt_i);
         let slot_active = &nl.slot_active;
         let (rev_start, rev_k, pw_start, pw_slot) =
             (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
@@ -586,9 +597,9 @@ impl World {
                     let mut f = g * m[k] + fo[k];
                     let mut t = to[k];
                     for q in rev_start[i] as usize..rev_start[i + 1] as usize {
-                        let [s, xs] = rev_k[q];
-                        if active[s as usize] != 0 {
-                            let x = &pj[xs as usize];
+                        let xs = rev_k[q] as usize;
+                        if pj_on[xs] != 0 {
+                            let x = &pj[xs];
                             f -= x.f;
                             t += x.t;
                         }
@@ -727,44 +738,10 @@ impl World {
             }
             j.extend(js);
         }
-        // carry history: merge each row with the old one (both sorted by j)
         let old = std::mem::take(&mut self.nl);
-        let mut hist = vec![History::default(); j.len()];
-        let mut active = vec![0u8; j.len()];
-        if !old.start.is_empty() {
-            let (os, oj, oh, oa) = (&old.start, &old.j, &old.hist, &old.active);
-            // rows are independent: merge them in parallel blocks, writing in place
-            let mut blocks = Vec::with_capacity(n.div_ceil(CHUNK));
-            let (mut hr, mut ar) = (&mut hist[..], &mut active[..]);
-            for c in 0..n.div_ceil(CHUNK) {
-                let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                let len = (start[i1] - start[i0]) as usize;
-                let (h, hrest) = hr.split_at_mut(len);
-                let (q, arest) = ar.split_at_mut(len);
-                blocks.push((i0, i1, h, q));
-                hr = hrest;
-                ar = arest;
-            }
-            let (starts, jn) = (&start, &j);
-            blocks.into_par_iter().for_each(|(i0, i1, h, q)| {
-                let base = starts[i0] as usize;
-                for i in i0..i1 {
-                    let (mut a, a1) = (os[i] as usize, os[i + 1] as usize);
-                    for k in starts[i] as usize..starts[i + 1] as usize {
-                        let jj = jn[k];
-                        while a < a1 && oj[a] < jj {
-                            a += 1;
-                        }
-                        if a < a1 && oj[a] == jj {
-                            h[k - base] = oh[a];
-                            q[k - base] = oa[a];
-                        }
-                    }
-                }
-            });
-        }
         // keep only what the wall merge needs of the old lists: free the rest now
         let mut old = old;
+        let old_j = std::mem::take(&mut old.j);
         let old_sa = std::mem::take(&mut old.slot_active);
         let (old_sp, old_sw, old_sh) = (
             std::mem::take(&mut old.slot_particle),
@@ -785,6 +762,33 @@ impl World {
         if r0 < n {
             chunks.push((r0, n));
         }
+        // carry the contacts' histories over: each contact's pair (i, j) is
+        // found in the new row i (sorted by j); the old lists are in pair
+        // order, so the new ones are too
+        let mut contacts = Vec::with_capacity(chunks.len());
+        {
+            let mut c = 0;
+            let mut now = Contacts::default();
+            for was in std::mem::take(&mut self.contacts) {
+                for (&[i, k, _], h) in was.pairs.iter().zip(&was.hist) {
+                    let (i, jj) = (i as usize, old_j[k as usize]);
+                    let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
+                    let Ok(at) = j[k0..k1].binary_search(&jj) else {
+                        continue; // cannot happen: a contact is inside the skin
+                    };
+                    while i >= chunks[c].1 {
+                        contacts.push(std::mem::take(&mut now));
+                        c += 1;
+                    }
+                    now.pairs.push([i as u32, (k0 + at) as u32, 0]);
+                    now.hist.push(*h);
+                }
+            }
+            contacts.push(now);
+            contacts.resize_with(chunks.len(), Contacts::default);
+        }
+        self.contacts = contacts;
+        self.spare.resize_with(chunks.len(), Contacts::default);
         // transposed list of the pairs whose j lies in a later chunk than i
         // (pairs inside a chunk are summed by the chunk itself)
         let mut chunk_end = vec![0u32; n];
@@ -807,16 +811,16 @@ impl World {
         // the cross pairs are numbered in pair order, so each chunk's j-side
         // slots are one contiguous block of `pj`
         let mut fill = rev_start.clone();
-        let mut rev_k = vec![[0u32; 2]; rev_start[n] as usize];
+        let mut rev_k = vec![0u32; rev_start[n] as usize];
         let mut chunk_xbase = Vec::with_capacity(chunks.len() + 1);
         let mut x = 0u32;
         for &(a, b) in &chunks {
             chunk_xbase.push(x);
             for i in a..b {
                 let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
-                for (k, &jj) in (k0..k1).zip(&j[k0..k1]) {
+                for &jj in &j[k0..k1] {
                     if jj >= chunk_end[i] {
-                        rev_k[fill[jj as usize] as usize] = [k as u32, x];
+                        rev_k[fill[jj as usize] as usize] = x;
                         fill[jj as usize] += 1;
                         x += 1;
                     }
@@ -881,8 +885,6 @@ impl World {
         self.nl = Neighbours {
             start,
             j,
-            hist,
-            active,
             rev_start,
             rev_k,
             chunks,
@@ -900,7 +902,8 @@ impl World {
         self.pj.clear();
         self.pj.shrink_to_fit();
         self.pj.resize(self.nl.rev_k.len(), JSide::default());
-        self.cand.resize_with(self.nl.chunks.len(), Vec::new);
+        self.pj_on.clear();
+        self.pj_on.resize(self.nl.rev_k.len(), 0);
         self.wf.resize(nslots, Vec3::zeros());
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
@@ -924,52 +927,68 @@ struct PairCtx<'a> {
 struct PairJob<'a> {
     r0: usize,
     r1: usize,
-    hist: &'a mut [History],
-    act: &'a mut [u8],
+    /// the chunk's contacts at the step before (pair order)
+    was: &'a Contacts,
+    /// this step's, written here
+    now: &'a mut Contacts,
+    /// the chunk's j-side slots, and whether each is in contact
     pj: &'a mut [JSide],
+    on: &'a mut [u8],
     /// the chunk's rows of the particle force and torque (partial sums until the gather)
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
 }
 
+/// The pairs of one chunk in contact, in pair order: (i, pair slot, j-side
+/// slot) and the contact's history.
+#[derive(Debug, Default, Clone)]
+struct Contacts {
+    pairs: Vec<[u32; 3]>,
+    hist: Vec<History>,
+}
+
 /// The pair forces of one chunk: (contacts, worst overlap fraction, its i, j).
 /// With AVX2 where the CPU has it; the results are the same bits either way.
-fn pair_chunk(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usize, Real, u32, u32) {
+fn pair_chunk(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above
-        return unsafe { pair_chunk_avx2(c, job, cand) };
+        return unsafe { pair_chunk_avx2(c, job) };
     }
-    pair_chunk_impl(c, job, cand)
+    pair_chunk_impl(c, job)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pair_chunk_avx2(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usize, Real, u32, u32) {
-    pair_chunk_impl(c, job, cand)
+fn pair_chunk_avx2(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
+    pair_chunk_impl(c, job)
 }
 
-/// Two passes: the distance test over every pair of the chunk (opened
-/// contacts forget their history), then the law on the contacts in batches
-/// of `LANES`, summed in pair order (the order of the scalar loop it
-/// replaced: same bits).
+/// Two passes: the distance test over every pair of the chunk (a contact
+/// takes its history from the step before's list, found by a merge, or
+/// starts from zero; an opened contact is simply not carried on), then the
+/// law on the contacts in batches of `LANES`, summed in pair order (the
+/// order of the scalar loop it replaced: same bits).
 #[inline(always)]
-fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usize, Real, u32, u32) {
+fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
     let PairJob {
         r0,
         r1,
-        hist,
-        act,
+        was,
+        now,
         pj,
+        on,
         force: acc_f,
         torque: acc_t,
     } = job;
     let (start, jlist, xr) = (c.start, c.jlist, c.xr);
-    let base = start[r0] as usize;
     acc_f.fill(Vec3::zeros());
     acc_t.fill(Vec3::zeros());
-    cand.clear();
-    // j-side slots: the chunk's cross pairs, numbered in pair order
+    now.pairs.clear();
+    now.hist.clear();
+    let (wk, wh) = (&was.pairs[..], &was.hist[..]);
+    let mut a = 0; // merge cursor into the step before's contacts
+                   // j-side slots: the chunk's cross pairs, numbered in pair order
     let mut xs = 0u32;
     for i in r0..r1 {
         let qi = xr[i];
@@ -979,25 +998,33 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usiz
             let (dx, dy, dz) = (qi.x[0] - q.x[0], qi.x[1] - q.x[1], qi.x[2] - q.x[2]);
             let sum = qi.r + q.r;
             let cross = j >= r1;
-            if dx * dx + dy * dy + dz * dz < sum * sum {
-                cand.push([i as u32, k as u32, xs]);
-            } else if act[k - base] != 0 {
-                // the contact opened: forget it
-                act[k - base] = 0;
-                hist[k - base] = History::default();
+            let hit = dx * dx + dy * dy + dz * dz < sum * sum;
+            if hit {
+                now.pairs.push([i as u32, k as u32, xs]);
+                while a < wk.len() && (wk[a][1] as usize) < k {
+                    a += 1;
+                }
+                now.hist.push(if a < wk.len() && wk[a][1] as usize == k {
+                    wh[a]
+                } else {
+                    History::default()
+                });
+            }
+            if cross {
+                on[xs as usize] = hit as u8;
             }
             xs += cross as u32;
         }
     }
     let lever = c.law.law.lever;
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
-    for b in cand.chunks(LANES) {
+    let Contacts { pairs, hist } = now;
+    for (b, hb) in pairs.chunks(LANES).zip(hist.chunks_mut(LANES)) {
         let n = b.len();
         // a short last batch repeats its first contact in the spare lanes
         let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
         let ii: [usize; LANES] = std::array::from_fn(|l| b[at[l]][0] as usize);
-        let ss: [usize; LANES] = std::array::from_fn(|l| b[at[l]][1] as usize - base);
-        let jj: [usize; LANES] = std::array::from_fn(|l| jlist[ss[l] + base] as usize);
+        let jj: [usize; LANES] = std::array::from_fn(|l| jlist[b[at[l]][1] as usize] as usize);
         let rij =
             V3::from_fn(|l| Vec3::from(xr[ii[l]].x)) - V3::from_fn(|l| Vec3::from(xr[jj[l]].x));
         let r2 = rij.norm_squared();
@@ -1011,19 +1038,18 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usiz
             w_i: V3::from_fn(|l| c.omega[ii[l]]),
             w_j: V3::from_fn(|l| c.omega[jj[l]]),
         };
-        let mut hx = HistoryX::from_fn(|l| &hist[ss[l]]);
+        let mut hx = HistoryX::from_fn(|l| &hb[at[l]]);
         let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
         let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
         let frac = g.d / ri.min(rj);
         for (l, &[_, _, x]) in b.iter().enumerate() {
-            let (i, j, s) = (ii[l], jj[l], ss[l]);
+            let (i, j) = (ii[l], jj[l]);
             if frac.0[l] > worst {
                 worst = frac.0[l];
                 wi = i as u32;
                 wj = j as u32;
             }
-            hist[s] = hx.get(l);
-            act[s] = 1;
+            hb[l] = hx.get(l);
             let (f, t_i, t_j) = (out.f.get(l), out.t_i.get(l), out.t_j.get(l));
             acc_f[i - r0] += f;
             acc_t[i - r0] += t_i;
@@ -1036,7 +1062,7 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob, cand: &mut Vec<[u32; 3]>) -> (usiz
             }
         }
     }
-    (cand.len(), worst, wi, wj)
+    (pairs.len(), worst, wi, wj)
 }
 
 /// Interleave the low 21 bits of x, y, z.
