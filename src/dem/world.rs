@@ -596,8 +596,8 @@ impl World {
                     let i = c * CHUNK + k;
                     let mut f = g * m[k] + fo[k];
                     let mut t = to[k];
-                    for q in rev_start[i] as usize..rev_start[i + 1] as usize {
-                        let xs = rev_k[q] as usize;
+                    for &xs in &rev_k[rev_start[i] as usize..rev_start[i + 1] as usize] {
+                        let xs = xs as usize;
                         if pj_on[xs] != 0 {
                             let x = &pj[xs];
                             f -= x.f;
