@@ -164,9 +164,11 @@ pub struct World {
     /// positions and radii packed together for the neighbour distance test
     xr: Vec<Xr>,
     /// per cross pair (j in a later chunk than i): the force on i and the
-    /// torque on j, read by j's gather, valid where `pj_on` is 1
+    /// torque on j, read by j's gather, valid where stamped with this
+    /// force computation's number
     pj: Vec<JSide>,
-    pj_on: Vec<u8>,
+    /// force computations so far (the stamp of the next one)
+    passes: u64,
     /// per wall slot: force and torque on the grain, torque on the wall, contact point
     wf: Vec<Vec3>,
     wt_i: Vec<Vec3>,
@@ -268,7 +270,7 @@ impl World {
             nl: Neighbours::default(),
             xr: vec![],
             pj: vec![],
-            pj_on: vec![],
+            passes: 0,
             wf: vec![],
             wt_i: vec![],
             wt_w: vec![],
@@ -421,12 +423,14 @@ impl World {
         // ---- pairs, in balanced row chunks, each writing only its own slots
         // (the sums over a chunk's own rows go straight into their force and
         // torque; the gather completes them)
+        self.passes += 1;
+        let stamp = self.passes;
         let old = std::mem::take(&mut self.contacts);
         let mut new = std::mem::take(&mut self.spare);
         new.resize_with(nl.chunks.len(), Contacts::default);
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
-            let (mut pj, mut on) = (&mut self.pj[..], &mut self.pj_on[..]);
+            let mut pj = &mut self.pj[..];
             let (mut af, mut at) = (&mut pm.force[..], &mut pm.torque[..]);
             let mut rows_done = 0usize;
             for ((c, &(r0, r1)), (was, now)) in nl
@@ -437,7 +441,6 @@ impl World {
             {
                 let nx = (nl.chunk_xbase[c + 1] - nl.chunk_xbase[c]) as usize;
                 let (x, xr) = pj.split_at_mut(nx);
-                let (o, or) = on.split_at_mut(nx);
                 let (fa, far) = af.split_at_mut(r1 - rows_done);
                 let (ta, tar) = at.split_at_mut(r1 - rows_done);
                 jobs.push(PairJob {
@@ -446,12 +449,10 @@ impl World {
                     was,
                     now,
                     pj: x,
-                    on: o,
                     force: fa,
                     torque: ta,
                 });
                 pj = xr;
-                on = or;
                 af = far;
                 at = tar;
                 rows_done = r1;
@@ -466,6 +467,7 @@ impl World {
             omega: &pm.omega,
             mass: &pm.mass,
             dt,
+            stamp,
         };
         let results = self.team.map(jobs, |job| pair_chunk(&ctx, job));
         self.contacts = new;
@@ -572,7 +574,7 @@ impl World {
         // ---- gather into particles (+ second half kick)
         let g = self.params.gravity;
         let half = 0.5 * dt;
-        let (pj, pj_on, wf, wti) = (&self.pj, &self.pj_on, &self.wf, &self.wt_i);
+        let (pj, wf, wti) = (&self.pj, &self.wf, &self.wt_i);
         let slot_active = &nl.slot_active;
         let (rev_start, rev_k, pw_start, pw_slot) =
             (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
@@ -597,9 +599,8 @@ impl World {
                     let mut f = g * m[k] + fo[k];
                     let mut t = to[k];
                     for &xs in &rev_k[rev_start[i] as usize..rev_start[i + 1] as usize] {
-                        let xs = xs as usize;
-                        if pj_on[xs] != 0 {
-                            let x = &pj[xs];
+                        let x = &pj[xs as usize];
+                        if x.stamp == stamp {
                             f -= x.f;
                             t += x.t;
                         }
@@ -902,8 +903,6 @@ impl World {
         self.pj.clear();
         self.pj.shrink_to_fit();
         self.pj.resize(self.nl.rev_k.len(), JSide::default());
-        self.pj_on.clear();
-        self.pj_on.resize(self.nl.rev_k.len(), 0);
         self.wf.resize(nslots, Vec3::zeros());
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
@@ -921,6 +920,8 @@ struct PairCtx<'a> {
     omega: &'a [Vec3],
     mass: &'a [Real],
     dt: Real,
+    /// this force computation's number, for the j-side slots it writes
+    stamp: u64,
 }
 
 /// One chunk of rows and the slots it alone writes.
@@ -933,7 +934,6 @@ struct PairJob<'a> {
     now: &'a mut Contacts,
     /// the chunk's j-side slots, and whether each is in contact
     pj: &'a mut [JSide],
-    on: &'a mut [u8],
     /// the chunk's rows of the particle force and torque (partial sums until the gather)
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
@@ -977,7 +977,6 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
         was,
         now,
         pj,
-        on,
         force: acc_f,
         torque: acc_t,
     } = job;
@@ -1009,9 +1008,6 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
                 } else {
                     History::default()
                 });
-            }
-            if cross {
-                on[xs as usize] = hit as u8;
             }
             xs += cross as u32;
         }
@@ -1058,7 +1054,11 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
                 acc_f[j - r0] -= f;
                 acc_t[j - r0] += t_j;
             } else {
-                pj[x as usize] = JSide { f, t: t_j };
+                pj[x as usize] = JSide {
+                    f,
+                    t: t_j,
+                    stamp: c.stamp,
+                };
             }
         }
     }
@@ -1092,6 +1092,8 @@ struct Xr {
 struct JSide {
     f: Vec3,
     t: Vec3,
+    /// the force computation that wrote it (0: none)
+    stamp: u64,
 }
 
 /// A uniform grid over the particles' bounding box.
