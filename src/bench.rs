@@ -106,6 +106,10 @@ pub struct BenchResult {
     pub pairs_s: Real,
     pub walls_s: Real,
     pub gather_s: Real,
+    /// thread seconds (summed over threads) in the pair phase's distance
+    /// test and its law
+    pub scan_thread_s: Real,
+    pub law_thread_s: Real,
     /// neighbour pairs (j > i) per particle at the end
     pub pairs_per_particle: Real,
     /// fraction of pairs reaching across chunks
@@ -196,6 +200,8 @@ pub fn run_impact_with(
         pairs_s: w.timings.pairs_s,
         walls_s: w.timings.walls_s,
         gather_s: w.timings.gather_s,
+        scan_thread_s: w.timings.scan_thread_s,
+        law_thread_s: w.timings.law_thread_s,
         pairs_per_particle: w.pair_count() as Real / n as Real,
         cross_chunk_fraction: w.cross_pair_count() as Real / w.pair_count().max(1) as Real,
         wall_slots: w.wall_slot_count(),

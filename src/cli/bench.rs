@@ -194,6 +194,10 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
             r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
         );
         println!(
+            "pair phase              threads' time: distance test {:.2} s, law {:.2} s",
+            r.scan_thread_s, r.law_thread_s
+        );
+        println!(
             "neighbour pairs         {:.2} per particle (half list), {:.0}% across chunks; {} wall candidates",
             r.pairs_per_particle,
             100.0 * r.cross_chunk_fraction,

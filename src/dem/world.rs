@@ -118,6 +118,10 @@ pub struct Timings {
     pub pairs_s: Real,
     pub walls_s: Real,
     pub gather_s: Real,
+    /// the pair phase's threads' time, summed over threads: the distance
+    /// test over the neighbour pairs, and the law on the contacts
+    pub scan_thread_s: Real,
+    pub law_thread_s: Real,
     pub rebuilds: u64,
 }
 
@@ -474,6 +478,10 @@ impl World {
         self.spare = old;
         let t_pairs = t0.elapsed().as_secs_f64();
         let contacts: usize = results.iter().map(|r| r.0).sum();
+        for r in &results {
+            self.timings.scan_thread_s += r.4;
+            self.timings.law_thread_s += r.5;
+        }
         let (mut worst, mut who) = (0.0, None);
         for r in &results {
             if r.1 > worst {
@@ -947,9 +955,13 @@ struct Contacts {
     hist: Vec<History>,
 }
 
-/// The pair forces of one chunk: (contacts, worst overlap fraction, its i, j).
+/// What a pair chunk reports: contacts, the worst overlap fraction and its
+/// i and j, the seconds in the distance test and in the law.
+type PairOut = (usize, Real, u32, u32, f64, f64);
+
+/// The pair forces of one chunk.
 /// With AVX2 where the CPU has it; the results are the same bits either way.
-fn pair_chunk(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
+fn pair_chunk(c: &PairCtx, job: PairJob) -> PairOut {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above
@@ -960,7 +972,7 @@ fn pair_chunk(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pair_chunk_avx2(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
+fn pair_chunk_avx2(c: &PairCtx, job: PairJob) -> PairOut {
     pair_chunk_impl(c, job)
 }
 
@@ -970,7 +982,8 @@ fn pair_chunk_avx2(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
 /// law on the contacts in batches of `LANES`, summed in pair order (the
 /// order of the scalar loop it replaced: same bits).
 #[inline(always)]
-fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
+fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
+    let t0 = std::time::Instant::now();
     let PairJob {
         r0,
         r1,
@@ -1012,6 +1025,7 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
             xs += cross as u32;
         }
     }
+    let t_scan = t0.elapsed().as_secs_f64();
     let lever = c.law.law.lever;
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
     let Contacts { pairs, hist } = now;
@@ -1062,7 +1076,8 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> (usize, Real, u32, u32) {
             }
         }
     }
-    (pairs.len(), worst, wi, wj)
+    let t_all = t0.elapsed().as_secs_f64();
+    (pairs.len(), worst, wi, wj, t_scan, t_all - t_scan)
 }
 
 /// Interleave the low 21 bits of x, y, z.
