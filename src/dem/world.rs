@@ -128,6 +128,8 @@ pub struct Timings {
 #[derive(Debug, Default, Clone)]
 struct Neighbours {
     start: Vec<u32>,
+    /// per pair: its i (the row), and its j
+    i: Vec<u32>,
     j: Vec<u32>,
     rev_start: Vec<u32>,
     /// per grain j (CSR by rev_start): the j-side slots of the pairs whose i
@@ -465,6 +467,7 @@ impl World {
         let ctx = PairCtx {
             law: &law,
             start: &nl.start,
+            ilist: &nl.i,
             jlist: &nl.j,
             xr: &self.xr,
             vel: &pm.vel,
@@ -891,8 +894,12 @@ impl World {
             fill[i as usize] += 1;
         }
         let nslots = slot_particle.len();
+        let i = (0..n)
+            .flat_map(|i| std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize))
+            .collect();
         self.nl = Neighbours {
             start,
+            i,
             j,
             rev_start,
             rev_k,
@@ -922,6 +929,7 @@ impl World {
 struct PairCtx<'a> {
     law: &'a Prepared,
     start: &'a [u32],
+    ilist: &'a [u32],
     jlist: &'a [u32],
     xr: &'a [Xr],
     vel: &'a [Vec3],
@@ -993,37 +1001,48 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         force: acc_f,
         torque: acc_t,
     } = job;
-    let (start, jlist, xr) = (c.start, c.jlist, c.xr);
+    let (start, ilist, jlist, xr) = (c.start, c.ilist, c.jlist, c.xr);
     acc_f.fill(Vec3::zeros());
     acc_t.fill(Vec3::zeros());
     now.pairs.clear();
     now.hist.clear();
-    let (wk, wh) = (&was.pairs[..], &was.hist[..]);
-    let mut a = 0; // merge cursor into the step before's contacts
-                   // j-side slots: the chunk's cross pairs, numbered in pair order
+    // one flat loop over the chunk's pairs (a loop per row would end,
+    // unpredictably, every 3.4 pairs); every pair writes a candidate entry
+    // and only a contact moves the end past it, so nothing branches on the
+    // distance test
+    let (k0, k1) = (start[r0] as usize, start[r1] as usize);
+    now.pairs.reserve(k1 - k0);
+    let buf = &mut now.pairs.spare_capacity_mut()[..k1 - k0];
+    let mut n = 0;
+    // j-side slots: the chunk's cross pairs, numbered in pair order
     let mut xs = 0u32;
-    for i in r0..r1 {
-        let qi = xr[i];
-        for k in start[i] as usize..start[i + 1] as usize {
-            let j = jlist[k] as usize;
-            let q = &xr[j];
-            let (dx, dy, dz) = (qi.x[0] - q.x[0], qi.x[1] - q.x[1], qi.x[2] - q.x[2]);
-            let sum = qi.r + q.r;
-            let cross = j >= r1;
-            let hit = dx * dx + dy * dy + dz * dz < sum * sum;
-            if hit {
-                now.pairs.push([i as u32, k as u32, xs]);
-                while a < wk.len() && (wk[a][1] as usize) < k {
-                    a += 1;
-                }
-                now.hist.push(if a < wk.len() && wk[a][1] as usize == k {
-                    wh[a]
-                } else {
-                    History::default()
-                });
-            }
-            xs += cross as u32;
+    for k in k0..k1 {
+        let (i, j) = (ilist[k] as usize, jlist[k] as usize);
+        let (p, q) = (&xr[i], &xr[j]);
+        let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
+        let sum = p.r + q.r;
+        let hit = dx * dx + dy * dy + dz * dz < sum * sum;
+        buf[n].write([i as u32, k as u32, xs]); // n <= k - k0: in bounds
+        n += hit as usize;
+        xs += (j >= r1) as u32;
+    }
+    // SAFETY: entries 0..n are written: each pair writes entry n, and a
+    // contact then moves n past it
+    unsafe { now.pairs.set_len(n) };
+    // each contact's history: from the step before's list (both in pair
+    // order), else zero; a contact that opened is not carried on
+    let (wk, wh) = (&was.pairs[..], &was.hist[..]);
+    now.hist.reserve(n);
+    let mut a = 0;
+    for &[_, k, _] in &now.pairs {
+        while a < wk.len() && wk[a][1] < k {
+            a += 1;
         }
+        now.hist.push(if a < wk.len() && wk[a][1] == k {
+            wh[a]
+        } else {
+            History::default()
+        });
     }
     let t_scan = t0.elapsed().as_secs_f64();
     let lever = c.law.law.lever;
