@@ -133,8 +133,9 @@ struct Neighbours {
     j: Vec<u32>,
     rev_start: Vec<u32>,
     /// per grain j (CSR by rev_start): the j-side slots of the pairs whose i
-    /// lies in an earlier chunk
+    /// lies in an earlier chunk, and that j
     rev_k: Vec<u32>,
+    rev_j: Vec<u32>,
     /// per chunk: its first j-side slot (one more entry at the end)
     chunk_xbase: Vec<u32>,
     /// row ranges for parallel pair work, balanced by pair count
@@ -150,6 +151,8 @@ struct Neighbours {
     /// per particle: its wall slots (CSR)
     pw_start: Vec<u32>,
     pw_slot: Vec<u32>,
+    /// the particle of each entry of pw_slot
+    pw_i: Vec<u32>,
 }
 
 /// Grains, walls and the law.
@@ -587,8 +590,8 @@ impl World {
         let half = 0.5 * dt;
         let (pj, wf, wti) = (&self.pj, &self.wf, &self.wt_i);
         let slot_active = &nl.slot_active;
-        let (rev_start, rev_k, pw_start, pw_slot) =
-            (&nl.rev_start, &nl.rev_k, &nl.pw_start, &nl.pw_slot);
+        let (rev_start, rev_k, rev_j) = (&nl.rev_start, &nl.rev_k, &nl.rev_j);
+        let (pw_start, pw_slot, pw_i) = (&nl.pw_start, &nl.pw_slot, &nl.pw_i);
         let pm = &mut self.particles;
         let jobs: Vec<_> = pm
             .force
@@ -604,27 +607,36 @@ impl World {
         let bad = self
             .team
             .map(jobs, |(c, ((((((fo, to), v), w), m), im), ii))| {
+                // in flat passes over the chunk's lists (most grains have no
+                // j-side or wall entry: a loop per grain would mostly end at
+                // once, unpredictably); each grain still sums in the fixed
+                // order own pairs, j sides, walls. A slot not in contact adds
+                // the identity (f - (+0) = f, t + (-0) = t, to the bit).
+                let (i0, i1) = (c * CHUNK, c * CHUNK + fo.len());
+                for k in 0..fo.len() {
+                    fo[k] = g * m[k] + fo[k];
+                }
+                let nz = Vec3::repeat(-0.0);
+                let q = rev_start[i0] as usize..rev_start[i1] as usize;
+                for (&xs, &j) in rev_k[q.clone()].iter().zip(&rev_j[q]) {
+                    let x = &pj[xs as usize];
+                    let on = x.stamp == stamp;
+                    let k = j as usize - i0;
+                    fo[k] -= if on { x.f } else { Vec3::zeros() };
+                    to[k] += if on { x.t } else { nz };
+                }
+                let q = pw_start[i0] as usize..pw_start[i1] as usize;
+                for (&s, &i) in pw_slot[q.clone()].iter().zip(&pw_i[q]) {
+                    let s = s as usize;
+                    let on = slot_active[s] != 0;
+                    let k = i as usize - i0;
+                    fo[k] += if on { wf[s] } else { nz };
+                    to[k] += if on { wti[s] } else { nz };
+                }
                 let mut bad = None;
                 for k in 0..fo.len() {
-                    let i = c * CHUNK + k;
-                    let mut f = g * m[k] + fo[k];
-                    let mut t = to[k];
-                    for &xs in &rev_k[rev_start[i] as usize..rev_start[i + 1] as usize] {
-                        let x = &pj[xs as usize];
-                        if x.stamp == stamp {
-                            f -= x.f;
-                            t += x.t;
-                        }
-                    }
-                    for q in pw_start[i] as usize..pw_start[i + 1] as usize {
-                        let s = pw_slot[q] as usize;
-                        if slot_active[s] != 0 {
-                            f += wf[s];
-                            t += wti[s];
-                        }
-                    }
-                    fo[k] = f;
-                    to[k] = t;
+                    let i = i0 + k;
+                    let (f, t) = (fo[k], to[k]);
                     if kick {
                         v[k] += f * (half * im[k]);
                         w[k] += t * (half * ii[k]);
@@ -894,15 +906,19 @@ impl World {
             fill[i as usize] += 1;
         }
         let nslots = slot_particle.len();
-        let i = (0..n)
-            .flat_map(|i| std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize))
-            .collect();
+        let rows = |start: &[u32]| -> Vec<u32> {
+            (0..n)
+                .flat_map(|i| std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize))
+                .collect()
+        };
+        let (i, rev_j, pw_i) = (rows(&start), rows(&rev_start), rows(&pw_start));
         self.nl = Neighbours {
             start,
             i,
             j,
             rev_start,
             rev_k,
+            rev_j,
             chunks,
             chunk_xbase,
             x_ref: p.pos.clone(),
@@ -913,6 +929,7 @@ impl World {
             slot_active,
             pw_start,
             pw_slot,
+            pw_i,
         };
         // exact sizes: growing by doubling would hold twice the memory
         self.pj.clear();
