@@ -99,7 +99,9 @@ pub struct BenchResult {
     pub peak_rss_mb: Real,
     pub neighbour_rebuilds: u64,
     /// wall time in the first half kick and drift, the neighbour rebuilds,
-    /// and the contact forces with gather and second kick, s
+    /// and the contact forces with gather and second kick, s (inside a
+    /// `World::run` the gather also takes the next step's kick and drift,
+    /// so integrate_s holds only the first step's)
     pub integrate_s: Real,
     pub neighbours_s: Real,
     pub contacts_s: Real,
@@ -168,16 +170,24 @@ pub fn run_impact_with(
     let t0 = std::time::Instant::now();
     let (mut sum_c, mut sum_f, mut count) = (0.0, 0.0, 0u64);
     let impactor = w.walls.len() - 1;
-    for s in 1..=steps {
-        let r = w.step()?;
-        if s > steps / 2 {
-            sum_c += 2.0 * r.contacts as Real / n as Real;
-            sum_f += w.wall_loads[impactor].force.z.abs();
-            count += 1;
-        }
-        if s % 100 == 0 {
-            progress(s);
-        }
+    // in runs of steps between observations (World::run: the same bits as
+    // step by step, one pass over the grains fewer per step)
+    let every = observe.map_or(steps, |(every, _)| every.max(1));
+    let (mut s, s0) = (0, w.steps());
+    while s < steps {
+        let seg = (every - s % every).min(steps - s);
+        w.run(seg, |r, loads| {
+            let st = r.step - s0;
+            if st > steps / 2 {
+                sum_c += 2.0 * r.contacts as Real / n as Real;
+                sum_f += loads[impactor].force.z.abs();
+                count += 1;
+            }
+            if st % 100 == 0 {
+                progress(st);
+            }
+        })?;
+        s += seg;
         th(w, s);
     }
     let wall_s = t0.elapsed().as_secs_f64();

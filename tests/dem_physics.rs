@@ -342,28 +342,77 @@ fn pile(n: usize) -> (Particles, Vec<Wall>) {
     (p, Wall::open_box(0.3, 0.3))
 }
 
+/// A pile of `n` grains falling into an open box, cohesive, with all the
+/// springs of the pkdgrav law.
+fn pile_world(n: usize) -> World {
+    let (p, walls) = pile(n);
+    let law = ContactLaw::pkdgrav(&GrainParams {
+        k_n: KN,
+        eps_n: 0.5,
+        eps_t: 0.5,
+        mu_s: 0.8,
+        mu_r: 1.05,
+        mu_t: 1.3,
+        beta: 0.5,
+        cohesion_pa: 10.0,
+    });
+    let params = WorldParams {
+        gravity: Vec3::new(0.0, 0.0, -9.81),
+        ..Default::default()
+    };
+    World::new(p, walls, law, params).unwrap()
+}
+
+/// `World::run` (the end of one step fused with the start of the next) gives
+/// the same bits as `step` after `step`: grains, per-step contacts and wall
+/// loads, across neighbour rebuilds.
+#[test]
+fn run_is_step_by_step_to_the_bit() {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut a = pile_world(500);
+        let mut b = pile_world(500);
+        let mut seen_a = vec![];
+        for _ in 0..600 {
+            let r = a.step().unwrap();
+            seen_a.push((r.contacts, r.rebuilt, a.wall_loads.clone()));
+        }
+        let mut seen_b = vec![];
+        for seg in [1, 249, 350] {
+            b.run(seg, |r, loads| {
+                seen_b.push((r.contacts, r.rebuilt, loads.to_vec()))
+            })
+            .unwrap();
+        }
+        assert!(
+            a.timings.rebuilds > 2,
+            "the lists were rebuilt ({})",
+            a.timings.rebuilds
+        );
+        assert_eq!(b.steps(), 600);
+        assert_eq!(seen_a, seen_b);
+        let bits = |v: &[Vec3]| -> Vec<u64> {
+            v.iter()
+                .flat_map(|x| x.iter().map(|c| c.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&a.particles.pos), bits(&b.particles.pos));
+        assert_eq!(bits(&a.particles.vel), bits(&b.particles.vel));
+        assert_eq!(bits(&a.particles.omega), bits(&b.particles.omega));
+        assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
+    });
+}
+
 fn run_pile(threads: usize) -> Vec<Vec3> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        let (p, walls) = pile(2000);
-        let law = ContactLaw::pkdgrav(&GrainParams {
-            k_n: KN,
-            eps_n: 0.5,
-            eps_t: 0.5,
-            mu_s: 0.8,
-            mu_r: 1.05,
-            mu_t: 1.3,
-            beta: 0.5,
-            cohesion_pa: 10.0,
-        });
-        let params = WorldParams {
-            gravity: Vec3::new(0.0, 0.0, -9.81),
-            ..Default::default()
-        };
-        let mut w = World::new(p, walls, law, params).unwrap();
+        let mut w = pile_world(2000);
         let mut contacts = 0;
         for _ in 0..1000 {
             contacts = w.step().unwrap().contacts;

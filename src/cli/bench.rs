@@ -190,7 +190,7 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         );
         println!("peak RSS                {:.0} MiB", r.peak_rss_mb);
         println!(
-            "time split              integrate {:.2} s, neighbours {:.2} s, pair forces {:.2} s, walls {:.2} s, gather+kick {:.2} s",
+            "time split              kick+drift {:.2} s, neighbours {:.2} s, pair forces {:.2} s, walls {:.2} s, gather+kick+next kick+drift {:.2} s",
             r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
         );
         println!(

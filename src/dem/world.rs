@@ -178,6 +178,10 @@ pub struct World {
     pj: Vec<JSide>,
     /// force computations so far (the stamp of the next one)
     passes: u64,
+    /// set when the grains have already taken the next step's half kick and
+    /// drift (inside [`World::run`]): the largest squared displacement since
+    /// the neighbour build
+    ahead: Option<Real>,
     /// per wall slot: force and torque on the grain, torque on the wall, contact point
     wf: Vec<Vec3>,
     wt_i: Vec<Vec3>,
@@ -280,6 +284,7 @@ impl World {
             xr: vec![],
             pj: vec![],
             passes: 0,
+            ahead: None,
             wf: vec![],
             wt_i: vec![],
             wt_w: vec![],
@@ -300,7 +305,7 @@ impl World {
             })
             .collect();
         w.rebuild();
-        w.compute_forces(false)?;
+        w.compute_forces(false, false)?;
         Ok(w)
     }
 
@@ -346,51 +351,44 @@ impl World {
 
     /// Advance one step; walls move with their prescribed velocity and spin.
     pub fn step(&mut self) -> Result<StepReport, DemError> {
-        self.step_inner(true)
+        self.step_inner(true, false)
+    }
+
+    /// Advance `steps` steps as [`step`](Self::step) would, to the bit, but
+    /// faster: the half kick that ends one step and the half kick and drift
+    /// that begin the next go through the grains in one pass (measured on
+    /// the 20k impact bench). Between steps the grains are not at a whole
+    /// step, so `each` sees only the step's report and the wall loads; the
+    /// world is whole again when this returns. After an error the grains
+    /// may already have taken the next step's half kick and drift.
+    pub fn run(
+        &mut self,
+        steps: u64,
+        mut each: impl FnMut(&StepReport, &[WallLoad]),
+    ) -> Result<(), DemError> {
+        for s in 0..steps {
+            let r = self.step_inner(true, s + 1 < steps)?;
+            each(&r, &self.wall_loads);
+        }
+        Ok(())
     }
 
     /// Advance one step with the walls where the caller has put them: a
     /// driver of rigid bodies sets `walls` (pose at the end of the step,
     /// material velocity at mid-step) before calling this.
     pub fn step_driven(&mut self) -> Result<StepReport, DemError> {
-        self.step_inner(false)
+        self.step_inner(false, false)
     }
 
-    fn step_inner(&mut self, move_walls: bool) -> Result<StepReport, DemError> {
+    /// One step; with `fuse_next`, the gather also takes the next step's
+    /// half kick and drift.
+    fn step_inner(&mut self, move_walls: bool, fuse_next: bool) -> Result<StepReport, DemError> {
         let t0 = std::time::Instant::now();
         let dt = self.dt;
-        let half = 0.5 * dt;
-        let p = &mut self.particles;
-        let jobs: Vec<_> = p
-            .pos
-            .chunks_mut(CHUNK)
-            .zip(p.vel.chunks_mut(CHUNK))
-            .zip(p.omega.chunks_mut(CHUNK))
-            .zip(p.force.chunks(CHUNK))
-            .zip(p.torque.chunks(CHUNK))
-            .zip(p.inv_mass.chunks(CHUNK))
-            .zip(p.inv_inertia.chunks(CHUNK))
-            .zip(self.nl.x_ref.chunks(CHUNK))
-            .zip(self.xr.chunks_mut(CHUNK))
-            .collect();
-        let max_d2 = self
-            .team
-            .map(
-                jobs,
-                |((((((((x, v), w), f), t), im), ii), xref), packed)| {
-                    let mut m: Real = 0.0;
-                    for k in 0..x.len() {
-                        v[k] += f[k] * (half * im[k]);
-                        w[k] += t[k] * (half * ii[k]);
-                        x[k] += v[k] * dt;
-                        packed[k].x = [x[k].x, x[k].y, x[k].z];
-                        m = m.max((x[k] - xref[k]).norm_squared());
-                    }
-                    m
-                },
-            )
-            .into_iter()
-            .fold(0.0, Real::max);
+        let max_d2 = match self.ahead.take() {
+            Some(m) => m,
+            None => self.kick_drift(),
+        };
         let mut max_wall: Real = 0.0;
         for (k, w) in self.walls.iter_mut().enumerate() {
             if move_walls {
@@ -410,7 +408,7 @@ impl World {
             self.timings.neighbours_s += t1.elapsed().as_secs_f64();
             self.timings.rebuilds += 1;
         }
-        let (contacts, max_frac) = self.compute_forces(true)?;
+        let (contacts, max_frac) = self.compute_forces(true, fuse_next)?;
         Ok(StepReport {
             step: self.step,
             time: self.time,
@@ -420,9 +418,48 @@ impl World {
         })
     }
 
+    /// The half kick and drift that begin a step; returns the largest
+    /// squared displacement since the neighbour build.
+    fn kick_drift(&mut self) -> Real {
+        let dt = self.dt;
+        let half = 0.5 * dt;
+        let p = &mut self.particles;
+        let jobs: Vec<_> = p
+            .pos
+            .chunks_mut(CHUNK)
+            .zip(p.vel.chunks_mut(CHUNK))
+            .zip(p.omega.chunks_mut(CHUNK))
+            .zip(p.force.chunks(CHUNK))
+            .zip(p.torque.chunks(CHUNK))
+            .zip(p.inv_mass.chunks(CHUNK))
+            .zip(p.inv_inertia.chunks(CHUNK))
+            .zip(self.nl.x_ref.chunks(CHUNK))
+            .zip(self.xr.chunks_mut(CHUNK))
+            .collect();
+        self.team
+            .map(
+                jobs,
+                |((((((((x, v), w), f), t), im), ii), xref), packed)| {
+                    let mut m: Real = 0.0;
+                    for k in 0..x.len() {
+                        v[k] += f[k] * (half * im[k]);
+                        w[k] += t[k] * (half * ii[k]);
+                        x[k] += v[k] * dt;
+                        packed[k].x = [x[k].x, x[k].y, x[k].z];
+                        m = m.max((x[k] - xref[k]).norm_squared());
+                    }
+                    m
+                },
+            )
+            .into_iter()
+            .fold(0.0, Real::max)
+    }
+
     /// Pair and wall forces at the current positions; gathers them into
-    /// particle forces and (if `kick`) applies the second half kick.
-    fn compute_forces(&mut self, kick: bool) -> Result<(usize, Real), DemError> {
+    /// particle forces and (if `kick`) applies the second half kick, and
+    /// (if `then_drift`) the next step's half kick and drift, leaving the
+    /// largest displacement in `ahead`.
+    fn compute_forces(&mut self, kick: bool, then_drift: bool) -> Result<(usize, Real), DemError> {
         let t0 = std::time::Instant::now();
         let dt = self.dt;
         let law = self.law;
@@ -602,11 +639,14 @@ impl World {
             .zip(pm.mass.chunks(CHUNK))
             .zip(pm.inv_mass.chunks(CHUNK))
             .zip(pm.inv_inertia.chunks(CHUNK))
+            .zip(pm.pos.chunks_mut(CHUNK))
+            .zip(self.xr.chunks_mut(CHUNK))
+            .zip(nl.x_ref.chunks(CHUNK))
             .enumerate()
             .collect();
-        let bad = self
-            .team
-            .map(jobs, |(c, ((((((fo, to), v), w), m), im), ii))| {
+        let gathered = self.team.map(
+            jobs,
+            |(c, (((((((((fo, to), v), w), m), im), ii), x), packed), xref))| {
                 // in flat passes over the chunk's lists (most grains have no
                 // j-side or wall entry: a loop per grain would mostly end at
                 // once, unpredictably); each grain still sums in the fixed
@@ -634,6 +674,7 @@ impl World {
                     to[k] += if on { wti[s] } else { nz };
                 }
                 let mut bad = None;
+                let mut max_d2: Real = 0.0;
                 for k in 0..fo.len() {
                     let i = i0 + k;
                     let (f, t) = (fo[k], to[k]);
@@ -644,18 +685,34 @@ impl World {
                     // NaN and infinities survive a sum: one test covers all six
                     let (vk, wk) = (v[k], w[k]);
                     let probe = f.x + f.y + f.z + vk.x + vk.y + vk.z + wk.x + wk.y + wk.z;
-                    if bad.is_none() && !probe.is_finite() {
-                        bad = Some(i);
+                    if !probe.is_finite() {
+                        bad = bad.or(Some(i));
+                    } else if then_drift {
+                        // the next step's first half: the same operations
+                        // in the same order as `kick_drift`
+                        v[k] += f * (half * im[k]);
+                        w[k] += t * (half * ii[k]);
+                        x[k] += v[k] * dt;
+                        packed[k].x = [x[k].x, x[k].y, x[k].z];
+                        max_d2 = max_d2.max((x[k] - xref[k]).norm_squared());
                     }
                 }
-                bad
-            })
-            .into_iter()
-            .fold(None, |a: Option<usize>, b| match (a, b) {
+                (bad, max_d2)
+            },
+        );
+        let mut bad: Option<usize> = None;
+        let mut max_d2: Real = 0.0;
+        for (b, m) in gathered {
+            bad = match (bad, b) {
                 (Some(x), Some(y)) => Some(x.min(y)),
                 (x, None) => x,
                 (None, y) => y,
-            });
+            };
+            max_d2 = max_d2.max(m);
+        }
+        if then_drift {
+            self.ahead = Some(max_d2);
+        }
         let t_all = t0.elapsed().as_secs_f64();
         self.timings.contacts_s += t_all;
         self.timings.pairs_s += t_pairs;

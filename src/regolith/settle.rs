@@ -225,12 +225,14 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     }
     // phase 4: relax undamped
     let n_relax = (spec.relax_s / dt).ceil() as u64;
-    for k in 0..n_relax {
-        w.step().map_err(dem)?;
+    let s0 = w.steps();
+    w.run(n_relax, |r, _| {
+        let k = r.step - s0 - 1;
         if k % check == 0 {
             report(0.85 + 0.14 * k as Real / n_relax.max(1) as Real);
         }
-    }
+    })
+    .map_err(dem)?;
     let v_end = max_speed(&w);
     let n = w.particles.len();
     let ke = (w.particles.kinetic_energy() + w.particles.rotational_energy()) / n as Real;
