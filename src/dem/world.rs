@@ -851,7 +851,7 @@ impl World {
             let mut c = 0;
             let mut now = Contacts::default();
             for was in std::mem::take(&mut self.contacts) {
-                for (&[i, k, _], h) in was.pairs.iter().zip(&was.hist) {
+                for (&[i, k, _, _], h) in was.pairs.iter().zip(&was.hist) {
                     let (i, jj) = (i as usize, old_j[k as usize]);
                     let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
                     let Ok(at) = j[k0..k1].binary_search(&jj) else {
@@ -861,7 +861,7 @@ impl World {
                         contacts.push(std::mem::take(&mut now));
                         c += 1;
                     }
-                    now.pairs.push([i as u32, (k0 + at) as u32, 0]);
+                    now.pairs.push([i as u32, (k0 + at) as u32, 0, NEW]);
                     now.hist.push(*h);
                 }
             }
@@ -1030,12 +1030,16 @@ struct PairJob<'a> {
 }
 
 /// The pairs of one chunk in contact, in pair order: (i, pair slot, j-side
-/// slot) and the contact's history.
+/// slot, where its history was in the step before's list or [`NEW`]) and
+/// the contact's history.
 #[derive(Debug, Default, Clone)]
 struct Contacts {
-    pairs: Vec<[u32; 3]>,
+    pairs: Vec<[u32; 4]>,
     hist: Vec<History>,
 }
+
+/// A contact that was not one the step before: its history starts at zero.
+const NEW: u32 = u32::MAX;
 
 /// What a pair chunk reports: contacts, the worst overlap fraction and its
 /// i and j, the seconds in the distance test and in the law.
@@ -1096,7 +1100,7 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
         let sum = p.r + q.r;
         let hit = dx * dx + dy * dy + dz * dz < sum * sum;
-        buf[n].write([i as u32, k as u32, xs]); // n <= k - k0: in bounds
+        buf[n].write([i as u32, k as u32, xs, NEW]); // n <= k - k0: in bounds
         n += hit as usize;
         xs += (j >= r1) as u32;
     }
@@ -1106,23 +1110,24 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
     // each contact's history: from the step before's list (both in pair
     // order), else zero; a contact that opened is not carried on
     let (wk, wh) = (&was.pairs[..], &was.hist[..]);
-    now.hist.reserve(n);
     let mut a = 0;
-    for &[_, k, _] in &now.pairs {
-        while a < wk.len() && wk[a][1] < k {
+    for e in now.pairs.iter_mut() {
+        while a < wk.len() && wk[a][1] < e[1] {
             a += 1;
         }
-        now.hist.push(if a < wk.len() && wk[a][1] == k {
-            wh[a]
+        e[3] = if a < wk.len() && wk[a][1] == e[1] {
+            a as u32
         } else {
-            History::default()
-        });
+            NEW
+        };
     }
     let t_scan = t0.elapsed().as_secs_f64();
     let lever = c.law.law.lever;
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
     let Contacts { pairs, hist } = now;
-    for (b, hb) in pairs.chunks(LANES).zip(hist.chunks_mut(LANES)) {
+    hist.reserve(pairs.len());
+    let zero = History::default();
+    for b in pairs.chunks(LANES) {
         let n = b.len();
         // a short last batch repeats its first contact in the spare lanes
         let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
@@ -1141,18 +1146,21 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
             w_i: V3::from_fn(|l| c.omega[ii[l]]),
             w_j: V3::from_fn(|l| c.omega[jj[l]]),
         };
-        let mut hx = HistoryX::from_fn(|l| &hb[at[l]]);
+        let mut hx = HistoryX::from_fn(|l| match b[at[l]][3] {
+            NEW => &zero,
+            a => &wh[a as usize],
+        });
         let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
         let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
         let frac = g.d / ri.min(rj);
-        for (l, &[_, _, x]) in b.iter().enumerate() {
+        for (l, &[_, _, x, _]) in b.iter().enumerate() {
             let (i, j) = (ii[l], jj[l]);
             if frac.0[l] > worst {
                 worst = frac.0[l];
                 wi = i as u32;
                 wj = j as u32;
             }
-            hb[l] = hx.get(l);
+            hist.push(hx.get(l));
             let (f, t_i, t_j) = (out.f.get(l), out.t_i.get(l), out.t_j.get(l));
             acc_f[i - r0] += f;
             acc_t[i - r0] += t_i;
