@@ -342,10 +342,27 @@ fn pile(n: usize) -> (Particles, Vec<Wall>) {
     (p, Wall::open_box(0.3, 0.3))
 }
 
+/// A block of `n` grains of radius R on a cubic lattice 16 wide, each just
+/// touching its neighbours, resting on the floor of an open box.
+fn block(n: usize) -> (Particles, Vec<Wall>) {
+    let mut p = Particles::default();
+    let (side, a) = (16, 1.999 * R);
+    for k in 0..n {
+        let (x, y, z) = (k % side, (k / side) % side, k / (side * side));
+        let pos = Vec3::new(x as Real, y as Real, z as Real) * a + Vec3::repeat(R);
+        p.push_sphere(pos, R, RHO);
+    }
+    (p, Wall::open_box(0.4, 0.4))
+}
+
 /// A pile of `n` grains falling into an open box, cohesive, with all the
 /// springs of the pkdgrav law.
 fn pile_world(n: usize) -> World {
-    let (p, walls) = pile(n);
+    law_world(pile(n))
+}
+
+/// The grains and walls with the pile's law and gravity.
+fn law_world((p, walls): (Particles, Vec<Wall>)) -> World {
     let law = ContactLaw::pkdgrav(&GrainParams {
         k_n: KN,
         eps_n: 0.5,
@@ -365,7 +382,8 @@ fn pile_world(n: usize) -> World {
 
 /// `World::run` (the end of one step fused with the start of the next) gives
 /// the same bits as `step` after `step`: grains, per-step contacts and wall
-/// loads, across neighbour rebuilds.
+/// loads, across neighbour rebuilds, with several chunks and pairs across
+/// them (so the j-side slots and the team's parallel path are used).
 #[test]
 fn run_is_step_by_step_to_the_bit() {
     let pool = rayon::ThreadPoolBuilder::new()
@@ -373,8 +391,8 @@ fn run_is_step_by_step_to_the_bit() {
         .build()
         .unwrap();
     pool.install(|| {
-        let mut a = pile_world(500);
-        let mut b = pile_world(500);
+        let mut a = law_world(block(3000));
+        let mut b = law_world(block(3000));
         let mut seen_a = vec![];
         for _ in 0..600 {
             let r = a.step().unwrap();
@@ -392,6 +410,13 @@ fn run_is_step_by_step_to_the_bit() {
             "the lists were rebuilt ({})",
             a.timings.rebuilds
         );
+        assert!(
+            a.cross_pair_count() > 100,
+            "pairs across chunks ({})",
+            a.cross_pair_count()
+        );
+        let touching = seen_a.last().unwrap().0;
+        assert!(touching > 3000, "the block is in contact ({touching})");
         assert_eq!(b.steps(), 600);
         assert_eq!(seen_a, seen_b);
         let bits = |v: &[Vec3]| -> Vec<u64> {
@@ -403,6 +428,39 @@ fn run_is_step_by_step_to_the_bit() {
         assert_eq!(bits(&a.particles.vel), bits(&b.particles.vel));
         assert_eq!(bits(&a.particles.omega), bits(&b.particles.omega));
         assert_eq!(bits(&a.particles.force), bits(&b.particles.force));
+    });
+}
+
+/// Newton's third law over the whole world, every step: the grains' forces
+/// sum to their weight plus what the walls push with (each wall's load is
+/// minus what it gives), so no pair force is lost, counted twice or left
+/// over from an earlier step. A block that settles, with pairs across
+/// chunks and contacts opening and closing.
+#[test]
+fn grain_forces_balance_weight_and_walls() {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut w = law_world(block(3000));
+        let g = w.params.gravity;
+        let weight: Vec3 = w.particles.mass.iter().map(|m| g * *m).sum();
+        let mut worst: Real = 0.0;
+        w.run(600, |_, _| {}).unwrap();
+        for _ in 0..300 {
+            w.step().unwrap();
+            let grains: Vec3 = w.particles.force.iter().sum();
+            let walls: Vec3 = w.wall_loads.iter().map(|l| l.force).sum();
+            let scale: Real = w.particles.force.iter().map(|f| f.norm()).sum();
+            worst = worst.max((grains + walls - weight).norm() / scale);
+        }
+        // summing 3000 forces rounds by up to about N eps = 3e-13 of the
+        // summed |F| (seen: 2.7e-13); a lost or stale pair force is ~1e-4
+        assert!(
+            worst < 1e-11,
+            "force balance off by {worst:e} of the summed |F|"
+        );
     });
 }
 

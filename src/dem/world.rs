@@ -10,9 +10,9 @@
 //! history lives in a compact list of the pairs in contact (pair order, per
 //! chunk of rows), merged with each step's contacts and carried across
 //! rebuilds; a contact that opens is dropped. Only 18% of the neighbour
-//! pairs of a settled bed touch, so this holds a fifth of a per-pair array
-//! (20k bench: peak RSS 25 -> 19 MiB). Grains are sorted by cell once at
-//! construction for locality.
+//! pairs of a settled bed touch, so the per-step history traffic is a fifth
+//! of a per-pair array's. Grains are sorted by cell once at construction
+//! for locality.
 //!
 //! Pairs are tested a chunk of rows at a time; the contacts found go through
 //! the law in SIMD batches of four ([`lanes`], bit for bit the scalar law).
@@ -111,15 +111,19 @@ pub struct StepReport {
 /// Counters for profiling.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
+    /// the half kick and drift that begin a step (inside [`World::run`] only
+    /// the first step's: the others are done by the gather before)
     pub integrate_s: Real,
     pub neighbours_s: Real,
     pub contacts_s: Real,
-    /// parts of contacts_s: the pair loop, the walls, the gather with the second kick
+    /// parts of contacts_s: the pair loop, the walls, the gather with the
+    /// second kick (inside [`World::run`], also the next step's kick and drift)
     pub pairs_s: Real,
     pub walls_s: Real,
     pub gather_s: Real,
     /// the pair phase's threads' time, summed over threads: the distance
-    /// test over the neighbour pairs, and the law on the contacts
+    /// test over the neighbour pairs with the history merge, and the law on
+    /// the contacts
     pub scan_thread_s: Real,
     pub law_thread_s: Real,
     pub rebuilds: u64,
@@ -176,7 +180,7 @@ pub struct World {
     /// torque on j, read by j's gather, valid where stamped with this
     /// force computation's number
     pj: Vec<JSide>,
-    /// force computations so far (the stamp of the next one)
+    /// force computations so far (the stamp of the last one)
     passes: u64,
     /// set when the grains have already taken the next step's half kick and
     /// drift (inside [`World::run`]): the largest squared displacement since
@@ -356,11 +360,12 @@ impl World {
 
     /// Advance `steps` steps as [`step`](Self::step) would, to the bit, but
     /// faster: the half kick that ends one step and the half kick and drift
-    /// that begin the next go through the grains in one pass (measured on
-    /// the 20k impact bench). Between steps the grains are not at a whole
-    /// step, so `each` sees only the step's report and the wall loads; the
-    /// world is whole again when this returns. After an error the grains
-    /// may already have taken the next step's half kick and drift.
+    /// that begin the next go through the grains in one pass (100k impact
+    /// bench: 9% less time; 20k: 1%). Between steps the grains are not at a
+    /// whole step, so `each` sees only the step's report and the wall
+    /// loads; the world is whole again when this returns. After an error
+    /// the grains (but for a non-finite one) may already have taken the
+    /// next step's half kick and drift, and a later step goes on from there.
     pub fn run(
         &mut self,
         steps: u64,
@@ -473,6 +478,9 @@ impl World {
         let stamp = self.passes;
         let old = std::mem::take(&mut self.contacts);
         let mut new = std::mem::take(&mut self.spare);
+        // (a panic in a pair job would leave these taken: the world is then
+        // not to be stepped again)
+        debug_assert_eq!(old.len(), nl.chunks.len(), "contact lists lost");
         new.resize_with(nl.chunks.len(), Contacts::default);
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
@@ -855,7 +863,7 @@ impl World {
                     let (i, jj) = (i as usize, old_j[k as usize]);
                     let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
                     let Ok(at) = j[k0..k1].binary_search(&jj) else {
-                        continue; // cannot happen: a contact is inside the skin
+                        continue; // moved apart by more than the skin in one step: forget it
                     };
                     while i >= chunks[c].1 {
                         contacts.push(std::mem::take(&mut now));
@@ -1022,7 +1030,7 @@ struct PairJob<'a> {
     was: &'a Contacts,
     /// this step's, written here
     now: &'a mut Contacts,
-    /// the chunk's j-side slots, and whether each is in contact
+    /// the chunk's j-side slots (stamped when written)
     pj: &'a mut [JSide],
     /// the chunk's rows of the particle force and torque (partial sums until the gather)
     force: &'a mut [Vec3],
@@ -1031,7 +1039,8 @@ struct PairJob<'a> {
 
 /// The pairs of one chunk in contact, in pair order: (i, pair slot, j-side
 /// slot, where its history was in the step before's list or [`NEW`]) and
-/// the contact's history.
+/// the contact's history. The next step reads only i, the pair slot and the
+/// history (lists carried over a rebuild have 0 and `NEW` in the others).
 #[derive(Debug, Default, Clone)]
 struct Contacts {
     pairs: Vec<[u32; 4]>,
@@ -1062,11 +1071,11 @@ fn pair_chunk_avx2(c: &PairCtx, job: PairJob) -> PairOut {
     pair_chunk_impl(c, job)
 }
 
-/// Two passes: the distance test over every pair of the chunk (a contact
-/// takes its history from the step before's list, found by a merge, or
-/// starts from zero; an opened contact is simply not carried on), then the
-/// law on the contacts in batches of `LANES`, summed in pair order (the
-/// order of the scalar loop it replaced: same bits).
+/// Three passes: the distance test over every pair of the chunk; a merge
+/// with the step before's list that notes where each contact's history is
+/// (a new contact starts from zero; an opened one is simply not carried
+/// on); the law on the contacts in batches of `LANES`, summed in pair order
+/// (the order of the scalar loop it replaced: same bits).
 #[inline(always)]
 fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
     let t0 = std::time::Instant::now();
