@@ -32,7 +32,6 @@ use super::particles::Particles;
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
-use rayon::prelude::*;
 
 const CHUNK: usize = 1024;
 /// wall slots per job
@@ -766,7 +765,16 @@ impl World {
         let r_max = p.radius.iter().cloned().fold(0.0, Real::max);
         let grid = Grid::new(&p.pos, 2.0 * r_max + skin);
         // counting sort of particles into cells
-        let cells: Vec<u32> = p.pos.par_iter().map(|x| grid.cell_of(*x) as u32).collect();
+        // (the parallel parts run on the world's team: rayon's pool would
+        // compete with the team's waiting threads for the cores)
+        let team = &self.team;
+        let cells: Vec<u32> = team
+            .map(p.pos.chunks(CHUNK).collect(), |xs| {
+                xs.iter()
+                    .map(|x| grid.cell_of(*x) as u32)
+                    .collect::<Vec<u32>>()
+            })
+            .concat();
         let mut cell_start = vec![0u32; grid.total + 1];
         for &c in &cells {
             cell_start[c as usize + 1] += 1;
@@ -781,41 +789,38 @@ impl World {
             fill[c as usize] += 1;
         }
         // rows, built in chunks
-        let rows: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                let mut counts = Vec::with_capacity(i1 - i0);
-                let mut js = Vec::with_capacity((i1 - i0) * 8);
-                for i in i0..i1 {
-                    let xi = p.pos[i];
-                    let ri = p.radius[i];
-                    let (cx, cy, cz) = grid.coords(xi);
-                    let before = js.len();
-                    for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
-                        for y in cy.saturating_sub(1)..=(cy + 1).min(grid.n[1] - 1) {
-                            for x in cx.saturating_sub(1)..=(cx + 1).min(grid.n[0] - 1) {
-                                let cell = grid.index(x, y, z);
-                                for &j in &cell_items
-                                    [cell_start[cell] as usize..cell_start[cell + 1] as usize]
-                                {
-                                    if (j as usize) <= i {
-                                        continue;
-                                    }
-                                    let cut = ri + p.radius[j as usize] + skin;
-                                    if (xi - p.pos[j as usize]).norm_squared() < cut * cut {
-                                        js.push(j);
-                                    }
+        let rows: Vec<(Vec<u32>, Vec<u32>)> = team.map((0..n.div_ceil(CHUNK)).collect(), |c| {
+            let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            let mut counts = Vec::with_capacity(i1 - i0);
+            let mut js = Vec::with_capacity((i1 - i0) * 8);
+            for i in i0..i1 {
+                let xi = p.pos[i];
+                let ri = p.radius[i];
+                let (cx, cy, cz) = grid.coords(xi);
+                let before = js.len();
+                for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
+                    for y in cy.saturating_sub(1)..=(cy + 1).min(grid.n[1] - 1) {
+                        for x in cx.saturating_sub(1)..=(cx + 1).min(grid.n[0] - 1) {
+                            let cell = grid.index(x, y, z);
+                            for &j in &cell_items
+                                [cell_start[cell] as usize..cell_start[cell + 1] as usize]
+                            {
+                                if (j as usize) <= i {
+                                    continue;
+                                }
+                                let cut = ri + p.radius[j as usize] + skin;
+                                if (xi - p.pos[j as usize]).norm_squared() < cut * cut {
+                                    js.push(j);
                                 }
                             }
                         }
                     }
-                    js[before..].sort_unstable();
-                    counts.push((js.len() - before) as u32);
                 }
-                (counts, js)
-            })
-            .collect();
+                js[before..].sort_unstable();
+                counts.push((js.len() - before) as u32);
+            }
+            (counts, js)
+        });
         let mut start = Vec::with_capacity(n + 1);
         start.push(0u32);
         let total: usize = rows.iter().map(|r| r.1.len()).sum();
@@ -923,15 +928,21 @@ impl World {
         let mut slot_wall = vec![];
         let mut slot_hist = vec![];
         let mut slot_active = vec![];
-        for (w, wall) in self.walls.iter().enumerate() {
-            let cand: Vec<u32> = (0..n as u32)
-                .into_par_iter()
-                .filter(|&i| {
-                    wall.shape
-                        .hit(p.pos[i as usize], p.radius[i as usize], reach)
-                        .is_some()
+        let walls = &self.walls;
+        let near: Vec<Vec<Vec<u32>>> = self.team.map((0..n.div_ceil(CHUNK)).collect(), |c| {
+            let is = c * CHUNK..((c + 1) * CHUNK).min(n);
+            walls
+                .iter()
+                .map(|wall| {
+                    is.clone()
+                        .filter(|&i| wall.shape.hit(p.pos[i], p.radius[i], reach).is_some())
+                        .map(|i| i as u32)
+                        .collect()
                 })
-                .collect();
+                .collect()
+        });
+        for w in 0..walls.len() {
+            let cand: Vec<u32> = near.iter().flat_map(|c| c[w].iter().copied()).collect();
             // old slots of this wall, sorted by particle
             let olds: Vec<(u32, History, u8)> = old_sp
                 .iter()
