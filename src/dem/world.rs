@@ -444,15 +444,18 @@ impl World {
             .map(
                 jobs,
                 |((((((((x, v), w), f), t), im), ii), xref), packed)| {
-                    let mut m: Real = 0.0;
-                    for k in 0..x.len() {
-                        v[k] += f[k] * (half * im[k]);
-                        w[k] += t[k] * (half * ii[k]);
-                        x[k] += v[k] * dt;
-                        packed[k].x = [x[k].x, x[k].y, x[k].z];
-                        m = m.max((x[k] - xref[k]).norm_squared());
+                    KickDrift {
+                        x,
+                        v,
+                        w,
+                        f,
+                        t,
+                        im,
+                        ii,
+                        xref,
+                        packed,
                     }
-                    m
+                    .apply(half, dt)
                 },
             )
             .into_iter()
@@ -692,17 +695,24 @@ impl World {
                     // NaN and infinities survive a sum: one test covers all six
                     let (vk, wk) = (v[k], w[k]);
                     let probe = f.x + f.y + f.z + vk.x + vk.y + vk.z + wk.x + wk.y + wk.z;
-                    if !probe.is_finite() {
-                        bad = bad.or(Some(i));
-                    } else if then_drift {
-                        // the next step's first half: the same operations
-                        // in the same order as `kick_drift`
-                        v[k] += f * (half * im[k]);
-                        w[k] += t * (half * ii[k]);
-                        x[k] += v[k] * dt;
-                        packed[k].x = [x[k].x, x[k].y, x[k].z];
-                        max_d2 = max_d2.max((x[k] - xref[k]).norm_squared());
+                    if bad.is_none() && !probe.is_finite() {
+                        bad = Some(i);
                     }
+                }
+                if then_drift && bad.is_none() {
+                    // the next step's first half, while the chunk is in cache
+                    max_d2 = KickDrift {
+                        x,
+                        v,
+                        w,
+                        f: fo,
+                        t: to,
+                        im,
+                        ii,
+                        xref,
+                        packed,
+                    }
+                    .apply(half, dt);
                 }
                 (bad, max_d2)
             },
@@ -1015,6 +1025,49 @@ impl World {
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
+    }
+}
+
+/// One chunk's grains for the half kick and drift that begin a step (one
+/// code for `World::kick_drift` and the gather that does it for the next
+/// step inside `World::run`, so the two give the same bits).
+struct KickDrift<'a> {
+    x: &'a mut [Vec3],
+    v: &'a mut [Vec3],
+    w: &'a mut [Vec3],
+    f: &'a [Vec3],
+    t: &'a [Vec3],
+    im: &'a [Real],
+    ii: &'a [Real],
+    xref: &'a [Vec3],
+    packed: &'a mut [Xr],
+}
+
+impl KickDrift<'_> {
+    /// Kick by half a step, drift by a whole one; the largest squared
+    /// displacement since the neighbour build.
+    #[inline(always)]
+    fn apply(self, half: Real, dt: Real) -> Real {
+        let KickDrift {
+            x,
+            v,
+            w,
+            f,
+            t,
+            im,
+            ii,
+            xref,
+            packed,
+        } = self;
+        let mut m: Real = 0.0;
+        for k in 0..x.len() {
+            v[k] += f[k] * (half * im[k]);
+            w[k] += t[k] * (half * ii[k]);
+            x[k] += v[k] * dt;
+            packed[k].x = [x[k].x, x[k].y, x[k].z];
+            m = m.max((x[k] - xref[k]).norm_squared());
+        }
+        m
     }
 }
 
