@@ -342,6 +342,16 @@ fn pile(n: usize) -> (Particles, Vec<Wall>) {
     (p, Wall::open_box(0.3, 0.3))
 }
 
+/// Run `f` in a rayon pool of `threads` (a world takes its thread count from
+/// the pool it is made in).
+fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 /// A block of `n` grains of radius R on a cubic lattice 16 wide, each just
 /// touching its neighbours, resting on the floor of an open box.
 fn block(n: usize) -> (Particles, Vec<Wall>) {
@@ -386,11 +396,7 @@ fn law_world((p, walls): (Particles, Vec<Wall>)) -> World {
 /// them (so the j-side slots and the team's parallel path are used).
 #[test]
 fn run_is_step_by_step_to_the_bit() {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    with_threads(2, || {
         let mut a = law_world(block(3000));
         let mut b = law_world(block(3000));
         let mut seen_a = vec![];
@@ -438,11 +444,7 @@ fn run_is_step_by_step_to_the_bit() {
 /// chunks and contacts opening and closing.
 #[test]
 fn grain_forces_balance_weight_and_walls() {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(2)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    with_threads(2, || {
         let mut w = law_world(block(3000));
         let g = w.params.gravity;
         let weight: Vec3 = w.particles.mass.iter().map(|m| g * *m).sum();
@@ -465,11 +467,7 @@ fn grain_forces_balance_weight_and_walls() {
 }
 
 fn run_pile(threads: usize) -> Vec<Vec3> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    with_threads(threads, || {
         let mut w = pile_world(2000);
         let mut contacts = 0;
         for _ in 0..1000 {
