@@ -842,9 +842,9 @@ impl World {
             }
             j.extend(js);
         }
-        let old = std::mem::take(&mut self.nl);
-        // keep only what the wall merge needs of the old lists: free the rest now
-        let mut old = old;
+        // keep only what the history carry-over needs of the old lists (the
+        // pairs' j, the wall slots): free the rest now
+        let mut old = std::mem::take(&mut self.nl);
         let old_j = std::mem::take(&mut old.j);
         let old_sa = std::mem::take(&mut old.slot_active);
         let (old_sp, old_sw, old_sh) = (
