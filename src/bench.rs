@@ -109,7 +109,7 @@ pub struct BenchResult {
     pub walls_s: Real,
     pub gather_s: Real,
     /// thread seconds (summed over threads) in the pair phase's distance
-    /// test and its law
+    /// test (with the history merge) and its law
     pub scan_thread_s: Real,
     pub law_thread_s: Real,
     /// neighbour pairs (j > i) per particle at the end
