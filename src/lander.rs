@@ -6,8 +6,13 @@
 //! checks urdf-rs does not make (missing links, non-tree graphs, non-positive
 //! masses, inertia not positive-definite, joints without limits, missing
 //! spring parameters). Every error names the element.
+//! `<mesh>` collision elements (STL or OBJ, through stl_io and tobj) are
+//! read as triangle meshes: from the embedded table of the shipped meshes
+//! (`urdf/meshes/`, so the embedded lander and a bag's URDF need no files),
+//! else relative to the URDF's folder; a missing, unreadable or degenerate
+//! mesh is an error naming the file, the link and the element.
 //! May use: `math`, `dem` (the spring parameters). No file I/O beyond
-//! [`LanderModel::from_file`].
+//! [`LanderModel::from_file`] and the meshes it names.
 
 use crate::dem::spring::SpringParams;
 use crate::math::{Mat3, Pose, Quat, Real, Vec3};
@@ -17,8 +22,23 @@ use std::path::{Path, PathBuf};
 /// Name of the plugin element that carries the spring law.
 pub const SPRING_PLUGIN: &str = "tag_constant_force_spring";
 
-/// The embedded default lander (`urdf/osiris_rex.urdf`).
+/// The embedded default lander (`urdf/osiris_rex.urdf`): the study's open
+/// head of six surfaces.
 pub const OSIRIS_REX_URDF: &str = include_str!("../urdf/osiris_rex.urdf");
+
+/// The head as the twin had it before: one closed cylinder
+/// (`urdf/osiris_rex_closed.urdf`).
+pub const OSIRIS_REX_CLOSED_URDF: &str = include_str!("../urdf/osiris_rex_closed.urdf");
+
+/// The shipped meshes, by the path a URDF names them with.
+pub const EMBEDDED_MESHES: &[(&str, &[u8])] = &[
+    ("meshes/outer_wall.obj", include_bytes!("../urdf/meshes/outer_wall.obj")),
+    ("meshes/inner_wall.obj", include_bytes!("../urdf/meshes/inner_wall.obj")),
+    ("meshes/deflector_cone.obj", include_bytes!("../urdf/meshes/deflector_cone.obj")),
+    ("meshes/roof.obj", include_bytes!("../urdf/meshes/roof.obj")),
+    ("meshes/inner_roof.obj", include_bytes!("../urdf/meshes/inner_roof.obj")),
+    ("meshes/cone_tip.obj", include_bytes!("../urdf/meshes/cone_tip.obj")),
+];
 
 /// A URDF problem, naming the file and the element.
 #[derive(Debug, thiserror::Error)]
@@ -83,9 +103,19 @@ pub struct Primitive {
 }
 
 /// URDF collision geometry the DEM can collide grains with.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PrimitiveShape {
+    /// a triangle mesh (URDF `<mesh>`, scale applied); its vertices are
+    /// about the head's centre of mass, axes of the bus frame (not about
+    /// the primitive's `center`)
+    Mesh {
+        file: String,
+        #[serde(skip)]
+        vertices: Vec<[Real; 3]>,
+        #[serde(skip)]
+        triangles: Vec<[u32; 3]>,
+    },
     Cylinder {
         radius: Real,
         length: Real,
@@ -123,11 +153,18 @@ impl LanderModel {
             file: file.clone(),
             err,
         })?;
-        Self::from_urdf(&text, &file)
+        Self::from_urdf_in(&text, &file, path.parent())
     }
 
-    /// Parse and validate URDF text; `file` names it in errors.
+    /// Parse and validate URDF text; `file` names it in errors. Meshes come
+    /// from the embedded table only.
     pub fn from_urdf(text: &str, file: &str) -> Result<Self, LanderError> {
+        Self::from_urdf_in(text, file, None)
+    }
+
+    /// Parse and validate URDF text; meshes not in the embedded table are
+    /// read relative to `dir`.
+    pub fn from_urdf_in(text: &str, file: &str, dir: Option<&Path>) -> Result<Self, LanderError> {
         let robot = urdf_rs::read_from_string(text).map_err(|e| LanderError::Parse {
             file: file.into(),
             msg: e.to_string(),
@@ -276,7 +313,17 @@ impl LanderModel {
                     c.name.clone().unwrap_or_default()
                 );
                 let pose = poses[&l.name] * pose_of(&c.origin);
-                let (low, r) = lowest_point(&c.geometry, &pose).map_err(|m| inv(el.clone(), m))?;
+                let mesh = match &c.geometry {
+                    urdf_rs::Geometry::Mesh { filename, scale } => Some(
+                        read_mesh(filename, scale.map(|s| s.0), dir, &pose)
+                            .map_err(|m| inv(el.clone(), m))?,
+                    ),
+                    _ => None,
+                };
+                let (low, r) = match &mesh {
+                    Some((v, _)) => mesh_extent(v, &pose),
+                    None => lowest_point(&c.geometry, &pose).map_err(|m| inv(el.clone(), m))?,
+                };
                 bottom = bottom.min(low);
                 radius = radius.max(r);
                 let shape = match &c.geometry {
@@ -289,7 +336,14 @@ impl LanderModel {
                         PrimitiveShape::Sphere { radius: *radius }
                     }
                     urdf_rs::Geometry::Box { size } => PrimitiveShape::Box { size: size.0 },
-                    urdf_rs::Geometry::Mesh { .. } => unreachable!("lowest_point rejects meshes"),
+                    urdf_rs::Geometry::Mesh { filename, .. } => {
+                        let (vertices, triangles) = mesh.expect("read above");
+                        PrimitiveShape::Mesh {
+                            file: filename.clone(),
+                            vertices,
+                            triangles,
+                        }
+                    }
                 };
                 prims.push((
                     c.name.clone().unwrap_or_else(|| format!("#{}", i + 1)),
@@ -311,11 +365,18 @@ impl LanderModel {
         let head_primitives = prims
             .into_iter()
             .map(
-                |(name, shape, c, a): (String, PrimitiveShape, Vec3, Vec3)| Primitive {
-                    name,
-                    shape,
-                    center: (c - head_com.coords).into(),
-                    axis: a.into(),
+                |(name, mut shape, c, a): (String, PrimitiveShape, Vec3, Vec3)| {
+                    if let PrimitiveShape::Mesh { vertices, .. } = &mut shape {
+                        for v in vertices.iter_mut() {
+                            *v = (Vec3::from(*v) - head_com.coords).into();
+                        }
+                    }
+                    Primitive {
+                        name,
+                        shape,
+                        center: (c - head_com.coords).into(),
+                        axis: a.into(),
+                    }
                 },
             )
             .collect();
@@ -517,10 +578,106 @@ fn lowest_point(g: &urdf_rs::Geometry, pose: &Pose) -> Result<(Real, Real), Stri
             };
             Ok((c.z - az * length / 2.0 - cap, *radius))
         }
-        urdf_rs::Geometry::Mesh { filename, .. } => Err(format!(
-            "mesh `{filename}`: the reduced-order model needs primitive collision geometry"
-        )),
+        urdf_rs::Geometry::Mesh { .. } => unreachable!("meshes are measured from their vertices"),
     }
+}
+
+/// Read a `<mesh>`: its vertices placed by `pose` (scale applied first,
+/// world axes of the zero-compression pose) and its triangles. Errors say
+/// what is wrong with the file.
+fn read_mesh(
+    filename: &str,
+    scale: Option<[Real; 3]>,
+    dir: Option<&Path>,
+    pose: &Pose,
+) -> Result<(Vec<[Real; 3]>, Vec<[u32; 3]>), String> {
+    let rel = filename
+        .strip_prefix("package://twin/urdf/")
+        .or_else(|| filename.strip_prefix("file://"))
+        .unwrap_or(filename);
+    let lower = rel.to_ascii_lowercase();
+    if !(lower.ends_with(".stl") || lower.ends_with(".obj")) {
+        return Err(format!(
+            "mesh `{filename}`: unknown format (the twin reads .stl and .obj)"
+        ));
+    }
+    let bytes: Vec<u8> = match EMBEDDED_MESHES.iter().find(|(k, _)| *k == rel) {
+        Some((_, b)) => b.to_vec(),
+        None => {
+            let path = match dir {
+                Some(d) => d.join(rel),
+                None => PathBuf::from(rel),
+            };
+            std::fs::read(&path)
+                .map_err(|e| format!("mesh `{filename}`: cannot read {}: {e}", path.display()))?
+        }
+    };
+    let (verts, tris): (Vec<[Real; 3]>, Vec<[u32; 3]>) = if lower.ends_with(".stl") {
+        let m = stl_io::read_stl(&mut std::io::Cursor::new(&bytes))
+            .map_err(|e| format!("mesh `{filename}`: not a readable STL file: {e}"))?;
+        (
+            m.vertices
+                .iter()
+                .map(|v| [v[0] as Real, v[1] as Real, v[2] as Real])
+                .collect(),
+            m.faces
+                .iter()
+                .map(|f| f.vertices.map(|k| k as u32))
+                .collect(),
+        )
+    } else if lower.ends_with(".obj") {
+        let opts = tobj::LoadOptions {
+            triangulate: true,
+            single_index: true,
+            ..Default::default()
+        };
+        let (models, _) = tobj::load_obj_buf(
+            &mut std::io::BufReader::new(std::io::Cursor::new(&bytes)),
+            &opts,
+            |_| Err(tobj::LoadError::GenericFailure),
+        )
+        .map_err(|e| format!("mesh `{filename}`: not a readable OBJ file: {e}"))?;
+        let mut verts = Vec::new();
+        let mut tris = Vec::new();
+        for m in &models {
+            let base = verts.len() as u32;
+            verts.extend(
+                m.mesh
+                    .positions
+                    .chunks_exact(3)
+                    .map(|p| [p[0] as Real, p[1] as Real, p[2] as Real]),
+            );
+            tris.extend(
+                m.mesh
+                    .indices
+                    .chunks_exact(3)
+                    .map(|t| [base + t[0], base + t[1], base + t[2]]),
+            );
+        }
+        (verts, tris)
+    } else {
+        unreachable!("checked above")
+    };
+    let s = Vec3::from(scale.unwrap_or([1.0; 3]));
+    let verts: Vec<[Real; 3]> = verts
+        .iter()
+        .map(|v| {
+            let p = nalgebra::Point3::from(Vec3::from(*v).component_mul(&s));
+            (pose * p).coords.into()
+        })
+        .collect();
+    crate::dem::walls::MeshSurface::new(verts.iter().map(|v| Vec3::from(*v)).collect(), tris.clone())
+        .map_err(|m| format!("mesh `{filename}`: {m}"))?;
+    Ok((verts, tris))
+}
+
+/// Lowest z of placed mesh vertices, and their largest horizontal distance
+/// from the primitive's origin.
+fn mesh_extent(v: &[[Real; 3]], pose: &Pose) -> (Real, Real) {
+    let c = pose.translation.vector;
+    v.iter().fold((Real::INFINITY, 0.0), |(lo, r), p| {
+        (lo.min(p[2]), Real::max(r, (p[0] - c.x).hypot(p[1] - c.y)))
+    })
 }
 
 /// The children of `<gazebo><plugin name="tag_constant_force_spring">` as text.

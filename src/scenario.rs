@@ -53,8 +53,24 @@ struct RawScenario {
     #[serde(default)]
     output: RawOutput,
     sensors: Option<RawSensors>,
-    grains: Option<Grains>,
+    grains: Option<RawGrains>,
     dem: Option<RawDem>,
+}
+
+/// `[grains]` as written: the stiffness as `k_n` or as `sound_speed_mps`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGrains {
+    k_n: Option<Real>,
+    sound_speed_mps: Option<Real>,
+    eps_n: Real,
+    eps_t: Real,
+    mu_s: Real,
+    mu_r: Real,
+    mu_t: Real,
+    beta: Real,
+    #[serde(default)]
+    cohesion_pa: Real,
 }
 
 #[derive(Debug, Deserialize)]
@@ -67,12 +83,17 @@ struct RawDem {
 }
 
 /// Grain contact parameters of a DEM run (the pkdgrav law of physics.md
-/// 3.1), SI units.
+/// 3.1), SI units. The stiffness is given either as `k_n` or as the sound
+/// speed of eq. 4, c = (r_p / pi) sqrt(8 k_n / m_p), for the typical grain
+/// of `[regolith]` (`grain_radius_m`, `grain_density_kg_m3`); the other is
+/// derived and both are recorded.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Grains {
     /// normal stiffness, N/m
     pub k_n: Real,
+    /// sound speed of the typical grain at this stiffness, m/s
+    pub sound_speed_mps: Real,
     pub eps_n: Real,
     pub eps_t: Real,
     pub mu_s: Real,
@@ -507,13 +528,14 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
             density_kg_m3: positive("lander.sphere.density_kg_m3", s.density_kg_m3)?,
         },
         (Some(u), None) => {
-            let (path, text) = match urdf {
+            let (path, text, dir) = match urdf {
                 UrdfSource::Embedded
                     if Path::new(u).file_name() == Some("osiris_rex.urdf".as_ref()) =>
                 {
                     (
                         "<embedded>/urdf/osiris_rex.urdf".to_string(),
                         OSIRIS_REX_URDF.to_string(),
+                        None,
                     )
                 }
                 UrdfSource::Embedded => {
@@ -533,14 +555,16 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
                             ),
                         )
                     })?;
-                    (p.display().to_string(), text)
+                    let dir = p.parent().map(Path::to_path_buf);
+                    (p.display().to_string(), text, dir)
                 }
             };
-            let model =
-                LanderModel::from_urdf(&text, &path).map_err(|err| ScenarioError::Lander {
+            let model = LanderModel::from_urdf_in(&text, &path, dir.as_deref()).map_err(|err| {
+                ScenarioError::Lander {
                     file: file.into(),
                     err,
-                })?;
+                }
+            })?;
             Impactor::Lander {
                 urdf_path: path,
                 model,
@@ -669,13 +693,49 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
                 UrdfSource::Dir(d) => crate::lander::resolve_relative(d, bed),
                 UrdfSource::Embedded => PathBuf::from(bed),
             };
-            let g = raw.grains.ok_or_else(|| {
+            let rg = raw.grains.as_ref().ok_or_else(|| {
                 bad(
                     "grains",
                     "model = \"dem\" needs the [grains] contact parameters".into(),
                 )
             })?;
-            positive("grains.k_n", g.k_n)?;
+            // eq. 4 for the typical grain: k_n = m c^2 pi^2 / (8 r^2)
+            let (r_p, rho) = (regolith.grain_radius_m, regolith.grain_density_kg_m3);
+            let m_p = 4.0 / 3.0 * std::f64::consts::PI * rho * r_p.powi(3);
+            let (k_n, c) = match (rg.k_n, rg.sound_speed_mps) {
+                (Some(k), None) => {
+                    let k = positive("grains.k_n", k)?;
+                    (k, r_p / std::f64::consts::PI * (8.0 * k / m_p).sqrt())
+                }
+                (None, Some(c)) => {
+                    let c = positive("grains.sound_speed_mps", c)?;
+                    let k = m_p * (c * std::f64::consts::PI / r_p).powi(2) / 8.0;
+                    (k, c)
+                }
+                (Some(_), Some(_)) => {
+                    return Err(bad(
+                        "grains.sound_speed_mps",
+                        "give the stiffness once: `k_n` or `sound_speed_mps`, not both".into(),
+                    ))
+                }
+                (None, None) => {
+                    return Err(bad(
+                        "grains.k_n",
+                        "missing: give `k_n` (N/m) or `sound_speed_mps` (eq. 4, for the grain of [regolith])".into(),
+                    ))
+                }
+            };
+            let g = Grains {
+                k_n,
+                sound_speed_mps: c,
+                eps_n: rg.eps_n,
+                eps_t: rg.eps_t,
+                mu_s: rg.mu_s,
+                mu_r: rg.mu_r,
+                mu_t: rg.mu_t,
+                beta: rg.beta,
+                cohesion_pa: rg.cohesion_pa,
+            };
             for (key, v) in [("grains.eps_n", g.eps_n), ("grains.eps_t", g.eps_t)] {
                 positive(key, v)?;
                 if v > 1.0 {

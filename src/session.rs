@@ -291,6 +291,11 @@ pub trait Touchdown {
     fn snapshot(&self) -> Option<Snapshot<'_>> {
         None
     }
+    /// Grains in the head and the load on each of its parts over the run
+    /// (models with grains).
+    fn head_report(&self) -> Option<crate::telemetry::HeadReport> {
+        None
+    }
 }
 
 /// Per-step figures of a model.
@@ -446,6 +451,11 @@ impl Tracker {
             backaway_time_s: prop.burn_t,
             contact_duration_s: self.contact_s,
             max_overlap_fraction: self.max_overlap,
+            grains_in_head: m.head_report().map(|h| h.grains_in_head),
+            mass_in_head_kg: m.head_report().map(|h| h.mass_in_head_kg),
+            head_parts: m.head_report().map(|h| h.parts),
+            k_n_n_per_m: s.dem.as_ref().map(|d| d.grains.k_n),
+            sound_speed_mps: s.dem.as_ref().map(|d| d.grains.sound_speed_mps),
             outcome,
             timestep_s: m.dt(),
             steps: m.steps(),

@@ -112,6 +112,44 @@ pub struct Summary {
     /// (how soft the springs were; the run stops above the scenario's limit)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_overlap_fraction: Option<Real>,
+    /// DEM: the largest number of grain centres inside the head's volume
+    /// (the convex hull of its collision surfaces) at an output sample
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grains_in_head: Option<u32>,
+    /// DEM: their mass at that sample, kg
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mass_in_head_kg: Option<Real>,
+    /// DEM: the grains' normal stiffness, N/m
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k_n_n_per_m: Option<Real>,
+    /// DEM: the sound speed of the typical grain at that stiffness (eq. 4), m/s
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sound_speed_mps: Option<Real>,
+    /// DEM: what each collision element of the head carried
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub head_parts: Option<Vec<HeadPart>>,
+}
+
+/// The load one collision element of the head (a URDF `<collision>`)
+/// carried over a DEM run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HeadPart {
+    /// the `<collision name>`
+    pub name: String,
+    /// largest upward grain force on it, N
+    pub peak_force_z_n: Real,
+    /// largest magnitude of the grain force on it, N
+    pub peak_force_n: Real,
+    /// largest number of grains touching it at once
+    pub max_contacts: u32,
+}
+
+/// What a model with a head of grains reports beyond the common summary.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct HeadReport {
+    pub grains_in_head: u32,
+    pub mass_in_head_kg: Real,
+    pub parts: Vec<HeadPart>,
 }
 
 /// Column names of [`csv_row`], in order.
@@ -192,9 +230,30 @@ pub fn render_summary(s: &Summary) -> String {
     ));
     if let Some(o_max) = s.max_overlap_fraction {
         o.push_str(&format!(
-            "grains    largest overlap {:.1}% of the smaller radius\n",
+            "grains    largest overlap {:.1}% of the smaller radius",
             o_max * 100.0
         ));
+        if let (Some(k), Some(c)) = (s.k_n_n_per_m, s.sound_speed_mps) {
+            o.push_str(&format!(" (k_n {k:.3e} N/m, sound speed {c:.1} m/s)"));
+        }
+        o.push('\n');
+    }
+    if let (Some(n), Some(m)) = (s.grains_in_head, s.mass_in_head_kg) {
+        o.push_str(&format!(
+            "head      at most {n} grains inside ({:.3} kg)",
+            m
+        ));
+        if let Some(parts) = &s.head_parts {
+            let loaded: Vec<String> = parts
+                .iter()
+                .filter(|p| p.max_contacts > 0)
+                .map(|p| format!("{} {:.1} N", p.name, p.peak_force_z_n))
+                .collect();
+            if !loaded.is_empty() {
+                o.push_str(&format!("; peak upward force: {}", loaded.join(", ")));
+            }
+        }
+        o.push('\n');
     }
     if let Some(b) = &s.bag {
         o.push_str(&format!("bag       {b}\n"));

@@ -32,14 +32,17 @@
 
 use crate::dem::body::{Assembly, RigidBody};
 use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
+use crate::dem::walls::{MeshRef, MeshSurface};
 use crate::dem::{ContactLaw, DemError, Particles, Shape, Wall, World, WorldParams};
 use crate::lander::{LanderModel, PrimitiveShape};
 use crate::math::{Real, Vec3};
 use crate::regolith::{load_or_build, Bed, BedError, BedSpec};
 use crate::rom::{CommandLimits, Propulsion};
 use crate::scenario::Backaway;
-use crate::telemetry::Sample;
-use nalgebra::{Matrix3, UnitQuaternion};
+use crate::telemetry::{HeadPart, HeadReport, Sample};
+use nalgebra::{Matrix3, Point3, UnitQuaternion};
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{ConvexPolyhedron, Shape as _};
 
 /// Why a DEM touchdown cannot start or stopped.
 #[derive(Debug, thiserror::Error)]
@@ -50,12 +53,17 @@ pub enum TouchdownError {
     Setup(String),
     #[error(transparent)]
     Bed(#[from] BedError),
+    /// the head's geometry cannot serve the run (input: the URDF)
+    #[error("{0}")]
+    Geometry(String),
 }
 
 impl TouchdownError {
-    /// Bad input (a bed file that is missing, malformed or stale; a bad spec).
+    /// Bad input (a bed file that is missing, malformed or stale; a bad
+    /// spec; a head whose geometry cannot serve).
     pub fn is_input(&self) -> bool {
         matches!(self, TouchdownError::Bed(e) if e.is_input())
+            || matches!(self, TouchdownError::Geometry(_))
     }
 }
 
@@ -161,14 +169,24 @@ pub struct DemTouchdown {
     pub head_external_force: Vec3,
     /// largest overlap over the smaller radius in the last step
     last_overlap: Real,
+    /// the head's volume, for the grains inside it
+    volume: HeadVolume,
+    /// per head wall: its part (index into `parts`)
+    part_of: Vec<usize>,
+    /// the head's collision elements and what they carried so far
+    parts: Vec<HeadPart>,
+    /// most grains in the head at a sample, and their mass
+    in_head: (u32, Real),
 }
 
 /// Head collision primitives as wall shapes about the head's centre of mass
-/// (world axes at the start). A cylinder becomes its lateral surface and two
-/// cap disks; a primitive inside another (the inner cylinder and the
-/// deflector cone inside the closed outer shell) is unreachable for grains
-/// and dropped, so no surface is counted twice.
-pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
+/// (world axes at the start), each with the index of the URDF primitive it
+/// comes from. A cylinder becomes its lateral surface and two cap disks; a
+/// mesh (an open tube, a cone, an annulus) one two-sided surface through
+/// parry; a cylinder inside another (the inner cylinder and the deflector
+/// cone inside the closed outer shell of `osiris_rex_closed.urdf`) is
+/// unreachable for grains and dropped, so no surface is counted twice.
+pub fn head_parts(model: &LanderModel) -> Result<Vec<(usize, Shape)>, String> {
     let prims = &model.head_primitives;
     let contained = |b: usize| {
         let pb = &prims[b];
@@ -176,7 +194,7 @@ pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
             if a == b {
                 return false;
             }
-            match (pa.shape, pb.shape) {
+            match (&pa.shape, &pb.shape) {
                 (
                     PrimitiveShape::Cylinder {
                         radius: ra,
@@ -187,6 +205,7 @@ pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
                         length: lb,
                     },
                 ) => {
+                    let (ra, la, rb, lb) = (*ra, *la, *rb, *lb);
                     let (axa, axb) = (Vec3::from(pa.axis), Vec3::from(pb.axis));
                     if axa.cross(&axb).norm() > 1e-9 {
                         return false;
@@ -212,35 +231,181 @@ pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
         }
         let c = Vec3::from(p.center);
         let axis = Vec3::from(p.axis).normalize();
-        match p.shape {
+        match &p.shape {
             PrimitiveShape::Cylinder { radius, length } => {
-                out.push(Shape::Cylinder {
-                    center: c,
-                    axis,
-                    radius,
-                    half_length: length / 2.0,
-                    inside: false,
-                });
-                for sgn in [-1.0, 1.0] {
-                    out.push(Shape::Disk {
-                        center: c + axis * (sgn * length / 2.0),
-                        normal: axis * sgn,
+                let (radius, length) = (*radius, *length);
+                out.push((
+                    k,
+                    Shape::Cylinder {
+                        center: c,
+                        axis,
                         radius,
-                    });
+                        half_length: length / 2.0,
+                        inside: false,
+                    },
+                ));
+                for sgn in [-1.0, 1.0] {
+                    out.push((
+                        k,
+                        Shape::Disk {
+                            center: c + axis * (sgn * length / 2.0),
+                            normal: axis * sgn,
+                            radius,
+                        },
+                    ));
                 }
             }
-            PrimitiveShape::Sphere { radius } => out.push(Shape::Sphere {
-                center: c,
-                radius,
-                inside: false,
-            }),
-            PrimitiveShape::Box { size } => out.push(Shape::Box {
-                center: c,
-                half: Vec3::from(size) * 0.5,
-            }),
+            PrimitiveShape::Sphere { radius } => out.push((
+                k,
+                Shape::Sphere {
+                    center: c,
+                    radius: *radius,
+                    inside: false,
+                },
+            )),
+            PrimitiveShape::Box { size } => out.push((
+                k,
+                Shape::Box {
+                    center: c,
+                    half: Vec3::from(*size) * 0.5,
+                },
+            )),
+            PrimitiveShape::Mesh {
+                file,
+                vertices,
+                triangles,
+            } => {
+                let surface = MeshSurface::new(
+                    vertices.iter().map(|v| Vec3::from(*v)).collect(),
+                    triangles.clone(),
+                )
+                .map_err(|e| format!("<collision name=\"{}\"> mesh `{file}`: {e}", p.name))?;
+                out.push((
+                    k,
+                    Shape::Mesh {
+                        center: Vec3::zeros(),
+                        rotation: UnitQuaternion::identity(),
+                        surface: MeshRef(std::sync::Arc::new(surface)),
+                    },
+                ));
+            }
         }
     }
-    out
+    Ok(out)
+}
+
+/// The head's collision surfaces as wall shapes (see [`head_parts`]).
+pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
+    head_parts(model)
+        .map(|v| v.into_iter().map(|(_, s)| s).collect())
+        .unwrap_or_default()
+}
+
+/// Points that span a shape's extent (its convex hull is the shape's):
+/// rims of cylinders, tubes and disks (64 per circle), box corners, a
+/// sphere's 26 compass points scaled to enclose it, mesh vertices.
+fn hull_points(s: &Shape) -> Vec<Vec3> {
+    let circle = |c: Vec3, n: Vec3, r: Real| -> Vec<Vec3> {
+        let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+        let u = n.cross(&a).normalize();
+        let v = n.cross(&u);
+        (0..64)
+            .map(|k| {
+                let t = k as Real / 64.0 * std::f64::consts::TAU;
+                c + (u * t.cos() + v * t.sin()) * r
+            })
+            .collect()
+    };
+    match s {
+        Shape::Cylinder {
+            center,
+            axis,
+            radius,
+            half_length,
+            ..
+        }
+        | Shape::Tube {
+            center,
+            axis,
+            radius,
+            half_length,
+        } => {
+            let mut p = circle(center + axis * *half_length, *axis, *radius);
+            p.extend(circle(center - axis * *half_length, *axis, *radius));
+            p
+        }
+        Shape::Disk {
+            center,
+            normal,
+            radius,
+        } => circle(*center, *normal, *radius),
+        Shape::Box { center, half } => (0..8)
+            .map(|k| {
+                let sg = |b: usize| if k & b == 0 { -1.0 } else { 1.0 };
+                center + Vec3::new(sg(1) * half.x, sg(2) * half.y, sg(4) * half.z)
+            })
+            .collect(),
+        Shape::Sphere { center, radius, .. } => {
+            let mut p = Vec::new();
+            for i in -1i32..=1 {
+                for j in -1i32..=1 {
+                    for k in -1i32..=1 {
+                        if (i, j, k) != (0, 0, 0) {
+                            p.push(center + Vec3::new(i as Real, j as Real, k as Real) * *radius);
+                        }
+                    }
+                }
+            }
+            p
+        }
+        Shape::Mesh {
+            center,
+            rotation,
+            surface,
+        } => surface.0.vertices().map(|v| center + rotation * v).collect(),
+        Shape::Plane { .. } => vec![],
+    }
+}
+
+/// The head's volume: the convex hull of its collision surfaces (the
+/// housing with its open bottom closed by the plane of the rim), in the
+/// frame the shapes are given in. None when the surfaces enclose no volume.
+pub fn head_hull(shapes: &[Shape]) -> Option<(ConvexPolyhedron, Real)> {
+    let pts: Vec<Point3<Real>> = shapes
+        .iter()
+        .flat_map(hull_points)
+        .map(Point3::from)
+        .collect();
+    let hull = ConvexPolyhedron::from_convex_hull(&pts)?;
+    let volume = hull.mass_properties(1.0).mass();
+    (volume > 1e-9).then_some((hull, volume))
+}
+
+/// Grains whose centres are inside the head's hull, and their mass.
+#[derive(Debug, Clone)]
+struct HeadVolume {
+    /// hull in the head's principal frame about its centre of mass
+    hull: ConvexPolyhedron,
+    /// bounding radius of the hull about the centre of mass
+    reach: Real,
+}
+
+impl HeadVolume {
+    fn count(&self, head: &RigidBody, p: &Particles) -> (u32, Real) {
+        let (mut n, mut m) = (0, 0.0);
+        let to_body = head.q.inverse();
+        for i in 0..p.len() {
+            let d = p.pos[i] - head.x;
+            if d.norm_squared() > self.reach * self.reach {
+                continue;
+            }
+            if self.hull.contains_local_point(&Point3::from(to_body * d)) {
+                n += 1;
+                m += p.mass[i];
+            }
+        }
+        (n, m)
+    }
 }
 
 fn tensor(m: &[[Real; 3]; 3]) -> Matrix3<Real> {
@@ -254,12 +419,31 @@ impl DemTouchdown {
         bed: BedInput,
         p: TouchdownParams,
     ) -> Result<Self, TouchdownError> {
-        let shapes = head_shapes(model);
-        if shapes.is_empty() {
+        let tagged = head_parts(model).map_err(|e| {
+            TouchdownError::Geometry(format!("link `{}`: {e}", model.head_link))
+        })?;
+        if tagged.is_empty() {
             return Err(TouchdownError::Setup(
                 "the head has no collision primitives".into(),
             ));
         }
+        // parts: the primitives that kept a surface, in URDF order
+        let mut kept: Vec<usize> = tagged.iter().map(|(k, _)| *k).collect();
+        kept.dedup();
+        let part_of: Vec<usize> = tagged
+            .iter()
+            .map(|(k, _)| kept.iter().position(|x| x == k).expect("kept"))
+            .collect();
+        let parts: Vec<HeadPart> = kept
+            .iter()
+            .map(|&k| HeadPart {
+                name: model.head_primitives[k].name.clone(),
+                peak_force_z_n: 0.0,
+                peak_force_n: 0.0,
+                max_contacts: 0,
+            })
+            .collect();
+        let shapes: Vec<Shape> = tagged.into_iter().map(|(_, s)| s).collect();
         let up = Vec3::z();
         let head_com_above_bottom = model.bus_com_above_head_bottom + model.head_com_from_bus[2];
         // the head starts `start_height` above the highest grain under it
@@ -291,6 +475,19 @@ impl DemTouchdown {
             .iter()
             .map(|s| s.transformed(&to_body, Vec3::zeros()))
             .collect();
+        let (hull, _) = head_hull(&shapes_b).ok_or_else(|| {
+            TouchdownError::Geometry(format!(
+                "link `{}`: the collision elements {:?} enclose no volume, so the grains in the head cannot be counted",
+                model.head_link,
+                parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>()
+            ))
+        })?;
+        let reach = hull
+            .points()
+            .iter()
+            .map(|p| p.coords.norm())
+            .fold(0.0, Real::max);
+        let volume = HeadVolume { hull, reach };
         let first_wall = bed.walls.len();
         let head_asm = Assembly {
             shapes: shapes_b,
@@ -343,9 +540,14 @@ impl DemTouchdown {
             contact_t: None,
             head_external_force: Vec3::zeros(),
             last_overlap: 0.0,
+            volume,
+            part_of,
+            parts,
+            in_head: (0, 0.0),
             p,
         };
         t.read_loads();
+        t.count_in_head();
         Ok(t)
     }
 
@@ -385,6 +587,41 @@ impl DemTouchdown {
         self.head_force = f;
         self.head_torque = t;
         self.head_contacts = n;
+        // per part: the sum over its walls
+        let first = self.head_asm.first_wall;
+        let mut k = 0;
+        while k < self.part_of.len() {
+            let part = self.part_of[k];
+            let (mut f, mut n) = (Vec3::zeros(), 0);
+            while k < self.part_of.len() && self.part_of[k] == part {
+                let l = &self.world.wall_loads[first + k];
+                f += l.force;
+                n += l.contacts;
+                k += 1;
+            }
+            let p = &mut self.parts[part];
+            p.peak_force_z_n = p.peak_force_z_n.max(f.z);
+            p.peak_force_n = p.peak_force_n.max(f.norm());
+            p.max_contacts = p.max_contacts.max(n);
+        }
+    }
+
+    /// Count the grains in the head now; keep the most seen.
+    fn count_in_head(&mut self) {
+        let (n, m) = self.volume.count(&self.head, &self.world.particles);
+        if n > self.in_head.0 {
+            self.in_head = (n, m);
+        }
+    }
+
+    /// Most grains in the head at an output sample so far, their mass, and
+    /// the peak load on each part of the head.
+    pub fn head_report(&self) -> HeadReport {
+        HeadReport {
+            grains_in_head: self.in_head.0,
+            mass_in_head_kg: self.in_head.1,
+            parts: self.parts.clone(),
+        }
     }
 
     /// World arm axis (bus toward head).
@@ -492,6 +729,9 @@ impl DemTouchdown {
         self.last_overlap = rep.max_overlap_fraction;
         self.step += 1;
         self.read_loads();
+        if self.step % self.steps_per_sample == 0 {
+            self.count_in_head();
+        }
         if self.contact_t.is_none() && self.head_contacts > 0 {
             self.contact_t = Some(self.t());
         }
@@ -564,6 +804,9 @@ impl crate::session::Touchdown for DemTouchdown {
     fn kind(&self) -> &'static str {
         "dem"
     }
+    fn head_report(&self) -> Option<HeadReport> {
+        Some(DemTouchdown::head_report(self))
+    }
     fn snapshot(&self) -> Option<crate::session::Snapshot<'_>> {
         Some(crate::session::Snapshot {
             t: self.t(),
@@ -581,8 +824,10 @@ impl DemTouchdown {
             .dem
             .as_ref()
             .ok_or_else(|| TouchdownError::Setup("the scenario has no DEM setup".into()))?;
-        let model = match &s.impactor {
-            crate::scenario::Impactor::Lander { model, .. } => model,
+        let (model, urdf_path) = match &s.impactor {
+            crate::scenario::Impactor::Lander {
+                model, urdf_path, ..
+            } => (model, urdf_path),
             _ => {
                 return Err(TouchdownError::Setup(
                     "the DEM touchdown needs the URDF lander".into(),
@@ -606,6 +851,9 @@ impl DemTouchdown {
             command_limits: CommandLimits::default(),
             head_only_constant_velocity: dem.head_only_constant_velocity,
         };
-        DemTouchdown::build(model, bed, p)
+        DemTouchdown::build(model, bed, p).map_err(|e| match e {
+            TouchdownError::Geometry(m) => TouchdownError::Geometry(format!("{urdf_path}: {m}")),
+            e => e,
+        })
     }
 }

@@ -308,7 +308,7 @@ fn cohesive_contact_holds_below_pull_off_and_breaks_above() {
             steps_per_collision: 50.0,
             ..Default::default()
         };
-        let mut w = World::new(p, vec![ceiling], law, params).unwrap();
+        let mut w = World::new(p, vec![ceiling.clone()], law, params).unwrap();
         for _ in 0..20_000 {
             w.step().unwrap();
         }

@@ -4,7 +4,7 @@ use twin::dem::body::{Assembly, RigidBody};
 use twin::dem::law::{ContactLaw, GrainParams};
 use twin::dem::spring::ArmMode;
 use twin::dem::{Particles, Shape, World, WorldParams};
-use twin::lander::{LanderModel, OSIRIS_REX_URDF};
+use twin::lander::{LanderModel, OSIRIS_REX_CLOSED_URDF, OSIRIS_REX_URDF};
 use twin::math::{Real, Vec3};
 use twin::rom::CommandLimits;
 use twin::touchdown::{head_shapes, BedInput, DemTouchdown, TouchdownParams};
@@ -135,12 +135,12 @@ fn free_lander(g: Real) -> DemTouchdown {
     .unwrap()
 }
 
-/// The head's primitives from the URDF: the closed outer shell (lateral
-/// surface and two caps); the inner cylinder and the cone sections inside
-/// it are unreachable and dropped.
+/// The closed head's primitives from its URDF: the closed outer shell
+/// (lateral surface and two caps); the inner cylinder and the cone sections
+/// inside it are unreachable and dropped.
 #[test]
-fn head_is_the_closed_outer_shell() {
-    let shapes = head_shapes(&lander());
+fn closed_head_is_the_outer_shell() {
+    let shapes = head_shapes(&closed_lander());
     assert_eq!(shapes.len(), 3, "{shapes:?}");
     let radii: Vec<Real> = shapes
         .iter()
@@ -150,6 +150,60 @@ fn head_is_the_closed_outer_shell() {
         })
         .collect();
     assert!(radii.iter().all(|r| (r - 0.15).abs() < 1e-12));
+}
+
+/// Grains that enter the open head load the parts they meet: the head
+/// comes down (at a held 0.5 m/s, no gravity) over a free grain on its axis
+/// and one under the annular chamber; the first meets the deflector cone's
+/// tip disk 0.10 m above the rim, the second the roof 0.34 m above it; both
+/// are counted in the head, and the outer wall, which neither touched,
+/// carried nothing.
+#[test]
+fn grains_inside_the_open_head_load_the_cone_and_the_roof() {
+    let mut p = Particles::default();
+    p.push_sphere(Vec3::new(0.0, 0.0, 0.0), 0.01, 2800.0);
+    p.push_sphere(Vec3::new(0.125, 0.0, 0.0), 0.01, 2800.0);
+    let mass = p.mass[0] + p.mass[1];
+    let mut t = DemTouchdown::build(
+        &lander(),
+        BedInput {
+            particles: p,
+            walls: vec![],
+            surface_z: 0.01,
+            center_xy: [0.0, 0.0],
+        },
+        TouchdownParams {
+            law: law(0.5),
+            world: WorldParams::default(),
+            gravity: 0.0,
+            interval_s: 0.01,
+            approach_speed: 0.5,
+            start_height: 0.002,
+            backaway: None,
+            command_limits: CommandLimits::default(),
+            head_only_constant_velocity: true,
+        },
+    )
+    .unwrap();
+    let part = |t: &DemTouchdown, name: &str| {
+        t.head_report()
+            .parts
+            .into_iter()
+            .find(|p| p.name == name)
+            .unwrap()
+    };
+    while t.t() < 0.8 && part(&t, "roof").peak_force_z_n == 0.0 {
+        t.advance().unwrap();
+    }
+    let (tip, roof, outer) = (part(&t, "cone_tip"), part(&t, "roof"), part(&t, "outer_wall"));
+    // the tip reached the axis grain after ~0.2 s (0.10 m at 0.5 m/s), the roof the other at ~0.68 s
+    assert!(tip.peak_force_z_n > 0.0 && tip.max_contacts == 1, "{tip:?}");
+    assert!(roof.peak_force_z_n > 0.0 && roof.max_contacts == 1, "{roof:?}");
+    assert!((t.t() - 0.68).abs() < 0.03, "roof met at {}", t.t());
+    assert_eq!(outer.max_contacts, 0);
+    let r = t.head_report();
+    assert_eq!(r.grains_in_head, 2);
+    assert!((r.mass_in_head_kg - mass).abs() < 1e-15);
 }
 
 /// A scripted force ramp on the head: the arm stays rigid until it carries
@@ -258,14 +312,23 @@ fn lattice_bed() -> BedInput {
     }
 }
 
+fn closed_lander() -> LanderModel {
+    LanderModel::from_urdf(OSIRIS_REX_CLOSED_URDF, "osiris_rex_closed.urdf").unwrap()
+}
+
+/// The open head on the lattice: its rims carry the locked lander on a few
+/// grains, so the springs are ten times stiffer than the closed head's
+/// (5e4 N/m: overlaps stay under the 10% stop).
 fn lattice_touchdown(threads: usize, steps: usize) -> (Vec<Vec3>, twin::telemetry::Sample) {
-    lattice_touchdown_with(threads, steps, false)
+    lattice_touchdown_with(threads, steps, false, &lander(), 5e4)
 }
 
 fn lattice_touchdown_with(
     threads: usize,
     steps: usize,
     head_only: bool,
+    model: &LanderModel,
+    k_n: Real,
 ) -> (Vec<Vec3>, twin::telemetry::Sample) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -273,11 +336,11 @@ fn lattice_touchdown_with(
         .unwrap();
     pool.install(|| {
         let mut t = DemTouchdown::build(
-            &lander(),
+            model,
             lattice_bed(),
             TouchdownParams {
                 law: ContactLaw::pkdgrav(&GrainParams {
-                    k_n: 5000.0,
+                    k_n,
                     eps_n: 0.55,
                     eps_t: 0.55,
                     mu_s: 1.0,
@@ -305,7 +368,8 @@ fn lattice_touchdown_with(
 }
 
 /// The coupled lander and grains give bit-identical trajectories with 1
-/// and 2 threads; the head is in contact and feels the grains.
+/// and 2 threads (the open head: its surfaces go through parry's mesh
+/// queries); the head is in contact and feels the grains.
 #[test]
 fn dem_touchdown_is_deterministic_across_threads() {
     let (p1, s1) = lattice_touchdown(1, 2500);
@@ -321,7 +385,7 @@ fn dem_touchdown_is_deterministic_across_threads() {
 #[test]
 fn head_only_mode_holds_the_approach_speed() {
     // (an unstoppable head squeezes the 4-layer lattice against the floor: keep it short)
-    let (_, s) = lattice_touchdown_with(2, 400, true);
+    let (_, s) = lattice_touchdown_with(2, 400, true, &closed_lander(), 5000.0);
     assert_eq!(s.head_vz_mps, -0.1);
     assert!(s.ground_force_n > 1.0 && s.compression_m == 0.0, "{s:?}");
 }

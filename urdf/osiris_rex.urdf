@@ -7,8 +7,11 @@
     prismatic joint `tagsam_compression`, 0 to 0.30 m of stroke (positive =
     the head moves up toward the bus);
   - head: 8 kg, solid-cylinder inertia (radius 0.15 m, height 0.34 m); collision
-    geometry from primitives: outer shell (0.30 m diameter), inner cylinder
-    (0.20 m diameter) and a deflector cone tapering downward (three stacked cylinders).
+    geometry the study's six primitives, open below: an outer hollow cylinder
+    (0.30 m diameter), an inner hollow cylinder (0.20 m), a deflector cone
+    tapering downward (0.16 m to 0.04 m over 0.24 m), the roof of the annular
+    chamber, the roof of the inner chamber, and the cone's tip disk.
+    (urdf/osiris_rex_closed.urdf: the same lander with one closed cylinder.)
   The spring law and the contact parameters the force laws need are in the
   model-level <gazebo><plugin> block at the end (read by the twin with an XML reader).
   Frames: z up; the bus link frame is at the bus centre of mass.
@@ -59,29 +62,39 @@
       <!-- solid cylinder r = 0.15 m, h = 0.34 m: Ixx = m (3 r^2 + h^2) / 12, Izz = m r^2 / 2 -->
       <inertia ixx="0.122067" ixy="0" ixz="0" iyy="0.122067" iyz="0" izz="0.09"/>
     </inertial>
+    <!-- The study's six primitives (three cylinders, three disks) as zero-
+         thickness surfaces, open at the bottom: meshes written by
+         urdf/meshes/make_meshes.py (URDF has no open tube, cone or annulus).
+         Reading of the study: urdf/README.md. -->
     <visual>
-      <origin xyz="0 0 -0.17" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.15" length="0.34"/></geometry>
+      <geometry><mesh filename="meshes/outer_wall.obj"/></geometry>
     </visual>
-    <collision name="outer_shell">
-      <origin xyz="0 0 -0.17" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.15" length="0.34"/></geometry>
+    <visual>
+      <geometry><mesh filename="meshes/inner_wall.obj"/></geometry>
+    </visual>
+    <visual>
+      <geometry><mesh filename="meshes/deflector_cone.obj"/></geometry>
+    </visual>
+    <visual>
+      <geometry><mesh filename="meshes/roof.obj"/></geometry>
+    </visual>
+    <collision name="outer_wall">
+      <geometry><mesh filename="meshes/outer_wall.obj"/></geometry>
     </collision>
-    <collision name="inner_cylinder">
-      <origin xyz="0 0 -0.17" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.10" length="0.34"/></geometry>
+    <collision name="inner_wall">
+      <geometry><mesh filename="meshes/inner_wall.obj"/></geometry>
     </collision>
-    <collision name="deflector_cone_top">
-      <origin xyz="0 0 -0.04" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.08" length="0.08"/></geometry>
+    <collision name="deflector_cone">
+      <geometry><mesh filename="meshes/deflector_cone.obj"/></geometry>
     </collision>
-    <collision name="deflector_cone_mid">
-      <origin xyz="0 0 -0.12" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05" length="0.08"/></geometry>
+    <collision name="roof">
+      <geometry><mesh filename="meshes/roof.obj"/></geometry>
     </collision>
-    <collision name="deflector_cone_tip">
-      <origin xyz="0 0 -0.20" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.02" length="0.08"/></geometry>
+    <collision name="inner_roof">
+      <geometry><mesh filename="meshes/inner_roof.obj"/></geometry>
+    </collision>
+    <collision name="cone_tip">
+      <geometry><mesh filename="meshes/cone_tip.obj"/></geometry>
     </collision>
   </link>
 

@@ -5,11 +5,103 @@
 //! contact point on the wall. Walls move with a prescribed velocity and spin
 //! (about their reference point) for now; the DEM touchdown makes them rigid
 //! bodies driven by the grain forces they report.
+//!
+//! The analytic shapes are the fast, exact paths. A triangle mesh
+//! ([`Shape::Mesh`], any URDF `<mesh>`) goes through parry3d's point
+//! projection: a zero-thickness surface touched from either side, as the
+//! study's primitives are. [`Shape::to_parry`] gives every analytic shape as
+//! the parry shape it equals, the reference the analytic paths are tested
+//! against (`tests/geometry.rs`).
 
 use crate::math::{Real, Vec3};
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::TriMesh;
+use std::sync::Arc;
+
+/// A triangle mesh in its own frame, with a bounding sphere for the cheap
+/// rejection of far grains (the broad phase: a grain costs a mesh query
+/// only when it is within reach of that sphere).
+pub struct MeshSurface {
+    pub mesh: TriMesh,
+    /// bounding sphere in the mesh frame
+    pub bound_center: Vec3,
+    pub bound_radius: Real,
+}
+
+impl std::fmt::Debug for MeshSurface {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "MeshSurface {{ {} triangles, bound {:?} r {} }}",
+            self.mesh.num_triangles(),
+            self.bound_center,
+            self.bound_radius
+        )
+    }
+}
+
+impl MeshSurface {
+    /// A mesh from vertices and triangles (indices into them). Errors name
+    /// what is wrong: no triangles, an index out of range, no area.
+    pub fn new(vertices: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+        if triangles.is_empty() {
+            return Err("the mesh has no triangles".into());
+        }
+        if let Some(t) = triangles
+            .iter()
+            .find(|t| t.iter().any(|&k| k as usize >= vertices.len()))
+        {
+            return Err(format!(
+                "triangle {t:?} refers past the {} vertices",
+                vertices.len()
+            ));
+        }
+        let area: Real = triangles
+            .iter()
+            .map(|t| {
+                let (a, b, c) = (
+                    vertices[t[0] as usize],
+                    vertices[t[1] as usize],
+                    vertices[t[2] as usize],
+                );
+                0.5 * (b - a).cross(&(c - a)).norm()
+            })
+            .sum();
+        if !(area > 0.0 && area.is_finite()) {
+            return Err(format!("the mesh is degenerate (total area {area} m^2)"));
+        }
+        let pts: Vec<Point3<Real>> = vertices.iter().map(|v| Point3::from(*v)).collect();
+        let mesh = TriMesh::with_flags(
+            pts,
+            triangles,
+            parry3d_f64::shape::TriMeshFlags::DELETE_DEGENERATE_TRIANGLES,
+        )
+        .map_err(|e| format!("parry refuses the mesh: {e:?}"))?;
+        let (lo, hi) = vertices.iter().fold(
+            (Vec3::repeat(Real::INFINITY), Vec3::repeat(-Real::INFINITY)),
+            |(lo, hi), v| (lo.inf(v), hi.sup(v)),
+        );
+        let bound_center = (lo + hi) * 0.5;
+        let bound_radius = vertices
+            .iter()
+            .map(|v| (v - bound_center).norm())
+            .fold(0.0, Real::max);
+        Ok(MeshSurface {
+            mesh,
+            bound_center,
+            bound_radius,
+        })
+    }
+
+    /// Vertices in the mesh frame.
+    pub fn vertices(&self) -> impl Iterator<Item = Vec3> + '_ {
+        self.mesh.vertices().iter().map(|p| p.coords)
+    }
+}
 
 /// A wall's shape in world coordinates.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
     /// Infinite plane through `point`; grains live on the side `normal` points to.
     Plane { point: Vec3, normal: Vec3 },
@@ -49,6 +141,24 @@ pub enum Shape {
         radius: Real,
         inside: bool,
     },
+    /// A triangle mesh placed at `center` (its frame's origin) turned by
+    /// `rotation` (mesh frame to world): a two-sided surface of zero
+    /// thickness, through parry3d's point projection.
+    Mesh {
+        center: Vec3,
+        rotation: UnitQuaternion<Real>,
+        surface: MeshRef,
+    },
+}
+
+/// A shared mesh; equal when it is the same mesh.
+#[derive(Debug, Clone)]
+pub struct MeshRef(pub Arc<MeshSurface>);
+
+impl PartialEq for MeshRef {
+    fn eq(&self, other: &Self) -> bool {
+        Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 /// A contact of a grain with a wall.
@@ -64,13 +174,14 @@ pub struct WallHit {
 impl Shape {
     /// The reference point the wall moves and spins about.
     pub fn center(&self) -> Vec3 {
-        match *self {
-            Shape::Plane { point, .. } => point,
+        match self {
+            Shape::Plane { point, .. } => *point,
             Shape::Disk { center, .. }
             | Shape::Cylinder { center, .. }
             | Shape::Tube { center, .. }
             | Shape::Box { center, .. }
-            | Shape::Sphere { center, .. } => center,
+            | Shape::Sphere { center, .. }
+            | Shape::Mesh { center, .. } => *center,
         }
     }
 
@@ -81,27 +192,90 @@ impl Shape {
             | Shape::Cylinder { center, .. }
             | Shape::Tube { center, .. }
             | Shape::Box { center, .. }
-            | Shape::Sphere { center, .. } => *center = c,
+            | Shape::Sphere { center, .. }
+            | Shape::Mesh { center, .. } => *center = c,
         }
     }
 
     /// The shape moved from a body frame to the world: rotated by `q`, then
     /// translated by `x`. Boxes stay axis-aligned (only their centre moves):
     /// use disks and cylinders on bodies that rotate.
-    pub fn transformed(&self, q: &nalgebra::UnitQuaternion<Real>, x: Vec3) -> Shape {
-        let mut s = *self;
+    pub fn transformed(&self, q: &UnitQuaternion<Real>, x: Vec3) -> Shape {
+        let mut s = self.clone();
         s.set_center(q * self.center() + x);
-        s.rotate_directions(|v| q * v);
+        s.rotate_directions(|v| q * v, q);
         s
     }
 
-    /// Turn the shape's normal or axis (planes, disks, cylinders, tubes;
-    /// spheres and axis-aligned boxes have none).
-    fn rotate_directions(&mut self, rot: impl Fn(Vec3) -> Vec3) {
+    /// Turn the shape's normal or axis by `rot` (planes, disks, cylinders,
+    /// tubes) or its frame by `q`, the same rotation (meshes); spheres and
+    /// axis-aligned boxes have none.
+    fn rotate_directions(&mut self, rot: impl Fn(Vec3) -> Vec3, q: &UnitQuaternion<Real>) {
         match self {
             Shape::Plane { normal, .. } | Shape::Disk { normal, .. } => *normal = rot(*normal),
             Shape::Cylinder { axis, .. } | Shape::Tube { axis, .. } => *axis = rot(*axis),
+            Shape::Mesh { rotation, .. } => *rotation = q * *rotation,
             Shape::Box { .. } | Shape::Sphere { .. } => {}
+        }
+    }
+
+    /// The parry shape this shape equals, with its pose: the general path
+    /// and the reference of the analytic ones. A cylinder is parry's solid
+    /// cylinder (equal on its lateral surface, which is all this `Cylinder`
+    /// has), a disk a cylinder of zero height, a tube the same solid
+    /// cylinder (equal on the lateral surface from outside and at the rims
+    /// from below and above outside the radius); a plane the half-space
+    /// behind it; a bowl or a container a solid whose inside holds the
+    /// grains. Axes: parry's cylinders lie along their local y.
+    pub fn to_parry(&self) -> (Isometry3<Real>, parry3d_f64::shape::SharedShape) {
+        use parry3d_f64::shape::SharedShape;
+        let along = |c: Vec3, a: Vec3| {
+            let rot = UnitQuaternion::rotation_between(&Vec3::y(), &a)
+                .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI));
+            Isometry3::from_parts(Translation3::from(c), rot)
+        };
+        match self {
+            Shape::Plane { point, normal } => (
+                Isometry3::translation(point.x, point.y, point.z),
+                SharedShape::halfspace(nalgebra::Unit::new_normalize(*normal)),
+            ),
+            Shape::Disk {
+                center,
+                normal,
+                radius,
+            } => (along(*center, *normal), SharedShape::cylinder(0.0, *radius)),
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                half_length,
+                ..
+            }
+            | Shape::Tube {
+                center,
+                axis,
+                radius,
+                half_length,
+            } => (
+                along(*center, *axis),
+                SharedShape::cylinder(*half_length, *radius),
+            ),
+            Shape::Box { center, half } => (
+                Isometry3::translation(center.x, center.y, center.z),
+                SharedShape::cuboid(half.x, half.y, half.z),
+            ),
+            Shape::Sphere { center, radius, .. } => (
+                Isometry3::translation(center.x, center.y, center.z),
+                SharedShape::ball(*radius),
+            ),
+            Shape::Mesh {
+                center,
+                rotation,
+                surface,
+            } => (
+                Isometry3::from_parts(Translation3::from(*center), *rotation),
+                SharedShape::new(surface.0.mesh.clone()),
+            ),
         }
     }
 
@@ -123,6 +297,33 @@ impl Shape {
             (d > -reach).then_some(WallHit { d, n, point })
         };
         match *self {
+            Shape::Mesh {
+                center,
+                rotation,
+                ref surface,
+            } => {
+                let m = &surface.0;
+                let local = rotation.inverse_transform_vector(&(p - center));
+                // broad phase: the bounding sphere
+                if (local - m.bound_center).norm() > m.bound_radius + r + reach {
+                    return None;
+                }
+                let proj = m.mesh.project_local_point_with_max_dist(
+                    &Point3::from(local),
+                    false,
+                    r + reach,
+                )?;
+                let w = local - proj.point.coords;
+                let dist = w.norm();
+                if dist == 0.0 {
+                    return None; // on the surface: no direction to push
+                }
+                mk(
+                    dist,
+                    rotation * (w / dist),
+                    center + rotation * proj.point.coords,
+                )
+            }
             Shape::Plane { point, normal } => {
                 let dist = (p - point).dot(&normal);
                 if dist < -r {
@@ -259,7 +460,7 @@ impl Shape {
 }
 
 /// A rigid wall: shape, motion, and the loads it received in the last step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Wall {
     pub shape: Shape,
     pub velocity: Vec3,
@@ -327,7 +528,8 @@ impl Wall {
         let w = self.angular_velocity;
         if w.norm_squared() > 0.0 {
             let rot = nalgebra::Rotation3::new(w * dt);
-            self.shape.rotate_directions(|v| rot * v);
+            let q = UnitQuaternion::from_rotation_matrix(&rot);
+            self.shape.rotate_directions(|v| rot * v, &q);
         }
     }
 }

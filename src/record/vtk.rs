@@ -48,7 +48,7 @@ pub fn write_particles(path: &Path, p: &Particles, time_s: f64) -> std::io::Resu
 
 /// Write wall shapes (a rigid body's primitives) as triangles: cylinders
 /// and disks with 48 segments, spheres 24 x 12, boxes as 12 triangles;
-/// planes as a 1 m square about their point.
+/// planes as a 1 m square about their point; meshes as they are.
 pub fn write_shapes(path: &Path, shapes: &[Shape], time_s: f64) -> std::io::Result<()> {
     let mut pts: Vec<Vec3> = Vec::new();
     let mut tris: Vec<[usize; 3]> = Vec::new();
@@ -64,6 +64,22 @@ pub fn write_shapes(path: &Path, shapes: &[Shape], time_s: f64) -> std::io::Resu
     };
     for s in shapes {
         match *s {
+            Shape::Mesh {
+                center,
+                rotation,
+                ref surface,
+            } => {
+                let b = pts.len();
+                pts.extend(surface.0.vertices().map(|v| center + rotation * v));
+                tris.extend(
+                    surface
+                        .0
+                        .mesh
+                        .indices()
+                        .iter()
+                        .map(|t| [b + t[0] as usize, b + t[1] as usize, b + t[2] as usize]),
+                );
+            }
             Shape::Cylinder {
                 center,
                 axis,
