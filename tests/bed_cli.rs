@@ -118,3 +118,28 @@ fn bad_input_exits_2_naming_the_file_or_key() {
     assert_eq!(o.status.code(), Some(0));
     assert!(String::from_utf8_lossy(&o.stdout).contains("Examples:"));
 }
+
+/// The study's porous box as a preset: its spec is checked before anything
+/// is built (a packing outside the study's range names the flag), and a
+/// preset with a kind is refused.
+#[test]
+fn study_porous_preset_checks_its_flags() {
+    let d = tempfile::tempdir().unwrap();
+    let o = twin(
+        &["bed", "build", "--preset", "study-porous", "--packing", "0.5"],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        err(&o).contains("--packing") && err(&o).contains("0.15 to 0.40"),
+        "{}",
+        err(&o)
+    );
+    assert!(!d.path().join("beds").exists());
+    let o = twin(
+        &["bed", "build", "--preset", "study-porous", "--kind", "settled"],
+        d.path(),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("--kind"), "{}", err(&o));
+}

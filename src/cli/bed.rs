@@ -1,8 +1,8 @@
 //! `twin bed build` and `twin bed info`.
 
-use super::{BedBuildArgs, BedInfoArgs, BedKindArg, Failure, Outcome};
+use super::{BedBuildArgs, BedInfoArgs, BedKindArg, BedPresetArg, Failure, Outcome};
 use crate::math::Real;
-use crate::regolith::bed::{self, Bed, BedError, BedKind, BedSpec, RawBedSpec};
+use crate::regolith::bed::{self, Bed, BedError, BedKind, BedPreset, BedSpec, RawBedSpec};
 use std::path::{Path, PathBuf};
 
 fn fail(e: BedError) -> Failure {
@@ -72,13 +72,30 @@ fn default_out(spec: &BedSpec) -> PathBuf {
     PathBuf::from("beds").join(format!("{name}.bed"))
 }
 
+/// `beds/<preset>[-p<P>][-s<seed>].bed`.
+fn preset_out(p: BedPreset, spec: &BedSpec) -> PathBuf {
+    let mut name = p.name().to_string();
+    if spec.kind == BedKind::Porous {
+        name += &format!("-p{}", spec.target_packing);
+    }
+    if spec.seed != 1 {
+        name += &format!("-s{}", spec.seed);
+    }
+    PathBuf::from("beds").join(format!("{name}.bed"))
+}
+
 pub fn build(a: BedBuildArgs) -> Outcome {
-    let (mut raw, scen_out, origin) = match &a.scenario {
-        Some(s) => {
+    let preset = a.preset.map(|p| match p {
+        BedPresetArg::StudyPorous => BedPreset::StudyPorous,
+        BedPresetArg::StudySettled => BedPreset::StudySettled,
+    });
+    let (mut raw, scen_out, origin) = match (&a.scenario, preset) {
+        (Some(s), _) => {
             let (raw, out) = from_scenario(s)?;
             (raw, out, Some(s.display().to_string()))
         }
-        None => (RawBedSpec::default(), None, None),
+        (None, Some(p)) => (p.spec(), None, None),
+        (None, None) => (RawBedSpec::default(), None, None),
     };
     if let Some(k) = a.kind {
         raw.kind = Some(kind_of(k));
@@ -104,11 +121,10 @@ pub fn build(a: BedBuildArgs) -> Outcome {
             e => anyhow::anyhow!(e),
         }));
     }
-    let out = a
-        .out
-        .clone()
-        .or(scen_out)
-        .unwrap_or_else(|| default_out(&spec));
+    let out = a.out.clone().or(scen_out).unwrap_or_else(|| match preset {
+        Some(p) => preset_out(p, &spec),
+        None => default_out(&spec),
+    });
     let existed = out.exists();
     if existed && !a.force {
         // up to date, or an error naming the file and how to rebuild

@@ -396,7 +396,8 @@ twin bed build                                   # beds/settled.bed, 25 000 grai
 twin bed build --kind porous --packing 0.2       # beds/porous-p0.2.bed\n  \
 twin bed build --kind cohesive --out beds/dense.bed --json\n  \
 twin bed build my_site.toml                      # its [regolith.build], to its [regolith] bed\n  \
-twin bed build --kind settled --count 2000 --seed 7 --force"
+twin bed build --kind settled --count 2000 --seed 7 --force\n  \
+twin bed build --preset study-porous --packing 0.4    # beds/study-porous-p0.4.bed (~245 000 grains)"
     )]
     Build(BedBuildArgs),
     /// Count, packing per layer, coordination number, homogeneity and size histogram of a bed
@@ -405,6 +406,14 @@ twin bed info beds/settled.bed\n  \
 twin bed info beds/porous.bed --json\n  \
 twin bed info beds/settled.bed --layer 0.01 --plot out/bed.png")]
     Info(BedInfoArgs),
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BedPresetArg {
+    /// the study's porous box: 160 x 160 x 100 cm, r = 1 cm, P from --packing (default 0.30), zero g
+    StudyPorous,
+    /// the study's settled bed: 60 cm radius, 150 000 grains of 0.5-1.5 cm, Bennu gravity, P ~0.61
+    StudySettled,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -421,6 +430,9 @@ pub struct BedBuildArgs {
     /// Kind of bed [default: the scenario's, else settled]
     #[arg(long, value_enum)]
     pub kind: Option<BedKindArg>,
+    /// One of the study's beds (physics.md 4); --packing, --seed and --count still apply
+    #[arg(long, value_enum, conflicts_with_all = ["kind", "scenario"])]
+    pub preset: Option<BedPresetArg>,
     /// Grains (settled, cohesive; for porous a cap)
     #[arg(long, value_name = "N")]
     pub count: Option<usize>,

@@ -171,6 +171,62 @@ pub struct RawSettleLaw {
     pub steps_per_collision: Option<Real>,
 }
 
+/// The study's beds (physics.md table 4) as named presets of `twin bed
+/// build --preset`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BedPreset {
+    /// box 160 x 160 x 100 cm of r = 1 cm grains grown to P 0.15-0.40
+    /// (default 0.30), zero gravity, not settled
+    StudyPorous,
+    /// cylinder of 60 cm radius, 150 000 grains of the study's power law
+    /// (0.5-1.5 cm, n(r) ~ r^-2.5), settled to Bennu's gravity with the
+    /// friction lowered while settling (see [`STUDY_SETTLE_MU_S`])
+    StudySettled,
+}
+
+/// Sliding friction while settling the `study-settled` bed. The study's
+/// settled bed is at P ~ 0.61; the default settling friction (0.5) gives
+/// 0.595 in the bulk and frictionless settling 0.639 (beds/README.md), so
+/// the friction is lowered while the grains settle; the touchdown then
+/// uses its own, the study's, friction (a bed at rest with less friction
+/// stays at rest with more). Measured in beds/README.md.
+pub const STUDY_SETTLE_MU_S: Real = 0.3;
+
+impl BedPreset {
+    pub fn name(self) -> &'static str {
+        match self {
+            BedPreset::StudyPorous => "study-porous",
+            BedPreset::StudySettled => "study-settled",
+        }
+    }
+
+    /// The spec (before the command line's `--packing`, `--seed`, `--count`).
+    pub fn spec(self) -> RawBedSpec {
+        match self {
+            BedPreset::StudyPorous => RawBedSpec {
+                kind: Some(BedKind::Porous),
+                box_m: Some([1.6, 1.6, 1.0]),
+                r_min_m: Some(0.01),
+                r_max_m: Some(0.01),
+                // P 0.40 in 2.56 m^3 is 244 000 grains of 1 cm
+                count: Some(300_000),
+                ..RawBedSpec::default()
+            },
+            BedPreset::StudySettled => RawBedSpec {
+                kind: Some(BedKind::Settled),
+                count: Some(150_000),
+                radius_m: Some(0.6),
+                height_m: Some(0.6),
+                settle: Some(RawSettleLaw {
+                    mu_s: Some(STUDY_SETTLE_MU_S),
+                    ..RawSettleLaw::default()
+                }),
+                ..RawBedSpec::default()
+            },
+        }
+    }
+}
+
 /// Bennu's surface gravity, m/s^2 (the settled bed's target).
 pub const BENNU_GRAVITY: Real = 7e-5;
 /// One micro-g, m/s^2 (the study's cohesive bed).
