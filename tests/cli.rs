@@ -513,3 +513,69 @@ fn bench_peers_folder_without_inputs_is_an_input_error() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Bad head geometry is bad input: a URDF whose mesh is missing exits 2
+/// naming the scenario, the URDF, the link, the element and the mesh; a
+/// head whose surfaces enclose no volume (the flat roof alone) cannot count
+/// the grains inside it and exits 2 naming the URDF and the link.
+#[test]
+fn bad_head_geometry_exits_2_naming_the_element() {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = std::fs::read_to_string("urdf/osiris_rex.urdf").unwrap();
+    let scenario = |name: &str| {
+        let s = std::fs::read_to_string("scenarios/dem_porous_p30.toml")
+            .unwrap()
+            .replace("../urdf/osiris_rex.urdf", name)
+            .replace("../beds/porous_p30.bed", "tiny.bed")
+            .replace("target_packing = 0.30", "target_packing = 0.30\nbox_m = [0.3, 0.3, 0.1]");
+        let p = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&p, s).unwrap();
+        p
+    };
+    // a missing mesh
+    std::fs::write(
+        dir.path().join("missing.urdf"),
+        urdf.replace("meshes/deflector_cone.obj", "meshes/nowhere.obj"),
+    )
+    .unwrap();
+    let s = scenario("missing.urdf");
+    let o = twin(&["run", s.to_str().unwrap(), "--no-plot", "--out", "/dev/null"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("missing.urdf.toml")
+            && e.contains("missing.urdf")
+            && e.contains("link `tagsam_head`")
+            && e.contains("deflector_cone")
+            && e.contains("meshes/nowhere.obj"),
+        "{e}"
+    );
+    // the roof alone: a flat head
+    let mut flat = String::new();
+    let mut skip = false;
+    for l in urdf.lines() {
+        if l.contains("<collision name=") && !l.contains("\"roof\"") {
+            skip = true;
+        }
+        if !skip {
+            flat.push_str(l);
+            flat.push('\n');
+        }
+        if skip && l.contains("</collision>") {
+            skip = false;
+        }
+    }
+    std::fs::write(dir.path().join("flat.urdf"), flat).unwrap();
+    let s = scenario("flat.urdf");
+    let bag = dir.path().join("flat.mcap");
+    let o = twin(&["run", s.to_str().unwrap(), "--no-plot", "--out", bag.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("flat.urdf")
+            && e.contains("link `tagsam_head`")
+            && e.contains("roof")
+            && e.contains("enclose no volume"),
+        "{e}"
+    );
+}
