@@ -32,12 +32,27 @@ pub const OSIRIS_REX_CLOSED_URDF: &str = include_str!("../urdf/osiris_rex_closed
 
 /// The shipped meshes, by the path a URDF names them with.
 pub const EMBEDDED_MESHES: &[(&str, &[u8])] = &[
-    ("meshes/outer_wall.obj", include_bytes!("../urdf/meshes/outer_wall.obj")),
-    ("meshes/inner_wall.obj", include_bytes!("../urdf/meshes/inner_wall.obj")),
-    ("meshes/deflector_cone.obj", include_bytes!("../urdf/meshes/deflector_cone.obj")),
+    (
+        "meshes/outer_wall.obj",
+        include_bytes!("../urdf/meshes/outer_wall.obj"),
+    ),
+    (
+        "meshes/inner_wall.obj",
+        include_bytes!("../urdf/meshes/inner_wall.obj"),
+    ),
+    (
+        "meshes/deflector_cone.obj",
+        include_bytes!("../urdf/meshes/deflector_cone.obj"),
+    ),
     ("meshes/roof.obj", include_bytes!("../urdf/meshes/roof.obj")),
-    ("meshes/inner_roof.obj", include_bytes!("../urdf/meshes/inner_roof.obj")),
-    ("meshes/cone_tip.obj", include_bytes!("../urdf/meshes/cone_tip.obj")),
+    (
+        "meshes/inner_roof.obj",
+        include_bytes!("../urdf/meshes/inner_roof.obj"),
+    ),
+    (
+        "meshes/cone_tip.obj",
+        include_bytes!("../urdf/meshes/cone_tip.obj"),
+    ),
 ];
 
 /// A URDF problem, naming the file and the element.
@@ -666,8 +681,11 @@ fn read_mesh(
             (pose * p).coords.into()
         })
         .collect();
-    crate::dem::walls::MeshSurface::new(verts.iter().map(|v| Vec3::from(*v)).collect(), tris.clone())
-        .map_err(|m| format!("mesh `{filename}`: {m}"))?;
+    crate::dem::walls::MeshSurface::new(
+        verts.iter().map(|v| Vec3::from(*v)).collect(),
+        tris.clone(),
+    )
+    .map_err(|m| format!("mesh `{filename}`: {m}"))?;
     Ok((verts, tris))
 }
 

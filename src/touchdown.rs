@@ -301,79 +301,14 @@ pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
         .unwrap_or_default()
 }
 
-/// Points that span a shape's extent (its convex hull is the shape's):
-/// rims of cylinders, tubes and disks (64 per circle), box corners, a
-/// sphere's 26 compass points scaled to enclose it, mesh vertices.
-fn hull_points(s: &Shape) -> Vec<Vec3> {
-    let circle = |c: Vec3, n: Vec3, r: Real| -> Vec<Vec3> {
-        let a = if n.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
-        let u = n.cross(&a).normalize();
-        let v = n.cross(&u);
-        (0..64)
-            .map(|k| {
-                let t = k as Real / 64.0 * std::f64::consts::TAU;
-                c + (u * t.cos() + v * t.sin()) * r
-            })
-            .collect()
-    };
-    match s {
-        Shape::Cylinder {
-            center,
-            axis,
-            radius,
-            half_length,
-            ..
-        }
-        | Shape::Tube {
-            center,
-            axis,
-            radius,
-            half_length,
-        } => {
-            let mut p = circle(center + axis * *half_length, *axis, *radius);
-            p.extend(circle(center - axis * *half_length, *axis, *radius));
-            p
-        }
-        Shape::Disk {
-            center,
-            normal,
-            radius,
-        } => circle(*center, *normal, *radius),
-        Shape::Box { center, half } => (0..8)
-            .map(|k| {
-                let sg = |b: usize| if k & b == 0 { -1.0 } else { 1.0 };
-                center + Vec3::new(sg(1) * half.x, sg(2) * half.y, sg(4) * half.z)
-            })
-            .collect(),
-        Shape::Sphere { center, radius, .. } => {
-            let mut p = Vec::new();
-            for i in -1i32..=1 {
-                for j in -1i32..=1 {
-                    for k in -1i32..=1 {
-                        if (i, j, k) != (0, 0, 0) {
-                            p.push(center + Vec3::new(i as Real, j as Real, k as Real) * *radius);
-                        }
-                    }
-                }
-            }
-            p
-        }
-        Shape::Mesh {
-            center,
-            rotation,
-            surface,
-        } => surface.0.vertices().map(|v| center + rotation * v).collect(),
-        Shape::Plane { .. } => vec![],
-    }
-}
-
 /// The head's volume: the convex hull of its collision surfaces (the
-/// housing with its open bottom closed by the plane of the rim), in the
-/// frame the shapes are given in. None when the surfaces enclose no volume.
+/// housing with its open bottom closed by the plane of the rim; analytic
+/// shapes as their 48-segment tessellation), in the frame the shapes are
+/// given in. None when the surfaces enclose no volume.
 pub fn head_hull(shapes: &[Shape]) -> Option<(ConvexPolyhedron, Real)> {
-    let pts: Vec<Point3<Real>> = shapes
-        .iter()
-        .flat_map(hull_points)
+    let pts: Vec<Point3<Real>> = crate::dem::walls::tessellate(shapes)
+        .0
+        .into_iter()
         .map(Point3::from)
         .collect();
     let hull = ConvexPolyhedron::from_convex_hull(&pts)?;
@@ -419,9 +354,8 @@ impl DemTouchdown {
         bed: BedInput,
         p: TouchdownParams,
     ) -> Result<Self, TouchdownError> {
-        let tagged = head_parts(model).map_err(|e| {
-            TouchdownError::Geometry(format!("link `{}`: {e}", model.head_link))
-        })?;
+        let tagged = head_parts(model)
+            .map_err(|e| TouchdownError::Geometry(format!("link `{}`: {e}", model.head_link)))?;
         if tagged.is_empty() {
             return Err(TouchdownError::Setup(
                 "the head has no collision primitives".into(),

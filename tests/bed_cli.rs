@@ -126,7 +126,14 @@ fn bad_input_exits_2_naming_the_file_or_key() {
 fn study_porous_preset_checks_its_flags() {
     let d = tempfile::tempdir().unwrap();
     let o = twin(
-        &["bed", "build", "--preset", "study-porous", "--packing", "0.5"],
+        &[
+            "bed",
+            "build",
+            "--preset",
+            "study-porous",
+            "--packing",
+            "0.5",
+        ],
         d.path(),
     );
     assert_eq!(o.status.code(), Some(2));
@@ -137,7 +144,14 @@ fn study_porous_preset_checks_its_flags() {
     );
     assert!(!d.path().join("beds").exists());
     let o = twin(
-        &["bed", "build", "--preset", "study-porous", "--kind", "settled"],
+        &[
+            "bed",
+            "build",
+            "--preset",
+            "study-porous",
+            "--kind",
+            "settled",
+        ],
         d.path(),
     );
     assert_eq!(o.status.code(), Some(2));

@@ -527,7 +527,10 @@ fn bad_head_geometry_exits_2_naming_the_element() {
             .unwrap()
             .replace("../urdf/osiris_rex.urdf", name)
             .replace("../beds/porous_p30.bed", "tiny.bed")
-            .replace("target_packing = 0.30", "target_packing = 0.30\nbox_m = [0.3, 0.3, 0.1]");
+            .replace(
+                "target_packing = 0.30",
+                "target_packing = 0.30\nbox_m = [0.3, 0.3, 0.1]",
+            );
         let p = dir.path().join(format!("{name}.toml"));
         std::fs::write(&p, s).unwrap();
         p
@@ -539,7 +542,13 @@ fn bad_head_geometry_exits_2_naming_the_element() {
     )
     .unwrap();
     let s = scenario("missing.urdf");
-    let o = twin(&["run", s.to_str().unwrap(), "--no-plot", "--out", "/dev/null"]);
+    let o = twin(&[
+        "run",
+        s.to_str().unwrap(),
+        "--no-plot",
+        "--out",
+        "/dev/null",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(
@@ -568,7 +577,13 @@ fn bad_head_geometry_exits_2_naming_the_element() {
     std::fs::write(dir.path().join("flat.urdf"), flat).unwrap();
     let s = scenario("flat.urdf");
     let bag = dir.path().join("flat.mcap");
-    let o = twin(&["run", s.to_str().unwrap(), "--no-plot", "--out", bag.to_str().unwrap()]);
+    let o = twin(&[
+        "run",
+        s.to_str().unwrap(),
+        "--no-plot",
+        "--out",
+        bag.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(

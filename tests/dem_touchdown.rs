@@ -195,10 +195,17 @@ fn grains_inside_the_open_head_load_the_cone_and_the_roof() {
     while t.t() < 0.8 && part(&t, "roof").peak_force_z_n == 0.0 {
         t.advance().unwrap();
     }
-    let (tip, roof, outer) = (part(&t, "cone_tip"), part(&t, "roof"), part(&t, "outer_wall"));
+    let (tip, roof, outer) = (
+        part(&t, "cone_tip"),
+        part(&t, "roof"),
+        part(&t, "outer_wall"),
+    );
     // the tip reached the axis grain after ~0.2 s (0.10 m at 0.5 m/s), the roof the other at ~0.68 s
     assert!(tip.peak_force_z_n > 0.0 && tip.max_contacts == 1, "{tip:?}");
-    assert!(roof.peak_force_z_n > 0.0 && roof.max_contacts == 1, "{roof:?}");
+    assert!(
+        roof.peak_force_z_n > 0.0 && roof.max_contacts == 1,
+        "{roof:?}"
+    );
     assert!((t.t() - 0.68).abs() < 0.03, "roof met at {}", t.t());
     assert_eq!(outer.max_contacts, 0);
     let r = t.head_report();

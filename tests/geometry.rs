@@ -80,7 +80,7 @@ fn analytic_walls_match_parry() {
         );
         let axis = dir(&mut rng);
         let gap = rng.range(-0.5 * r, 2.0 * r); // grain centre at r - d from the surface
-        // plane
+                                                // plane
         let plane = Shape::Plane {
             point: c,
             normal: axis,
@@ -166,7 +166,8 @@ fn analytic_walls_match_parry() {
         let face = radial * rng.range(0.0, 0.9) * radius;
         let side = if rng.uniform() < 0.5 { 1.0 } else { -1.0 };
         assert_same(&disk, c + face + axis * side * (r + gap), r, "disk face");
-        let q = c + radial * radius + (radial + axis * rng.range(-1.0, 1.0)).normalize() * (r + gap);
+        let q =
+            c + radial * radius + (radial + axis * rng.range(-1.0, 1.0)).normalize() * (r + gap);
         if ((q - c) - axis * (q - c).dot(&axis)).norm() > radius {
             assert_same(&disk, q, r, "disk rim");
         }
@@ -176,7 +177,10 @@ fn analytic_walls_match_parry() {
             rng.range(0.05, 0.3),
             rng.range(0.05, 0.3),
         );
-        let bx = Shape::Box { center: c, half: hb };
+        let bx = Shape::Box {
+            center: c,
+            half: hb,
+        };
         let k = rng.below(3);
         let mut p = c + Vec3::new(
             rng.range(-0.9, 0.9) * hb.x,
@@ -186,7 +190,16 @@ fn analytic_walls_match_parry() {
         p[k] = c[k] + side * (hb[k] + r + gap);
         assert_same(&bx, p, r, "box outside");
         let corner = c + hb.component_mul(&Vec3::new(side, 1.0, -1.0));
-        assert_same(&bx, corner + dir(&mut rng).abs().component_mul(&Vec3::new(side, 1.0, -1.0)) * (r + gap), r, "box corner");
+        assert_same(
+            &bx,
+            corner
+                + dir(&mut rng)
+                    .abs()
+                    .component_mul(&Vec3::new(side, 1.0, -1.0))
+                    * (r + gap),
+            r,
+            "box corner",
+        );
         let mut p = c;
         p[k] = c[k] + side * (hb[k] - 0.2 * r);
         assert_same(&bx, p, r, "box, centre inside");

@@ -230,8 +230,9 @@ impl Shape {
     pub fn to_parry(&self) -> (Isometry3<Real>, parry3d_f64::shape::SharedShape) {
         use parry3d_f64::shape::SharedShape;
         let along = |c: Vec3, a: Vec3| {
-            let rot = UnitQuaternion::rotation_between(&Vec3::y(), &a)
-                .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI));
+            let rot = UnitQuaternion::rotation_between(&Vec3::y(), &a).unwrap_or_else(|| {
+                UnitQuaternion::from_axis_angle(&Vec3::x_axis(), std::f64::consts::PI)
+            });
             Isometry3::from_parts(Translation3::from(c), rot)
         };
         match self {
@@ -457,6 +458,140 @@ impl Shape {
             }
         }
     }
+}
+
+/// Shapes as triangles (for pictures and hulls): cylinders, tubes and disks
+/// with 48 segments, spheres 24 x 12, boxes as 12 triangles; planes as a 1 m
+/// square about their point; meshes as they are.
+pub fn tessellate(shapes: &[Shape]) -> (Vec<Vec3>, Vec<[usize; 3]>) {
+    let mut pts: Vec<Vec3> = Vec::new();
+    let mut tris: Vec<[usize; 3]> = Vec::new();
+    let seg = 48usize;
+    let frame = |n: Vec3| {
+        let a = if n.x.abs() < 0.9 {
+            Vec3::x()
+        } else {
+            Vec3::y()
+        };
+        let u = n.cross(&a).normalize();
+        (u, n.cross(&u))
+    };
+    for s in shapes {
+        match *s {
+            Shape::Mesh {
+                center,
+                rotation,
+                ref surface,
+            } => {
+                let b = pts.len();
+                pts.extend(surface.0.vertices().map(|v| center + rotation * v));
+                tris.extend(
+                    surface
+                        .0
+                        .mesh
+                        .indices()
+                        .iter()
+                        .map(|t| [b + t[0] as usize, b + t[1] as usize, b + t[2] as usize]),
+                );
+            }
+            Shape::Cylinder {
+                center,
+                axis,
+                radius,
+                half_length,
+                ..
+            }
+            | Shape::Tube {
+                center,
+                axis,
+                radius,
+                half_length,
+            } => {
+                let (u, v) = frame(axis);
+                let b = pts.len();
+                for k in 0..seg {
+                    let a = k as f64 / seg as f64 * std::f64::consts::TAU;
+                    let r = (u * a.cos() + v * a.sin()) * radius;
+                    pts.push(center + r - axis * half_length);
+                    pts.push(center + r + axis * half_length);
+                }
+                for k in 0..seg {
+                    let (i0, i1) = (b + 2 * k, b + 2 * ((k + 1) % seg));
+                    tris.push([i0, i1, i0 + 1]);
+                    tris.push([i1, i1 + 1, i0 + 1]);
+                }
+            }
+            Shape::Disk {
+                center,
+                normal,
+                radius,
+            } => {
+                let (u, v) = frame(normal);
+                let b = pts.len();
+                pts.push(center);
+                for k in 0..seg {
+                    let a = k as f64 / seg as f64 * std::f64::consts::TAU;
+                    pts.push(center + (u * a.cos() + v * a.sin()) * radius);
+                }
+                for k in 0..seg {
+                    tris.push([b, b + 1 + k, b + 1 + (k + 1) % seg]);
+                }
+            }
+            Shape::Sphere { center, radius, .. } => {
+                let (nu, nv) = (24usize, 12usize);
+                let b = pts.len();
+                for j in 0..=nv {
+                    let th = j as f64 / nv as f64 * std::f64::consts::PI;
+                    for i in 0..nu {
+                        let ph = i as f64 / nu as f64 * std::f64::consts::TAU;
+                        pts.push(
+                            center
+                                + Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
+                                    * radius,
+                        );
+                    }
+                }
+                for j in 0..nv {
+                    for i in 0..nu {
+                        let a = b + j * nu + i;
+                        let c = b + j * nu + (i + 1) % nu;
+                        tris.push([a, c, a + nu]);
+                        tris.push([c, c + nu, a + nu]);
+                    }
+                }
+            }
+            Shape::Box { center, half } => {
+                let b = pts.len();
+                for k in 0..8 {
+                    let sx = if k & 1 == 0 { -1.0 } else { 1.0 };
+                    let sy = if k & 2 == 0 { -1.0 } else { 1.0 };
+                    let sz = if k & 4 == 0 { -1.0 } else { 1.0 };
+                    pts.push(center + Vec3::new(sx * half.x, sy * half.y, sz * half.z));
+                }
+                for f in [
+                    [0, 1, 3, 2],
+                    [4, 6, 7, 5],
+                    [0, 4, 5, 1],
+                    [2, 3, 7, 6],
+                    [0, 2, 6, 4],
+                    [1, 5, 7, 3],
+                ] {
+                    tris.push([b + f[0], b + f[1], b + f[2]]);
+                    tris.push([b + f[0], b + f[2], b + f[3]]);
+                }
+            }
+            Shape::Plane { point, normal } => {
+                let (u, v) = frame(normal);
+                let b = pts.len();
+                for (x, y) in [(-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5)] {
+                    pts.push(point + u * x + v * y);
+                }
+                tris.push([b, b + 1, b + 2]);
+                tris.push([b, b + 2, b + 3]);
+            }
+        }
+    }
+    (pts, tris)
 }
 
 /// A rigid wall: shape, motion, and the loads it received in the last step.
