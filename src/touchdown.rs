@@ -135,6 +135,18 @@ pub struct TouchdownParams {
     pub head_only_constant_velocity: bool,
 }
 
+/// Where a touchdown's own time went (beside the grain world's
+/// [`crate::dem::world::Timings`]), s.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LanderTimings {
+    /// the bus, arm, spring and head update and placing the head's walls
+    pub bodies_s: Real,
+    /// the head's loads per part and the grains in the head
+    pub head_s: Real,
+    /// the grain world's steps
+    pub world_s: Real,
+}
+
 /// The coupled lander and bed.
 pub struct DemTouchdown {
     pub world: World,
@@ -177,6 +189,7 @@ pub struct DemTouchdown {
     parts: Vec<HeadPart>,
     /// most grains in the head at a sample, and their mass
     in_head: (u32, Real),
+    pub timings: LanderTimings,
 }
 
 /// Head collision primitives as wall shapes about the head's centre of mass
@@ -478,6 +491,7 @@ impl DemTouchdown {
             part_of,
             parts,
             in_head: (0, 0.0),
+            timings: LanderTimings::default(),
             p,
         };
         t.read_loads();
@@ -565,6 +579,7 @@ impl DemTouchdown {
 
     /// Advance one step.
     pub fn advance(&mut self) -> Result<(), TouchdownError> {
+        let t_start = std::time::Instant::now();
         let dt = self.dt;
         let g = self.p.gravity;
         let gv = Vec3::new(0.0, 0.0, -g);
@@ -659,13 +674,18 @@ impl DemTouchdown {
         }
         self.bus_a = (self.bus.v - v_bus0) / dt;
         self.head_asm.place(&self.head, &mut self.world.walls);
+        let t_world = std::time::Instant::now();
         let rep = self.world.step_driven()?;
+        let t_head = std::time::Instant::now();
         self.last_overlap = rep.max_overlap_fraction;
         self.step += 1;
         self.read_loads();
         if self.step % self.steps_per_sample == 0 {
             self.count_in_head();
         }
+        self.timings.bodies_s += (t_world - t_start).as_secs_f64();
+        self.timings.world_s += (t_head - t_world).as_secs_f64();
+        self.timings.head_s += t_head.elapsed().as_secs_f64();
         if self.contact_t.is_none() && self.head_contacts > 0 {
             self.contact_t = Some(self.t());
         }

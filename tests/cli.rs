@@ -594,3 +594,45 @@ fn bad_head_geometry_exits_2_naming_the_element() {
         "{e}"
     );
 }
+
+/// `twin bench touchdown` times steps from first contact on a DEM scenario
+/// and says where the time went; a scenario without grains is bad input.
+#[test]
+fn bench_touchdown_reports_its_phases() {
+    let dir = tempfile::tempdir().unwrap();
+    let bed = dir.path().join("tiny.bed");
+    let o = twin(&[
+        "bench",
+        "touchdown",
+        "scenarios/dem_porous_p30.toml",
+        "--steps",
+        "50",
+        "--threads",
+        "2",
+        "--json",
+        "--set",
+        &format!("regolith.bed=\"{}\"", bed.display()),
+        "--set",
+        "regolith.build.box_m=[0.4,0.4,0.1]",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["steps"], 50);
+    assert_eq!(v["threads"], 2);
+    let n = v["particles"].as_f64().unwrap();
+    let wall = v["wall_s"].as_f64().unwrap();
+    assert!(
+        (v["particle_steps_per_s"].as_f64().unwrap() - n * 50.0 / wall).abs()
+            < 1e-6 * n * 50.0 / wall
+    );
+    let phases = v["phases_s"].as_object().unwrap();
+    let sum: f64 = phases.values().map(|x| x.as_f64().unwrap()).sum();
+    // the named phases are the steps' time, less the loop's own bookkeeping
+    assert!(
+        sum <= wall * 1.001 && sum > 0.5 * wall,
+        "{sum} of {wall}: {phases:?}"
+    );
+    let o = twin(&["bench", "touchdown", "scenarios/bennu_nightingale.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a DEM touchdown"), "{}", stderr(&o));
+}

@@ -1,4 +1,4 @@
-use super::{BenchImpactArgs, Failure, Outcome};
+use super::{BenchImpactArgs, BenchTouchdownArgs, Failure, Outcome};
 use crate::bench::{accept_ranges, impact_world_with_skin, peer_speeds, run_impact_with, thermo};
 use crate::dem::World;
 use crate::math::Vec3;
@@ -379,4 +379,146 @@ mod tests {
         assert_eq!(loop_time(lmp), Some(15.9083));
         assert_eq!(loop_time("ERROR: Cannot open file"), None);
     }
+}
+
+/// `twin bench touchdown`: the scenario's DEM touchdown for `--steps` steps
+/// from first contact; the start-up (bed, world) and the approach are not
+/// timed.
+pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
+    let overrides: Vec<(String, toml::Value)> = a
+        .set
+        .iter()
+        .map(|s| {
+            s.split_once('=')
+                .map(|(k, v)| (k.trim().to_string(), super::sweep::parse_value(v)))
+                .ok_or_else(|| Failure::input(anyhow::anyhow!("--set {s}: expected KEY=VALUE")))
+        })
+        .collect::<Result<_, _>>()?;
+    let s = crate::scenario::Scenario::from_file_with(&a.scenario, &overrides)
+        .map_err(Failure::input)?;
+    if s.dem.is_none() {
+        return Err(Failure::input(anyhow::anyhow!(
+            "{}: not a DEM touchdown (model = \"dem\")",
+            a.scenario.display()
+        )));
+    }
+    if a.steps == 0 {
+        return Err(Failure::input(anyhow::anyhow!("--steps must be > 0")));
+    }
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(Failure::runtime)?;
+    let run = || -> Result<serde_json::Value, Failure> {
+        let fail = |e: crate::touchdown::TouchdownError| {
+            if e.is_input() {
+                Failure::input(e)
+            } else {
+                Failure::runtime(e)
+            }
+        };
+        let mut t = crate::touchdown::DemTouchdown::new(&s).map_err(fail)?;
+        let n = t.world.particles.len();
+        if !a.json {
+            eprintln!(
+                "touchdown bench: {} ({n} grains), {} steps from contact, {threads} thread(s)",
+                a.scenario.display(),
+                a.steps
+            );
+        }
+        // the approach, untimed (at most the scenario's duration)
+        let limit = (s.duration_s / t.dt()).ceil() as u64;
+        while t.contact_t.is_none() {
+            if t.steps() >= limit {
+                return Err(Failure::input(anyhow::anyhow!(
+                    "{}: no contact within the scenario's {} s",
+                    a.scenario.display(),
+                    s.duration_s
+                )));
+            }
+            t.advance().map_err(fail)?;
+        }
+        let (w0, l0) = (t.world.timings, t.timings);
+        let mut contacts = 0usize;
+        let mut sample_s = 0.0;
+        let t0 = std::time::Instant::now();
+        for k in 0..a.steps {
+            t.advance().map_err(fail)?;
+            if (t.steps()) % t.steps_per_sample() == 0 {
+                let ts = std::time::Instant::now();
+                std::hint::black_box(t.sample());
+                sample_s += ts.elapsed().as_secs_f64();
+            }
+            if k + 1 == a.steps {
+                contacts = t.world.contact_count();
+            }
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let (w1, l1) = (t.world.timings, t.timings);
+        let rate = n as f64 * a.steps as f64 / wall;
+        Ok(serde_json::json!({
+            "scenario": a.scenario.display().to_string(),
+            "particles": n,
+            "steps": a.steps,
+            "threads": threads,
+            "dt_s": t.dt(),
+            "wall_s": wall,
+            "particle_steps_per_s": rate,
+            // each contact touches two grains (as the impact bench counts)
+            "contacts_per_particle": 2.0 * contacts as f64 / n as f64,
+            "peak_rss_mb": peak_rss_mb(),
+            "rebuilds": w1.rebuilds - w0.rebuilds,
+            "phases_s": {
+                "grain_pairs": w1.pairs_s - w0.pairs_s,
+                "gather_integrate": (w1.gather_s - w0.gather_s) + (w1.integrate_s - w0.integrate_s),
+                "neighbour_rebuilds": w1.neighbours_s - w0.neighbours_s,
+                "walls": w1.walls_s - w0.walls_s,
+                "bodies_arm": l1.bodies_s - l0.bodies_s,
+                "head_parts_and_volume": l1.head_s - l0.head_s,
+                "sampling": sample_s,
+            },
+        }))
+    };
+    let v = pool.install(run)?;
+    if a.json {
+        println!("{v}");
+    } else {
+        println!("particles               {}", v["particles"]);
+        println!(
+            "steps from contact      {} (dt {:.3e} s)",
+            v["steps"],
+            v["dt_s"].as_f64().unwrap_or(0.0)
+        );
+        println!("threads                 {}", v["threads"]);
+        println!(
+            "wall time               {:.2} s",
+            v["wall_s"].as_f64().unwrap_or(0.0)
+        );
+        println!(
+            "particle-steps/s        {:.3e}",
+            v["particle_steps_per_s"].as_f64().unwrap_or(0.0)
+        );
+        println!(
+            "contacts per particle   {:.3}",
+            v["contacts_per_particle"].as_f64().unwrap_or(0.0)
+        );
+        println!("neighbour rebuilds      {}", v["rebuilds"]);
+        println!(
+            "peak RSS                {:.0} MiB",
+            v["peak_rss_mb"].as_f64().unwrap_or(0.0)
+        );
+        let wall = v["wall_s"].as_f64().unwrap_or(1.0);
+        if let Some(ph) = v["phases_s"].as_object() {
+            for (k, x) in ph {
+                let x = x.as_f64().unwrap_or(0.0);
+                println!("  {:<22}{:>8.3} s  {:>5.1}%", k, x, 100.0 * x / wall);
+            }
+        }
+    }
+    Ok(0)
 }

@@ -336,6 +336,32 @@ twin bench impact --bed ../shared/bench/bed_100k.data --threads 2 --json\n  \
 twin bench impact --bed ../shared/bench/bed_20k.data --steps 1000 --threads 1 --vtk out/vtk\n  \
 twin bench impact --bed ../shared/bench/bed_20k.data --threads 2 --peers ../shared/bench/peers   # + LIGGGHTS, LAMMPS now")]
     Impact(BenchImpactArgs),
+    /// A DEM touchdown scenario for N steps from first contact: particle-steps/s and
+    /// where the time goes (start-up and the approach apart)
+    #[command(after_help = "Examples:\n  \
+twin bench touchdown                                          # scenarios/dem_friction_high.toml, 2000 steps\n  \
+twin bench touchdown scenarios/dem_quick.toml --steps 5000 --threads 2 --json\n  \
+twin bench touchdown --set lander.urdf=../urdf/osiris_rex_closed.urdf   # the closed head")]
+    Touchdown(BenchTouchdownArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchTouchdownArgs {
+    /// DEM touchdown scenario
+    #[arg(default_value = "scenarios/dem_friction_high.toml")]
+    pub scenario: PathBuf,
+    /// Steps from first contact
+    #[arg(long, default_value_t = 2000)]
+    pub steps: u64,
+    /// Threads [default: all cores]
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// KEY=VALUE: replace a scenario key first (as `twin run --set`)
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print one JSON object
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -534,6 +560,7 @@ pub fn main() -> i32 {
         Command::Bed(BedCommand::Build(a)) => bed::build(a),
         Command::Bed(BedCommand::Info(a)) => bed::info(a),
         Command::Bench(BenchCommand::Impact(a)) => bench::impact(a),
+        Command::Bench(BenchCommand::Touchdown(a)) => bench::touchdown(a),
         Command::Calibrate(c) => calibrate::calibrate(c),
     };
     match r {
