@@ -22,6 +22,20 @@ pub fn peak_rss_mb() -> f64 {
         .unwrap_or(0.0)
 }
 
+/// A thread pool of `threads` (default: all cores), and its size.
+fn pool_of(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), Failure> {
+    let threads = threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(Failure::runtime)?;
+    Ok((threads, pool))
+}
+
 pub fn impact(a: BenchImpactArgs) -> Outcome {
     if let Some(dir) = &a.peers {
         check_peers(dir)?; // before the twin's run, not after it
@@ -41,15 +55,7 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
     let (l, c) = (get("L")?, Vec3::new(get("xc")?, get("yc")?, get("zc")?));
     let n = bed.particles.len();
     let steps = a.steps.unwrap_or(if n > 50_000 { 5_000 } else { 10_000 });
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(Failure::runtime)?;
+    let (threads, pool) = pool_of(a.threads)?;
     let quiet = a.json;
     if !quiet {
         eprintln!(
@@ -385,15 +391,7 @@ mod tests {
 /// from first contact; the start-up (bed, world) and the approach are not
 /// timed.
 pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
-    let overrides: Vec<(String, toml::Value)> = a
-        .set
-        .iter()
-        .map(|s| {
-            s.split_once('=')
-                .map(|(k, v)| (k.trim().to_string(), super::sweep::parse_value(v)))
-                .ok_or_else(|| Failure::input(anyhow::anyhow!("--set {s}: expected KEY=VALUE")))
-        })
-        .collect::<Result<_, _>>()?;
+    let overrides = super::run::overrides(&a.set)?;
     let s = crate::scenario::Scenario::from_file_with(&a.scenario, &overrides)
         .map_err(Failure::input)?;
     if s.dem.is_none() {
@@ -405,15 +403,7 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
     if a.steps == 0 {
         return Err(Failure::input(anyhow::anyhow!("--steps must be > 0")));
     }
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(Failure::runtime)?;
+    let (threads, pool) = pool_of(a.threads)?;
     let run = || -> Result<serde_json::Value, Failure> {
         let fail = |e: crate::touchdown::TouchdownError| {
             if e.is_input() {

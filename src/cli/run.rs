@@ -32,16 +32,19 @@ impl Observer for CsvOut {
     }
 }
 
-pub fn run(a: RunArgs) -> Outcome {
-    let overrides: Vec<(String, toml::Value)> = a
-        .set
-        .iter()
+/// `--set KEY=VALUE` arguments as scenario overrides (values in TOML syntax).
+pub(super) fn overrides(set: &[String]) -> Result<Vec<(String, toml::Value)>, Failure> {
+    set.iter()
         .map(|s| {
             s.split_once('=')
                 .map(|(k, v)| (k.trim().to_string(), super::sweep::parse_value(v)))
                 .ok_or_else(|| Failure::input(anyhow::anyhow!("--set {s}: expected KEY=VALUE")))
         })
-        .collect::<Result<_, _>>()?;
+        .collect()
+}
+
+pub fn run(a: RunArgs) -> Outcome {
+    let overrides = overrides(&a.set)?;
     let scenario = match &a.scenario {
         Some(p) => Scenario::from_file_with(p, &overrides).map_err(Failure::input)?,
         None if overrides.is_empty() => Scenario::default_embedded(),
