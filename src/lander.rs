@@ -597,6 +597,9 @@ fn lowest_point(g: &urdf_rs::Geometry, pose: &Pose) -> Result<(Real, Real), Stri
     }
 }
 
+/// A mesh's vertices and its triangles (indices into them).
+type MeshData = (Vec<[Real; 3]>, Vec<[u32; 3]>);
+
 /// Read a `<mesh>`: its vertices placed by `pose` (scale applied first,
 /// world axes of the zero-compression pose) and its triangles. Errors say
 /// what is wrong with the file.
@@ -605,7 +608,7 @@ fn read_mesh(
     scale: Option<[Real; 3]>,
     dir: Option<&Path>,
     pose: &Pose,
-) -> Result<(Vec<[Real; 3]>, Vec<[u32; 3]>), String> {
+) -> Result<MeshData, String> {
     let rel = filename
         .strip_prefix("package://twin/urdf/")
         .or_else(|| filename.strip_prefix("file://"))

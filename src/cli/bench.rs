@@ -372,21 +372,6 @@ fn gcd(a: u64, b: u64) -> u64 {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::loop_time;
-
-    #[test]
-    fn reads_the_loop_time_of_both_peers_logs() {
-        let lig = "Step Atoms KinEng\n 10000 20000 0.04\nLoop time of 11.8133 on 2 procs for 10000 steps with 20000 atoms, finish time Sat Dec 12 11:23:53 2026\n";
-        let lmp =
-            "Loop time of 15.9083 on 2 procs for 10000 steps with 20000 atoms\n\n99.6% CPU use";
-        assert_eq!(loop_time(lig), Some(11.8133));
-        assert_eq!(loop_time(lmp), Some(15.9083));
-        assert_eq!(loop_time("ERROR: Cannot open file"), None);
-    }
-}
-
 /// `twin bench touchdown`: the scenario's DEM touchdown for `--steps` steps
 /// from first contact; the start-up (bed, world) and the approach are not
 /// timed.
@@ -511,4 +496,19 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
         }
     }
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::loop_time;
+
+    #[test]
+    fn reads_the_loop_time_of_both_peers_logs() {
+        let lig = "Step Atoms KinEng\n 10000 20000 0.04\nLoop time of 11.8133 on 2 procs for 10000 steps with 20000 atoms, finish time Sat Dec 12 11:23:53 2026\n";
+        let lmp =
+            "Loop time of 15.9083 on 2 procs for 10000 steps with 20000 atoms\n\n99.6% CPU use";
+        assert_eq!(loop_time(lig), Some(11.8133));
+        assert_eq!(loop_time(lmp), Some(15.9083));
+        assert_eq!(loop_time("ERROR: Cannot open file"), None);
+    }
 }
