@@ -684,11 +684,9 @@ fn read_mesh(
             (pose * p).coords.into()
         })
         .collect();
-    crate::dem::walls::MeshSurface::new(
-        verts.iter().map(|v| Vec3::from(*v)).collect(),
-        tris.clone(),
-    )
-    .map_err(|m| format!("mesh `{filename}`: {m}"))?;
+    let placed: Vec<Vec3> = verts.iter().map(|v| Vec3::from(*v)).collect();
+    crate::dem::walls::MeshSurface::check(&placed, &tris)
+        .map_err(|m| format!("mesh `{filename}`: {m}"))?;
     Ok((verts, tris))
 }
 

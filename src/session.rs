@@ -428,6 +428,7 @@ impl Tracker {
         } else {
             Outcome::Penetrated
         };
+        let head = m.head_report();
         Summary {
             scenario: s.name.clone(),
             model: m.kind().into(),
@@ -451,9 +452,9 @@ impl Tracker {
             backaway_time_s: prop.burn_t,
             contact_duration_s: self.contact_s,
             max_overlap_fraction: self.max_overlap,
-            grains_in_head: m.head_report().map(|h| h.grains_in_head),
-            mass_in_head_kg: m.head_report().map(|h| h.mass_in_head_kg),
-            head_parts: m.head_report().map(|h| h.parts),
+            grains_in_head: head.as_ref().map(|h| h.grains_in_head),
+            mass_in_head_kg: head.as_ref().map(|h| h.mass_in_head_kg),
+            head_parts: head.map(|h| h.parts),
             k_n_n_per_m: s.dem.as_ref().map(|d| d.grains.k_n),
             sound_speed_mps: s.dem.as_ref().map(|d| d.grains.sound_speed_mps),
             outcome,

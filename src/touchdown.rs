@@ -308,10 +308,8 @@ pub fn head_parts(model: &LanderModel) -> Result<Vec<(usize, Shape)>, String> {
 }
 
 /// The head's collision surfaces as wall shapes (see [`head_parts`]).
-pub fn head_shapes(model: &LanderModel) -> Vec<Shape> {
-    head_parts(model)
-        .map(|v| v.into_iter().map(|(_, s)| s).collect())
-        .unwrap_or_default()
+pub fn head_shapes(model: &LanderModel) -> Result<Vec<Shape>, String> {
+    Ok(head_parts(model)?.into_iter().map(|(_, s)| s).collect())
 }
 
 /// The head's volume: the convex hull of its collision surfaces (the

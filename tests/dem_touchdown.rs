@@ -140,7 +140,7 @@ fn free_lander(g: Real) -> DemTouchdown {
 /// inside it are unreachable and dropped.
 #[test]
 fn closed_head_is_the_outer_shell() {
-    let shapes = head_shapes(&closed_lander());
+    let shapes = head_shapes(&closed_lander()).unwrap();
     assert_eq!(shapes.len(), 3, "{shapes:?}");
     let radii: Vec<Real> = shapes
         .iter()

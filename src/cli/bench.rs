@@ -419,21 +419,18 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
             t.advance().map_err(fail)?;
         }
         let (w0, l0) = (t.world.timings, t.timings);
-        let mut contacts = 0usize;
         let mut sample_s = 0.0;
         let t0 = std::time::Instant::now();
-        for k in 0..a.steps {
+        for _ in 0..a.steps {
             t.advance().map_err(fail)?;
-            if (t.steps()) % t.steps_per_sample() == 0 {
+            if t.steps() % t.steps_per_sample() == 0 {
                 let ts = std::time::Instant::now();
                 std::hint::black_box(t.sample());
                 sample_s += ts.elapsed().as_secs_f64();
             }
-            if k + 1 == a.steps {
-                contacts = t.world.contact_count();
-            }
         }
         let wall = t0.elapsed().as_secs_f64();
+        let contacts = t.world.contact_count();
         let (w1, l1) = (t.world.timings, t.timings);
         let rate = n as f64 * a.steps as f64 / wall;
         Ok(serde_json::json!({

@@ -42,9 +42,10 @@ impl std::fmt::Debug for MeshSurface {
 }
 
 impl MeshSurface {
-    /// A mesh from vertices and triangles (indices into them). Errors name
-    /// what is wrong: no triangles, an index out of range, no area.
-    pub fn new(vertices: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+    /// Check vertices and triangles (indices into them) without building
+    /// the mesh; errors name what is wrong: no triangles, an index out of
+    /// range, no area.
+    pub fn check(vertices: &[Vec3], triangles: &[[u32; 3]]) -> Result<(), String> {
         if triangles.is_empty() {
             return Err("the mesh has no triangles".into());
         }
@@ -71,6 +72,12 @@ impl MeshSurface {
         if !(area > 0.0 && area.is_finite()) {
             return Err(format!("the mesh is degenerate (total area {area} m^2)"));
         }
+        Ok(())
+    }
+
+    /// A mesh from vertices and triangles, checked by [`MeshSurface::check`].
+    pub fn new(vertices: Vec<Vec3>, triangles: Vec<[u32; 3]>) -> Result<Self, String> {
+        Self::check(&vertices, &triangles)?;
         let pts: Vec<Point3<Real>> = vertices.iter().map(|v| Point3::from(*v)).collect();
         let mesh = TriMesh::with_flags(
             pts,
