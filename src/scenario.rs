@@ -866,4 +866,34 @@ mod tests {
         let e = err(&DEFAULT_SCENARIO.replace("model = \"rom\"", "model = \"fem\""));
         assert!(e.contains("model") && e.contains("fem"), "{e}");
     }
+
+    /// `[grains]` stiffness as the sound speed of eq. 4 gives k_n =
+    /// m_p (pi c / r_p)^2 / 8 for the grain of `[regolith]`; given as k_n,
+    /// the sound speed is derived the other way: the two round-trip.
+    #[test]
+    fn stiffness_from_the_sound_speed_and_back() {
+        let text = include_str!("../scenarios/dem_quick.toml");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+        let load = |t: &str| {
+            Scenario::from_str_in(t, "q.toml", UrdfSource::Dir(&dir))
+                .unwrap()
+                .dem
+                .unwrap()
+                .grains
+        };
+        let k_line = text.lines().find(|l| l.starts_with("k_n =")).unwrap();
+        let g = load(&text.replace(k_line, "sound_speed_mps = 100.0"));
+        // r_p 0.0075 m, 2800 kg/m^3
+        let m_p = 4.0 / 3.0 * std::f64::consts::PI * 2800.0 * 0.0075_f64.powi(3);
+        let k = m_p * (std::f64::consts::PI * 100.0 / 0.0075).powi(2) / 8.0;
+        assert!((g.k_n / k - 1.0).abs() < 1e-14, "{} vs {k}", g.k_n);
+        assert!((g.k_n - 1.0855e6).abs() < 1e3, "{}", g.k_n);
+        assert_eq!(g.sound_speed_mps, 100.0);
+        let back = load(&text.replace(k_line, &format!("k_n = {}", g.k_n)));
+        assert!(
+            (back.sound_speed_mps - 100.0).abs() < 1e-12,
+            "{}",
+            back.sound_speed_mps
+        );
+    }
 }
