@@ -6,7 +6,9 @@
 use std::cell::Cell;
 use twin::dem::{ContactLaw, World, WorldParams};
 use twin::math::{Real, Vec3};
-use twin::regolith::bed::{self, Bed, BedError, BedKind, BedSpec, Container, Measured};
+use twin::regolith::bed::{
+    self, Bed, BedError, BedKind, BedPreset, BedSpec, Container, Deposit, Measured, Vessel,
+};
 
 fn small_porous(p: Real, seed: u64) -> BedSpec {
     BedSpec {
@@ -306,4 +308,132 @@ fn bad_bed_files_name_the_file_and_line() {
     check(bad.join("\n"), row + 1, "bad x");
     let e = Bed::load(&dir.path().join("missing.bed")).unwrap_err();
     assert!(e.is_input() && e.to_string().contains("missing.bed"));
+}
+
+/// A small cohesive bed dropped into a bowl (the study-cohesive preset's
+/// protocol, frictionless settling capped at 2 s, at a 140th of its
+/// size): at rest, every grain inside the bowl, between the geometric
+/// drop's ~0.58 and random close packing (0.64; the bulk here is only a few
+/// grains deep, so the bound is wide), and its layers measured against the
+/// bowl's own cross-section.
+#[test]
+fn small_bed_dropped_into_a_bowl_is_at_rest_and_dense() {
+    let spec = BedSpec {
+        count: 1500,
+        vessel: Some(Vessel::Bowl),
+        radius_m: 0.12,
+        height_m: 0.16,
+        r_min_m: 0.004,
+        r_max_m: 0.006,
+        deposit: Some(Deposit::Drop),
+        settle_max_s: Some(2.0),
+        ..BedSpec::default_for(BedKind::Cohesive)
+    };
+    let b = bed::build(&spec, None).unwrap();
+    assert_eq!(
+        b.container,
+        Container::Bowl {
+            radius: 0.12,
+            height: 0.16
+        }
+    );
+    let m = &b.measured;
+    assert!(m.max_speed_mps.unwrap() < spec.rest_speed_mps, "{m:?}");
+    for (x, r) in b.pos.iter().zip(&b.radius) {
+        assert!(x.z < 0.12, "a grain above the rim at {}", x.z);
+        let out = (x - Vec3::new(0.0, 0.0, 0.12)).norm() + r - 0.12;
+        assert!(out < 1e-3 * r, "a grain {out} m outside the bowl");
+    }
+    let p = b.packing_fraction();
+    assert!((0.58..=0.66).contains(&p), "bulk packing {p}");
+    // layers over the bowl's section: the full ones near the bulk's
+    let layers = b.packing_by_layer(0.01);
+    let mid = layers[layers.len() / 3].1;
+    assert!((mid - p).abs() < 0.08, "layer {mid} vs bulk {p}");
+    // the settling stopped at its cap (checked every 5 ms), the
+    // deposition left no overlap
+    let [a, _, _] = m.settle_phases_s.unwrap();
+    assert!(a <= 2.0 + 0.006, "settled for {a} s");
+    assert!(m.deposit_max_overlap.unwrap() <= 1e-6, "{m:?}");
+}
+
+/// A bowl's volume and section in closed form: the cap pi z^2 (3R - z) / 3,
+/// the hemisphere 2/3 pi R^3 at the rim, the rim's disk above.
+#[test]
+fn bowl_volume_and_section() {
+    use std::f64::consts::PI;
+    let r = 0.45;
+    let c = Container::Bowl {
+        radius: r,
+        height: 0.55,
+    };
+    // a collar above the rim: a cylinder's volume on top
+    assert!((c.volume_below(0.55) - 2.0 / 3.0 * PI * r.powi(3) - 0.1 * PI * r * r).abs() < 1e-15);
+    assert!((c.volume_below(r) - 2.0 / 3.0 * PI * r.powi(3)).abs() < 1e-15);
+    assert!((c.area_at(r) - PI * r * r).abs() < 1e-15);
+    assert!((c.area_at(2.0 * r) - PI * r * r).abs() < 1e-15);
+    assert!(c.area_at(0.0).abs() < 1e-15);
+    // d V / d z = section
+    let z = 0.2;
+    let dv = (c.volume_below(z + 1e-6) - c.volume_below(z - 1e-6)) / 2e-6;
+    assert!((dv - c.area_at(z)).abs() < 1e-6, "{dv} vs {}", c.area_at(z));
+}
+
+/// The new keys: a bowl needs the drop, they are refused on porous beds,
+/// default specs store neither (so every bed built before them still
+/// matches its spec), the presets validate and round-trip.
+#[test]
+fn container_and_deposit_keys() {
+    let v: toml::Value = toml::from_str("kind = \"cohesive\"\ncontainer = \"bowl\"").unwrap();
+    let e = BedSpec::from_toml(v).unwrap_err().to_string();
+    assert!(e.contains("`container`") && e.contains("drop"), "{e}");
+    let v: toml::Value = toml::from_str("kind = \"porous\"\ndeposit = \"drop\"").unwrap();
+    let e = BedSpec::from_toml(v).unwrap_err().to_string();
+    assert!(e.contains("`deposit`"), "{e}");
+    let v: toml::Value = toml::from_str(
+        "kind = \"cohesive\"\ncontainer = \"bowl\"\ndeposit = \"drop\"\nradius_m = 0.3\nheight_m = 0.2",
+    )
+    .unwrap();
+    let e = BedSpec::from_toml(v).unwrap_err().to_string();
+    assert!(e.contains("`height_m`"), "{e}");
+    let v: toml::Value = toml::from_str("kind = \"porous\"\nsettle_max_s = 1.0").unwrap();
+    let e = BedSpec::from_toml(v).unwrap_err().to_string();
+    assert!(e.contains("`settle_max_s`"), "{e}");
+    // the defaults written out are the defaults (the same cache key)
+    let v: toml::Value =
+        toml::from_str("kind = \"settled\"\ncontainer = \"cylinder\"\ndeposit = \"pour\"").unwrap();
+    assert_eq!(
+        BedSpec::from_toml(v).unwrap(),
+        BedSpec::default_for(BedKind::Settled)
+    );
+    let v: toml::Value = toml::from_str("kind = \"settled\"\ndeposit = \"shake\"").unwrap();
+    let e = BedSpec::from_toml(v).unwrap_err().to_string();
+    assert!(e.contains("shake"), "{e}");
+    for k in [BedKind::Settled, BedKind::Porous, BedKind::Cohesive] {
+        let j = BedSpec::default_for(k).to_json();
+        assert!(!j.contains("container") && !j.contains("deposit"), "{j}");
+    }
+    for p in [
+        BedPreset::StudyPorous,
+        BedPreset::StudySettled,
+        BedPreset::StudyCohesive,
+    ] {
+        let s = BedSpec::from(p.spec());
+        s.validate().unwrap();
+        let back: BedSpec = serde_json::from_str(&s.to_json()).unwrap();
+        assert_eq!(back, s, "{}", p.name());
+    }
+    let s = BedSpec::from(BedPreset::StudyCohesive.spec());
+    assert_eq!(s.count, 210_000);
+    assert_eq!(
+        s.container(),
+        Container::Bowl {
+            radius: 0.45,
+            height: 0.55
+        }
+    );
+    assert_eq!(
+        (s.r_min_m, s.r_max_m, s.grain_density_kgm3),
+        (0.004, 0.006, 2500.0)
+    );
 }

@@ -72,11 +72,14 @@ fn default_out(spec: &BedSpec) -> PathBuf {
     PathBuf::from("beds").join(format!("{name}.bed"))
 }
 
-/// `beds/<preset>[-p<P>][-s<seed>].bed`.
+/// `beds/<preset>[-n<N>][-p<P>][-s<seed>].bed` (-n when --count changes
+/// the preset's count).
 fn preset_out(p: BedPreset, spec: &BedSpec) -> PathBuf {
     let mut name = p.name().to_string();
     if spec.kind == BedKind::Porous {
         name += &format!("-p{}", spec.target_packing);
+    } else if p.spec().count.is_some_and(|n| n != spec.count) {
+        name += &format!("-n{}", spec.count);
     }
     if spec.seed != 1 {
         name += &format!("-s{}", spec.seed);
@@ -88,6 +91,7 @@ pub fn build(a: BedBuildArgs) -> Outcome {
     let preset = a.preset.map(|p| match p {
         BedPresetArg::StudyPorous => BedPreset::StudyPorous,
         BedPresetArg::StudySettled => BedPreset::StudySettled,
+        BedPresetArg::StudyCohesive => BedPreset::StudyCohesive,
     });
     let (mut raw, scen_out, origin) = match (&a.scenario, preset) {
         (Some(s), _) => {
@@ -217,6 +221,11 @@ fn summary(b: &Bed) -> String {
             b.spec.rest_speed_mps,
             m.settle_sim_s.unwrap_or(0.0),
             m.settle_steps.unwrap_or(0)
+        );
+    }
+    if let Some([a, u, r]) = m.settle_phases_s {
+        s += &format!(
+            "settling phases         {a:.2} s settling, {u:.2} s unloading, {r:.2} s relaxing (simulated)\n"
         );
     }
     if let Some(h) = &m.homogeneity {

@@ -415,6 +415,9 @@ settled under 2 m/s^2 with background damping, unloaded slowly to Bennu's 7e-5 m
 relaxed undamped until every grain is slower than 1e-4 m/s. porous: zero gravity, grown to the \
 target packing fraction in a 0.6 x 0.6 x 0.4 m box by attaching grains to the loosest one \
 (Ringl et al. 2012). cohesive: frictionless settling to random close packing (P ~ 0.64). \
+[regolith.build] deposit = \"drop\" puts the grains in by a geometric drop and roll, each \
+resting on three others, so the DEM only relaxes the pile (the presets do); container = \"bowl\" \
+settles them in a hemispherical bowl of radius_m. The presets are the study's beds. \
 Same spec and seed, same file, byte for byte. If the output exists with the same spec nothing \
 is built; with another spec it is an error unless --force.",
         after_help = "Examples:\n  \
@@ -423,7 +426,9 @@ twin bed build --kind porous --packing 0.2       # beds/porous-p0.2.bed\n  \
 twin bed build --kind cohesive --out beds/dense.bed --json\n  \
 twin bed build my_site.toml                      # its [regolith.build], to its [regolith] bed\n  \
 twin bed build --kind settled --count 2000 --seed 7 --force\n  \
-twin bed build --preset study-porous --packing 0.4    # beds/study-porous-p0.4.bed (~245 000 grains)"
+twin bed build --preset study-porous --packing 0.4    # beds/study-porous-p0.4.bed (~245 000 grains)\n  \
+twin bed build --preset study-settled            # beds/study-settled.bed, 150 000 grains (~15 min)\n  \
+twin bed build --preset study-cohesive --count 20000  # beds/study-cohesive-n20000.bed, a small trial"
     )]
     Build(BedBuildArgs),
     /// Count, packing per layer, coordination number, homogeneity and size histogram of a bed
@@ -440,6 +445,8 @@ pub enum BedPresetArg {
     StudyPorous,
     /// the study's settled bed: 60 cm radius, 150 000 grains of 0.5-1.5 cm, Bennu gravity, P ~0.61
     StudySettled,
+    /// the study's cohesive bed: 90 cm bowl, 210 000 grains of 0.8-1.2 cm diameter, 1 micro-g, P ~0.64
+    StudyCohesive,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

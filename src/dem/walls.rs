@@ -148,6 +148,15 @@ pub enum Shape {
         radius: Real,
         inside: bool,
     },
+    /// A bowl: the half of the sphere of `radius` about `center` on the side
+    /// opposite `axis` (its opening), grains inside. Points on the opening's
+    /// side of the plane through the centre have no contact with it (a
+    /// container puts a collar there: a `Cylinder` of the same radius).
+    Bowl {
+        center: Vec3,
+        axis: Vec3,
+        radius: Real,
+    },
     /// A triangle mesh placed at `center` (its frame's origin) turned by
     /// `rotation` (mesh frame to world): a two-sided surface of zero
     /// thickness, through parry3d's point projection.
@@ -188,6 +197,7 @@ impl Shape {
             | Shape::Tube { center, .. }
             | Shape::Box { center, .. }
             | Shape::Sphere { center, .. }
+            | Shape::Bowl { center, .. }
             | Shape::Mesh { center, .. } => *center,
         }
     }
@@ -200,6 +210,7 @@ impl Shape {
             | Shape::Tube { center, .. }
             | Shape::Box { center, .. }
             | Shape::Sphere { center, .. }
+            | Shape::Bowl { center, .. }
             | Shape::Mesh { center, .. } => *center = c,
         }
     }
@@ -220,7 +231,9 @@ impl Shape {
     fn rotate_directions(&mut self, rot: impl Fn(Vec3) -> Vec3, q: &UnitQuaternion<Real>) {
         match self {
             Shape::Plane { normal, .. } | Shape::Disk { normal, .. } => *normal = rot(*normal),
-            Shape::Cylinder { axis, .. } | Shape::Tube { axis, .. } => *axis = rot(*axis),
+            Shape::Cylinder { axis, .. } | Shape::Tube { axis, .. } | Shape::Bowl { axis, .. } => {
+                *axis = rot(*axis)
+            }
             Shape::Mesh { rotation, .. } => *rotation = q * *rotation,
             Shape::Box { .. } | Shape::Sphere { .. } => {}
         }
@@ -272,7 +285,8 @@ impl Shape {
                 Isometry3::translation(center.x, center.y, center.z),
                 SharedShape::cuboid(half.x, half.y, half.z),
             ),
-            Shape::Sphere { center, radius, .. } => (
+            // a bowl: the ball, equal on the bowl's half
+            Shape::Sphere { center, radius, .. } | Shape::Bowl { center, radius, .. } => (
                 Isometry3::translation(center.x, center.y, center.z),
                 SharedShape::ball(*radius),
             ),
@@ -355,6 +369,22 @@ impl Shape {
                 } else {
                     mk(rho - radius, u, center + u * radius)
                 }
+            }
+            Shape::Bowl {
+                center,
+                axis,
+                radius,
+            } => {
+                let v = p - center;
+                if v.dot(&axis) > 0.0 {
+                    return None; // the opening's side
+                }
+                let rho = v.norm();
+                if rho == 0.0 {
+                    return None;
+                }
+                let u = v / rho;
+                mk(radius - rho, -u, center + u * radius)
             }
             Shape::Cylinder {
                 center,
@@ -554,6 +584,37 @@ pub fn tessellate(shapes: &[Shape]) -> (Vec<Vec3>, Vec<[usize; 3]>) {
                         pts.push(
                             center
                                 + Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
+                                    * radius,
+                        );
+                    }
+                }
+                for j in 0..nv {
+                    for i in 0..nu {
+                        let a = b + j * nu + i;
+                        let c = b + j * nu + (i + 1) % nu;
+                        tris.push([a, c, a + nu]);
+                        tris.push([c, c + nu, a + nu]);
+                    }
+                }
+            }
+            Shape::Bowl {
+                center,
+                axis,
+                radius,
+            } => {
+                let (u, v) = frame(axis);
+                let (nu, nv) = (24usize, 6usize);
+                let b = pts.len();
+                for j in 0..=nv {
+                    let th = std::f64::consts::FRAC_PI_2
+                        + j as f64 / nv as f64 * std::f64::consts::FRAC_PI_2;
+                    for i in 0..nu {
+                        let ph = i as f64 / nu as f64 * std::f64::consts::TAU;
+                        pts.push(
+                            center
+                                + (u * (th.sin() * ph.cos())
+                                    + v * (th.sin() * ph.sin())
+                                    + axis * th.cos())
                                     * radius,
                         );
                     }

@@ -59,6 +59,31 @@ impl BedKind {
     }
 }
 
+/// How a settled or cohesive bed's grains are put in before the DEM
+/// settles them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Deposit {
+    /// random sequential insertion at P 0.30 up to about twice the bed's
+    /// height, then a damped fall under `settle_gravity_mps2` (the default)
+    Pour,
+    /// geometric drop and roll ([`super::deposit`]): every grain already
+    /// resting on three others, so the DEM only relaxes the pile (several
+    /// times fewer steps than a pour)
+    Drop,
+}
+
+/// The vessel of a settled or cohesive bed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Vessel {
+    /// a cylinder of `radius_m`, wall `height_m` (the default)
+    Cylinder,
+    /// a hemispherical bowl of `radius_m`, its rim at z = radius_m, with a
+    /// cylindrical collar above up to `height_m`; needs `deposit = "drop"`
+    Bowl,
+}
+
 /// The contact law used while settling (the pkdgrav law of `dem::law`, SI).
 /// It shapes the bed's packing; the touchdown uses its own law.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -131,6 +156,20 @@ pub struct BedSpec {
     pub relax_s: Real,
     /// contact law while settling
     pub settle: SettleLaw,
+    /// settled, cohesive: the vessel (None: a cylinder); key `container`
+    #[serde(rename = "container", default, skip_serializing_if = "Option::is_none")]
+    pub vessel: Option<Vessel>,
+    /// settled, cohesive: how the grains are put in (None: poured)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deposit: Option<Deposit>,
+    /// settled, cohesive: the fall and settle (phase 2) ends after this
+    /// simulated time even if grains still move there (None: only when at
+    /// rest). Frictionless grains pack within a fraction of a second but
+    /// keep flowing over the free surface for many; the unloading's
+    /// damping stops them, and the build still fails unless every grain is
+    /// at rest at the end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle_max_s: Option<Real>,
 }
 
 /// A spec as written in a file: every key optional (defaults by kind),
@@ -155,6 +194,9 @@ pub struct RawBedSpec {
     pub rest_speed_mps: Option<Real>,
     pub relax_s: Option<Real>,
     pub settle: Option<RawSettleLaw>,
+    pub container: Option<Vessel>,
+    pub deposit: Option<Deposit>,
+    pub settle_max_s: Option<Real>,
 }
 
 /// [`SettleLaw`] as written in a file (every key optional).
@@ -182,6 +224,10 @@ pub enum BedPreset {
     /// (0.5-1.5 cm, n(r) ~ r^-2.5), settled to Bennu's gravity with the
     /// friction lowered while settling (see [`STUDY_SETTLE_MU_S`])
     StudySettled,
+    /// a hemispherical bowl of 90 cm diameter, 210 000 grains of 0.8-1.2 cm
+    /// diameter (uniform in r), 2.5 g/cm^3, settled frictionless (random
+    /// close packing, P ~0.64) to 1 micro-g
+    StudyCohesive,
 }
 
 /// Sliding friction while settling the `study-settled` bed. The study's
@@ -192,11 +238,19 @@ pub enum BedPreset {
 /// stays at rest with more). Measured in beds/README.md.
 pub const STUDY_SETTLE_MU_S: Real = 0.3;
 
+/// Steps per collision while settling the study's settled and cohesive
+/// beds: half the default 20, for half the steps. Measured on 12 000
+/// grains dropped in a 25 cm cylinder (mu_s 0.3): bulk P 0.6079 at 20 and
+/// at 10, 64 521 and 35 418 steps (beds/README.md); the touchdown uses its
+/// own `[dem] steps_per_collision`.
+pub const STUDY_SETTLE_STEPS: Real = 10.0;
+
 impl BedPreset {
     pub fn name(self) -> &'static str {
         match self {
             BedPreset::StudyPorous => "study-porous",
             BedPreset::StudySettled => "study-settled",
+            BedPreset::StudyCohesive => "study-cohesive",
         }
     }
 
@@ -219,13 +273,39 @@ impl BedPreset {
                 height_m: Some(0.6),
                 settle: Some(RawSettleLaw {
                     mu_s: Some(STUDY_SETTLE_MU_S),
+                    steps_per_collision: Some(STUDY_SETTLE_STEPS),
                     ..RawSettleLaw::default()
                 }),
+                deposit: Some(Deposit::Drop),
+                settle_max_s: Some(1.0),
+                ..RawBedSpec::default()
+            },
+            BedPreset::StudyCohesive => RawBedSpec {
+                kind: Some(BedKind::Cohesive),
+                count: Some(210_000),
+                container: Some(Vessel::Bowl),
+                radius_m: Some(0.45),
+                // a 10 cm collar: the dropped pile (P ~0.6) stands about a
+                // centimetre above the rim before it settles below it
+                height_m: Some(0.55),
+                r_min_m: Some(0.004),
+                r_max_m: Some(0.006),
+                exponent: Some(0.0),
+                grain_density_kgm3: Some(2500.0),
+                settle: Some(RawSettleLaw {
+                    steps_per_collision: Some(STUDY_SETTLE_STEPS),
+                    ..RawSettleLaw::default()
+                }),
+                deposit: Some(Deposit::Drop),
+                settle_max_s: Some(2.0),
                 ..RawBedSpec::default()
             },
         }
     }
 }
+
+/// The longest `settle_max_s` (the settling gives up there anyway).
+const MAX_SETTLE_S_SPEC: Real = super::settle::MAX_SETTLE_S;
 
 /// Bennu's surface gravity, m/s^2 (the settled bed's target).
 pub const BENNU_GRAVITY: Real = 7e-5;
@@ -271,6 +351,11 @@ impl From<RawBedSpec> for BedSpec {
                     .steps_per_collision
                     .unwrap_or(d.settle.steps_per_collision),
             },
+            // the defaults written out are the defaults: None, so that the
+            // spec (and a cached bed's key) is the same either way
+            vessel: r.container.filter(|v| *v != Vessel::Cylinder),
+            deposit: r.deposit.filter(|v| *v != Deposit::Pour),
+            settle_max_s: r.settle_max_s.or(d.settle_max_s),
         }
     }
 }
@@ -313,6 +398,9 @@ impl BedSpec {
             rest_speed_mps: 1e-4,
             relax_s: 0.2,
             settle,
+            vessel: None,
+            deposit: None,
+            settle_max_s: None,
         };
         match kind {
             BedKind::Settled => base,
@@ -356,9 +444,15 @@ impl BedSpec {
                 ly: self.box_m[1],
                 lz: self.box_m[2],
             },
-            BedKind::Settled | BedKind::Cohesive => Container::Cylinder {
-                radius: self.radius_m,
-                height: self.height_m,
+            BedKind::Settled | BedKind::Cohesive => match self.vessel {
+                Some(Vessel::Bowl) => Container::Bowl {
+                    radius: self.radius_m,
+                    height: self.height_m,
+                },
+                _ => Container::Cylinder {
+                    radius: self.radius_m,
+                    height: self.height_m,
+                },
             },
         }
     }
@@ -414,6 +508,25 @@ impl BedSpec {
         }
         match self.kind {
             BedKind::Porous => {
+                if self.vessel.is_some() {
+                    return bad(
+                        "container",
+                        "applies to settled and cohesive beds (a porous bed grows in its box_m)"
+                            .into(),
+                    );
+                }
+                if self.deposit.is_some() {
+                    return bad(
+                        "deposit",
+                        "applies to settled and cohesive beds (a porous bed is grown)".into(),
+                    );
+                }
+                if self.settle_max_s.is_some() {
+                    return bad(
+                        "settle_max_s",
+                        "applies to settled and cohesive beds (a porous bed is not settled)".into(),
+                    );
+                }
                 for (k, v) in self.box_m.iter().enumerate() {
                     pos("box_m", *v)?;
                     if *v < 6.0 * self.r_max_m {
@@ -445,6 +558,21 @@ impl BedSpec {
                         format!("must be at least 4 r_max_m (got {})", self.radius_m),
                     );
                 }
+                if self.vessel == Some(Vessel::Bowl) && self.height_m < self.radius_m {
+                    return bad(
+                        "height_m",
+                        format!(
+                            "a bowl's walls reach its rim at radius_m ({}) and a collar above it up to height_m: height_m must be >= radius_m (got {})",
+                            self.radius_m, self.height_m
+                        ),
+                    );
+                }
+                if self.vessel == Some(Vessel::Bowl) && self.deposit != Some(Deposit::Drop) {
+                    return bad(
+                        "container",
+                        "a bowl needs deposit = \"drop\" (a pour is inserted above the rim, where the bowl has no wall)".into(),
+                    );
+                }
                 pos("settle_gravity_mps2", self.settle_gravity_mps2)?;
                 nonneg("gravity_mps2", self.gravity_mps2)?;
                 if self.gravity_mps2 > self.settle_gravity_mps2 {
@@ -457,6 +585,14 @@ impl BedSpec {
                     );
                 }
                 nonneg("settle_damping_per_s", self.settle_damping_per_s)?;
+                if let Some(t) = self.settle_max_s {
+                    if !(t >= 0.2 && t <= MAX_SETTLE_S_SPEC) {
+                        return bad(
+                            "settle_max_s",
+                            format!("must be 0.2 to {MAX_SETTLE_S_SPEC} s (got {t})"),
+                        );
+                    }
+                }
                 pos("rest_speed_mps", self.rest_speed_mps)?;
                 nonneg("relax_s", self.relax_s)?;
                 let l = &self.settle;
@@ -507,12 +643,35 @@ pub enum Container {
     Cylinder { radius: Real, height: Real },
     /// [-lx/2, lx/2] x [-ly/2, ly/2] x [0, lz]
     Box { lx: Real, ly: Real, lz: Real },
+    /// a hemispherical bowl: the lower half of the sphere of `radius`
+    /// centred at (0, 0, radius), its bottom at the origin, its rim at
+    /// z = radius; above the rim a cylindrical collar of the same radius up
+    /// to `height` (where a dropped pile, looser than the settled bed, may
+    /// stand before it settles into the bowl)
+    Bowl { radius: Real, height: Real },
 }
 
 impl Container {
     /// Floor and side walls (open top) as fixed DEM walls.
     pub fn walls(&self) -> Vec<Wall> {
         let plane = |point: Vec3, normal: Vec3| Wall::fixed(Shape::Plane { point, normal });
+        if let Container::Bowl { radius, height } = *self {
+            let mut w = vec![Wall::fixed(Shape::Bowl {
+                center: Vec3::new(0.0, 0.0, radius),
+                axis: Vec3::z(),
+                radius,
+            })];
+            if height > radius {
+                w.push(Wall::fixed(Shape::Cylinder {
+                    center: Vec3::new(0.0, 0.0, 0.5 * (radius + height)),
+                    axis: Vec3::z(),
+                    radius,
+                    half_length: 0.5 * (height - radius),
+                    inside: true,
+                }));
+            }
+            return w;
+        }
         let mut w = vec![plane(Vec3::zeros(), Vec3::z())];
         match *self {
             Container::Cylinder { radius, height } => w.push(Wall::fixed(Shape::Cylinder {
@@ -529,22 +688,44 @@ impl Container {
                 w.push(plane(Vec3::new(0.0, -hy, 0.0), Vec3::y()));
                 w.push(plane(Vec3::new(0.0, hy, 0.0), -Vec3::y()));
             }
+            Container::Bowl { .. } => unreachable!("returned above"),
         }
         w
     }
 
-    /// Horizontal cross-section, m^2.
-    pub fn area(&self) -> Real {
+    /// Horizontal cross-section at height z, m^2 (a bowl's widens up to
+    /// its rim; above the rim, the rim's).
+    pub fn area_at(&self, z: Real) -> Real {
+        use std::f64::consts::PI;
         match *self {
-            Container::Cylinder { radius, .. } => std::f64::consts::PI * radius * radius,
+            Container::Cylinder { radius, .. } => PI * radius * radius,
             Container::Box { lx, ly, .. } => lx * ly,
+            Container::Bowl { radius, .. } => {
+                let t = z.clamp(0.0, radius);
+                PI * t * (2.0 * radius - t)
+            }
+        }
+    }
+
+    /// The container's volume below height z, m^3 (a bowl's: the
+    /// spherical cap pi z^2 (3R - z) / 3 up to the rim, a cylinder of the
+    /// rim's section above).
+    pub fn volume_below(&self, z: Real) -> Real {
+        use std::f64::consts::PI;
+        let z = z.max(0.0);
+        match *self {
+            Container::Bowl { radius, .. } => {
+                let t = z.min(radius);
+                PI * t * t * (3.0 * radius - t) / 3.0 + (z - t) * PI * radius * radius
+            }
+            _ => self.area_at(z) * z,
         }
     }
 
     /// Wall height (box: lz).
     pub fn height(&self) -> Real {
         match *self {
-            Container::Cylinder { height, .. } => height,
+            Container::Cylinder { height, .. } | Container::Bowl { height, .. } => height,
             Container::Box { lz, .. } => lz,
         }
     }
@@ -552,7 +733,7 @@ impl Container {
     /// (lo, hi) per axis of the bounding box.
     pub fn bounds(&self) -> [(Real, Real); 3] {
         match *self {
-            Container::Cylinder { radius, height } => {
+            Container::Cylinder { radius, height } | Container::Bowl { radius, height } => {
                 [(-radius, radius), (-radius, radius), (0.0, height)]
             }
             Container::Box { lx, ly, lz } => {
@@ -592,6 +773,17 @@ pub struct Measured {
     /// settled kinds: simulated time of the whole settling, s
     pub settle_sim_s: Option<Real>,
     pub settle_steps: Option<u64>,
+    /// dropped beds: the largest overlap the deposition left (over the
+    /// smaller radius) and the grains it left still rolling (at its step
+    /// cap), before the DEM settled them
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deposit_max_overlap: Option<Real>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deposit_unsettled: Option<usize>,
+    /// settled kinds: simulated time of the fall and settle, the unloading
+    /// and the undamped relaxation, s
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle_phases_s: Option<[Real; 3]>,
     /// porous: per-cell packing (5 cm cells)
     pub homogeneity: Option<Homogeneity>,
 }
@@ -905,6 +1097,9 @@ pub fn build(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Bed, Bed
                 kinetic_energy_per_grain_j: Some(s.ke_per_grain),
                 settle_sim_s: Some(s.sim_time),
                 settle_steps: Some(s.steps),
+                settle_phases_s: Some(s.phase_s),
+                deposit_max_overlap: s.deposit.map(|d| d.0),
+                deposit_unsettled: s.deposit.map(|d| d.1),
                 ..Measured::default()
             };
             (s.pos, s.radius, m)

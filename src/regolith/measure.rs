@@ -39,6 +39,8 @@ struct Region {
     lo: Vec3,
     hi: Vec3,
     cyl_radius: Option<Real>,
+    /// further cut to a ball (centre, radius): a bowl
+    ball: Option<(Vec3, Real)>,
 }
 
 impl Region {
@@ -47,6 +49,9 @@ impl Region {
             && self
                 .cyl_radius
                 .is_none_or(|r| p.x * p.x + p.y * p.y <= r * r)
+            && self
+                .ball
+                .is_none_or(|(c, r)| (p - c).norm_squared() <= r * r)
     }
 }
 
@@ -152,7 +157,9 @@ impl Bed {
         }
         let w = 2.0 * self.r_max();
         let (ax, ay, cyl) = match self.container {
-            Container::Cylinder { radius, .. } => (0.5 * radius, 0.5 * radius, true),
+            Container::Cylinder { radius, .. } | Container::Bowl { radius, .. } => {
+                (0.5 * radius, 0.5 * radius, true)
+            }
             Container::Box { lx, ly, .. } => (0.25 * lx, 0.25 * ly, false),
         };
         let (nx, ny) = (
@@ -200,12 +207,23 @@ impl Bed {
                     lo: Vec3::new(-r, -r, m),
                     hi: Vec3::new(r, r, top.max(m)),
                     cyl_radius: Some(r),
+                    ball: None,
+                }
+            }
+            Container::Bowl { radius, .. } => {
+                let r = (radius - m).max(0.0);
+                Region {
+                    lo: Vec3::new(-r, -r, m),
+                    hi: Vec3::new(r, r, top.max(m)),
+                    cyl_radius: None,
+                    ball: Some((Vec3::new(0.0, 0.0, radius), r)),
                 }
             }
             Container::Box { lx, ly, .. } => Region {
                 lo: Vec3::new(-0.5 * lx + m, -0.5 * ly + m, m),
                 hi: Vec3::new(0.5 * lx - m, 0.5 * ly - m, top.max(m)),
                 cyl_radius: None,
+                ball: None,
             },
         }
     }
@@ -240,7 +258,7 @@ impl Bed {
         if top <= 0.0 {
             return 0.0;
         }
-        v / (self.container.area() * top)
+        v / self.container.volume_below(top)
     }
 
     /// Packing per horizontal layer of thickness `dz` from the floor up to
@@ -266,10 +284,17 @@ impl Bed {
                 *vk += sphere_slab_volume(x.z, *r, z0, z0 + dz);
             }
         }
-        let a = self.container.area();
+        let c = self.container;
         v.into_iter()
             .enumerate()
-            .map(|(k, vol)| ((k as Real + 0.5) * dz, vol / (a * dz)))
+            .map(|(k, vol)| {
+                let z0 = k as Real * dz;
+                let room = match c {
+                    Container::Bowl { .. } => c.volume_below(z0 + dz) - c.volume_below(z0),
+                    _ => c.area_at(z0) * dz,
+                };
+                ((k as Real + 0.5) * dz, vol / room)
+            })
             .collect()
     }
 
@@ -343,6 +368,7 @@ impl Bed {
                 lo: Vec3::new(-0.5 * lx, -0.5 * ly, 0.0),
                 hi: Vec3::new(0.5 * lx, 0.5 * ly, lz),
                 cyl_radius: None,
+                ball: None,
             },
             _ => self.bulk_region(),
         };

@@ -8,6 +8,7 @@
 
 pub mod bed;
 mod cells;
+pub mod deposit;
 pub mod growth;
 pub mod lammps;
 mod measure;
@@ -15,4 +16,6 @@ pub mod psd;
 pub mod repose;
 pub mod settle;
 
-pub use bed::{build, load_or_build, Bed, BedError, BedKind, BedSpec, Container, Measured};
+pub use bed::{
+    build, load_or_build, Bed, BedError, BedKind, BedSpec, Container, Deposit, Measured, Vessel,
+};

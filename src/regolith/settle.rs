@@ -1,9 +1,18 @@
-//! Settled beds in a cylinder (the `settled` and `cohesive` kinds): random
-//! insertion without overlap, then the DEM settles them in four phases.
+//! Settled beds in a cylinder or a bowl (the `settled` and `cohesive`
+//! kinds): the grains put in without overlap, then the DEM settles them in
+//! four phases.
 //!
-//! 1. Insertion: radii drawn from the spec's power law, placed largest
-//!    first at uniform random positions in the cylinder (no overlap with
-//!    grains or walls) up to a height where the grains fill 30% of it.
+//! 1. Insertion, by `deposit`:
+//!    - `pour` (the default): radii drawn from the spec's power law, placed
+//!      largest first at uniform random positions in the cylinder (no
+//!      overlap with grains or walls) up to a height where the grains fill
+//!      30% of it;
+//!    - `drop`: the geometric drop and roll of [`super::deposit`], in the
+//!      order drawn: the pile starts near its final packing with every
+//!      grain on its supports, so phase 2 only compacts it (the study's
+//!      presets; measured in beds/README.md: the same bulk P as a pour at
+//!      the same settling friction, in a fifth of the simulated time with
+//!      `settle_max_s`).
 //! 2. Fall and settle under `settle_gravity_mps2` (2 m/s^2 by default, so
 //!    the fall takes about a second rather than the hours it would take at
 //!    Bennu's 7e-5) with background viscous damping `settle_damping_per_s`
@@ -14,7 +23,8 @@
 //!    `rest_speed_mps` and its fastest grain below 100 x (a few surface
 //!    grains, frictionless ones above all, keep sliding over the bumpy
 //!    top at 2 m/s^2 long after the bed has stopped; at the target gravity
-//!    nothing drives them and the damping stops them in about a second).
+//!    nothing drives them and the damping stops them in about a second),
+//!    or at `settle_max_s` of simulated time if the spec sets one.
 //! 3. Unloading: gravity falls exponentially (time constant 0.05 s, about
 //!    ten contact-network crossing times) to the target `gravity_mps2`,
 //!    still damped, so the elastic energy of the contacts (loaded at 2
@@ -30,7 +40,7 @@
 //! The engine is deterministic for any number of threads and the damping
 //! is applied in a fixed order, so a seed gives the same bed everywhere.
 
-use super::bed::{BedError, BedKind, BedSpec, Container};
+use super::bed::{BedError, BedKind, BedSpec, Container, Deposit};
 use super::cells::Cells;
 use crate::dem::{ContactLaw, World, WorldParams};
 use crate::math::{Real, Vec3};
@@ -56,6 +66,12 @@ pub struct Settled {
     pub ke_per_grain: Real,
     /// simulated time of phases 2-4, s
     pub sim_time: Real,
+    /// simulated time of phase 2 (fall and settle), 3 (unload) and 4
+    /// (relax), s
+    pub phase_s: [Real; 3],
+    /// dropped: the deposition's largest overlap (over the smaller radius)
+    /// and the grains it left rolling
+    pub deposit: Option<(Real, usize)>,
     pub steps: u64,
 }
 
@@ -108,29 +124,71 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         _ => "settled",
     };
     let fail = |msg: String| BedError::Build { kind, msg };
-    let Container::Cylinder { radius, height } = spec.container() else {
-        return Err(fail("settling needs a cylinder".into()));
-    };
+    let container = spec.container();
     let psd = spec.psd();
     let mut rng = Rng::stream(spec.seed, 1);
     let mut radii: Vec<Real> = (0..spec.count).map(|_| psd.sample(&mut rng)).collect();
-    radii.sort_by(|a, b| b.total_cmp(a));
-    let v_solid: Real = radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum();
-    let h_ins = v_solid / (INSERT_PACKING * PI * radius * radius) + 2.0 * spec.r_max_m;
-    let (pos, h_ins) = insert_in_cylinder(&radii, radius, h_ins, &mut rng);
+    let dropped = spec.deposit == Some(Deposit::Drop);
+    let mut deposit_report = None;
+    let (pos, h_ins, walls) = match (container, dropped) {
+        (Container::Cylinder { radius, height }, false) => {
+            // largest first: random insertion finds room for them while it can
+            radii.sort_by(|a, b| b.total_cmp(a));
+            let v_solid: Real = radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum();
+            let h_ins = v_solid / (INSERT_PACKING * PI * radius * radius) + 2.0 * spec.r_max_m;
+            let (pos, h_ins) = insert_in_cylinder(&radii, radius, h_ins, &mut rng);
+            let walls = Container::Cylinder {
+                radius,
+                height: height.max(h_ins + 2.0 * spec.r_max_m),
+            }
+            .walls();
+            (pos, h_ins, walls)
+        }
+        (c, true) => {
+            // in the order drawn, so that sizes do not segregate
+            let sub = |x: Real| {
+                if let Some(f) = progress {
+                    f(0.2 * x);
+                }
+            };
+            let d = super::deposit::deposit(&radii, &c, &mut rng, Some(&sub));
+            if d.max_overlap_fraction > 1e-6 {
+                return Err(fail(format!(
+                    "the deposition left grains overlapping by {:.2e} of a radius (at most 1e-6 expected)",
+                    d.max_overlap_fraction
+                )));
+            }
+            deposit_report = Some((d.max_overlap_fraction, d.unsettled));
+            let top = d.top + 2.0 * spec.r_max_m;
+            let walls = match c {
+                Container::Cylinder { radius, height } => Container::Cylinder {
+                    radius,
+                    height: height.max(top),
+                }
+                .walls(),
+                Container::Bowl { radius, height } => Container::Bowl {
+                    radius,
+                    height: height.max(top),
+                }
+                .walls(),
+                c => c.walls(),
+            };
+            (d.pos, d.top, walls)
+        }
+        (c, false) => {
+            return Err(fail(format!(
+                "a pour needs a cylinder (got {c:?}): use deposit = \"drop\""
+            )))
+        }
+    };
+    let p0 = if dropped { 0.2 } else { 0.02 };
     if let Some(f) = progress {
-        f(0.02);
+        f(p0);
     }
     let mut p = crate::dem::Particles::with_capacity(radii.len());
     for (x, r) in pos.iter().zip(&radii) {
         p.push_sphere(*x, *r, spec.grain_density_kgm3);
     }
-    let wall_h = height.max(h_ins + 2.0 * spec.r_max_m);
-    let walls = Container::Cylinder {
-        radius,
-        height: wall_h,
-    }
-    .walls();
     let law = ContactLaw::pkdgrav(&spec.settle.grain_params());
     let g_s = spec.settle_gravity_mps2;
     let g_t = spec.gravity_mps2;
@@ -168,9 +226,14 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         }
     };
     // phase 2: fall and settle; progress by the expected damped fall time
-    let fall = (h_ins - 0.5 * h_ins * INSERT_PACKING / 0.6)
-        / (g_s / spec.settle_damping_per_s).min((g_s * h_ins).sqrt())
-        + 0.3;
+    // (a dropped pile only compacts: about half a second)
+    let fall = if dropped {
+        0.5
+    } else {
+        (h_ins - 0.5 * h_ins * INSERT_PACKING / 0.6)
+            / (g_s / spec.settle_damping_per_s).min((g_s * h_ins).sqrt())
+            + 0.3
+    };
     let report = |x: Real| {
         if let Some(f) = progress {
             f(x.clamp(0.0, 0.99));
@@ -182,11 +245,14 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         damp_all(&mut w);
         if w.steps() % check == 0 {
             let t = w.time() - t0;
-            report(0.02 + 0.6 * (t / fall).min(1.0));
+            report(p0 + (0.62 - p0) * (t / fall).min(1.0));
             if t > 0.2
                 && rms_speed(&w) < 10.0 * spec.rest_speed_mps
                 && max_speed(&w) < 100.0 * spec.rest_speed_mps
             {
+                break;
+            }
+            if spec.settle_max_s.is_some_and(|c| t >= c) {
                 break;
             }
             if t > MAX_SETTLE_S {
@@ -223,6 +289,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
             }
         }
     }
+    let t2 = w.time();
     // phase 4: relax undamped
     let n_relax = (spec.relax_s / dt).ceil() as u64;
     let s0 = w.steps();
@@ -256,6 +323,8 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         max_speed: v_end,
         ke_per_grain: ke,
         sim_time: w.time(),
+        phase_s: [t1 - t0, t2 - t1, w.time() - t2],
+        deposit: deposit_report,
         steps: w.steps(),
     })
 }
