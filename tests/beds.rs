@@ -311,7 +311,7 @@ fn bad_bed_files_name_the_file_and_line() {
 }
 
 /// A small cohesive bed dropped into a bowl (the study-cohesive preset's
-/// protocol, frictionless settling capped at 2 s, at a 140th of its
+/// protocol, frictionless settling capped at 2 s, at a 210th of its
 /// size): at rest, every grain inside the bowl, between the geometric
 /// drop's ~0.58 and random close packing (0.64; the bulk here is only a few
 /// grains deep, so the bound is wide), and its layers measured against the
@@ -319,29 +319,33 @@ fn bad_bed_files_name_the_file_and_line() {
 #[test]
 fn small_bed_dropped_into_a_bowl_is_at_rest_and_dense() {
     let spec = BedSpec {
-        count: 1500,
+        count: 1000,
         vessel: Some(Vessel::Bowl),
-        radius_m: 0.12,
-        height_m: 0.16,
+        radius_m: 0.10,
+        height_m: 0.14,
         r_min_m: 0.004,
         r_max_m: 0.006,
         deposit: Some(Deposit::Drop),
         settle_max_s: Some(2.0),
+        settle: bed::SettleLaw {
+            steps_per_collision: 10.0,
+            ..BedSpec::default_for(BedKind::Cohesive).settle
+        },
         ..BedSpec::default_for(BedKind::Cohesive)
     };
     let b = bed::build(&spec, None).unwrap();
     assert_eq!(
         b.container,
         Container::Bowl {
-            radius: 0.12,
-            height: 0.16
+            radius: 0.10,
+            height: 0.14
         }
     );
     let m = &b.measured;
     assert!(m.max_speed_mps.unwrap() < spec.rest_speed_mps, "{m:?}");
     for (x, r) in b.pos.iter().zip(&b.radius) {
-        assert!(x.z < 0.12, "a grain above the rim at {}", x.z);
-        let out = (x - Vec3::new(0.0, 0.0, 0.12)).norm() + r - 0.12;
+        assert!(x.z < 0.10, "a grain above the rim at {}", x.z);
+        let out = (x - Vec3::new(0.0, 0.0, 0.10)).norm() + r - 0.10;
         assert!(out < 1e-3 * r, "a grain {out} m outside the bowl");
     }
     let p = b.packing_fraction();

@@ -21,7 +21,9 @@ fn parry_hit(s: &Shape, p: Vec3, r: Real) -> WallHit {
     let dist = w.norm();
     let container = matches!(
         s,
-        Shape::Sphere { inside: true, .. } | Shape::Cylinder { inside: true, .. }
+        Shape::Sphere { inside: true, .. }
+            | Shape::Cylinder { inside: true, .. }
+            | Shape::Bowl { .. }
     );
     let (d, n) = if proj.is_inside && !container {
         (r + dist, -w / dist)
@@ -103,6 +105,23 @@ fn analytic_walls_match_parry() {
             inside: true,
         };
         assert_same(&bowl, c + u * (radius - r - gap), r, "bowl");
+        // the half-sphere bowl: the ball's inside on the half away from its
+        // opening, nothing on the opening's side
+        let half_bowl = Shape::Bowl {
+            center: c,
+            axis,
+            radius,
+        };
+        let below = if u.dot(&axis) > 0.0 { -u } else { u };
+        assert_same(&half_bowl, c + below * (radius - r - gap), r, "half bowl");
+        let above = -below;
+        assert!(
+            above.dot(&axis) <= 0.0
+                || half_bowl
+                    .hit(c + above * (radius - r - gap), r, Real::INFINITY)
+                    .is_none(),
+            "a half bowl touched a grain on its opening's side"
+        );
         // cylinder: post (outside) and container (inside), on the lateral surface
         let half = rng.range(0.05, 0.5);
         let radial = {
