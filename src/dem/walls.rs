@@ -497,8 +497,42 @@ impl Shape {
     }
 }
 
+/// A latitude-longitude grid of the sphere of `radius` about a frame's
+/// centre, from polar angle `th0` (measured from the frame's third axis) to
+/// pi in `nv` bands of 24 segments.
+fn lat_long(
+    pts: &mut Vec<Vec3>,
+    tris: &mut Vec<[usize; 3]>,
+    (center, u, v, w): (Vec3, Vec3, Vec3, Vec3),
+    radius: Real,
+    th0: Real,
+    nv: usize,
+) {
+    let nu = 24usize;
+    let b = pts.len();
+    for j in 0..=nv {
+        let th = th0 + j as f64 / nv as f64 * (std::f64::consts::PI - th0);
+        for i in 0..nu {
+            let ph = i as f64 / nu as f64 * std::f64::consts::TAU;
+            pts.push(
+                center
+                    + (u * (th.sin() * ph.cos()) + v * (th.sin() * ph.sin()) + w * th.cos())
+                        * radius,
+            );
+        }
+    }
+    for j in 0..nv {
+        for i in 0..nu {
+            let a = b + j * nu + i;
+            let c = b + j * nu + (i + 1) % nu;
+            tris.push([a, c, a + nu]);
+            tris.push([c, c + nu, a + nu]);
+        }
+    }
+}
+
 /// Shapes as triangles (for pictures and hulls): cylinders, tubes and disks
-/// with 48 segments, spheres 24 x 12, boxes as 12 triangles; planes as a 1 m
+/// with 48 segments, spheres 24 x 12, bowls 24 x 6, boxes as 12 triangles; planes as a 1 m
 /// square about their point; meshes as they are.
 pub fn tessellate(shapes: &[Shape]) -> (Vec<Vec3>, Vec<[usize; 3]>) {
     let mut pts: Vec<Vec3> = Vec::new();
@@ -575,27 +609,8 @@ pub fn tessellate(shapes: &[Shape]) -> (Vec<Vec3>, Vec<[usize; 3]>) {
                 }
             }
             Shape::Sphere { center, radius, .. } => {
-                let (nu, nv) = (24usize, 12usize);
-                let b = pts.len();
-                for j in 0..=nv {
-                    let th = j as f64 / nv as f64 * std::f64::consts::PI;
-                    for i in 0..nu {
-                        let ph = i as f64 / nu as f64 * std::f64::consts::TAU;
-                        pts.push(
-                            center
-                                + Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
-                                    * radius,
-                        );
-                    }
-                }
-                for j in 0..nv {
-                    for i in 0..nu {
-                        let a = b + j * nu + i;
-                        let c = b + j * nu + (i + 1) % nu;
-                        tris.push([a, c, a + nu]);
-                        tris.push([c, c + nu, a + nu]);
-                    }
-                }
+                let (x, y, z) = (Vec3::x(), Vec3::y(), Vec3::z());
+                lat_long(&mut pts, &mut tris, (center, x, y, z), radius, 0.0, 12);
             }
             Shape::Bowl {
                 center,
@@ -603,30 +618,8 @@ pub fn tessellate(shapes: &[Shape]) -> (Vec<Vec3>, Vec<[usize; 3]>) {
                 radius,
             } => {
                 let (u, v) = frame(axis);
-                let (nu, nv) = (24usize, 6usize);
-                let b = pts.len();
-                for j in 0..=nv {
-                    let th = std::f64::consts::FRAC_PI_2
-                        + j as f64 / nv as f64 * std::f64::consts::FRAC_PI_2;
-                    for i in 0..nu {
-                        let ph = i as f64 / nu as f64 * std::f64::consts::TAU;
-                        pts.push(
-                            center
-                                + (u * (th.sin() * ph.cos())
-                                    + v * (th.sin() * ph.sin())
-                                    + axis * th.cos())
-                                    * radius,
-                        );
-                    }
-                }
-                for j in 0..nv {
-                    for i in 0..nu {
-                        let a = b + j * nu + i;
-                        let c = b + j * nu + (i + 1) % nu;
-                        tris.push([a, c, a + nu]);
-                        tris.push([c, c + nu, a + nu]);
-                    }
-                }
+                let half = std::f64::consts::FRAC_PI_2;
+                lat_long(&mut pts, &mut tris, (center, u, v, axis), radius, half, 6);
             }
             Shape::Box { center, half } => {
                 let b = pts.len();
