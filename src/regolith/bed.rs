@@ -722,6 +722,21 @@ impl Container {
         }
     }
 
+    /// The same container with its side wall at least `h` high (a box as it is).
+    pub fn raised_to(self, h: Real) -> Container {
+        match self {
+            Container::Cylinder { radius, height } => Container::Cylinder {
+                radius,
+                height: height.max(h),
+            },
+            Container::Bowl { radius, height } => Container::Bowl {
+                radius,
+                height: height.max(h),
+            },
+            c => c,
+        }
+    }
+
     /// Wall height (box: lz).
     pub fn height(&self) -> Real {
         match *self {

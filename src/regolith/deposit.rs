@@ -239,10 +239,13 @@ pub fn deposit(
         let mut done = false;
         // overlaps removed by Gauss-Seidel sweeps (a touch within 1e-9 of
         // the radii sum is not an overlap: the push-out leaves the grains
-        // exactly touching); None if they do not clear
-        let resolve = |mut q: Vec3, cand: &[usize], pos: &[Vec3]| -> Option<Vec3> {
+        // exactly touching); None if they do not clear. The clean last
+        // sweep also counts the supports (grains and walls touching within
+        // 1e-9) and whether one of them is a floor.
+        let resolve = |mut q: Vec3, cand: &[usize], pos: &[Vec3]| -> Option<(Vec3, usize, bool)> {
             for _ in 0..SWEEPS {
                 let mut moved = false;
+                let mut touching = 0;
                 for &j in cand {
                     let d = q - pos[j];
                     let need = r + radii[j];
@@ -252,6 +255,9 @@ pub fn deposit(
                         let dist = d2.sqrt();
                         q += d * ((need - dist) / dist.max(1e-300));
                         moved = true;
+                    } else {
+                        let loose = need * (1.0 + 1e-9);
+                        touching += (d2 <= loose * loose) as usize;
                     }
                 }
                 let (c, hit) = contain(container, q, r);
@@ -260,27 +266,17 @@ pub fn deposit(
                 }
                 q = c;
                 if !moved {
-                    return Some(q);
+                    let wall = contain(container, q, r * (1.0 + 1e-9)).1;
+                    let floor = match *container {
+                        Container::Cylinder { .. } | Container::Box { .. } => {
+                            q.z <= r * (1.0 + 1e-9)
+                        }
+                        Container::Bowl { .. } => false,
+                    };
+                    return Some((q, touching + wall as usize, floor));
                 }
             }
             None
-        };
-        // supports: grains and walls touching (within 1e-9), and whether
-        // one of them is a floor
-        let supports = |q: Vec3, cand: &[usize], pos: &[Vec3]| -> (usize, bool) {
-            let mut n = 0;
-            for &j in cand {
-                let need = (r + radii[j]) * (1.0 + 1e-9);
-                if (q - pos[j]).norm_squared() <= need * need {
-                    n += 1;
-                }
-            }
-            let wall = contain(container, q, r * (1.0 + 1e-9)).1;
-            let floor = match *container {
-                Container::Cylinder { .. } | Container::Box { .. } => q.z <= r * (1.0 + 1e-9),
-                Container::Bowl { .. } => false,
-            };
-            (n + wall as usize, floor)
         };
         for _ in 0..MAX_STEPS {
             steps += 1;
@@ -295,7 +291,7 @@ pub fn deposit(
             // (within margin / 2 of the anchor): gather there and sweep again
             for _ in 0..8 {
                 match res {
-                    Some(qq) if (qq - anchor).norm() > 0.5 * margin => {
+                    Some((qq, ..)) if (qq - anchor).norm() > 0.5 * margin => {
                         gather(qq, &mut cand, &pos);
                         anchor = qq;
                         res = resolve(qq, &cand, &pos);
@@ -303,8 +299,9 @@ pub fn deposit(
                     _ => break,
                 }
             }
-            q = match res {
-                Some(qq) if (qq - anchor).norm() <= 0.5 * margin => qq,
+            let (touched, on_floor);
+            (q, touched, on_floor) = match res {
+                Some((qq, n, f)) if (qq - anchor).norm() <= 0.5 * margin => (qq, n, f),
                 _ => {
                     // stepped into a gap it does not fit: back, and a shorter step
                     s *= 0.5;
@@ -316,7 +313,6 @@ pub fn deposit(
                 }
             };
             p = q;
-            let (touched, on_floor) = supports(p, &cand, &pos);
             if touched == 0 {
                 s = (2.0 * s).min(s_max);
                 still = 0;

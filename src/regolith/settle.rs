@@ -131,17 +131,13 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     let dropped = spec.deposit == Some(Deposit::Drop);
     let mut deposit_report = None;
     let (pos, h_ins, walls) = match (container, dropped) {
-        (Container::Cylinder { radius, height }, false) => {
+        (Container::Cylinder { radius, .. }, false) => {
             // largest first: random insertion finds room for them while it can
             radii.sort_by(|a, b| b.total_cmp(a));
             let v_solid: Real = radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum();
             let h_ins = v_solid / (INSERT_PACKING * PI * radius * radius) + 2.0 * spec.r_max_m;
             let (pos, h_ins) = insert_in_cylinder(&radii, radius, h_ins, &mut rng);
-            let walls = Container::Cylinder {
-                radius,
-                height: height.max(h_ins + 2.0 * spec.r_max_m),
-            }
-            .walls();
+            let walls = container.raised_to(h_ins + 2.0 * spec.r_max_m).walls();
             (pos, h_ins, walls)
         }
         (c, true) => {
@@ -159,20 +155,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
                 )));
             }
             deposit_report = Some((d.max_overlap_fraction, d.unsettled));
-            let top = d.top + 2.0 * spec.r_max_m;
-            let walls = match c {
-                Container::Cylinder { radius, height } => Container::Cylinder {
-                    radius,
-                    height: height.max(top),
-                }
-                .walls(),
-                Container::Bowl { radius, height } => Container::Bowl {
-                    radius,
-                    height: height.max(top),
-                }
-                .walls(),
-                c => c.walls(),
-            };
+            let walls = c.raised_to(d.top + 2.0 * spec.r_max_m).walls();
             (d.pos, d.top, walls)
         }
         (c, false) => {
