@@ -88,6 +88,10 @@ fn preset_out(p: BedPreset, spec: &BedSpec) -> PathBuf {
 }
 
 pub fn build(a: BedBuildArgs) -> Outcome {
+    // RUST_LOG=twin=info prints where the settling's time goes
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn"))
+        .try_init()
+        .ok();
     let preset = a.preset.map(|p| match p {
         BedPresetArg::StudyPorous => BedPreset::StudyPorous,
         BedPresetArg::StudySettled => BedPreset::StudySettled,

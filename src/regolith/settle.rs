@@ -222,6 +222,29 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
             f(x.clamp(0.0, 0.99));
         }
     };
+    // RUST_LOG=twin=info: where each phase's wall time went
+    let mut last = (w.timings, w.steps(), std::time::Instant::now());
+    let mut log_phase = |w: &World, name: &str| {
+        let (t, s, i) = last;
+        let d = w.timings;
+        let steps = w.steps() - s;
+        let wall = i.elapsed().as_secs_f64();
+        log::info!(
+            "settle {name}: {steps} steps in {wall:.1} s ({:.2e} particle-steps/s), {} rebuilds ({:.1} s), pairs {:.1} s (threads: scan {:.1} s, law {:.1} s; {} pairs, {} contacts now), walls {:.1} s, gather {:.1} s, integrate {:.1} s",
+            (steps as f64 * w.particles.len() as f64) / wall.max(1e-9),
+            d.rebuilds - t.rebuilds,
+            d.neighbours_s - t.neighbours_s,
+            d.pairs_s - t.pairs_s,
+            d.scan_thread_s - t.scan_thread_s,
+            d.law_thread_s - t.law_thread_s,
+            w.pair_count(),
+            w.contact_count(),
+            d.walls_s - t.walls_s,
+            d.gather_s - t.gather_s,
+            d.integrate_s - t.integrate_s,
+        );
+        last = (d, w.steps(), std::time::Instant::now());
+    };
     let t0 = w.time();
     loop {
         w.step().map_err(dem)?;
@@ -246,6 +269,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
             }
         }
     }
+    log_phase(&w, "phase 2 (fall and settle)");
     // phase 3: unload to the target gravity, damped
     let t1 = w.time();
     let ramp = UNLOAD_TAU_S * (g_s / g_t.max(1e-9 * g_s)).ln();
@@ -272,6 +296,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
             }
         }
     }
+    log_phase(&w, "phase 3 (unload)");
     let t2 = w.time();
     // phase 4: relax undamped
     let n_relax = (spec.relax_s / dt).ceil() as u64;
@@ -283,6 +308,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         }
     })
     .map_err(dem)?;
+    log_phase(&w, "phase 4 (relax)");
     let v_end = max_speed(&w);
     let n = w.particles.len();
     let ke = (w.particles.kinetic_energy() + w.particles.rotational_energy()) / n as Real;
