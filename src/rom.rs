@@ -14,7 +14,7 @@
 //!
 //! A rigid sphere is the same model with no spring and no head.
 //!
-//! Commands: a [`Command`] (velocity hold, thrust force, coast; from GNC
+//! Commands: a [`Command`](crate::model::Command) (velocity hold, thrust force, coast; from GNC
 //! software through `twin node`) replaces the scheduled back-away from the
 //! moment it is set: once `command` is `Some`, the thrust is the command's,
 //! never the schedule's. Velocity hold is a bounded proportional controller
@@ -30,7 +30,8 @@
 use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
 use crate::laws::{Ballouz2021, Kd2013, PenetrationLaw};
 use crate::math::Real;
-use crate::scenario::{Backaway, Impactor, Law, Scenario};
+use crate::model::{CommandLimits, Probe, Propulsion, StepError, Touchdown};
+use crate::scenario::{Backaway, Impactor, Law, Model, Scenario};
 use crate::telemetry::Sample;
 
 /// The ground law in use.
@@ -55,96 +56,6 @@ impl PenetrationLaw for GroundLaw {
     }
 }
 
-/// A thrust command on the bus (vertical: the model is one-dimensional).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Command {
-    /// hold this bus vertical velocity, m/s (z up)
-    Velocity(Real),
-    /// apply this thrust force on the bus, N (z up)
-    Force(Real),
-    /// no thrust
-    Coast,
-}
-
-/// Bounds of the velocity-hold controller.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CommandLimits {
-    /// the most acceleration the thrusters give the whole lander, m/s^2
-    pub max_accel_mps2: Real,
-    /// time constant of the velocity hold, s
-    pub tau_s: Real,
-}
-
-impl Default for CommandLimits {
-    /// 0.05 m/s^2 (about 65 N on the 1300 kg lander, a few 22 N thrusters), tau 0.5 s.
-    fn default() -> Self {
-        CommandLimits {
-            max_accel_mps2: 0.05,
-            tau_s: 0.5,
-        }
-    }
-}
-
-/// The thrusters: a GNC [`Command`], or else the scheduled back-away burn
-/// after first contact. One implementation for the reduced-order and the
-/// DEM models (vertical thrust on the bus, z up).
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Propulsion {
-    /// the GNC command in force; `Some` replaces the scheduled back-away
-    pub command: Option<Command>,
-    /// thrust in the last step, N (up)
-    pub thrust: Real,
-    /// burn start time, s
-    pub burn_t: Option<Real>,
-    /// bus velocity when the burn started
-    pub burn_start_bus_v: Option<Real>,
-    pub burn_done: bool,
-}
-
-impl Propulsion {
-    /// The thrust for the step starting at `t` (bus vertical velocity
-    /// `bus_v`, lander mass `mt`, gravity `g` down), N up.
-    #[allow(clippy::too_many_arguments)]
-    pub fn update(
-        &mut self,
-        t: Real,
-        contact_t: Option<Real>,
-        bus_v: Real,
-        mt: Real,
-        g: Real,
-        limits: &CommandLimits,
-        backaway: Option<Backaway>,
-    ) -> Real {
-        if let Some(cmd) = self.command {
-            self.thrust = match cmd {
-                Command::Velocity(v) => {
-                    let f_max = mt * limits.max_accel_mps2;
-                    (mt * (g + (v - bus_v) / limits.tau_s)).clamp(-f_max, f_max)
-                }
-                Command::Force(f) => f,
-                Command::Coast => 0.0,
-            };
-        } else if let (Some(b), Some(tc)) = (backaway, contact_t) {
-            if self.burn_t.is_none() && t >= tc + b.after_s {
-                self.burn_t = Some(t);
-                self.burn_start_bus_v = Some(bus_v);
-            }
-            if self.burn_t.is_some()
-                && !self.burn_done
-                && b.departure_speed_mps.is_some_and(|d| bus_v >= d)
-            {
-                self.burn_done = true;
-            }
-            self.thrust = if self.burn_t.is_some() && !self.burn_done {
-                mt * (b.accel_mps2 + g)
-            } else {
-                0.0
-            };
-        }
-        self.thrust
-    }
-}
-
 /// Plain parameters of the model, derived from a scenario.
 #[derive(Debug, Clone)]
 pub struct RomParams {
@@ -165,7 +76,7 @@ pub struct RomParams {
     pub approach_speed: Real,
     pub start_height: Real,
     pub backaway: Option<Backaway>,
-    /// bounds of the velocity hold under a [`Command`]
+    /// bounds of the velocity hold under a [`Command`](crate::model::Command)
     pub command_limits: CommandLimits,
 }
 
@@ -432,10 +343,51 @@ impl Rom {
     }
 }
 
+impl Touchdown for Rom {
+    fn advance(&mut self) -> Result<(), StepError> {
+        Rom::advance(self);
+        Ok(())
+    }
+    fn steps(&self) -> u64 {
+        self.step
+    }
+    fn dt(&self) -> Real {
+        self.p.dt
+    }
+    fn steps_per_sample(&self) -> u64 {
+        self.p.steps_per_sample
+    }
+    fn sample(&self) -> Sample {
+        Rom::sample(self)
+    }
+    fn probe(&self) -> Probe {
+        Probe {
+            ground_force: self.ground_force,
+            head_z: self.head_z,
+            head_v: self.head_v,
+            compression: self.c,
+            engaged: self.engaged(),
+            contact_t: self.contact_t,
+            in_contact: self.head_z < 0.0,
+            overlap: None,
+        }
+    }
+    fn propulsion(&self) -> &Propulsion {
+        &self.prop
+    }
+    fn propulsion_mut(&mut self) -> &mut Propulsion {
+        &mut self.prop
+    }
+    fn kind(&self) -> Model {
+        Model::Rom
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::laws::final_depth;
+    use crate::model::Command;
     use crate::scenario::{Scenario, UrdfSource};
 
     fn free_lander(dt: Real) -> Rom {

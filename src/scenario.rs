@@ -240,6 +240,16 @@ pub enum Model {
     Dem,
 }
 
+impl Model {
+    /// The name a scenario file and a summary give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Rom => "rom",
+            Model::Dem => "dem",
+        }
+    }
+}
+
 /// Which empirical law gives the ground force in the reduced-order model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
 #[serde(rename_all = "lowercase")]

@@ -4,10 +4,13 @@
 //! Owns: [`Observer`] (the MCAP recorder and the ROS publisher implement
 //! it), [`RunControl`], [`run`] (a scenario from start to end), and [`Live`]
 //! (a touchdown driven sample by sample, taking commands and resets between
-//! samples: `twin node`). May use: `scenario`, `rom`, `telemetry`, `dem`.
+//! samples: `twin node`). It drives models through [`Touchdown`] only;
+//! [`model_for`] is the one place that names them. May use: `model`,
+//! `scenario`, `rom`, `touchdown`, `telemetry`, `dem`.
 
 use crate::math::Real;
-use crate::rom::{Command, Propulsion, Rom, RomParams};
+use crate::model::{Command, Snapshot, Touchdown};
+use crate::rom::{Rom, RomParams};
 use crate::scenario::{Law, Model, Scenario};
 use crate::telemetry::{Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -55,15 +58,6 @@ pub struct RunControl<'a> {
     pub snapshot: Option<(Real, &'a dyn Fn(&Snapshot<'_>) -> Result<(), ObserverError>)>,
 }
 
-/// What a 3-D snapshot shows: the grains and the lander's surfaces.
-pub struct Snapshot<'a> {
-    pub t: Real,
-    /// index of this snapshot (0, 1, ...)
-    pub index: u64,
-    pub particles: &'a crate::dem::Particles,
-    pub lander: Vec<crate::dem::Shape>,
-}
-
 /// A run failure.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
@@ -75,12 +69,20 @@ pub enum RunError {
     Unsupported(Model),
     #[error("DEM touchdown: {0}")]
     Dem(crate::touchdown::TouchdownError),
+    #[error("{0} model: {1}")]
+    Step(&'static str, crate::model::StepError),
 }
 
 impl RunError {
     /// Bad input rather than a failed run (the CLI's exit code 2).
     pub fn is_input(&self) -> bool {
-        matches!(self, RunError::Dem(e) if e.is_input())
+        match self {
+            RunError::Dem(e) => e.is_input(),
+            RunError::Step(_, e) => e
+                .downcast_ref::<crate::touchdown::TouchdownError>()
+                .is_some_and(|e| e.is_input()),
+            _ => false,
+        }
     }
 }
 
@@ -139,7 +141,8 @@ pub fn run(
     snapshot(rom.as_ref(), &mut snaps)?;
     let per_sample = rom.steps_per_sample();
     while rom.steps() < total_steps {
-        rom.advance()?;
+        rom.advance()
+            .map_err(|e| RunError::Step(rom.kind().name(), e))?;
         tr.observe(rom.as_ref());
         if rom.steps() % per_sample == 0 {
             let smp = rom.sample();
@@ -243,7 +246,9 @@ impl Live {
     /// Advance one output interval and return the new sample.
     pub fn tick(&mut self) -> Result<Sample, RunError> {
         for _ in 0..self.model.steps_per_sample() {
-            self.model.advance()?;
+            self.model
+                .advance()
+                .map_err(|e| RunError::Step(self.model.kind().name(), e))?;
             self.tr.observe(self.model.as_ref());
         }
         let smp = self.sample();
@@ -264,94 +269,6 @@ impl Live {
     /// The GNC command in force, if any.
     pub fn command_in_force(&self) -> Option<Command> {
         self.model.propulsion().command
-    }
-}
-
-/// What the session needs from a touchdown model (the reduced-order model
-/// and the DEM touchdown implement it).
-pub trait Touchdown {
-    /// Advance one integration step.
-    fn advance(&mut self) -> Result<(), RunError>;
-    /// Integration steps taken.
-    fn steps(&self) -> u64;
-    fn dt(&self) -> Real;
-    fn steps_per_sample(&self) -> u64;
-    fn t(&self) -> Real {
-        self.steps() as Real * self.dt()
-    }
-    /// The current state as an output sample.
-    fn sample(&self) -> Sample;
-    /// The figures the summary tracks every step.
-    fn probe(&self) -> Probe;
-    fn propulsion(&self) -> &Propulsion;
-    fn propulsion_mut(&mut self) -> &mut Propulsion;
-    /// "rom" or "dem"
-    fn kind(&self) -> &'static str;
-    /// Grains and lander surfaces now (models with grains).
-    fn snapshot(&self) -> Option<Snapshot<'_>> {
-        None
-    }
-    /// Grains in the head and the load on each of its parts over the run
-    /// (models with grains).
-    fn head_report(&self) -> Option<crate::telemetry::HeadReport> {
-        None
-    }
-}
-
-/// Per-step figures of a model.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Probe {
-    /// regolith force on the head, N (up)
-    pub ground_force: Real,
-    /// height of the head's lowest point above the surface, m
-    pub head_z: Real,
-    pub head_v: Real,
-    pub compression: Real,
-    pub engaged: bool,
-    pub contact_t: Option<Real>,
-    /// the head touches the ground (ROM: below the surface; DEM: grains on it)
-    pub in_contact: bool,
-    /// DEM: largest grain overlap over the smaller radius in the last step
-    pub overlap: Option<Real>,
-}
-
-impl Touchdown for Rom {
-    fn advance(&mut self) -> Result<(), RunError> {
-        Rom::advance(self);
-        Ok(())
-    }
-    fn steps(&self) -> u64 {
-        self.step
-    }
-    fn dt(&self) -> Real {
-        self.p.dt
-    }
-    fn steps_per_sample(&self) -> u64 {
-        self.p.steps_per_sample
-    }
-    fn sample(&self) -> Sample {
-        Rom::sample(self)
-    }
-    fn probe(&self) -> Probe {
-        Probe {
-            ground_force: self.ground_force,
-            head_z: self.head_z,
-            head_v: self.head_v,
-            compression: self.c,
-            engaged: self.engaged(),
-            contact_t: self.contact_t,
-            in_contact: self.head_z < 0.0,
-            overlap: None,
-        }
-    }
-    fn propulsion(&self) -> &Propulsion {
-        &self.prop
-    }
-    fn propulsion_mut(&mut self) -> &mut Propulsion {
-        &mut self.prop
-    }
-    fn kind(&self) -> &'static str {
-        "rom"
     }
 }
 
@@ -431,8 +348,8 @@ impl Tracker {
         let head = m.head_report();
         Summary {
             scenario: s.name.clone(),
-            model: m.kind().into(),
-            law: if m.kind() == "dem" {
+            model: m.kind().name().into(),
+            law: if m.kind() == Model::Dem {
                 "pkdgrav".into()
             } else {
                 match s.law {

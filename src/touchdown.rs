@@ -36,9 +36,9 @@ use crate::dem::walls::{MeshRef, MeshSurface};
 use crate::dem::{ContactLaw, DemError, Particles, Shape, Wall, World, WorldParams};
 use crate::lander::{LanderModel, PrimitiveShape};
 use crate::math::{Real, Vec3};
+use crate::model::{CommandLimits, Probe, Propulsion, Snapshot, StepError, Touchdown};
 use crate::regolith::{load_or_build, Bed, BedError, BedSpec};
-use crate::rom::{CommandLimits, Propulsion};
-use crate::scenario::Backaway;
+use crate::scenario::{Backaway, Model};
 use crate::telemetry::{HeadPart, HeadReport, Sample};
 use nalgebra::{Matrix3, Point3, UnitQuaternion};
 use parry3d_f64::query::PointQuery;
@@ -719,9 +719,9 @@ impl DemTouchdown {
     }
 }
 
-impl crate::session::Touchdown for DemTouchdown {
-    fn advance(&mut self) -> Result<(), crate::session::RunError> {
-        DemTouchdown::advance(self).map_err(crate::session::RunError::Dem)
+impl Touchdown for DemTouchdown {
+    fn advance(&mut self) -> Result<(), StepError> {
+        DemTouchdown::advance(self).map_err(|e| e.into())
     }
     fn steps(&self) -> u64 {
         self.step
@@ -735,8 +735,8 @@ impl crate::session::Touchdown for DemTouchdown {
     fn sample(&self) -> Sample {
         DemTouchdown::sample(self)
     }
-    fn probe(&self) -> crate::session::Probe {
-        crate::session::Probe {
+    fn probe(&self) -> Probe {
+        Probe {
             ground_force: self.head_force.z,
             head_z: self.head_z(),
             head_v: self.head.v.z,
@@ -753,14 +753,14 @@ impl crate::session::Touchdown for DemTouchdown {
     fn propulsion_mut(&mut self) -> &mut Propulsion {
         &mut self.prop
     }
-    fn kind(&self) -> &'static str {
-        "dem"
+    fn kind(&self) -> Model {
+        Model::Dem
     }
     fn head_report(&self) -> Option<HeadReport> {
         Some(DemTouchdown::head_report(self))
     }
-    fn snapshot(&self) -> Option<crate::session::Snapshot<'_>> {
-        Some(crate::session::Snapshot {
+    fn snapshot(&self) -> Option<Snapshot<'_>> {
+        Some(Snapshot {
             t: self.t(),
             index: 0,
             particles: &self.world.particles,

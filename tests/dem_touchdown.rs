@@ -6,7 +6,7 @@ use twin::dem::spring::ArmMode;
 use twin::dem::{Particles, Shape, World, WorldParams};
 use twin::lander::{LanderModel, OSIRIS_REX_CLOSED_URDF, OSIRIS_REX_URDF};
 use twin::math::{Real, Vec3};
-use twin::rom::CommandLimits;
+use twin::model::CommandLimits;
 use twin::touchdown::{head_shapes, BedInput, DemTouchdown, TouchdownParams};
 
 fn law(mu_s: Real) -> ContactLaw {

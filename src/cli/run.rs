@@ -123,7 +123,7 @@ pub fn run(a: RunArgs) -> Outcome {
         }
     };
     let vtp_dir = a.vtp.clone();
-    let write_snapshot = |s: &session::Snapshot<'_>| -> Result<(), session::ObserverError> {
+    let write_snapshot = |s: &crate::model::Snapshot<'_>| -> Result<(), session::ObserverError> {
         let d = vtp_dir.as_ref().expect("set with --vtp");
         let g = d.join(format!("grains_{:05}.vtp", s.index));
         crate::record::vtk::write_particles(&g, s.particles, s.t)
@@ -140,7 +140,7 @@ pub fn run(a: RunArgs) -> Outcome {
         snapshot: a.vtp.as_ref().map(|_| {
             (
                 a.vtp_every,
-                &write_snapshot as &dyn Fn(&session::Snapshot<'_>) -> _,
+                &write_snapshot as &dyn Fn(&crate::model::Snapshot<'_>) -> _,
             )
         }),
     };

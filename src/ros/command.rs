@@ -1,8 +1,8 @@
 //! Checking a GNC command before it reaches the model: a pure function, so
 //! the rules are tested without DDS.
 
+use crate::model::Command;
 use crate::record::msgs::ApproachCommand;
-use crate::rom::Command;
 
 /// Largest accepted speed component, m/s: ten times the OSIRIS-REx TAG
 /// approach (0.1 m/s) and back-away (0.4 m/s) speeds allow, and more.

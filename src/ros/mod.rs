@@ -195,7 +195,7 @@ const RELIABLE: QosProfile = QosProfile::publisher_default()
 /// What the subscription tasks hand to the loop.
 enum Inbox {
     /// the model's command, the message as received, when it was received
-    Command(crate::rom::Command, ApproachCommand, Instant),
+    Command(crate::model::Command, ApproachCommand, Instant),
     Reset,
 }
 
