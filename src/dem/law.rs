@@ -123,6 +123,10 @@ impl ContactLaw {
     /// assert!((l.rolling.unwrap().k_r - 312.5).abs() < 1e-9);       // 5000 * 0.25 / 4
     /// assert!((l.twisting.unwrap().mu - 1.3 * 0.5 * 1.0).abs() < 1e-12);
     /// assert!(l.cohesion.is_none());
+    /// assert!(l.has_history());
+    /// let smooth = ContactLaw::pkdgrav(&GrainParams { k_n: 5000.0, eps_n: 0.55, eps_t: 0.55,
+    ///     mu_s: 0.0, mu_r: 0.0, mu_t: 0.0, beta: 0.5, cohesion_pa: 0.0 });
+    /// assert!(!smooth.has_history());
     /// ```
     pub fn pkdgrav(g: &GrainParams) -> Self {
         let k_s = 2.0 / 7.0 * g.k_n;
@@ -148,6 +152,14 @@ impl ContactLaw {
             lever: Lever::Pkdgrav,
             slip: SlipReset::Spring,
         }
+    }
+
+    /// Whether a contact carries state from step to step (a sliding,
+    /// rolling or twisting spring). A law without (frictionless, say) gives
+    /// the same forces from a zero history every step, so the world keeps
+    /// none for it.
+    pub fn has_history(&self) -> bool {
+        self.sliding.is_some() || self.rolling.is_some() || self.twisting.is_some()
     }
 
     /// Duration of a free normal collision of a pair of effective mass

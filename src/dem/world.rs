@@ -873,6 +873,7 @@ impl World {
         {
             let mut c = 0;
             let mut now = Contacts::default();
+            // (a law without history keeps no histories: nothing to carry)
             for was in std::mem::take(&mut self.contacts) {
                 for (&[i, k, _, _], h) in was.pairs.iter().zip(&was.hist) {
                     let (i, jj) = (i as usize, old_j[k as usize]);
@@ -1181,24 +1182,30 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
     // contact then moves n past it
     unsafe { now.pairs.set_len(n) };
     // each contact's history: from the step before's list (both in pair
-    // order), else zero; a contact that opened is not carried on
+    // order), else zero; a contact that opened is not carried on (a law
+    // without history keeps none: every contact starts from zero, as NEW)
+    let keep = c.law.law.has_history();
     let (wk, wh) = (&was.pairs[..], &was.hist[..]);
-    let mut a = 0;
-    for e in now.pairs.iter_mut() {
-        while a < wk.len() && wk[a][1] < e[1] {
-            a += 1;
+    if keep {
+        let mut a = 0;
+        for e in now.pairs.iter_mut() {
+            while a < wk.len() && wk[a][1] < e[1] {
+                a += 1;
+            }
+            e[3] = if a < wk.len() && wk[a][1] == e[1] {
+                a as u32
+            } else {
+                NEW
+            };
         }
-        e[3] = if a < wk.len() && wk[a][1] == e[1] {
-            a as u32
-        } else {
-            NEW
-        };
     }
     let t_scan = t0.elapsed().as_secs_f64();
     let lever = c.law.law.lever;
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
     let Contacts { pairs, hist } = now;
-    hist.reserve(pairs.len());
+    if keep {
+        hist.reserve(pairs.len());
+    }
     let zero = History::default();
     for b in pairs.chunks(LANES) {
         let n = b.len();
@@ -1233,7 +1240,9 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
                 wi = i as u32;
                 wj = j as u32;
             }
-            hist.push(hx.get(l));
+            if keep {
+                hist.push(hx.get(l));
+            }
             let (f, t_i, t_j) = (out.f.get(l), out.t_i.get(l), out.t_j.get(l));
             acc_f[i - r0] += f;
             acc_t[i - r0] += t_i;
