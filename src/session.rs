@@ -86,6 +86,11 @@ impl RunError {
     }
 }
 
+/// One step of a model; its failure names the model.
+fn advance(m: &mut (dyn Touchdown + Send)) -> Result<(), RunError> {
+    m.advance().map_err(|e| RunError::Step(m.kind().name(), e))
+}
+
 /// Stop with the quantity named when the model has gone non-finite.
 fn check_finite(smp: &Sample) -> Result<(), RunError> {
     for (v, what) in [
@@ -141,8 +146,7 @@ pub fn run(
     snapshot(rom.as_ref(), &mut snaps)?;
     let per_sample = rom.steps_per_sample();
     while rom.steps() < total_steps {
-        rom.advance()
-            .map_err(|e| RunError::Step(rom.kind().name(), e))?;
+        advance(rom.as_mut())?;
         tr.observe(rom.as_ref());
         if rom.steps() % per_sample == 0 {
             let smp = rom.sample();
@@ -246,9 +250,7 @@ impl Live {
     /// Advance one output interval and return the new sample.
     pub fn tick(&mut self) -> Result<Sample, RunError> {
         for _ in 0..self.model.steps_per_sample() {
-            self.model
-                .advance()
-                .map_err(|e| RunError::Step(self.model.kind().name(), e))?;
+            advance(self.model.as_mut())?;
             self.tr.observe(self.model.as_ref());
         }
         let smp = self.sample();

@@ -721,7 +721,7 @@ impl DemTouchdown {
 
 impl Touchdown for DemTouchdown {
     fn advance(&mut self) -> Result<(), StepError> {
-        DemTouchdown::advance(self).map_err(|e| e.into())
+        DemTouchdown::advance(self).map_err(Into::into)
     }
     fn steps(&self) -> u64 {
         self.step
