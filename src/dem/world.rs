@@ -522,6 +522,14 @@ impl World {
             xr: &self.xr,
             vel: &pm.vel,
             omega: &pm.omega,
+            // no grain spinning (to the bit: +0.0 everywhere), as under a
+            // law without torques (the frictionless settling): the law then
+            // reads zero spins from registers instead of the spin array,
+            // the same arithmetic on the same values
+            spins: !pm
+                .omega
+                .iter()
+                .all(|w| w.iter().all(|c| c.to_bits() == 0)),
             mass: &pm.mass,
             dt,
             stamp,
@@ -668,7 +676,12 @@ impl World {
                 }
                 let nz = Vec3::repeat(-0.0);
                 let q = rev_start[i0] as usize..rev_start[i1] as usize;
-                for (&xs, &j) in rev_k[q.clone()].iter().zip(&rev_j[q]) {
+                let ahead = &rev_k[q.start..];
+                for (a, (&xs, &j)) in rev_k[q.clone()].iter().zip(&rev_j[q]).enumerate() {
+                    // the slot a few ahead: written by another chunk's thread, scattered
+                    if let Some(&xa) = ahead.get(a + SCAN_AHEAD) {
+                        prefetch(&pj[xa as usize]);
+                    }
                     let x = &pj[xs as usize];
                     let on = x.stamp == stamp;
                     let k = j as usize - i0;
@@ -1081,6 +1094,8 @@ struct PairCtx<'a> {
     xr: &'a [Xr],
     vel: &'a [Vec3],
     omega: &'a [Vec3],
+    /// whether any grain spins (else `omega` is all +0.0 and not read)
+    spins: bool,
     mass: &'a [Real],
     dt: Real,
     /// this force computation's number, for the j-side slots it writes
@@ -1169,6 +1184,11 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
     // j-side slots: the chunk's cross pairs, numbered in pair order
     let mut xs = 0u32;
     for k in k0..k1 {
+        // the j a few pairs ahead: on a bed larger than the cache its
+        // position is a miss the loop would otherwise wait for
+        if let Some(&ja) = jlist.get(k + SCAN_AHEAD) {
+            prefetch(&xr[ja as usize]);
+        }
         let (i, j) = (ilist[k] as usize, jlist[k] as usize);
         let (p, q) = (&xr[i], &xr[j]);
         let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
@@ -1207,7 +1227,22 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         hist.reserve(pairs.len());
     }
     let zero = History::default();
-    for b in pairs.chunks(LANES) {
+    // the velocities, spins and masses of the batch after next, fetched
+    // while this one computes (the scan touched only positions)
+    let fetch = |e: &[u32; 4]| {
+        let (i, j) = (e[0] as usize, jlist[e[1] as usize] as usize);
+        prefetch(&c.vel[j]);
+        prefetch(&c.mass[j]);
+        prefetch(&c.vel[i]);
+        if c.spins {
+            prefetch(&c.omega[j]);
+            prefetch(&c.omega[i]);
+        }
+    };
+    for (nb, b) in pairs.chunks(LANES).enumerate() {
+        for e in pairs.iter().skip((nb + LAW_AHEAD) * LANES).take(LANES) {
+            fetch(e);
+        }
         let n = b.len();
         // a short last batch repeats its first contact in the spare lanes
         let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
@@ -1223,8 +1258,16 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         let kin = KinematicsX {
             v_i: V3::from_fn(|l| c.vel[ii[l]]),
             v_j: V3::from_fn(|l| c.vel[jj[l]]),
-            w_i: V3::from_fn(|l| c.omega[ii[l]]),
-            w_j: V3::from_fn(|l| c.omega[jj[l]]),
+            w_i: if c.spins {
+                V3::from_fn(|l| c.omega[ii[l]])
+            } else {
+                V3::zeros()
+            },
+            w_j: if c.spins {
+                V3::from_fn(|l| c.omega[jj[l]])
+            } else {
+                V3::zeros()
+            },
         };
         let mut hx = HistoryX::from_fn(|l| match b[at[l]][3] {
             NEW => &zero,
@@ -1261,6 +1304,25 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
     }
     let t_all = t0.elapsed().as_secs_f64();
     (pairs.len(), worst, wi, wj, t_scan, t_all - t_scan)
+}
+
+/// Pairs ahead whose j's position the distance test prefetches.
+const SCAN_AHEAD: usize = 16;
+/// Batches ahead whose grains' velocities, spins and masses the law prefetches.
+const LAW_AHEAD: usize = 2;
+
+/// Ask for the cache line holding `x` (a hint: no effect on any value).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and reads nothing into the program;
+    // the pointer comes from a live reference
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
 }
 
 /// Interleave the low 21 bits of x, y, z.
