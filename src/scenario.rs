@@ -446,237 +446,77 @@ pub enum UrdfSource<'a> {
     Embedded,
 }
 
-fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenario, ScenarioError> {
-    let bad = |key: &str, msg: String| ScenarioError::Invalid {
-        file: file.into(),
-        key: key.into(),
-        msg,
-    };
-    let finite = |key: &str, v: Real| {
+/// The checks every section's values go through; each error names the
+/// file and the key.
+struct Check<'a> {
+    file: &'a str,
+}
+
+impl Check<'_> {
+    fn bad(&self, key: &str, msg: String) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.into(),
+            key: key.into(),
+            msg,
+        }
+    }
+
+    fn finite(&self, key: &str, v: Real) -> Result<Real, ScenarioError> {
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(bad(key, format!("must be a finite number (got {v})")))
+            Err(self.bad(key, format!("must be a finite number (got {v})")))
         }
-    };
-    let positive = |key: &str, v: Real| {
-        finite(key, v)?;
+    }
+
+    fn positive(&self, key: &str, v: Real) -> Result<Real, ScenarioError> {
+        self.finite(key, v)?;
         if v > 0.0 {
             Ok(v)
         } else {
-            Err(bad(key, format!("must be > 0 (got {v})")))
+            Err(self.bad(key, format!("must be > 0 (got {v})")))
         }
-    };
-    let non_negative = |key: &str, v: Real| {
-        finite(key, v)?;
+    }
+
+    fn non_negative(&self, key: &str, v: Real) -> Result<Real, ScenarioError> {
+        self.finite(key, v)?;
         if v >= 0.0 {
             Ok(v)
         } else {
-            Err(bad(key, format!("must be >= 0 (got {v})")))
+            Err(self.bad(key, format!("must be >= 0 (got {v})")))
         }
-    };
-    if raw.name.trim().is_empty() {
-        return Err(bad("name", "must not be empty".into()));
     }
-    let duration_s = positive("duration_s", raw.duration_s)?;
+}
+
+fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenario, ScenarioError> {
+    let ck = Check { file };
+    if raw.name.trim().is_empty() {
+        return Err(ck.bad("name", "must not be empty".into()));
+    }
+    let duration_s = ck.positive("duration_s", raw.duration_s)?;
     if duration_s > 1.0e5 {
-        return Err(bad(
+        return Err(ck.bad(
             "duration_s",
             format!("{duration_s} s is beyond what a touchdown needs (max 1e5 s)"),
         ));
     }
-    let gravity = non_negative("gravity_mps2", raw.gravity_mps2)?;
-
-    let r = &raw.regolith;
-    let p = positive("regolith.packing_fraction", r.packing_fraction)?;
-    if p > MAX_PACKING {
-        return Err(bad(
-            "regolith.packing_fraction",
-            format!("{p} is above {MAX_PACKING}, the densest packing of equal spheres"),
-        ));
-    }
-    let regolith = Regolith {
-        packing_fraction: p,
-        grain_density_kg_m3: positive("regolith.grain_density_kg_m3", r.grain_density_kg_m3)?,
-        friction_angle_deg: {
-            let v = positive("regolith.friction_angle_deg", r.friction_angle_deg)?;
-            if v >= 90.0 {
-                return Err(bad(
-                    "regolith.friction_angle_deg",
-                    format!("must be below 90 degrees (got {v})"),
-                ));
-            }
-            v
-        },
-        cohesion_pa: non_negative("regolith.cohesion_pa", r.cohesion_pa)?,
-        grain_radius_m: positive("regolith.grain_radius_m", r.grain_radius_m)?,
-        compressive_ratio: positive(
-            "regolith.compressive_ratio",
-            r.compressive_ratio.unwrap_or(10.0),
-        )?,
-        bulk_cohesion_ratio: non_negative(
-            "regolith.bulk_cohesion_ratio",
-            r.bulk_cohesion_ratio.unwrap_or(0.2),
-        )?,
-    };
-
-    let impactor = match (&raw.lander.urdf, &raw.lander.sphere) {
-        (Some(_), Some(_)) => {
-            return Err(bad(
-                "lander",
-                "give either `urdf` or `sphere`, not both".into(),
-            ))
-        }
-        (None, None) => {
-            return Err(bad(
-                "lander",
-                "needs `urdf = \"...\"` or `sphere = { radius_m, density_kg_m3 }`".into(),
-            ))
-        }
-        (None, Some(s)) => Impactor::Sphere {
-            radius_m: positive("lander.sphere.radius_m", s.radius_m)?,
-            density_kg_m3: positive("lander.sphere.density_kg_m3", s.density_kg_m3)?,
-        },
-        (Some(u), None) => {
-            let (path, text, dir) = match urdf {
-                UrdfSource::Embedded
-                    if Path::new(u).file_name() == Some("osiris_rex.urdf".as_ref()) =>
-                {
-                    (
-                        "<embedded>/urdf/osiris_rex.urdf".to_string(),
-                        OSIRIS_REX_URDF.to_string(),
-                        None,
-                    )
-                }
-                UrdfSource::Embedded => {
-                    return Err(bad(
-                        "lander.urdf",
-                        format!("the embedded scenario can only use osiris_rex.urdf (got {u})"),
-                    ))
-                }
-                UrdfSource::Dir(d) => {
-                    let p = crate::lander::resolve_relative(d, u);
-                    let text = std::fs::read_to_string(&p).map_err(|e| {
-                        bad(
-                            "lander.urdf",
-                            format!(
-                                "cannot read {} ({e}; the path is relative to the scenario file)",
-                                p.display()
-                            ),
-                        )
-                    })?;
-                    let dir = p.parent().map(Path::to_path_buf);
-                    (p.display().to_string(), text, dir)
-                }
-            };
-            let model = LanderModel::from_urdf_in(&text, &path, dir.as_deref()).map_err(|err| {
-                ScenarioError::Lander {
-                    file: file.into(),
-                    err,
-                }
-            })?;
-            Impactor::Lander {
-                urdf_path: path,
-                model,
-                urdf_text: text,
-            }
-        }
-    };
-
-    let a = &raw.approach;
-    let speed = positive("approach.speed_mps", a.speed_mps)?;
-    let any_burn = a.backaway_after_s.is_some()
-        || a.backaway_accel_mps2.is_some()
-        || a.departure_speed_mps.is_some();
-    let backaway = if any_burn {
-        let after = a.backaway_after_s.ok_or_else(|| {
-            bad(
-                "approach.backaway_after_s",
-                "required when a back-away burn is configured".into(),
-            )
-        })?;
-        let accel = a.backaway_accel_mps2.ok_or_else(|| {
-            bad(
-                "approach.backaway_accel_mps2",
-                "required when a back-away burn is configured".into(),
-            )
-        })?;
-        Some(Backaway {
-            after_s: non_negative("approach.backaway_after_s", after)?,
-            accel_mps2: positive("approach.backaway_accel_mps2", accel)?,
-            departure_speed_mps: a
-                .departure_speed_mps
-                .map(|v| positive("approach.departure_speed_mps", v))
-                .transpose()?,
-        })
-    } else {
-        None
-    };
-    // Start a short way above the surface: 0.5 s of travel, at most 5 cm, and
-    // never so high that gravity would add more than a quarter of U^2 on the way.
-    // (DEM: 5 mm, the grains are paid for every step of the approach)
-    let mut start = if raw.model == Model::Dem {
-        0.005
-    } else {
-        (0.5 * speed).min(0.05)
-    };
-    if gravity > 0.0 {
-        start = start.min(speed * speed / (4.0 * gravity));
-    }
-    if let Some(h) = a.start_height_m {
-        start = non_negative("approach.start_height_m", h)?;
-        if gravity > 0.0 && 2.0 * gravity * start >= speed * speed {
-            return Err(bad(
-                "approach.start_height_m",
-                format!("{start} m is too high: falling from it under {gravity} m/s^2 already exceeds {speed} m/s"),
-            ));
-        }
-    }
-    let rate = positive("output.rate_hz", raw.output.rate_hz)?;
+    let gravity = ck.non_negative("gravity_mps2", raw.gravity_mps2)?;
+    let regolith = resolve_regolith(&ck, &raw.regolith)?;
+    let impactor = resolve_lander(&ck, &raw.lander, urdf)?;
+    let approach = resolve_approach(&ck, &raw.approach, raw.model, gravity)?;
+    let rate = ck.positive("output.rate_hz", raw.output.rate_hz)?;
     if rate > 10_000.0 {
-        return Err(bad(
+        return Err(ck.bad(
             "output.rate_hz",
             format!("must be at most 10000 Hz (got {rate})"),
         ));
     }
-    let length = match &impactor {
-        Impactor::Lander { model, .. } => model.head_radius,
-        Impactor::Sphere { radius_m, .. } => *radius_m,
-    };
-    // Step: 1/2000 of the time to cross the impactor's radius at the approach
-    // speed, at most 1e-4 s and at most a tenth of the output interval.
-    let default_dt = (5e-4 * length / speed).min(1e-4).min(0.1 / rate);
-    let timestep_s = match raw.timestep_s {
-        Some(v) => {
-            let v = positive("timestep_s", v)?;
-            if v > 0.1 / rate {
-                return Err(bad(
-                    "timestep_s",
-                    format!(
-                        "{v} s must be at most a tenth of the output interval ({} s)",
-                        0.1 / rate
-                    ),
-                ));
-            }
-            v
-        }
-        None => default_dt,
-    };
-    let sensors = match &raw.sensors {
-        None => None,
-        Some(r) => Some(Sensors {
-            flight_like: r.topics == Topics::Flight,
-            velocity_noise_mps: non_negative("sensors.velocity_noise_mps", r.velocity_noise_mps)?,
-            position_noise_m: non_negative("sensors.position_noise_m", r.position_noise_m)?,
-            accel_noise_mps2: non_negative("sensors.accel_noise_mps2", r.accel_noise_mps2)?,
-            accel_bias_mps2: finite("sensors.accel_bias_mps2", r.accel_bias_mps2)?,
-            compression_noise_m: non_negative(
-                "sensors.compression_noise_m",
-                r.compression_noise_m,
-            )?,
-            force_noise_n: non_negative("sensors.force_noise_n", r.force_noise_n)?,
-        }),
-    };
+    let timestep_s = resolve_timestep(&ck, raw.timestep_s, &impactor, approach.speed_mps, rate)?;
+    let sensors = raw
+        .sensors
+        .as_ref()
+        .map(|r| resolve_sensors(&ck, r))
+        .transpose()?;
     let dem = match raw.model {
         Model::Rom => {
             for (key, given) in [
@@ -686,129 +526,12 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
                 ("dem", raw.dem.is_some()),
             ] {
                 if given {
-                    return Err(bad(key, "only used by model = \"dem\"".into()));
+                    return Err(ck.bad(key, "only used by model = \"dem\"".into()));
                 }
             }
             None
         }
-        Model::Dem => {
-            let bed = raw.regolith.bed.as_ref().ok_or_else(|| {
-                bad(
-                    "regolith.bed",
-                    "model = \"dem\" needs a bed file (built on first use from [regolith.build])"
-                        .into(),
-                )
-            })?;
-            let bed_path = match urdf {
-                UrdfSource::Dir(d) => crate::lander::resolve_relative(d, bed),
-                UrdfSource::Embedded => PathBuf::from(bed),
-            };
-            let rg = raw.grains.as_ref().ok_or_else(|| {
-                bad(
-                    "grains",
-                    "model = \"dem\" needs the [grains] contact parameters".into(),
-                )
-            })?;
-            // eq. 4 for the typical grain: k_n = m c^2 pi^2 / (8 r^2)
-            let (r_p, rho) = (regolith.grain_radius_m, regolith.grain_density_kg_m3);
-            let m_p = 4.0 / 3.0 * std::f64::consts::PI * rho * r_p.powi(3);
-            let (k_n, c) = match (rg.k_n, rg.sound_speed_mps) {
-                (Some(k), None) => {
-                    let k = positive("grains.k_n", k)?;
-                    (k, r_p / std::f64::consts::PI * (8.0 * k / m_p).sqrt())
-                }
-                (None, Some(c)) => {
-                    let c = positive("grains.sound_speed_mps", c)?;
-                    let k = m_p * (c * std::f64::consts::PI / r_p).powi(2) / 8.0;
-                    (k, c)
-                }
-                (Some(_), Some(_)) => {
-                    return Err(bad(
-                        "grains.sound_speed_mps",
-                        "give the stiffness once: `k_n` or `sound_speed_mps`, not both".into(),
-                    ))
-                }
-                (None, None) => {
-                    return Err(bad(
-                        "grains.k_n",
-                        "missing: give `k_n` (N/m) or `sound_speed_mps` (eq. 4, for the grain of [regolith])".into(),
-                    ))
-                }
-            };
-            let g = Grains {
-                k_n,
-                sound_speed_mps: c,
-                eps_n: rg.eps_n,
-                eps_t: rg.eps_t,
-                mu_s: rg.mu_s,
-                mu_r: rg.mu_r,
-                mu_t: rg.mu_t,
-                beta: rg.beta,
-                cohesion_pa: rg.cohesion_pa,
-            };
-            for (key, v) in [("grains.eps_n", g.eps_n), ("grains.eps_t", g.eps_t)] {
-                positive(key, v)?;
-                if v > 1.0 {
-                    return Err(bad(
-                        key,
-                        format!("a restitution coefficient is at most 1 (got {v})"),
-                    ));
-                }
-            }
-            for (key, v) in [
-                ("grains.mu_s", g.mu_s),
-                ("grains.mu_r", g.mu_r),
-                ("grains.mu_t", g.mu_t),
-                ("grains.beta", g.beta),
-                ("grains.cohesion_pa", g.cohesion_pa),
-            ] {
-                non_negative(key, v)?;
-            }
-            if g.cohesion_pa > 0.0 && g.beta == 0.0 {
-                return Err(bad(
-                    "grains.cohesion_pa",
-                    "the pkdgrav cohesion acts over the contact area beta^2 l^2: it needs beta > 0"
-                        .into(),
-                ));
-            }
-            let d = raw.dem.as_ref();
-            let spc = positive(
-                "dem.steps_per_collision",
-                d.and_then(|d| d.steps_per_collision).unwrap_or(20.0),
-            )?;
-            let mof = positive(
-                "dem.max_overlap_fraction",
-                d.and_then(|d| d.max_overlap_fraction).unwrap_or(0.3),
-            )?;
-            if !matches!(impactor, Impactor::Lander { .. }) {
-                return Err(bad(
-                    "lander",
-                    "model = \"dem\" needs the URDF lander".into(),
-                ));
-            }
-            if let Some(v) = &raw.regolith.build {
-                crate::regolith::BedSpec::from_toml(v.clone()).map_err(|e| match e {
-                    crate::regolith::BedError::Spec { key, msg }
-                        if key.starts_with("regolith.") =>
-                    {
-                        bad(&key, msg)
-                    }
-                    crate::regolith::BedError::Spec { key, msg } => {
-                        bad(&format!("regolith.build.{key}"), msg)
-                    }
-                    other => bad("regolith.build", other.to_string()),
-                })?;
-            }
-            Some(DemSetup {
-                bed_path,
-                bed_build: raw.regolith.build.clone(),
-                grains: g,
-                steps_per_collision: spc,
-                max_overlap_fraction: mof,
-                head_only_constant_velocity: d.is_some_and(|d| d.head_only_constant_velocity),
-                timestep_s: raw.timestep_s,
-            })
-        }
+        Model::Dem => Some(resolve_dem(&ck, &raw, &regolith, &impactor, urdf)?),
     };
     Ok(Scenario {
         dem,
@@ -821,16 +544,338 @@ fn resolve(raw: RawScenario, file: &str, urdf: UrdfSource<'_>) -> Result<Scenari
         timestep_s,
         seed: raw.seed.unwrap_or(0),
         impactor,
-        approach: Approach {
-            speed_mps: speed,
-            start_height_m: start,
-            backaway,
-        },
+        approach,
         regolith,
         output_rate_hz: rate,
         sensors,
         source: file.into(),
     })
+}
+
+/// `[regolith]`: the site as the force laws describe it.
+fn resolve_regolith(ck: &Check, r: &RawRegolith) -> Result<Regolith, ScenarioError> {
+    let p = ck.positive("regolith.packing_fraction", r.packing_fraction)?;
+    if p > MAX_PACKING {
+        return Err(ck.bad(
+            "regolith.packing_fraction",
+            format!("{p} is above {MAX_PACKING}, the densest packing of equal spheres"),
+        ));
+    }
+    let grain_density_kg_m3 = ck.positive("regolith.grain_density_kg_m3", r.grain_density_kg_m3)?;
+    let friction_angle_deg = ck.positive("regolith.friction_angle_deg", r.friction_angle_deg)?;
+    if friction_angle_deg >= 90.0 {
+        return Err(ck.bad(
+            "regolith.friction_angle_deg",
+            format!("must be below 90 degrees (got {friction_angle_deg})"),
+        ));
+    }
+    Ok(Regolith {
+        packing_fraction: p,
+        grain_density_kg_m3,
+        friction_angle_deg,
+        cohesion_pa: ck.non_negative("regolith.cohesion_pa", r.cohesion_pa)?,
+        grain_radius_m: ck.positive("regolith.grain_radius_m", r.grain_radius_m)?,
+        compressive_ratio: ck.positive(
+            "regolith.compressive_ratio",
+            r.compressive_ratio.unwrap_or(10.0),
+        )?,
+        bulk_cohesion_ratio: ck.non_negative(
+            "regolith.bulk_cohesion_ratio",
+            r.bulk_cohesion_ratio.unwrap_or(0.2),
+        )?,
+    })
+}
+
+/// `[lander]`: the URDF spacecraft (read and parsed here) or a sphere.
+fn resolve_lander(
+    ck: &Check,
+    l: &RawLander,
+    urdf: UrdfSource<'_>,
+) -> Result<Impactor, ScenarioError> {
+    let u = match (&l.urdf, &l.sphere) {
+        (Some(_), Some(_)) => {
+            return Err(ck.bad("lander", "give either `urdf` or `sphere`, not both".into()))
+        }
+        (None, None) => {
+            return Err(ck.bad(
+                "lander",
+                "needs `urdf = \"...\"` or `sphere = { radius_m, density_kg_m3 }`".into(),
+            ))
+        }
+        (None, Some(s)) => {
+            return Ok(Impactor::Sphere {
+                radius_m: ck.positive("lander.sphere.radius_m", s.radius_m)?,
+                density_kg_m3: ck.positive("lander.sphere.density_kg_m3", s.density_kg_m3)?,
+            })
+        }
+        (Some(u), None) => u,
+    };
+    let (path, text, dir) = match urdf {
+        UrdfSource::Embedded if Path::new(u).file_name() == Some("osiris_rex.urdf".as_ref()) => (
+            "<embedded>/urdf/osiris_rex.urdf".to_string(),
+            OSIRIS_REX_URDF.to_string(),
+            None,
+        ),
+        UrdfSource::Embedded => {
+            return Err(ck.bad(
+                "lander.urdf",
+                format!("the embedded scenario can only use osiris_rex.urdf (got {u})"),
+            ))
+        }
+        UrdfSource::Dir(d) => {
+            let p = crate::lander::resolve_relative(d, u);
+            let text = std::fs::read_to_string(&p).map_err(|e| {
+                ck.bad(
+                    "lander.urdf",
+                    format!(
+                        "cannot read {} ({e}; the path is relative to the scenario file)",
+                        p.display()
+                    ),
+                )
+            })?;
+            let dir = p.parent().map(Path::to_path_buf);
+            (p.display().to_string(), text, dir)
+        }
+    };
+    let model = LanderModel::from_urdf_in(&text, &path, dir.as_deref()).map_err(|err| {
+        ScenarioError::Lander {
+            file: ck.file.into(),
+            err,
+        }
+    })?;
+    Ok(Impactor::Lander {
+        urdf_path: path,
+        model,
+        urdf_text: text,
+    })
+}
+
+/// `[approach]`: the speed, the start height and an optional back-away burn.
+fn resolve_approach(
+    ck: &Check,
+    a: &RawApproach,
+    model: Model,
+    gravity: Real,
+) -> Result<Approach, ScenarioError> {
+    let speed = ck.positive("approach.speed_mps", a.speed_mps)?;
+    let any_burn = a.backaway_after_s.is_some()
+        || a.backaway_accel_mps2.is_some()
+        || a.departure_speed_mps.is_some();
+    let backaway = if any_burn {
+        let required = |key: &str, v: Option<Real>| {
+            v.ok_or_else(|| ck.bad(key, "required when a back-away burn is configured".into()))
+        };
+        let after = required("approach.backaway_after_s", a.backaway_after_s)?;
+        let accel = required("approach.backaway_accel_mps2", a.backaway_accel_mps2)?;
+        Some(Backaway {
+            after_s: ck.non_negative("approach.backaway_after_s", after)?,
+            accel_mps2: ck.positive("approach.backaway_accel_mps2", accel)?,
+            departure_speed_mps: a
+                .departure_speed_mps
+                .map(|v| ck.positive("approach.departure_speed_mps", v))
+                .transpose()?,
+        })
+    } else {
+        None
+    };
+    // Start a short way above the surface: 0.5 s of travel, at most 5 cm, and
+    // never so high that gravity would add more than a quarter of U^2 on the way.
+    // (DEM: 5 mm, the grains are paid for every step of the approach)
+    let mut start = if model == Model::Dem {
+        0.005
+    } else {
+        (0.5 * speed).min(0.05)
+    };
+    if gravity > 0.0 {
+        start = start.min(speed * speed / (4.0 * gravity));
+    }
+    if let Some(h) = a.start_height_m {
+        start = ck.non_negative("approach.start_height_m", h)?;
+        if gravity > 0.0 && 2.0 * gravity * start >= speed * speed {
+            return Err(ck.bad(
+                "approach.start_height_m",
+                format!("{start} m is too high: falling from it under {gravity} m/s^2 already exceeds {speed} m/s"),
+            ));
+        }
+    }
+    Ok(Approach {
+        speed_mps: speed,
+        start_height_m: start,
+        backaway,
+    })
+}
+
+/// `timestep_s`, or the default: 1/2000 of the time to cross the
+/// impactor's radius at the approach speed, at most 1e-4 s and at most a
+/// tenth of the output interval.
+fn resolve_timestep(
+    ck: &Check,
+    given: Option<Real>,
+    impactor: &Impactor,
+    speed: Real,
+    rate: Real,
+) -> Result<Real, ScenarioError> {
+    let length = match impactor {
+        Impactor::Lander { model, .. } => model.head_radius,
+        Impactor::Sphere { radius_m, .. } => *radius_m,
+    };
+    let Some(v) = given else {
+        return Ok((5e-4 * length / speed).min(1e-4).min(0.1 / rate));
+    };
+    let v = ck.positive("timestep_s", v)?;
+    if v > 0.1 / rate {
+        return Err(ck.bad(
+            "timestep_s",
+            format!(
+                "{v} s must be at most a tenth of the output interval ({} s)",
+                0.1 / rate
+            ),
+        ));
+    }
+    Ok(v)
+}
+
+/// `[sensors]`: flight-like topics and their noise.
+fn resolve_sensors(ck: &Check, r: &RawSensors) -> Result<Sensors, ScenarioError> {
+    Ok(Sensors {
+        flight_like: r.topics == Topics::Flight,
+        velocity_noise_mps: ck.non_negative("sensors.velocity_noise_mps", r.velocity_noise_mps)?,
+        position_noise_m: ck.non_negative("sensors.position_noise_m", r.position_noise_m)?,
+        accel_noise_mps2: ck.non_negative("sensors.accel_noise_mps2", r.accel_noise_mps2)?,
+        accel_bias_mps2: ck.finite("sensors.accel_bias_mps2", r.accel_bias_mps2)?,
+        compression_noise_m: ck
+            .non_negative("sensors.compression_noise_m", r.compression_noise_m)?,
+        force_noise_n: ck.non_negative("sensors.force_noise_n", r.force_noise_n)?,
+    })
+}
+
+/// `model = "dem"`: the bed, `[grains]` and `[dem]`.
+fn resolve_dem(
+    ck: &Check,
+    raw: &RawScenario,
+    regolith: &Regolith,
+    impactor: &Impactor,
+    urdf: UrdfSource<'_>,
+) -> Result<DemSetup, ScenarioError> {
+    let bed = raw.regolith.bed.as_ref().ok_or_else(|| {
+        ck.bad(
+            "regolith.bed",
+            "model = \"dem\" needs a bed file (built on first use from [regolith.build])".into(),
+        )
+    })?;
+    let bed_path = match urdf {
+        UrdfSource::Dir(d) => crate::lander::resolve_relative(d, bed),
+        UrdfSource::Embedded => PathBuf::from(bed),
+    };
+    let rg = raw.grains.as_ref().ok_or_else(|| {
+        ck.bad(
+            "grains",
+            "model = \"dem\" needs the [grains] contact parameters".into(),
+        )
+    })?;
+    let grains = resolve_grains(ck, rg, regolith)?;
+    let d = raw.dem.as_ref();
+    let spc = ck.positive(
+        "dem.steps_per_collision",
+        d.and_then(|d| d.steps_per_collision).unwrap_or(20.0),
+    )?;
+    let mof = ck.positive(
+        "dem.max_overlap_fraction",
+        d.and_then(|d| d.max_overlap_fraction).unwrap_or(0.3),
+    )?;
+    if !matches!(impactor, Impactor::Lander { .. }) {
+        return Err(ck.bad("lander", "model = \"dem\" needs the URDF lander".into()));
+    }
+    if let Some(v) = &raw.regolith.build {
+        crate::regolith::BedSpec::from_toml(v.clone()).map_err(|e| match e {
+            crate::regolith::BedError::Spec { key, msg } if key.starts_with("regolith.") => {
+                ck.bad(&key, msg)
+            }
+            crate::regolith::BedError::Spec { key, msg } => {
+                ck.bad(&format!("regolith.build.{key}"), msg)
+            }
+            other => ck.bad("regolith.build", other.to_string()),
+        })?;
+    }
+    Ok(DemSetup {
+        bed_path,
+        bed_build: raw.regolith.build.clone(),
+        grains,
+        steps_per_collision: spc,
+        max_overlap_fraction: mof,
+        head_only_constant_velocity: d.is_some_and(|d| d.head_only_constant_velocity),
+        timestep_s: raw.timestep_s,
+    })
+}
+
+/// `[grains]`: the contact parameters, the stiffness given as `k_n` or as
+/// `sound_speed_mps` (eq. 4 for the typical grain of `[regolith]`,
+/// k_n = m c^2 pi^2 / (8 r^2)), the other derived.
+fn resolve_grains(
+    ck: &Check,
+    rg: &RawGrains,
+    regolith: &Regolith,
+) -> Result<Grains, ScenarioError> {
+    let (r_p, rho) = (regolith.grain_radius_m, regolith.grain_density_kg_m3);
+    let m_p = 4.0 / 3.0 * std::f64::consts::PI * rho * r_p.powi(3);
+    let (k_n, c) = match (rg.k_n, rg.sound_speed_mps) {
+        (Some(k), None) => {
+            let k = ck.positive("grains.k_n", k)?;
+            (k, r_p / std::f64::consts::PI * (8.0 * k / m_p).sqrt())
+        }
+        (None, Some(c)) => {
+            let c = ck.positive("grains.sound_speed_mps", c)?;
+            let k = m_p * (c * std::f64::consts::PI / r_p).powi(2) / 8.0;
+            (k, c)
+        }
+        (Some(_), Some(_)) => {
+            return Err(ck.bad(
+                "grains.sound_speed_mps",
+                "give the stiffness once: `k_n` or `sound_speed_mps`, not both".into(),
+            ))
+        }
+        (None, None) => return Err(ck.bad(
+            "grains.k_n",
+            "missing: give `k_n` (N/m) or `sound_speed_mps` (eq. 4, for the grain of [regolith])"
+                .into(),
+        )),
+    };
+    let g = Grains {
+        k_n,
+        sound_speed_mps: c,
+        eps_n: rg.eps_n,
+        eps_t: rg.eps_t,
+        mu_s: rg.mu_s,
+        mu_r: rg.mu_r,
+        mu_t: rg.mu_t,
+        beta: rg.beta,
+        cohesion_pa: rg.cohesion_pa,
+    };
+    for (key, v) in [("grains.eps_n", g.eps_n), ("grains.eps_t", g.eps_t)] {
+        ck.positive(key, v)?;
+        if v > 1.0 {
+            return Err(ck.bad(
+                key,
+                format!("a restitution coefficient is at most 1 (got {v})"),
+            ));
+        }
+    }
+    for (key, v) in [
+        ("grains.mu_s", g.mu_s),
+        ("grains.mu_r", g.mu_r),
+        ("grains.mu_t", g.mu_t),
+        ("grains.beta", g.beta),
+        ("grains.cohesion_pa", g.cohesion_pa),
+    ] {
+        ck.non_negative(key, v)?;
+    }
+    if g.cohesion_pa > 0.0 && g.beta == 0.0 {
+        return Err(ck.bad(
+            "grains.cohesion_pa",
+            "the pkdgrav cohesion acts over the contact area beta^2 l^2: it needs beta > 0".into(),
+        ));
+    }
+    Ok(g)
 }
 
 #[cfg(test)]
