@@ -465,19 +465,75 @@ impl World {
     /// Pair and wall forces at the current positions; gathers them into
     /// particle forces and (if `kick`) applies the second half kick, and
     /// (if `then_drift`) the next step's half kick and drift, leaving the
-    /// largest displacement in `ahead`.
+    /// largest displacement in `ahead`. Phases: pairs, walls, wall loads,
+    /// gather.
     fn compute_forces(&mut self, kick: bool, then_drift: bool) -> Result<(usize, Real), DemError> {
         let t0 = std::time::Instant::now();
-        let dt = self.dt;
-        let law = self.law;
-        let law_smooth = self.law_smooth;
-        let nl = &mut self.nl;
-        let pm = &mut self.particles;
-        // ---- pairs, in balanced row chunks, each writing only its own slots
-        // (the sums over a chunk's own rows go straight into their force and
-        // torque; the gather completes them)
         self.passes += 1;
         let stamp = self.passes;
+        let PairTotals {
+            contacts,
+            mut worst,
+            who,
+        } = self.pair_phase(stamp);
+        let t_pairs = t0.elapsed().as_secs_f64();
+        let (wworst, wslot) = self.wall_phase();
+        let mut worst_wall = None;
+        if wworst > worst {
+            worst = wworst;
+            worst_wall = Some((self.nl.slot_particle[wslot], self.nl.slot_wall[wslot]));
+        }
+        self.sum_wall_loads();
+        let t_walls = t0.elapsed().as_secs_f64();
+        let (bad, max_d2) = self.gather_phase(kick, then_drift, stamp);
+        if then_drift {
+            self.ahead = Some(max_d2);
+        }
+        let t_all = t0.elapsed().as_secs_f64();
+        self.timings.contacts_s += t_all;
+        self.timings.pairs_s += t_pairs;
+        self.timings.walls_s += t_walls - t_pairs;
+        self.timings.gather_s += t_all - t_walls;
+        if let Some(i) = bad {
+            let pos_ok = self.particles.pos[i].iter().all(|x| x.is_finite());
+            return Err(DemError::NonFinite {
+                step: self.step,
+                particle: self.particles.id[i],
+                what: if pos_ok {
+                    "force or velocity"
+                } else {
+                    "position"
+                },
+                dt: self.dt,
+            });
+        }
+        let limit = self.params.max_overlap_fraction;
+        if worst > limit {
+            let ids = &self.particles.id;
+            let (particle, other) = match (worst_wall, who) {
+                (Some((i, w)), _) => (ids[i as usize], format!("wall {w}")),
+                (None, Some((i, j))) => (ids[i as usize], format!("particle {}", ids[j as usize])),
+                (None, None) => (0, "?".into()),
+            };
+            return Err(DemError::Overlap {
+                step: self.step,
+                particle,
+                other,
+                percent: worst * 100.0,
+                limit: limit * 100.0,
+            });
+        }
+        Ok((contacts, worst))
+    }
+
+    /// The grain pairs, in balanced row chunks, each writing only its own
+    /// slots (the sums over a chunk's own rows go straight into their force
+    /// and torque; the gather completes them).
+    fn pair_phase(&mut self, stamp: u64) -> PairTotals {
+        let dt = self.dt;
+        let law = self.law;
+        let nl = &mut self.nl;
+        let pm = &mut self.particles;
         let old = std::mem::take(&mut self.contacts);
         let mut new = std::mem::take(&mut self.spare);
         // (a panic in a pair job would leave these taken: the world is then
@@ -526,10 +582,7 @@ impl World {
             // law without torques (the frictionless settling): the law then
             // reads zero spins from registers instead of the spin array,
             // the same arithmetic on the same values
-            spins: !pm
-                .omega
-                .iter()
-                .all(|w| w.iter().all(|c| c.to_bits() == 0)),
+            spins: !pm.omega.iter().all(|w| w.iter().all(|c| c.to_bits() == 0)),
             mass: &pm.mass,
             dt,
             stamp,
@@ -537,20 +590,25 @@ impl World {
         let results = self.team.map(jobs, |job| pair_chunk(&ctx, job));
         self.contacts = new;
         self.spare = old;
-        let t_pairs = t0.elapsed().as_secs_f64();
-        let contacts: usize = results.iter().map(|r| r.0).sum();
+        let mut totals = PairTotals::default();
         for r in &results {
-            self.timings.scan_thread_s += r.4;
-            self.timings.law_thread_s += r.5;
-        }
-        let (mut worst, mut who) = (0.0, None);
-        for r in &results {
-            if r.1 > worst {
-                worst = r.1;
-                who = Some((r.2, r.3));
+            totals.contacts += r.contacts;
+            self.timings.scan_thread_s += r.scan_s;
+            self.timings.law_thread_s += r.law_s;
+            if r.worst > totals.worst {
+                totals.worst = r.worst;
+                totals.who = Some((r.worst_i, r.worst_j));
             }
         }
-        // ---- walls: every candidate slot in parallel
+        totals
+    }
+
+    /// Every candidate grain-wall slot, in parallel: the largest overlap
+    /// fraction and its slot.
+    fn wall_phase(&mut self) -> (Real, usize) {
+        let dt = self.dt;
+        let (law, law_smooth) = (self.law, self.law_smooth);
+        let nl = &mut self.nl;
         let p = &self.particles;
         let walls = &self.walls;
         let lever = law.law.lever;
@@ -566,8 +624,7 @@ impl World {
             .zip(self.wpoint.chunks_mut(WALL_CHUNK))
             .enumerate()
             .collect();
-        let (wworst, wslot) = self
-            .team
+        self.team
             .map(
                 jobs,
                 |(b, (((((((sp, sw), hs), acts), fs), tis), tws), pts))| {
@@ -617,13 +674,12 @@ impl World {
                 } else {
                     a
                 }
-            });
-        let mut worst_wall = None;
-        if wworst > worst {
-            worst = wworst;
-            worst_wall = Some((nl.slot_particle[wslot], nl.slot_wall[wslot]));
-        }
-        // wall loads, in slot order
+            })
+    }
+
+    /// What each wall received, summed in slot order.
+    fn sum_wall_loads(&mut self) {
+        let nl = &self.nl;
         for l in self.wall_loads.iter_mut() {
             *l = WallLoad::default();
         }
@@ -639,8 +695,16 @@ impl World {
             l.torque += (self.wpoint[s] - c).cross(&(-f)) + self.wt_w[s];
             l.contacts += 1;
         }
-        let t_walls = t0.elapsed().as_secs_f64();
-        // ---- gather into particles (+ second half kick)
+    }
+
+    /// Every grain gathers its slots in a fixed order (its row, the
+    /// transposed list, its wall contacts) and takes the second half kick
+    /// (if `kick`), then the next step's half kick and drift (if
+    /// `then_drift`): the first grain whose force, velocity or spin is not
+    /// finite, and the largest displacement since the last rebuild.
+    fn gather_phase(&mut self, kick: bool, then_drift: bool, stamp: u64) -> (Option<usize>, Real) {
+        let dt = self.dt;
+        let nl = &self.nl;
         let g = self.params.gravity;
         let half = 0.5 * dt;
         let (pj, wf, wti) = (&self.pj, &self.wf, &self.wt_i);
@@ -740,44 +804,7 @@ impl World {
             };
             max_d2 = max_d2.max(m);
         }
-        if then_drift {
-            self.ahead = Some(max_d2);
-        }
-        let t_all = t0.elapsed().as_secs_f64();
-        self.timings.contacts_s += t_all;
-        self.timings.pairs_s += t_pairs;
-        self.timings.walls_s += t_walls - t_pairs;
-        self.timings.gather_s += t_all - t_walls;
-        if let Some(i) = bad {
-            let pos_ok = self.particles.pos[i].iter().all(|x| x.is_finite());
-            return Err(DemError::NonFinite {
-                step: self.step,
-                particle: self.particles.id[i],
-                what: if pos_ok {
-                    "force or velocity"
-                } else {
-                    "position"
-                },
-                dt: self.dt,
-            });
-        }
-        let limit = self.params.max_overlap_fraction;
-        if worst > limit {
-            let ids = &self.particles.id;
-            let (particle, other) = match (worst_wall, who) {
-                (Some((i, w)), _) => (ids[i as usize], format!("wall {w}")),
-                (None, Some((i, j))) => (ids[i as usize], format!("particle {}", ids[j as usize])),
-                (None, None) => (0, "?".into()),
-            };
-            return Err(DemError::Overlap {
-                step: self.step,
-                particle,
-                other,
-                percent: worst * 100.0,
-                limit: limit * 100.0,
-            });
-        }
-        Ok((contacts, worst))
+        (bad, max_d2)
     }
 
     /// Rebuild the neighbour lists, carrying history over.
@@ -1130,9 +1157,26 @@ struct Contacts {
 /// A contact that was not one the step before: its history starts at zero.
 const NEW: u32 = u32::MAX;
 
-/// What a pair chunk reports: contacts, the worst overlap fraction and its
-/// i and j, the seconds in the distance test and in the law.
-type PairOut = (usize, Real, u32, u32, f64, f64);
+/// What a pair chunk reports.
+struct PairOut {
+    contacts: usize,
+    /// the largest overlap over the smaller radius, and its pair
+    worst: Real,
+    worst_i: u32,
+    worst_j: u32,
+    /// thread seconds in the distance test (with the history merge) and in the law
+    scan_s: f64,
+    law_s: f64,
+}
+
+/// The pair phase's sums over its chunks.
+#[derive(Default)]
+struct PairTotals {
+    contacts: usize,
+    worst: Real,
+    /// the pair of the largest overlap
+    who: Option<(u32, u32)>,
+}
 
 /// The pair forces of one chunk.
 /// With AVX2 where the CPU has it; the results are the same bits either way.
@@ -1303,7 +1347,14 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         }
     }
     let t_all = t0.elapsed().as_secs_f64();
-    (pairs.len(), worst, wi, wj, t_scan, t_all - t_scan)
+    PairOut {
+        contacts: pairs.len(),
+        worst,
+        worst_i: wi,
+        worst_j: wj,
+        scan_s: t_scan,
+        law_s: t_all - t_scan,
+    }
 }
 
 /// Pairs ahead whose j's position the distance test prefetches.
