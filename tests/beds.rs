@@ -441,3 +441,30 @@ fn container_and_deposit_keys() {
         (0.004, 0.006, 2500.0)
     );
 }
+
+/// Each study scenario builds its bed from the table that `twin bed build
+/// --preset` uses, so the scenario and the preset share one cached file
+/// (a table that drifted from its preset would be a second bed under the
+/// same name, refused as built from another spec).
+#[test]
+fn study_scenarios_build_the_preset_beds() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    for (file, preset) in [
+        ("study_friction_high.toml", BedPreset::StudySettled),
+        ("study_friction_low.toml", BedPreset::StudySettled),
+        ("study_porous_p30.toml", BedPreset::StudyPorous),
+        ("study_cohesive.toml", BedPreset::StudyCohesive),
+    ] {
+        let s = twin::scenario::Scenario::from_file(&dir.join(file)).unwrap();
+        let table = s.dem.as_ref().and_then(|d| d.bed_build.clone());
+        let spec =
+            BedSpec::from_toml(table.unwrap_or_else(|| panic!("{file}: no [regolith.build]")))
+                .unwrap();
+        assert_eq!(
+            spec,
+            BedSpec::from(preset.spec()),
+            "{file} against --preset {}",
+            preset.name()
+        );
+    }
+}

@@ -416,7 +416,8 @@ relaxed undamped until every grain is slower than 1e-4 m/s. porous: zero gravity
 target packing fraction in a 0.6 x 0.6 x 0.4 m box by attaching grains to the loosest one \
 (Ringl et al. 2012). cohesive: frictionless settling to random close packing (P ~ 0.64). \
 [regolith.build] deposit = \"drop\" puts the grains in by a geometric drop and roll, each \
-resting on three others, so the DEM only relaxes the pile (the presets do); container = \"bowl\" \
+resting on three others, so the DEM only relaxes the pile (the presets do; deposit = \"level\" \
+aims each grain at the lowest of 4 spots, for a level surface); container = \"bowl\" \
 settles them in a hemispherical bowl of radius_m. The presets are the study's beds. \
 Same spec and seed, same file, byte for byte. If the output exists with the same spec nothing \
 is built; with another spec it is an error unless --force.",

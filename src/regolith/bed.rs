@@ -71,6 +71,17 @@ pub enum Deposit {
     /// resting on three others, so the DEM only relaxes the pile (several
     /// times fewer steps than a pour)
     Drop,
+    /// the same drop and roll, each grain aimed at the lowest of a few
+    /// random spots ([`super::deposit::Aim::Lowest`]): a level surface in
+    /// a bowl, where a uniform aim leaves it as curved as the bowl
+    Level,
+}
+
+impl Deposit {
+    /// Put in by the geometric drop and roll (not poured).
+    pub fn dropped(self) -> bool {
+        matches!(self, Deposit::Drop | Deposit::Level)
+    }
 }
 
 /// The vessel of a settled or cohesive bed.
@@ -170,6 +181,13 @@ pub struct BedSpec {
     /// at rest at the end.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settle_max_s: Option<Real>,
+    /// settled, cohesive: the background damping of the unloading (phase
+    /// 3: the gravity ramp and the wait at the target gravity until the
+    /// fastest grain is below rest_speed / 4), 1/s (None: the settling's
+    /// `settle_damping_per_s`). The undamped relaxation after it and its
+    /// at-rest check are the same either way.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unload_damping_per_s: Option<Real>,
 }
 
 /// A spec as written in a file: every key optional (defaults by kind),
@@ -197,6 +215,7 @@ pub struct RawBedSpec {
     pub container: Option<Vessel>,
     pub deposit: Option<Deposit>,
     pub settle_max_s: Option<Real>,
+    pub unload_damping_per_s: Option<Real>,
 }
 
 /// [`SettleLaw`] as written in a file (every key optional).
@@ -244,6 +263,14 @@ pub const STUDY_SETTLE_MU_S: Real = 0.3;
 /// at 10, 64 521 and 35 418 steps (beds/README.md); the touchdown uses its
 /// own `[dem] steps_per_collision`.
 pub const STUDY_SETTLE_STEPS: Real = 10.0;
+
+/// Background damping of the cohesive preset's unloading, 1/s: the
+/// inverse of the gravity ramp's time constant ([`super::settle::UNLOAD_TAU_S`]),
+/// so what the unloading stirs is damped as fast as the load comes off.
+/// Measured on 30 000 grains in the bowl (beds/README.md): the unloading
+/// ends with the ramp (0.62 s simulated against 1.43 s at the settling's
+/// 5/s), bulk P 0.6420 against 0.6418, coordination 6.68 against 6.66.
+pub const STUDY_UNLOAD_DAMPING_PER_S: Real = 1.0 / super::settle::UNLOAD_TAU_S;
 
 impl BedPreset {
     pub fn name(self) -> &'static str {
@@ -296,8 +323,12 @@ impl BedPreset {
                     steps_per_collision: Some(STUDY_SETTLE_STEPS),
                     ..RawSettleLaw::default()
                 }),
-                deposit: Some(Deposit::Drop),
+                // aimed low: a level surface (a uniform aim leaves it as
+                // curved as the bowl, 6 cm higher at the wall than on the
+                // axis; beds/README.md)
+                deposit: Some(Deposit::Level),
                 settle_max_s: Some(2.0),
+                unload_damping_per_s: Some(STUDY_UNLOAD_DAMPING_PER_S),
                 ..RawBedSpec::default()
             },
         }
@@ -356,6 +387,7 @@ impl From<RawBedSpec> for BedSpec {
             vessel: r.container.filter(|v| *v != Vessel::Cylinder),
             deposit: r.deposit.filter(|v| *v != Deposit::Pour),
             settle_max_s: r.settle_max_s.or(d.settle_max_s),
+            unload_damping_per_s: r.unload_damping_per_s.or(d.unload_damping_per_s),
         }
     }
 }
@@ -401,6 +433,7 @@ impl BedSpec {
             vessel: None,
             deposit: None,
             settle_max_s: None,
+            unload_damping_per_s: None,
         };
         match kind {
             BedKind::Settled => base,
@@ -527,6 +560,12 @@ impl BedSpec {
                         "applies to settled and cohesive beds (a porous bed is not settled)".into(),
                     );
                 }
+                if self.unload_damping_per_s.is_some() {
+                    return bad(
+                        "unload_damping_per_s",
+                        "applies to settled and cohesive beds (a porous bed is not settled)".into(),
+                    );
+                }
                 for (k, v) in self.box_m.iter().enumerate() {
                     pos("box_m", *v)?;
                     if *v < 6.0 * self.r_max_m {
@@ -567,10 +606,11 @@ impl BedSpec {
                         ),
                     );
                 }
-                if self.vessel == Some(Vessel::Bowl) && self.deposit != Some(Deposit::Drop) {
+                if self.vessel == Some(Vessel::Bowl) && !self.deposit.is_some_and(Deposit::dropped)
+                {
                     return bad(
                         "container",
-                        "a bowl needs deposit = \"drop\" (a pour is inserted above the rim, where the bowl has no wall)".into(),
+                        "a bowl needs deposit = \"drop\" or \"level\" (a pour is inserted above the rim, where the bowl has no wall)".into(),
                     );
                 }
                 pos("settle_gravity_mps2", self.settle_gravity_mps2)?;
@@ -585,6 +625,9 @@ impl BedSpec {
                     );
                 }
                 nonneg("settle_damping_per_s", self.settle_damping_per_s)?;
+                if let Some(c) = self.unload_damping_per_s {
+                    nonneg("unload_damping_per_s", c)?;
+                }
                 if let Some(t) = self.settle_max_s {
                     if !(t >= 0.2 && t <= MAX_SETTLE_S_SPEC) {
                         return bad(

@@ -183,11 +183,38 @@ impl Heights {
     }
 }
 
+/// Where a grain is dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Aim {
+    /// a uniform random (x, y) over the container's mouth
+    Uniform,
+    /// the lowest of [`LEVEL_TRIES`] uniform random (x, y), the surface
+    /// there being the highest grain top within reach or the container's
+    /// floor: the pile rises level even where the floor is curved (a
+    /// uniform aim fills a bowl to the same depth above its floor
+    /// everywhere, so the surface keeps the bowl's curvature)
+    Lowest,
+}
+
+/// Spots tried per grain by [`Aim::Lowest`].
+pub const LEVEL_TRIES: usize = 4;
+
 /// Deposit `radii` (dropped in this order) in `container`; `progress`
 /// gets the fraction placed.
 pub fn deposit(
     radii: &[Real],
     container: &Container,
+    rng: &mut Rng,
+    progress: Option<&dyn Fn(Real)>,
+) -> Deposited {
+    deposit_aimed(radii, container, Aim::Uniform, rng, progress)
+}
+
+/// [`deposit`] with the grains aimed by `aim`.
+pub fn deposit_aimed(
+    radii: &[Real],
+    container: &Container,
+    aim: Aim,
     rng: &mut Rng,
     progress: Option<&dyn Fn(Real)>,
 ) -> Deposited {
@@ -212,16 +239,28 @@ pub fn deposit(
     let every = (radii.len() / 100).max(1);
 
     for (i, &r) in radii.iter().enumerate() {
-        let (x, y) = random_xy(container, r, rng);
         // just above the pile, and above a bowl's surface there, so that the
         // container never pushes the grain sideways into the pile
-        let floor = match *container {
-            Container::Bowl { radius, .. } => {
-                radius - ((radius - r).powi(2) - x * x - y * y).max(0.0).sqrt()
-            }
-            _ => r,
+        let start = |x: Real, y: Real| {
+            let floor = match *container {
+                Container::Bowl { radius, .. } => {
+                    radius - ((radius - r).powi(2) - x * x - y * y).max(0.0).sqrt()
+                }
+                _ => r,
+            };
+            (heights.max_near(x, y, r + r_max) + r).max(floor) + 1e-6 * r
         };
-        let z0 = (heights.max_near(x, y, r + r_max) + r).max(floor) + 1e-6 * r;
+        let (x, y) = random_xy(container, r, rng);
+        let (mut x, mut y, mut z0) = (x, y, start(x, y));
+        if aim == Aim::Lowest {
+            for _ in 1..LEVEL_TRIES {
+                let (u, v) = random_xy(container, r, rng);
+                let z = start(u, v);
+                if z < z0 {
+                    (x, y, z0) = (u, v, z);
+                }
+            }
+        }
         let (mut p, _) = contain(container, Vec3::new(x, y, z0), r);
         let gather = |p: Vec3, cand: &mut Vec<usize>, pos: &[Vec3]| {
             cand.clear();
@@ -434,5 +473,52 @@ mod tests {
         // the lowest grain rests at the bottom
         let low = d.pos.iter().map(|p| p.z).fold(1.0, Real::min);
         assert!(low < 0.012, "lowest grain at {low}");
+    }
+
+    /// The highest grain top near the axis and in a ring near the wall.
+    fn centre_and_rim_tops(
+        d: &Deposited,
+        radii: &[Real],
+        rho_in: Real,
+        rho_out: Real,
+    ) -> (Real, Real) {
+        let (mut c, mut w) = (0.0 as Real, 0.0 as Real);
+        for (p, r) in d.pos.iter().zip(radii) {
+            let rho = (p.x * p.x + p.y * p.y).sqrt();
+            if rho < rho_in {
+                c = c.max(p.z + r);
+            } else if rho > rho_out {
+                w = w.max(p.z + r);
+            }
+        }
+        (c, w)
+    }
+
+    /// Aimed uniformly, grains fill a bowl to about the same depth above
+    /// its floor everywhere, so the surface stays curved (higher at the
+    /// wall); aimed at the lowest of a few spots they fill it level: the
+    /// rim ring's top within a grain diameter of the centre's.
+    #[test]
+    fn aiming_low_fills_a_bowl_level() {
+        let c = Container::Bowl {
+            radius: 0.15,
+            height: 0.2,
+        };
+        let mut rng = Rng::new(3);
+        let radii: Vec<Real> = (0..1500).map(|_| rng.range(0.006, 0.009)).collect();
+        let run = |aim| {
+            let mut rng = Rng::new(5);
+            let d = deposit_aimed(&radii, &c, aim, &mut rng, None);
+            assert!(d.max_overlap_fraction < 1e-6, "{}", d.max_overlap_fraction);
+            centre_and_rim_tops(&d, &radii, 0.04, 0.09)
+        };
+        let (cu, wu) = run(Aim::Uniform);
+        let (cl, wl) = run(Aim::Lowest);
+        eprintln!("uniform: centre {cu:.4} rim {wu:.4}; lowest: centre {cl:.4} rim {wl:.4}");
+        let d_grain = 2.0 * 0.0075;
+        // a free surface is rough by about a grain: curved is more than
+        // that (1.7 diameters measured), level less (0.3)
+        assert!(wu - cu > d_grain, "uniform aim: rim {wu} centre {cu}");
+        assert!((wl - cl).abs() < d_grain, "aimed low: rim {wl} centre {cl}");
     }
 }

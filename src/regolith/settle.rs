@@ -12,7 +12,10 @@
 //!      grain on its supports, so phase 2 only compacts it (the study's
 //!      presets; measured in beds/README.md: the same bulk P as a pour at
 //!      the same settling friction, in a fifth of the simulated time with
-//!      `settle_max_s`).
+//!      `settle_max_s`);
+//!    - `level`: the same drop and roll with each grain aimed at the lowest
+//!      of a few random spots ([`super::deposit::Aim::Lowest`]): a level
+//!      surface in a bowl (the cohesive preset).
 //! 2. Fall and settle under `settle_gravity_mps2` (2 m/s^2 by default, so
 //!    the fall takes about a second rather than the hours it would take at
 //!    Bennu's 7e-5) with background viscous damping `settle_damping_per_s`
@@ -30,7 +33,8 @@
 //!    still damped, so the elastic energy of the contacts (loaded at 2
 //!    m/s^2) is released slowly instead of launching the top grains into a
 //!    micro-gravity sky; then damped at the target until the fastest grain is
-//!    below rest_speed / 4.
+//!    below rest_speed / 4 (damped by `unload_damping_per_s` if the spec
+//!    sets it, else as in phase 2).
 //! 4. Relaxation without damping for `relax_s` at the target gravity. The
 //!    bed is "at rest" if then every grain is slower than `rest_speed_mps`
 //!    (1e-4 m/s by default: a thousandth of the TAGSAM's 0.1 m/s contact
@@ -128,7 +132,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     let psd = spec.psd();
     let mut rng = Rng::stream(spec.seed, 1);
     let mut radii: Vec<Real> = (0..spec.count).map(|_| psd.sample(&mut rng)).collect();
-    let dropped = spec.deposit == Some(Deposit::Drop);
+    let dropped = spec.deposit.is_some_and(Deposit::dropped);
     let mut deposit_report = None;
     let (pos, h_ins, walls) = match (container, dropped) {
         (Container::Cylinder { radius, .. }, false) => {
@@ -147,7 +151,11 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
                     f(0.2 * x);
                 }
             };
-            let d = super::deposit::deposit(&radii, &c, &mut rng, Some(&sub));
+            let aim = match spec.deposit {
+                Some(Deposit::Level) => super::deposit::Aim::Lowest,
+                _ => super::deposit::Aim::Uniform,
+            };
+            let d = super::deposit::deposit_aimed(&radii, &c, aim, &mut rng, Some(&sub));
             if d.max_overlap_fraction > 1e-6 {
                 return Err(fail(format!(
                     "the deposition left grains overlapping by {:.2e} of a radius (at most 1e-6 expected)",
@@ -186,6 +194,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     let mut w = World::new(p, walls, law, params).map_err(dem)?;
     let dt = w.dt();
     let damp = (-spec.settle_damping_per_s * dt).exp();
+    let damp_unload = spec.unload_damping_per_s.map_or(damp, |c| (-c * dt).exp());
     let check = ((0.005 / dt).round() as u64).max(1);
     let max_speed = |w: &World| -> Real {
         w.particles
@@ -200,7 +209,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         let m: Real = w.particles.mass.iter().sum();
         (2.0 * w.particles.kinetic_energy() / m).sqrt()
     };
-    let damp_all = |w: &mut World| {
+    let damp_all = |w: &mut World, damp: Real| {
         for v in w.particles.vel.iter_mut() {
             *v *= damp;
         }
@@ -248,7 +257,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     let t0 = w.time();
     loop {
         w.step().map_err(dem)?;
-        damp_all(&mut w);
+        damp_all(&mut w, damp);
         if w.steps() % check == 0 {
             let t = w.time() - t0;
             report(p0 + (0.62 - p0) * (t / fall).min(1.0));
@@ -282,7 +291,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         };
         w.params.gravity = Vec3::new(0.0, 0.0, -g);
         w.step().map_err(dem)?;
-        damp_all(&mut w);
+        damp_all(&mut w, damp_unload);
         if w.steps() % check == 0 {
             report(0.62 + 0.2 * (t / ramp).min(1.0));
             if t >= ramp && max_speed(&w) < 0.25 * spec.rest_speed_mps {
