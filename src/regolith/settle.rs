@@ -128,203 +128,46 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         _ => "settled",
     };
     let fail = |msg: String| BedError::Build { kind, msg };
-    let container = spec.container();
-    let psd = spec.psd();
-    let mut rng = Rng::stream(spec.seed, 1);
-    let mut radii: Vec<Real> = (0..spec.count).map(|_| psd.sample(&mut rng)).collect();
-    let dropped = spec.deposit.is_some_and(Deposit::dropped);
-    let mut deposit_report = None;
-    let (pos, h_ins, walls) = match (container, dropped) {
-        (Container::Cylinder { radius, .. }, false) => {
-            // largest first: random insertion finds room for them while it can
-            radii.sort_by(|a, b| b.total_cmp(a));
-            let v_solid: Real = radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum();
-            let h_ins = v_solid / (INSERT_PACKING * PI * radius * radius) + 2.0 * spec.r_max_m;
-            let (pos, h_ins) = insert_in_cylinder(&radii, radius, h_ins, &mut rng);
-            let walls = container.raised_to(h_ins + 2.0 * spec.r_max_m).walls();
-            (pos, h_ins, walls)
-        }
-        (c, true) => {
-            // in the order drawn, so that sizes do not segregate
-            let sub = |x: Real| {
-                if let Some(f) = progress {
-                    f(0.2 * x);
-                }
-            };
-            let aim = match spec.deposit {
-                Some(Deposit::Level) => super::deposit::Aim::Lowest,
-                _ => super::deposit::Aim::Uniform,
-            };
-            let d = super::deposit::deposit_aimed(&radii, &c, aim, &mut rng, Some(&sub));
-            if d.max_overlap_fraction > 1e-6 {
-                return Err(fail(format!(
-                    "the deposition left grains overlapping by {:.2e} of a radius (at most 1e-6 expected)",
-                    d.max_overlap_fraction
-                )));
-            }
-            deposit_report = Some((d.max_overlap_fraction, d.unsettled));
-            let walls = c.raised_to(d.top + 2.0 * spec.r_max_m).walls();
-            (d.pos, d.top, walls)
-        }
-        (c, false) => {
-            return Err(fail(format!(
-                "a pour needs a cylinder (got {c:?}): use deposit = \"drop\""
-            )))
-        }
-    };
-    let p0 = if dropped { 0.2 } else { 0.02 };
+    let ins = insert(spec, progress).map_err(fail)?;
+    let p0 = if ins.dropped { 0.2 } else { 0.02 };
     if let Some(f) = progress {
         f(p0);
     }
-    let mut p = crate::dem::Particles::with_capacity(radii.len());
-    for (x, r) in pos.iter().zip(&radii) {
+    let mut p = crate::dem::Particles::with_capacity(ins.radii.len());
+    for (x, r) in ins.pos.iter().zip(&ins.radii) {
         p.push_sphere(*x, *r, spec.grain_density_kgm3);
     }
     let law = ContactLaw::pkdgrav(&spec.settle.grain_params());
-    let g_s = spec.settle_gravity_mps2;
-    let g_t = spec.gravity_mps2;
     let params = WorldParams {
-        gravity: Vec3::new(0.0, 0.0, -g_s),
+        gravity: Vec3::new(0.0, 0.0, -spec.settle_gravity_mps2),
         dt: None,
         steps_per_collision: spec.settle.steps_per_collision,
         skin: None,
         max_overlap_fraction: 0.2,
     };
-    let dem = |e: crate::dem::DemError| fail(e.to_string());
-    let mut w = World::new(p, walls, law, params).map_err(dem)?;
-    let dt = w.dt();
-    let damp = (-spec.settle_damping_per_s * dt).exp();
-    let damp_unload = spec.unload_damping_per_s.map_or(damp, |c| (-c * dt).exp());
-    let check = ((0.005 / dt).round() as u64).max(1);
-    let max_speed = |w: &World| -> Real {
-        w.particles
-            .vel
-            .iter()
-            .map(|v| v.norm_squared())
-            .fold(0.0, Real::max)
-            .sqrt()
-    };
-    // sqrt(2 KE / total mass): the speed of the bed as a whole
-    let rms_speed = |w: &World| -> Real {
-        let m: Real = w.particles.mass.iter().sum();
-        (2.0 * w.particles.kinetic_energy() / m).sqrt()
-    };
-    let damp_all = |w: &mut World, damp: Real| {
-        for v in w.particles.vel.iter_mut() {
-            *v *= damp;
-        }
-        for o in w.particles.omega.iter_mut() {
-            *o *= damp;
-        }
-    };
-    // phase 2: fall and settle; progress by the expected damped fall time
-    // (a dropped pile only compacts: about half a second)
-    let fall = if dropped {
-        0.5
-    } else {
-        (h_ins - 0.5 * h_ins * INSERT_PACKING / 0.6)
-            / (g_s / spec.settle_damping_per_s).min((g_s * h_ins).sqrt())
-            + 0.3
-    };
+    let mut w = World::new(p, ins.walls, law, params).map_err(|e| fail(e.to_string()))?;
     let report = |x: Real| {
         if let Some(f) = progress {
             f(x.clamp(0.0, 0.99));
         }
     };
-    // RUST_LOG=twin=info: where each phase's wall time went
-    let mut last = (w.timings, w.steps(), std::time::Instant::now());
-    let mut log_phase = |w: &World, name: &str| {
-        let (t, s, i) = last;
-        let d = w.timings;
-        let steps = w.steps() - s;
-        let wall = i.elapsed().as_secs_f64();
-        log::info!(
-            "settle {name}: {steps} steps in {wall:.1} s ({:.2e} particle-steps/s), {} rebuilds ({:.1} s), pairs {:.1} s (threads: scan {:.1} s, law {:.1} s; {} pairs, {} contacts now), walls {:.1} s, gather {:.1} s, integrate {:.1} s",
-            (steps as f64 * w.particles.len() as f64) / wall.max(1e-9),
-            d.rebuilds - t.rebuilds,
-            d.neighbours_s - t.neighbours_s,
-            d.pairs_s - t.pairs_s,
-            d.scan_thread_s - t.scan_thread_s,
-            d.law_thread_s - t.law_thread_s,
-            w.pair_count(),
-            w.contact_count(),
-            d.walls_s - t.walls_s,
-            d.gather_s - t.gather_s,
-            d.integrate_s - t.integrate_s,
-        );
-        last = (d, w.steps(), std::time::Instant::now());
-    };
+    let mut log = PhaseLog::new(&w);
     let t0 = w.time();
-    loop {
-        w.step().map_err(dem)?;
-        damp_all(&mut w, damp);
-        if w.steps() % check == 0 {
-            let t = w.time() - t0;
-            report(p0 + (0.62 - p0) * (t / fall).min(1.0));
-            if t > 0.2
-                && rms_speed(&w) < 10.0 * spec.rest_speed_mps
-                && max_speed(&w) < 100.0 * spec.rest_speed_mps
-            {
-                break;
-            }
-            if spec.settle_max_s.is_some_and(|c| t >= c) {
-                break;
-            }
-            if t > MAX_SETTLE_S {
-                return Err(fail(format!(
-                    "not settled after {MAX_SETTLE_S} s at {g_s} m/s^2: fastest grain {:.3e} m/s",
-                    max_speed(&w)
-                )));
-            }
-        }
-    }
-    log_phase(&w, "phase 2 (fall and settle)");
-    // phase 3: unload to the target gravity, damped
+    fall_and_settle(&mut w, spec, ins.dropped, ins.top, p0, &report).map_err(fail)?;
+    log.phase(&w, "phase 2 (fall and settle)");
     let t1 = w.time();
-    let ramp = UNLOAD_TAU_S * (g_s / g_t.max(1e-9 * g_s)).ln();
-    loop {
-        let t = w.time() - t1;
-        let g = if t >= ramp {
-            g_t
-        } else {
-            (g_s * (-t / UNLOAD_TAU_S).exp()).max(g_t)
-        };
-        w.params.gravity = Vec3::new(0.0, 0.0, -g);
-        w.step().map_err(dem)?;
-        damp_all(&mut w, damp_unload);
-        if w.steps() % check == 0 {
-            report(0.62 + 0.2 * (t / ramp).min(1.0));
-            if t >= ramp && max_speed(&w) < 0.25 * spec.rest_speed_mps {
-                break;
-            }
-            if t > ramp + MAX_SETTLE_S {
-                return Err(fail(format!(
-                    "not at rest {MAX_SETTLE_S} s after unloading to {g_t} m/s^2: fastest grain {:.3e} m/s",
-                    max_speed(&w)
-                )));
-            }
-        }
-    }
-    log_phase(&w, "phase 3 (unload)");
+    unload(&mut w, spec, &report).map_err(fail)?;
+    log.phase(&w, "phase 3 (unload)");
     let t2 = w.time();
-    // phase 4: relax undamped
-    let n_relax = (spec.relax_s / dt).ceil() as u64;
-    let s0 = w.steps();
-    w.run(n_relax, |r, _| {
-        let k = r.step - s0 - 1;
-        if k % check == 0 {
-            report(0.85 + 0.14 * k as Real / n_relax.max(1) as Real);
-        }
-    })
-    .map_err(dem)?;
-    log_phase(&w, "phase 4 (relax)");
+    relax(&mut w, spec, &report).map_err(fail)?;
+    log.phase(&w, "phase 4 (relax)");
     let v_end = max_speed(&w);
     let n = w.particles.len();
     let ke = (w.particles.kinetic_energy() + w.particles.rotational_energy()) / n as Real;
     if v_end > spec.rest_speed_mps {
         return Err(fail(format!(
-            "not at rest after {} s undamped at {g_t} m/s^2: fastest grain {v_end:.3e} m/s > rest_speed_mps {:e}",
-            spec.relax_s, spec.rest_speed_mps
+            "not at rest after {} s undamped at {} m/s^2: fastest grain {v_end:.3e} m/s > rest_speed_mps {:e}",
+            spec.relax_s, spec.gravity_mps2, spec.rest_speed_mps
         )));
     }
     // back to insertion order
@@ -342,7 +185,250 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         ke_per_grain: ke,
         sim_time: w.time(),
         phase_s: [t1 - t0, t2 - t1, w.time() - t2],
-        deposit: deposit_report,
+        deposit: ins.deposit,
         steps: w.steps(),
     })
+}
+
+/// The grains put in (phase 1), not yet simulated.
+struct Inserted {
+    /// in insertion order, with their positions
+    radii: Vec<Real>,
+    pos: Vec<Vec3>,
+    /// the top of the insertion region (poured) or of the pile (dropped), m
+    top: Real,
+    /// the container, raised above `top`
+    walls: Vec<crate::dem::walls::Wall>,
+    dropped: bool,
+    /// dropped: the deposition's largest overlap and the grains it left rolling
+    deposit: Option<(Real, usize)>,
+}
+
+/// Phase 1: radii from the spec's distribution, poured or dropped.
+fn insert(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Inserted, String> {
+    let container = spec.container();
+    let psd = spec.psd();
+    let mut rng = Rng::stream(spec.seed, 1);
+    let mut radii: Vec<Real> = (0..spec.count).map(|_| psd.sample(&mut rng)).collect();
+    let dropped = spec.deposit.is_some_and(Deposit::dropped);
+    match (container, dropped) {
+        (Container::Cylinder { radius, .. }, false) => {
+            // largest first: random insertion finds room for them while it can
+            radii.sort_by(|a, b| b.total_cmp(a));
+            let v_solid: Real = radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum();
+            let h_ins = v_solid / (INSERT_PACKING * PI * radius * radius) + 2.0 * spec.r_max_m;
+            let (pos, h_ins) = insert_in_cylinder(&radii, radius, h_ins, &mut rng);
+            let walls = container.raised_to(h_ins + 2.0 * spec.r_max_m).walls();
+            Ok(Inserted {
+                radii,
+                pos,
+                top: h_ins,
+                walls,
+                dropped,
+                deposit: None,
+            })
+        }
+        (c, true) => {
+            // in the order drawn, so that sizes do not segregate
+            let sub = |x: Real| {
+                if let Some(f) = progress {
+                    f(0.2 * x);
+                }
+            };
+            let aim = match spec.deposit {
+                Some(Deposit::Level) => super::deposit::Aim::Lowest,
+                _ => super::deposit::Aim::Uniform,
+            };
+            let d = super::deposit::deposit_aimed(&radii, &c, aim, &mut rng, Some(&sub));
+            if d.max_overlap_fraction > 1e-6 {
+                return Err(format!(
+                    "the deposition left grains overlapping by {:.2e} of a radius (at most 1e-6 expected)",
+                    d.max_overlap_fraction
+                ));
+            }
+            let walls = c.raised_to(d.top + 2.0 * spec.r_max_m).walls();
+            Ok(Inserted {
+                radii,
+                pos: d.pos,
+                top: d.top,
+                walls,
+                dropped,
+                deposit: Some((d.max_overlap_fraction, d.unsettled)),
+            })
+        }
+        (c, false) => Err(format!(
+            "a pour needs a cylinder (got {c:?}): use deposit = \"drop\""
+        )),
+    }
+}
+
+/// Steps between the checks of the phases' end conditions (5 ms simulated).
+fn check_every(w: &World) -> u64 {
+    ((0.005 / w.dt()).round() as u64).max(1)
+}
+
+/// The fastest grain, m/s.
+fn max_speed(w: &World) -> Real {
+    w.particles
+        .vel
+        .iter()
+        .map(|v| v.norm_squared())
+        .fold(0.0, Real::max)
+        .sqrt()
+}
+
+/// sqrt(2 KE / total mass): the speed of the bed as a whole, m/s.
+fn rms_speed(w: &World) -> Real {
+    let m: Real = w.particles.mass.iter().sum();
+    (2.0 * w.particles.kinetic_energy() / m).sqrt()
+}
+
+/// Background viscous damping after a step: every velocity and spin
+/// times `factor` (exp(-c dt)), in a fixed order.
+fn damp_all(w: &mut World, factor: Real) {
+    for v in w.particles.vel.iter_mut() {
+        *v *= factor;
+    }
+    for o in w.particles.omega.iter_mut() {
+        *o *= factor;
+    }
+}
+
+/// Phase 2: fall and settle under the settling gravity, damped, until the
+/// bed is at rest there or `settle_max_s`; progress from `p0` to 0.62 by
+/// the expected damped fall time (a dropped pile only compacts: about
+/// half a second).
+fn fall_and_settle(
+    w: &mut World,
+    spec: &BedSpec,
+    dropped: bool,
+    h_ins: Real,
+    p0: Real,
+    report: &dyn Fn(Real),
+) -> Result<(), String> {
+    let g_s = spec.settle_gravity_mps2;
+    let damp = (-spec.settle_damping_per_s * w.dt()).exp();
+    let check = check_every(w);
+    let fall = if dropped {
+        0.5
+    } else {
+        (h_ins - 0.5 * h_ins * INSERT_PACKING / 0.6)
+            / (g_s / spec.settle_damping_per_s).min((g_s * h_ins).sqrt())
+            + 0.3
+    };
+    let t0 = w.time();
+    loop {
+        w.step().map_err(|e| e.to_string())?;
+        damp_all(w, damp);
+        if w.steps() % check == 0 {
+            let t = w.time() - t0;
+            report(p0 + (0.62 - p0) * (t / fall).min(1.0));
+            if t > 0.2
+                && rms_speed(w) < 10.0 * spec.rest_speed_mps
+                && max_speed(w) < 100.0 * spec.rest_speed_mps
+            {
+                return Ok(());
+            }
+            if spec.settle_max_s.is_some_and(|c| t >= c) {
+                return Ok(());
+            }
+            if t > MAX_SETTLE_S {
+                return Err(format!(
+                    "not settled after {MAX_SETTLE_S} s at {g_s} m/s^2: fastest grain {:.3e} m/s",
+                    max_speed(w)
+                ));
+            }
+        }
+    }
+}
+
+/// Phase 3: gravity ramped down exponentially to the target, damped (by
+/// `unload_damping_per_s` if set), then damped at the target until the
+/// fastest grain is below rest_speed / 4.
+fn unload(w: &mut World, spec: &BedSpec, report: &dyn Fn(Real)) -> Result<(), String> {
+    let (g_s, g_t) = (spec.settle_gravity_mps2, spec.gravity_mps2);
+    let c = spec
+        .unload_damping_per_s
+        .unwrap_or(spec.settle_damping_per_s);
+    let damp = (-c * w.dt()).exp();
+    let check = check_every(w);
+    let t1 = w.time();
+    let ramp = UNLOAD_TAU_S * (g_s / g_t.max(1e-9 * g_s)).ln();
+    loop {
+        let t = w.time() - t1;
+        let g = if t >= ramp {
+            g_t
+        } else {
+            (g_s * (-t / UNLOAD_TAU_S).exp()).max(g_t)
+        };
+        w.params.gravity = Vec3::new(0.0, 0.0, -g);
+        w.step().map_err(|e| e.to_string())?;
+        damp_all(w, damp);
+        if w.steps() % check == 0 {
+            report(0.62 + 0.2 * (t / ramp).min(1.0));
+            if t >= ramp && max_speed(w) < 0.25 * spec.rest_speed_mps {
+                return Ok(());
+            }
+            if t > ramp + MAX_SETTLE_S {
+                return Err(format!(
+                    "not at rest {MAX_SETTLE_S} s after unloading to {g_t} m/s^2: fastest grain {:.3e} m/s",
+                    max_speed(w)
+                ));
+            }
+        }
+    }
+}
+
+/// Phase 4: `relax_s` undamped at the target gravity.
+fn relax(w: &mut World, spec: &BedSpec, report: &dyn Fn(Real)) -> Result<(), String> {
+    let check = check_every(w);
+    let n_relax = (spec.relax_s / w.dt()).ceil() as u64;
+    let s0 = w.steps();
+    w.run(n_relax, |r, _| {
+        let k = r.step - s0 - 1;
+        if k % check == 0 {
+            report(0.85 + 0.14 * k as Real / n_relax.max(1) as Real);
+        }
+    })
+    .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
+/// `RUST_LOG=twin=info`: where each phase's wall time went.
+struct PhaseLog {
+    timings: crate::dem::world::Timings,
+    steps: u64,
+    since: std::time::Instant,
+}
+
+impl PhaseLog {
+    fn new(w: &World) -> Self {
+        PhaseLog {
+            timings: w.timings,
+            steps: w.steps(),
+            since: std::time::Instant::now(),
+        }
+    }
+
+    /// Log the phase that ends now and start the next.
+    fn phase(&mut self, w: &World, name: &str) {
+        let (t, d) = (self.timings, w.timings);
+        let steps = w.steps() - self.steps;
+        let wall = self.since.elapsed().as_secs_f64();
+        log::info!(
+            "settle {name}: {steps} steps in {wall:.1} s ({:.2e} particle-steps/s), {} rebuilds ({:.1} s), pairs {:.1} s (threads: scan {:.1} s, law {:.1} s; {} pairs, {} contacts now), walls {:.1} s, gather {:.1} s, integrate {:.1} s",
+            (steps as f64 * w.particles.len() as f64) / wall.max(1e-9),
+            d.rebuilds - t.rebuilds,
+            d.neighbours_s - t.neighbours_s,
+            d.pairs_s - t.pairs_s,
+            d.scan_thread_s - t.scan_thread_s,
+            d.law_thread_s - t.law_thread_s,
+            w.pair_count(),
+            w.contact_count(),
+            d.walls_s - t.walls_s,
+            d.gather_s - t.gather_s,
+            d.integrate_s - t.integrate_s,
+        );
+        *self = PhaseLog::new(w);
+    }
 }
