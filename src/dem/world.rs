@@ -807,232 +807,39 @@ impl World {
         (bad, max_d2)
     }
 
-    /// Rebuild the neighbour lists, carrying history over.
+    /// Rebuild the neighbour lists, carrying history over: the pairs
+    /// within the skin (a half list, rows sorted by j), the row chunks, the
+    /// contacts' histories found again in the new rows, the transposed list
+    /// of cross-chunk pairs, the wall slots with theirs.
     fn rebuild(&mut self) {
         let p = &self.particles;
         let n = p.len();
         let skin = self.skin;
-        let r_max = p.radius.iter().cloned().fold(0.0, Real::max);
-        let grid = Grid::new(&p.pos, 2.0 * r_max + skin);
-        // counting sort of particles into cells
-        // (the parallel parts run on the world's team: rayon's pool would
-        // compete with the team's waiting threads for the cores)
-        let team = &self.team;
-        let cells: Vec<u32> = team
-            .map(p.pos.chunks(CHUNK).collect(), |xs| {
-                xs.iter()
-                    .map(|x| grid.cell_of(*x) as u32)
-                    .collect::<Vec<u32>>()
-            })
-            .concat();
-        let mut cell_start = vec![0u32; grid.total + 1];
-        for &c in &cells {
-            cell_start[c as usize + 1] += 1;
-        }
-        for c in 0..grid.total {
-            cell_start[c + 1] += cell_start[c];
-        }
-        let mut fill = cell_start.clone();
-        let mut cell_items = vec![0u32; n];
-        for (i, &c) in cells.iter().enumerate() {
-            cell_items[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
-        }
-        // rows, built in chunks
-        let rows: Vec<(Vec<u32>, Vec<u32>)> = team.map((0..n.div_ceil(CHUNK)).collect(), |c| {
-            let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-            let mut counts = Vec::with_capacity(i1 - i0);
-            let mut js = Vec::with_capacity((i1 - i0) * 8);
-            for i in i0..i1 {
-                let xi = p.pos[i];
-                let ri = p.radius[i];
-                let (cx, cy, cz) = grid.coords(xi);
-                let before = js.len();
-                for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
-                    for y in cy.saturating_sub(1)..=(cy + 1).min(grid.n[1] - 1) {
-                        for x in cx.saturating_sub(1)..=(cx + 1).min(grid.n[0] - 1) {
-                            let cell = grid.index(x, y, z);
-                            for &j in &cell_items
-                                [cell_start[cell] as usize..cell_start[cell + 1] as usize]
-                            {
-                                if (j as usize) <= i {
-                                    continue;
-                                }
-                                let cut = ri + p.radius[j as usize] + skin;
-                                if (xi - p.pos[j as usize]).norm_squared() < cut * cut {
-                                    js.push(j);
-                                }
-                            }
-                        }
-                    }
-                }
-                js[before..].sort_unstable();
-                counts.push((js.len() - before) as u32);
-            }
-            (counts, js)
-        });
-        let mut start = Vec::with_capacity(n + 1);
-        start.push(0u32);
-        let total: usize = rows.iter().map(|r| r.1.len()).sum();
-        let mut j = Vec::with_capacity(total);
-        for (counts, js) in rows {
-            for c in counts {
-                let last = *start.last().unwrap();
-                start.push(last + c);
-            }
-            j.extend(js);
-        }
+        let (start, j) = pair_rows(&self.team, p, skin);
         // keep only what the history carry-over needs of the old lists (the
         // pairs' j, the wall slots): free the rest now
         let mut old = std::mem::take(&mut self.nl);
         let old_j = std::mem::take(&mut old.j);
-        let old_sa = std::mem::take(&mut old.slot_active);
-        let (old_sp, old_sw, old_sh) = (
-            std::mem::take(&mut old.slot_particle),
-            std::mem::take(&mut old.slot_wall),
-            std::mem::take(&mut old.slot_hist),
-        );
+        let old_slots = WallSlots {
+            particle: std::mem::take(&mut old.slot_particle),
+            wall: std::mem::take(&mut old.slot_wall),
+            hist: std::mem::take(&mut old.slot_hist),
+            active: std::mem::take(&mut old.slot_active),
+        };
         drop(old);
-        // balanced chunks of rows (~4096 pairs or 1024 rows each); fixed by
-        // the list alone, never by the thread count
-        let mut chunks = vec![];
-        let mut r0 = 0;
-        for i in 0..n {
-            if (start[i + 1] - start[r0]) as usize >= 4096 || i + 1 - r0 >= CHUNK {
-                chunks.push((r0, i + 1));
-                r0 = i + 1;
-            }
-        }
-        if r0 < n {
-            chunks.push((r0, n));
-        }
-        // carry the contacts' histories over: each contact's pair (i, j) is
-        // found in the new row i (sorted by j); the old lists are in pair
-        // order, so the new ones are too
-        let mut contacts = Vec::with_capacity(chunks.len());
-        {
-            let mut c = 0;
-            let mut now = Contacts::default();
-            // (a law without history keeps no histories: nothing to carry)
-            for was in std::mem::take(&mut self.contacts) {
-                for (&[i, k, _, _], h) in was.pairs.iter().zip(&was.hist) {
-                    let (i, jj) = (i as usize, old_j[k as usize]);
-                    let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
-                    let Ok(at) = j[k0..k1].binary_search(&jj) else {
-                        continue; // moved apart by more than the skin in one step: forget it
-                    };
-                    while i >= chunks[c].1 {
-                        contacts.push(std::mem::take(&mut now));
-                        c += 1;
-                    }
-                    now.pairs.push([i as u32, (k0 + at) as u32, 0, NEW]);
-                    now.hist.push(*h);
-                }
-            }
-            contacts.push(now);
-            contacts.resize_with(chunks.len(), Contacts::default);
-        }
-        self.contacts = contacts;
+        let chunks = row_chunks(&start);
+        self.contacts = carry_contacts(
+            std::mem::take(&mut self.contacts),
+            &old_j,
+            &start,
+            &j,
+            &chunks,
+        );
         self.spare.resize_with(chunks.len(), Contacts::default);
-        // transposed list of the pairs whose j lies in a later chunk than i
-        // (pairs inside a chunk are summed by the chunk itself)
-        let mut chunk_end = vec![0u32; n];
-        for &(a, b) in &chunks {
-            for e in &mut chunk_end[a..b] {
-                *e = b as u32;
-            }
-        }
-        let mut rev_start = vec![0u32; n + 1];
-        for i in 0..n {
-            for &jj in &j[start[i] as usize..start[i + 1] as usize] {
-                if jj >= chunk_end[i] {
-                    rev_start[jj as usize + 1] += 1;
-                }
-            }
-        }
-        for i in 0..n {
-            rev_start[i + 1] += rev_start[i];
-        }
-        // the cross pairs are numbered in pair order, so each chunk's j-side
-        // slots are one contiguous block of `pj`
-        let mut fill = rev_start.clone();
-        let mut rev_k = vec![0u32; rev_start[n] as usize];
-        let mut chunk_xbase = Vec::with_capacity(chunks.len() + 1);
-        let mut x = 0u32;
-        for &(a, b) in &chunks {
-            chunk_xbase.push(x);
-            for i in a..b {
-                let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
-                for &jj in &j[k0..k1] {
-                    if jj >= chunk_end[i] {
-                        rev_k[fill[jj as usize] as usize] = x;
-                        fill[jj as usize] += 1;
-                        x += 1;
-                    }
-                }
-            }
-        }
-        chunk_xbase.push(x);
-        // wall candidates
-        let reach = skin;
-        let mut slot_particle = vec![];
-        let mut slot_wall = vec![];
-        let mut slot_hist = vec![];
-        let mut slot_active = vec![];
-        let walls = &self.walls;
-        let near: Vec<Vec<Vec<u32>>> = self.team.map((0..n.div_ceil(CHUNK)).collect(), |c| {
-            let is = c * CHUNK..((c + 1) * CHUNK).min(n);
-            walls
-                .iter()
-                .map(|wall| {
-                    is.clone()
-                        .filter(|&i| wall.shape.hit(p.pos[i], p.radius[i], reach).is_some())
-                        .map(|i| i as u32)
-                        .collect()
-                })
-                .collect()
-        });
-        for w in 0..walls.len() {
-            let cand: Vec<u32> = near.iter().flat_map(|c| c[w].iter().copied()).collect();
-            // old slots of this wall, sorted by particle
-            let olds: Vec<(u32, History, u8)> = old_sp
-                .iter()
-                .zip(&old_sw)
-                .zip(&old_sh)
-                .zip(&old_sa)
-                .filter(|(((_, &ow), _), _)| ow as usize == w)
-                .map(|(((&i, _), h), &a)| (i, *h, a))
-                .collect();
-            let mut a = 0;
-            for i in cand {
-                while a < olds.len() && olds[a].0 < i {
-                    a += 1;
-                }
-                let (h, act) = if a < olds.len() && olds[a].0 == i {
-                    (olds[a].1, olds[a].2)
-                } else {
-                    (History::default(), 0)
-                };
-                slot_hist.push(h);
-                slot_active.push(act);
-                slot_particle.push(i);
-                slot_wall.push(w as u16);
-            }
-        }
-        let mut pw_start = vec![0u32; n + 1];
-        for &i in &slot_particle {
-            pw_start[i as usize + 1] += 1;
-        }
-        for i in 0..n {
-            pw_start[i + 1] += pw_start[i];
-        }
-        let mut fill = pw_start.clone();
-        let mut pw_slot = vec![0u32; slot_particle.len()];
-        for (s, &i) in slot_particle.iter().enumerate() {
-            pw_slot[fill[i as usize] as usize] = s as u32;
-            fill[i as usize] += 1;
-        }
-        let nslots = slot_particle.len();
+        let (rev_start, rev_k, chunk_xbase) = transpose_cross(&start, &j, &chunks);
+        let slots = wall_slots(&self.team, &self.walls, p, skin, old_slots);
+        let (pw_start, pw_slot) = by_particle(&slots.particle, n);
+        let nslots = slots.particle.len();
         let rows = |start: &[u32]| -> Vec<u32> {
             (0..n)
                 .flat_map(|i| std::iter::repeat_n(i as u32, (start[i + 1] - start[i]) as usize))
@@ -1050,10 +857,10 @@ impl World {
             chunk_xbase,
             x_ref: p.pos.clone(),
             wall_ref: self.walls.iter().map(|w| w.shape.center()).collect(),
-            slot_particle,
-            slot_wall,
-            slot_hist,
-            slot_active,
+            slot_particle: slots.particle,
+            slot_wall: slots.wall,
+            slot_hist: slots.hist,
+            slot_active: slots.active,
             pw_start,
             pw_slot,
             pw_i,
@@ -1067,6 +874,278 @@ impl World {
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
     }
+}
+
+/// The pairs within `skin` of touching as a half list in CSR form (row i
+/// holds the j > i, sorted): grains sorted into cells of the largest
+/// diameter plus the skin by a counting sort, rows built in chunks on
+/// `team` (rayon's pool would compete with the team's waiting threads).
+fn pair_rows(team: &Team, p: &Particles, skin: Real) -> (Vec<u32>, Vec<u32>) {
+    let n = p.len();
+    let r_max = p.radius.iter().cloned().fold(0.0, Real::max);
+    let grid = Grid::new(&p.pos, 2.0 * r_max + skin);
+    // counting sort of particles into cells
+    let cells: Vec<u32> = team
+        .map(p.pos.chunks(CHUNK).collect(), |xs| {
+            xs.iter()
+                .map(|x| grid.cell_of(*x) as u32)
+                .collect::<Vec<u32>>()
+        })
+        .concat();
+    let mut cell_start = vec![0u32; grid.total + 1];
+    for &c in &cells {
+        cell_start[c as usize + 1] += 1;
+    }
+    for c in 0..grid.total {
+        cell_start[c + 1] += cell_start[c];
+    }
+    let mut fill = cell_start.clone();
+    let mut cell_items = vec![0u32; n];
+    for (i, &c) in cells.iter().enumerate() {
+        cell_items[fill[c as usize] as usize] = i as u32;
+        fill[c as usize] += 1;
+    }
+    // rows, built in chunks
+    let rows: Vec<(Vec<u32>, Vec<u32>)> = team.map((0..n.div_ceil(CHUNK)).collect(), |c| {
+        let (i0, i1) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        let mut counts = Vec::with_capacity(i1 - i0);
+        let mut js = Vec::with_capacity((i1 - i0) * 8);
+        for i in i0..i1 {
+            let xi = p.pos[i];
+            let ri = p.radius[i];
+            let (cx, cy, cz) = grid.coords(xi);
+            let before = js.len();
+            for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
+                for y in cy.saturating_sub(1)..=(cy + 1).min(grid.n[1] - 1) {
+                    for x in cx.saturating_sub(1)..=(cx + 1).min(grid.n[0] - 1) {
+                        let cell = grid.index(x, y, z);
+                        for &j in
+                            &cell_items[cell_start[cell] as usize..cell_start[cell + 1] as usize]
+                        {
+                            if (j as usize) <= i {
+                                continue;
+                            }
+                            let cut = ri + p.radius[j as usize] + skin;
+                            if (xi - p.pos[j as usize]).norm_squared() < cut * cut {
+                                js.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            js[before..].sort_unstable();
+            counts.push((js.len() - before) as u32);
+        }
+        (counts, js)
+    });
+    let mut start = Vec::with_capacity(n + 1);
+    start.push(0u32);
+    let total: usize = rows.iter().map(|r| r.1.len()).sum();
+    let mut j = Vec::with_capacity(total);
+    for (counts, js) in rows {
+        for c in counts {
+            let last = *start.last().unwrap();
+            start.push(last + c);
+        }
+        j.extend(js);
+    }
+    (start, j)
+}
+
+/// Balanced chunks of rows (~4096 pairs or 1024 rows each); fixed by the
+/// list alone, never by the thread count.
+fn row_chunks(start: &[u32]) -> Vec<(usize, usize)> {
+    let n = start.len() - 1;
+    let mut chunks = vec![];
+    let mut r0 = 0;
+    for i in 0..n {
+        if (start[i + 1] - start[r0]) as usize >= 4096 || i + 1 - r0 >= CHUNK {
+            chunks.push((r0, i + 1));
+            r0 = i + 1;
+        }
+    }
+    if r0 < n {
+        chunks.push((r0, n));
+    }
+    chunks
+}
+
+/// The contacts' histories carried over a rebuild: each contact's pair
+/// (i, j) is found in the new row i (sorted by j); the old lists are in
+/// pair order, so the new ones are too. A pair no longer in the list (moved
+/// apart by more than the skin in one step) is forgotten. A law without
+/// history keeps none: nothing to carry.
+fn carry_contacts(
+    was: Vec<Contacts>,
+    old_j: &[u32],
+    start: &[u32],
+    j: &[u32],
+    chunks: &[(usize, usize)],
+) -> Vec<Contacts> {
+    let mut contacts = Vec::with_capacity(chunks.len());
+    {
+        let mut c = 0;
+        let mut now = Contacts::default();
+        // (a law without history keeps no histories: nothing to carry)
+        for was in was {
+            for (&[i, k, _, _], h) in was.pairs.iter().zip(&was.hist) {
+                let (i, jj) = (i as usize, old_j[k as usize]);
+                let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
+                let Ok(at) = j[k0..k1].binary_search(&jj) else {
+                    continue; // moved apart by more than the skin in one step: forget it
+                };
+                while i >= chunks[c].1 {
+                    contacts.push(std::mem::take(&mut now));
+                    c += 1;
+                }
+                now.pairs.push([i as u32, (k0 + at) as u32, 0, NEW]);
+                now.hist.push(*h);
+            }
+        }
+        contacts.push(now);
+        contacts.resize_with(chunks.len(), Contacts::default);
+    }
+    contacts
+}
+
+/// The transposed list of the pairs whose j lies in a later chunk than i
+/// (pairs inside a chunk are summed by the chunk itself): per grain j its
+/// j-side slots (CSR by the returned start), and each chunk's first slot.
+/// The cross pairs are numbered in pair order, so each chunk's j-side
+/// slots are one contiguous block of `pj`.
+fn transpose_cross(
+    start: &[u32],
+    j: &[u32],
+    chunks: &[(usize, usize)],
+) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
+    let n = start.len() - 1;
+    let mut chunk_end = vec![0u32; n];
+    for &(a, b) in chunks {
+        for e in &mut chunk_end[a..b] {
+            *e = b as u32;
+        }
+    }
+    let mut rev_start = vec![0u32; n + 1];
+    for i in 0..n {
+        for &jj in &j[start[i] as usize..start[i + 1] as usize] {
+            if jj >= chunk_end[i] {
+                rev_start[jj as usize + 1] += 1;
+            }
+        }
+    }
+    for i in 0..n {
+        rev_start[i + 1] += rev_start[i];
+    }
+    let mut fill = rev_start.clone();
+    let mut rev_k = vec![0u32; rev_start[n] as usize];
+    let mut chunk_xbase = Vec::with_capacity(chunks.len() + 1);
+    let mut x = 0u32;
+    for &(a, b) in chunks {
+        chunk_xbase.push(x);
+        for i in a..b {
+            let (k0, k1) = (start[i] as usize, start[i + 1] as usize);
+            for &jj in &j[k0..k1] {
+                if jj >= chunk_end[i] {
+                    rev_k[fill[jj as usize] as usize] = x;
+                    fill[jj as usize] += 1;
+                    x += 1;
+                }
+            }
+        }
+    }
+    chunk_xbase.push(x);
+    (rev_start, rev_k, chunk_xbase)
+}
+
+/// Grain-wall candidate slots: (particle, wall) sorted by wall then
+/// particle, each with its contact history and whether it touches.
+#[derive(Default)]
+struct WallSlots {
+    particle: Vec<u32>,
+    wall: Vec<u16>,
+    hist: Vec<History>,
+    active: Vec<u8>,
+}
+
+/// The grains within `reach` of each wall, with the histories of the
+/// slots they had in `old`.
+fn wall_slots(
+    team: &Team,
+    walls: &[Wall],
+    p: &Particles,
+    reach: Real,
+    old: WallSlots,
+) -> WallSlots {
+    let n = p.len();
+    // wall candidates
+    let mut slot_particle = vec![];
+    let mut slot_wall = vec![];
+    let mut slot_hist = vec![];
+    let mut slot_active = vec![];
+    let near: Vec<Vec<Vec<u32>>> = team.map((0..n.div_ceil(CHUNK)).collect(), |c| {
+        let is = c * CHUNK..((c + 1) * CHUNK).min(n);
+        walls
+            .iter()
+            .map(|wall| {
+                is.clone()
+                    .filter(|&i| wall.shape.hit(p.pos[i], p.radius[i], reach).is_some())
+                    .map(|i| i as u32)
+                    .collect()
+            })
+            .collect()
+    });
+    for w in 0..walls.len() {
+        let cand: Vec<u32> = near.iter().flat_map(|c| c[w].iter().copied()).collect();
+        // old slots of this wall, sorted by particle
+        let olds: Vec<(u32, History, u8)> = old
+            .particle
+            .iter()
+            .zip(&old.wall)
+            .zip(&old.hist)
+            .zip(&old.active)
+            .filter(|(((_, &ow), _), _)| ow as usize == w)
+            .map(|(((&i, _), h), &a)| (i, *h, a))
+            .collect();
+        let mut a = 0;
+        for i in cand {
+            while a < olds.len() && olds[a].0 < i {
+                a += 1;
+            }
+            let (h, act) = if a < olds.len() && olds[a].0 == i {
+                (olds[a].1, olds[a].2)
+            } else {
+                (History::default(), 0)
+            };
+            slot_hist.push(h);
+            slot_active.push(act);
+            slot_particle.push(i);
+            slot_wall.push(w as u16);
+        }
+    }
+    WallSlots {
+        particle: slot_particle,
+        wall: slot_wall,
+        hist: slot_hist,
+        active: slot_active,
+    }
+}
+
+/// Each grain's wall slots (CSR): start per grain and the slots.
+fn by_particle(slot_particle: &[u32], n: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut pw_start = vec![0u32; n + 1];
+    for &i in slot_particle {
+        pw_start[i as usize + 1] += 1;
+    }
+    for i in 0..n {
+        pw_start[i + 1] += pw_start[i];
+    }
+    let mut fill = pw_start.clone();
+    let mut pw_slot = vec![0u32; slot_particle.len()];
+    for (s, &i) in slot_particle.iter().enumerate() {
+        pw_slot[fill[i as usize] as usize] = s as u32;
+        fill[i as usize] += 1;
+    }
+    (pw_start, pw_slot)
 }
 
 /// One chunk's grains for the half kick and drift that begin a step (one
