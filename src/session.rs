@@ -118,7 +118,7 @@ pub fn run(
     }
     let total_steps = (s.duration_s / rom.dt()).round() as u64;
     let mut tr = Tracker::default();
-    let wall0 = Instant::now();
+    let pacer = ctl.real_time_factor.filter(|r| *r > 0.0).map(Pacer::new);
     let mut interrupted = false;
     let mut samples = 0u64;
     let emit =
@@ -156,12 +156,8 @@ pub fn run(
             if let Some(p) = ctl.progress {
                 p(rom.steps() as Real / total_steps as Real);
             }
-            if let Some(rtf) = ctl.real_time_factor.filter(|r| *r > 0.0) {
-                let due = Duration::from_secs_f64(rom.t() / rtf);
-                let now = wall0.elapsed();
-                if due > now {
-                    std::thread::sleep(due - now);
-                }
+            if let Some(p) = &pacer {
+                p.wait(rom.t());
             }
             if ctl.cancel.is_some_and(|c| c.load(Ordering::SeqCst)) {
                 interrupted = true;
@@ -383,6 +379,38 @@ impl Tracker {
             simulated_s: m.t(),
             interrupted,
             bag: None,
+        }
+    }
+}
+
+/// Real-time pacing: simulated time against the wall clock since the pacer
+/// was made, at `rtf` simulated seconds per wall second (`twin run
+/// --real-time-factor`, `twin node`).
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    wall0: Instant,
+    rtf: Real,
+}
+
+impl Pacer {
+    /// Start the wall clock now; `rtf` > 0.
+    pub fn new(rtf: Real) -> Self {
+        Pacer {
+            wall0: Instant::now(),
+            rtf,
+        }
+    }
+
+    /// Sleep until `sim_s` simulated seconds (since the start) are due; if
+    /// they are already past due, return by how much, in wall seconds.
+    pub fn wait(&self, sim_s: Real) -> Option<Real> {
+        let due = Duration::from_secs_f64(sim_s / self.rtf);
+        let now = self.wall0.elapsed();
+        if due > now {
+            std::thread::sleep(due - now);
+            None
+        } else {
+            Some((now - due).as_secs_f64())
         }
     }
 }

@@ -36,7 +36,7 @@ pub mod command;
 use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
 use crate::record::{topics, BagWriter, Frame};
 use crate::scenario::{Impactor, Scenario};
-use crate::session::{Live, Observer, ObserverError, RunError};
+use crate::session::{Live, Observer, ObserverError, Pacer, RunError};
 use crate::telemetry::{Sample, Summary};
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
@@ -503,6 +503,7 @@ pub fn run(
     let rtf = cfg.real_time_factor;
     let mut smp = live.sample();
     let wall0 = Instant::now();
+    let pacer = (rtf > 0.0).then(|| Pacer::new(rtf));
     let t0 = smp.t;
     let (mut samples, mut late, mut max_lag) = (0u64, 0u64, 0f64);
     let mut applied = 0u64;
@@ -554,17 +555,10 @@ pub fn run(
             }
         }
         smp = live.tick()?;
-        if rtf > 0.0 {
-            let due = Duration::from_secs_f64((smp.t - t0) / rtf);
-            let now = wall0.elapsed();
-            if due > now {
-                std::thread::sleep(due - now);
-            } else {
-                let lag = (now - due).as_secs_f64();
-                max_lag = max_lag.max(lag);
-                if lag > interval / rtf {
-                    late += 1;
-                }
+        if let Some(lag) = pacer.as_ref().and_then(|p| p.wait(smp.t - t0)) {
+            max_lag = max_lag.max(lag);
+            if lag > interval / rtf {
+                late += 1;
             }
         }
     })();
