@@ -239,29 +239,111 @@ pub fn deposit_aimed(
     let every = (radii.len() / 100).max(1);
 
     for (i, &r) in radii.iter().enumerate() {
-        // just above the pile, and above a bowl's surface there, so that the
-        // container never pushes the grain sideways into the pile
-        let start = |x: Real, y: Real| {
-            let floor = match *container {
-                Container::Bowl { radius, .. } => {
-                    radius - ((radius - r).powi(2) - x * x - y * y).max(0.0).sqrt()
-                }
-                _ => r,
-            };
-            (heights.max_near(x, y, r + r_max) + r).max(floor) + 1e-6 * r
+        let p = aim_at(container, &heights, r, r_max, aim, rng);
+        let pile = Pile {
+            container,
+            cells: &cells,
+            pos: &pos,
+            radii,
+            r_max,
+            margin,
         };
-        let (x, y) = random_xy(container, r, rng);
-        let (mut x, mut y, mut z0) = (x, y, start(x, y));
-        if aim == Aim::Lowest {
-            for _ in 1..LEVEL_TRIES {
-                let (u, v) = random_xy(container, r, rng);
-                let z = start(u, v);
-                if z < z0 {
-                    (x, y, z0) = (u, v, z);
-                }
+        let (p, done, n) = pile.roll_down(p, r, s0, s_max, &mut cand);
+        steps += n;
+        if !done {
+            unsettled += 1;
+        }
+        cells.insert(i, p);
+        heights.raise(p.x, p.y, p.z + r);
+        pos.push(p);
+        if let Some(f) = progress {
+            if i % every == 0 {
+                f(i as Real / radii.len() as Real);
             }
         }
-        let (mut p, _) = contain(container, Vec3::new(x, y, z0), r);
+    }
+    let worst = worst_overlap(container, &cells, &pos, radii, r_max);
+    let top = pos
+        .iter()
+        .zip(radii)
+        .map(|(p, r)| p.z + r)
+        .fold(0.0, Real::max);
+    Deposited {
+        pos,
+        top,
+        max_overlap_fraction: worst,
+        unsettled,
+        steps,
+    }
+}
+
+/// Where a grain of radius `r` starts: just above the pile at the spot
+/// `aim` picks, and above a bowl's surface there, so that the container
+/// never pushes the grain sideways into the pile.
+fn aim_at(
+    container: &Container,
+    heights: &Heights,
+    r: Real,
+    r_max: Real,
+    aim: Aim,
+    rng: &mut Rng,
+) -> Vec3 {
+    let start = |x: Real, y: Real| {
+        let floor = match *container {
+            Container::Bowl { radius, .. } => {
+                radius - ((radius - r).powi(2) - x * x - y * y).max(0.0).sqrt()
+            }
+            _ => r,
+        };
+        (heights.max_near(x, y, r + r_max) + r).max(floor) + 1e-6 * r
+    };
+    let (x, y) = random_xy(container, r, rng);
+    let (mut x, mut y, mut z0) = (x, y, start(x, y));
+    if aim == Aim::Lowest {
+        for _ in 1..LEVEL_TRIES {
+            let (u, v) = random_xy(container, r, rng);
+            let z = start(u, v);
+            if z < z0 {
+                (x, y, z0) = (u, v, z);
+            }
+        }
+    }
+    contain(container, Vec3::new(x, y, z0), r).0
+}
+
+/// The grains placed so far, which do not move.
+struct Pile<'a> {
+    container: &'a Container,
+    cells: &'a Cells,
+    pos: &'a [Vec3],
+    radii: &'a [Real],
+    r_max: Real,
+    /// how far beyond touching a placed grain is a candidate, m
+    margin: Real,
+}
+
+impl Pile<'_> {
+    /// Roll a grain of radius `r` from `p` down over the pile until it
+    /// rests (see the module docs): where it stopped, whether it came to
+    /// rest (rather than [`MAX_STEPS`]), and the steps it took. `cand`:
+    /// scratch for the placed grains near it.
+    fn roll_down(
+        &self,
+        mut p: Vec3,
+        r: Real,
+        s0: Real,
+        s_max: Real,
+        cand: &mut Vec<usize>,
+    ) -> (Vec3, bool, u64) {
+        let Pile {
+            container,
+            cells,
+            pos,
+            radii,
+            r_max,
+            margin,
+        } = *self;
+        let mut steps = 0u64;
         let gather = |p: Vec3, cand: &mut Vec<usize>, pos: &[Vec3]| {
             cand.clear();
             cells.for_each_near(p, r + r_max + margin, |j| {
@@ -271,7 +353,7 @@ pub fn deposit_aimed(
                 }
             });
         };
-        gather(p, &mut cand, &pos);
+        gather(p, cand, pos);
         let mut anchor = p;
         let mut s = s0;
         let mut still = 0;
@@ -322,18 +404,18 @@ pub fn deposit_aimed(
             let z_before = p.z;
             let mut q = p - Vec3::new(0.0, 0.0, s);
             if (q - anchor).norm() > 0.5 * margin {
-                gather(q, &mut cand, &pos);
+                gather(q, cand, pos);
                 anchor = q;
             }
-            let mut res = resolve(q, &cand, &pos);
+            let mut res = resolve(q, cand, pos);
             // the sweeps may carry it past where the candidates are exact
             // (within margin / 2 of the anchor): gather there and sweep again
             for _ in 0..8 {
                 match res {
                     Some((qq, ..)) if (qq - anchor).norm() > 0.5 * margin => {
-                        gather(qq, &mut cand, &pos);
+                        gather(qq, cand, pos);
                         anchor = qq;
-                        res = resolve(qq, &cand, &pos);
+                        res = resolve(qq, cand, pos);
                     }
                     _ => break,
                 }
@@ -371,20 +453,19 @@ pub fn deposit_aimed(
                 still = 0;
             }
         }
-        if !done {
-            unsettled += 1;
-        }
-        cells.insert(i, p);
-        heights.raise(p.x, p.y, p.z + r);
-        pos.push(p);
-        if let Some(f) = progress {
-            if i % every == 0 {
-                f(i as Real / radii.len() as Real);
-            }
-        }
+        (p, done, steps)
     }
+}
 
-    // what was left: the largest overlap anywhere
+/// The largest overlap left anywhere, between two grains or with the
+/// container, over the smaller radius.
+fn worst_overlap(
+    container: &Container,
+    cells: &Cells,
+    pos: &[Vec3],
+    radii: &[Real],
+    r_max: Real,
+) -> Real {
     let mut worst: Real = 0.0;
     for (i, &p) in pos.iter().enumerate() {
         let r = radii[i];
@@ -399,18 +480,7 @@ pub fn deposit_aimed(
             }
         });
     }
-    let top = pos
-        .iter()
-        .zip(radii)
-        .map(|(p, r)| p.z + r)
-        .fold(0.0, Real::max);
-    Deposited {
-        pos,
-        top,
-        max_overlap_fraction: worst,
-        unsettled,
-        steps,
-    }
+    worst
 }
 
 #[cfg(test)]
