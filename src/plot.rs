@@ -129,11 +129,14 @@ fn range(v: impl Iterator<Item = f64>, pad_zero: bool) -> (f64, f64) {
 }
 
 /// Force on the head, arm compression and bus vertical velocity against time.
-/// `threshold_n` draws the spring's engage threshold on the force panel.
+/// `threshold_n` draws the spring's engage threshold on the force panel;
+/// `peak` (time s, force N), the run's peak force taken at every step,
+/// which the bag's samples (at the output rate) can miss when it is short.
 pub fn touchdown(
     data: &BagData,
     title: &str,
     threshold_n: Option<f64>,
+    peak: Option<(f64, f64)>,
     out: &Path,
 ) -> Result<(), PlotError> {
     fonts();
@@ -155,6 +158,9 @@ pub fn touchdown(
     if let Some(th) = threshold_n {
         fy.1 = fy.1.max(th * 1.1);
     }
+    if let Some((_, f)) = peak.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        fy.1 = fy.1.max(f * 1.08);
+    }
     let mut c = time_panel(&panels[0], t0..t1, fy.0..fy.1, "force on head (N)", &e)?;
     // width 1: plotters joins wide polylines with miters, which spike at impulses
     c.draw_series(LineSeries::new(
@@ -169,6 +175,12 @@ pub fn touchdown(
             .map_err(|x| e(&x))?
             .label(format!("spring threshold {th} N"))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+    }
+    if let Some((tp, fp)) = peak.filter(|p| p.0.is_finite() && p.1.is_finite() && p.1 > 0.0) {
+        c.draw_series([Cross::new((tp, fp), 5, BLACK.stroke_width(2))])
+            .map_err(|x| e(&x))?
+            .label(format!("peak {fp:.1} N at {tp:.3} s (every step)"))
+            .legend(|(x, y)| Cross::new((x + 10, y), 4, BLACK.stroke_width(2)));
     }
     legend(&mut c, SeriesLabelPosition::MiddleRight, 15, &e)?;
 

@@ -28,7 +28,8 @@ pub fn plot(a: PlotArgs) -> Outcome {
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default();
-    crate::plot::touchdown(&data, &title, threshold, &a.out).map_err(Failure::runtime)?;
+    // the bag holds the samples only: the run's per-step peak is in its summary
+    crate::plot::touchdown(&data, &title, threshold, None, &a.out).map_err(Failure::runtime)?;
     println!("wrote {}", a.out.display());
     Ok(0)
 }

@@ -180,6 +180,7 @@ pub fn run(a: RunArgs) -> Outcome {
             &data,
             &format!("{} ({})", scenario.name, summary.outcome.as_str()),
             threshold,
+            Some((summary.peak_force_time_s, summary.peak_force_n)),
             fig,
         )
         .map_err(Failure::runtime)?;
