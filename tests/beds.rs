@@ -468,3 +468,36 @@ fn study_scenarios_build_the_preset_beds() {
         );
     }
 }
+
+/// The surface profile of `twin bed info`: per ring about the axis, the
+/// mean of the ten highest grain tops in it; an empty ring has none.
+#[test]
+fn surface_by_ring_averages_the_highest_tops_of_each_ring() {
+    let r = 0.01;
+    // twelve grains stacked near the axis (tops 0.02 to 0.13 m), one near the wall
+    let mut pos: Vec<Vec3> = (1..=12)
+        .map(|k| Vec3::new(0.01, 0.0, k as Real * 0.01))
+        .collect();
+    pos.push(Vec3::new(0.0, 0.26, 0.2));
+    let spec = BedSpec {
+        r_min_m: r,
+        r_max_m: r,
+        radius_m: 0.3,
+        ..BedSpec::default_for(BedKind::Settled)
+    };
+    let b = Bed {
+        container: spec.container(),
+        radius: vec![r; pos.len()],
+        pos,
+        spec,
+        measured: Measured::default(),
+        twin_version: "test".into(),
+    };
+    let rings = b.surface_by_ring(0.05);
+    assert_eq!(rings.len(), 6);
+    // the ten highest of 0.02..0.13: 0.04..0.13, mean 0.085
+    assert!((rings[0].2.unwrap() - 0.085).abs() < 1e-12, "{rings:?}");
+    assert!(rings[1..5].iter().all(|x| x.2.is_none()), "{rings:?}");
+    assert_eq!((rings[5].0, rings[5].1), (0.25, 0.3));
+    assert!((rings[5].2.unwrap() - 0.21).abs() < 1e-12, "{rings:?}");
+}

@@ -241,6 +241,9 @@ fn summary(b: &Bed) -> String {
     s
 }
 
+/// Ring width of `twin bed info`'s surface profile, m.
+const SURFACE_RING_M: Real = 0.05;
+
 pub fn info(a: BedInfoArgs) -> Outcome {
     let b = Bed::load(&a.bed).map_err(fail)?;
     let dz = a.layer.unwrap_or(2.0 * b.spec.r_max_m);
@@ -260,6 +263,7 @@ pub fn info(a: BedInfoArgs) -> Outcome {
     let z = b.coordination_number(a.tol);
     let p = b.packing_fraction();
     let hom = b.homogeneity(bed::HOMOGENEITY_CELL);
+    let rings = b.surface_by_ring(SURFACE_RING_M);
     if a.json {
         let v = serde_json::json!({
             "bed": a.bed.display().to_string(),
@@ -270,6 +274,7 @@ pub fn info(a: BedInfoArgs) -> Outcome {
             "packing": p,
             "packing_global": b.packing_global(),
             "surface_z_m": b.surface_z(),
+            "surface_by_ring": rings.iter().map(|(lo, hi, t)| serde_json::json!({"rho_lo_m": lo, "rho_hi_m": hi, "top_m": t})).collect::<Vec<_>>(),
             "coordination": z,
             "contact_tol": a.tol,
             "layers": layers.iter().map(|(z, p)| serde_json::json!({"z_m": z, "packing": p})).collect::<Vec<_>>(),
@@ -299,6 +304,17 @@ pub fn info(a: BedInfoArgs) -> Outcome {
             a.tol
         );
         println!("free surface            z = {:.4} m", b.surface_z());
+        if !rings.is_empty() {
+            let cells: Vec<String> = rings
+                .iter()
+                .map(|(_, _, t)| t.map_or("-".into(), |t| format!("{t:.3}")))
+                .collect();
+            println!(
+                "surface by ring         {} m (rings of {SURFACE_RING_M} m from the axis out; mean of the {} highest grain tops)",
+                cells.join(" "),
+                crate::regolith::SURFACE_RING_TOPS
+            );
+        }
         if let (Some(v), Some(e)) = (
             b.measured.max_speed_mps,
             b.measured.kinetic_energy_per_grain_j,

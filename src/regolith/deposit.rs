@@ -199,19 +199,9 @@ pub enum Aim {
 /// Spots tried per grain by [`Aim::Lowest`].
 pub const LEVEL_TRIES: usize = 4;
 
-/// Deposit `radii` (dropped in this order) in `container`; `progress`
-/// gets the fraction placed.
+/// Deposit `radii` (dropped in this order, each aimed by `aim`) in
+/// `container`; `progress` gets the fraction placed.
 pub fn deposit(
-    radii: &[Real],
-    container: &Container,
-    rng: &mut Rng,
-    progress: Option<&dyn Fn(Real)>,
-) -> Deposited {
-    deposit_aimed(radii, container, Aim::Uniform, rng, progress)
-}
-
-/// [`deposit`] with the grains aimed by `aim`.
-pub fn deposit_aimed(
     radii: &[Real],
     container: &Container,
     aim: Aim,
@@ -500,7 +490,7 @@ mod tests {
             height: 0.3,
         };
         let mut rng = Rng::new(7);
-        let d = deposit(&vec![r; n], &c, &mut rng, None);
+        let d = deposit(&vec![r; n], &c, Aim::Uniform, &mut rng, None);
         assert!(d.max_overlap_fraction < 1e-6, "{}", d.max_overlap_fraction);
         assert!(d.unsettled * 100 < n, "{} unsettled", d.unsettled);
         // bulk: 2 diameters from the wall and floor, below the surface band
@@ -520,16 +510,23 @@ mod tests {
         assert!((0.55..0.61).contains(&pf), "P {pf}");
     }
 
-    /// In a bowl every grain stays inside the sphere and none overlaps.
-    #[test]
-    fn bowl_holds_every_grain() {
+    /// A 15 cm bowl with a 5 cm collar, 1 500 radii of 6-9 mm, and the rng
+    /// after drawing them.
+    fn small_bowl() -> (Container, Vec<Real>, Rng) {
         let c = Container::Bowl {
             radius: 0.15,
             height: 0.2,
         };
         let mut rng = Rng::new(3);
         let radii: Vec<Real> = (0..1500).map(|_| rng.range(0.006, 0.009)).collect();
-        let d = deposit(&radii, &c, &mut rng, None);
+        (c, radii, rng)
+    }
+
+    /// In a bowl every grain stays inside the sphere and none overlaps.
+    #[test]
+    fn bowl_holds_every_grain() {
+        let (c, radii, mut rng) = small_bowl();
+        let d = deposit(&radii, &c, Aim::Uniform, &mut rng, None);
         assert!(d.max_overlap_fraction < 1e-6, "{}", d.max_overlap_fraction);
         for (p, r) in d.pos.iter().zip(&radii) {
             // below the rim inside the sphere, above it inside the collar
@@ -570,15 +567,10 @@ mod tests {
     /// rim ring's top within a grain diameter of the centre's.
     #[test]
     fn aiming_low_fills_a_bowl_level() {
-        let c = Container::Bowl {
-            radius: 0.15,
-            height: 0.2,
-        };
-        let mut rng = Rng::new(3);
-        let radii: Vec<Real> = (0..1500).map(|_| rng.range(0.006, 0.009)).collect();
+        let (c, radii, _) = small_bowl();
         let run = |aim| {
             let mut rng = Rng::new(5);
-            let d = deposit_aimed(&radii, &c, aim, &mut rng, None);
+            let d = deposit(&radii, &c, aim, &mut rng, None);
             assert!(d.max_overlap_fraction < 1e-6, "{}", d.max_overlap_fraction);
             centre_and_rim_tops(&d, &radii, 0.04, 0.09)
         };

@@ -24,6 +24,10 @@ const SAMPLING: Real = 0.178;
 /// ```text
 /// F(t) = pi (r^2 (t + r) - (t^3 + r^3) / 3), t = z - zc clamped to [-r, r]
 /// ```
+/// Grain tops averaged per ring by [`Bed::surface_by_ring`]: enough to
+/// smooth one grain's bump, few enough to stay at the surface.
+pub const SURFACE_RING_TOPS: usize = 10;
+
 pub(crate) fn sphere_slab_volume(zc: Real, r: Real, z0: Real, z1: Real) -> Real {
     let f = |z: Real| {
         let t = (z - zc).clamp(-r, r);
@@ -185,6 +189,38 @@ impl Bed {
                 .fold(0.0, Real::max);
         }
         tops.iter().sum::<Real>() / tops.len() as Real
+    }
+
+    /// The free surface across a round container: for each ring of width
+    /// `ring_m` about the axis, out to the wall, (inner radius, outer
+    /// radius, the mean of the [`SURFACE_RING_TOPS`] highest grain tops
+    /// z + r whose centres lie in it, or None for an empty ring). A level
+    /// bed gives the same height in every ring; a bed that keeps a bowl's
+    /// curvature rises towards the wall. Empty for a box.
+    pub fn surface_by_ring(&self, ring_m: Real) -> Vec<(Real, Real, Option<Real>)> {
+        let radius = match self.container {
+            Container::Cylinder { radius, .. } | Container::Bowl { radius, .. } => radius,
+            Container::Box { .. } => return vec![],
+        };
+        let n = (radius / ring_m).ceil() as usize;
+        let mut tops: Vec<Vec<Real>> = vec![vec![]; n];
+        for (x, r) in self.pos.iter().zip(&self.radius) {
+            let k = ((x.x.hypot(x.y) / ring_m) as usize).min(n - 1);
+            tops[k].push(x.z + r);
+        }
+        tops.into_iter()
+            .enumerate()
+            .map(|(k, mut t)| {
+                t.sort_by(|a, b| b.total_cmp(a));
+                t.truncate(SURFACE_RING_TOPS);
+                let mean = (!t.is_empty()).then(|| t.iter().sum::<Real>() / t.len() as Real);
+                (
+                    k as Real * ring_m,
+                    ((k + 1) as Real * ring_m).min(radius),
+                    mean,
+                )
+            })
+            .collect()
     }
 
     /// Top of the measured bed: the box's top for a porous bed (its growth

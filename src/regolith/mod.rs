@@ -19,3 +19,4 @@ pub mod settle;
 pub use bed::{
     build, load_or_build, Bed, BedError, BedKind, BedSpec, Container, Deposit, Measured, Vessel,
 };
+pub use measure::SURFACE_RING_TOPS;

@@ -239,7 +239,7 @@ fn insert(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Inserted, S
                 Some(Deposit::Level) => super::deposit::Aim::Lowest,
                 _ => super::deposit::Aim::Uniform,
             };
-            let d = super::deposit::deposit_aimed(&radii, &c, aim, &mut rng, Some(&sub));
+            let d = super::deposit::deposit(&radii, &c, aim, &mut rng, Some(&sub));
             if d.max_overlap_fraction > 1e-6 {
                 return Err(format!(
                     "the deposition left grains overlapping by {:.2e} of a radius (at most 1e-6 expected)",
