@@ -199,6 +199,11 @@ fn lattice_bed(n: usize, r: Real, spacing: Real) -> Bed {
         box_m: [l, l, l],
         ..BedSpec::default_for(BedKind::Porous)
     };
+    bed_of(spec, pos, r)
+}
+
+/// A bed of equal grains of radius `r` at `pos` in the spec's container.
+fn bed_of(spec: BedSpec, pos: Vec<Vec3>, r: Real) -> Bed {
     Bed {
         container: spec.container(),
         radius: vec![r; pos.len()],
@@ -485,14 +490,7 @@ fn surface_by_ring_averages_the_highest_tops_of_each_ring() {
         radius_m: 0.3,
         ..BedSpec::default_for(BedKind::Settled)
     };
-    let b = Bed {
-        container: spec.container(),
-        radius: vec![r; pos.len()],
-        pos,
-        spec,
-        measured: Measured::default(),
-        twin_version: "test".into(),
-    };
+    let b = bed_of(spec, pos, r);
     let rings = b.surface_by_ring(0.05);
     assert_eq!(rings.len(), 6);
     // the ten highest of 0.02..0.13: 0.04..0.13, mean 0.085
