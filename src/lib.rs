@@ -7,18 +7,20 @@
 //! in `src/` against it):
 //!
 //! 1. `math`
-//! 2. `rng`, `telemetry`, `dem`, `laws`
-//! 3. `sensors`, `lander`, `regolith`
-//! 4. `scenario`, `bench`
-//! 5. `model`
-//! 6. `rom`
-//! 7. `touchdown`
-//! 8. `session`
-//! 9. `invert`, `record`
-//! 10. `plot`, `ros`
-//! 11. `cli`
+//! 2. `state`
+//! 3. `rng`, `telemetry`, `dem`, `laws`
+//! 4. `sensors`, `lander`, `regolith`
+//! 5. `scenario`, `bench`
+//! 6. `model`
+//! 7. `rom`
+//! 8. `touchdown`
+//! 9. `session`
+//! 10. `invert`, `record`, `study`, `checkpoint`
+//! 11. `plot`, `ros`
+//! 12. `cli`
 
 pub mod bench;
+pub mod checkpoint;
 pub mod cli;
 pub mod dem;
 pub mod invert;
@@ -35,6 +37,8 @@ pub mod ros;
 pub mod scenario;
 pub mod sensors;
 pub mod session;
+pub mod state;
+pub mod study;
 pub mod telemetry;
 pub mod touchdown;
 

@@ -41,6 +41,36 @@ pub fn linear_fit(x: &[Real], y: &[Real]) -> (Real, Real, Real) {
     (slope, my - slope * mx, sxy * sxy / (sxx * syy))
 }
 
+/// Least-squares power law y = a x^b on log-log axes: (b, a, R^2).
+pub fn fit_power(x: &[Real], y: &[Real]) -> Option<(Real, Real, Real)> {
+    let pts: Vec<(Real, Real)> = x
+        .iter()
+        .zip(y)
+        .filter(|(x, y)| **x > 0.0 && **y > 0.0)
+        .map(|(x, y)| (x.ln(), y.ln()))
+        .collect();
+    let n = pts.len() as Real;
+    if pts.len() < 2 {
+        return None;
+    }
+    let mx = pts.iter().map(|p| p.0).sum::<Real>() / n;
+    let my = pts.iter().map(|p| p.1).sum::<Real>() / n;
+    let sxx: Real = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: Real = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: Real = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if sxx == 0.0 {
+        return None;
+    }
+    let b = sxy / sxx;
+    let a = (my - b * mx).exp();
+    let r2 = if syy > 0.0 {
+        sxy * sxy / (sxx * syy)
+    } else {
+        1.0
+    };
+    Some((b, a, r2))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -52,5 +82,13 @@ mod tests {
         assert!((s - 2.0).abs() < 1e-12 && (c - 1.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
         let (m, sd) = mean_sd(&[1.0, 3.0]);
         assert_eq!((m, sd), (2.0, 1.0));
+    }
+
+    #[test]
+    fn power_fit_recovers_the_exponent() {
+        let x = [0.05, 0.1, 0.2, 0.4];
+        let y: Vec<Real> = x.iter().map(|u: &Real| 3.0 * u.powf(4.0 / 3.0)).collect();
+        let (b, a, r2) = fit_power(&x, &y).unwrap();
+        assert!((b - 4.0 / 3.0).abs() < 1e-12 && (a - 3.0).abs() < 1e-12 && r2 > 0.999_999);
     }
 }

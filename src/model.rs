@@ -9,6 +9,7 @@
 //! May use: `math`, `dem`, `scenario`, `telemetry`. Must not do I/O.
 
 use crate::math::Real;
+use crate::state::{StateError, StateReader, StateWriter};
 use crate::scenario::{Backaway, Model};
 use crate::telemetry::{HeadReport, Sample};
 
@@ -43,6 +44,19 @@ pub trait Touchdown {
     fn head_report(&self) -> Option<HeadReport> {
         None
     }
+    /// Write what the model needs to go on to the bit from this step
+    /// (checkpoints); what the scenario gives again is not written.
+    fn save_state(&self, w: &mut StateWriter);
+    /// Put back a state written by [`Touchdown::save_state`] onto a model
+    /// built from the same scenario.
+    fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError>;
+}
+
+/// An arm mode from its checkpoint code.
+pub fn arm_mode(r: &mut StateReader<'_>) -> Result<crate::dem::spring::ArmMode, StateError> {
+    let c = r.u8()?;
+    crate::dem::spring::ArmMode::from_code(c)
+        .ok_or_else(|| StateError::Mismatch(format!("unknown arm mode code {c}")))
 }
 
 /// Per-step figures of a model.
@@ -118,6 +132,40 @@ pub struct Propulsion {
 }
 
 impl Propulsion {
+    /// Write the thrusters' state (checkpoints).
+    pub fn save_state(&self, w: &mut StateWriter) {
+        let (tag, v) = match self.command {
+            None => (0, 0.0),
+            Some(Command::Velocity(v)) => (1, v),
+            Some(Command::Force(f)) => (2, f),
+            Some(Command::Coast) => (3, 0.0),
+        };
+        w.u8(tag);
+        w.f64(v);
+        w.f64(self.thrust);
+        w.opt_f64(self.burn_t);
+        w.opt_f64(self.burn_start_bus_v);
+        w.bool(self.burn_done);
+    }
+
+    /// Read a state written by [`Propulsion::save_state`].
+    pub fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
+        let tag = r.u8()?;
+        let v = r.f64()?;
+        self.command = match tag {
+            0 => None,
+            1 => Some(Command::Velocity(v)),
+            2 => Some(Command::Force(v)),
+            3 => Some(Command::Coast),
+            t => return Err(StateError::Mismatch(format!("unknown command code {t}"))),
+        };
+        self.thrust = r.f64()?;
+        self.burn_t = r.opt_f64()?;
+        self.burn_start_bus_v = r.opt_f64()?;
+        self.burn_done = r.bool()?;
+        Ok(())
+    }
+
     /// The thrust for the step starting at `t` (bus vertical velocity
     /// `bus_v`, lander mass `mt`, gravity `g` down), N up.
     #[allow(clippy::too_many_arguments)]

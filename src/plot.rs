@@ -756,3 +756,154 @@ pub fn bed(
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+/// `twin study packing`'s figure. Left: peak force against head speed for
+/// each speed series, with the two laws fitted to it with an intercept
+/// (F0 + c U^(4/3) solid, F0 + c U^2 dashed). Right: peak force against P at
+/// 0.1 m/s, one colour per (grain density, phi), with law 4 at the K
+/// fitted over all runs (n = 4/3).
+pub fn study_packing(
+    points: &[crate::study::DragPoint],
+    fits: &[crate::study::Fit],
+    area: f64,
+    out: &Path,
+) -> Result<(), PlotError> {
+    use crate::study::DragPoint;
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1300, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root
+        .titled(
+            "Packing campaign: peak force on the TAGSAM head in porous beds (zero g)",
+            ("sans-serif", 22),
+        )
+        .map_err(|x| e(&x))?;
+    let (left, right) = root.split_horizontally(650);
+    let key = |p: &DragPoint| (p.packing, p.grain_density, p.mu);
+    let mut groups: Vec<(f64, f64, f64)> = vec![];
+    for p in points {
+        if !groups.contains(&key(p)) {
+            groups.push(key(p));
+        }
+    }
+    let label = |(p, rho, mu): (f64, f64, f64)| {
+        format!("P {p:.2}, {:.1} g/cc, phi {:.0}", rho / 1000.0, mu.atan().to_degrees())
+    };
+    // left: the speed series
+    let series: Vec<(f64, f64, f64)> = groups
+        .iter()
+        .copied()
+        .filter(|g| {
+            let mut u: Vec<f64> = points.iter().filter(|p| key(p) == *g).map(|p| p.speed).collect();
+            u.sort_by(|a, b| a.total_cmp(b));
+            u.dedup();
+            u.len() >= 3
+        })
+        .collect();
+    let in_series = |p: &&DragPoint| series.contains(&key(p));
+    let umax = points.iter().map(|p| p.speed).fold(0.0, f64::max) * 1.05 + 1e-3;
+    let fmax = points
+        .iter()
+        .filter(in_series)
+        .map(|p| p.peak_force)
+        .fold(1.0, f64::max)
+        * 1.1;
+    let mut c = captioned(
+        &left,
+        ("speed series", 18),
+        (0.0..umax, 0.0..fmax),
+        ("head speed U (m/s)", "peak force (N)"),
+        &e,
+    )?;
+    for (i, g) in series.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        let pts: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| key(p) == *g)
+            .map(|p| (p.speed, p.peak_force))
+            .collect();
+        c.draw_series(pts.iter().map(|&xy| Circle::new(xy, 5, colour.filled())))
+            .map_err(|x| e(&x))?
+            .label(label(*g))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        let over = format!(
+            "P {:.2}, rho_g {:.0} kg/m^3, phi {:.1} deg: speed series",
+            g.0,
+            g.1,
+            g.2.atan().to_degrees()
+        );
+        for (law, exp, dashed) in [("F = F0 + c U^(4/3)", 4.0 / 3.0, false), ("F = F0 + c U^2", 2.0, true)] {
+            let Some(fit) = fits.iter().find(|f| f.over == over && f.law == law) else {
+                continue;
+            };
+            let f0 = fit.constants["F0_n"].as_f64().unwrap_or(0.0);
+            let cc = fit.constants["c"].as_f64().unwrap_or(0.0);
+            let curve: Vec<(f64, f64)> = (0..=60)
+                .map(|k| {
+                    let u = umax * k as f64 / 60.0;
+                    (u, f0 + cc * u.powf(exp))
+                })
+                .collect();
+            if dashed {
+                c.draw_series(DashedLineSeries::new(curve, 6, 4, colour.stroke_width(1)))
+                    .map_err(|x| e(&x))?;
+            } else {
+                c.draw_series(LineSeries::new(curve, colour.stroke_width(2)))
+                    .map_err(|x| e(&x))?;
+            }
+        }
+    }
+    if !series.is_empty() {
+        legend(&mut c, SeriesLabelPosition::UpperLeft, 14, &e)?;
+    }
+    // right: peak force against P at 0.1 m/s
+    let at = |p: &&DragPoint| (p.speed - 0.1).abs() < 1e-9;
+    let fmax = points
+        .iter()
+        .filter(at)
+        .map(|p| p.peak_force)
+        .fold(1.0, f64::max)
+        * 1.15;
+    let mut c = captioned(
+        &right,
+        ("at 0.1 m/s; lines: law 4 at the fitted K", 18),
+        (0.1..0.45, 0.0..fmax),
+        ("packing fraction P", "peak force (N)"),
+        &e,
+    )?;
+    let k43 = fits
+        .iter()
+        .find(|f| f.over == "all runs" && f.law.contains("U^(4/3) (law 4, K fitted"))
+        .and_then(|f| f.constants["K"].as_f64());
+    let mut sets: Vec<(f64, f64)> = vec![];
+    for p in points.iter().filter(at) {
+        if !sets.contains(&(p.grain_density, p.mu)) {
+            sets.push((p.grain_density, p.mu));
+        }
+    }
+    for (i, &(rho, mu)) in sets.iter().enumerate() {
+        let colour = Palette99::pick(i + 5).to_rgba();
+        let mut pts: Vec<(f64, f64)> = points
+            .iter()
+            .filter(at)
+            .filter(|p| (p.grain_density, p.mu) == (rho, mu))
+            .map(|p| (p.packing, p.peak_force))
+            .collect();
+        pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        c.draw_series(pts.iter().map(|&xy| Circle::new(xy, 5, colour.filled())))
+            .map_err(|x| e(&x))?
+            .label(format!("{:.1} g/cc, phi {:.0} deg", rho / 1000.0, mu.atan().to_degrees()))
+            .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
+        if let Some(k) = k43 {
+            let line = [0.1, 0.45].map(|p| (p, k * mu * p * rho * area * 0.1f64.powf(4.0 / 3.0)));
+            c.draw_series(LineSeries::new(line, colour.stroke_width(1)))
+                .map_err(|x| e(&x))?;
+        }
+    }
+    if !sets.is_empty() {
+        legend(&mut c, SeriesLabelPosition::UpperLeft, 14, &e)?;
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

@@ -26,6 +26,26 @@ pub struct Rng {
 }
 
 impl Rng {
+    /// Write the generator's state (checkpoints).
+    pub fn save_state(&self, w: &mut crate::state::StateWriter) {
+        for s in self.s {
+            w.u64(s);
+        }
+        w.opt_f64(self.spare);
+    }
+
+    /// Read a state written by [`Rng::save_state`].
+    pub fn restore_state(
+        &mut self,
+        r: &mut crate::state::StateReader<'_>,
+    ) -> Result<(), crate::state::StateError> {
+        for s in self.s.iter_mut() {
+            *s = r.u64()?;
+        }
+        self.spare = r.opt_f64()?;
+        Ok(())
+    }
+
     /// Seed with SplitMix64 (never yields the all-zero state).
     pub fn new(seed: u64) -> Self {
         let mut sm = seed;

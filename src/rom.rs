@@ -344,6 +344,32 @@ impl Rom {
 }
 
 impl Touchdown for Rom {
+    fn save_state(&self, w: &mut crate::state::StateWriter) {
+        w.section("rom");
+        w.u64(self.step);
+        for v in [self.head_z, self.head_v, self.bus_v, self.c] {
+            w.f64(v);
+        }
+        w.u8(self.mode.code());
+        for v in [self.ground_force, self.arm_force, self.bus_a, self.head_external_force] {
+            w.f64(v);
+        }
+        w.opt_f64(self.contact_t);
+        self.prop.save_state(w);
+    }
+    fn restore_state(
+        &mut self,
+        r: &mut crate::state::StateReader<'_>,
+    ) -> Result<(), crate::state::StateError> {
+        r.section("rom")?;
+        self.step = r.u64()?;
+        (self.head_z, self.head_v, self.bus_v, self.c) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        self.mode = crate::model::arm_mode(r)?;
+        (self.ground_force, self.arm_force, self.bus_a, self.head_external_force) =
+            (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        self.contact_t = r.opt_f64()?;
+        self.prop.restore_state(r)
+    }
     fn advance(&mut self) -> Result<(), StepError> {
         Rom::advance(self);
         Ok(())

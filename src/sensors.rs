@@ -54,6 +54,27 @@ pub struct SensorModel {
 }
 
 impl SensorModel {
+    /// Write the noise generator's state and the last reading (checkpoints).
+    pub fn save_state(&self, w: &mut crate::state::StateWriter) {
+        self.rng.save_state(w);
+        w.bool(self.prev.is_some());
+        let (a, b) = self.prev.unwrap_or((0.0, 0.0));
+        w.f64(a);
+        w.f64(b);
+    }
+
+    /// Read a state written by [`SensorModel::save_state`].
+    pub fn restore_state(
+        &mut self,
+        r: &mut crate::state::StateReader<'_>,
+    ) -> Result<(), crate::state::StateError> {
+        self.rng.restore_state(r)?;
+        let some = r.bool()?;
+        let (a, b) = (r.f64()?, r.f64()?);
+        self.prev = some.then_some((a, b));
+        Ok(())
+    }
+
     pub fn new(p: Sensors, seed: u64, gravity: Real) -> Self {
         SensorModel {
             p,

@@ -12,6 +12,7 @@ use crate::math::Real;
 use crate::model::{Command, Snapshot, Touchdown};
 use crate::rom::{Rom, RomParams};
 use crate::scenario::{Law, Model, Scenario};
+use crate::state::{StateError, StateReader, StateWriter};
 use crate::telemetry::{Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -29,6 +30,15 @@ pub trait Observer {
         Ok(())
     }
     fn finish(&mut self, _summary: &Summary) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    /// Write what the observer needs to go on after a resume (checkpoints;
+    /// by default nothing: an observer that keeps no state across samples).
+    fn save_state(&mut self, _w: &mut StateWriter) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    /// Put back what [`Observer::save_state`] wrote; called after `start`.
+    fn restore_state(&mut self, _r: &mut StateReader<'_>) -> Result<(), ObserverError> {
         Ok(())
     }
 }
@@ -56,6 +66,20 @@ pub struct RunControl<'a> {
     /// 3-D snapshots (DEM models): every this many simulated seconds, at
     /// an output sample, and at the start
     pub snapshot: Option<(Real, &'a dyn Fn(&Snapshot<'_>) -> Result<(), ObserverError>)>,
+    /// write the run's state at an output sample every so often, and when
+    /// cancelled (before the run ends as interrupted)
+    pub checkpoint: Option<Checkpoints<'a>>,
+    /// go on from a state [`Checkpoints::write`] was given, instead of
+    /// from the start (the observers' `start` is still called first)
+    pub resume: Option<&'a [u8]>,
+}
+
+/// Checkpoints of a run.
+pub struct Checkpoints<'a> {
+    /// wall time between two checkpoints
+    pub every: Duration,
+    /// stores the state (the bytes) taken at this step and time
+    pub write: &'a dyn Fn(&[u8], u64, Real) -> Result<(), ObserverError>,
 }
 
 /// A run failure.
@@ -71,6 +95,10 @@ pub enum RunError {
     Dem(crate::touchdown::TouchdownError),
     #[error("{0} model: {1}")]
     Step(&'static str, crate::model::StepError),
+    #[error("cannot resume: {0}")]
+    Resume(String),
+    #[error("checkpoint: {0}")]
+    Checkpoint(ObserverError),
 }
 
 impl RunError {
@@ -121,6 +149,7 @@ pub fn run(
     let pacer = ctl.real_time_factor.filter(|r| *r > 0.0).map(Pacer::new);
     let mut interrupted = false;
     let mut samples = 0u64;
+    let mut snaps = 0u64;
     let emit =
         |smp: &Sample, obs: &mut [&mut dyn Observer], samples: &mut u64| -> Result<(), RunError> {
             for o in obs.iter_mut() {
@@ -129,8 +158,6 @@ pub fn run(
             *samples += 1;
             Ok(())
         };
-    emit(&rom.sample(), observers, &mut samples)?;
-    let mut snaps = 0u64;
     let snapshot = |m: &dyn Touchdown, snaps: &mut u64| -> Result<(), RunError> {
         if let Some((every, f)) = ctl.snapshot {
             if m.t() + 1e-9 >= *snaps as Real * every {
@@ -143,7 +170,41 @@ pub fn run(
         }
         Ok(())
     };
-    snapshot(rom.as_ref(), &mut snaps)?;
+    match ctl.resume {
+        Some(state) => {
+            let mut r = StateReader::new(state);
+            let err = |e: StateError| RunError::Resume(e.to_string());
+            let (ts, sm, sn) = read_session(&mut r).map_err(err)?;
+            if ts != total_steps {
+                return Err(RunError::Resume(format!(
+                    "the checkpointed run has {ts} steps, this one {total_steps}"
+                )));
+            }
+            (samples, snaps) = (sm, sn);
+            tr.restore_state(&mut r).map_err(err)?;
+            rom.restore_state(&mut r).map_err(err)?;
+            r.section("observers").map_err(err)?;
+            let n = r.u64().map_err(err)? as usize;
+            if n != observers.len() {
+                return Err(RunError::Resume(format!(
+                    "{n} observers were checkpointed, this run has {}",
+                    observers.len()
+                )));
+            }
+            for o in observers.iter_mut() {
+                o.restore_state(&mut r)
+                    .map_err(|e| RunError::Resume(e.to_string()))?;
+            }
+            if !r.at_end() {
+                return Err(RunError::Resume("the state has bytes left over".into()));
+            }
+        }
+        None => {
+            emit(&rom.sample(), observers, &mut samples)?;
+            snapshot(rom.as_ref(), &mut snaps)?;
+        }
+    }
+    let mut last_ckpt = Instant::now();
     let per_sample = rom.steps_per_sample();
     while rom.steps() < total_steps {
         advance(rom.as_mut())?;
@@ -159,7 +220,27 @@ pub fn run(
             if let Some(p) = &pacer {
                 p.wait(rom.t());
             }
-            if ctl.cancel.is_some_and(|c| c.load(Ordering::SeqCst)) {
+            let stop = ctl.cancel.is_some_and(|c| c.load(Ordering::SeqCst));
+            if let Some(ck) = &ctl.checkpoint {
+                if (stop || last_ckpt.elapsed() >= ck.every) && rom.steps() < total_steps {
+                    let mut w = StateWriter::new();
+                    w.section("session");
+                    w.u64(total_steps);
+                    w.u64(samples);
+                    w.u64(snaps);
+                    tr.save_state(&mut w);
+                    rom.save_state(&mut w);
+                    w.section("observers");
+                    w.u64(observers.len() as u64);
+                    for o in observers.iter_mut() {
+                        o.save_state(&mut w).map_err(RunError::Checkpoint)?;
+                    }
+                    (ck.write)(&w.into_bytes(), rom.steps(), rom.t())
+                        .map_err(RunError::Checkpoint)?;
+                    last_ckpt = Instant::now();
+                }
+            }
+            if stop {
                 interrupted = true;
                 break;
             }
@@ -295,7 +376,38 @@ struct Tracker {
     prev_depth: Real,
 }
 
+/// The session section of a state: total steps, samples and snapshots so far.
+fn read_session(r: &mut StateReader<'_>) -> Result<(u64, u64, u64), StateError> {
+    r.section("session")?;
+    Ok((r.u64()?, r.u64()?, r.u64()?))
+}
+
 impl Tracker {
+    fn save_state(&self, w: &mut StateWriter) {
+        w.section("summary");
+        for v in [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth] {
+            w.f64(v);
+        }
+        w.opt_f64(self.depth_at_1s);
+        w.opt_f64(self.max_overlap);
+        w.bool(self.ever_engaged);
+        w.bool(self.bounced);
+    }
+
+    fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
+        r.section("summary")?;
+        let mut v = [0.0; 7];
+        for x in v.iter_mut() {
+            *x = r.f64()?;
+        }
+        [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth] = v;
+        self.depth_at_1s = r.opt_f64()?;
+        self.max_overlap = r.opt_f64()?;
+        self.ever_engaged = r.bool()?;
+        self.bounced = r.bool()?;
+        Ok(())
+    }
+
     fn observe(&mut self, m: &dyn Touchdown) {
         let dt = m.dt();
         let t = m.t();
@@ -367,6 +479,7 @@ impl Tracker {
             backaway_time_s: prop.burn_t,
             contact_duration_s: self.contact_s,
             max_overlap_fraction: self.max_overlap,
+            grains: head.as_ref().map(|h| h.grains),
             grains_in_head: head.as_ref().map(|h| h.grains_in_head),
             mass_in_head_kg: head.as_ref().map(|h| h.mass_in_head_kg),
             head_parts: head.map(|h| h.parts),

@@ -112,6 +112,9 @@ pub struct Summary {
     /// (how soft the springs were; the run stops above the scenario's limit)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub max_overlap_fraction: Option<Real>,
+    /// DEM: the grains in the bed
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grains: Option<u32>,
     /// DEM: the largest number of grain centres inside the head's volume
     /// (the convex hull of its collision surfaces) at an output sample
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -147,6 +150,8 @@ pub struct HeadPart {
 /// What a model with a head of grains reports beyond the common summary.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct HeadReport {
+    /// grains in the bed
+    pub grains: u32,
     pub grains_in_head: u32,
     pub mass_in_head_kg: Real,
     pub parts: Vec<HeadPart>,

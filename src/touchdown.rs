@@ -564,6 +564,7 @@ impl DemTouchdown {
     /// the peak load on each part of the head.
     pub fn head_report(&self) -> HeadReport {
         HeadReport {
+            grains: self.world.particles.len() as u32,
             grains_in_head: self.in_head.0,
             mass_in_head_kg: self.in_head.1,
             parts: self.parts.clone(),
@@ -758,6 +759,76 @@ impl Touchdown for DemTouchdown {
     }
     fn head_report(&self) -> Option<HeadReport> {
         Some(DemTouchdown::head_report(self))
+    }
+    fn save_state(&self, w: &mut crate::state::StateWriter) {
+        w.section("lander");
+        self.bus.save_state(w);
+        self.head.save_state(w);
+        w.f64(self.c);
+        w.f64(self.c_dot);
+        w.u8(self.mode.code());
+        self.prop.save_state(w);
+        w.u64(self.step);
+        for v in [&self.head_force, &self.head_torque, &self.bus_a, &self.head_external_force] {
+            w.vec3(v);
+        }
+        w.u32(self.head_contacts);
+        w.f64(self.arm_force);
+        w.opt_f64(self.contact_t);
+        w.f64(self.last_overlap);
+        w.u64(self.parts.len() as u64);
+        for p in &self.parts {
+            w.str(&p.name);
+            w.f64(p.peak_force_z_n);
+            w.f64(p.peak_force_n);
+            w.u32(p.max_contacts);
+        }
+        w.u32(self.in_head.0);
+        w.f64(self.in_head.1);
+        self.world.save_state(w);
+    }
+    fn restore_state(
+        &mut self,
+        r: &mut crate::state::StateReader<'_>,
+    ) -> Result<(), crate::state::StateError> {
+        use crate::state::StateError;
+        r.section("lander")?;
+        self.bus.restore_state(r)?;
+        self.head.restore_state(r)?;
+        self.c = r.f64()?;
+        self.c_dot = r.f64()?;
+        self.mode = crate::model::arm_mode(r)?;
+        self.prop.restore_state(r)?;
+        self.step = r.u64()?;
+        self.head_force = r.vec3()?;
+        self.head_torque = r.vec3()?;
+        self.bus_a = r.vec3()?;
+        self.head_external_force = r.vec3()?;
+        self.head_contacts = r.u32()?;
+        self.arm_force = r.f64()?;
+        self.contact_t = r.opt_f64()?;
+        self.last_overlap = r.f64()?;
+        let n = r.u64()? as usize;
+        if n != self.parts.len() {
+            return Err(StateError::Mismatch(format!(
+                "the head has {n} parts in the checkpoint, {} in this run",
+                self.parts.len()
+            )));
+        }
+        for p in self.parts.iter_mut() {
+            let name = r.str()?;
+            if name != p.name {
+                return Err(StateError::Mismatch(format!(
+                    "head part `{name}` in the checkpoint is `{}` in this run",
+                    p.name
+                )));
+            }
+            p.peak_force_z_n = r.f64()?;
+            p.peak_force_n = r.f64()?;
+            p.max_contacts = r.u32()?;
+        }
+        self.in_head = (r.u32()?, r.f64()?);
+        self.world.restore_state(r)
     }
     fn snapshot(&self) -> Option<Snapshot<'_>> {
         Some(Snapshot {

@@ -156,7 +156,7 @@ fn the_layer_check_finds_a_back_edge() {
     let bad = violations(&layers, &imports);
     assert_eq!(bad.len(), 1, "{bad:?}");
     assert!(
-        bad[0].contains("`dem` (layer 2) imports `session` (layer 8)"),
+        bad[0].contains("`dem` (layer 3) imports `session` (layer 9)"),
         "{bad:?}"
     );
 }

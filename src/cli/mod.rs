@@ -12,6 +12,7 @@ mod node;
 mod plot;
 mod replay;
 mod run;
+mod study;
 mod sweep;
 mod validate;
 
@@ -56,7 +57,9 @@ twin run                                   # embedded scenarios/bennu_nightingal
 twin run scenarios/lab/case08_steel_glass_beads.toml --json\n  \
 twin run scenarios/tagsam_dense.toml --out out/dense.mcap --csv out/dense.csv\n  \
 twin run --real-time-factor 1             # pace the run to the wall clock (Ctrl-C finishes the bag)\n  \
-twin run scenarios/dem_friction_high.toml --vtp out/vtp   # DEM touchdown, with ParaView snapshots")]
+twin run scenarios/dem_friction_high.toml --vtp out/vtp   # DEM touchdown, with ParaView snapshots\n  \
+twin run scenarios/study_friction_high.toml --checkpoint out/sfh.ckpt   # state every 10 min and on Ctrl-C/SIGTERM\n  \
+twin run --resume out/sfh.ckpt            # go on where it stopped: same bits as one uninterrupted run")]
     Run(RunArgs),
     /// Run one scenario over several values of some of its keys; table, power-law fit, overlay plot
     #[command(after_help = "Examples:\n  \
@@ -66,6 +69,29 @@ twin sweep scenarios/tagsam_cohesive.toml --set regolith.cohesion_pa=0,100,300,1
 Several --set are zipped (the k-th values go together), not crossed. Each run writes its bag to \
 --out-dir [default: out/sweep-<scenario name>/].")]
     Sweep(SweepArgs),
+    /// Rerun a campaign of the founding study (its DEM grid), keep each run, tabulate and fit
+    #[command(
+        long_about = "Rerun one of the founding study's DEM campaigns. Each row is a `twin run` of \
+the campaign's base scenario with some keys set (--list prints the command that reruns it alone). \
+A finished row keeps its bag and record in DIR/runs/ (NN.mcap, NN.json) and is skipped when the \
+campaign runs again with the same twin version and the same resolved scenario, so a campaign too \
+long for one sitting resumes where it stopped (Ctrl-C ends the row in progress; it is run again \
+next time). After the runs, every finished row goes into DIR/CAMPAIGN.json and DIR/CAMPAIGN.csv \
+with the campaign's fits and figure.\n\n\
+packing: porous beds (the study-porous preset) at P 0.15-0.40, grain density 2.2 and 3.0 g/cm^3, \
+phi 35 and 19 deg (rows of friction-calibration.csv), zero g, the head at 0.1 m/s and, at P 0.30 \
+and 0.40, at 0.1-0.5 m/s; each run lasts until the head has moved 4 cm past its first grain. Fits law 4 (K mu P rho_g A \
+U^n) and, per speed series, laws with an intercept in U^(4/3) and U^2.\n\
+friction: the 23 rows of friction-calibration.csv as the grains of the touchdown on the \
+study-settled bed (5 s).",
+        after_help = "Examples:\n  \
+twin study packing --list                 # the rows, their state and the command for each\n  \
+twin study packing                        # all rows not yet done -> docs/study/packing/\n  \
+twin study packing --rows 1-9             # the P 0.30 speed series\n  \
+twin study packing --rows 3 --rerun       # run row 3 again: same outputs to the bit?\n  \
+twin study friction --rows 12 --out out/friction"
+    )]
+    Study(StudyArgs),
     /// Run the twin as a ROS 2 node beside GNC software: publishes what the spacecraft
     /// feels, takes approach commands, and is the /clock
     #[command(
@@ -164,6 +190,17 @@ pub struct RunArgs {
     /// Replace a scenario key before running (TOML value; repeatable), e.g. --set approach.speed_mps=0.2
     #[arg(long, value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Write the run's whole state to FILE every --checkpoint-every (wall clock) and on
+    /// Ctrl-C or SIGTERM, to go on later with --resume FILE
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<PathBuf>,
+    /// Wall time between checkpoints: 90s, 10m, 1h or seconds [default: 10m]
+    #[arg(long, value_name = "DURATION")]
+    pub checkpoint_every: Option<String>,
+    /// Go on with the run a checkpoint holds (its scenario, --set and bag); ends with the
+    /// same summary and the same bag messages as the run would have uninterrupted
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "out"])]
+    pub resume: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -183,6 +220,40 @@ pub struct SweepArgs {
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Print the summaries (and the fit) as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A campaign of `twin study`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CampaignArg {
+    /// the friction-calibration rows on the settled bed
+    Friction,
+    /// porous beds across packing, density, friction and speed
+    Packing,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct StudyArgs {
+    /// The campaign
+    #[arg(value_enum)]
+    pub campaign: CampaignArg,
+    /// Rows to run: numbers and ranges, e.g. 1,3,5-8 [default: all]
+    #[arg(long, value_name = "LIST")]
+    pub rows: Option<String>,
+    /// The base scenario the rows override [default: the campaign's study scenario in scenarios/]
+    #[arg(long, value_name = "SCENARIO")]
+    pub scenario: Option<PathBuf>,
+    /// Where the runs, table and figure go [default: docs/study/CAMPAIGN]
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Run the selected rows even when done, and say whether the outputs repeat to the bit
+    #[arg(long)]
+    pub rerun: bool,
+    /// Print the rows (state and command) and run nothing
+    #[arg(long)]
+    pub list: bool,
+    /// Print the campaign table (and fits) as one JSON object on stdout
     #[arg(long)]
     pub json: bool,
 }
@@ -316,6 +387,15 @@ pub enum BagCommand {
     /// Topics, types and counts of a bag, what the twin can use from it, and any damage
     #[command(after_help = "Example:\n  twin bag info out/bennu-nightingale.mcap")]
     Info(BagInfoArgs),
+    /// Compare two bags message by message (topic, sequence, times, bytes); exit 1 if they differ
+    #[command(after_help = "Example:\n  twin bag diff out/run.mcap out/resumed.mcap   # a resumed run against the uninterrupted one")]
+    Diff(BagDiffArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BagDiffArgs {
+    pub a: PathBuf,
+    pub b: PathBuf,
 }
 
 #[derive(clap::Args, Debug)]
@@ -559,11 +639,13 @@ pub fn main() -> i32 {
     let r = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Sweep(a) => sweep::sweep(a),
+        Command::Study(a) => study::study(a),
         Command::Node(a) => node::node(a),
         Command::Plot(a) => plot::plot(a),
         Command::Replay(a) => replay::replay(a),
         Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),
         Command::Bag(BagCommand::Info(a)) => bag::info(a),
+        Command::Bag(BagCommand::Diff(a)) => bag::diff(a),
         Command::Check(a) => check::check(a),
         Command::Bed(BedCommand::Build(a)) => bed::build(a),
         Command::Bed(BedCommand::Info(a)) => bed::info(a),

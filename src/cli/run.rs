@@ -43,9 +43,49 @@ pub(super) fn overrides(set: &[String]) -> Result<Vec<(String, toml::Value)>, Fa
         .collect()
 }
 
+/// `--checkpoint-every`: `90s`, `10m`, `1h` or plain seconds, > 0.
+pub(super) fn parse_duration(s: &str) -> Result<std::time::Duration, Failure> {
+    let t = s.trim();
+    let (num, unit) = match t.char_indices().find(|(_, c)| c.is_ascii_alphabetic()) {
+        Some((i, _)) => (&t[..i], &t[i..]),
+        None => (t, "s"),
+    };
+    let scale = match unit {
+        "s" => 1.0,
+        "m" | "min" => 60.0,
+        "h" => 3600.0,
+        _ => 0.0,
+    };
+    match num.trim().parse::<f64>() {
+        Ok(v) if v > 0.0 && v.is_finite() && scale > 0.0 => {
+            Ok(std::time::Duration::from_secs_f64(v * scale))
+        }
+        _ => Err(Failure::input(anyhow::anyhow!(
+            "--checkpoint-every {s}: expected a duration > 0 such as 90s, 10m, 1h"
+        ))),
+    }
+}
+
 pub fn run(a: RunArgs) -> Outcome {
-    let overrides = overrides(&a.set)?;
-    let scenario = match &a.scenario {
+    let resume = match &a.resume {
+        Some(f) => Some(crate::checkpoint::read(f).map_err(Failure::input)?),
+        None => None,
+    };
+    if a.checkpoint.is_some() || resume.is_some() {
+        for (given, flag) in [(a.csv.is_some(), "--csv"), (a.vtp.is_some(), "--vtp")] {
+            if given {
+                return Err(Failure::input(anyhow::anyhow!(
+                    "{flag} cannot go with --checkpoint or --resume (its file would not be continued)"
+                )));
+            }
+        }
+    }
+    let (scenario_arg, set) = match &resume {
+        Some((h, _)) => (Some(PathBuf::from(&h.scenario_file)), h.set.clone()),
+        None => (a.scenario.clone(), a.set.clone()),
+    };
+    let overrides = overrides(&set)?;
+    let scenario = match &scenario_arg {
         Some(p) => Scenario::from_file_with(p, &overrides).map_err(Failure::input)?,
         None if overrides.is_empty() => Scenario::default_embedded(),
         None => {
@@ -65,11 +105,27 @@ pub fn run(a: RunArgs) -> Outcome {
             .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
     }
     super::check_real_time_factor(a.real_time_factor)?;
-    let bag_path = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scenario.name)));
-    let mut bag = BagWriter::create(&bag_path).map_err(Failure::runtime)?;
+    if let (Some((h, _)), Some(f)) = (&resume, &a.resume) {
+        h.check(f, &crate::checkpoint::comparable(&scenario))
+            .map_err(Failure::input)?;
+    }
+    let bag_path = match &resume {
+        Some((h, _)) => PathBuf::from(&h.bag),
+        None => a
+            .out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scenario.name))),
+    };
+    let every = match (&a.checkpoint_every, &resume) {
+        (Some(s), _) => parse_duration(s)?,
+        (None, Some((h, _))) => std::time::Duration::from_secs_f64(h.every_s),
+        (None, None) => std::time::Duration::from_secs(600),
+    };
+    let ckpt_path = a.checkpoint.clone().or_else(|| a.resume.clone());
+    let mut bag = match &resume {
+        Some(_) => BagWriter::create_resuming(&bag_path).map_err(Failure::input)?,
+        None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
+    };
     let mut csv = match &a.csv {
         Some(p) => {
             if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -133,6 +189,46 @@ pub fn run(a: RunArgs) -> Outcome {
             .map_err(|e| format!("{}: {e}", h.display()))?;
         Ok(())
     };
+    let scenario_json = crate::checkpoint::comparable(&scenario);
+    let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
+    let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
+        let path = ckpt_path.as_ref().expect("checkpoints asked for");
+        let header = crate::checkpoint::Header {
+            twin: crate::VERSION.into(),
+            build: crate::checkpoint::build_id(),
+            scenario_file: scenario_arg
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            set: set.clone(),
+            scenario: scenario_json.clone(),
+            bag: bag_path.display().to_string(),
+            step,
+            t_s: t,
+            every_s: every.as_secs_f64(),
+            wall_s: wall_before + wall0.elapsed().as_secs_f64(),
+            threads: rayon::current_num_threads(),
+            written_unix_s: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+        };
+        crate::checkpoint::write(path, &header, state)?;
+        let line = format!(
+            "checkpoint at t = {t:.4} s (step {step}, {:.1} MB) -> {}",
+            state.len() as f64 / 1e6,
+            path.display()
+        );
+        match &bar {
+            Some(b) => b.println(line),
+            None => eprintln!("{line}"),
+        }
+        Ok(())
+    };
+    if scenario_arg.is_none() && ckpt_path.is_some() {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--checkpoint needs a scenario file (the embedded default runs in seconds)"
+        )));
+    }
     let ctl = RunControl {
         cancel: Some(&cancel),
         real_time_factor: Some(a.real_time_factor),
@@ -143,6 +239,11 @@ pub fn run(a: RunArgs) -> Outcome {
                 &write_snapshot as &dyn Fn(&crate::model::Snapshot<'_>) -> _,
             )
         }),
+        checkpoint: ckpt_path.as_ref().map(|_| session::Checkpoints {
+            every,
+            write: &write_ckpt,
+        }),
+        resume: resume.as_ref().map(|(_, s)| s.as_slice()),
     };
     let mut observers: Vec<&mut dyn Observer> = vec![&mut bag];
     if let Some(c) = csv.as_mut() {

@@ -53,36 +53,6 @@ fn fmt_value(v: &toml::Value) -> String {
     }
 }
 
-/// Least-squares power law y = a x^b on log-log axes: (b, a, R^2).
-pub fn fit_power(x: &[f64], y: &[f64]) -> Option<(f64, f64, f64)> {
-    let pts: Vec<(f64, f64)> = x
-        .iter()
-        .zip(y)
-        .filter(|(x, y)| **x > 0.0 && **y > 0.0)
-        .map(|(x, y)| (x.ln(), y.ln()))
-        .collect();
-    let n = pts.len() as f64;
-    if pts.len() < 2 {
-        return None;
-    }
-    let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
-    let my = pts.iter().map(|p| p.1).sum::<f64>() / n;
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
-    if sxx == 0.0 {
-        return None;
-    }
-    let b = sxy / sxx;
-    let a = (my - b * mx).exp();
-    let r2 = if syy > 0.0 {
-        sxy * sxy / (sxx * syy)
-    } else {
-        1.0
-    };
-    Some((b, a, r2))
-}
-
 pub fn sweep(a: SweepArgs) -> Outcome {
     let sets: Vec<SetArg> = a
         .set
@@ -149,7 +119,7 @@ pub fn sweep(a: SweepArgs) -> Outcome {
             cancel: Some(&cancel),
             real_time_factor: None,
             progress: Some(&progress),
-            snapshot: None,
+            ..RunControl::default()
         };
         let t0 = std::time::Instant::now();
         let mut obs: Vec<&mut dyn Observer> = vec![&mut bag, &mut col];
@@ -175,7 +145,7 @@ pub fn sweep(a: SweepArgs) -> Outcome {
     let fit = (a.fit && xs.len() == rows.len())
         .then(|| {
             let ys: Vec<f64> = rows.iter().map(|r| r.1.peak_force_n).collect();
-            fit_power(&xs, &ys)
+            crate::math::fit_power(&xs, &ys)
         })
         .flatten();
     if a.fit && fit.is_none() {
@@ -263,14 +233,6 @@ pub fn sweep(a: SweepArgs) -> Outcome {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn power_fit_recovers_the_exponent() {
-        let x = [0.05, 0.1, 0.2, 0.4];
-        let y: Vec<f64> = x.iter().map(|u: &f64| 3.0 * u.powf(4.0 / 3.0)).collect();
-        let (b, a, r2) = fit_power(&x, &y).unwrap();
-        assert!((b - 4.0 / 3.0).abs() < 1e-12 && (a - 3.0).abs() < 1e-12 && r2 > 0.999_999);
-    }
 
     #[test]
     fn values_parse_as_toml() {

@@ -42,6 +42,35 @@ pub struct RigidBody {
 }
 
 impl RigidBody {
+    /// Write the body's state (checkpoints).
+    pub fn save_state(&self, w: &mut crate::state::StateWriter) {
+        w.f64(self.mass);
+        w.vec3(&self.inertia);
+        w.vec3(&self.x);
+        w.vec3(&self.v);
+        let q = self.q.quaternion().coords;
+        w.vec3(&Vec3::new(q[0], q[1], q[2]));
+        w.f64(q[3]);
+        w.vec3(&self.pi);
+    }
+
+    /// Read a state written by [`RigidBody::save_state`] (the quaternion as
+    /// stored, not renormalised: the same bits).
+    pub fn restore_state(
+        &mut self,
+        r: &mut crate::state::StateReader<'_>,
+    ) -> Result<(), crate::state::StateError> {
+        self.mass = r.f64()?;
+        self.inertia = r.vec3()?;
+        self.x = r.vec3()?;
+        self.v = r.vec3()?;
+        let ijk = r.vec3()?;
+        let w = r.f64()?;
+        self.q = UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(w, ijk.x, ijk.y, ijk.z));
+        self.pi = r.vec3()?;
+        Ok(())
+    }
+
     /// A body at rest at `x` with principal moments `inertia` along the world axes.
     pub fn new(mass: Real, inertia: Vec3, x: Vec3) -> Self {
         RigidBody {

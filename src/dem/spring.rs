@@ -92,6 +92,25 @@ pub enum ArmMode {
 }
 
 impl ArmMode {
+    /// A code for checkpoints (0 locked, 1 compressing, 2 expanding).
+    pub fn code(self) -> u8 {
+        match self {
+            ArmMode::Locked => 0,
+            ArmMode::Compressing => 1,
+            ArmMode::Expanding => 2,
+        }
+    }
+
+    /// The mode of a [`ArmMode::code`].
+    pub fn from_code(c: u8) -> Option<Self> {
+        match c {
+            0 => Some(ArmMode::Locked),
+            1 => Some(ArmMode::Compressing),
+            2 => Some(ArmMode::Expanding),
+            _ => None,
+        }
+    }
+
     /// +1 compressing, -1 expanding, 0 locked.
     pub fn direction(self) -> Real {
         match self {

@@ -32,6 +32,7 @@ use super::particles::Particles;
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
+use crate::state::{StateError, StateReader, StateWriter};
 
 const CHUNK: usize = 1024;
 /// wall slots per job
@@ -310,6 +311,196 @@ impl World {
         w.rebuild();
         w.compute_forces(false, false)?;
         Ok(w)
+    }
+
+    /// Write what the world needs to go on to the bit from this step (a
+    /// whole step: not inside [`World::run`]): the grains in their order
+    /// with their forces, the neighbour lists as last built (with the
+    /// positions they were built from), the contacts with their histories,
+    /// the wall slots with theirs. What the scenario gives again (radii and
+    /// masses aside, which are checked, the law, the walls' shapes) is not
+    /// written: [`World::restore_state`] goes onto a world built from the
+    /// same bed and law.
+    pub fn save_state(&self, w: &mut StateWriter) {
+        assert!(self.ahead.is_none(), "a checkpoint is taken at a whole step");
+        w.section("world");
+        w.u64(self.step);
+        w.f64(self.time);
+        w.f64(self.dt);
+        w.f64(self.skin);
+        w.u64(self.passes);
+        let p = &self.particles;
+        w.u32s(&p.id);
+        for v in [&p.pos, &p.vel, &p.omega, &p.force, &p.torque] {
+            w.vec3s(v);
+        }
+        for v in [&p.radius, &p.mass, &p.inv_mass, &p.inertia, &p.inv_inertia] {
+            w.f64s(v);
+        }
+        w.section("neighbours");
+        let nl = &self.nl;
+        for v in [&nl.start, &nl.i, &nl.j, &nl.rev_start, &nl.rev_k, &nl.rev_j, &nl.chunk_xbase] {
+            w.u32s(v);
+        }
+        w.u64(nl.chunks.len() as u64);
+        for &(a, b) in &nl.chunks {
+            w.u64(a as u64);
+            w.u64(b as u64);
+        }
+        w.vec3s(&nl.x_ref);
+        w.vec3s(&nl.wall_ref);
+        w.u32s(&nl.slot_particle);
+        w.u16s(&nl.slot_wall);
+        put_histories(w, &nl.slot_hist);
+        w.u8s(&nl.slot_active);
+        for v in [&nl.pw_start, &nl.pw_slot, &nl.pw_i] {
+            w.u32s(v);
+        }
+        w.section("contacts");
+        w.u64(self.contacts.len() as u64);
+        for c in &self.contacts {
+            let flat: Vec<u32> = c.pairs.iter().flatten().copied().collect();
+            w.u32s(&flat);
+            put_histories(w, &c.hist);
+        }
+        for v in [&self.wf, &self.wt_i, &self.wt_w, &self.wpoint] {
+            w.vec3s(v);
+        }
+    }
+
+    /// Put back a state written by [`World::save_state`] onto a world built
+    /// from the same bed, law and parameters (checked: the grain count, the
+    /// step, the skin, each grain's radius and mass).
+    pub fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
+        r.section("world")?;
+        let step = r.u64()?;
+        let time = r.f64()?;
+        let (dt, skin) = (r.f64()?, r.f64()?);
+        if dt.to_bits() != self.dt.to_bits() || skin.to_bits() != self.skin.to_bits() {
+            return Err(StateError::Mismatch(format!(
+                "the grain step and skin are {dt} s and {skin} m in the checkpoint, {} s and {} m in this run",
+                self.dt, self.skin
+            )));
+        }
+        let passes = r.u64()?;
+        let n = self.particles.len();
+        let id = StateReader::expect_len(r.u32s()?, n, "grains")?;
+        let mut v3 = vec![];
+        for _ in 0..5 {
+            v3.push(StateReader::expect_len(r.vec3s()?, n, "grains")?);
+        }
+        let mut sc = vec![];
+        for _ in 0..5 {
+            sc.push(StateReader::expect_len(r.f64s()?, n, "grains")?);
+        }
+        // the same grains: each id's radius and mass as this world has them
+        let mut at = vec![usize::MAX; n];
+        for (k, &i) in self.particles.id.iter().enumerate() {
+            if let Some(a) = at.get_mut(i as usize) {
+                *a = k;
+            }
+        }
+        for (k, &i) in id.iter().enumerate() {
+            let here = at.get(i as usize).copied().unwrap_or(usize::MAX);
+            if here == usize::MAX
+                || self.particles.radius[here].to_bits() != sc[0][k].to_bits()
+                || self.particles.mass[here].to_bits() != sc[1][k].to_bits()
+            {
+                return Err(StateError::Mismatch(format!(
+                    "grain {i} is not the bed's grain {i} (another bed?)"
+                )));
+            }
+        }
+        let p = &mut self.particles;
+        p.id = id;
+        let mut v3 = v3.into_iter();
+        for dst in [&mut p.pos, &mut p.vel, &mut p.omega, &mut p.force, &mut p.torque] {
+            *dst = v3.next().expect("five");
+        }
+        let mut sc = sc.into_iter();
+        for dst in [&mut p.radius, &mut p.mass, &mut p.inv_mass, &mut p.inertia, &mut p.inv_inertia] {
+            *dst = sc.next().expect("five");
+        }
+        r.section("neighbours")?;
+        let mut u = vec![];
+        for _ in 0..7 {
+            u.push(r.u32s()?);
+        }
+        let nchunks = r.u64()? as usize;
+        let mut chunks = Vec::with_capacity(nchunks.min(1 << 20));
+        for _ in 0..nchunks {
+            chunks.push((r.u64()? as usize, r.u64()? as usize));
+        }
+        let x_ref = StateReader::expect_len(r.vec3s()?, n, "neighbour reference positions")?;
+        let wall_ref =
+            StateReader::expect_len(r.vec3s()?, self.walls.len(), "walls")?;
+        let slot_particle = r.u32s()?;
+        let slot_wall = r.u16s()?;
+        let slot_hist = get_histories(r)?;
+        let slot_active = r.u8s()?;
+        let (pw_start, pw_slot, pw_i) = (r.u32s()?, r.u32s()?, r.u32s()?);
+        let mut u = u.into_iter();
+        let mut next = || u.next().expect("seven");
+        self.nl = Neighbours {
+            start: next(),
+            i: next(),
+            j: next(),
+            rev_start: next(),
+            rev_k: next(),
+            rev_j: next(),
+            chunk_xbase: next(),
+            chunks,
+            x_ref,
+            wall_ref,
+            slot_particle,
+            slot_wall,
+            slot_hist,
+            slot_active,
+            pw_start,
+            pw_slot,
+            pw_i,
+        };
+        r.section("contacts")?;
+        let nc = r.u64()? as usize;
+        let mut contacts = Vec::with_capacity(nc.min(1 << 20));
+        for _ in 0..nc {
+            let flat = r.u32s()?;
+            let pairs: Vec<[u32; 4]> = flat
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect();
+            let hist = get_histories(r)?;
+            if pairs.len() != hist.len() {
+                return Err(StateError::Mismatch("contacts without their histories".into()));
+            }
+            contacts.push(Contacts { pairs, hist });
+        }
+        if contacts.len() != self.nl.chunks.len() {
+            return Err(StateError::Mismatch("contact lists do not match the chunks".into()));
+        }
+        self.contacts = contacts;
+        self.spare = vec![];
+        self.spare.resize_with(self.nl.chunks.len(), Contacts::default);
+        let nslots = self.nl.slot_particle.len();
+        let wf = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
+        let wt_i = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
+        let wt_w = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
+        let wpoint = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
+        (self.wf, self.wt_i, self.wt_w, self.wpoint) = (wf, wt_i, wt_w, wpoint);
+        self.pj = vec![JSide::default(); self.nl.rev_k.len()];
+        self.xr = self
+            .particles
+            .pos
+            .iter()
+            .zip(&self.particles.radius)
+            .map(|(p, r)| Xr {
+                x: [p.x, p.y, p.z],
+                r: *r,
+            })
+            .collect();
+        (self.step, self.time, self.passes) = (step, time, passes);
+        self.ahead = None;
+        Ok(())
     }
 
     pub fn dt(&self) -> Real {
@@ -1231,6 +1422,29 @@ struct PairJob<'a> {
 struct Contacts {
     pairs: Vec<[u32; 4]>,
     hist: Vec<History>,
+}
+
+fn put_histories(w: &mut StateWriter, h: &[History]) {
+    let flat: Vec<Real> = h
+        .iter()
+        .flat_map(|h| [h.slide.x, h.slide.y, h.slide.z, h.roll.x, h.roll.y, h.roll.z, h.twist])
+        .collect();
+    w.f64s(&flat);
+}
+
+fn get_histories(r: &mut StateReader<'_>) -> Result<Vec<History>, StateError> {
+    let flat = r.f64s()?;
+    if flat.len() % 7 != 0 {
+        return Err(StateError::Mismatch("a contact history is cut short".into()));
+    }
+    Ok(flat
+        .chunks_exact(7)
+        .map(|c| History {
+            slide: Vec3::new(c[0], c[1], c[2]),
+            roll: Vec3::new(c[3], c[4], c[5]),
+            twist: c[6],
+        })
+        .collect())
 }
 
 /// A contact that was not one the step before: its history starts at zero.

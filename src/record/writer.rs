@@ -39,6 +39,11 @@ pub struct BagWriter {
     since_flush: u64,
     /// messages written
     pub messages: u64,
+    /// each channel's topic
+    topics: BTreeMap<u16, String>,
+    /// resuming: the bag of the run before, moved aside, whose messages up
+    /// to the checkpoint are copied over
+    resume_src: Option<PathBuf>,
 }
 
 impl BagWriter {
@@ -70,7 +75,39 @@ impl BagWriter {
             flush_every: 100,
             since_flush: 0,
             messages: 0,
+            topics: BTreeMap::new(),
+            resume_src: None,
         })
+    }
+
+    /// Where a resumed run's bag keeps the bag it continues until the
+    /// messages before the checkpoint are copied over.
+    pub fn resume_source(path: &Path) -> PathBuf {
+        let mut s = path.as_os_str().to_owned();
+        s.push(".resume-src");
+        PathBuf::from(s)
+    }
+
+    /// Open the bag of a run that goes on from a checkpoint: the bag as the
+    /// run left it moves aside (unless an earlier resume already moved it
+    /// and did not finish copying: then that one is the source) and a new
+    /// file takes its name; the observer's `restore_state` copies the
+    /// messages up to the checkpoint over and removes the old file.
+    pub fn create_resuming(path: &Path) -> Result<Self, WriteError> {
+        let src = Self::resume_source(path);
+        let io = |e: &dyn std::fmt::Display| WriteError::Io {
+            file: path.display().to_string(),
+            msg: e.to_string(),
+        };
+        if !src.exists() {
+            if !path.exists() {
+                return Err(io(&"the bag of the checkpointed run is missing"));
+            }
+            std::fs::rename(path, &src).map_err(|e| io(&e))?;
+        }
+        let mut w = Self::create(path)?;
+        w.resume_src = Some(src);
+        Ok(w)
     }
 
     fn err(&self, e: impl std::fmt::Display) -> ObserverError {
@@ -96,8 +133,59 @@ impl BagWriter {
             "offered_qos_profiles".to_string(),
             qos_yaml(reliable, latched),
         )]);
-        Ok(w.add_channel(sid, topic, "cdr", &meta)
-            .map_err(|e| format!("{}: {e}", topic))?)
+        let id = w
+            .add_channel(sid, topic, "cdr", &meta)
+            .map_err(|e| format!("{}: {e}", topic))?;
+        self.topics.insert(id, topic.to_string());
+        Ok(id)
+    }
+
+    /// Copy the messages `from..to` (in file order) of the bag at `src`
+    /// into this one, as they were (channel, sequence, times, bytes).
+    fn copy_messages(&mut self, src: &Path, from: u64, to: u64) -> Result<(), ObserverError> {
+        let bytes = std::fs::read(src).map_err(|e| format!("{}: {e}", src.display()))?;
+        let mut k = 0u64;
+        for m in mcap::MessageStream::new(&bytes).map_err(|e| format!("{}: {e}", src.display()))? {
+            if k >= to {
+                break;
+            }
+            // a bag cut short by a crash ends in a broken record: what
+            // lies before it is whole
+            let Ok(m) = m else { break };
+            if k >= from {
+                let want = self.topics.get(&m.channel.id);
+                if want != Some(&m.channel.topic) {
+                    return Err(format!(
+                        "{}: message {k} is on channel {} `{}`, which this run has as {:?}",
+                        src.display(),
+                        m.channel.id,
+                        m.channel.topic,
+                        want
+                    )
+                    .into());
+                }
+                let header = mcap::records::MessageHeader {
+                    channel_id: m.channel.id,
+                    sequence: m.sequence,
+                    log_time: m.log_time,
+                    publish_time: m.publish_time,
+                };
+                self.w
+                    .as_mut()
+                    .expect("open")
+                    .write_to_known_channel(&header, &m.data)
+                    .map_err(|e| self.err(e))?;
+            }
+            k += 1;
+        }
+        if k < to {
+            return Err(format!(
+                "{}: holds {k} whole messages, the checkpoint counts {to}",
+                src.display()
+            )
+            .into());
+        }
+        Ok(())
     }
 
     fn put<T: RosMessage>(
@@ -248,6 +336,71 @@ impl Observer for BagWriter {
                 .flush()
                 .map_err(|e| self.err(e))?;
         }
+        Ok(())
+    }
+
+    fn save_state(&mut self, w: &mut crate::state::StateWriter) -> Result<(), ObserverError> {
+        // everything so far into the file first: the resumed run copies it
+        self.w
+            .as_mut()
+            .expect("open")
+            .flush()
+            .map_err(|e| self.err(e))?;
+        w.section("bag");
+        w.u64(self.messages);
+        w.u64(self.since_flush);
+        let seq: Vec<u32> = self.seq.iter().flat_map(|(c, s)| [*c as u32, *s]).collect();
+        w.u32s(&seq);
+        let ch = self.ch.as_ref().expect("started");
+        for c in [ch.cmd, ch.reset] {
+            w.bool(c.is_some());
+        }
+        w.bool(self.sensors.is_some());
+        if let Some(s) = &self.sensors {
+            s.save_state(w);
+        }
+        Ok(())
+    }
+
+    fn restore_state(&mut self, r: &mut crate::state::StateReader<'_>) -> Result<(), ObserverError> {
+        let src = self.resume_src.clone().ok_or_else(|| {
+            self.err("the bag was not opened to resume (BagWriter::create_resuming)")
+        })?;
+        r.section("bag")?;
+        let messages = r.u64()?;
+        let since_flush = r.u64()?;
+        let seq = r.u32s()?;
+        let (cmd, reset) = (r.bool()?, r.bool()?);
+        if cmd {
+            let c = self.channel(APPROACH_CMD, ApproachCommand::TYPE, true, false)?;
+            self.ch.as_mut().expect("started").cmd = Some(c);
+        }
+        if reset {
+            let c = self.channel(RESET, Empty::TYPE, true, false)?;
+            self.ch.as_mut().expect("started").reset = Some(c);
+        }
+        if r.bool()? != self.sensors.is_some() {
+            return Err(self.err("the checkpoint and this run differ in sensor noise"));
+        }
+        if let Some(s) = self.sensors.as_mut() {
+            s.restore_state(r)?;
+        }
+        // what start() wrote is the run's first messages again
+        let ours = self.messages;
+        self.copy_messages(&src, ours, messages)?;
+        self.seq = seq
+            .chunks_exact(2)
+            .map(|c| (c[0] as u16, c[1]))
+            .collect();
+        self.messages = messages;
+        self.since_flush = since_flush;
+        self.w
+            .as_mut()
+            .expect("open")
+            .flush()
+            .map_err(|e| self.err(e))?;
+        std::fs::remove_file(&src).map_err(|e| format!("{}: {e}", src.display()))?;
+        self.resume_src = None;
         Ok(())
     }
 

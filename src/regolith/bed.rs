@@ -1225,33 +1225,7 @@ fn spec_diff(stored: &str, want: &str) -> String {
         (Ok(a), Ok(b)) => (a, b),
         _ => return "the stored spec does not parse".into(),
     };
-    let mut out = vec![];
-    fn walk(prefix: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
-        match (a, b) {
-            (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
-                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
-                keys.sort();
-                keys.dedup();
-                for k in keys {
-                    let p = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    let null = serde_json::Value::Null;
-                    walk(
-                        &p,
-                        x.get(k).unwrap_or(&null),
-                        y.get(k).unwrap_or(&null),
-                        out,
-                    );
-                }
-            }
-            _ if a != b => out.push(format!("{prefix} {a} -> {b}")),
-            _ => {}
-        }
-    }
-    walk("", &a, &b, &mut out);
+    let out = crate::state::json_diff(&a, &b);
     if out.is_empty() {
         "the stored spec text differs in formatting only".into()
     } else {

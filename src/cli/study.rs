@@ -1,0 +1,569 @@
+//! `twin study CAMPAIGN`: run the founding study's campaigns, each row a
+//! `twin run` of the campaign's base scenario with some keys set; keep each
+//! finished run (bag and record) and skip it when the campaign runs again;
+//! then write the campaign's table, fits and figure from every finished row.
+
+use super::{Failure, Outcome, StudyArgs};
+use crate::record::BagWriter;
+use crate::scenario::{Impactor, Scenario};
+use crate::session::{self, Observer, RunControl};
+use crate::study::{self, Campaign, DragPoint, Row};
+use serde_json::{json, Map, Value};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// A row's stored record: `runs/NN.json` beside `runs/NN.mcap`.
+fn record_path(runs: &Path, id: usize) -> PathBuf {
+    runs.join(format!("{id:02}.json"))
+}
+
+/// The part of a resolved scenario that decides a run's bits: all but
+/// where it was read from (`source`, and the bed path as spelled through
+/// it); the bed's own spec is checked against its file on load.
+fn comparable(scenario: &Value) -> Value {
+    let mut v = scenario.clone();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("source");
+        if let Some(d) = o.get_mut("dem").and_then(Value::as_object_mut) {
+            d.remove("bed_path");
+        }
+    }
+    v
+}
+
+/// The stored record of a row if it is the same run: same twin version,
+/// same resolved scenario. `Err` says why a stored record does not count.
+fn stored(path: &Path, scenario: &Value) -> Result<Option<Value>, String> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(None);
+    };
+    let v: Value = serde_json::from_str(&text)
+        .map_err(|e| format!("{} does not parse ({e})", path.display()))?;
+    if v["twin"] != json!(crate::VERSION) {
+        return Err(format!(
+            "{} was run by twin {}, this is {}",
+            path.display(),
+            v["twin"],
+            crate::VERSION
+        ));
+    }
+    if comparable(&v["scenario"]) != comparable(scenario) {
+        return Err(format!(
+            "{} was run with another scenario (the base file or the row changed)",
+            path.display()
+        ));
+    }
+    Ok(Some(v))
+}
+
+/// Write `text` to `path` atomically (a temporary file renamed over it).
+fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", path.display())))
+}
+
+fn hms(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    match s {
+        0..=59 => format!("{s}s"),
+        60..=3599 => format!("{}m{:02}s", s / 60, s % 60),
+        _ => format!("{}h{:02}m", s / 3600, (s % 3600) / 60),
+    }
+}
+
+/// A row's cost in units the wall time follows: steps times the packing
+/// fraction (grains in the study's fixed-volume beds follow P).
+fn cost(s: &Scenario) -> f64 {
+    s.duration_s / s.timestep_s * s.regolith.packing_fraction
+}
+
+/// The summary fields that must repeat to the bit when a row is rerun
+/// (all but the bag's path).
+fn outputs_of(record: &Value) -> Value {
+    let mut s = record["summary"].clone();
+    if let Some(o) = s.as_object_mut() {
+        o.remove("bag");
+        o.remove("plot");
+    }
+    s
+}
+
+/// Wall time between a row's checkpoints.
+const ROW_CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_secs(600);
+
+/// The checkpoint a row left (`runs/NN.ckpt`) if it belongs to this row's
+/// run; one of another run or build is said and set aside.
+fn row_checkpoint(
+    path: &Path,
+    sc: &Scenario,
+) -> Option<(crate::checkpoint::Header, Vec<u8>)> {
+    if !path.exists() {
+        return None;
+    }
+    match crate::checkpoint::read(path).and_then(|(h, s)| {
+        h.check(path, &crate::checkpoint::comparable(sc))?;
+        Ok((h, s))
+    }) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            eprintln!("  {e}: starting the row over");
+            None
+        }
+    }
+}
+
+/// Run one row (or go on from its checkpoint); its record (not yet written).
+fn run_row(
+    row: &Row,
+    sc: &Scenario,
+    base: &str,
+    runs: &Path,
+    cancel: &Arc<AtomicBool>,
+) -> Result<Value, Failure> {
+    let bag_path = runs.join(format!("{:02}.mcap", row.id));
+    let ck_path = runs.join(format!("{:02}.ckpt", row.id));
+    let resume = row_checkpoint(&ck_path, sc);
+    let mut bag = match &resume {
+        Some((h, _)) => {
+            eprintln!(
+                "  going on from its checkpoint at t = {:.4} s ({} of wall clock before)",
+                h.t_s,
+                hms(h.wall_s)
+            );
+            BagWriter::create_resuming(&bag_path).map_err(Failure::runtime)?
+        }
+        None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
+    };
+    let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
+    let set_args: Vec<String> = row
+        .set
+        .iter()
+        .map(|(k, v)| format!("{k}={v}"))
+        .collect();
+    let t0 = std::time::Instant::now();
+    let scenario_json = crate::checkpoint::comparable(sc);
+    let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
+        let header = crate::checkpoint::Header {
+            twin: crate::VERSION.into(),
+            build: crate::checkpoint::build_id(),
+            scenario_file: base.to_string(),
+            set: set_args.clone(),
+            scenario: scenario_json.clone(),
+            bag: bag_path.display().to_string(),
+            step,
+            t_s: t,
+            every_s: ROW_CHECKPOINT_EVERY.as_secs_f64(),
+            wall_s: wall_before + t0.elapsed().as_secs_f64(),
+            threads: rayon::current_num_threads(),
+            written_unix_s: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+        };
+        crate::checkpoint::write(&ck_path, &header, state)?;
+        eprintln!("  checkpoint at t = {t:.4} s -> {}", ck_path.display());
+        Ok(())
+    };
+    let last = std::cell::Cell::new(0i64);
+    // where this sitting started (a resumed row starts part-way)
+    let f0 = std::cell::Cell::new(None::<f64>);
+    let progress = |f: f64| {
+        let start = f0.get().unwrap_or(f);
+        f0.set(Some(start));
+        if start == f {
+            last.set((f * 10.0).floor() as i64);
+        }
+        let k = (f * 10.0).floor() as i64;
+        if k > last.get() && k < 10 {
+            last.set(k);
+            let el = t0.elapsed().as_secs_f64();
+            eprintln!(
+                "  {:>3}%  {} elapsed, ~{} left",
+                k * 10,
+                hms(wall_before + el),
+                hms(el / (f - start).max(1e-9) * (1.0 - f))
+            );
+        }
+    };
+    let ctl = RunControl {
+        cancel: Some(cancel),
+        real_time_factor: None,
+        progress: Some(&progress),
+        checkpoint: Some(session::Checkpoints {
+            every: ROW_CHECKPOINT_EVERY,
+            write: &write_ckpt,
+        }),
+        resume: resume.as_ref().map(|(_, s)| s.as_slice()),
+        snapshot: None,
+    };
+    let mut obs: Vec<&mut dyn Observer> = vec![&mut bag];
+    let mut summary = session::run(sc, &mut obs, &ctl).map_err(Failure::runtime)?;
+    let wall = wall_before + t0.elapsed().as_secs_f64();
+    if !summary.interrupted {
+        // the record is what counts from here on
+        let _ = std::fs::remove_file(&ck_path);
+    }
+    summary.bag = Some(bag_path.display().to_string());
+    let set: Map<String, Value> = row
+        .set
+        .iter()
+        .map(|(k, v)| (k.clone(), serde_json::to_value(v).expect("TOML values serialise")))
+        .collect();
+    Ok(json!({
+        "id": row.id,
+        "label": row.label,
+        "command": row.command(base),
+        "twin": crate::VERSION,
+        "set": set,
+        "inputs": row.inputs,
+        "bed": sc.dem.as_ref().map(|d| d.bed_path.display().to_string()),
+        "grains": summary.grains,
+        "k_n": summary.k_n_n_per_m,
+        "dt_s": summary.timestep_s,
+        "wall_s": wall,
+        "threads": rayon::current_num_threads(),
+        "summary": summary,
+        "scenario": serde_json::to_value(sc).expect("a scenario serialises"),
+    }))
+}
+
+/// A finished row as the campaign table has it: its inputs and the outputs
+/// named as `twin run --json` names them, with the run's facts.
+fn table_row(r: &Value) -> Value {
+    let mut o = Map::new();
+    for k in ["id", "label", "command"] {
+        o.insert(k.into(), r[k].clone());
+    }
+    if let Some(i) = r["inputs"].as_object() {
+        o.extend(i.clone());
+    }
+    if let Some(s) = r["summary"].as_object() {
+        for (k, v) in s {
+            if k != "head_parts" && k != "plot" {
+                o.insert(k.clone(), v.clone());
+            }
+        }
+    }
+    for k in ["bed", "grains", "k_n", "dt_s", "wall_s", "threads"] {
+        o.insert(k.into(), r[k].clone());
+    }
+    Value::Object(o)
+}
+
+/// The CSV of the table rows: the columns of the first row, in its order.
+fn csv(rows: &[Value]) -> String {
+    let Some(first) = rows.first().and_then(Value::as_object) else {
+        return String::new();
+    };
+    let cols: Vec<&String> = first.keys().collect();
+    let cell = |v: &Value| match v {
+        Value::Null => String::new(),
+        Value::String(s) if s.contains([',', '"']) => format!("\"{}\"", s.replace('"', "\"\"")),
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    let mut out = cols.iter().map(|c| c.as_str()).collect::<Vec<_>>().join(",") + "\n";
+    for r in rows {
+        let line: Vec<String> = cols.iter().map(|c| cell(&r[c.as_str()])).collect();
+        out.push_str(&line.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// `regolith.bed` of the base scenario as written in its file (relative
+/// to it), which the packing rows' beds sit beside.
+fn base_bed(path: &Path) -> Result<String, Failure> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", path.display())))?;
+    let doc: toml::Table = toml::from_str(&text)
+        .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", path.display())))?;
+    doc.get("regolith")
+        .and_then(|r| r.get("bed"))
+        .and_then(toml::Value::as_str)
+        .map(str::to_string)
+        .ok_or_else(|| {
+            Failure::input(anyhow::anyhow!(
+                "{}: regolith.bed: the packing campaign needs a DEM scenario with a bed",
+                path.display()
+            ))
+        })
+}
+
+pub fn study(a: StudyArgs) -> Outcome {
+    let campaign = match a.campaign {
+        super::CampaignArg::Friction => Campaign::Friction,
+        super::CampaignArg::Packing => Campaign::Packing,
+    };
+    let base_path = a
+        .scenario
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(campaign.base_scenario()));
+    let base_str = base_path.display().to_string();
+    let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
+    let rows = match campaign {
+        Campaign::Packing => {
+            let bed = base_bed(&base_path)?;
+            study::packing_rows(&base, &bed)
+        }
+        Campaign::Friction => study::friction_rows(),
+    };
+    let selected: Vec<usize> = match &a.rows {
+        Some(s) => study::parse_rows(s, rows.len()).map_err(|m| Failure::input(anyhow::anyhow!(m)))?,
+        None => (1..=rows.len()).collect(),
+    };
+    // resolve every selected row first: a bad one fails before any run
+    let mut cases = vec![];
+    for &id in &selected {
+        let row = &rows[id - 1];
+        let sc = Scenario::from_file_with(&base_path, &row.set).map_err(|e| {
+            Failure::input(anyhow::anyhow!("{} row {id} ({}): {e}", campaign.name(), row.label))
+        })?;
+        cases.push((row, sc));
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("docs/study").join(campaign.name()));
+    let runs = out.join("runs");
+    if a.list {
+        for (row, sc) in &cases {
+            let v = serde_json::to_value(sc).expect("a scenario serialises");
+            let state = match stored(&record_path(&runs, row.id), &v) {
+                Ok(Some(_)) => "done",
+                Ok(None) => "to run",
+                Err(_) => "stale",
+            };
+            println!("{:>3}  {:<7} {}\n     {}", row.id, state, row.label, row.command(&base_str));
+        }
+        return Ok(0);
+    }
+    std::fs::create_dir_all(&runs)
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", runs.display())))?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let c = cancel.clone();
+        let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
+    }
+    // seconds per cost unit: from the rows run now, else from stored ones
+    let mut rate: Option<(f64, f64)> = None;
+    let mut todo_cost: f64 = 0.0;
+    for (row, sc) in &cases {
+        let v = serde_json::to_value(sc).expect("a scenario serialises");
+        match stored(&record_path(&runs, row.id), &v) {
+            Ok(Some(r)) => {
+                let w = r["wall_s"].as_f64().unwrap_or(0.0);
+                let e = rate.get_or_insert((0.0, 0.0));
+                e.0 += w;
+                e.1 += cost(sc);
+            }
+            _ => todo_cost += cost(sc),
+        }
+    }
+    let mut fresh: Option<(f64, f64)> = None;
+    let mut interrupted = false;
+    let mut reproduced: Vec<(usize, bool)> = vec![];
+    for (k, (row, sc)) in cases.iter().enumerate() {
+        let path = record_path(&runs, row.id);
+        let v = serde_json::to_value(sc).expect("a scenario serialises");
+        let old = match stored(&path, &v) {
+            Ok(o) => o,
+            Err(why) => {
+                eprintln!("{why}: running row {} again", row.id);
+                None
+            }
+        };
+        let head = format!("{} {}/{} (row {}): {}", campaign.name(), k + 1, cases.len(), row.id, row.label);
+        if old.is_some() && !a.rerun {
+            eprintln!("{head}: done, kept ({})", path.display());
+            continue;
+        }
+        let per = fresh.or(rate).filter(|r| r.1 > 0.0).map(|r| r.0 / r.1);
+        match per {
+            Some(p) => eprintln!(
+                "{head}: ~{} (the campaign: ~{} left)",
+                hms(p * cost(sc)),
+                hms(p * todo_cost)
+            ),
+            None => eprintln!("{head}: first run, no estimate yet"),
+        }
+        let rec = run_row(row, sc, &base_str, &runs, &cancel)?;
+        if rec["summary"]["interrupted"] == json!(true) {
+            eprintln!(
+                "interrupted: row {} not kept; its checkpoint runs/{:02}.ckpt goes on next time",
+                row.id, row.id
+            );
+            interrupted = true;
+            break;
+        }
+        let w = rec["wall_s"].as_f64().unwrap_or(0.0);
+        let f = fresh.get_or_insert((0.0, 0.0));
+        f.0 += w;
+        f.1 += cost(sc);
+        todo_cost = (todo_cost - cost(sc)).max(0.0);
+        eprintln!(
+            "  done in {}: peak {:.2} N, max depth {:.2} cm",
+            hms(w),
+            rec["summary"]["peak_force_n"].as_f64().unwrap_or(f64::NAN),
+            rec["summary"]["max_depth_m"].as_f64().unwrap_or(f64::NAN) * 100.0
+        );
+        if let Some(o) = &old {
+            let same = outputs_of(o) == outputs_of(&rec);
+            eprintln!(
+                "  rerun of row {}: {}",
+                row.id,
+                if same { "the same outputs to the bit" } else { "outputs DIFFER from the stored run" }
+            );
+            reproduced.push((row.id, same));
+        }
+        write_atomic(&path, &serde_json::to_string_pretty(&rec).expect("json"))?;
+    }
+    // the table: every finished row of the campaign, selected now or before
+    let mut done = vec![];
+    let mut missing = vec![];
+    for row in &rows {
+        let rec = Scenario::from_file_with(&base_path, &row.set)
+            .ok()
+            .and_then(|sc| {
+                let v = serde_json::to_value(&sc).expect("a scenario serialises");
+                stored(&record_path(&runs, row.id), &v).ok().flatten()
+            });
+        match rec {
+            Some(r) => done.push(r),
+            None => missing.push(row.id),
+        }
+    }
+    let table: Vec<Value> = done.iter().map(table_row).collect();
+    let area = match &base.impactor {
+        Impactor::Lander { model, .. } => model.contact_area,
+        Impactor::Sphere { .. } => f64::NAN,
+    };
+    let (fits, figure) = match campaign {
+        Campaign::Packing => {
+            let pts: Vec<DragPoint> = done
+                .iter()
+                .filter_map(|r| {
+                    DragPoint::from_inputs(r["inputs"].as_object()?, r["summary"]["peak_force_n"].as_f64()?)
+                })
+                .collect();
+            let fits = study::drag_fits(&pts, area);
+            let fig = out.join("packing.png");
+            if !pts.is_empty() {
+                crate::plot::study_packing(&pts, &fits, area, &fig).map_err(Failure::runtime)?;
+            }
+            (fits, (!pts.is_empty()).then_some(fig))
+        }
+        Campaign::Friction => (vec![], None),
+    };
+    let wall: f64 = done.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
+    let doc = json!({
+        "campaign": campaign.name(),
+        "command": format!("twin study {}", campaign.name()),
+        "twin": crate::VERSION,
+        "base_scenario": base_str,
+        "rows_total": rows.len(),
+        "rows": table,
+        "missing": missing,
+        "wall_s_total": wall,
+        "fits": fits,
+        "figure": figure.as_ref().map(|f| f.display().to_string()),
+    });
+    let json_path = out.join(format!("{}.json", campaign.name()));
+    write_atomic(&json_path, &(serde_json::to_string_pretty(&doc).expect("json") + "\n"))?;
+    write_atomic(&out.join(format!("{}.csv", campaign.name())), &csv(&table))?;
+    if a.json {
+        println!("{doc}");
+    } else {
+        print_table(campaign, &done, &fits);
+        println!(
+            "{} of {} rows done ({} of runs); table {}",
+            done.len(),
+            rows.len(),
+            hms(wall),
+            json_path.display()
+        );
+        if let Some(f) = &figure {
+            println!("figure    {}", f.display());
+        }
+        if !missing.is_empty() {
+            println!("to run    rows {}", compress(&missing));
+        }
+    }
+    if reproduced.iter().any(|r| !r.1) {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "rerun rows {:?} gave other outputs than the stored runs",
+            reproduced.iter().filter(|r| !r.1).map(|r| r.0).collect::<Vec<_>>()
+        )));
+    }
+    Ok(if interrupted { 130 } else { 0 })
+}
+
+/// `1,2,3,5,7,8` as `1-3,5,7-8`.
+fn compress(ids: &[usize]) -> String {
+    let mut parts = vec![];
+    let mut i = 0;
+    while i < ids.len() {
+        let mut j = i;
+        while j + 1 < ids.len() && ids[j + 1] == ids[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j > i {
+            format!("{}-{}", ids[i], ids[j])
+        } else {
+            ids[i].to_string()
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
+fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
+    let s = |r: &Value, k: &str| r["summary"][k].as_f64().unwrap_or(f64::NAN);
+    println!(
+        "{:>3} {:<38} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8}",
+        "row", "inputs", "peak N", "depth cm", "max c cm", "engaged s", "grains", "wall"
+    );
+    for r in done {
+        println!(
+            "{:>3} {:<38} {:>9.2} {:>9.2} {:>9.2} {:>9.3} {:>8} {:>8}",
+            r["id"],
+            r["label"].as_str().unwrap_or(""),
+            s(r, "peak_force_n"),
+            s(r, "max_depth_m") * 100.0,
+            s(r, "max_arm_compression_m") * 100.0,
+            s(r, "spring_engaged_s"),
+            r["grains"],
+            hms(r["wall_s"].as_f64().unwrap_or(0.0))
+        );
+    }
+    if campaign == Campaign::Packing {
+        for f in fits {
+            let c: Vec<String> = f
+                .constants
+                .iter()
+                .map(|(k, v)| format!("{k} {}", v.as_f64().map(|x| format!("{x:.4}")).unwrap_or_default()))
+                .collect();
+            println!("fit  {}  [{}; {} runs]: {}, R^2 {:.4}", f.law, f.over, f.runs, c.join(", "), f.r2);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_compress_to_ranges() {
+        assert_eq!(compress(&[1, 2, 3, 5, 7, 8]), "1-3,5,7-8");
+        assert_eq!(compress(&[4]), "4");
+        assert_eq!(compress(&[]), "");
+    }
+
+    #[test]
+    fn csv_quotes_what_needs_it() {
+        let rows = vec![json!({"a": 1.5, "b": "x,y", "c": null})];
+        assert_eq!(csv(&rows), "a,b,c\n1.5,\"x,y\",\n");
+    }
+}

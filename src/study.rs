@@ -1,0 +1,501 @@
+//! The founding study's DEM campaigns (`twin study`): which runs make up a
+//! campaign (its rows, as overrides of one base scenario) and what is made
+//! of their outputs (the fits of physics.md section 5).
+//!
+//! Owns: the campaign grids, the row selection syntax (`1,3,5-8`), and the
+//! drag fits of the packing campaign. Does not run anything: the command
+//! line runs the rows through the session loop, keeps each finished run and
+//! skips it next time.
+
+use crate::math::{fit_power, linear_fit, Real};
+use crate::regolith::repose::{study_table, CalibrationRow};
+use crate::scenario::Scenario;
+use serde_json::{json, Map, Value};
+
+/// A campaign of the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Campaign {
+    /// the 23 rows of friction-calibration.csv on the settled bed
+    Friction,
+    /// porous beds across packing, grain density, friction and speed
+    Packing,
+}
+
+impl Campaign {
+    pub fn name(self) -> &'static str {
+        match self {
+            Campaign::Friction => "friction",
+            Campaign::Packing => "packing",
+        }
+    }
+
+    /// The scenario every row overrides, relative to the repository root.
+    pub fn base_scenario(self) -> &'static str {
+        match self {
+            Campaign::Friction => "scenarios/study_friction_high.toml",
+            Campaign::Packing => "scenarios/study_porous_p30.toml",
+        }
+    }
+}
+
+/// One run of a campaign: the base scenario with some keys set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// 1-based, stable: the row's number in `--rows` and its file names
+    pub id: usize,
+    /// short, for progress lines and tables
+    pub label: String,
+    /// scenario overrides (dotted key, TOML value), in order
+    pub set: Vec<(String, toml::Value)>,
+    /// the inputs the tables and fits read, by name
+    pub inputs: Map<String, Value>,
+}
+
+impl Row {
+    /// The command that reruns this row alone (`twin run` with its `--set`).
+    pub fn command(&self, base: &str) -> String {
+        let mut c = format!("twin run {base}");
+        for (k, v) in &self.set {
+            let v = match v {
+                toml::Value::String(s) => format!("'\"{s}\"'"),
+                other => other.to_string(),
+            };
+            c.push_str(&format!(" --set {k}={v}"));
+        }
+        c
+    }
+}
+
+/// Parse `--rows`: comma-separated numbers and inclusive ranges (`1,3,5-8`),
+/// each within 1..=n; returned sorted and without repeats.
+pub fn parse_rows(s: &str, n: usize) -> Result<Vec<usize>, String> {
+    let mut out = vec![];
+    for part in s.split(',').map(str::trim) {
+        let num = |t: &str| {
+            t.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("--rows {s}: `{t}` is not a row number"))
+        };
+        let (a, b) = match part.split_once('-') {
+            Some((a, b)) => (num(a)?, num(b)?),
+            None => {
+                let k = num(part)?;
+                (k, k)
+            }
+        };
+        if a == 0 || b > n || a > b {
+            return Err(format!(
+                "--rows {s}: `{part}` is outside the campaign's rows 1-{n}"
+            ));
+        }
+        out.extend(a..=b);
+    }
+    out.sort_unstable();
+    out.dedup();
+    Ok(out)
+}
+
+fn f(x: Real) -> toml::Value {
+    toml::Value::Float(x)
+}
+
+/// The calibration row with mu_s 1 nearest to `phi` (the packing study's
+/// "phi about 35 and about 19 deg", taken from the table, not invented).
+fn calibration_near(table: &[CalibrationRow], phi: Real) -> CalibrationRow {
+    *table
+        .iter()
+        .filter(|r| r.mu_s == 1.0)
+        .min_by(|a, b| {
+            (a.phi_deg - phi)
+                .abs()
+                .partial_cmp(&(b.phi_deg - phi).abs())
+                .expect("finite table")
+        })
+        .expect("the calibration table has mu_s = 1 rows")
+}
+
+fn grain_set(set: &mut Vec<(String, toml::Value)>, c: &CalibrationRow) {
+    set.push(("grains.mu_s".into(), f(c.mu_s)));
+    set.push(("grains.mu_r".into(), f(c.mu_r)));
+    set.push(("grains.mu_t".into(), f(c.mu_t)));
+    set.push(("grains.beta".into(), f(c.beta)));
+    set.push(("regolith.friction_angle_deg".into(), f(c.phi_deg)));
+}
+
+/// How far the head goes into a porous bed, m: its runs last until the
+/// head, starting `start_height` above the highest grain under it, has
+/// moved `start_height` and this much more at the approach speed (the
+/// peak comes within the first centimetre: 2 mm after contact on the P
+/// 0.30 bed at 0.1 m/s, docs/dem/study_porous_p30.json). Below the bed's
+/// nominal surface, which the highest grain stands above, that is about
+/// 2.5 cm.
+pub const PACKING_TRAVEL_M: Real = 0.04;
+
+/// The packing study's speeds, m/s: 0.1 to 0.5 in steps of 0.05.
+pub fn packing_speeds() -> Vec<Real> {
+    (0..9).map(|k| (10 + 5 * k) as Real / 100.0).collect()
+}
+
+/// The packing campaign (physics.md 4-5, the study's grid): porous beds at
+/// P 0.15, 0.20, 0.30, 0.40, grain densities 2.2 and 3.0 g/cm^3, phi about
+/// 35 and 19 deg, zero gravity (the base scenario's), the head at 0.1 m/s;
+/// and at P 0.30 and 0.40 (2.2 g/cm^3, phi 35) the speeds 0.1-0.5 m/s.
+/// The speed series come first, then the packing points at both densities
+/// (what the campaign must show), then the rest of the grid. Each bed is
+/// built once, from the base scenario's `[regolith.build]` at the row's P
+/// and density, beside the base bed (`study-porous-p0.3.bed` gives
+/// `study-porous-p0.15-rho2200.bed`), and cached.
+pub fn packing_rows(base: &Scenario, base_bed: &str) -> Vec<Row> {
+    let table = study_table();
+    let (hi, lo) = (calibration_near(&table, 35.0), calibration_near(&table, 19.0));
+    let start = base.approach.start_height_m;
+    let mut grid: Vec<(Real, Real, CalibrationRow, Real)> = vec![];
+    for p in [0.30, 0.40] {
+        for u in packing_speeds() {
+            grid.push((p, 2200.0, hi, u));
+        }
+    }
+    for p in [0.15, 0.20] {
+        for rho in [2200.0, 3000.0] {
+            grid.push((p, rho, hi, 0.1));
+        }
+    }
+    for p in [0.30, 0.40] {
+        grid.push((p, 3000.0, hi, 0.1));
+    }
+    for p in [0.15, 0.20, 0.30, 0.40] {
+        for rho in [2200.0, 3000.0] {
+            grid.push((p, rho, lo, 0.1));
+        }
+    }
+    grid.iter()
+        .enumerate()
+        .map(|(k, &(p, rho, c, u))| {
+            let bed = bed_for(base_bed, p, rho);
+            let mut set = vec![
+                ("regolith.packing_fraction".into(), f(p)),
+                ("regolith.build.target_packing".into(), f(p)),
+                ("regolith.grain_density_kg_m3".into(), f(rho)),
+                ("regolith.build.grain_density_kgm3".into(), f(rho)),
+                ("regolith.bed".into(), toml::Value::String(bed)),
+            ];
+            grain_set(&mut set, &c);
+            set.push(("approach.speed_mps".into(), f(u)));
+            // rounded to the microsecond so the command line reads well
+            let dur = ((start + PACKING_TRAVEL_M) / u * 1e6).round() / 1e6;
+            set.push(("duration_s".into(), f(dur)));
+            let mut inputs = Map::new();
+            inputs.insert("packing".into(), json!(p));
+            inputs.insert("grain_density_kg_m3".into(), json!(rho));
+            inputs.insert("phi_deg".into(), json!(c.phi_deg));
+            inputs.insert("mu".into(), json!(c.phi_deg.to_radians().tan()));
+            inputs.insert("speed_mps".into(), json!(u));
+            inputs.insert("duration_s".into(), json!(dur));
+            Row {
+                id: k + 1,
+                label: format!(
+                    "P {p:.2} rho {:.1} phi {:.1} U {u:.2}",
+                    rho / 1000.0,
+                    c.phi_deg
+                ),
+                set,
+                inputs,
+            }
+        })
+        .collect()
+}
+
+/// The bed file of a packing row: the base bed's directory and name, its
+/// `-p<P>` suffix (if any) replaced by the row's P and density.
+fn bed_for(base_bed: &str, p: Real, rho: Real) -> String {
+    let (dir, file) = match base_bed.rfind('/') {
+        Some(i) => (&base_bed[..=i], &base_bed[i + 1..]),
+        None => ("", base_bed),
+    };
+    let stem = file.strip_suffix(".bed").unwrap_or(file);
+    let stem = match stem.rfind("-p") {
+        Some(i) if stem[i + 2..].parse::<Real>().is_ok() => &stem[..i],
+        _ => stem,
+    };
+    format!("{dir}{stem}-p{p}-rho{rho}.bed")
+}
+
+/// The friction campaign: every row of friction-calibration.csv (the
+/// study's phi measured by angle of repose) as the grains of a touchdown on
+/// the base scenario's bed (the settled bed, 5 s).
+pub fn friction_rows() -> Vec<Row> {
+    study_table()
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let mut set = vec![];
+            grain_set(&mut set, c);
+            let mut inputs = Map::new();
+            inputs.insert("mu_s".into(), json!(c.mu_s));
+            inputs.insert("mu_r".into(), json!(c.mu_r));
+            inputs.insert("mu_t".into(), json!(c.mu_t));
+            inputs.insert("beta".into(), json!(c.beta));
+            inputs.insert("phi_deg".into(), json!(c.phi_deg));
+            Row {
+                id: k + 1,
+                label: format!(
+                    "mu_s {} beta {} (phi {:.1})",
+                    c.mu_s, c.beta, c.phi_deg
+                ),
+                set,
+                inputs,
+            }
+        })
+        .collect()
+}
+
+/// One finished packing run, as the fits read it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragPoint {
+    pub packing: Real,
+    pub grain_density: Real,
+    /// tan(phi)
+    pub mu: Real,
+    pub speed: Real,
+    pub peak_force: Real,
+}
+
+impl DragPoint {
+    /// From a row's `inputs` and its run's peak force.
+    pub fn from_inputs(inputs: &Map<String, Value>, peak_force: Real) -> Option<Self> {
+        let g = |k: &str| inputs.get(k).and_then(Value::as_f64);
+        Some(DragPoint {
+            packing: g("packing")?,
+            grain_density: g("grain_density_kg_m3")?,
+            mu: g("mu")?,
+            speed: g("speed_mps")?,
+            peak_force,
+        })
+    }
+}
+
+/// A law fitted to a set of runs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Fit {
+    /// what was fitted, in words and symbols
+    pub law: String,
+    /// which runs (e.g. "P 0.30 speed series", "all runs")
+    pub over: String,
+    pub runs: usize,
+    /// the law's constants by name
+    pub constants: Map<String, Value>,
+    /// coefficient of determination of the fitted quantity
+    pub r2: Real,
+}
+
+/// r^2 of predictions `p` against data `y` (1 - SS_res / SS_tot).
+fn r2_of(y: &[Real], p: &[Real]) -> Real {
+    let m = y.iter().sum::<Real>() / y.len() as Real;
+    let ss_tot: Real = y.iter().map(|v| (v - m).powi(2)).sum();
+    let ss_res: Real = y.iter().zip(p).map(|(a, b)| (a - b).powi(2)).sum();
+    if ss_tot > 0.0 {
+        1.0 - ss_res / ss_tot
+    } else {
+        1.0
+    }
+}
+
+/// The packing campaign's fits (physics.md 5, law 4, in zero gravity: no
+/// depth term). Over all runs: F = K mu P rho_g A U^n with K and n free (a
+/// line in log-log of F / (mu P rho_g A) against U), and with n = 4/3 (K
+/// the geometric mean, r^2 of log F). Per speed series (one P, density
+/// and phi): F = c U^n, and the two laws with an intercept, F = F0 + c U^2
+/// and F = F0 + c U^(4/3) (the study: the U^2 fit needs a non-zero F0).
+/// `area` is the head's contact area A, m^2. Series and fits need at
+/// least three runs.
+pub fn drag_fits(points: &[DragPoint], area: Real) -> Vec<Fit> {
+    let mut fits = vec![];
+    let norm = |p: &DragPoint| p.peak_force / (p.mu * p.packing * p.grain_density * area);
+    let ok: Vec<&DragPoint> = points.iter().filter(|p| p.peak_force > 0.0).collect();
+    if ok.len() >= 3 {
+        let u: Vec<Real> = ok.iter().map(|p| p.speed).collect();
+        let y: Vec<Real> = ok.iter().map(|p| norm(p)).collect();
+        if let Some((n, k, r2)) = fit_power(&u, &y) {
+            let mut c = Map::new();
+            c.insert("K".into(), json!(k));
+            c.insert("exponent".into(), json!(n));
+            fits.push(Fit {
+                law: "F = K mu P rho_g A U^n (law 4, K and n fitted; r2 of ln F/(mu P rho_g A))"
+                    .into(),
+                over: "all runs".into(),
+                runs: ok.len(),
+                constants: c,
+                r2,
+            });
+        }
+        // n = 4/3: ln K = mean(ln y - 4/3 ln U); r^2 on ln F
+        let lnk = ok
+            .iter()
+            .map(|p| norm(p).ln() - 4.0 / 3.0 * p.speed.ln())
+            .sum::<Real>()
+            / ok.len() as Real;
+        let k = lnk.exp();
+        let lnf: Vec<Real> = ok.iter().map(|p| p.peak_force.ln()).collect();
+        let pred: Vec<Real> = ok
+            .iter()
+            .map(|p| (k * p.mu * p.packing * p.grain_density * area * p.speed.powf(4.0 / 3.0)).ln())
+            .collect();
+        let mut c = Map::new();
+        c.insert("K".into(), json!(k));
+        c.insert("exponent".into(), json!(4.0 / 3.0));
+        c.insert("study_K".into(), json!(crate::laws::TAGSAM_DRAG_COEFF));
+        fits.push(Fit {
+            law: "F = K mu P rho_g A U^(4/3) (law 4, K fitted; r2 of ln F)".into(),
+            over: "all runs".into(),
+            runs: ok.len(),
+            constants: c,
+            r2: r2_of(&lnf, &pred),
+        });
+    }
+    // speed series: runs that share P, density and mu
+    let mut keys: Vec<(Real, Real, Real)> = vec![];
+    for p in &ok {
+        let k = (p.packing, p.grain_density, p.mu);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    for (pk, rho, mu) in keys {
+        let s: Vec<&&DragPoint> = ok
+            .iter()
+            .filter(|p| (p.packing, p.grain_density, p.mu) == (pk, rho, mu))
+            .collect();
+        let u: Vec<Real> = s.iter().map(|p| p.speed).collect();
+        let mut distinct = u.clone();
+        distinct.sort_by(|a, b| a.partial_cmp(b).expect("finite"));
+        distinct.dedup();
+        if distinct.len() < 3 {
+            continue;
+        }
+        let y: Vec<Real> = s.iter().map(|p| p.peak_force).collect();
+        let over = format!(
+            "P {pk:.2}, rho_g {rho:.0} kg/m^3, phi {:.1} deg: speed series",
+            mu.atan().to_degrees()
+        );
+        if let Some((n, c, r2)) = fit_power(&u, &y) {
+            let mut m = Map::new();
+            m.insert("c".into(), json!(c));
+            m.insert("exponent".into(), json!(n));
+            fits.push(Fit {
+                law: "F = c U^n (r2 of ln F)".into(),
+                over: over.clone(),
+                runs: s.len(),
+                constants: m,
+                r2,
+            });
+        }
+        for (name, e) in [("U^2", 2.0), ("U^(4/3)", 4.0 / 3.0)] {
+            let x: Vec<Real> = u.iter().map(|v| v.powf(e)).collect();
+            let (c, f0, r2) = linear_fit(&x, &y);
+            let mut m = Map::new();
+            m.insert("F0_n".into(), json!(f0));
+            m.insert("c".into(), json!(c));
+            m.insert("F0_over_F_at_0.1".into(), json!(f0 / (f0 + c * 0.1f64.powf(e))));
+            fits.push(Fit {
+                law: format!("F = F0 + c {name}"),
+                over: over.clone(),
+                runs: s.len(),
+                constants: m,
+                r2,
+            });
+        }
+    }
+    fits
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_parse_lists_and_ranges() {
+        assert_eq!(parse_rows("1,3,5-7", 10).unwrap(), vec![1, 3, 5, 6, 7]);
+        assert_eq!(parse_rows("2, 2,1", 3).unwrap(), vec![1, 2]);
+        assert!(parse_rows("0", 3).unwrap_err().contains("1-3"));
+        assert!(parse_rows("4", 3).is_err());
+        assert!(parse_rows("3-1", 3).is_err());
+        assert!(parse_rows("x", 3).unwrap_err().contains("`x`"));
+    }
+
+    #[test]
+    fn drag_fits_recover_law_4() {
+        // F = 5.2 mu P rho A U^(4/3) exactly: the free fit gives K = 5.2,
+        // n = 4/3; the U^(4/3) series fit has no intercept, the U^2 one has
+        let area = 0.13;
+        let mut pts = vec![];
+        for (p, rho, phi) in [(0.3, 2200.0, 35.2f64), (0.4, 2200.0, 35.2), (0.15, 3000.0, 18.8)] {
+            let mu = phi.to_radians().tan();
+            let us: &[Real] = if p == 0.15 { &[0.1] } else { &[0.1, 0.2, 0.3, 0.5] };
+            for &u in us {
+                let f = 5.2 * mu * p * rho * area * u.powf(4.0 / 3.0);
+                pts.push(DragPoint { packing: p, grain_density: rho, mu, speed: u, peak_force: f });
+            }
+        }
+        let fits = drag_fits(&pts, area);
+        let free = &fits[0];
+        assert!((free.constants["K"].as_f64().unwrap() - 5.2).abs() < 1e-9);
+        assert!((free.constants["exponent"].as_f64().unwrap() - 4.0 / 3.0).abs() < 1e-12);
+        assert!((fits[1].constants["K"].as_f64().unwrap() - 5.2).abs() < 1e-9);
+        assert!((fits[1].r2 - 1.0).abs() < 1e-12);
+        // two series of four speeds (the P 0.15 point is no series)
+        let series: Vec<&Fit> = fits.iter().filter(|f| f.over.contains("series")).collect();
+        assert_eq!(series.len(), 6);
+        let u43 = series.iter().find(|f| f.law == "F = F0 + c U^(4/3)").unwrap();
+        let u2 = series.iter().find(|f| f.law == "F = F0 + c U^2").unwrap();
+        assert!(u43.constants["F0_n"].as_f64().unwrap().abs() < 1e-9);
+        assert!(u2.constants["F0_n"].as_f64().unwrap() > 0.5);
+    }
+
+    #[test]
+    fn packing_grid_is_the_studys() {
+        let base = Scenario::default_embedded();
+        let rows = packing_rows(&base, "../beds/study-porous-p0.3.bed");
+        // 2 speed series of 9, 4 + 2 more at phi 35, 8 at phi 19
+        assert_eq!(rows.len(), 32);
+        let ids: Vec<usize> = rows.iter().map(|r| r.id).collect();
+        assert_eq!(ids, (1..=32).collect::<Vec<_>>());
+        let phis: Vec<Real> = rows
+            .iter()
+            .map(|r| r.inputs["phi_deg"].as_f64().unwrap())
+            .collect();
+        assert!(phis.iter().all(|p| *p == 35.2 || *p == 18.8));
+        // every (P, rho, phi) of the grid at 0.1 m/s once
+        let mut at01: Vec<String> = rows
+            .iter()
+            .filter(|r| r.inputs["speed_mps"].as_f64() == Some(0.1))
+            .map(|r| r.label.clone())
+            .collect();
+        at01.sort();
+        at01.dedup();
+        assert_eq!(at01.len(), 16);
+        // the duration takes the head 4 cm past the first grain at every speed
+        for r in &rows {
+            let u = r.inputs["speed_mps"].as_f64().unwrap();
+            let d = r.inputs["duration_s"].as_f64().unwrap();
+            assert!((d * u - base.approach.start_height_m - PACKING_TRAVEL_M).abs() < 1e-6);
+        }
+        assert!(rows[0]
+            .command("scenarios/study_porous_p30.toml")
+            .contains("--set regolith.bed='\"../beds/study-porous-p0.3-rho2200.bed\"'"));
+    }
+
+    #[test]
+    fn packing_beds_sit_beside_the_base_bed() {
+        assert_eq!(bed_for("../beds/study-porous-p0.3.bed", 0.15, 2200.0), "../beds/study-porous-p0.15-rho2200.bed");
+        assert_eq!(bed_for("small.bed", 0.4, 3000.0), "small-p0.4-rho3000.bed");
+        assert_eq!(bed_for("a/b-pore.bed", 0.2, 2200.0), "a/b-pore-p0.2-rho2200.bed");
+    }
+
+    #[test]
+    fn friction_rows_are_the_calibration_table() {
+        let rows = friction_rows();
+        assert_eq!(rows.len(), 23);
+        assert_eq!(rows[0].inputs["phi_deg"].as_f64(), Some(17.8));
+        assert_eq!(rows[22].inputs["beta"].as_f64(), Some(0.7));
+    }
+}

@@ -1,0 +1,267 @@
+//! Checkpoints: a run resumed from any of its checkpoints ends with the
+//! same summary and the same bag messages as the run uninterrupted; a
+//! SIGTERM writes one before exit 130, a SIGKILL loses only what came after
+//! the last; a checkpoint of another run is refused with the reason named.
+
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::Duration;
+use twin::record::BagWriter;
+use twin::scenario::Scenario;
+use twin::session::{self, Checkpoints, Observer, RunControl};
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every message of a bag: (topic, sequence, log time, publish time, bytes).
+fn messages(p: &Path) -> Vec<(String, u32, u64, u64, Vec<u8>)> {
+    let b = std::fs::read(p).unwrap();
+    mcap::MessageStream::new(&b)
+        .unwrap()
+        .map(|m| {
+            let m = m.unwrap();
+            (
+                m.channel.topic.clone(),
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                m.data.into_owned(),
+            )
+        })
+        .collect()
+}
+
+/// The summary as JSON without the bag's path.
+fn summary_json(s: &twin::telemetry::Summary) -> serde_json::Value {
+    let mut v = serde_json::to_value(s).unwrap();
+    v.as_object_mut().unwrap().remove("bag");
+    v
+}
+
+/// A DEM touchdown small enough for a test: the open TAGSAM head at 0.3
+/// m/s into a porous box of about 1 000 grains (zero gravity, grown: no
+/// settling), with sensor noise on so the noise generator is checkpointed too.
+fn tiny_dem(dir: &Path) -> PathBuf {
+    let urdf = root().join("urdf/osiris_rex.urdf");
+    let text = format!(
+        r#"name = "tiny-dem"
+model = "dem"
+duration_s = 0.06
+gravity_mps2 = 0.0
+seed = 3
+[lander]
+urdf = "{}"
+[approach]
+speed_mps = 0.3
+[regolith]
+packing_fraction = 0.30
+grain_density_kg_m3 = 2800
+friction_angle_deg = 31.1
+grain_radius_m = 0.01
+bed = "tiny.bed"
+[regolith.build]
+kind = "porous"
+box_m = [0.36, 0.36, 0.08]
+r_min_m = 0.01
+r_max_m = 0.01
+target_packing = 0.30
+count = 5000
+seed = 1
+[grains]
+k_n = 5.0e5
+eps_n = 0.55
+eps_t = 0.55
+mu_s = 1.0
+mu_r = 1.05
+mu_t = 1.3
+beta = 0.3
+[output]
+rate_hz = 500
+[sensors]
+velocity_noise_mps = 1e-4
+accel_noise_mps2 = 1e-4
+"#,
+        urdf.display()
+    );
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// In-process: checkpoints at every output sample of a DEM run; resumed
+/// from the first, a middle and the last, each run ends as the
+/// uninterrupted one (summary to the bit, every bag message to the byte),
+/// with one thread or two.
+#[test]
+fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = Scenario::from_file(&tiny_dem(dir.path())).unwrap();
+    let plain = dir.path().join("plain.mcap");
+    let mut bag = BagWriter::create(&plain).unwrap();
+    let want = session::run(&sc, &mut [&mut bag as &mut dyn Observer], &RunControl::default()).unwrap();
+    drop(bag);
+    assert!(want.contact_time_s.is_some(), "the head reaches the grains");
+    assert!(want.peak_force_n > 0.0);
+
+    // the same run taking a checkpoint at every sample: the same outputs
+    let states: RefCell<Vec<(Vec<u8>, u64)>> = RefCell::new(vec![]);
+    let keep = |s: &[u8], step: u64, _t: f64| -> Result<(), session::ObserverError> {
+        states.borrow_mut().push((s.to_vec(), step));
+        Ok(())
+    };
+    let ck = dir.path().join("ck.mcap");
+    let mut bag = BagWriter::create(&ck).unwrap();
+    let ctl = RunControl {
+        checkpoint: Some(Checkpoints {
+            every: Duration::ZERO,
+            write: &keep,
+        }),
+        ..RunControl::default()
+    };
+    let got = session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap();
+    drop(bag);
+    assert_eq!(summary_json(&got), summary_json(&want));
+    assert_eq!(messages(&ck), messages(&plain));
+    let states = states.into_inner();
+    assert!(states.len() > 20, "{} checkpoints", states.len());
+
+    let n = states.len();
+    for (k, threads) in [(0, 1), (n / 2, 2), (n - 1, 1)] {
+        let (state, step) = &states[k];
+        let resumed = dir.path().join(format!("resumed-{k}.mcap"));
+        std::fs::copy(&ck, &resumed).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let s = pool.install(|| {
+            let mut bag = BagWriter::create_resuming(&resumed).unwrap();
+            let ctl = RunControl {
+                resume: Some(state),
+                ..RunControl::default()
+            };
+            session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap()
+        });
+        assert_eq!(summary_json(&s), summary_json(&want), "resumed at step {step}");
+        assert_eq!(messages(&resumed), messages(&plain), "resumed at step {step}");
+        assert!(!BagWriter::resume_source(&resumed).exists(), "the old bag is removed");
+    }
+}
+
+/// A state of another scenario does not go onto this one.
+#[test]
+fn a_state_of_another_run_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = tiny_dem(dir.path());
+    let sc = Scenario::from_file(&path).unwrap();
+    let state: RefCell<Option<Vec<u8>>> = RefCell::new(None);
+    let keep = |s: &[u8], _: u64, _: f64| -> Result<(), session::ObserverError> {
+        state.borrow_mut().get_or_insert_with(|| s.to_vec());
+        Ok(())
+    };
+    let bag_path = dir.path().join("a.mcap");
+    let mut bag = BagWriter::create(&bag_path).unwrap();
+    let ctl = RunControl {
+        checkpoint: Some(Checkpoints {
+            every: Duration::ZERO,
+            write: &keep,
+        }),
+        ..RunControl::default()
+    };
+    session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap();
+    drop(bag);
+    let state = state.into_inner().unwrap();
+    // a longer run: other step count
+    let longer = Scenario::from_file_with(&path, &[("duration_s".into(), toml::Value::Float(0.08))]).unwrap();
+    let mut bag = BagWriter::create_resuming(&bag_path).unwrap();
+    let ctl = RunControl {
+        resume: Some(&state),
+        ..RunControl::default()
+    };
+    let e = session::run(&longer, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap_err();
+    assert!(e.to_string().contains("steps"), "{e}");
+    // the ROM: its state has no grains
+    let rom = Scenario::from_file(&root().join("scenarios/bennu_nightingale.toml")).unwrap();
+    let e = session::run(&rom, &mut [], &RunControl { resume: Some(&state), ..RunControl::default() })
+        .unwrap_err();
+    assert!(e.to_string().contains("cannot resume"), "{e}");
+}
+
+fn twin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_twin")).args(args).output().unwrap()
+}
+
+fn json_without_bag(o: &Output) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_slice(&o.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)));
+    v.as_object_mut().unwrap().remove("bag");
+    v
+}
+
+/// The command line: `twin run --checkpoint` stopped by SIGTERM (exit 130,
+/// a checkpoint written first) or by SIGKILL (the last periodic one left),
+/// then `twin run --resume`: the summary and `twin bag diff` against the
+/// uninterrupted run say the same. A checkpoint whose scenario file changed
+/// is refused, naming the key.
+#[test]
+fn sigterm_and_sigkill_then_resume_give_the_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = root().join("scenarios/bennu_nightingale.toml");
+    let sc = scenario.to_str().unwrap();
+    let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
+    let plain = twin(&["run", sc, "--no-plot", "--json", "--out", &d("plain.mcap")]);
+    assert_eq!(plain.status.code(), Some(0));
+    let want = json_without_bag(&plain);
+    for signal in ["-TERM", "-KILL"] {
+        let (bag, ck) = (d(&format!("cut{signal}.mcap")), d(&format!("cut{signal}.ckpt")));
+        // 12 s simulated at 6x real time: about 2 s of wall clock
+        let child = Command::new(env!("CARGO_BIN_EXE_twin"))
+            .args(["run", sc, "--no-plot", "--real-time-factor", "6", "--out", &bag])
+            .args(["--checkpoint", &ck, "--checkpoint-every", "0.2s"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1000));
+        let k = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        assert!(k.success());
+        let out = child.wait_with_output().unwrap();
+        assert_eq!(out.status.code(), if signal == "-TERM" { Some(130) } else { None });
+        let resumed = twin(&["run", "--resume", &ck, "--no-plot", "--json"]);
+        assert_eq!(resumed.status.code(), Some(0), "{}", String::from_utf8_lossy(&resumed.stderr));
+        assert_eq!(json_without_bag(&resumed), want, "{signal}");
+        let diff = twin(&["bag", "diff", &d("plain.mcap"), &bag]);
+        let said = String::from_utf8_lossy(&diff.stdout);
+        assert_eq!(diff.status.code(), Some(0), "{signal}: {said}");
+        assert!(said.starts_with("same"), "{said}");
+    }
+    // the scenario file changed under the checkpoint: refused, key named
+    let copy = dir.path().join("copy.toml");
+    let text = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("../urdf/", &format!("{}/urdf/", root().display()));
+    std::fs::write(&copy, &text).unwrap();
+    let (bag, ck) = (d("edit.mcap"), d("edit.ckpt"));
+    let child = Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(["run", copy.to_str().unwrap(), "--no-plot", "--real-time-factor", "6"])
+        .args(["--out", &bag, "--checkpoint", &ck])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert_eq!(child.wait_with_output().unwrap().status.code(), Some(130));
+    std::fs::write(&copy, text.replace("duration_s = 12.0", "duration_s = 12.5")).unwrap();
+    let o = twin(&["run", "--resume", &ck, "--no-plot"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("the scenario differs: duration_s 12.0 -> 12.5"), "{err}");
+    // a damaged file
+    let mut b = std::fs::read(&ck).unwrap();
+    let k = b.len() / 2;
+    b[k] ^= 0xff;
+    std::fs::write(&ck, &b).unwrap();
+    let o = twin(&["run", "--resume", &ck, "--no-plot"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("checksum"));
+}
