@@ -67,6 +67,8 @@ pub struct Probe {
     /// height of the head's lowest point above the surface, m
     pub head_z: Real,
     pub head_v: Real,
+    /// the bus's vertical velocity, m/s (up)
+    pub bus_v: Real,
     pub compression: Real,
     pub engaged: bool,
     pub contact_t: Option<Real>,

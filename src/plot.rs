@@ -907,3 +907,134 @@ pub fn study_packing(
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+/// `twin study friction`'s figure (the study's Fig. 5 form). Top: peak
+/// force against phi with the power law fitted over phi >= 28 deg, and the
+/// depth 1 s after contact against phi. Middle and bottom: the force on the
+/// head, the arm compression and the bus velocity against time for the
+/// runs in `traces` (label, bag).
+pub fn study_friction(
+    points: &[crate::study::FrictionPoint],
+    fit: Option<&crate::study::Fit>,
+    traces: &[(String, BagData)],
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1300, 1200)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root
+        .titled(
+            "Friction campaign: TAGSAM touchdown on the settled bed against the bulk friction angle",
+            ("sans-serif", 22),
+        )
+        .map_err(|x| e(&x))?;
+    let panels = root.split_evenly((3, 2));
+    let blue = RGBColor(31, 119, 180);
+    let (plo, phi) = range(points.iter().map(|p| p.phi_deg), false);
+    let fmax = points.iter().map(|p| p.peak_force).fold(1.0, f64::max) * 1.1;
+    let mut c = captioned(
+        &panels[0],
+        ("peak force", 18),
+        (plo..phi, 0.0..fmax),
+        ("phi (deg, friction-calibration.csv)", "peak force (N)"),
+        &e,
+    )?;
+    c.draw_series(points.iter().map(|p| Circle::new((p.phi_deg, p.peak_force), 5, blue.filled())))
+        .map_err(|x| e(&x))?
+        .label("runs")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 5, blue.filled()));
+    if let Some(f) = fit {
+        let (a, k) = (
+            f.constants["a"].as_f64().unwrap_or(0.0),
+            f.constants["k"].as_f64().unwrap_or(0.0),
+        );
+        let lo = crate::study::FRICTION_FIT_MIN_PHI_DEG.max(plo);
+        let curve: Vec<(f64, f64)> = (0..=40)
+            .map(|i| {
+                let x = lo + (phi - lo) * i as f64 / 40.0;
+                (x, a * x.powf(k))
+            })
+            .collect();
+        c.draw_series(LineSeries::new(curve, RED.stroke_width(2)))
+            .map_err(|x| e(&x))?
+            .label(format!("{a:.3} phi^{k:.2} (R^2 {:.3})", f.r2))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
+    }
+    legend(&mut c, SeriesLabelPosition::UpperLeft, 14, &e)?;
+    let dmax = points
+        .iter()
+        .filter_map(|p| p.depth_at_1s)
+        .fold(0.01, f64::max)
+        * 110.0;
+    let mut c = captioned(
+        &panels[1],
+        ("depth 1 s after contact", 18),
+        (plo..phi, 0.0..dmax),
+        ("phi (deg)", "depth (cm)"),
+        &e,
+    )?;
+    c.draw_series(
+        points
+            .iter()
+            .filter_map(|p| p.depth_at_1s.map(|d| Circle::new((p.phi_deg, d * 100.0), 5, blue.filled()))),
+    )
+    .map_err(|x| e(&x))?;
+    type Get = fn(&BagData) -> Vec<(f64, f64)>;
+    let series: [(&str, &str, Get); 3] = [
+        ("force on the head", "force (N)", |b| b.wrench.clone()),
+        ("arm compression", "compression (cm)", |b| {
+            b.arm.iter().map(|a| (a.t, a.compression_m * 100.0)).collect()
+        }),
+        ("bus velocity", "bus vz (cm/s)", |b| {
+            b.odom.iter().map(|o| (o.0, o.2 * 100.0)).collect()
+        }),
+    ];
+    for (k, (title, y_desc, get)) in series.iter().enumerate() {
+        let data: Vec<(String, Vec<(f64, f64)>)> =
+            traces.iter().map(|(l, b)| (l.clone(), get(b))).collect();
+        let (t0, t1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.0)), false);
+        let (y0, y1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.1)), true);
+        let mut c = captioned(
+            &panels[2 + k],
+            (*title, 18),
+            (t0..t1, y0..y1.max(y0 + 1e-6)),
+            ("time (s)", y_desc),
+            &e,
+        )?;
+        for (i, (label, pts)) in data.into_iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            c.draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(|x| e(&x))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        }
+        if !traces.is_empty() {
+            legend(&mut c, SeriesLabelPosition::UpperRight, 13, &e)?;
+        }
+    }
+    // the twin's angle of repose for each row against the table's
+    let rep: Vec<(f64, f64, f64)> = points
+        .iter()
+        .filter_map(|p| p.repose.map(|(m, sd)| (p.phi_deg, m, sd)))
+        .collect();
+    let (lo, hi) = range(rep.iter().flat_map(|r| [r.0, r.1 - r.2, r.1 + r.2]), false);
+    let mut c = captioned(
+        &panels[5],
+        ("angle of repose measured by the twin", 18),
+        (lo..hi, lo..hi),
+        ("phi, table (deg)", "phi, twin (deg, +- sd over sectors)"),
+        &e,
+    )?;
+    c.draw_series(LineSeries::new([(lo, lo), (hi, hi)], BLACK.mix(0.5)))
+        .map_err(|x| e(&x))?;
+    c.draw_series(
+        rep.iter()
+            .map(|&(x, y, sd)| PathElement::new([(x, y - sd), (x, y + sd)], blue.stroke_width(2))),
+    )
+    .map_err(|x| e(&x))?;
+    c.draw_series(rep.iter().map(|&(x, y, _)| Circle::new((x, y), 5, blue.filled())))
+        .map_err(|x| e(&x))?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

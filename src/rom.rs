@@ -391,6 +391,7 @@ impl Touchdown for Rom {
             ground_force: self.ground_force,
             head_z: self.head_z,
             head_v: self.head_v,
+            bus_v: self.bus_v,
             compression: self.c,
             engaged: self.engaged(),
             contact_t: self.contact_t,

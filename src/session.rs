@@ -374,6 +374,10 @@ struct Tracker {
     ever_engaged: bool,
     bounced: bool,
     prev_depth: Real,
+    /// the bus's vertical velocity at the step before, and when it first
+    /// turned upward after contact
+    prev_bus_v: Real,
+    reversal_t: Option<Real>,
 }
 
 /// The session section of a state: total steps, samples and snapshots so far.
@@ -385,9 +389,10 @@ fn read_session(r: &mut StateReader<'_>) -> Result<(u64, u64, u64), StateError> 
 impl Tracker {
     fn save_state(&self, w: &mut StateWriter) {
         w.section("summary");
-        for v in [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth] {
+        for v in [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth, self.prev_bus_v] {
             w.f64(v);
         }
+        w.opt_f64(self.reversal_t);
         w.opt_f64(self.depth_at_1s);
         w.opt_f64(self.max_overlap);
         w.bool(self.ever_engaged);
@@ -396,11 +401,12 @@ impl Tracker {
 
     fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
         r.section("summary")?;
-        let mut v = [0.0; 7];
+        let mut v = [0.0; 8];
         for x in v.iter_mut() {
             *x = r.f64()?;
         }
-        [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth] = v;
+        [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth, self.prev_bus_v] = v;
+        self.reversal_t = r.opt_f64()?;
         self.depth_at_1s = r.opt_f64()?;
         self.max_overlap = r.opt_f64()?;
         self.ever_engaged = r.bool()?;
@@ -430,6 +436,14 @@ impl Tracker {
         if rom.in_contact {
             self.contact_s += dt;
         }
+        if rom.contact_t.is_some()
+            && self.reversal_t.is_none()
+            && self.prev_bus_v < 0.0
+            && rom.bus_v >= 0.0
+        {
+            self.reversal_t = Some(t);
+        }
+        self.prev_bus_v = rom.bus_v;
         if let Some(tc) = rom.contact_t {
             if self.depth_at_1s.is_none() && t >= tc + 1.0 {
                 // linear interpolation to exactly 1 s after contact
@@ -477,6 +491,7 @@ impl Tracker {
             bus_speed_at_backaway_mps: prop.burn_start_bus_v.map(|v| -v),
             contact_time_s: rom.contact_t,
             backaway_time_s: prop.burn_t,
+            bus_reversal_time_s: self.reversal_t,
             contact_duration_s: self.contact_s,
             max_overlap_fraction: self.max_overlap,
             grains: head.as_ref().map(|h| h.grains),

@@ -408,6 +408,67 @@ pub fn drag_fits(points: &[DragPoint], area: Real) -> Vec<Fit> {
     fits
 }
 
+/// One finished friction run, as the fits and figures read it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionPoint {
+    pub id: usize,
+    /// the table's phi (the study's angle of repose), deg
+    pub phi_deg: Real,
+    pub mu_s: Real,
+    pub beta: Real,
+    pub peak_force: Real,
+    pub depth_at_1s: Option<Real>,
+    /// the angle of repose the twin measured for the row's grains (mean,
+    /// sd over the pile's sectors), deg
+    pub repose: Option<(Real, Real)>,
+}
+
+/// The smallest phi of the friction fit: above it the spring triggers and
+/// the peak force grows like a power of phi (physics.md, regimes: "peak
+/// force grows like phi^(3/2) once the spring threshold is exceeded", for
+/// phi >= ~28 deg).
+pub const FRICTION_FIT_MIN_PHI_DEG: Real = 28.0;
+
+/// F_peak = a phi^k over the runs with phi >= [`FRICTION_FIT_MIN_PHI_DEG`]
+/// (phi in degrees); needs three runs.
+pub fn friction_fit(points: &[FrictionPoint]) -> Option<Fit> {
+    let sel: Vec<&FrictionPoint> = points
+        .iter()
+        .filter(|p| p.phi_deg >= FRICTION_FIT_MIN_PHI_DEG && p.peak_force > 0.0)
+        .collect();
+    if sel.len() < 3 {
+        return None;
+    }
+    let x: Vec<Real> = sel.iter().map(|p| p.phi_deg).collect();
+    let y: Vec<Real> = sel.iter().map(|p| p.peak_force).collect();
+    let (k, a, r2) = fit_power(&x, &y)?;
+    let mut c = Map::new();
+    c.insert("a".into(), json!(a));
+    c.insert("k".into(), json!(k));
+    c.insert("study_k".into(), json!(1.5));
+    Some(Fit {
+        law: "F_peak = a phi^k (phi in deg; r2 of ln F)".into(),
+        over: format!("phi >= {FRICTION_FIT_MIN_PHI_DEG} deg"),
+        runs: sel.len(),
+        constants: c,
+        r2,
+    })
+}
+
+/// Pairs of runs whose phi differ by at most `tol` deg while their grain
+/// friction (mu_s, beta) differs: does phi alone decide the outcome?
+pub fn same_phi_pairs(points: &[FrictionPoint], tol: Real) -> Vec<(FrictionPoint, FrictionPoint)> {
+    let mut out = vec![];
+    for (k, a) in points.iter().enumerate() {
+        for b in &points[k + 1..] {
+            if (a.phi_deg - b.phi_deg).abs() <= tol && (a.mu_s, a.beta) != (b.mu_s, b.beta) {
+                out.push((*a, *b));
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -489,6 +550,34 @@ mod tests {
         assert_eq!(bed_for("../beds/study-porous-p0.3.bed", 0.15, 2200.0), "../beds/study-porous-p0.15-rho2200.bed");
         assert_eq!(bed_for("small.bed", 0.4, 3000.0), "small-p0.4-rho3000.bed");
         assert_eq!(bed_for("a/b-pore.bed", 0.2, 2200.0), "a/b-pore-p0.2-rho2200.bed");
+    }
+
+    #[test]
+    fn friction_fit_and_pairs() {
+        // F = 2 phi^1.5 above 28 deg, flat below: the fit sees only the top
+        let pts: Vec<FrictionPoint> = friction_rows()
+            .iter()
+            .map(|r| {
+                let phi = r.inputs["phi_deg"].as_f64().unwrap();
+                FrictionPoint {
+                    id: r.id,
+                    phi_deg: phi,
+                    mu_s: r.inputs["mu_s"].as_f64().unwrap(),
+                    beta: r.inputs["beta"].as_f64().unwrap(),
+                    peak_force: if phi >= 28.0 { 2.0 * phi.powf(1.5) } else { 20.0 },
+                    depth_at_1s: None,
+                    repose: None,
+                }
+            })
+            .collect();
+        let f = friction_fit(&pts).unwrap();
+        assert!((f.constants["k"].as_f64().unwrap() - 1.5).abs() < 1e-12);
+        assert!((f.constants["a"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+        assert_eq!(f.runs, pts.iter().filter(|p| p.phi_deg >= 28.0).count());
+        // the table has 25.2 twice (mu_s 1 and 1.31 at beta 0.1) and 34.4 twice
+        let pairs = same_phi_pairs(&pts, 0.0);
+        let phis: Vec<Real> = pairs.iter().map(|(a, _)| a.phi_deg).collect();
+        assert_eq!(phis, vec![25.2, 34.4]);
     }
 
     #[test]

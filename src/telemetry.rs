@@ -95,6 +95,10 @@ pub struct Summary {
     pub contact_time_s: Option<Real>,
     /// back-away burn start, s
     pub backaway_time_s: Option<Real>,
+    /// after first contact, when the bus's vertical velocity first turned
+    /// upward (the touchdown's end of descent), s
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bus_reversal_time_s: Option<Real>,
     /// total time the head touched the ground (ROM: below the surface; DEM: grains on it), s
     pub contact_duration_s: Real,
     pub outcome: Outcome,
@@ -228,6 +232,9 @@ pub fn render_summary(s: &Summary) -> String {
             v.abs() * 100.0
         )),
         _ => o.push_str("back-away none\n"),
+    }
+    if let Some(t) = s.bus_reversal_time_s {
+        o.push_str(&format!("bus       moving up from {t:.3} s\n"));
     }
     o.push_str(&format!(
         "numerics  {:.3} s simulated, dt {:.2e} s, {} steps, {} samples\n",

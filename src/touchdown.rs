@@ -741,6 +741,7 @@ impl Touchdown for DemTouchdown {
             ground_force: self.head_force.z,
             head_z: self.head_z(),
             head_v: self.head.v.z,
+            bus_v: self.bus.v.z,
             compression: self.c,
             engaged: self.engaged(),
             contact_t: self.contact_t,

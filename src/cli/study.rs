@@ -229,6 +229,49 @@ fn run_row(
     }))
 }
 
+/// The friction row's angle of repose (`twin calibrate repose` on the
+/// row's grains, the study's protocol), measured once and kept in
+/// `runs/NN.repose.json`.
+fn repose_of(row: &Row, runs: &Path) -> Result<Value, Failure> {
+    let path = runs.join(format!("{:02}.repose.json", row.id));
+    let g = |k: &str| row.inputs[k].as_f64().unwrap_or(f64::NAN);
+    let (mu_s, mu_r, mu_t, beta) = (g("mu_s"), g("mu_r"), g("mu_t"), g("beta"));
+    let key = json!({"twin": crate::VERSION, "mu_s": mu_s, "mu_r": mu_r, "mu_t": mu_t, "beta": beta});
+    if let Some(v) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .filter(|v| v["key"] == key)
+    {
+        return Ok(v);
+    }
+    let setup = crate::regolith::repose::ReposeSetup::study(mu_s, mu_r, mu_t, beta);
+    eprintln!(
+        "  angle of repose first ({} grains, as twin calibrate repose)",
+        setup.count
+    );
+    let r = crate::regolith::repose::run(&setup, &mut |_| {})
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("row {}: repose: {e}", row.id)))?;
+    eprintln!(
+        "  repose: phi {:.1} +- {:.1} deg (table {:.1}) in {}",
+        r.slope.phi_deg,
+        r.slope.phi_sd_deg,
+        g("phi_deg"),
+        hms(r.wall_s)
+    );
+    let v = json!({
+        "key": key,
+        "phi_deg": r.slope.phi_deg,
+        "phi_sd_deg": r.slope.phi_sd_deg,
+        "sectors": r.slope.sectors.len(),
+        "settled": r.settled(),
+        "grains": r.grains,
+        "wall_s": r.wall_s,
+        "command": format!("twin calibrate repose --mu-s {mu_s} --mu-r {mu_r} --mu-t {mu_t} --beta {beta}"),
+    });
+    write_atomic(&path, &serde_json::to_string_pretty(&v).expect("json"))?;
+    Ok(v)
+}
+
 /// A finished row as the campaign table has it: its inputs and the outputs
 /// named as `twin run --json` names them, with the run's facts.
 fn table_row(r: &Value) -> Value {
@@ -248,6 +291,11 @@ fn table_row(r: &Value) -> Value {
     }
     for k in ["bed", "grains", "k_n", "dt_s", "wall_s", "threads"] {
         o.insert(k.into(), r[k].clone());
+    }
+    if r["repose"].is_object() {
+        o.insert("repose_phi_deg".into(), r["repose"]["phi_deg"].clone());
+        o.insert("repose_phi_sd_deg".into(), r["repose"]["phi_sd_deg"].clone());
+        o.insert("repose_wall_s".into(), r["repose"]["wall_s"].clone());
     }
     Value::Object(o)
 }
@@ -389,7 +437,14 @@ pub fn study(a: StudyArgs) -> Outcome {
             ),
             None => eprintln!("{head}: first run, no estimate yet"),
         }
-        let rec = run_row(row, sc, &base_str, &runs, &cancel)?;
+        let repose = match campaign {
+            Campaign::Friction => Some(repose_of(row, &runs)?),
+            Campaign::Packing => None,
+        };
+        let mut rec = run_row(row, sc, &base_str, &runs, &cancel)?;
+        if let Some(r) = repose {
+            rec["repose"] = r;
+        }
         if rec["summary"]["interrupted"] == json!(true) {
             eprintln!(
                 "interrupted: row {} not kept; its checkpoint runs/{:02}.ckpt goes on next time",
@@ -440,6 +495,7 @@ pub fn study(a: StudyArgs) -> Outcome {
         Impactor::Lander { model, .. } => model.contact_area,
         Impactor::Sphere { .. } => f64::NAN,
     };
+    let mut extra = Map::new();
     let (fits, figure) = match campaign {
         Campaign::Packing => {
             let pts: Vec<DragPoint> = done
@@ -455,10 +511,62 @@ pub fn study(a: StudyArgs) -> Outcome {
             }
             (fits, (!pts.is_empty()).then_some(fig))
         }
-        Campaign::Friction => (vec![], None),
+        Campaign::Friction => {
+            let pts: Vec<study::FrictionPoint> = done
+                .iter()
+                .filter_map(|r| {
+                    let i = r["inputs"].as_object()?;
+                    Some(study::FrictionPoint {
+                        id: r["id"].as_u64()? as usize,
+                        phi_deg: i.get("phi_deg")?.as_f64()?,
+                        mu_s: i.get("mu_s")?.as_f64()?,
+                        beta: i.get("beta")?.as_f64()?,
+                        peak_force: r["summary"]["peak_force_n"].as_f64()?,
+                        depth_at_1s: r["summary"]["depth_at_1s_m"].as_f64(),
+                        repose: r["repose"]["phi_deg"]
+                            .as_f64()
+                            .zip(r["repose"]["phi_sd_deg"].as_f64()),
+                    })
+                })
+                .collect();
+            let fit = study::friction_fit(&pts);
+            let pairs: Vec<Value> = study::same_phi_pairs(&pts, 0.3)
+                .iter()
+                .map(|(a, b)| {
+                    json!({"rows": [a.id, b.id], "phi_deg": [a.phi_deg, b.phi_deg],
+                           "mu_s": [a.mu_s, b.mu_s], "beta": [a.beta, b.beta],
+                           "peak_force_n": [a.peak_force, b.peak_force],
+                           "depth_at_1s_m": [a.depth_at_1s, b.depth_at_1s]})
+                })
+                .collect();
+            extra.insert("same_phi".into(), Value::Array(pairs));
+            // traces: the lowest, middle and highest phi run
+            let mut by_phi = pts.clone();
+            by_phi.sort_by(|a, b| a.phi_deg.total_cmp(&b.phi_deg));
+            let mut picks: Vec<study::FrictionPoint> = vec![];
+            if !by_phi.is_empty() {
+                for k in [0, by_phi.len() / 2, by_phi.len() - 1] {
+                    if !picks.contains(&by_phi[k]) {
+                        picks.push(by_phi[k]);
+                    }
+                }
+            }
+            let mut traces = vec![];
+            for p in &picks {
+                let bag = runs.join(format!("{:02}.mcap", p.id));
+                let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
+                traces.push((format!("row {}: phi {:.1}", p.id, p.phi_deg), data));
+            }
+            let fig = out.join("friction.png");
+            if !pts.is_empty() {
+                crate::plot::study_friction(&pts, fit.as_ref(), &traces, &fig)
+                    .map_err(Failure::runtime)?;
+            }
+            (fit.into_iter().collect(), (!pts.is_empty()).then_some(fig))
+        }
     };
     let wall: f64 = done.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
-    let doc = json!({
+    let mut doc = json!({
         "campaign": campaign.name(),
         "command": format!("twin study {}", campaign.name()),
         "twin": crate::VERSION,
@@ -470,6 +578,9 @@ pub fn study(a: StudyArgs) -> Outcome {
         "fits": fits,
         "figure": figure.as_ref().map(|f| f.display().to_string()),
     });
+    if let Some(o) = doc.as_object_mut() {
+        o.extend(extra);
+    }
     let json_path = out.join(format!("{}.json", campaign.name()));
     write_atomic(&json_path, &(serde_json::to_string_pretty(&doc).expect("json") + "\n"))?;
     write_atomic(&out.join(format!("{}.csv", campaign.name())), &csv(&table))?;
@@ -521,24 +632,45 @@ fn compress(ids: &[usize]) -> String {
 
 fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
     let s = |r: &Value, k: &str| r["summary"][k].as_f64().unwrap_or(f64::NAN);
+    let friction = campaign == Campaign::Friction;
+    // friction: the measured angle of repose, the depth 1 s after contact
+    // and when the bus turns up; packing: the maximum depth and the grains
+    let (c1, c2, c3) = if friction {
+        ("repose", "d@1s cm", "up at s")
+    } else {
+        ("depth cm", "grains", "")
+    };
     println!(
-        "{:>3} {:<38} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8}",
-        "row", "inputs", "peak N", "depth cm", "max c cm", "engaged s", "grains", "wall"
+        "{:>3} {:<38} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8}",
+        "row", "inputs", "peak N", c1, "max c cm", "engaged s", c2, c3, "wall"
     );
+    let opt = |v: Option<f64>, scale: f64, d: usize| {
+        v.map(|x| format!("{:.*}", d, x * scale)).unwrap_or_else(|| "-".into())
+    };
     for r in done {
+        let (v1, v2, v3) = if friction {
+            (
+                opt(r["repose"]["phi_deg"].as_f64(), 1.0, 1),
+                opt(r["summary"]["depth_at_1s_m"].as_f64(), 100.0, 2),
+                opt(r["summary"]["bus_reversal_time_s"].as_f64(), 1.0, 3),
+            )
+        } else {
+            (format!("{:.2}", s(r, "max_depth_m") * 100.0), r["grains"].to_string(), String::new())
+        };
         println!(
-            "{:>3} {:<38} {:>9.2} {:>9.2} {:>9.2} {:>9.3} {:>8} {:>8}",
+            "{:>3} {:<38} {:>9.2} {:>9} {:>9.2} {:>9.3} {:>9} {:>8} {:>8}",
             r["id"],
             r["label"].as_str().unwrap_or(""),
             s(r, "peak_force_n"),
-            s(r, "max_depth_m") * 100.0,
+            v1,
             s(r, "max_arm_compression_m") * 100.0,
             s(r, "spring_engaged_s"),
-            r["grains"],
+            v2,
+            v3,
             hms(r["wall_s"].as_f64().unwrap_or(0.0))
         );
     }
-    if campaign == Campaign::Packing {
+    {
         for f in fits {
             let c: Vec<String> = f
                 .constants

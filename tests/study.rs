@@ -1,0 +1,75 @@
+//! `twin study`: a campaign row runs once, is kept and skipped, reruns to
+//! the same bits, and bad input names what is wrong. On a tiny porous box
+//! (the study's beds take hours).
+
+use std::process::{Command, Output};
+
+mod common;
+
+fn twin(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_twin")).args(args).output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+#[test]
+fn a_packing_row_runs_once_is_kept_and_reruns_to_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = common::tiny_dem(dir.path());
+    let base = base.to_str().unwrap();
+    let out = dir.path().join("packing");
+    let out = out.to_str().unwrap();
+    // row 9: P 0.30, 2.2 g/cm^3, phi 35.2, 0.5 m/s (the shortest run)
+    let args = ["study", "packing", "--scenario", base, "--out", out, "--rows", "9"];
+    let first = twin(&args);
+    assert_eq!(first.status.code(), Some(0), "{}", text(&first));
+    let table: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("packing/packing.json")).unwrap())
+            .unwrap();
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 1);
+    let row = &rows[0];
+    assert_eq!(row["id"], 9);
+    assert_eq!(row["speed_mps"], 0.5);
+    assert_eq!(row["grain_density_kg_m3"], 2200.0);
+    assert!(row["peak_force_n"].as_f64().unwrap() > 0.0, "{row}");
+    assert!(row["grains"].as_u64().unwrap() > 500, "{row}");
+    assert!(row["command"].as_str().unwrap().starts_with("twin run "));
+    assert_eq!(table["missing"].as_array().unwrap().len(), 31);
+    assert!(dir.path().join("packing/runs/09.mcap").exists());
+    assert!(dir.path().join("packing/packing.csv").exists());
+    assert!(dir.path().join("packing/packing.png").exists());
+    // the bed was built beside the base bed at the row's P and density
+    assert!(dir.path().join("tiny-p0.3-rho2200.bed").exists());
+    // again: kept, not run
+    let again = twin(&args);
+    assert_eq!(again.status.code(), Some(0));
+    assert!(text(&again).contains("done, kept"), "{}", text(&again));
+    let list = twin(&["study", "packing", "--scenario", base, "--out", out, "--list", "--rows", "8-9"]);
+    let l = text(&list);
+    assert!(l.contains("  9  done") && l.contains("  8  to run"), "{l}");
+    // rerun: the same outputs to the bit
+    let mut rerun = args.to_vec();
+    rerun.push("--rerun");
+    let r = twin(&rerun);
+    assert_eq!(r.status.code(), Some(0), "{}", text(&r));
+    assert!(text(&r).contains("the same outputs to the bit"), "{}", text(&r));
+}
+
+#[test]
+fn bad_study_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = common::tiny_dem(dir.path());
+    let base = base.to_str().unwrap();
+    for (args, expect) in [
+        (vec!["study", "packing", "--scenario", base, "--rows", "40", "--list"], "outside the campaign's rows 1-32"),
+        (vec!["study", "packing", "--scenario", base, "--rows", "x", "--list"], "`x` is not a row number"),
+        (vec!["study", "packing", "--scenario", "no/such.toml", "--list"], "no/such.toml"),
+    ] {
+        let o = twin(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(expect), "{args:?}: {}", text(&o));
+    }
+}
