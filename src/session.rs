@@ -240,7 +240,8 @@ pub fn run(
                     last_ckpt = Instant::now();
                 }
             }
-            if stop {
+            // a stop at the last sample comes after the run's end: complete
+            if stop && rom.steps() < total_steps {
                 interrupted = true;
                 break;
             }

@@ -472,6 +472,10 @@ pub fn study(a: StudyArgs) -> Outcome {
                 if same { "the same outputs to the bit" } else { "outputs DIFFER from the stored run" }
             );
             reproduced.push((row.id, same));
+            if same {
+                // the stored record (and its wall time) stands
+                continue;
+            }
         }
         write_atomic(&path, &serde_json::to_string_pretty(&rec).expect("json"))?;
     }
