@@ -72,6 +72,9 @@ pub struct RunControl<'a> {
     /// go on from a state [`Checkpoints::write`] was given, instead of
     /// from the start (the observers' `start` is still called first)
     pub resume: Option<&'a [u8]>,
+    /// stop as if cancelled at the first output sample at or after this
+    /// simulated time, s (with `checkpoint`: a checkpoint there)
+    pub stop_at: Option<Real>,
 }
 
 /// Checkpoints of a run.
@@ -146,7 +149,6 @@ pub fn run(
     }
     let total_steps = (s.duration_s / rom.dt()).round() as u64;
     let mut tr = Tracker::default();
-    let pacer = ctl.real_time_factor.filter(|r| *r > 0.0).map(Pacer::new);
     let mut interrupted = false;
     let mut samples = 0u64;
     let mut snaps = 0u64;
@@ -205,6 +207,9 @@ pub fn run(
         }
     }
     let mut last_ckpt = Instant::now();
+    // paced from here: a resumed run does not wait out the time simulated before
+    let pacer = ctl.real_time_factor.filter(|r| *r > 0.0).map(Pacer::new);
+    let t_paced = rom.t();
     let per_sample = rom.steps_per_sample();
     while rom.steps() < total_steps {
         advance(rom.as_mut())?;
@@ -218,9 +223,10 @@ pub fn run(
                 p(rom.steps() as Real / total_steps as Real);
             }
             if let Some(p) = &pacer {
-                p.wait(rom.t());
+                p.wait(rom.t() - t_paced);
             }
-            let stop = ctl.cancel.is_some_and(|c| c.load(Ordering::SeqCst));
+            let stop = ctl.cancel.is_some_and(|c| c.load(Ordering::SeqCst))
+                || ctl.stop_at.is_some_and(|s| rom.t() >= s);
             if let Some(ck) = &ctl.checkpoint {
                 if (stop || last_ckpt.elapsed() >= ck.every) && rom.steps() < total_steps {
                     let mut w = StateWriter::new();

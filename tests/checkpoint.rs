@@ -214,3 +214,46 @@ fn sigterm_and_sigkill_then_resume_give_the_uninterrupted_run() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("checksum"));
 }
+
+/// The DEM run cut on purpose at three simulated times (`--stop-at`, exit
+/// 130 with a checkpoint there), each part resumed in a fresh process:
+/// every one ends with the uninterrupted run's summary and bag messages.
+#[test]
+fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = tiny_dem(dir.path());
+    let sc = sc.to_str().unwrap();
+    let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
+    let plain = twin(&["run", sc, "--no-plot", "--json", "--out", &d("plain.mcap")]);
+    assert_eq!(plain.status.code(), Some(0), "{}", String::from_utf8_lossy(&plain.stderr));
+    let want = json_without_bag(&plain);
+    for t in ["0.005", "0.03", "0.055"] {
+        let (bag, ck) = (d(&format!("cut{t}.mcap")), d(&format!("cut{t}.ckpt")));
+        let cut = twin(&["run", sc, "--no-plot", "--out", &bag, "--checkpoint", &ck, "--stop-at", t]);
+        assert_eq!(cut.status.code(), Some(130), "{}", String::from_utf8_lossy(&cut.stderr));
+        let (h, _) = twin::checkpoint::read(Path::new(&ck)).unwrap();
+        let t: f64 = t.parse().unwrap();
+        assert!(h.t_s >= t && h.t_s < t + 0.0021, "checkpoint at {} for --stop-at {t}", h.t_s);
+        let resumed = twin(&["run", "--resume", &ck, "--no-plot", "--json"]);
+        assert_eq!(resumed.status.code(), Some(0), "{}", String::from_utf8_lossy(&resumed.stderr));
+        assert_eq!(json_without_bag(&resumed), want, "cut at {t}");
+        let diff = twin(&["bag", "diff", &d("plain.mcap"), &bag]);
+        let said = String::from_utf8_lossy(&diff.stdout);
+        assert_eq!(diff.status.code(), Some(0), "cut at {t}: {said}");
+        assert!(said.starts_with("same"), "{said}");
+    }
+    // bag diff tells bags apart: a cut bag (fewer messages) and another run
+    let cut = twin(&["run", sc, "--no-plot", "--out", &d("short.mcap"), "--checkpoint", &d("s.ckpt"), "--stop-at", "0.02"]);
+    assert_eq!(cut.status.code(), Some(130));
+    let diff = twin(&["bag", "diff", &d("plain.mcap"), &d("short.mcap")]);
+    assert_eq!(diff.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&diff.stdout).contains("the first"), "{}", String::from_utf8_lossy(&diff.stdout));
+    let other = twin(&["run", sc, "--no-plot", "--out", &d("other.mcap"), "--set", "approach.speed_mps=0.25"]);
+    assert_eq!(other.status.code(), Some(0));
+    let diff = twin(&["bag", "diff", &d("plain.mcap"), &d("other.mcap")]);
+    assert_eq!(diff.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&diff.stdout).starts_with("differ"));
+    let o = twin(&["run", sc, "--no-plot", "--stop-at", "0.01"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--stop-at needs --checkpoint"));
+}

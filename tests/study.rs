@@ -50,12 +50,18 @@ fn a_packing_row_runs_once_is_kept_and_reruns_to_the_same_bits() {
     let list = twin(&["study", "packing", "--scenario", base, "--out", out, "--list", "--rows", "8-9"]);
     let l = text(&list);
     assert!(l.contains("  9  done") && l.contains("  8  to run"), "{l}");
-    // rerun: the same outputs to the bit
+    // rerun: the same outputs to the bit, the kept files untouched
+    let files = ["packing/runs/09.json", "packing/runs/09.mcap", "packing/packing.json", "packing/packing.csv"];
+    let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(dir.path().join(f)).unwrap()).collect();
     let mut rerun = args.to_vec();
     rerun.push("--rerun");
     let r = twin(&rerun);
     assert_eq!(r.status.code(), Some(0), "{}", text(&r));
     assert!(text(&r).contains("the same outputs to the bit"), "{}", text(&r));
+    for (f, b) in files.iter().zip(&before) {
+        assert_eq!(&std::fs::read(dir.path().join(f)).unwrap(), b, "{f} changed");
+    }
+    assert!(!dir.path().join("packing/runs/09.rerun.mcap").exists());
 }
 
 #[test]

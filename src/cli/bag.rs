@@ -15,7 +15,8 @@ struct Msg {
 fn messages(path: &std::path::Path) -> Result<(Vec<Msg>, Option<String>), Failure> {
     let bytes = std::fs::read(path)
         .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", path.display())))?;
-    let stream = mcap::MessageStream::new(&bytes)
+    let opts = mcap::read::Options::ValidateChunkCrcs.into();
+    let stream = mcap::MessageStream::new_with_options(&bytes, opts)
         .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", path.display())))?;
     let mut out = vec![];
     for m in stream {
@@ -31,6 +32,13 @@ fn messages(path: &std::path::Path) -> Result<(Vec<Msg>, Option<String>), Failur
         }
     }
     Ok((out, None))
+}
+
+/// Whether two bags hold the same messages (and neither is damaged).
+pub(super) fn same_messages(a: &std::path::Path, b: &std::path::Path) -> Result<bool, Failure> {
+    let (ma, da) = messages(a)?;
+    let (mb, db) = messages(b)?;
+    Ok(da.is_none() && db.is_none() && ma == mb)
 }
 
 pub fn diff(a: BagDiffArgs) -> Outcome {

@@ -75,8 +75,9 @@ Several --set are zipped (the k-th values go together), not crossed. Each run wr
 the campaign's base scenario with some keys set (--list prints the command that reruns it alone). \
 A finished row keeps its bag and record in DIR/runs/ (NN.mcap, NN.json) and is skipped when the \
 campaign runs again with the same twin version and the same resolved scenario, so a campaign too \
-long for one sitting resumes where it stopped (Ctrl-C ends the row in progress; it is run again \
-next time). After the runs, every finished row goes into DIR/CAMPAIGN.json and DIR/CAMPAIGN.csv \
+long for one sitting resumes where it stopped (a row in progress writes a checkpoint every 10 \
+minutes and on Ctrl-C or SIGTERM, runs/NN.ckpt, and goes on from it next time; --rerun runs a kept \
+row again beside it and keeps the stored files when the summary and every bag message repeat). After the runs, every finished row goes into DIR/CAMPAIGN.json and DIR/CAMPAIGN.csv \
 with the campaign's fits and figure.\n\n\
 packing: porous beds (the study-porous preset) at P 0.15-0.40, grain density 2.2 and 3.0 g/cm^3, \
 phi 35 and 19 deg (rows of friction-calibration.csv), zero g, the head at 0.1 m/s and, at P 0.30 \
@@ -201,6 +202,10 @@ pub struct RunArgs {
     /// same summary and the same bag messages as the run would have uninterrupted
     #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "out"])]
     pub resume: Option<PathBuf>,
+    /// Stop at the first output sample at or after this simulated time, s, writing the
+    /// checkpoint there (as SIGTERM would; exit 130): a run cut into parts on purpose
+    #[arg(long, value_name = "S")]
+    pub stop_at: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]

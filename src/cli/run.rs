@@ -71,6 +71,16 @@ pub fn run(a: RunArgs) -> Outcome {
         Some(f) => Some(crate::checkpoint::read(f).map_err(Failure::input)?),
         None => None,
     };
+    if let Some(t) = a.stop_at.filter(|t| !(t.is_finite() && *t > 0.0)) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--stop-at must be a simulated time > 0 s (got {t})"
+        )));
+    }
+    if a.stop_at.is_some() && a.checkpoint.is_none() && a.resume.is_none() {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--stop-at needs --checkpoint FILE (or --resume FILE) to go on from"
+        )));
+    }
     if a.checkpoint.is_some() || resume.is_some() {
         for (given, flag) in [(a.csv.is_some(), "--csv"), (a.vtp.is_some(), "--vtp")] {
             if given {
@@ -122,6 +132,11 @@ pub fn run(a: RunArgs) -> Outcome {
         (None, None) => std::time::Duration::from_secs(600),
     };
     let ckpt_path = a.checkpoint.clone().or_else(|| a.resume.clone());
+    if scenario_arg.is_none() && ckpt_path.is_some() {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--checkpoint needs a scenario file (the embedded default runs in seconds)"
+        )));
+    }
     let mut bag = match &resume {
         Some(_) => BagWriter::create_resuming(&bag_path).map_err(Failure::input)?,
         None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
@@ -224,11 +239,6 @@ pub fn run(a: RunArgs) -> Outcome {
         }
         Ok(())
     };
-    if scenario_arg.is_none() && ckpt_path.is_some() {
-        return Err(Failure::input(anyhow::anyhow!(
-            "--checkpoint needs a scenario file (the embedded default runs in seconds)"
-        )));
-    }
     let ctl = RunControl {
         cancel: Some(&cancel),
         real_time_factor: Some(a.real_time_factor),
@@ -244,6 +254,7 @@ pub fn run(a: RunArgs) -> Outcome {
             write: &write_ckpt,
         }),
         resume: resume.as_ref().map(|(_, s)| s.as_slice()),
+        stop_at: a.stop_at,
     };
     let mut observers: Vec<&mut dyn Observer> = vec![&mut bag];
     if let Some(c) = csv.as_mut() {

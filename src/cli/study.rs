@@ -59,7 +59,9 @@ fn stored(path: &Path, scenario: &Value) -> Result<Option<Value>, String> {
 
 /// Write `text` to `path` atomically (a temporary file renamed over it).
 fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
-    let tmp = path.with_extension("tmp");
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
     std::fs::write(&tmp, text)
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", path.display())))
@@ -95,7 +97,7 @@ fn outputs_of(record: &Value) -> Value {
 const ROW_CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_secs(600);
 
 /// The checkpoint a row left (`runs/NN.ckpt`) if it belongs to this row's
-/// run; one of another run or build is said and set aside.
+/// run; one of another run or build is said and set aside (`.refused`).
 fn row_checkpoint(
     path: &Path,
     sc: &Scenario,
@@ -109,10 +111,30 @@ fn row_checkpoint(
     }) {
         Ok(c) => Some(c),
         Err(e) => {
-            eprintln!("  {e}: starting the row over");
+            set_aside(path, &e);
             None
         }
     }
+}
+
+/// How a row runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RowRun {
+    /// from its checkpoint if it left one, else from the start
+    Resumable,
+    /// from the start, its checkpoint (if any) set aside
+    Fresh,
+    /// a kept row run again beside its kept bag (`NN.rerun.mcap`), with no
+    /// checkpoints: the kept files stay until the outputs are compared
+    Rerun,
+}
+
+/// Set a checkpoint that cannot be resumed aside (`NN.ckpt.refused`).
+fn set_aside(ck: &Path, why: &dyn std::fmt::Display) {
+    let mut to = ck.as_os_str().to_owned();
+    to.push(".refused");
+    eprintln!("  {why}: the checkpoint is set aside and the row starts over");
+    let _ = std::fs::rename(ck, PathBuf::from(to));
 }
 
 /// Run one row (or go on from its checkpoint); its record (not yet written).
@@ -122,10 +144,23 @@ fn run_row(
     base: &str,
     runs: &Path,
     cancel: &Arc<AtomicBool>,
+    how: RowRun,
 ) -> Result<Value, Failure> {
-    let bag_path = runs.join(format!("{:02}.mcap", row.id));
+    let bag_path = match how {
+        RowRun::Rerun => runs.join(format!("{:02}.rerun.mcap", row.id)),
+        _ => runs.join(format!("{:02}.mcap", row.id)),
+    };
     let ck_path = runs.join(format!("{:02}.ckpt", row.id));
-    let resume = row_checkpoint(&ck_path, sc);
+    let resume = match how {
+        RowRun::Resumable => row_checkpoint(&ck_path, sc),
+        RowRun::Fresh => {
+            if ck_path.exists() {
+                set_aside(&ck_path, &"not resumable");
+            }
+            None
+        }
+        RowRun::Rerun => None,
+    };
     let mut bag = match &resume {
         Some((h, _)) => {
             eprintln!(
@@ -133,7 +168,13 @@ fn run_row(
                 h.t_s,
                 hms(h.wall_s)
             );
-            BagWriter::create_resuming(&bag_path).map_err(Failure::runtime)?
+            match BagWriter::create_resuming(&bag_path) {
+                Ok(b) => b,
+                Err(e) => {
+                    set_aside(&ck_path, &e);
+                    return run_row(row, sc, base, runs, cancel, RowRun::Fresh);
+                }
+            }
         }
         None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
     };
@@ -191,20 +232,27 @@ fn run_row(
         cancel: Some(cancel),
         real_time_factor: None,
         progress: Some(&progress),
-        checkpoint: Some(session::Checkpoints {
+        checkpoint: (how != RowRun::Rerun).then_some(session::Checkpoints {
             every: ROW_CHECKPOINT_EVERY,
             write: &write_ckpt,
         }),
         resume: resume.as_ref().map(|(_, s)| s.as_slice()),
         snapshot: None,
+        stop_at: None,
     };
     let mut obs: Vec<&mut dyn Observer> = vec![&mut bag];
-    let mut summary = session::run(sc, &mut obs, &ctl).map_err(Failure::runtime)?;
+    let result = session::run(sc, &mut obs, &ctl);
+    drop(obs);
+    let mut summary = match result {
+        Ok(s) => s,
+        Err(e @ session::RunError::Resume(_)) => {
+            drop(bag);
+            set_aside(&ck_path, &e);
+            return run_row(row, sc, base, runs, cancel, RowRun::Fresh);
+        }
+        Err(e) => return Err(Failure::runtime(e)),
+    };
     let wall = wall_before + t0.elapsed().as_secs_f64();
-    if !summary.interrupted {
-        // the record is what counts from here on
-        let _ = std::fs::remove_file(&ck_path);
-    }
     summary.bag = Some(bag_path.display().to_string());
     let set: Map<String, Value> = row
         .set
@@ -300,12 +348,20 @@ fn table_row(r: &Value) -> Value {
     Value::Object(o)
 }
 
-/// The CSV of the table rows: the columns of the first row, in its order.
+/// The CSV of the table rows: every key any row has (a summary leaves out
+/// what a run did not have, e.g. no bus reversal), in first-seen order.
 fn csv(rows: &[Value]) -> String {
-    let Some(first) = rows.first().and_then(Value::as_object) else {
+    let mut cols: Vec<&String> = vec![];
+    for r in rows.iter().filter_map(Value::as_object) {
+        for k in r.keys() {
+            if !cols.contains(&k) {
+                cols.push(k);
+            }
+        }
+    }
+    if cols.is_empty() {
         return String::new();
-    };
-    let cols: Vec<&String> = first.keys().collect();
+    }
     let cell = |v: &Value| match v {
         Value::Null => String::new(),
         Value::String(s) if s.contains([',', '"']) => format!("\"{}\"", s.replace('"', "\"\"")),
@@ -423,6 +479,10 @@ pub fn study(a: StudyArgs) -> Outcome {
                 None
             }
         };
+        if cancel.load(Ordering::SeqCst) {
+            interrupted = true;
+            break;
+        }
         let head = format!("{} {}/{} (row {}): {}", campaign.name(), k + 1, cases.len(), row.id, row.label);
         if old.is_some() && !a.rerun {
             eprintln!("{head}: done, kept ({})", path.display());
@@ -441,15 +501,23 @@ pub fn study(a: StudyArgs) -> Outcome {
             Campaign::Friction => Some(repose_of(row, &runs)?),
             Campaign::Packing => None,
         };
-        let mut rec = run_row(row, sc, &base_str, &runs, &cancel)?;
+        let how = if old.is_some() { RowRun::Rerun } else { RowRun::Resumable };
+        let mut rec = run_row(row, sc, &base_str, &runs, &cancel, how)?;
         if let Some(r) = repose {
             rec["repose"] = r;
         }
+        let bag = runs.join(format!("{:02}.mcap", row.id));
+        let rerun_bag = runs.join(format!("{:02}.rerun.mcap", row.id));
         if rec["summary"]["interrupted"] == json!(true) {
-            eprintln!(
-                "interrupted: row {} not kept; its checkpoint runs/{:02}.ckpt goes on next time",
-                row.id, row.id
-            );
+            if how == RowRun::Rerun {
+                eprintln!("interrupted: the rerun of row {} is dropped; the kept row stands", row.id);
+                let _ = std::fs::remove_file(&rerun_bag);
+            } else {
+                eprintln!(
+                    "interrupted: row {} not kept; its checkpoint runs/{:02}.ckpt goes on next time",
+                    row.id, row.id
+                );
+            }
             interrupted = true;
             break;
         }
@@ -465,7 +533,9 @@ pub fn study(a: StudyArgs) -> Outcome {
             rec["summary"]["max_depth_m"].as_f64().unwrap_or(f64::NAN) * 100.0
         );
         if let Some(o) = &old {
-            let same = outputs_of(o) == outputs_of(&rec);
+            // the summary to the bit, and every bag message
+            let same = outputs_of(o) == outputs_of(&rec)
+                && super::bag::same_messages(&bag, &rerun_bag).unwrap_or(false);
             eprintln!(
                 "  rerun of row {}: {}",
                 row.id,
@@ -473,11 +543,17 @@ pub fn study(a: StudyArgs) -> Outcome {
             );
             reproduced.push((row.id, same));
             if same {
-                // the stored record (and its wall time) stands
+                // the stored record and bag (and its wall time) stand
+                let _ = std::fs::remove_file(&rerun_bag);
                 continue;
             }
+            std::fs::rename(&rerun_bag, &bag)
+                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", bag.display())))?;
+            rec["summary"]["bag"] = json!(bag.display().to_string());
         }
         write_atomic(&path, &serde_json::to_string_pretty(&rec).expect("json"))?;
+        // the record is what counts from here on
+        let _ = std::fs::remove_file(runs.join(format!("{:02}.ckpt", row.id)));
     }
     // the table: every finished row of the campaign, selected now or before
     let mut done = vec![];
@@ -701,5 +777,8 @@ mod tests {
     fn csv_quotes_what_needs_it() {
         let rows = vec![json!({"a": 1.5, "b": "x,y", "c": null})];
         assert_eq!(csv(&rows), "a,b,c\n1.5,\"x,y\",\n");
+        // a key only a later row has still gets its column
+        let rows = vec![json!({"a": 1}), json!({"a": 2, "z": 3})];
+        assert_eq!(csv(&rows), "a,z\n1,\n2,3\n");
     }
 }

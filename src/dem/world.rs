@@ -318,9 +318,12 @@ impl World {
     /// with their forces, the neighbour lists as last built (with the
     /// positions they were built from), the contacts with their histories,
     /// the wall slots with theirs. What the scenario gives again (radii and
-    /// masses aside, which are checked, the law, the walls' shapes) is not
-    /// written: [`World::restore_state`] goes onto a world built from the
-    /// same bed and law.
+    /// masses aside, which are checked, the law) is not written, nor are
+    /// the walls: this is for a driven world ([`World::step_driven`]),
+    /// whose driver puts every moving wall in place before each step (the
+    /// DEM touchdown places the head; the container stands still).
+    /// [`World::restore_state`] goes onto a world built from the same bed
+    /// and law.
     pub fn save_state(&self, w: &mut StateWriter) {
         assert!(self.ahead.is_none(), "a checkpoint is taken at a whole step");
         w.section("world");
@@ -370,7 +373,7 @@ impl World {
 
     /// Put back a state written by [`World::save_state`] onto a world built
     /// from the same bed, law and parameters (checked: the grain count, the
-    /// step, the skin, each grain's radius and mass).
+    /// grain step and the skin, each grain's radius and mass, the wall count).
     pub fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
         r.section("world")?;
         let step = r.u64()?;

@@ -47,8 +47,12 @@ pub struct BagWriter {
 }
 
 impl BagWriter {
-    /// Create the file (and its directory).
+    /// Create the file (and its directory) for a run from its start.
     pub fn create(path: &Path) -> Result<Self, WriteError> {
+        Self::open(path, None)
+    }
+
+    fn create_file(path: &Path) -> Result<Self, WriteError> {
         let file = path.display().to_string();
         let io = |e: &dyn std::fmt::Display| WriteError::Io {
             file: file.clone(),
@@ -95,6 +99,16 @@ impl BagWriter {
     /// messages up to the checkpoint over and removes the old file.
     pub fn create_resuming(path: &Path) -> Result<Self, WriteError> {
         let src = Self::resume_source(path);
+        Self::open(path, Some(src))
+    }
+
+    fn open(path: &Path, resume_src: Option<PathBuf>) -> Result<Self, WriteError> {
+        let Some(src) = resume_src else {
+            // a fresh run: a source left by a resume that failed belongs to
+            // another run and must not be spliced into a later one
+            let _ = std::fs::remove_file(Self::resume_source(path));
+            return Self::create_file(path);
+        };
         let io = |e: &dyn std::fmt::Display| WriteError::Io {
             file: path.display().to_string(),
             msg: e.to_string(),
@@ -105,7 +119,7 @@ impl BagWriter {
             }
             std::fs::rename(path, &src).map_err(|e| io(&e))?;
         }
-        let mut w = Self::create(path)?;
+        let mut w = Self::create_file(path)?;
         w.resume_src = Some(src);
         Ok(w)
     }
@@ -145,7 +159,10 @@ impl BagWriter {
     fn copy_messages(&mut self, src: &Path, from: u64, to: u64) -> Result<(), ObserverError> {
         let bytes = std::fs::read(src).map_err(|e| format!("{}: {e}", src.display()))?;
         let mut k = 0u64;
-        for m in mcap::MessageStream::new(&bytes).map_err(|e| format!("{}: {e}", src.display()))? {
+        let opts = mcap::read::Options::ValidateChunkCrcs.into();
+        for m in mcap::MessageStream::new_with_options(&bytes, opts)
+            .map_err(|e| format!("{}: {e}", src.display()))?
+        {
             if k >= to {
                 break;
             }
@@ -340,11 +357,15 @@ impl Observer for BagWriter {
     }
 
     fn save_state(&mut self, w: &mut crate::state::StateWriter) -> Result<(), ObserverError> {
-        // everything so far into the file first: the resumed run copies it
+        // everything so far into the file, and onto the disk, first: the
+        // resumed run copies it (a lost node keeps what was synced)
         self.w
             .as_mut()
             .expect("open")
             .flush()
+            .map_err(|e| self.err(e))?;
+        std::fs::File::open(&self.path)
+            .and_then(|f| f.sync_data())
             .map_err(|e| self.err(e))?;
         w.section("bag");
         w.u64(self.messages);
