@@ -165,6 +165,36 @@ pub fn read(path: &Path) -> Result<(Header, Vec<u8>), CheckpointError> {
 }
 
 impl Header {
+    /// The header of a checkpoint taken now, at `step` and `t_s`, by this
+    /// build; `wall_s` counts the run's wall time over all its resumes.
+    #[allow(clippy::too_many_arguments)]
+    pub fn now(
+        scenario_file: String,
+        set: Vec<String>,
+        scenario: serde_json::Value,
+        bag: String,
+        (step, t_s): (u64, f64),
+        every_s: f64,
+        wall_s: f64,
+    ) -> Header {
+        Header {
+            twin: crate::VERSION.into(),
+            build: build_id(),
+            scenario_file,
+            set,
+            scenario,
+            bag,
+            step,
+            t_s,
+            every_s,
+            wall_s,
+            threads: rayon::current_num_threads(),
+            written_unix_s: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+        }
+    }
+
     /// Refuse the checkpoint for a run other than the one at hand: another
     /// twin version or build, or another resolved scenario (the keys that
     /// differ named).

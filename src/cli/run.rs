@@ -208,25 +208,18 @@ pub fn run(a: RunArgs) -> Outcome {
     let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
     let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
         let path = ckpt_path.as_ref().expect("checkpoints asked for");
-        let header = crate::checkpoint::Header {
-            twin: crate::VERSION.into(),
-            build: crate::checkpoint::build_id(),
-            scenario_file: scenario_arg
+        let header = crate::checkpoint::Header::now(
+            scenario_arg
                 .as_ref()
                 .map(|p| p.display().to_string())
                 .unwrap_or_default(),
-            set: set.clone(),
-            scenario: scenario_json.clone(),
-            bag: bag_path.display().to_string(),
-            step,
-            t_s: t,
-            every_s: every.as_secs_f64(),
-            wall_s: wall_before + wall0.elapsed().as_secs_f64(),
-            threads: rayon::current_num_threads(),
-            written_unix_s: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs()),
-        };
+            set.clone(),
+            scenario_json.clone(),
+            bag_path.display().to_string(),
+            (step, t),
+            every.as_secs_f64(),
+            wall_before + wall0.elapsed().as_secs_f64(),
+        );
         crate::checkpoint::write(path, &header, state)?;
         let line = format!(
             "checkpoint at t = {t:.4} s (step {step}, {:.1} MB) -> {}",

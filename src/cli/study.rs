@@ -187,22 +187,15 @@ fn run_row(
     let t0 = std::time::Instant::now();
     let scenario_json = crate::checkpoint::comparable(sc);
     let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
-        let header = crate::checkpoint::Header {
-            twin: crate::VERSION.into(),
-            build: crate::checkpoint::build_id(),
-            scenario_file: base.to_string(),
-            set: set_args.clone(),
-            scenario: scenario_json.clone(),
-            bag: bag_path.display().to_string(),
-            step,
-            t_s: t,
-            every_s: ROW_CHECKPOINT_EVERY.as_secs_f64(),
-            wall_s: wall_before + t0.elapsed().as_secs_f64(),
-            threads: rayon::current_num_threads(),
-            written_unix_s: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.as_secs()),
-        };
+        let header = crate::checkpoint::Header::now(
+            base.to_string(),
+            set_args.clone(),
+            scenario_json.clone(),
+            bag_path.display().to_string(),
+            (step, t),
+            ROW_CHECKPOINT_EVERY.as_secs_f64(),
+            wall_before + t0.elapsed().as_secs_f64(),
+        );
         crate::checkpoint::write(&ck_path, &header, state)?;
         eprintln!("  checkpoint at t = {t:.4} s -> {}", ck_path.display());
         Ok(())

@@ -298,16 +298,7 @@ impl World {
             team: Team::new(rayon::current_num_threads()),
             timings: Timings::default(),
         };
-        w.xr = w
-            .particles
-            .pos
-            .iter()
-            .zip(&w.particles.radius)
-            .map(|(p, r)| Xr {
-                x: [p.x, p.y, p.z],
-                r: *r,
-            })
-            .collect();
+        w.xr = packed(&w.particles);
         w.rebuild();
         w.compute_forces(false, false)?;
         Ok(w)
@@ -491,16 +482,7 @@ impl World {
         let wpoint = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
         (self.wf, self.wt_i, self.wt_w, self.wpoint) = (wf, wt_i, wt_w, wpoint);
         self.pj = vec![JSide::default(); self.nl.rev_k.len()];
-        self.xr = self
-            .particles
-            .pos
-            .iter()
-            .zip(&self.particles.radius)
-            .map(|(p, r)| Xr {
-                x: [p.x, p.y, p.z],
-                r: *r,
-            })
-            .collect();
+        self.xr = packed(&self.particles);
         (self.step, self.time, self.passes) = (step, time, passes);
         self.ahead = None;
         Ok(())
@@ -1425,6 +1407,18 @@ struct PairJob<'a> {
 struct Contacts {
     pairs: Vec<[u32; 4]>,
     hist: Vec<History>,
+}
+
+/// Positions and radii packed together for the neighbour distance test.
+fn packed(p: &Particles) -> Vec<Xr> {
+    p.pos
+        .iter()
+        .zip(&p.radius)
+        .map(|(x, r)| Xr {
+            x: [x.x, x.y, x.z],
+            r: *r,
+        })
+        .collect()
 }
 
 fn put_histories(w: &mut StateWriter, h: &[History]) {
