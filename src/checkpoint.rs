@@ -137,7 +137,9 @@ pub fn read(path: &Path) -> Result<(Header, Vec<u8>), CheckpointError> {
     let (body, tail) = bytes.split_at(bytes.len() - 4);
     let crc = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
     if crc32fast::hash(body) != crc {
-        return Err(bad("checksum mismatch: the file is damaged or cut short".into()));
+        return Err(bad(
+            "checksum mismatch: the file is damaged or cut short".into()
+        ));
     }
     let version = u32::from_le_bytes(body[8..12].try_into().expect("4 bytes"));
     if version != FORMAT_VERSION {
@@ -285,9 +287,17 @@ mod tests {
         assert!(e.contains("duration_s 1.0 -> 2.0"), "{e}");
         let mut old = header();
         old.twin = "0.0.1".into();
-        assert!(old.check(f, &h.scenario).unwrap_err().to_string().contains("twin 0.0.1"));
+        assert!(old
+            .check(f, &h.scenario)
+            .unwrap_err()
+            .to_string()
+            .contains("twin 0.0.1"));
         let mut other = header();
         other.build = "deadbeef".into();
-        assert!(other.check(f, &h.scenario).unwrap_err().to_string().contains("another build"));
+        assert!(other
+            .check(f, &h.scenario)
+            .unwrap_err()
+            .to_string()
+            .contains("another build"));
     }
 }

@@ -9,8 +9,8 @@
 //! May use: `math`, `dem`, `scenario`, `telemetry`. Must not do I/O.
 
 use crate::math::Real;
-use crate::state::{StateError, StateReader, StateWriter};
 use crate::scenario::{Backaway, Model};
+use crate::state::{StateError, StateReader, StateWriter};
 use crate::telemetry::{HeadReport, Sample};
 
 /// A model's failure to take a step (a DEM grain gone non-finite, say).

@@ -788,14 +788,22 @@ pub fn study_packing(
         }
     }
     let label = |(p, rho, mu): (f64, f64, f64)| {
-        format!("P {p:.2}, {:.1} g/cc, phi {:.0}", rho / 1000.0, mu.atan().to_degrees())
+        format!(
+            "P {p:.2}, {:.1} g/cc, phi {:.0}",
+            rho / 1000.0,
+            mu.atan().to_degrees()
+        )
     };
     // left: the speed series
     let series: Vec<(f64, f64, f64)> = groups
         .iter()
         .copied()
         .filter(|g| {
-            let mut u: Vec<f64> = points.iter().filter(|p| key(p) == *g).map(|p| p.speed).collect();
+            let mut u: Vec<f64> = points
+                .iter()
+                .filter(|p| key(p) == *g)
+                .map(|p| p.speed)
+                .collect();
             u.sort_by(|a, b| a.total_cmp(b));
             u.dedup();
             u.len() >= 3
@@ -833,7 +841,10 @@ pub fn study_packing(
             g.1,
             g.2.atan().to_degrees()
         );
-        for (law, exp, dashed) in [("F = F0 + c U^(4/3)", 4.0 / 3.0, false), ("F = F0 + c U^2", 2.0, true)] {
+        for (law, exp, dashed) in [
+            ("F = F0 + c U^(4/3)", 4.0 / 3.0, false),
+            ("F = F0 + c U^2", 2.0, true),
+        ] {
             let Some(fit) = fits.iter().find(|f| f.over == over && f.law == law) else {
                 continue;
             };
@@ -893,7 +904,11 @@ pub fn study_packing(
         pts.sort_by(|a, b| a.0.total_cmp(&b.0));
         c.draw_series(pts.iter().map(|&xy| Circle::new(xy, 5, colour.filled())))
             .map_err(|x| e(&x))?
-            .label(format!("{:.1} g/cc, phi {:.0} deg", rho / 1000.0, mu.atan().to_degrees()))
+            .label(format!(
+                "{:.1} g/cc, phi {:.0} deg",
+                rho / 1000.0,
+                mu.atan().to_degrees()
+            ))
             .legend(move |(x, y)| Circle::new((x + 10, y), 5, colour.filled()));
         if let Some(k) = k43 {
             let line = [0.1, 0.45].map(|p| (p, k * mu * p * rho * area * 0.1f64.powf(4.0 / 3.0)));
@@ -940,10 +955,14 @@ pub fn study_friction(
         ("phi (deg, friction-calibration.csv)", "peak force (N)"),
         &e,
     )?;
-    c.draw_series(points.iter().map(|p| Circle::new((p.phi_deg, p.peak_force), 5, blue.filled())))
-        .map_err(|x| e(&x))?
-        .label("runs")
-        .legend(move |(x, y)| Circle::new((x + 10, y), 5, blue.filled()));
+    c.draw_series(
+        points
+            .iter()
+            .map(|p| Circle::new((p.phi_deg, p.peak_force), 5, blue.filled())),
+    )
+    .map_err(|x| e(&x))?
+    .label("runs")
+    .legend(move |(x, y)| Circle::new((x + 10, y), 5, blue.filled()));
     if let Some(f) = fit {
         let (a, k) = (
             f.constants["a"].as_f64().unwrap_or(0.0),
@@ -974,17 +993,19 @@ pub fn study_friction(
         ("phi (deg)", "depth (cm)"),
         &e,
     )?;
-    c.draw_series(
-        points
-            .iter()
-            .filter_map(|p| p.depth_at_1s.map(|d| Circle::new((p.phi_deg, d * 100.0), 5, blue.filled()))),
-    )
+    c.draw_series(points.iter().filter_map(|p| {
+        p.depth_at_1s
+            .map(|d| Circle::new((p.phi_deg, d * 100.0), 5, blue.filled()))
+    }))
     .map_err(|x| e(&x))?;
     type Get = fn(&BagData) -> Vec<(f64, f64)>;
     let series: [(&str, &str, Get); 3] = [
         ("force on the head", "force (N)", |b| b.wrench.clone()),
         ("arm compression", "compression (cm)", |b| {
-            b.arm.iter().map(|a| (a.t, a.compression_m * 100.0)).collect()
+            b.arm
+                .iter()
+                .map(|a| (a.t, a.compression_m * 100.0))
+                .collect()
         }),
         ("bus velocity", "bus vz (cm/s)", |b| {
             b.odom.iter().map(|o| (o.0, o.2 * 100.0)).collect()
@@ -1007,7 +1028,9 @@ pub fn study_friction(
             c.draw_series(LineSeries::new(pts, colour.stroke_width(2)))
                 .map_err(|x| e(&x))?
                 .label(label)
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
         }
         if !traces.is_empty() {
             legend(&mut c, SeriesLabelPosition::UpperRight, 13, &e)?;
@@ -1033,8 +1056,11 @@ pub fn study_friction(
             .map(|&(x, y, sd)| PathElement::new([(x, y - sd), (x, y + sd)], blue.stroke_width(2))),
     )
     .map_err(|x| e(&x))?;
-    c.draw_series(rep.iter().map(|&(x, y, _)| Circle::new((x, y), 5, blue.filled())))
-        .map_err(|x| e(&x))?;
+    c.draw_series(
+        rep.iter()
+            .map(|&(x, y, _)| Circle::new((x, y), 5, blue.filled())),
+    )
+    .map_err(|x| e(&x))?;
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }

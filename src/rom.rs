@@ -351,7 +351,12 @@ impl Touchdown for Rom {
             w.f64(v);
         }
         w.u8(self.mode.code());
-        for v in [self.ground_force, self.arm_force, self.bus_a, self.head_external_force] {
+        for v in [
+            self.ground_force,
+            self.arm_force,
+            self.bus_a,
+            self.head_external_force,
+        ] {
             w.f64(v);
         }
         w.opt_f64(self.contact_t);
@@ -365,8 +370,12 @@ impl Touchdown for Rom {
         self.step = r.u64()?;
         (self.head_z, self.head_v, self.bus_v, self.c) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
         self.mode = crate::model::arm_mode(r)?;
-        (self.ground_force, self.arm_force, self.bus_a, self.head_external_force) =
-            (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        (
+            self.ground_force,
+            self.arm_force,
+            self.bus_a,
+            self.head_external_force,
+        ) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
         self.contact_t = r.opt_f64()?;
         self.prop.restore_state(r)
     }

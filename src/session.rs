@@ -396,7 +396,16 @@ fn read_session(r: &mut StateReader<'_>) -> Result<(u64, u64, u64), StateError> 
 impl Tracker {
     fn save_state(&self, w: &mut StateWriter) {
         w.section("summary");
-        for v in [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth, self.prev_bus_v] {
+        for v in [
+            self.peak,
+            self.peak_t,
+            self.max_depth,
+            self.max_c,
+            self.engaged_s,
+            self.contact_s,
+            self.prev_depth,
+            self.prev_bus_v,
+        ] {
             w.f64(v);
         }
         w.opt_f64(self.reversal_t);
@@ -412,7 +421,16 @@ impl Tracker {
         for x in v.iter_mut() {
             *x = r.f64()?;
         }
-        [self.peak, self.peak_t, self.max_depth, self.max_c, self.engaged_s, self.contact_s, self.prev_depth, self.prev_bus_v] = v;
+        [
+            self.peak,
+            self.peak_t,
+            self.max_depth,
+            self.max_c,
+            self.engaged_s,
+            self.contact_s,
+            self.prev_depth,
+            self.prev_bus_v,
+        ] = v;
         self.reversal_t = r.opt_f64()?;
         self.depth_at_1s = r.opt_f64()?;
         self.max_overlap = r.opt_f64()?;

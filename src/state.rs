@@ -17,7 +17,11 @@ pub enum StateError {
     #[error("the state ends inside `{what}` (byte {at})")]
     Truncated { what: String, at: usize },
     #[error("expected section `{want}`, found `{got}` (byte {at})")]
-    Section { want: String, got: String, at: usize },
+    Section {
+        want: String,
+        got: String,
+        at: usize,
+    },
     #[error("{0}")]
     Mismatch(String),
 }
@@ -199,12 +203,15 @@ impl<'a> StateReader<'a> {
 
     pub fn str(&mut self) -> Result<String, StateError> {
         let b = self.bytes()?;
-        String::from_utf8(b.to_vec()).map_err(|_| StateError::Mismatch("a name is not UTF-8".into()))
+        String::from_utf8(b.to_vec())
+            .map_err(|_| StateError::Mismatch("a name is not UTF-8".into()))
     }
 
     fn len(&mut self, item: usize, what: &str) -> Result<usize, StateError> {
         let n = self.u64()? as usize;
-        if n.checked_mul(item).is_none_or(|b| b > self.buf.len() - self.at) {
+        if n.checked_mul(item)
+            .is_none_or(|b| b > self.buf.len() - self.at)
+        {
             return Err(StateError::Truncated {
                 what: what.into(),
                 at: self.at,
@@ -269,7 +276,12 @@ pub fn json_diff(a: &serde_json::Value, b: &serde_json::Value) -> Vec<String> {
                         format!("{prefix}.{k}")
                     };
                     let null = serde_json::Value::Null;
-                    walk(&p, x.get(k).unwrap_or(&null), y.get(k).unwrap_or(&null), out);
+                    walk(
+                        &p,
+                        x.get(k).unwrap_or(&null),
+                        y.get(k).unwrap_or(&null),
+                        out,
+                    );
                 }
             }
             _ if a != b => out.push(format!("{prefix} {a} -> {b}")),

@@ -147,7 +147,10 @@ pub fn packing_speeds() -> Vec<Real> {
 /// `study-porous-p0.15-rho2200.bed`), and cached.
 pub fn packing_rows(base: &Scenario, base_bed: &str) -> Vec<Row> {
     let table = study_table();
-    let (hi, lo) = (calibration_near(&table, 35.0), calibration_near(&table, 19.0));
+    let (hi, lo) = (
+        calibration_near(&table, 35.0),
+        calibration_near(&table, 19.0),
+    );
     let start = base.approach.start_height_m;
     let mut grid: Vec<(Real, Real, CalibrationRow, Real)> = vec![];
     for p in [0.30, 0.40] {
@@ -238,10 +241,7 @@ pub fn friction_rows() -> Vec<Row> {
             inputs.insert("phi_deg".into(), json!(c.phi_deg));
             Row {
                 id: k + 1,
-                label: format!(
-                    "mu_s {} beta {} (phi {:.1})",
-                    c.mu_s, c.beta, c.phi_deg
-                ),
+                label: format!("mu_s {} beta {} (phi {:.1})", c.mu_s, c.beta, c.phi_deg),
                 set,
                 inputs,
             }
@@ -395,7 +395,10 @@ pub fn drag_fits(points: &[DragPoint], area: Real) -> Vec<Fit> {
             let mut m = Map::new();
             m.insert("F0_n".into(), json!(f0));
             m.insert("c".into(), json!(c));
-            m.insert("F0_over_F_at_0.1".into(), json!(f0 / (f0 + c * 0.1f64.powf(e))));
+            m.insert(
+                "F0_over_F_at_0.1".into(),
+                json!(f0 / (f0 + c * 0.1f64.powf(e))),
+            );
             fits.push(Fit {
                 law: format!("F = F0 + c {name}"),
                 over: over.clone(),
@@ -489,12 +492,26 @@ mod tests {
         // n = 4/3; the U^(4/3) series fit has no intercept, the U^2 one has
         let area = 0.13;
         let mut pts = vec![];
-        for (p, rho, phi) in [(0.3, 2200.0, 35.2f64), (0.4, 2200.0, 35.2), (0.15, 3000.0, 18.8)] {
+        for (p, rho, phi) in [
+            (0.3, 2200.0, 35.2f64),
+            (0.4, 2200.0, 35.2),
+            (0.15, 3000.0, 18.8),
+        ] {
             let mu = phi.to_radians().tan();
-            let us: &[Real] = if p == 0.15 { &[0.1] } else { &[0.1, 0.2, 0.3, 0.5] };
+            let us: &[Real] = if p == 0.15 {
+                &[0.1]
+            } else {
+                &[0.1, 0.2, 0.3, 0.5]
+            };
             for &u in us {
                 let f = 5.2 * mu * p * rho * area * u.powf(4.0 / 3.0);
-                pts.push(DragPoint { packing: p, grain_density: rho, mu, speed: u, peak_force: f });
+                pts.push(DragPoint {
+                    packing: p,
+                    grain_density: rho,
+                    mu,
+                    speed: u,
+                    peak_force: f,
+                });
             }
         }
         let fits = drag_fits(&pts, area);
@@ -506,7 +523,10 @@ mod tests {
         // two series of four speeds (the P 0.15 point is no series)
         let series: Vec<&Fit> = fits.iter().filter(|f| f.over.contains("series")).collect();
         assert_eq!(series.len(), 6);
-        let u43 = series.iter().find(|f| f.law == "F = F0 + c U^(4/3)").unwrap();
+        let u43 = series
+            .iter()
+            .find(|f| f.law == "F = F0 + c U^(4/3)")
+            .unwrap();
         let u2 = series.iter().find(|f| f.law == "F = F0 + c U^2").unwrap();
         assert!(u43.constants["F0_n"].as_f64().unwrap().abs() < 1e-9);
         assert!(u2.constants["F0_n"].as_f64().unwrap() > 0.5);
@@ -547,9 +567,15 @@ mod tests {
 
     #[test]
     fn packing_beds_sit_beside_the_base_bed() {
-        assert_eq!(bed_for("../beds/study-porous-p0.3.bed", 0.15, 2200.0), "../beds/study-porous-p0.15-rho2200.bed");
+        assert_eq!(
+            bed_for("../beds/study-porous-p0.3.bed", 0.15, 2200.0),
+            "../beds/study-porous-p0.15-rho2200.bed"
+        );
         assert_eq!(bed_for("small.bed", 0.4, 3000.0), "small-p0.4-rho3000.bed");
-        assert_eq!(bed_for("a/b-pore.bed", 0.2, 2200.0), "a/b-pore-p0.2-rho2200.bed");
+        assert_eq!(
+            bed_for("a/b-pore.bed", 0.2, 2200.0),
+            "a/b-pore-p0.2-rho2200.bed"
+        );
     }
 
     #[test]
@@ -564,7 +590,11 @@ mod tests {
                     phi_deg: phi,
                     mu_s: r.inputs["mu_s"].as_f64().unwrap(),
                     beta: r.inputs["beta"].as_f64().unwrap(),
-                    peak_force: if phi >= 28.0 { 2.0 * phi.powf(1.5) } else { 20.0 },
+                    peak_force: if phi >= 28.0 {
+                        2.0 * phi.powf(1.5)
+                    } else {
+                        20.0
+                    },
                     depth_at_1s: None,
                     repose: None,
                 }

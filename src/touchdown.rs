@@ -770,7 +770,12 @@ impl Touchdown for DemTouchdown {
         w.u8(self.mode.code());
         self.prop.save_state(w);
         w.u64(self.step);
-        for v in [&self.head_force, &self.head_torque, &self.bus_a, &self.head_external_force] {
+        for v in [
+            &self.head_force,
+            &self.head_torque,
+            &self.bus_a,
+            &self.head_external_force,
+        ] {
             w.vec3(v);
         }
         w.u32(self.head_contacts);

@@ -49,7 +49,12 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
     let sc = Scenario::from_file(&tiny_dem(dir.path())).unwrap();
     let plain = dir.path().join("plain.mcap");
     let mut bag = BagWriter::create(&plain).unwrap();
-    let want = session::run(&sc, &mut [&mut bag as &mut dyn Observer], &RunControl::default()).unwrap();
+    let want = session::run(
+        &sc,
+        &mut [&mut bag as &mut dyn Observer],
+        &RunControl::default(),
+    )
+    .unwrap();
     drop(bag);
     assert!(want.contact_time_s.is_some(), "the head reaches the grains");
     assert!(want.peak_force_n > 0.0);
@@ -81,7 +86,10 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
         let (state, step) = &states[k];
         let resumed = dir.path().join(format!("resumed-{k}.mcap"));
         std::fs::copy(&ck, &resumed).unwrap();
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         let s = pool.install(|| {
             let mut bag = BagWriter::create_resuming(&resumed).unwrap();
             let ctl = RunControl {
@@ -90,9 +98,20 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
             };
             session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap()
         });
-        assert_eq!(summary_json(&s), summary_json(&want), "resumed at step {step}");
-        assert_eq!(messages(&resumed), messages(&plain), "resumed at step {step}");
-        assert!(!BagWriter::resume_source(&resumed).exists(), "the old bag is removed");
+        assert_eq!(
+            summary_json(&s),
+            summary_json(&want),
+            "resumed at step {step}"
+        );
+        assert_eq!(
+            messages(&resumed),
+            messages(&plain),
+            "resumed at step {step}"
+        );
+        assert!(
+            !BagWriter::resume_source(&resumed).exists(),
+            "the old bag is removed"
+        );
     }
 }
 
@@ -120,7 +139,9 @@ fn a_state_of_another_run_is_refused() {
     drop(bag);
     let state = state.into_inner().unwrap();
     // a longer run: other step count
-    let longer = Scenario::from_file_with(&path, &[("duration_s".into(), toml::Value::Float(0.08))]).unwrap();
+    let longer =
+        Scenario::from_file_with(&path, &[("duration_s".into(), toml::Value::Float(0.08))])
+            .unwrap();
     let mut bag = BagWriter::create_resuming(&bag_path).unwrap();
     let ctl = RunControl {
         resume: Some(&state),
@@ -130,13 +151,23 @@ fn a_state_of_another_run_is_refused() {
     assert!(e.to_string().contains("steps"), "{e}");
     // the ROM: its state has no grains
     let rom = Scenario::from_file(&root().join("scenarios/bennu_nightingale.toml")).unwrap();
-    let e = session::run(&rom, &mut [], &RunControl { resume: Some(&state), ..RunControl::default() })
-        .unwrap_err();
+    let e = session::run(
+        &rom,
+        &mut [],
+        &RunControl {
+            resume: Some(&state),
+            ..RunControl::default()
+        },
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("cannot resume"), "{e}");
 }
 
 fn twin(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_twin")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn json_without_bag(o: &Output) -> serde_json::Value {
@@ -161,22 +192,44 @@ fn sigterm_and_sigkill_then_resume_give_the_uninterrupted_run() {
     assert_eq!(plain.status.code(), Some(0));
     let want = json_without_bag(&plain);
     for signal in ["-TERM", "-KILL"] {
-        let (bag, ck) = (d(&format!("cut{signal}.mcap")), d(&format!("cut{signal}.ckpt")));
+        let (bag, ck) = (
+            d(&format!("cut{signal}.mcap")),
+            d(&format!("cut{signal}.ckpt")),
+        );
         // 12 s simulated at 6x real time: about 2 s of wall clock
         let child = Command::new(env!("CARGO_BIN_EXE_twin"))
-            .args(["run", sc, "--no-plot", "--real-time-factor", "6", "--out", &bag])
+            .args([
+                "run",
+                sc,
+                "--no-plot",
+                "--real-time-factor",
+                "6",
+                "--out",
+                &bag,
+            ])
             .args(["--checkpoint", &ck, "--checkpoint-every", "0.2s"])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
         std::thread::sleep(Duration::from_millis(1000));
-        let k = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+        let k = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
         assert!(k.success());
         let out = child.wait_with_output().unwrap();
-        assert_eq!(out.status.code(), if signal == "-TERM" { Some(130) } else { None });
+        assert_eq!(
+            out.status.code(),
+            if signal == "-TERM" { Some(130) } else { None }
+        );
         let resumed = twin(&["run", "--resume", &ck, "--no-plot", "--json"]);
-        assert_eq!(resumed.status.code(), Some(0), "{}", String::from_utf8_lossy(&resumed.stderr));
+        assert_eq!(
+            resumed.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&resumed.stderr)
+        );
         assert_eq!(json_without_bag(&resumed), want, "{signal}");
         let diff = twin(&["bag", "diff", &d("plain.mcap"), &bag]);
         let said = String::from_utf8_lossy(&diff.stdout);
@@ -191,20 +244,36 @@ fn sigterm_and_sigkill_then_resume_give_the_uninterrupted_run() {
     std::fs::write(&copy, &text).unwrap();
     let (bag, ck) = (d("edit.mcap"), d("edit.ckpt"));
     let child = Command::new(env!("CARGO_BIN_EXE_twin"))
-        .args(["run", copy.to_str().unwrap(), "--no-plot", "--real-time-factor", "6"])
+        .args([
+            "run",
+            copy.to_str().unwrap(),
+            "--no-plot",
+            "--real-time-factor",
+            "6",
+        ])
         .args(["--out", &bag, "--checkpoint", &ck])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(700));
-    Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert_eq!(child.wait_with_output().unwrap().status.code(), Some(130));
-    std::fs::write(&copy, text.replace("duration_s = 12.0", "duration_s = 12.5")).unwrap();
+    std::fs::write(
+        &copy,
+        text.replace("duration_s = 12.0", "duration_s = 12.5"),
+    )
+    .unwrap();
     let o = twin(&["run", "--resume", &ck, "--no-plot"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("the scenario differs: duration_s 12.0 -> 12.5"), "{err}");
+    assert!(
+        err.contains("the scenario differs: duration_s 12.0 -> 12.5"),
+        "{err}"
+    );
     // a damaged file
     let mut b = std::fs::read(&ck).unwrap();
     let k = b.len() / 2;
@@ -225,17 +294,46 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
     let sc = sc.to_str().unwrap();
     let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
     let plain = twin(&["run", sc, "--no-plot", "--json", "--out", &d("plain.mcap")]);
-    assert_eq!(plain.status.code(), Some(0), "{}", String::from_utf8_lossy(&plain.stderr));
+    assert_eq!(
+        plain.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&plain.stderr)
+    );
     let want = json_without_bag(&plain);
     for t in ["0.005", "0.03", "0.055"] {
         let (bag, ck) = (d(&format!("cut{t}.mcap")), d(&format!("cut{t}.ckpt")));
-        let cut = twin(&["run", sc, "--no-plot", "--out", &bag, "--checkpoint", &ck, "--stop-at", t]);
-        assert_eq!(cut.status.code(), Some(130), "{}", String::from_utf8_lossy(&cut.stderr));
+        let cut = twin(&[
+            "run",
+            sc,
+            "--no-plot",
+            "--out",
+            &bag,
+            "--checkpoint",
+            &ck,
+            "--stop-at",
+            t,
+        ]);
+        assert_eq!(
+            cut.status.code(),
+            Some(130),
+            "{}",
+            String::from_utf8_lossy(&cut.stderr)
+        );
         let (h, _) = twin::checkpoint::read(Path::new(&ck)).unwrap();
         let t: f64 = t.parse().unwrap();
-        assert!(h.t_s >= t && h.t_s < t + 0.0021, "checkpoint at {} for --stop-at {t}", h.t_s);
+        assert!(
+            h.t_s >= t && h.t_s < t + 0.0021,
+            "checkpoint at {} for --stop-at {t}",
+            h.t_s
+        );
         let resumed = twin(&["run", "--resume", &ck, "--no-plot", "--json"]);
-        assert_eq!(resumed.status.code(), Some(0), "{}", String::from_utf8_lossy(&resumed.stderr));
+        assert_eq!(
+            resumed.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&resumed.stderr)
+        );
         assert_eq!(json_without_bag(&resumed), want, "cut at {t}");
         let diff = twin(&["bag", "diff", &d("plain.mcap"), &bag]);
         let said = String::from_utf8_lossy(&diff.stdout);
@@ -243,12 +341,34 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
         assert!(said.starts_with("same"), "{said}");
     }
     // bag diff tells bags apart: a cut bag (fewer messages) and another run
-    let cut = twin(&["run", sc, "--no-plot", "--out", &d("short.mcap"), "--checkpoint", &d("s.ckpt"), "--stop-at", "0.02"]);
+    let cut = twin(&[
+        "run",
+        sc,
+        "--no-plot",
+        "--out",
+        &d("short.mcap"),
+        "--checkpoint",
+        &d("s.ckpt"),
+        "--stop-at",
+        "0.02",
+    ]);
     assert_eq!(cut.status.code(), Some(130));
     let diff = twin(&["bag", "diff", &d("plain.mcap"), &d("short.mcap")]);
     assert_eq!(diff.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&diff.stdout).contains("the first"), "{}", String::from_utf8_lossy(&diff.stdout));
-    let other = twin(&["run", sc, "--no-plot", "--out", &d("other.mcap"), "--set", "approach.speed_mps=0.25"]);
+    assert!(
+        String::from_utf8_lossy(&diff.stdout).contains("the first"),
+        "{}",
+        String::from_utf8_lossy(&diff.stdout)
+    );
+    let other = twin(&[
+        "run",
+        sc,
+        "--no-plot",
+        "--out",
+        &d("other.mcap"),
+        "--set",
+        "approach.speed_mps=0.25",
+    ]);
     assert_eq!(other.status.code(), Some(0));
     let diff = twin(&["bag", "diff", &d("plain.mcap"), &d("other.mcap")]);
     assert_eq!(diff.status.code(), Some(1));

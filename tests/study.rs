@@ -7,11 +7,18 @@ use std::process::{Command, Output};
 mod common;
 
 fn twin(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_twin")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn text(o: &Output) -> String {
-    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
 }
 
 #[test]
@@ -22,12 +29,22 @@ fn a_packing_row_runs_once_is_kept_and_reruns_to_the_same_bits() {
     let out = dir.path().join("packing");
     let out = out.to_str().unwrap();
     // row 9: P 0.30, 2.2 g/cm^3, phi 35.2, 0.5 m/s (the shortest run)
-    let args = ["study", "packing", "--scenario", base, "--out", out, "--rows", "9"];
+    let args = [
+        "study",
+        "packing",
+        "--scenario",
+        base,
+        "--out",
+        out,
+        "--rows",
+        "9",
+    ];
     let first = twin(&args);
     assert_eq!(first.status.code(), Some(0), "{}", text(&first));
-    let table: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("packing/packing.json")).unwrap())
-            .unwrap();
+    let table: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("packing/packing.json")).unwrap(),
+    )
+    .unwrap();
     let rows = table["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 1);
     let row = &rows[0];
@@ -47,19 +64,45 @@ fn a_packing_row_runs_once_is_kept_and_reruns_to_the_same_bits() {
     let again = twin(&args);
     assert_eq!(again.status.code(), Some(0));
     assert!(text(&again).contains("done, kept"), "{}", text(&again));
-    let list = twin(&["study", "packing", "--scenario", base, "--out", out, "--list", "--rows", "8-9"]);
+    let list = twin(&[
+        "study",
+        "packing",
+        "--scenario",
+        base,
+        "--out",
+        out,
+        "--list",
+        "--rows",
+        "8-9",
+    ]);
     let l = text(&list);
     assert!(l.contains("  9  done") && l.contains("  8  to run"), "{l}");
     // rerun: the same outputs to the bit, the kept files untouched
-    let files = ["packing/runs/09.json", "packing/runs/09.mcap", "packing/packing.json", "packing/packing.csv"];
-    let before: Vec<Vec<u8>> = files.iter().map(|f| std::fs::read(dir.path().join(f)).unwrap()).collect();
+    let files = [
+        "packing/runs/09.json",
+        "packing/runs/09.mcap",
+        "packing/packing.json",
+        "packing/packing.csv",
+    ];
+    let before: Vec<Vec<u8>> = files
+        .iter()
+        .map(|f| std::fs::read(dir.path().join(f)).unwrap())
+        .collect();
     let mut rerun = args.to_vec();
     rerun.push("--rerun");
     let r = twin(&rerun);
     assert_eq!(r.status.code(), Some(0), "{}", text(&r));
-    assert!(text(&r).contains("the same outputs to the bit"), "{}", text(&r));
+    assert!(
+        text(&r).contains("the same outputs to the bit"),
+        "{}",
+        text(&r)
+    );
     for (f, b) in files.iter().zip(&before) {
-        assert_eq!(&std::fs::read(dir.path().join(f)).unwrap(), b, "{f} changed");
+        assert_eq!(
+            &std::fs::read(dir.path().join(f)).unwrap(),
+            b,
+            "{f} changed"
+        );
     }
     assert!(!dir.path().join("packing/runs/09.rerun.mcap").exists());
 }
@@ -70,9 +113,34 @@ fn bad_study_input_is_named() {
     let base = common::tiny_dem(dir.path());
     let base = base.to_str().unwrap();
     for (args, expect) in [
-        (vec!["study", "packing", "--scenario", base, "--rows", "40", "--list"], "outside the campaign's rows 1-32"),
-        (vec!["study", "packing", "--scenario", base, "--rows", "x", "--list"], "`x` is not a row number"),
-        (vec!["study", "packing", "--scenario", "no/such.toml", "--list"], "no/such.toml"),
+        (
+            vec![
+                "study",
+                "packing",
+                "--scenario",
+                base,
+                "--rows",
+                "40",
+                "--list",
+            ],
+            "outside the campaign's rows 1-32",
+        ),
+        (
+            vec![
+                "study",
+                "packing",
+                "--scenario",
+                base,
+                "--rows",
+                "x",
+                "--list",
+            ],
+            "`x` is not a row number",
+        ),
+        (
+            vec!["study", "packing", "--scenario", "no/such.toml", "--list"],
+            "no/such.toml",
+        ),
     ] {
         let o = twin(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));

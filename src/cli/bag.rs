@@ -85,7 +85,10 @@ pub fn diff(a: BagDiffArgs) -> Outcome {
             } else {
                 format!("{} at {} ns: the message bytes differ", x.topic, x.log_time)
             };
-            println!("differ    at message {k} of {}: {what}", ma.len().max(mb.len()));
+            println!(
+                "differ    at message {k} of {}: {what}",
+                ma.len().max(mb.len())
+            );
             Ok(1)
         }
     }

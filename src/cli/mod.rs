@@ -393,7 +393,9 @@ pub enum BagCommand {
     #[command(after_help = "Example:\n  twin bag info out/bennu-nightingale.mcap")]
     Info(BagInfoArgs),
     /// Compare two bags message by message (topic, sequence, times, bytes); exit 1 if they differ
-    #[command(after_help = "Example:\n  twin bag diff out/run.mcap out/resumed.mcap   # a resumed run against the uninterrupted one")]
+    #[command(
+        after_help = "Example:\n  twin bag diff out/run.mcap out/resumed.mcap   # a resumed run against the uninterrupted one"
+    )]
     Diff(BagDiffArgs),
 }
 

@@ -98,10 +98,7 @@ const ROW_CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_secs
 
 /// The checkpoint a row left (`runs/NN.ckpt`) if it belongs to this row's
 /// run; one of another run or build is said and set aside (`.refused`).
-fn row_checkpoint(
-    path: &Path,
-    sc: &Scenario,
-) -> Option<(crate::checkpoint::Header, Vec<u8>)> {
+fn row_checkpoint(path: &Path, sc: &Scenario) -> Option<(crate::checkpoint::Header, Vec<u8>)> {
     if !path.exists() {
         return None;
     }
@@ -179,11 +176,7 @@ fn run_row(
         None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
     };
     let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
-    let set_args: Vec<String> = row
-        .set
-        .iter()
-        .map(|(k, v)| format!("{k}={v}"))
-        .collect();
+    let set_args: Vec<String> = row.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
     let t0 = std::time::Instant::now();
     let scenario_json = crate::checkpoint::comparable(sc);
     let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
@@ -250,7 +243,12 @@ fn run_row(
     let set: Map<String, Value> = row
         .set
         .iter()
-        .map(|(k, v)| (k.clone(), serde_json::to_value(v).expect("TOML values serialise")))
+        .map(|(k, v)| {
+            (
+                k.clone(),
+                serde_json::to_value(v).expect("TOML values serialise"),
+            )
+        })
         .collect();
     Ok(json!({
         "id": row.id,
@@ -277,7 +275,8 @@ fn repose_of(row: &Row, runs: &Path) -> Result<Value, Failure> {
     let path = runs.join(format!("{:02}.repose.json", row.id));
     let g = |k: &str| row.inputs[k].as_f64().unwrap_or(f64::NAN);
     let (mu_s, mu_r, mu_t, beta) = (g("mu_s"), g("mu_r"), g("mu_t"), g("beta"));
-    let key = json!({"twin": crate::VERSION, "mu_s": mu_s, "mu_r": mu_r, "mu_t": mu_t, "beta": beta});
+    let key =
+        json!({"twin": crate::VERSION, "mu_s": mu_s, "mu_r": mu_r, "mu_t": mu_t, "beta": beta});
     if let Some(v) = std::fs::read_to_string(&path)
         .ok()
         .and_then(|t| serde_json::from_str::<Value>(&t).ok())
@@ -335,7 +334,10 @@ fn table_row(r: &Value) -> Value {
     }
     if r["repose"].is_object() {
         o.insert("repose_phi_deg".into(), r["repose"]["phi_deg"].clone());
-        o.insert("repose_phi_sd_deg".into(), r["repose"]["phi_sd_deg"].clone());
+        o.insert(
+            "repose_phi_sd_deg".into(),
+            r["repose"]["phi_sd_deg"].clone(),
+        );
         o.insert("repose_wall_s".into(), r["repose"]["wall_s"].clone());
     }
     Value::Object(o)
@@ -361,7 +363,12 @@ fn csv(rows: &[Value]) -> String {
         Value::String(s) => s.clone(),
         other => other.to_string(),
     };
-    let mut out = cols.iter().map(|c| c.as_str()).collect::<Vec<_>>().join(",") + "\n";
+    let mut out = cols
+        .iter()
+        .map(|c| c.as_str())
+        .collect::<Vec<_>>()
+        .join(",")
+        + "\n";
     for r in rows {
         let line: Vec<String> = cols.iter().map(|c| cell(&r[c.as_str()])).collect();
         out.push_str(&line.join(","));
@@ -389,55 +396,17 @@ fn base_bed(path: &Path) -> Result<String, Failure> {
         })
 }
 
-pub fn study(a: StudyArgs) -> Outcome {
-    let campaign = match a.campaign {
-        super::CampaignArg::Friction => Campaign::Friction,
-        super::CampaignArg::Packing => Campaign::Packing,
-    };
-    let base_path = a
-        .scenario
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(campaign.base_scenario()));
-    let base_str = base_path.display().to_string();
-    let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
-    let rows = match campaign {
-        Campaign::Packing => {
-            let bed = base_bed(&base_path)?;
-            study::packing_rows(&base, &bed)
-        }
-        Campaign::Friction => study::friction_rows(),
-    };
-    let selected: Vec<usize> = match &a.rows {
-        Some(s) => study::parse_rows(s, rows.len()).map_err(|m| Failure::input(anyhow::anyhow!(m)))?,
-        None => (1..=rows.len()).collect(),
-    };
-    // resolve every selected row first: a bad one fails before any run
-    let mut cases = vec![];
-    for &id in &selected {
-        let row = &rows[id - 1];
-        let sc = Scenario::from_file_with(&base_path, &row.set).map_err(|e| {
-            Failure::input(anyhow::anyhow!("{} row {id} ({}): {e}", campaign.name(), row.label))
-        })?;
-        cases.push((row, sc));
-    }
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("docs/study").join(campaign.name()));
-    let runs = out.join("runs");
-    if a.list {
-        for (row, sc) in &cases {
-            let v = serde_json::to_value(sc).expect("a scenario serialises");
-            let state = match stored(&record_path(&runs, row.id), &v) {
-                Ok(Some(_)) => "done",
-                Ok(None) => "to run",
-                Err(_) => "stale",
-            };
-            println!("{:>3}  {:<7} {}\n     {}", row.id, state, row.label, row.command(&base_str));
-        }
-        return Ok(0);
-    }
-    std::fs::create_dir_all(&runs)
+/// Run the selected rows that are not done (or all of them with
+/// `rerun`), one after another; whether Ctrl-C stopped them, and for each
+/// rerun row whether its outputs repeated.
+fn run_cases(
+    campaign: Campaign,
+    cases: &[(&Row, Scenario)],
+    base_str: &str,
+    runs: &Path,
+    rerun: bool,
+) -> Result<(bool, Vec<(usize, bool)>), Failure> {
+    std::fs::create_dir_all(runs)
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", runs.display())))?;
     let cancel = Arc::new(AtomicBool::new(false));
     {
@@ -447,9 +416,9 @@ pub fn study(a: StudyArgs) -> Outcome {
     // seconds per cost unit: from the rows run now, else from stored ones
     let mut rate: Option<(f64, f64)> = None;
     let mut todo_cost: f64 = 0.0;
-    for (row, sc) in &cases {
+    for (row, sc) in cases {
         let v = serde_json::to_value(sc).expect("a scenario serialises");
-        match stored(&record_path(&runs, row.id), &v) {
+        match stored(&record_path(runs, row.id), &v) {
             Ok(Some(r)) => {
                 let w = r["wall_s"].as_f64().unwrap_or(0.0);
                 let e = rate.get_or_insert((0.0, 0.0));
@@ -463,7 +432,7 @@ pub fn study(a: StudyArgs) -> Outcome {
     let mut interrupted = false;
     let mut reproduced: Vec<(usize, bool)> = vec![];
     for (k, (row, sc)) in cases.iter().enumerate() {
-        let path = record_path(&runs, row.id);
+        let path = record_path(runs, row.id);
         let v = serde_json::to_value(sc).expect("a scenario serialises");
         let old = match stored(&path, &v) {
             Ok(o) => o,
@@ -476,8 +445,15 @@ pub fn study(a: StudyArgs) -> Outcome {
             interrupted = true;
             break;
         }
-        let head = format!("{} {}/{} (row {}): {}", campaign.name(), k + 1, cases.len(), row.id, row.label);
-        if old.is_some() && !a.rerun {
+        let head = format!(
+            "{} {}/{} (row {}): {}",
+            campaign.name(),
+            k + 1,
+            cases.len(),
+            row.id,
+            row.label
+        );
+        if old.is_some() && !rerun {
             eprintln!("{head}: done, kept ({})", path.display());
             continue;
         }
@@ -491,11 +467,15 @@ pub fn study(a: StudyArgs) -> Outcome {
             None => eprintln!("{head}: first run, no estimate yet"),
         }
         let repose = match campaign {
-            Campaign::Friction => Some(repose_of(row, &runs)?),
+            Campaign::Friction => Some(repose_of(row, runs)?),
             Campaign::Packing => None,
         };
-        let how = if old.is_some() { RowRun::Rerun } else { RowRun::Resumable };
-        let mut rec = run_row(row, sc, &base_str, &runs, &cancel, how)?;
+        let how = if old.is_some() {
+            RowRun::Rerun
+        } else {
+            RowRun::Resumable
+        };
+        let mut rec = run_row(row, sc, base_str, runs, &cancel, how)?;
         if let Some(r) = repose {
             rec["repose"] = r;
         }
@@ -503,7 +483,10 @@ pub fn study(a: StudyArgs) -> Outcome {
         let rerun_bag = runs.join(format!("{:02}.rerun.mcap", row.id));
         if rec["summary"]["interrupted"] == json!(true) {
             if how == RowRun::Rerun {
-                eprintln!("interrupted: the rerun of row {} is dropped; the kept row stands", row.id);
+                eprintln!(
+                    "interrupted: the rerun of row {} is dropped; the kept row stands",
+                    row.id
+                );
                 let _ = std::fs::remove_file(&rerun_bag);
             } else {
                 eprintln!(
@@ -532,7 +515,11 @@ pub fn study(a: StudyArgs) -> Outcome {
             eprintln!(
                 "  rerun of row {}: {}",
                 row.id,
-                if same { "the same outputs to the bit" } else { "outputs DIFFER from the stored run" }
+                if same {
+                    "the same outputs to the bit"
+                } else {
+                    "outputs DIFFER from the stored run"
+                }
             );
             reproduced.push((row.id, same));
             if same {
@@ -548,95 +535,189 @@ pub fn study(a: StudyArgs) -> Outcome {
         // the record is what counts from here on
         let _ = std::fs::remove_file(runs.join(format!("{:02}.ckpt", row.id)));
     }
-    // the table: every finished row of the campaign, selected now or before
+    Ok((interrupted, reproduced))
+}
+
+/// Every finished row of the campaign (selected now or before), and the
+/// ids of the rest.
+fn finished(rows: &[Row], base_path: &Path, runs: &Path) -> (Vec<Value>, Vec<usize>) {
     let mut done = vec![];
     let mut missing = vec![];
-    for row in &rows {
-        let rec = Scenario::from_file_with(&base_path, &row.set)
+    for row in rows {
+        let rec = Scenario::from_file_with(base_path, &row.set)
             .ok()
             .and_then(|sc| {
                 let v = serde_json::to_value(&sc).expect("a scenario serialises");
-                stored(&record_path(&runs, row.id), &v).ok().flatten()
+                stored(&record_path(runs, row.id), &v).ok().flatten()
             });
         match rec {
             Some(r) => done.push(r),
             None => missing.push(row.id),
         }
     }
+    (done, missing)
+}
+
+/// The packing campaign's fits (law 4) and figure from its finished rows.
+fn packing_outputs(
+    done: &[Value],
+    out: &Path,
+    area: f64,
+) -> Result<(Vec<study::Fit>, Option<PathBuf>), Failure> {
+    let pts: Vec<DragPoint> = done
+        .iter()
+        .filter_map(|r| {
+            DragPoint::from_inputs(
+                r["inputs"].as_object()?,
+                r["summary"]["peak_force_n"].as_f64()?,
+            )
+        })
+        .collect();
+    let fits = study::drag_fits(&pts, area);
+    let fig = out.join("packing.png");
+    if !pts.is_empty() {
+        crate::plot::study_packing(&pts, &fits, area, &fig).map_err(Failure::runtime)?;
+    }
+    Ok((fits, (!pts.is_empty()).then_some(fig)))
+}
+
+/// The friction campaign's fit (phi^k), same-phi pairs and figure (with
+/// the traces of the lowest, middle and highest phi) from its finished rows.
+fn friction_outputs(
+    done: &[Value],
+    out: &Path,
+    runs: &Path,
+) -> Result<(Vec<study::Fit>, Option<PathBuf>, Map<String, Value>), Failure> {
+    let mut extra = Map::new();
+    let pts: Vec<study::FrictionPoint> = done
+        .iter()
+        .filter_map(|r| {
+            let i = r["inputs"].as_object()?;
+            Some(study::FrictionPoint {
+                id: r["id"].as_u64()? as usize,
+                phi_deg: i.get("phi_deg")?.as_f64()?,
+                mu_s: i.get("mu_s")?.as_f64()?,
+                beta: i.get("beta")?.as_f64()?,
+                peak_force: r["summary"]["peak_force_n"].as_f64()?,
+                depth_at_1s: r["summary"]["depth_at_1s_m"].as_f64(),
+                repose: r["repose"]["phi_deg"]
+                    .as_f64()
+                    .zip(r["repose"]["phi_sd_deg"].as_f64()),
+            })
+        })
+        .collect();
+    let fit = study::friction_fit(&pts);
+    let pairs: Vec<Value> = study::same_phi_pairs(&pts, 0.3)
+        .iter()
+        .map(|(a, b)| {
+            json!({"rows": [a.id, b.id], "phi_deg": [a.phi_deg, b.phi_deg],
+                   "mu_s": [a.mu_s, b.mu_s], "beta": [a.beta, b.beta],
+                   "peak_force_n": [a.peak_force, b.peak_force],
+                   "depth_at_1s_m": [a.depth_at_1s, b.depth_at_1s]})
+        })
+        .collect();
+    extra.insert("same_phi".into(), Value::Array(pairs));
+    // traces: the lowest, middle and highest phi run
+    let mut by_phi = pts.clone();
+    by_phi.sort_by(|a, b| a.phi_deg.total_cmp(&b.phi_deg));
+    let mut picks: Vec<study::FrictionPoint> = vec![];
+    if !by_phi.is_empty() {
+        for k in [0, by_phi.len() / 2, by_phi.len() - 1] {
+            if !picks.contains(&by_phi[k]) {
+                picks.push(by_phi[k]);
+            }
+        }
+    }
+    let mut traces = vec![];
+    for p in &picks {
+        let bag = runs.join(format!("{:02}.mcap", p.id));
+        let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
+        traces.push((format!("row {}: phi {:.1}", p.id, p.phi_deg), data));
+    }
+    let fig = out.join("friction.png");
+    if !pts.is_empty() {
+        crate::plot::study_friction(&pts, fit.as_ref(), &traces, &fig).map_err(Failure::runtime)?;
+    }
+    Ok((
+        fit.into_iter().collect(),
+        (!pts.is_empty()).then_some(fig),
+        extra,
+    ))
+}
+
+pub fn study(a: StudyArgs) -> Outcome {
+    let campaign = match a.campaign {
+        super::CampaignArg::Friction => Campaign::Friction,
+        super::CampaignArg::Packing => Campaign::Packing,
+    };
+    let base_path = a
+        .scenario
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(campaign.base_scenario()));
+    let base_str = base_path.display().to_string();
+    let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
+    let rows = match campaign {
+        Campaign::Packing => {
+            let bed = base_bed(&base_path)?;
+            study::packing_rows(&base, &bed)
+        }
+        Campaign::Friction => study::friction_rows(),
+    };
+    let selected: Vec<usize> = match &a.rows {
+        Some(s) => {
+            study::parse_rows(s, rows.len()).map_err(|m| Failure::input(anyhow::anyhow!(m)))?
+        }
+        None => (1..=rows.len()).collect(),
+    };
+    // resolve every selected row first: a bad one fails before any run
+    let mut cases = vec![];
+    for &id in &selected {
+        let row = &rows[id - 1];
+        let sc = Scenario::from_file_with(&base_path, &row.set).map_err(|e| {
+            Failure::input(anyhow::anyhow!(
+                "{} row {id} ({}): {e}",
+                campaign.name(),
+                row.label
+            ))
+        })?;
+        cases.push((row, sc));
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("docs/study").join(campaign.name()));
+    let runs = out.join("runs");
+    if a.list {
+        for (row, sc) in &cases {
+            let v = serde_json::to_value(sc).expect("a scenario serialises");
+            let state = match stored(&record_path(&runs, row.id), &v) {
+                Ok(Some(_)) => "done",
+                Ok(None) => "to run",
+                Err(_) => "stale",
+            };
+            println!(
+                "{:>3}  {:<7} {}\n     {}",
+                row.id,
+                state,
+                row.label,
+                row.command(&base_str)
+            );
+        }
+        return Ok(0);
+    }
+    let (interrupted, reproduced) = run_cases(campaign, &cases, &base_str, &runs, a.rerun)?;
+    let (done, missing) = finished(&rows, &base_path, &runs);
     let table: Vec<Value> = done.iter().map(table_row).collect();
     let area = match &base.impactor {
         Impactor::Lander { model, .. } => model.contact_area,
         Impactor::Sphere { .. } => f64::NAN,
     };
-    let mut extra = Map::new();
-    let (fits, figure) = match campaign {
+    let (fits, figure, extra) = match campaign {
         Campaign::Packing => {
-            let pts: Vec<DragPoint> = done
-                .iter()
-                .filter_map(|r| {
-                    DragPoint::from_inputs(r["inputs"].as_object()?, r["summary"]["peak_force_n"].as_f64()?)
-                })
-                .collect();
-            let fits = study::drag_fits(&pts, area);
-            let fig = out.join("packing.png");
-            if !pts.is_empty() {
-                crate::plot::study_packing(&pts, &fits, area, &fig).map_err(Failure::runtime)?;
-            }
-            (fits, (!pts.is_empty()).then_some(fig))
+            let (f, g) = packing_outputs(&done, &out, area)?;
+            (f, g, Map::new())
         }
-        Campaign::Friction => {
-            let pts: Vec<study::FrictionPoint> = done
-                .iter()
-                .filter_map(|r| {
-                    let i = r["inputs"].as_object()?;
-                    Some(study::FrictionPoint {
-                        id: r["id"].as_u64()? as usize,
-                        phi_deg: i.get("phi_deg")?.as_f64()?,
-                        mu_s: i.get("mu_s")?.as_f64()?,
-                        beta: i.get("beta")?.as_f64()?,
-                        peak_force: r["summary"]["peak_force_n"].as_f64()?,
-                        depth_at_1s: r["summary"]["depth_at_1s_m"].as_f64(),
-                        repose: r["repose"]["phi_deg"]
-                            .as_f64()
-                            .zip(r["repose"]["phi_sd_deg"].as_f64()),
-                    })
-                })
-                .collect();
-            let fit = study::friction_fit(&pts);
-            let pairs: Vec<Value> = study::same_phi_pairs(&pts, 0.3)
-                .iter()
-                .map(|(a, b)| {
-                    json!({"rows": [a.id, b.id], "phi_deg": [a.phi_deg, b.phi_deg],
-                           "mu_s": [a.mu_s, b.mu_s], "beta": [a.beta, b.beta],
-                           "peak_force_n": [a.peak_force, b.peak_force],
-                           "depth_at_1s_m": [a.depth_at_1s, b.depth_at_1s]})
-                })
-                .collect();
-            extra.insert("same_phi".into(), Value::Array(pairs));
-            // traces: the lowest, middle and highest phi run
-            let mut by_phi = pts.clone();
-            by_phi.sort_by(|a, b| a.phi_deg.total_cmp(&b.phi_deg));
-            let mut picks: Vec<study::FrictionPoint> = vec![];
-            if !by_phi.is_empty() {
-                for k in [0, by_phi.len() / 2, by_phi.len() - 1] {
-                    if !picks.contains(&by_phi[k]) {
-                        picks.push(by_phi[k]);
-                    }
-                }
-            }
-            let mut traces = vec![];
-            for p in &picks {
-                let bag = runs.join(format!("{:02}.mcap", p.id));
-                let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
-                traces.push((format!("row {}: phi {:.1}", p.id, p.phi_deg), data));
-            }
-            let fig = out.join("friction.png");
-            if !pts.is_empty() {
-                crate::plot::study_friction(&pts, fit.as_ref(), &traces, &fig)
-                    .map_err(Failure::runtime)?;
-            }
-            (fit.into_iter().collect(), (!pts.is_empty()).then_some(fig))
-        }
+        Campaign::Friction => friction_outputs(&done, &out, &runs)?,
     };
     let wall: f64 = done.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
     let mut doc = json!({
@@ -655,7 +736,10 @@ pub fn study(a: StudyArgs) -> Outcome {
         o.extend(extra);
     }
     let json_path = out.join(format!("{}.json", campaign.name()));
-    write_atomic(&json_path, &(serde_json::to_string_pretty(&doc).expect("json") + "\n"))?;
+    write_atomic(
+        &json_path,
+        &(serde_json::to_string_pretty(&doc).expect("json") + "\n"),
+    )?;
     write_atomic(&out.join(format!("{}.csv", campaign.name())), &csv(&table))?;
     if a.json {
         println!("{doc}");
@@ -678,7 +762,11 @@ pub fn study(a: StudyArgs) -> Outcome {
     if reproduced.iter().any(|r| !r.1) {
         return Err(Failure::runtime(anyhow::anyhow!(
             "rerun rows {:?} gave other outputs than the stored runs",
-            reproduced.iter().filter(|r| !r.1).map(|r| r.0).collect::<Vec<_>>()
+            reproduced
+                .iter()
+                .filter(|r| !r.1)
+                .map(|r| r.0)
+                .collect::<Vec<_>>()
         )));
     }
     Ok(if interrupted { 130 } else { 0 })
@@ -718,7 +806,8 @@ fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
         "row", "inputs", "peak N", c1, "max c cm", "engaged s", c2, c3, "wall"
     );
     let opt = |v: Option<f64>, scale: f64, d: usize| {
-        v.map(|x| format!("{:.*}", d, x * scale)).unwrap_or_else(|| "-".into())
+        v.map(|x| format!("{:.*}", d, x * scale))
+            .unwrap_or_else(|| "-".into())
     };
     for r in done {
         let (v1, v2, v3) = if friction {
@@ -728,7 +817,11 @@ fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
                 opt(r["summary"]["bus_reversal_time_s"].as_f64(), 1.0, 3),
             )
         } else {
-            (format!("{:.2}", s(r, "max_depth_m") * 100.0), r["grains"].to_string(), String::new())
+            (
+                format!("{:.2}", s(r, "max_depth_m") * 100.0),
+                r["grains"].to_string(),
+                String::new(),
+            )
         };
         println!(
             "{:>3} {:<38} {:>9.2} {:>9} {:>9.2} {:>9.3} {:>9} {:>8} {:>8}",
@@ -748,9 +841,21 @@ fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
             let c: Vec<String> = f
                 .constants
                 .iter()
-                .map(|(k, v)| format!("{k} {}", v.as_f64().map(|x| format!("{x:.4}")).unwrap_or_default()))
+                .map(|(k, v)| {
+                    format!(
+                        "{k} {}",
+                        v.as_f64().map(|x| format!("{x:.4}")).unwrap_or_default()
+                    )
+                })
                 .collect();
-            println!("fit  {}  [{}; {} runs]: {}, R^2 {:.4}", f.law, f.over, f.runs, c.join(", "), f.r2);
+            println!(
+                "fit  {}  [{}; {} runs]: {}, R^2 {:.4}",
+                f.law,
+                f.over,
+                f.runs,
+                c.join(", "),
+                f.r2
+            );
         }
     }
 }

@@ -316,7 +316,10 @@ impl World {
     /// [`World::restore_state`] goes onto a world built from the same bed
     /// and law.
     pub fn save_state(&self, w: &mut StateWriter) {
-        assert!(self.ahead.is_none(), "a checkpoint is taken at a whole step");
+        assert!(
+            self.ahead.is_none(),
+            "a checkpoint is taken at a whole step"
+        );
         w.section("world");
         w.u64(self.step);
         w.f64(self.time);
@@ -333,7 +336,15 @@ impl World {
         }
         w.section("neighbours");
         let nl = &self.nl;
-        for v in [&nl.start, &nl.i, &nl.j, &nl.rev_start, &nl.rev_k, &nl.rev_j, &nl.chunk_xbase] {
+        for v in [
+            &nl.start,
+            &nl.i,
+            &nl.j,
+            &nl.rev_start,
+            &nl.rev_k,
+            &nl.rev_j,
+            &nl.chunk_xbase,
+        ] {
             w.u32s(v);
         }
         w.u64(nl.chunks.len() as u64);
@@ -408,11 +419,23 @@ impl World {
         let p = &mut self.particles;
         p.id = id;
         let mut v3 = v3.into_iter();
-        for dst in [&mut p.pos, &mut p.vel, &mut p.omega, &mut p.force, &mut p.torque] {
+        for dst in [
+            &mut p.pos,
+            &mut p.vel,
+            &mut p.omega,
+            &mut p.force,
+            &mut p.torque,
+        ] {
             *dst = v3.next().expect("five");
         }
         let mut sc = sc.into_iter();
-        for dst in [&mut p.radius, &mut p.mass, &mut p.inv_mass, &mut p.inertia, &mut p.inv_inertia] {
+        for dst in [
+            &mut p.radius,
+            &mut p.mass,
+            &mut p.inv_mass,
+            &mut p.inertia,
+            &mut p.inv_inertia,
+        ] {
             *dst = sc.next().expect("five");
         }
         r.section("neighbours")?;
@@ -426,8 +449,7 @@ impl World {
             chunks.push((r.u64()? as usize, r.u64()? as usize));
         }
         let x_ref = StateReader::expect_len(r.vec3s()?, n, "neighbour reference positions")?;
-        let wall_ref =
-            StateReader::expect_len(r.vec3s()?, self.walls.len(), "walls")?;
+        let wall_ref = StateReader::expect_len(r.vec3s()?, self.walls.len(), "walls")?;
         let slot_particle = r.u32s()?;
         let slot_wall = r.u16s()?;
         let slot_hist = get_histories(r)?;
@@ -465,16 +487,21 @@ impl World {
                 .collect();
             let hist = get_histories(r)?;
             if pairs.len() != hist.len() {
-                return Err(StateError::Mismatch("contacts without their histories".into()));
+                return Err(StateError::Mismatch(
+                    "contacts without their histories".into(),
+                ));
             }
             contacts.push(Contacts { pairs, hist });
         }
         if contacts.len() != self.nl.chunks.len() {
-            return Err(StateError::Mismatch("contact lists do not match the chunks".into()));
+            return Err(StateError::Mismatch(
+                "contact lists do not match the chunks".into(),
+            ));
         }
         self.contacts = contacts;
         self.spare = vec![];
-        self.spare.resize_with(self.nl.chunks.len(), Contacts::default);
+        self.spare
+            .resize_with(self.nl.chunks.len(), Contacts::default);
         let nslots = self.nl.slot_particle.len();
         let wf = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
         let wt_i = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
@@ -1424,7 +1451,11 @@ fn packed(p: &Particles) -> Vec<Xr> {
 fn put_histories(w: &mut StateWriter, h: &[History]) {
     let flat: Vec<Real> = h
         .iter()
-        .flat_map(|h| [h.slide.x, h.slide.y, h.slide.z, h.roll.x, h.roll.y, h.roll.z, h.twist])
+        .flat_map(|h| {
+            [
+                h.slide.x, h.slide.y, h.slide.z, h.roll.x, h.roll.y, h.roll.z, h.twist,
+            ]
+        })
         .collect();
     w.f64s(&flat);
 }
@@ -1432,7 +1463,9 @@ fn put_histories(w: &mut StateWriter, h: &[History]) {
 fn get_histories(r: &mut StateReader<'_>) -> Result<Vec<History>, StateError> {
     let flat = r.f64s()?;
     if flat.len() % 7 != 0 {
-        return Err(StateError::Mismatch("a contact history is cut short".into()));
+        return Err(StateError::Mismatch(
+            "a contact history is cut short".into(),
+        ));
     }
     Ok(flat
         .chunks_exact(7)

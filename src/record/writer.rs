@@ -383,7 +383,10 @@ impl Observer for BagWriter {
         Ok(())
     }
 
-    fn restore_state(&mut self, r: &mut crate::state::StateReader<'_>) -> Result<(), ObserverError> {
+    fn restore_state(
+        &mut self,
+        r: &mut crate::state::StateReader<'_>,
+    ) -> Result<(), ObserverError> {
         let src = self.resume_src.clone().ok_or_else(|| {
             self.err("the bag was not opened to resume (BagWriter::create_resuming)")
         })?;
@@ -409,10 +412,7 @@ impl Observer for BagWriter {
         // what start() wrote is the run's first messages again
         let ours = self.messages;
         self.copy_messages(&src, ours, messages)?;
-        self.seq = seq
-            .chunks_exact(2)
-            .map(|c| (c[0] as u16, c[1]))
-            .collect();
+        self.seq = seq.chunks_exact(2).map(|c| (c[0] as u16, c[1])).collect();
         self.messages = messages;
         self.since_flush = since_flush;
         self.w

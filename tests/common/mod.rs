@@ -56,4 +56,3 @@ accel_noise_mps2 = 1e-4
     std::fs::write(&p, text).unwrap();
     p
 }
-
