@@ -4,7 +4,7 @@
 //! the last; a checkpoint of another run is refused with the reason named.
 
 use std::cell::RefCell;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 use std::time::Duration;
 use twin::record::BagWriter;
@@ -149,8 +149,17 @@ fn a_state_of_another_run_is_refused() {
     };
     let e = session::run(&longer, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap_err();
     assert!(e.to_string().contains("steps"), "{e}");
-    // the ROM: its state has no grains
-    let rom = Scenario::from_file(&root().join("scenarios/bennu_nightingale.toml")).unwrap();
+    // the ROM with as many steps as the DEM run: refused where the model
+    // part begins (the DEM state's lander and grains are no ROM state)
+    let dem_steps = (sc.duration_s / session::model_for(&sc).unwrap().dt()).round();
+    let rom = Scenario::from_file_with(
+        &root().join("scenarios/bennu_nightingale.toml"),
+        &[
+            ("timestep_s".into(), toml::Value::Float(1e-4)),
+            ("duration_s".into(), toml::Value::Float(dem_steps * 1e-4)),
+        ],
+    )
+    .unwrap();
     let e = session::run(
         &rom,
         &mut [],
@@ -160,7 +169,11 @@ fn a_state_of_another_run_is_refused() {
         },
     )
     .unwrap_err();
-    assert!(e.to_string().contains("cannot resume"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("expected section `rom`, found `lander`"),
+        "{e}"
+    );
 }
 
 fn twin(args: &[&str]) -> Output {
