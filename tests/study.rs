@@ -105,6 +105,65 @@ fn a_packing_row_runs_once_is_kept_and_reruns_to_the_same_bits() {
         );
     }
     assert!(!dir.path().join("packing/runs/09.rerun.mcap").exists());
+    // a Slurm job array of what is left of rows 8-9: row 8 only; the task
+    // script run as Slurm would (SLURM_ARRAY_TASK_ID), then --collect
+    let sl = twin(&[
+        "study",
+        "packing",
+        "--scenario",
+        base,
+        "--out",
+        out,
+        "--rows",
+        "8-9",
+        "--slurm",
+        "--dry-run",
+    ]);
+    assert_eq!(sl.status.code(), Some(0), "{}", text(&sl));
+    let script = dir.path().join("packing/slurm/study.sbatch");
+    let sb = std::fs::read_to_string(&script).unwrap();
+    for want in [
+        "#SBATCH --array=8\n",
+        "#SBATCH --requeue",
+        "#SBATCH --signal=B:TERM@120",
+        "--no-table",
+    ] {
+        assert!(sb.contains(want), "{want}: {sb}");
+    }
+    let task = Command::new("bash")
+        .arg(&script)
+        .env("SLURM_ARRAY_TASK_ID", "8")
+        .env("SLURM_CPUS_PER_TASK", "1")
+        .output()
+        .unwrap();
+    assert_eq!(task.status.code(), Some(0), "{}", text(&task));
+    assert!(dir.path().join("packing/runs/08.json").exists());
+    let c = twin(&[
+        "study",
+        "packing",
+        "--scenario",
+        base,
+        "--out",
+        out,
+        "--collect",
+    ]);
+    assert_eq!(c.status.code(), Some(0), "{}", text(&c));
+    let table: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("packing/packing.json")).unwrap(),
+    )
+    .unwrap();
+    let ids: Vec<u64> = table["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["id"].as_u64().unwrap())
+        .collect();
+    assert_eq!(ids, vec![8, 9]);
+    assert_eq!(
+        table["rows"][0]["threads"], 1,
+        "SLURM_CPUS_PER_TASK sets the threads"
+    );
+    assert!(text(&c).contains("row 1: not started"), "{}", text(&c));
 }
 
 #[test]

@@ -261,6 +261,33 @@ pub struct StudyArgs {
     /// Print the campaign table (and fits) as one JSON object on stdout
     #[arg(long)]
     pub json: bool,
+    /// Write a Slurm job array (one task per selected row not yet done) to DIR/slurm/study.sbatch
+    /// and submit it with sbatch (see --dry-run); collect with --collect when it is done
+    #[arg(long)]
+    pub slurm: bool,
+    /// With --slurm: write the script, do not submit it
+    #[arg(long, requires = "slurm")]
+    pub dry_run: bool,
+    /// With --slurm: the partition (#SBATCH --partition)
+    #[arg(long, requires = "slurm")]
+    pub partition: Option<String>,
+    /// With --slurm: each task's time limit (#SBATCH --time); SIGTERM comes 2 minutes before it,
+    /// and the row checkpoints and is requeued
+    #[arg(long, requires = "slurm", default_value = "12:00:00")]
+    pub time: String,
+    /// With --slurm: cores per task (the row's threads)
+    #[arg(long, requires = "slurm", default_value_t = 2)]
+    pub cpus_per_task: usize,
+    /// With --slurm: at most this many tasks at once (#SBATCH --array=...%K)
+    #[arg(long, requires = "slurm")]
+    pub throttle: Option<usize>,
+    /// Run nothing: build the table, fits and figure from the finished rows and say which are
+    /// missing (with the last line of their Slurm log)
+    #[arg(long, conflicts_with_all = ["slurm", "rerun", "list"])]
+    pub collect: bool,
+    /// Run the rows but write no table (what each Slurm task does; --collect writes it)
+    #[arg(long, hide = true)]
+    pub no_table: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -643,6 +670,18 @@ pub fn main() -> i32 {
             return if e.use_stderr() { 2 } else { 0 };
         }
     };
+    // a Slurm task's threads: the cores it was given (unless set outright)
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        if let Some(n) = std::env::var("SLURM_CPUS_PER_TASK")
+            .ok()
+            .and_then(|v| v.trim().parse::<usize>().ok())
+            .filter(|n| *n > 0)
+        {
+            let _ = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build_global();
+        }
+    }
     let r = match cli.command {
         Command::Run(a) => run::run(a),
         Command::Sweep(a) => sweep::sweep(a),

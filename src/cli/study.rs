@@ -59,8 +59,9 @@ fn stored(path: &Path, scenario: &Value) -> Result<Option<Value>, String> {
 
 /// Write `text` to `path` atomically (a temporary file renamed over it).
 fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
+    // per process: Slurm tasks of one campaign may write side by side
     let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
+    tmp.push(format!(".tmp{}", std::process::id()));
     let tmp = PathBuf::from(tmp);
     std::fs::write(&tmp, text)
         .and_then(|_| std::fs::rename(&tmp, path))
@@ -705,7 +706,17 @@ pub fn study(a: StudyArgs) -> Outcome {
         }
         return Ok(0);
     }
-    let (interrupted, reproduced) = run_cases(campaign, &cases, &base_str, &runs, a.rerun)?;
+    if a.slurm {
+        return slurm(&a, campaign, &cases, &base_str, &out, &runs);
+    }
+    let (interrupted, reproduced) = if a.collect {
+        (false, vec![])
+    } else {
+        run_cases(campaign, &cases, &base_str, &runs, a.rerun)?
+    };
+    if a.no_table {
+        return Ok(if interrupted { 130 } else { 0 });
+    }
     let (done, missing) = finished(&rows, &base_path, &runs);
     let table: Vec<Value> = done.iter().map(table_row).collect();
     let area = match &base.impactor {
@@ -757,6 +768,24 @@ pub fn study(a: StudyArgs) -> Outcome {
         }
         if !missing.is_empty() {
             println!("to run    rows {}", compress(&missing));
+            if a.collect {
+                for id in &missing {
+                    let log = out.join("slurm").join(format!("{id}.log"));
+                    let last = std::fs::read_to_string(&log).ok().and_then(|t| {
+                        t.lines()
+                            .rev()
+                            .find(|l| !l.trim().is_empty())
+                            .map(str::to_string)
+                    });
+                    match last {
+                        Some(l) => println!("  row {id}: {} says: {l}", log.display()),
+                        None if runs.join(format!("{id:02}.ckpt")).exists() => {
+                            println!("  row {id}: part-way (a checkpoint), no log")
+                        }
+                        None => println!("  row {id}: not started"),
+                    }
+                }
+            }
         }
     }
     if reproduced.iter().any(|r| !r.1) {
@@ -770,6 +799,106 @@ pub fn study(a: StudyArgs) -> Outcome {
         )));
     }
     Ok(if interrupted { 130 } else { 0 })
+}
+
+/// `twin study --slurm`: a job array of the selected rows not yet done,
+/// one task per row (`twin study CAMPAIGN --rows N --no-table`), requeued
+/// after a time limit or a preemption (SIGTERM 2 minutes before: the row
+/// checkpoints, and the requeued task goes on from it); submitted with
+/// sbatch unless `--dry-run`.
+fn slurm(
+    a: &StudyArgs,
+    campaign: Campaign,
+    cases: &[(&Row, Scenario)],
+    base_str: &str,
+    out: &Path,
+    runs: &Path,
+) -> Outcome {
+    let todo: Vec<usize> = cases
+        .iter()
+        .filter(|(row, sc)| {
+            let v = serde_json::to_value(sc).expect("a scenario serialises");
+            !matches!(stored(&record_path(runs, row.id), &v), Ok(Some(_)))
+        })
+        .map(|(row, _)| row.id)
+        .collect();
+    if todo.is_empty() {
+        println!(
+            "every selected row is done: nothing to submit (twin study {} --collect)",
+            campaign.name()
+        );
+        return Ok(0);
+    }
+    let dir = out.join("slurm");
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
+    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+    let exe = std::env::current_exe().map_err(Failure::runtime)?;
+    let mut array = compress(&todo);
+    if let Some(k) = a.throttle {
+        array.push_str(&format!("%{k}"));
+    }
+    let mut s = String::from("#!/bin/bash\n");
+    s.push_str(&format!(
+        "#SBATCH --job-name=twin-study-{}\n",
+        campaign.name()
+    ));
+    s.push_str(&format!("#SBATCH --array={array}\n"));
+    s.push_str(&format!("#SBATCH --cpus-per-task={}\n", a.cpus_per_task));
+    s.push_str(&format!("#SBATCH --time={}\n", a.time));
+    if let Some(p) = &a.partition {
+        s.push_str(&format!("#SBATCH --partition={p}\n"));
+    }
+    s.push_str("#SBATCH --requeue\n");
+    s.push_str("#SBATCH --signal=B:TERM@120\n");
+    s.push_str("#SBATCH --open-mode=append\n");
+    s.push_str(&format!(
+        "#SBATCH --output={}/%a.log\n",
+        abs(&dir).display()
+    ));
+    s.push_str(&format!(
+        "# written by `twin study {c} --slurm`, one task per row; when done:\n#   twin study {c} --scenario {b} --out {o} --collect\n",
+        c = campaign.name(),
+        b = base_str,
+        o = out.display()
+    ));
+    s.push_str(&format!("cd {}\n", abs(Path::new(".")).display()));
+    s.push_str(&format!(
+        "exec {} study {} --scenario {} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table\n",
+        exe.display(),
+        campaign.name(),
+        base_str,
+        out.display()
+    ));
+    let script = dir.join("study.sbatch");
+    write_atomic(&script, &s)?;
+    println!(
+        "script    {} ({} tasks: rows {})",
+        script.display(),
+        todo.len(),
+        compress(&todo)
+    );
+    if a.dry_run {
+        println!("submit    sbatch {}", script.display());
+        return Ok(0);
+    }
+    let o = std::process::Command::new("sbatch")
+        .arg(&script)
+        .output()
+        .map_err(|e| {
+            Failure::runtime(anyhow::anyhow!(
+                "sbatch: {e} (is Slurm installed? --dry-run writes the script only)"
+            ))
+        })?;
+    print!("{}", String::from_utf8_lossy(&o.stdout));
+    if !o.status.success() {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "sbatch {}: {}",
+            script.display(),
+            String::from_utf8_lossy(&o.stderr).trim()
+        )));
+    }
+    Ok(0)
 }
 
 /// `1,2,3,5,7,8` as `1-3,5,7-8`.
