@@ -190,6 +190,23 @@ fn json_without_bag(o: &Output) -> serde_json::Value {
     v
 }
 
+/// `twin run --resume ck` in a fresh process ends with the summary `want`
+/// and, by `twin bag diff`, the messages of the bag `plain`.
+fn resumes_to(ck: &str, bag: &str, plain: &str, want: &serde_json::Value, what: &str) {
+    let resumed = twin(&["run", "--resume", ck, "--no-plot", "--json"]);
+    assert_eq!(
+        resumed.status.code(),
+        Some(0),
+        "{what}: {}",
+        String::from_utf8_lossy(&resumed.stderr)
+    );
+    assert_eq!(&json_without_bag(&resumed), want, "{what}");
+    let diff = twin(&["bag", "diff", plain, bag]);
+    let said = String::from_utf8_lossy(&diff.stdout);
+    assert_eq!(diff.status.code(), Some(0), "{what}: {said}");
+    assert!(said.starts_with("same"), "{what}: {said}");
+}
+
 /// The command line: `twin run --checkpoint` stopped by SIGTERM (exit 130,
 /// a checkpoint written first) or by SIGKILL (the last periodic one left),
 /// then `twin run --resume`: the summary and `twin bag diff` against the
@@ -236,18 +253,7 @@ fn sigterm_and_sigkill_then_resume_give_the_uninterrupted_run() {
             out.status.code(),
             if signal == "-TERM" { Some(130) } else { None }
         );
-        let resumed = twin(&["run", "--resume", &ck, "--no-plot", "--json"]);
-        assert_eq!(
-            resumed.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&resumed.stderr)
-        );
-        assert_eq!(json_without_bag(&resumed), want, "{signal}");
-        let diff = twin(&["bag", "diff", &d("plain.mcap"), &bag]);
-        let said = String::from_utf8_lossy(&diff.stdout);
-        assert_eq!(diff.status.code(), Some(0), "{signal}: {said}");
-        assert!(said.starts_with("same"), "{said}");
+        resumes_to(&ck, &bag, &d("plain.mcap"), &want, signal);
     }
     // the scenario file changed under the checkpoint: refused, key named
     let copy = dir.path().join("copy.toml");
@@ -340,18 +346,7 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
             "checkpoint at {} for --stop-at {t}",
             h.t_s
         );
-        let resumed = twin(&["run", "--resume", &ck, "--no-plot", "--json"]);
-        assert_eq!(
-            resumed.status.code(),
-            Some(0),
-            "{}",
-            String::from_utf8_lossy(&resumed.stderr)
-        );
-        assert_eq!(json_without_bag(&resumed), want, "cut at {t}");
-        let diff = twin(&["bag", "diff", &d("plain.mcap"), &bag]);
-        let said = String::from_utf8_lossy(&diff.stdout);
-        assert_eq!(diff.status.code(), Some(0), "cut at {t}: {said}");
-        assert!(said.starts_with("same"), "{said}");
+        resumes_to(&ck, &bag, &d("plain.mcap"), &want, &format!("cut at {t}"));
     }
     // bag diff tells bags apart: a cut bag (fewer messages) and another run
     let cut = twin(&[
