@@ -1,0 +1,44 @@
+#!/bin/bash
+# A twin study campaign on a real one-node Slurm (tests/slurm/start.sh):
+# rows of the packing campaign on a tiny box as a job array, one task's
+# twin killed with SIGKILL mid-run and requeued (scontrol requeue), then
+# --collect: the table must equal that of the same rows run locally (every
+# output but wall time, thread count and bag path; every bag message).
+# Usage: tests/slurm/campaign.sh TWIN OUT_DIR
+set -euo pipefail
+twin=$(realpath "$1"); out=$(realpath -m "$2")
+cd "$(dirname "$0")/../.."
+rm -rf "$out"; mkdir -p "$out" out/ci/slurm
+base=tests/slurm/tiny.toml
+rows=1,2,8,9
+"$twin" study packing --scenario $base --out "$out/slurm" --rows $rows \
+  --slurm --cpus-per-task 1 --time 00:10:00 | tee "$out/submit.txt"
+job=$(grep -oE 'Submitted batch job [0-9]+' "$out/submit.txt" | grep -oE '[0-9]+$')
+log="$out/slurm/slurm/1.log"
+for i in $(seq 1 600); do grep -q "30%" "$log" 2>/dev/null && break; sleep 0.2; done
+grep -q "30%" "$log" || { echo "row 1 never got to 30%"; cat "$log" || true; exit 1; }
+pkill -KILL -f -- "--rows 1 --no-table"
+echo "killed row 1's twin mid-run (SIGKILL)"
+sleep 2
+scontrol requeue "${job}_1"
+scontrol update jobid="${job}_1" StartTime=now   # a requeued job waits otherwise
+for i in $(seq 1 300); do
+  [ -z "$(squeue -h -j "$job" 2>/dev/null)" ] && break; sleep 1
+done
+[ -z "$(squeue -h -j "$job")" ] || { squeue; echo "the array did not finish"; exit 1; }
+"$twin" study packing --scenario $base --out "$out/slurm" --collect > "$out/collect.txt"
+"$twin" study packing --scenario $base --out "$out/local" --rows $rows > /dev/null 2>&1
+python3 - "$out" <<'PY'
+import json, sys
+out = sys.argv[1]
+a = json.load(open(f"{out}/slurm/packing.json")); b = json.load(open(f"{out}/local/packing.json"))
+strip = lambda r: {k: v for k, v in r.items() if k not in ("wall_s", "bag", "threads")}
+ids = [r["id"] for r in a["rows"]]
+assert ids == [1, 2, 8, 9], ids
+assert [strip(r) for r in a["rows"]] == [strip(r) for r in b["rows"]], "the Slurm table differs from the local one"
+assert a["fits"] == b["fits"]
+print("slurm table == local table:", ids)
+PY
+for r in 01 02 08 09; do "$twin" bag diff "$out/slurm/runs/$r.mcap" "$out/local/runs/$r.mcap"; done
+grep -c "done in" "$out/slurm/slurm/1.log" | grep -q 1
+echo "row 1: killed once, requeued, finished"
