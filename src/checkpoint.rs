@@ -67,7 +67,12 @@ pub struct Header {
 /// The resolved scenario as a checkpoint compares it: all but the file it
 /// was read from and the bed path spelled through it.
 pub fn comparable(s: &crate::scenario::Scenario) -> serde_json::Value {
-    let mut v = serde_json::to_value(s).expect("a scenario serialises");
+    comparable_json(&serde_json::to_value(s).expect("a scenario serialises"))
+}
+
+/// [`comparable`] of a resolved scenario already as JSON (a stored record's).
+pub fn comparable_json(scenario: &serde_json::Value) -> serde_json::Value {
+    let mut v = scenario.clone();
     if let Some(o) = v.as_object_mut() {
         o.remove("source");
         if let Some(d) = o.get_mut("dem").and_then(|d| d.as_object_mut()) {

@@ -18,20 +18,6 @@ fn record_path(runs: &Path, id: usize) -> PathBuf {
     runs.join(format!("{id:02}.json"))
 }
 
-/// The part of a resolved scenario that decides a run's bits: all but
-/// where it was read from (`source`, and the bed path as spelled through
-/// it); the bed's own spec is checked against its file on load.
-fn comparable(scenario: &Value) -> Value {
-    let mut v = scenario.clone();
-    if let Some(o) = v.as_object_mut() {
-        o.remove("source");
-        if let Some(d) = o.get_mut("dem").and_then(Value::as_object_mut) {
-            d.remove("bed_path");
-        }
-    }
-    v
-}
-
 /// The stored record of a row if it is the same run: same twin version,
 /// same resolved scenario. `Err` says why a stored record does not count.
 fn stored(path: &Path, scenario: &Value) -> Result<Option<Value>, String> {
@@ -48,7 +34,9 @@ fn stored(path: &Path, scenario: &Value) -> Result<Option<Value>, String> {
             crate::VERSION
         ));
     }
-    if comparable(&v["scenario"]) != comparable(scenario) {
+    if crate::checkpoint::comparable_json(&v["scenario"])
+        != crate::checkpoint::comparable_json(scenario)
+    {
         return Err(format!(
             "{} was run with another scenario (the base file or the row changed)",
             path.display()
