@@ -368,7 +368,7 @@ pub fn model_for(s: &Scenario) -> Result<Box<dyn Touchdown + Send>, RunError> {
     }
 }
 
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 struct Tracker {
     peak: Real,
     peak_t: Real,
@@ -394,19 +394,24 @@ fn read_session(r: &mut StateReader<'_>) -> Result<(u64, u64, u64), StateError> 
 }
 
 impl Tracker {
+    /// The tracker's running figures, in checkpoint order.
+    fn figures(&mut self) -> [&mut Real; 8] {
+        [
+            &mut self.peak,
+            &mut self.peak_t,
+            &mut self.max_depth,
+            &mut self.max_c,
+            &mut self.engaged_s,
+            &mut self.contact_s,
+            &mut self.prev_depth,
+            &mut self.prev_bus_v,
+        ]
+    }
+
     fn save_state(&self, w: &mut StateWriter) {
         w.section("summary");
-        for v in [
-            self.peak,
-            self.peak_t,
-            self.max_depth,
-            self.max_c,
-            self.engaged_s,
-            self.contact_s,
-            self.prev_depth,
-            self.prev_bus_v,
-        ] {
-            w.f64(v);
+        for v in self.clone().figures() {
+            w.f64(*v);
         }
         w.opt_f64(self.reversal_t);
         w.opt_f64(self.depth_at_1s);
@@ -417,20 +422,9 @@ impl Tracker {
 
     fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
         r.section("summary")?;
-        let mut v = [0.0; 8];
-        for x in v.iter_mut() {
+        for x in self.figures() {
             *x = r.f64()?;
         }
-        [
-            self.peak,
-            self.peak_t,
-            self.max_depth,
-            self.max_c,
-            self.engaged_s,
-            self.contact_s,
-            self.prev_depth,
-            self.prev_bus_v,
-        ] = v;
         self.reversal_t = r.opt_f64()?;
         self.depth_at_1s = r.opt_f64()?;
         self.max_overlap = r.opt_f64()?;

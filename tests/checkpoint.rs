@@ -39,6 +39,19 @@ fn summary_json(s: &twin::telemetry::Summary) -> serde_json::Value {
     v
 }
 
+/// A run control that takes a checkpoint at every output sample into `keep`.
+fn at_every_sample<'a>(
+    keep: &'a dyn Fn(&[u8], u64, f64) -> Result<(), session::ObserverError>,
+) -> RunControl<'a> {
+    RunControl {
+        checkpoint: Some(Checkpoints {
+            every: Duration::ZERO,
+            write: keep,
+        }),
+        ..RunControl::default()
+    }
+}
+
 /// In-process: checkpoints at every output sample of a DEM run; resumed
 /// from the first, a middle and the last, each run ends as the
 /// uninterrupted one (summary to the bit, every bag message to the byte),
@@ -67,13 +80,7 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
     };
     let ck = dir.path().join("ck.mcap");
     let mut bag = BagWriter::create(&ck).unwrap();
-    let ctl = RunControl {
-        checkpoint: Some(Checkpoints {
-            every: Duration::ZERO,
-            write: &keep,
-        }),
-        ..RunControl::default()
-    };
+    let ctl = at_every_sample(&keep);
     let got = session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap();
     drop(bag);
     assert_eq!(summary_json(&got), summary_json(&want));
@@ -128,13 +135,7 @@ fn a_state_of_another_run_is_refused() {
     };
     let bag_path = dir.path().join("a.mcap");
     let mut bag = BagWriter::create(&bag_path).unwrap();
-    let ctl = RunControl {
-        checkpoint: Some(Checkpoints {
-            every: Duration::ZERO,
-            write: &keep,
-        }),
-        ..RunControl::default()
-    };
+    let ctl = at_every_sample(&keep);
     session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap();
     drop(bag);
     let state = state.into_inner().unwrap();
