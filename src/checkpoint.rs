@@ -87,9 +87,21 @@ pub fn comparable_json(scenario: &serde_json::Value) -> serde_json::Value {
 pub fn build_id() -> String {
     static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     ID.get_or_init(|| {
-        std::env::current_exe()
-            .and_then(std::fs::read)
-            .map(|b| format!("{:08x}", crc32fast::hash(&b)))
+        // streamed: the executable is ~100 MB with its line tables
+        let crc = || -> std::io::Result<u32> {
+            let mut f = std::fs::File::open(std::env::current_exe()?)?;
+            let mut h = crc32fast::Hasher::new();
+            let mut buf = vec![0u8; 1 << 20];
+            loop {
+                let n = std::io::Read::read(&mut f, &mut buf)?;
+                if n == 0 {
+                    return Ok(h.finalize());
+                }
+                h.update(&buf[..n]);
+            }
+        };
+        crc()
+            .map(|c| format!("{c:08x}"))
             .unwrap_or_else(|_| "unknown".into())
     })
     .clone()
