@@ -7,11 +7,13 @@ mod bag;
 mod bed;
 mod bench;
 mod calibrate;
+mod case;
 mod check;
 mod node;
 mod plot;
 mod replay;
 mod run;
+mod slurm;
 mod study;
 mod sweep;
 mod validate;
@@ -229,6 +231,27 @@ pub struct SweepArgs {
     pub json: bool,
 }
 
+/// The settings of a Slurm job array (`--slurm`; `twin sweep collect --resubmit`).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SlurmArgs {
+    /// With --slurm: write the script, do not submit it
+    #[arg(long)]
+    pub dry_run: bool,
+    /// With --slurm: the partition (#SBATCH --partition)
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// With --slurm: each task's time limit (#SBATCH --time) [default: 12:00:00]; SIGTERM comes
+    /// 2 minutes before it, and the case checkpoints and is requeued
+    #[arg(long)]
+    pub time: Option<String>,
+    /// With --slurm: cores per task (the case's threads) [default: 2]
+    #[arg(long)]
+    pub cpus_per_task: Option<usize>,
+    /// With --slurm: at most this many tasks at once (#SBATCH --array=...%K)
+    #[arg(long)]
+    pub throttle: Option<usize>,
+}
+
 /// A campaign of `twin study`.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CampaignArg {
@@ -265,22 +288,8 @@ pub struct StudyArgs {
     /// and submit it with sbatch (see --dry-run); collect with --collect when it is done
     #[arg(long)]
     pub slurm: bool,
-    /// With --slurm: write the script, do not submit it
-    #[arg(long, requires = "slurm")]
-    pub dry_run: bool,
-    /// With --slurm: the partition (#SBATCH --partition)
-    #[arg(long, requires = "slurm")]
-    pub partition: Option<String>,
-    /// With --slurm: each task's time limit (#SBATCH --time); SIGTERM comes 2 minutes before it,
-    /// and the row checkpoints and is requeued
-    #[arg(long, requires = "slurm", default_value = "12:00:00")]
-    pub time: String,
-    /// With --slurm: cores per task (the row's threads)
-    #[arg(long, requires = "slurm", default_value_t = 2)]
-    pub cpus_per_task: usize,
-    /// With --slurm: at most this many tasks at once (#SBATCH --array=...%K)
-    #[arg(long, requires = "slurm")]
-    pub throttle: Option<usize>,
+    #[command(flatten)]
+    pub job: SlurmArgs,
     /// Run nothing: build the table, fits and figure from the finished rows and say which are
     /// missing (with the last line of their Slurm log)
     #[arg(long, conflicts_with_all = ["slurm", "rerun", "list"])]

@@ -3,10 +3,9 @@
 //! finished run (bag and record) and skip it when the campaign runs again;
 //! then write the campaign's table, fits and figure from every finished row.
 
-use super::{Failure, Outcome, StudyArgs};
-use crate::record::BagWriter;
+use super::case::{self, hms, stored, write_atomic, CaseRun, Ran};
+use super::{slurm, Failure, Outcome, StudyArgs};
 use crate::scenario::{Impactor, Scenario};
-use crate::session::{self, Observer, RunControl};
 use crate::study::{self, Campaign, DragPoint, Row};
 use serde_json::{json, Map, Value};
 use std::path::{Path, PathBuf};
@@ -18,53 +17,6 @@ fn record_path(runs: &Path, id: usize) -> PathBuf {
     runs.join(format!("{id:02}.json"))
 }
 
-/// The stored record of a row if it is the same run: same twin version,
-/// same resolved scenario. `Err` says why a stored record does not count.
-fn stored(path: &Path, scenario: &Value) -> Result<Option<Value>, String> {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return Ok(None);
-    };
-    let v: Value = serde_json::from_str(&text)
-        .map_err(|e| format!("{} does not parse ({e})", path.display()))?;
-    if v["twin"] != json!(crate::VERSION) {
-        return Err(format!(
-            "{} was run by twin {}, this is {}",
-            path.display(),
-            v["twin"],
-            crate::VERSION
-        ));
-    }
-    if crate::checkpoint::comparable_json(&v["scenario"])
-        != crate::checkpoint::comparable_json(scenario)
-    {
-        return Err(format!(
-            "{} was run with another scenario (the base file or the row changed)",
-            path.display()
-        ));
-    }
-    Ok(Some(v))
-}
-
-/// Write `text` to `path` atomically (a temporary file renamed over it).
-fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
-    // per process: Slurm tasks of one campaign may write side by side
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(format!(".tmp{}", std::process::id()));
-    let tmp = PathBuf::from(tmp);
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
-        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", path.display())))
-}
-
-fn hms(s: f64) -> String {
-    let s = s.max(0.0).round() as u64;
-    match s {
-        0..=59 => format!("{s}s"),
-        60..=3599 => format!("{}m{:02}s", s / 60, s % 60),
-        _ => format!("{}h{:02}m", s / 3600, (s % 3600) / 60),
-    }
-}
-
 /// A row's cost in units the wall time follows: steps times the packing
 /// fraction (grains in the study's fixed-volume beds follow P).
 fn cost(s: &Scenario) -> f64 {
@@ -73,54 +25,13 @@ fn cost(s: &Scenario) -> f64 {
 
 /// The summary fields that must repeat to the bit when a row is rerun
 /// (all but the bag's path).
-fn outputs_of(record: &Value) -> Value {
+pub(super) fn outputs_of(record: &Value) -> Value {
     let mut s = record["summary"].clone();
     if let Some(o) = s.as_object_mut() {
         o.remove("bag");
         o.remove("plot");
     }
     s
-}
-
-/// Wall time between a row's checkpoints.
-const ROW_CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_secs(600);
-
-/// The checkpoint a row left (`runs/NN.ckpt`) if it belongs to this row's
-/// run; one of another run or build is said and set aside (`.refused`).
-fn row_checkpoint(path: &Path, sc: &Scenario) -> Option<(crate::checkpoint::Header, Vec<u8>)> {
-    if !path.exists() {
-        return None;
-    }
-    match crate::checkpoint::read(path).and_then(|(h, s)| {
-        h.check(path, &crate::checkpoint::comparable(sc))?;
-        Ok((h, s))
-    }) {
-        Ok(c) => Some(c),
-        Err(e) => {
-            set_aside(path, &e);
-            None
-        }
-    }
-}
-
-/// How a row runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum RowRun {
-    /// from its checkpoint if it left one, else from the start
-    Resumable,
-    /// from the start, its checkpoint (if any) set aside
-    Fresh,
-    /// a kept row run again beside its kept bag (`NN.rerun.mcap`), with no
-    /// checkpoints: the kept files stay until the outputs are compared
-    Rerun,
-}
-
-/// Set a checkpoint that cannot be resumed aside (`NN.ckpt.refused`).
-fn set_aside(ck: &Path, why: &dyn std::fmt::Display) {
-    let mut to = ck.as_os_str().to_owned();
-    to.push(".refused");
-    eprintln!("  {why}: the checkpoint is set aside and the row starts over");
-    let _ = std::fs::rename(ck, PathBuf::from(to));
 }
 
 /// Run one row (or go on from its checkpoint); its record (not yet written).
@@ -130,105 +41,20 @@ fn run_row(
     base: &str,
     runs: &Path,
     cancel: &Arc<AtomicBool>,
-    how: RowRun,
+    how: CaseRun,
 ) -> Result<Value, Failure> {
-    let bag_path = match how {
-        RowRun::Rerun => runs.join(format!("{:02}.rerun.mcap", row.id)),
+    let bag = match how {
+        CaseRun::Rerun => runs.join(format!("{:02}.rerun.mcap", row.id)),
         _ => runs.join(format!("{:02}.mcap", row.id)),
     };
-    let ck_path = runs.join(format!("{:02}.ckpt", row.id));
-    let resume = match how {
-        RowRun::Resumable => row_checkpoint(&ck_path, sc),
-        RowRun::Fresh => {
-            if ck_path.exists() {
-                set_aside(&ck_path, &"not resumable");
-            }
-            None
-        }
-        RowRun::Rerun => None,
+    let c = case::Case {
+        scenario: sc,
+        base,
+        set_args: row.set.iter().map(|(k, v)| format!("{k}={v}")).collect(),
+        bag,
+        checkpoint: runs.join(format!("{:02}.ckpt", row.id)),
     };
-    let mut bag = match &resume {
-        Some((h, _)) => {
-            eprintln!(
-                "  going on from its checkpoint at t = {:.4} s ({} of wall clock before)",
-                h.t_s,
-                hms(h.wall_s)
-            );
-            match BagWriter::create_resuming(&bag_path) {
-                Ok(b) => b,
-                Err(e) => {
-                    set_aside(&ck_path, &e);
-                    return run_row(row, sc, base, runs, cancel, RowRun::Fresh);
-                }
-            }
-        }
-        None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
-    };
-    let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
-    let set_args: Vec<String> = row.set.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    let t0 = std::time::Instant::now();
-    let scenario_json = crate::checkpoint::comparable(sc);
-    let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
-        let header = crate::checkpoint::Header::now(
-            base.to_string(),
-            set_args.clone(),
-            scenario_json.clone(),
-            bag_path.display().to_string(),
-            (step, t),
-            ROW_CHECKPOINT_EVERY.as_secs_f64(),
-            wall_before + t0.elapsed().as_secs_f64(),
-        );
-        crate::checkpoint::write(&ck_path, &header, state)?;
-        eprintln!("  checkpoint at t = {t:.4} s -> {}", ck_path.display());
-        Ok(())
-    };
-    let last = std::cell::Cell::new(0i64);
-    // where this sitting started (a resumed row starts part-way)
-    let f0 = std::cell::Cell::new(None::<f64>);
-    let progress = |f: f64| {
-        let start = f0.get().unwrap_or(f);
-        f0.set(Some(start));
-        if start == f {
-            last.set((f * 10.0).floor() as i64);
-        }
-        let k = (f * 10.0).floor() as i64;
-        if k > last.get() && k < 10 {
-            last.set(k);
-            let el = t0.elapsed().as_secs_f64();
-            eprintln!(
-                "  {:>3}%  {} elapsed, ~{} left",
-                k * 10,
-                hms(wall_before + el),
-                hms(el / (f - start).max(1e-9) * (1.0 - f))
-            );
-        }
-    };
-    let ctl = RunControl {
-        cancel: Some(cancel),
-        real_time_factor: None,
-        progress: Some(&progress),
-        checkpoint: (how != RowRun::Rerun).then_some(session::Checkpoints {
-            every: ROW_CHECKPOINT_EVERY,
-            write: &write_ckpt,
-        }),
-        resume: resume.as_ref().map(|(_, s)| s.as_slice()),
-        snapshot: None,
-        stop_at: None,
-    };
-    let mut obs: Vec<&mut dyn Observer> = vec![&mut bag];
-    let result = session::run(sc, &mut obs, &ctl);
-    drop(obs);
-    let mut summary = match result {
-        Ok(s) => s,
-        Err(e @ session::RunError::Resume(_)) => {
-            drop(bag);
-            set_aside(&ck_path, &e);
-            return run_row(row, sc, base, runs, cancel, RowRun::Fresh);
-        }
-        Err(e) => return Err(Failure::runtime(e)),
-    };
-    let wall = wall_before + t0.elapsed().as_secs_f64();
-    summary.bag = Some(bag_path.display().to_string());
+    let Ran { summary, wall_s } = case::run(&c, cancel, how)?;
     let set: Map<String, Value> = row
         .set
         .iter()
@@ -239,7 +65,7 @@ fn run_row(
             )
         })
         .collect();
-    Ok(json!({
+    let mut rec = json!({
         "id": row.id,
         "label": row.label,
         "command": row.command(base),
@@ -250,11 +76,17 @@ fn run_row(
         "grains": summary.grains,
         "k_n": summary.k_n_n_per_m,
         "dt_s": summary.timestep_s,
-        "wall_s": wall,
-        "threads": rayon::current_num_threads(),
-        "summary": summary,
-        "scenario": serde_json::to_value(sc).expect("a scenario serialises"),
-    }))
+        "wall_s": wall_s,
+    });
+    if let (Some(o), Value::Object(p)) = (rec.as_object_mut(), case::provenance()) {
+        o.extend(p);
+        o.insert("summary".into(), json!(summary));
+        o.insert(
+            "scenario".into(),
+            serde_json::to_value(sc).expect("a scenario serialises"),
+        );
+    }
+    Ok(rec)
 }
 
 /// The friction row's angle of repose (`twin calibrate repose` on the
@@ -460,9 +292,9 @@ fn run_cases(
             Campaign::Packing => None,
         };
         let how = if old.is_some() {
-            RowRun::Rerun
+            CaseRun::Rerun
         } else {
-            RowRun::Resumable
+            CaseRun::Resumable
         };
         let mut rec = run_row(row, sc, base_str, runs, &cancel, how)?;
         if let Some(r) = repose {
@@ -471,7 +303,7 @@ fn run_cases(
         let bag = runs.join(format!("{:02}.mcap", row.id));
         let rerun_bag = runs.join(format!("{:02}.rerun.mcap", row.id));
         if rec["summary"]["interrupted"] == json!(true) {
-            if how == RowRun::Rerun {
+            if how == CaseRun::Rerun {
                 eprintln!(
                     "interrupted: the rerun of row {} is dropped; the kept row stands",
                     row.id
@@ -694,6 +526,10 @@ pub fn study(a: StudyArgs) -> Outcome {
         }
         return Ok(0);
     }
+    a.job.check()?;
+    if let (false, Some(flag)) = (a.slurm, a.job.given()) {
+        return Err(Failure::input(anyhow::anyhow!("{flag} goes with --slurm")));
+    }
     if a.slurm {
         return slurm(&a, campaign, &cases, &base_str, &out, &runs);
     }
@@ -755,23 +591,12 @@ pub fn study(a: StudyArgs) -> Outcome {
             println!("figure    {}", f.display());
         }
         if !missing.is_empty() {
-            println!("to run    rows {}", compress(&missing));
+            println!("to run    rows {}", slurm::compress(&missing));
             if a.collect {
                 for id in &missing {
                     let log = out.join("slurm").join(format!("{id}.log"));
-                    let last = std::fs::read_to_string(&log).ok().and_then(|t| {
-                        t.lines()
-                            .rev()
-                            .find(|l| !l.trim().is_empty())
-                            .map(str::to_string)
-                    });
-                    match last {
-                        Some(l) => println!("  row {id}: {} says: {l}", log.display()),
-                        None if runs.join(format!("{id:02}.ckpt")).exists() => {
-                            println!("  row {id}: part-way (a checkpoint), no log")
-                        }
-                        None => println!("  row {id}: not started"),
-                    }
+                    let ck = runs.join(format!("{id:02}.ckpt"));
+                    println!("  row {id}: {}", slurm::why_missing(&log, &ck));
                 }
             }
         }
@@ -820,92 +645,24 @@ fn slurm(
     let dir = out.join("slurm");
     std::fs::create_dir_all(&dir)
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
-    let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
     let exe = std::env::current_exe().map_err(Failure::runtime)?;
-    let mut array = compress(&todo);
-    if let Some(k) = a.throttle {
-        array.push_str(&format!("%{k}"));
-    }
-    let mut s = String::from("#!/bin/bash\n");
-    s.push_str(&format!(
-        "#SBATCH --job-name=twin-study-{}\n",
-        campaign.name()
-    ));
-    s.push_str(&format!("#SBATCH --array={array}\n"));
-    s.push_str(&format!("#SBATCH --cpus-per-task={}\n", a.cpus_per_task));
-    s.push_str(&format!("#SBATCH --time={}\n", a.time));
-    if let Some(p) = &a.partition {
-        s.push_str(&format!("#SBATCH --partition={p}\n"));
-    }
-    s.push_str("#SBATCH --requeue\n");
-    s.push_str("#SBATCH --signal=B:TERM@120\n");
-    s.push_str("#SBATCH --open-mode=append\n");
-    s.push_str(&format!(
-        "#SBATCH --output={}/%a.log\n",
-        abs(&dir).display()
-    ));
-    s.push_str(&format!(
-        "# written by `twin study {c} --slurm`, one task per row; when done:\n#   twin study {c} --scenario {b} --out {o} --collect\n",
-        c = campaign.name(),
-        b = base_str,
-        o = out.display()
-    ));
-    s.push_str(&format!("cd {}\n", abs(Path::new(".")).display()));
-    s.push_str(&format!(
-        "exec {} study {} --scenario {} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table\n",
-        exe.display(),
-        campaign.name(),
-        base_str,
-        out.display()
-    ));
-    let script = dir.join("study.sbatch");
-    write_atomic(&script, &s)?;
-    println!(
-        "script    {} ({} tasks: rows {})",
-        script.display(),
-        todo.len(),
-        compress(&todo)
-    );
-    if a.dry_run {
-        println!("submit    sbatch {}", script.display());
-        return Ok(0);
-    }
-    let o = std::process::Command::new("sbatch")
-        .arg(&script)
-        .output()
-        .map_err(|e| {
-            Failure::runtime(anyhow::anyhow!(
-                "sbatch: {e} (is Slurm installed? --dry-run writes the script only)"
-            ))
-        })?;
-    print!("{}", String::from_utf8_lossy(&o.stdout));
-    if !o.status.success() {
-        return Err(Failure::runtime(anyhow::anyhow!(
-            "sbatch {}: {}",
-            script.display(),
-            String::from_utf8_lossy(&o.stderr).trim()
-        )));
-    }
-    Ok(0)
-}
-
-/// `1,2,3,5,7,8` as `1-3,5,7-8`.
-fn compress(ids: &[usize]) -> String {
-    let mut parts = vec![];
-    let mut i = 0;
-    while i < ids.len() {
-        let mut j = i;
-        while j + 1 < ids.len() && ids[j + 1] == ids[j] + 1 {
-            j += 1;
-        }
-        parts.push(if j > i {
-            format!("{}-{}", ids[i], ids[j])
-        } else {
-            ids[i].to_string()
-        });
-        i = j + 1;
-    }
-    parts.join(",")
+    let c = campaign.name();
+    let arr = slurm::Array {
+        name: format!("twin-study-{c}"),
+        ids: &todo,
+        log: dir.join("%a.log"),
+        command: format!(
+            "{} study {c} --scenario {base_str} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table",
+            exe.display(),
+            out.display()
+        ),
+        note: format!(
+            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str} --out {} --collect",
+            out.display()
+        ),
+    };
+    let opts = slurm::JobOptions::from_args(&a.job, None);
+    slurm::write_and_submit(&dir.join("study.sbatch"), &opts, &arr, a.job.dry_run)
 }
 
 fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
@@ -980,13 +737,6 @@ fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn ids_compress_to_ranges() {
-        assert_eq!(compress(&[1, 2, 3, 5, 7, 8]), "1-3,5,7-8");
-        assert_eq!(compress(&[4]), "4");
-        assert_eq!(compress(&[]), "");
-    }
 
     #[test]
     fn csv_quotes_what_needs_it() {
