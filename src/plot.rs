@@ -636,10 +636,11 @@ pub fn repose_table(rows: &[(usize, f64, f64, f64)], out: &Path) -> Result<(), P
     Ok(())
 }
 
-/// Several runs together (a `twin sweep`): force on the head, arm
-/// compression and head depth against time, one colour per run.
+/// Several runs together (a `twin sweep`), from their bags: force on the
+/// head, arm compression and bus vertical velocity against time, one
+/// colour per run.
 pub fn sweep(
-    runs: &[(String, &[crate::telemetry::Sample])],
+    runs: &[(String, crate::record::BagData)],
     title: &str,
     threshold_n: Option<f64>,
     out: &Path,
@@ -650,26 +651,47 @@ pub fn sweep(
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let root = root.titled(title, ("sans-serif", 26)).map_err(|x| e(&x))?;
     let panels = root.split_evenly((3, 1));
-    let all = || runs.iter().flat_map(|r| r.1.iter());
-    let (t0, t1) = range(all().map(|s| s.t), false);
-    type Get = fn(&crate::telemetry::Sample) -> f64;
-    let quantities: [(&str, Get); 3] = [
-        ("force on head (N)", |s| s.ground_force_n),
-        ("arm compression (cm)", |s| s.compression_m * 100.0),
-        ("head depth (cm)", |s| s.depth_m() * 100.0),
+    // (t, value) per run per quantity
+    let series = |k: usize, d: &crate::record::BagData| -> Vec<(f64, f64)> {
+        match k {
+            0 => d.wrench.clone(),
+            1 => d
+                .arm
+                .iter()
+                .map(|a| (a.t, a.compression_m * 100.0))
+                .collect(),
+            _ => d.odom.iter().map(|o| (o.0, o.2)).collect(),
+        }
+    };
+    let labels = [
+        "force on head (N)",
+        "arm compression (cm)",
+        "bus vertical velocity (m/s)",
     ];
-    for (k, (label, get)) in quantities.iter().enumerate() {
-        let mut y = range(all().map(get), true);
+    let all: Vec<[Vec<(f64, f64)>; 3]> = runs
+        .iter()
+        .map(|r| [series(0, &r.1), series(1, &r.1), series(2, &r.1)])
+        .collect();
+    let (t0, t1) = range(
+        all.iter().flat_map(|q| q.iter().flatten().map(|p| p.0)),
+        false,
+    );
+    for (k, label) in labels.iter().enumerate() {
+        let mut y = range(all.iter().flat_map(|q| q[k].iter().map(|p| p.1)), k != 2);
+        if y.1 - y.0 < 1e-9 {
+            // a flat quantity (an arm that never compressed)
+            y.1 = y.0 + 1.0;
+        }
         if k == 0 {
             if let Some(th) = threshold_n {
                 y.1 = y.1.max(th * 1.1);
             }
         }
-        let mut c = time_panel(&panels[k], t0..t1, y.0..y.1.max(y.0 + 1e-6), *label, &e)?;
-        for (i, (name, samples)) in runs.iter().enumerate() {
+        let mut c = time_panel(&panels[k], t0..t1, y.0..y.1.max(y.0 + 1e-6), label, &e)?;
+        for (i, (name, _)) in runs.iter().enumerate() {
             let colour = Palette99::pick(i).to_rgba();
             c.draw_series(LineSeries::new(
-                samples.iter().map(|s| (s.t, get(s))),
+                all[i][k].iter().copied(),
                 colour.stroke_width(1),
             ))
             .map_err(|x| e(&x))?

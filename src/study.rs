@@ -69,12 +69,18 @@ impl Row {
 /// Parse `--rows`: comma-separated numbers and inclusive ranges (`1,3,5-8`),
 /// each within 1..=n; returned sorted and without repeats.
 pub fn parse_rows(s: &str, n: usize) -> Result<Vec<usize>, String> {
+    parse_ids(s, n, "--rows", "the campaign's rows")
+}
+
+/// Parse a list of ids given to `flag` (numbers and inclusive ranges, each
+/// within 1..=n, `of` saying what they number); sorted, without repeats.
+pub fn parse_ids(s: &str, n: usize, flag: &str, of: &str) -> Result<Vec<usize>, String> {
     let mut out = vec![];
     for part in s.split(',').map(str::trim) {
         let num = |t: &str| {
             t.trim()
                 .parse::<usize>()
-                .map_err(|_| format!("--rows {s}: `{t}` is not a row number"))
+                .map_err(|_| format!("{flag} {s}: `{t}` is not a number"))
         };
         let (a, b) = match part.split_once('-') {
             Some((a, b)) => (num(a)?, num(b)?),
@@ -84,9 +90,7 @@ pub fn parse_rows(s: &str, n: usize) -> Result<Vec<usize>, String> {
             }
         };
         if a == 0 || b > n || a > b {
-            return Err(format!(
-                "--rows {s}: `{part}` is outside the campaign's rows 1-{n}"
-            ));
+            return Err(format!("{flag} {s}: `{part}` is outside {of} 1-{n}"));
         }
         out.extend(a..=b);
     }

@@ -393,6 +393,126 @@ fn sweep_fits_and_rejects_bad_sets() {
     }
 }
 
+/// One sweep directory serves a cluster and a laptop: `--slurm DIR
+/// --dry-run` writes the cases and the job array script, `twin sweep run
+/// DIR` runs them here, `twin sweep collect DIR` gives the table of the
+/// same sweep run in one go; a missing case is listed and `--resubmit`
+/// (dry run) sends it alone; a base scenario changed since is refused.
+#[test]
+fn sweep_directory_runs_here_and_collects() {
+    let dir = tempfile::tempdir().unwrap();
+    let urdf = std::path::absolute("urdf/osiris_rex.urdf").unwrap();
+    let text = std::fs::read_to_string("scenarios/bennu_nightingale.toml")
+        .unwrap()
+        .replace("../urdf/osiris_rex.urdf", &urdf.display().to_string());
+    let base = dir.path().join("base.toml");
+    std::fs::write(&base, &text).unwrap();
+    let (b, sw, one) = (
+        base.display().to_string(),
+        dir.path().join("sw").display().to_string(),
+        dir.path().join("one").display().to_string(),
+    );
+    let set = "approach.speed_mps=0.05,0.1,0.2";
+    let o = twin(&[
+        "sweep",
+        &b,
+        "--set",
+        set,
+        "--fit",
+        "--slurm",
+        &sw,
+        "--dry-run",
+        "--time",
+        "0:30:00",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let script = std::fs::read_to_string(format!("{sw}/sweep.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=1-3\n"), "{script}");
+    assert!(script.contains("#SBATCH --time=0:30:00\n"), "{script}");
+    assert!(script.contains("sweep run "), "{script}");
+    assert!(std::path::Path::new(&format!("{sw}/cases/3/scenario.json")).exists());
+    // nothing ran yet: collect lists every case as not started
+    let o = twin(&["sweep", "collect", &sw, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["missing"], serde_json::json!([1, 2, 3]));
+    assert!(stderr(&o).contains("not started"), "{}", stderr(&o));
+    // run here, then compare with the same sweep in one go
+    let o = twin(&["sweep", "run", &sw, "--cases", "1-3", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let here: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let o = twin(&[
+        "sweep",
+        &b,
+        "--set",
+        set,
+        "--fit",
+        "--out-dir",
+        &one,
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let whole: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let strip = |v: &serde_json::Value| -> Vec<serde_json::Value> {
+        v["runs"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                let mut r = r.clone();
+                for k in ["wall_s", "bag", "host", "threads"] {
+                    r.as_object_mut().unwrap().remove(k);
+                }
+                r
+            })
+            .collect()
+    };
+    assert_eq!(strip(&here).len(), 3);
+    assert_eq!(strip(&here), strip(&whole));
+    assert_eq!(here["fit"], whole["fit"]);
+    assert!(here["runs"][0]["host"].is_string() && here["runs"][0]["threads"].is_u64());
+    // a case lost: listed, and resubmitted alone
+    std::fs::remove_file(format!("{sw}/cases/2/summary.json")).unwrap();
+    let o = twin(&["sweep", "collect", &sw, "--resubmit", "--dry-run"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("missing   cases 2 of 3"),
+        "{}",
+        stdout(&o)
+    );
+    let script = std::fs::read_to_string(format!("{sw}/sweep.sbatch")).unwrap();
+    assert!(script.contains("#SBATCH --array=2\n"), "{script}");
+    assert!(
+        script.contains("#SBATCH --time=0:30:00\n"),
+        "stored settings: {script}"
+    );
+    // job options without --slurm / --resubmit, a bad --cases: exit 2
+    for args in [
+        vec!["sweep", &b, "--set", set, "--time", "1:00:00"],
+        vec!["sweep", "collect", &sw, "--partition", "x"],
+        vec!["sweep", "run", &sw, "--cases", "4"],
+    ] {
+        let o = twin(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    }
+    // the base scenario changed since the sweep was written: refused
+    std::fs::write(
+        &base,
+        text.replace("friction_angle_deg = 35", "friction_angle_deg = 30"),
+    )
+    .unwrap();
+    let o = twin(&["sweep", "run", &sw]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("cases/1/scenario.json"),
+        "{}",
+        stderr(&o)
+    );
+    let o = twin(&["sweep", "run", dir.path().to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("sweep.json"), "{}", stderr(&o));
+}
+
 /// `twin calibrate repose` checks its whole input before it runs anything:
 /// each bad argument exits 2 and names the flag, file or line.
 #[test]

@@ -194,7 +194,7 @@ fn bad_study_input_is_named() {
                 "x",
                 "--list",
             ],
-            "`x` is not a row number",
+            "`x` is not a number",
         ),
         (
             vec!["study", "packing", "--scenario", "no/such.toml", "--list"],

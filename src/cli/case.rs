@@ -195,9 +195,10 @@ pub(super) fn run(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result
             last.set((f * 10.0).floor() as i64);
         }
         let k = (f * 10.0).floor() as i64;
-        if k > last.get() && k < 10 {
+        let el = t0.elapsed().as_secs_f64();
+        // a case shorter than a second says only that it is done
+        if k > last.get() && k < 10 && el >= 1.0 {
             last.set(k);
-            let el = t0.elapsed().as_secs_f64();
             eprintln!(
                 "  {:>3}%  {} elapsed, ~{} left",
                 k * 10,

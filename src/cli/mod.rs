@@ -68,9 +68,18 @@ twin run --resume out/sfh.ckpt            # go on where it stopped: same bits as
 twin sweep scenarios/dem_porous_p30.toml --set approach.speed_mps=0.05,0.1,0.2,0.4 --fit --plot out/drag.png\n  \
 twin sweep scenarios/dem_cohesive.toml --set grains.cohesion_pa=0,50,200 --plot out/cohesion.png\n  \
 twin sweep scenarios/tagsam_cohesive.toml --set regolith.cohesion_pa=0,100,300,1000 --json\n\n\
-Several --set are zipped (the k-th values go together), not crossed. Each run writes its bag to \
---out-dir [default: out/sweep-<scenario name>/].")]
-    Sweep(SweepArgs),
+On a cluster (Slurm), the same sweep as a job array, one task per case:\n  \
+twin sweep scenarios/study_friction_high.toml --set grains.beta=0.1,0.5,0.9 --slurm out/beta --time 4:00:00\n  \
+twin sweep collect out/beta               # table, fit, figure; which cases are missing and why\n  \
+twin sweep collect out/beta --resubmit    # send only the missing or failed cases again\n  \
+twin sweep run out/beta                   # or run the same directory here, without Slurm\n\n\
+Several --set are zipped (the k-th values go together), not crossed. The sweep's directory \
+(--out-dir, or --slurm DIR) [default: out/sweep-<scenario name>/] holds sweep.json (the cases) and \
+cases/N/ per case: scenario.json (resolved), run.mcap, summary.json, and while it runs run.ckpt \
+(every 10 minutes and on Ctrl-C or SIGTERM; the case goes on from it next time). A finished case \
+is kept and skipped when the sweep runs again with the same twin version and the same resolved \
+scenario. The table goes to DIR/table.json and the figure to DIR/sweep.png.")]
+    Sweep(SweepCmd),
     /// Rerun a campaign of the founding study (its DEM grid), keep each run, tabulate and fit
     #[command(
         long_about = "Rerun one of the founding study's DEM campaigns. Each row is a `twin run` of \
@@ -211,24 +220,79 @@ pub struct RunArgs {
 }
 
 #[derive(clap::Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepCmd {
+    #[command(subcommand)]
+    pub action: Option<SweepAction>,
+    #[command(flatten)]
+    pub args: SweepArgs,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SweepAction {
+    /// Run the cases of a sweep directory that are not done, here, one after another; then its
+    /// table (what each Slurm task of `twin sweep --slurm` runs for its case)
+    Run(SweepRunArgs),
+    /// Build a sweep directory's table, fit and figure from its finished cases, and say which are
+    /// missing or failed and why (from their logs); --resubmit sends only those to Slurm again
+    Collect(SweepCollectArgs),
+}
+
+#[derive(clap::Args, Debug)]
 pub struct SweepArgs {
     /// Scenario file (TOML)
-    pub scenario: PathBuf,
+    #[arg(required = true)]
+    pub scenario: Option<PathBuf>,
     /// KEY=V1,V2,...: a dotted scenario key and its values (TOML syntax; repeat to zip keys)
     #[arg(long, value_name = "KEY=V1,V2,...", required = true)]
     pub set: Vec<String>,
     /// Fit peak force = a x^b against the first key's values
     #[arg(long)]
     pub fit: bool,
-    /// Overlay the runs (force, compression, depth against time) in this figure
+    /// Overlay the runs (force, compression, bus velocity against time) in this figure too
     #[arg(long, value_name = "FIG.png")]
     pub plot: Option<PathBuf>,
-    /// Directory for the runs' bags [default: out/sweep-<scenario name>]
+    /// The sweep's directory: its cases, bags, table, figure [default: out/sweep-<scenario name>]
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Print the summaries (and the fit) as one JSON object on stdout
     #[arg(long)]
     pub json: bool,
+    /// Write the sweep to DIR and a Slurm job array (one task per case not done) to
+    /// DIR/sweep.sbatch, and submit it with sbatch (see --dry-run); then `twin sweep collect DIR`
+    #[arg(long, value_name = "DIR", conflicts_with = "out_dir")]
+    pub slurm: Option<PathBuf>,
+    #[command(flatten)]
+    pub job: SlurmArgs,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepRunArgs {
+    /// The sweep's directory (written by `twin sweep ... --slurm DIR` or --out-dir DIR)
+    pub dir: PathBuf,
+    /// Cases to run: numbers and ranges, e.g. 1,3-4 [default: all]
+    #[arg(long, value_name = "LIST")]
+    pub cases: Option<String>,
+    /// Print the table as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+    /// Run the cases but write no table (what each Slurm task does)
+    #[arg(long, hide = true)]
+    pub no_table: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SweepCollectArgs {
+    /// The sweep's directory
+    pub dir: PathBuf,
+    /// Print the table as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+    /// Submit the missing and failed cases again (the job's stored settings, unless given)
+    #[arg(long)]
+    pub resubmit: bool,
+    #[command(flatten)]
+    pub job: SlurmArgs,
 }
 
 /// The settings of a Slurm job array (`--slurm`; `twin sweep collect --resubmit`).

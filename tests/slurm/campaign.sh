@@ -11,12 +11,18 @@ cd "$(dirname "$0")/../.."
 rm -rf "$out"; mkdir -p "$out" out/ci/slurm
 base=tests/slurm/tiny.toml
 rows=1,2,8,9
+# locally first: this also builds the rows' tiny beds, so that the tasks do
+# not build them side by side and the kill below lands in a touchdown
+"$twin" study packing --scenario $base --out "$out/local" --rows $rows > /dev/null 2>&1
 "$twin" study packing --scenario $base --out "$out/slurm" --rows $rows \
   --slurm --cpus-per-task 1 --time 00:10:00 | tee "$out/submit.txt"
 job=$(grep -oE 'Submitted batch job [0-9]+' "$out/submit.txt" | grep -oE '[0-9]+$')
 log="$out/slurm/slurm/1.log"
-for i in $(seq 1 600); do grep -q "30%" "$log" 2>/dev/null && break; sleep 0.2; done
-grep -q "30%" "$log" || { echo "row 1 never got to 30%"; cat "$log" || true; exit 1; }
+# a touchdown progress line ("  20%  3s elapsed, ~9s left"), not yet done
+mid='^ +[1-9]0% +[0-9]'
+for i in $(seq 1 1200); do grep -qE "$mid" "$log" 2>/dev/null && break; sleep 0.1; done
+grep -qE "$mid" "$log" && ! grep -q "done in" "$log" \
+  || { echo "row 1 was not caught mid-run"; cat "$log" || true; exit 1; }
 pkill -KILL -f -- "--rows 1 --no-table"
 echo "killed row 1's twin mid-run (SIGKILL)"
 sleep 2
@@ -27,12 +33,11 @@ for i in $(seq 1 300); do
 done
 [ -z "$(squeue -h -j "$job")" ] || { squeue; echo "the array did not finish"; exit 1; }
 "$twin" study packing --scenario $base --out "$out/slurm" --collect > "$out/collect.txt"
-"$twin" study packing --scenario $base --out "$out/local" --rows $rows > /dev/null 2>&1
 python3 - "$out" <<'PY'
 import json, sys
 out = sys.argv[1]
 a = json.load(open(f"{out}/slurm/packing.json")); b = json.load(open(f"{out}/local/packing.json"))
-strip = lambda r: {k: v for k, v in r.items() if k not in ("wall_s", "bag", "threads")}
+strip = lambda r: {k: v for k, v in r.items() if k not in ("wall_s", "bag", "threads", "host")}
 ids = [r["id"] for r in a["rows"]]
 assert ids == [1, 2, 8, 9], ids
 assert [strip(r) for r in a["rows"]] == [strip(r) for r in b["rows"]], "the Slurm table differs from the local one"
