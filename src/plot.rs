@@ -636,6 +636,56 @@ pub fn repose_table(rows: &[(usize, f64, f64, f64)], out: &Path) -> Result<(), P
     Ok(())
 }
 
+/// `twin calibrate cohesion`'s figure: the tensile tests, stress on the
+/// sample (tension over its cross-section) against the top clamp's rise,
+/// one curve per test, each with its sigma_c / pi (Rumpf) as a dashed level.
+pub fn tensile(
+    tests: &[(String, Vec<(f64, f64)>, f64)],
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (900, 620)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let (x0, x1) = range(
+        tests.iter().flat_map(|t| t.1.iter().map(|p| p.0 * 1e9)),
+        true,
+    );
+    let (y0, y1) = range(
+        tests
+            .iter()
+            .flat_map(|t| t.1.iter().map(|p| p.1).chain([t.2])),
+        true,
+    );
+    let mut c = captioned(
+        &root,
+        (title, 22),
+        (x0..x1.max(x0 + 1e-6), y0..(y1 * 1.08).max(y0 + 1e-6)),
+        ("rise of the top clamp (nm)", "tension / cross-section (Pa)"),
+        &e,
+    )?;
+    for (i, (name, trace, rumpf)) in tests.iter().enumerate() {
+        let colour = Palette99::pick(i).to_rgba();
+        c.draw_series(LineSeries::new(
+            trace.iter().map(|p| (p.0 * 1e9, p.1)),
+            colour.stroke_width(2),
+        ))
+        .map_err(|x| e(&x))?
+        .label(name.clone())
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2)));
+        let dashes = (0..40).filter(|k| k % 2 == 0).map(|k| {
+            let a = x0 + (x1 - x0) * k as f64 / 40.0;
+            let b = x0 + (x1 - x0) * (k + 1) as f64 / 40.0;
+            PathElement::new([(a, *rumpf), (b, *rumpf)], colour.mix(0.6))
+        });
+        c.draw_series(dashes).map_err(|x| e(&x))?;
+    }
+    legend(&mut c, SeriesLabelPosition::UpperRight, 14, &e)?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
 /// Several runs together (a `twin sweep`), from their bags: force on the
 /// head, arm compression and bus vertical velocity against time, one
 /// colour per run.

@@ -74,7 +74,21 @@ pub fn load_bed(
     path: &std::path::Path,
     build: Option<&toml::Value>,
 ) -> Result<BedInput, TouchdownError> {
-    let bed = match build {
+    let bed = load_bed_file(path, build)?;
+    Ok(BedInput {
+        particles: bed.particles(),
+        walls: bed.walls(),
+        surface_z: bed.surface_z(),
+        center_xy: [0.0, 0.0],
+    })
+}
+
+/// The bed itself, as [`load_bed`] finds or builds it.
+pub fn load_bed_file(
+    path: &std::path::Path,
+    build: Option<&toml::Value>,
+) -> Result<Bed, TouchdownError> {
+    Ok(match build {
         Some(v) => {
             let spec = BedSpec::from_toml(v.clone())?;
             if !path.exists() {
@@ -94,12 +108,6 @@ pub fn load_bed(
             load_or_build(path, &spec, Some(&progress))?
         }
         None => Bed::load(path)?,
-    };
-    Ok(BedInput {
-        particles: bed.particles(),
-        walls: bed.walls(),
-        surface_z: bed.surface_z(),
-        center_xy: [0.0, 0.0],
     })
 }
 

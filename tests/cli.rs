@@ -513,6 +513,31 @@ fn sweep_directory_runs_here_and_collects() {
     assert!(stderr(&o).contains("sweep.json"), "{}", stderr(&o));
 }
 
+/// `twin calibrate cohesion` refuses what it cannot measure before it
+/// loads or builds a bed: a ROM scenario (no bed), a target that is not a
+/// positive stress, a clamp of zero (exit 2, naming the file or flag).
+#[test]
+fn calibrate_cohesion_rejects_bad_input() {
+    for (args, needle) in [
+        (vec!["scenarios/bennu_nightingale.toml"], "model"),
+        (
+            vec!["scenarios/study_cohesive.toml", "--target", "25,-5"],
+            "--target -5",
+        ),
+        (
+            vec!["scenarios/study_cohesive.toml", "--clamp", "0"],
+            "--clamp",
+        ),
+        (vec!["no/such.toml"], "no/such.toml"),
+    ] {
+        let mut a = vec!["calibrate", "cohesion"];
+        a.extend(args.iter());
+        let o = twin(&a);
+        assert_eq!(o.status.code(), Some(2), "{a:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{a:?}: {}", stderr(&o));
+    }
+}
+
 /// `twin calibrate repose` checks its whole input before it runs anything:
 /// each bad argument exits 2 and names the flag, file or line.
 #[test]

@@ -7,7 +7,7 @@
 
 use super::{Failure, Outcome};
 use crate::dem::GrainParams;
-use crate::math::Real;
+use crate::math::{Real, Vec3};
 use crate::regolith::psd::PowerLaw;
 use crate::regolith::repose::{self, CalibrationRow, Progress, Repose, ReposeSetup};
 use std::path::PathBuf;
@@ -38,6 +38,50 @@ twin calibrate repose --table --rows 0,3,8,11 --json\n  \
 twin calibrate repose --table my-table.csv --rows all --plot out/table.png"
     )]
     Repose(ReposeArgs),
+    /// Cohesive strength sigma_c of a bed (the study's definition) per unit of the contact law's
+    /// cohesion, the contact cohesion for target sigma_c, and a tensile test of a sample of the bed
+    #[command(
+        long_about = "The bed's grain-grain cohesive strength as the study defines it (physics.md 3): \
+sigma_c = P N_c f_c / (4 r^2), P the bulk packing fraction of the bed, N_c its coordination number \
+(contacts with overlap > 0 per bulk grain), f_c = c beta^2 l_ij^2 the pull of one contact in the \
+contact law (c = grains.cohesion_pa, l_ij = 2 R_i R_j / (R_i + R_j)), r the mean radius: sigma_c = \
+S c with S measured on the bed. For each target sigma_c it prints the contact parameter c = \
+sigma_c / S to put in grains.cohesion_pa. Then the tensile test: a cube cut from the bed under its \
+surface, zero gravity, the grains within the clamp thickness of its bottom and top held, the top \
+pulled up slowly (the normal dashpots carry 2% of a bond's strength) until the sample parts; \
+the peak tension over the cross-section is the sample's tensile strength sigma_t, printed \
+beside sigma_c / pi (Rumpf's relation for isotropic bonds, exact for a simple cubic lattice).",
+        after_help = "Examples:\n  \
+twin calibrate cohesion                                   # the study-cohesive bed (scenarios/study_cohesive.toml), sigma_c 25, 50, 150, 300 Pa\n  \
+twin calibrate cohesion --target 100 --json\n  \
+twin calibrate cohesion scenarios/dem_cohesive.toml --side 0.06 --plot out/tensile.png\n  \
+twin calibrate cohesion --no-test                         # the bond statistics and the c for each target only"
+    )]
+    Cohesion(CohesionArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CohesionArgs {
+    /// A DEM scenario: its bed (built on first use) and its grains [default: scenarios/study_cohesive.toml]
+    pub scenario: Option<PathBuf>,
+    /// Target sigma_c values, Pa (comma-separated)
+    #[arg(long, value_name = "PA,...", value_delimiter = ',', default_values_t = [25.0, 50.0, 150.0, 300.0])]
+    pub target: Vec<f64>,
+    /// Side of the tensile test's cube, m [default: 10 mean grain diameters]
+    #[arg(long, value_name = "M")]
+    pub side: Option<f64>,
+    /// Clamp thickness in largest radii
+    #[arg(long, value_name = "X", default_value_t = 3.0)]
+    pub clamp: f64,
+    /// Only the bond statistics and the contact cohesion for each target: no tensile test
+    #[arg(long)]
+    pub no_test: bool,
+    /// Print one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
+    /// Figure: the tensile tests' stress against the clamp's rise
+    #[arg(long, value_name = "FIG.png")]
+    pub plot: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -126,6 +170,7 @@ pub const DEFAULT_ROWS: [usize; 4] = [1, 7, 10, 11];
 pub fn calibrate(c: CalibrateCommand) -> Outcome {
     match c {
         CalibrateCommand::Repose(a) => repose_cmd(a),
+        CalibrateCommand::Cohesion(a) => cohesion_cmd(a),
     }
 }
 
@@ -563,4 +608,227 @@ fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
         s["rms_diff_deg"].as_f64().unwrap_or(0.0),
         s["within_2_deg"]
     );
+}
+
+/// `twin calibrate cohesion`.
+fn cohesion_cmd(a: CohesionArgs) -> Outcome {
+    use crate::regolith::tensile::{self, TensileSetup};
+    let path = a
+        .scenario
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("scenarios/study_cohesive.toml"));
+    let sc = crate::scenario::Scenario::from_file(&path).map_err(Failure::input)?;
+    let dem = sc.dem.as_ref().ok_or_else(|| {
+        bad(format!(
+            "{}: model: twin calibrate cohesion needs a DEM scenario (model = \"dem\") with a bed",
+            path.display()
+        ))
+    })?;
+    if let Some(t) = a.target.iter().find(|t| !(**t > 0.0 && t.is_finite())) {
+        return Err(bad(format!(
+            "--target {t}: each target sigma_c must be > 0 Pa"
+        )));
+    }
+    if !(a.clamp > 0.0) {
+        return Err(bad(format!("--clamp {}: must be > 0", a.clamp)));
+    }
+    let g = dem.grains.params();
+    if !(g.beta > 0.0) {
+        return Err(bad(format!(
+            "{}: grains.beta is 0: the contact law's cohesion (c beta^2 l^2) is off",
+            path.display()
+        )));
+    }
+    let bed = crate::touchdown::load_bed_file(&dem.bed_path, dem.bed_build.as_ref())
+        .map_err(Failure::runtime)?;
+    let t0 = std::time::Instant::now();
+    let packing = bed.packing_fraction();
+    let stats = tensile::bond_stats(&bed.pos, &bed.radius, bed.in_bulk(), packing);
+    let s = stats.sigma_c_per_pa(g.beta);
+    let stats_s = t0.elapsed().as_secs_f64();
+    let rho = bed.spec.grain_density_kgm3;
+    let r_max = bed.radius.iter().copied().fold(0.0, Real::max);
+    let side = a.side.unwrap_or(20.0 * stats.mean_radius_m);
+    if let Some(x) = a.side.filter(|x| !(*x > 4.0 * r_max)) {
+        return Err(bad(format!(
+            "--side {x}: the cube must be wider than 4 largest radii ({:.4} m)",
+            4.0 * r_max
+        )));
+    }
+    // the cube: on the bed's axis, its top 2 r_max under the free surface
+    let centre = Vec3::new(0.0, 0.0, bed.surface_z() - 2.0 * r_max - 0.5 * side);
+    let (pos, radius) = tensile::cut_cube(&bed.pos, &bed.radius, centre, side);
+    let mut tests = vec![];
+    if !a.no_test {
+        if pos.len() < 64 {
+            return Err(bad(format!(
+                "{}: the cube of side {side} m under the surface holds {} grains: too few (is the bed deep enough? try --side)",
+                dem.bed_path.display(),
+                pos.len()
+            )));
+        }
+        for (k, target) in a.target.iter().enumerate() {
+            let c = target / s;
+            let setup = TensileSetup::new(
+                crate::dem::GrainParams {
+                    cohesion_pa: c,
+                    ..g
+                },
+                rho,
+                a.clamp * r_max,
+            );
+            let last = std::cell::Cell::new(-1i64);
+            let mut progress = |f: Real| {
+                let p = (f * 4.0).floor() as i64;
+                if p > last.get() {
+                    last.set(p);
+                    eprintln!(
+                        "tensile test {}/{} (sigma_c {target} Pa): {:>3}%",
+                        k + 1,
+                        a.target.len(),
+                        p * 25
+                    );
+                }
+            };
+            let t = tensile::tensile(&pos, &radius, side * side, &setup, &mut progress)
+                .map_err(Failure::runtime)?;
+            tests.push((*target, c, t));
+        }
+    }
+    let rumpf = 1.0 / std::f64::consts::PI;
+    if let Some(fig) = &a.plot {
+        if !tests.is_empty() {
+            let series: Vec<(String, Vec<(f64, f64)>, f64)> = tests
+                .iter()
+                .map(|(target, c, t)| {
+                    (
+                        format!(
+                            "sigma_c {target} Pa (c {c:.1} Pa): sigma_t {:.1} Pa",
+                            t.strength_pa
+                        ),
+                        t.trace.iter().map(|&(x, f)| (x, f / t.area_m2)).collect(),
+                        target * rumpf,
+                    )
+                })
+                .collect();
+            crate::plot::tensile(
+                &series,
+                &format!(
+                    "Tensile tests: {} grains cut from {} (dashed: sigma_c / pi)",
+                    pos.len(),
+                    dem.bed_path.display()
+                ),
+                fig,
+            )
+            .map_err(Failure::runtime)?;
+        }
+    }
+    let scenario_sigma = g.cohesion_pa * s;
+    if a.json {
+        let rows: Vec<serde_json::Value> = a
+            .target
+            .iter()
+            .map(|target| {
+                let mut v = serde_json::json!({"sigma_c_pa": target, "cohesion_pa": target / s});
+                if let Some((_, _, t)) = tests.iter().find(|x| x.0 == *target) {
+                    v["tensile"] = serde_json::json!({
+                        "strength_pa": t.strength_pa, "over_sigma_c": t.strength_pa / target,
+                        "peak_force_n": t.peak_force_n, "peak_at_m": t.peak_at_m,
+                        "parted": t.parted, "pull_mps": t.pull_mps, "bond_n": t.bond_n,
+                        "steps": t.steps, "dt_s": t.dt_s, "wall_s": t.wall_s,
+                    });
+                }
+                v
+            })
+            .collect();
+        let out = serde_json::json!({
+            "scenario": path.display().to_string(),
+            "bed": dem.bed_path.display().to_string(),
+            "bed_grains": bed.len(),
+            "bonds": stats,
+            "beta": g.beta,
+            "sigma_c_per_cohesion_pa": s,
+            "scenario_cohesion_pa": g.cohesion_pa,
+            "scenario_sigma_c_pa": scenario_sigma,
+            "targets": rows,
+            "test": (!tests.is_empty()).then(|| serde_json::json!({
+                "side_m": side, "grains": pos.len(), "clamp_m": a.clamp * r_max,
+                "centre_m": [centre.x, centre.y, centre.z], "rumpf_over_sigma_c": rumpf,
+            })),
+            "plot": a.plot.as_ref().map(|p| p.display().to_string()),
+        });
+        println!("{out}");
+        return Ok(0);
+    }
+    println!(
+        "bed        {} ({} grains)",
+        dem.bed_path.display(),
+        bed.len()
+    );
+    println!(
+        "bonds      P {:.4} (bulk), N_c {:.3} contacts (overlap > 0) per bulk grain ({} grains), <l_ij^2>^1/2 {:.2} mm, <r> {:.2} mm ({:.1} s)",
+        stats.packing,
+        stats.coordination,
+        stats.grains,
+        stats.mean_arm2_m2.sqrt() * 1e3,
+        stats.mean_radius_m * 1e3,
+        stats_s
+    );
+    let within: Vec<String> = stats
+        .coordination_within
+        .iter()
+        .map(|(t, n)| format!("{n:.2} within {t:e}"))
+        .collect();
+    println!(
+        "near       neighbours per bulk grain with a gap under a fraction of R_i + R_j: {}",
+        within.join(", ")
+    );
+    println!(
+        "sigma_c    = {s:.4} x c   (P N_c beta^2 <l_ij^2> / (4 <r>^2), beta {}; c = grains.cohesion_pa)",
+        g.beta
+    );
+    println!(
+        "scenario   grains.cohesion_pa {} Pa -> sigma_c {:.1} Pa",
+        g.cohesion_pa, scenario_sigma
+    );
+    if !tests.is_empty() {
+        println!(
+            "test       a {:.0} cm cube under the surface ({} grains), clamps {:.1} mm, zero g; pull at {:.2e} m/s",
+            side * 100.0,
+            pos.len(),
+            a.clamp * r_max * 1e3,
+            tests[0].2.pull_mps
+        );
+    }
+    println!(
+        "{:>12} {:>22} {:>14} {:>12} {:>8} {:>8}",
+        "sigma_c Pa", "grains.cohesion_pa Pa", "sigma_t Pa", "sigma_t/sc", "parted", "wall s"
+    );
+    for target in &a.target {
+        match tests.iter().find(|x| x.0 == *target) {
+            Some((_, c, t)) => println!(
+                "{:>12} {:>22.2} {:>14.2} {:>12.3} {:>8} {:>8.1}",
+                target,
+                c,
+                t.strength_pa,
+                t.strength_pa / target,
+                if t.parted { "yes" } else { "no" },
+                t.wall_s
+            ),
+            None => println!("{:>12} {:>22.2}", target, target / s),
+        }
+    }
+    if !tests.is_empty() {
+        println!("Rumpf      sigma_t / sigma_c = 1/pi = {rumpf:.3} for isotropic normal bonds");
+        if tests.iter().any(|t| t.2.strength_pa < 0.01 * rumpf * t.0) {
+            println!(
+                "note       the sample held (almost) no tension: cohesion acts only where grains overlap, \
+                 and too few of this bed's grains touch there (N_c above) for the bonds to span the cube"
+            );
+        }
+    }
+    if let Some(f) = &a.plot {
+        println!("plot       {}", f.display());
+    }
+    Ok(0)
 }

@@ -264,6 +264,14 @@ impl Bed {
         }
     }
 
+    /// Whether a point lies in the bulk region (the bed less 2 r_max along
+    /// the walls, the floor and the top), where packing and coordination
+    /// are measured: the test, with the region found once.
+    pub fn in_bulk(&self) -> impl Fn(Vec3) -> bool {
+        let reg = self.bulk_region();
+        move |p| reg.contains(p)
+    }
+
     /// Bulk packing fraction: solid volume over volume in the bulk region
     /// (the bed less 2 r_max along the walls, the floor and the top).
     pub fn packing_fraction(&self) -> Real {

@@ -15,6 +15,7 @@ mod measure;
 pub mod psd;
 pub mod repose;
 pub mod settle;
+pub mod tensile;
 
 pub use bed::{
     build, load_or_build, Bed, BedError, BedKind, BedSpec, Container, Deposit, Measured, Vessel,
