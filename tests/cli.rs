@@ -486,6 +486,13 @@ fn sweep_directory_runs_here_and_collects() {
         script.contains("#SBATCH --time=0:30:00\n"),
         "stored settings: {script}"
     );
+    // a case directory removed: listed as missing and run again, not refused
+    std::fs::remove_dir_all(format!("{sw}/cases/3")).unwrap();
+    let o = twin(&["sweep", "run", &sw, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let again: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(strip(&again), strip(&whole));
+    assert!(stderr(&o).contains("sweep 3/3"), "{}", stderr(&o));
     // job options without --slurm / --resubmit, a bad --cases: exit 2
     for args in [
         vec!["sweep", &b, "--set", set, "--time", "1:00:00"],

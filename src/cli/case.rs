@@ -140,6 +140,21 @@ pub(super) fn set_aside(ck: &Path, why: &dyn std::fmt::Display) {
 /// Run one case (or go on from its checkpoint), printing its progress
 /// with an estimate of the time left.
 pub(super) fn run(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result<Ran, Failure> {
+    // one process per case: a second (a task submitted twice) leaves it be
+    let lock_path = case.checkpoint.with_extension("lock");
+    let lock = std::fs::File::create(&lock_path)
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", lock_path.display())))?;
+    if lock.try_lock().is_err() {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "{} is held: another process is running this case now; not running it twice",
+            lock_path.display()
+        )));
+    }
+    run_locked(case, cancel, how)
+}
+
+/// [`run`] with the case's lock held.
+fn run_locked(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result<Ran, Failure> {
     let (sc, ck_path, bag_path) = (case.scenario, &case.checkpoint, &case.bag);
     let resume = match how {
         CaseRun::Resumable => resumable(ck_path, sc),
@@ -162,7 +177,7 @@ pub(super) fn run(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result
                 Ok(b) => b,
                 Err(e) => {
                     set_aside(ck_path, &e);
-                    return run(case, cancel, CaseRun::Fresh);
+                    return run_locked(case, cancel, CaseRun::Fresh);
                 }
             }
         }
@@ -227,7 +242,7 @@ pub(super) fn run(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result
         Err(e @ session::RunError::Resume(_)) => {
             drop(bag);
             set_aside(ck_path, &e);
-            return run(case, cancel, CaseRun::Fresh);
+            return run_locked(case, cancel, CaseRun::Fresh);
         }
         Err(e) => return Err(Failure::runtime(e)),
     };

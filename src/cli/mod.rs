@@ -258,6 +258,9 @@ pub struct SweepArgs {
     /// Print the summaries (and the fit) as one JSON object on stdout
     #[arg(long)]
     pub json: bool,
+    /// Run every case again, even those done (their records and checkpoints are set aside)
+    #[arg(long, conflicts_with = "slurm")]
+    pub fresh: bool,
     /// Write the sweep to DIR and a Slurm job array (one task per case not done) to
     /// DIR/sweep.sbatch, and submit it with sbatch (see --dry-run); then `twin sweep collect DIR`
     #[arg(long, value_name = "DIR", conflicts_with = "out_dir")]

@@ -58,6 +58,16 @@ impl SlurmArgs {
         .map(|g| g.1)
     }
 
+    /// The job options are good and given only where they count (`on`,
+    /// else "FLAG goes with `with`"): exit 2, naming the flag.
+    pub fn require(&self, on: bool, with: &str) -> Result<(), Failure> {
+        self.check()?;
+        match (on, self.given()) {
+            (false, Some(flag)) => Err(Failure::input(anyhow::anyhow!("{flag} goes with {with}"))),
+            _ => Ok(()),
+        }
+    }
+
     /// Bad values of the job options: exit 2, naming the flag.
     pub fn check(&self) -> Result<(), Failure> {
         let bad = |m: String| Err(Failure::input(anyhow::anyhow!(m)));
@@ -123,7 +133,23 @@ pub(super) fn script(o: &JobOptions, arr: &Array) -> String {
         s.push_str(&format!("# {l}\n"));
     }
     s.push_str(&format!("cd {}\n", absolute(Path::new(".")).display()));
-    s.push_str(&format!("exec {}\n", arr.command));
+    s.push_str(
+        "# Slurm sends SIGTERM to this shell 2 minutes before the time limit: pass it on;\n\
+         # the twin checkpoints and exits 130, and the task requeues itself (a time limit\n\
+         # alone does not requeue) to go on from the checkpoint\n\
+         trap 'kill -TERM \"$pid\" 2>/dev/null' TERM\n",
+    );
+    s.push_str(&format!("{} &\n", arr.command));
+    s.push_str(
+        "pid=$!\n\
+         wait \"$pid\"; rc=$?\n\
+         while kill -0 \"$pid\" 2>/dev/null; do wait \"$pid\"; rc=$?; done\n\
+         if [ \"$rc\" = 130 ]; then\n\
+         \x20 echo \"checkpointed on SIGTERM: requeueing ${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"\n\
+         \x20 scontrol requeue \"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"\n\
+         fi\n\
+         exit \"$rc\"\n",
+    );
     s
 }
 
@@ -166,7 +192,23 @@ pub(super) fn write_and_submit(path: &Path, o: &JobOptions, arr: &Array, dry_run
 /// checkpoint, or that it never started.
 pub(super) fn why_missing(log: &Path, checkpoint: &Path) -> String {
     let text = std::fs::read_to_string(log).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let all: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    // the log is appended to by every sitting: read the last one (from its
+    // header, e.g. "sweep 2/4: ..." or "friction 1/1 (row 12): ...")
+    let header = |l: &str| {
+        let mut w = l.split_whitespace();
+        w.next().is_some()
+            && w.next().is_some_and(|t| {
+                let t = t.trim_end_matches(':');
+                t.split_once('/').is_some_and(|(a, b)| {
+                    !a.is_empty()
+                        && !b.is_empty()
+                        && (a.to_owned() + b).bytes().all(|c| c.is_ascii_digit())
+                })
+            })
+    };
+    let from = all.iter().rposition(|l| header(l)).unwrap_or(0);
+    let lines = &all[from..];
     let said = lines
         .iter()
         .rev()
@@ -174,6 +216,13 @@ pub(super) fn why_missing(log: &Path, checkpoint: &Path) -> String {
         .or(lines.last())
         .map(|l| l.trim().to_string());
     let part_way = checkpoint.exists();
+    if let Some(done) = lines.iter().find(|l| l.trim_start().starts_with("done in")) {
+        return format!(
+            "{} says it finished ({}), but its record is missing",
+            log.display(),
+            done.trim()
+        );
+    }
     match (said, part_way) {
         (Some(l), true) => format!(
             "part-way (a checkpoint; it goes on from there); {} says: {l}",
@@ -240,7 +289,9 @@ mod tests {
             "#SBATCH --signal=B:TERM@120\n",
             "#SBATCH --output=/d/cases/%a/slurm.log\n",
             "# collect: twin sweep collect /d\n",
-            "exec twin sweep run /d --cases \"$SLURM_ARRAY_TASK_ID\"\n",
+            "twin sweep run /d --cases \"$SLURM_ARRAY_TASK_ID\" &\n",
+            "trap 'kill -TERM \"$pid\" 2>/dev/null' TERM\n",
+            "  scontrol requeue \"${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}\"\n",
         ] {
             assert!(s.contains(l), "{l:?} not in\n{s}");
         }
@@ -275,7 +326,17 @@ mod tests {
         assert!(w.contains("DUE TO TIME LIMIT"), "{w}");
         std::fs::write(&ck, b"x").unwrap();
         assert!(why_missing(&log, &ck).starts_with("part-way"));
-        std::fs::write(&log, "sweep 1/1 (case 3)\n  10%\n").unwrap();
+        std::fs::write(&log, "sweep 3/4: a=1\n  done in 5s: peak 1 N\n").unwrap();
+        assert!(why_missing(&log, &ck).ends_with("but its record is missing"));
+        std::fs::write(&log, "sweep 3/4: a=1\n  10%\n").unwrap();
         assert!(why_missing(&log, &ck).ends_with("says: 10%"));
+        // an error of an earlier sitting is not the reason now
+        std::fs::write(
+            &log,
+            "sweep 3/4: a=1\nerror: disk full\nsweep 3/4: a=1\n  20%  1s elapsed, ~4s left\n",
+        )
+        .unwrap();
+        let w = why_missing(&log, &ck);
+        assert!(w.ends_with("says: 20%  1s elapsed, ~4s left"), "{w}");
     }
 }

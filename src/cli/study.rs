@@ -476,6 +476,7 @@ pub fn study(a: StudyArgs) -> Outcome {
         .clone()
         .unwrap_or_else(|| PathBuf::from(campaign.base_scenario()));
     let base_str = base_path.display().to_string();
+    a.job.require(a.slurm, "--slurm")?;
     let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
     let rows = match campaign {
         Campaign::Packing => {
@@ -525,10 +526,6 @@ pub fn study(a: StudyArgs) -> Outcome {
             );
         }
         return Ok(0);
-    }
-    a.job.check()?;
-    if let (false, Some(flag)) = (a.slurm, a.job.given()) {
-        return Err(Failure::input(anyhow::anyhow!("{flag} goes with --slurm")));
     }
     if a.slurm {
         return slurm(&a, campaign, &cases, &base_str, &out, &runs);

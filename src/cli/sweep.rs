@@ -120,10 +120,17 @@ impl Plan {
     }
 }
 
-/// A sweep's directory and where each part of it lives.
+/// A sweep's directory (absolute: local runs and Slurm tasks record the
+/// same paths) and where each part of it lives.
 struct SweepDir(PathBuf);
 
 impl SweepDir {
+    fn new(dir: &Path) -> SweepDir {
+        SweepDir(std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf()))
+    }
+    fn bag(&self, k: usize) -> PathBuf {
+        self.case(k).join("run.mcap")
+    }
     fn plan(&self) -> PathBuf {
         self.0.join("sweep.json")
     }
@@ -191,13 +198,24 @@ impl SweepDir {
             .map_err(|f| Failure::input(anyhow::anyhow!("{}: {}", p.display(), f.error)))?;
         for (i, sc) in scenarios.iter().enumerate() {
             let f = self.case(i + 1).join("scenario.json");
+            let now = serde_json::to_value(sc).expect("a scenario serialises");
+            if !f.exists() {
+                // a case directory removed: it is written again (and runs)
+                std::fs::create_dir_all(self.case(i + 1)).map_err(|e| {
+                    Failure::runtime(anyhow::anyhow!("{}: {e}", self.case(i + 1).display()))
+                })?;
+                write_atomic(
+                    &f,
+                    &(serde_json::to_string_pretty(&now).expect("json") + "\n"),
+                )?;
+                continue;
+            }
             let written: Value = std::fs::read_to_string(&f)
                 .ok()
                 .and_then(|t| serde_json::from_str(&t).ok())
                 .ok_or_else(|| {
                     Failure::input(anyhow::anyhow!("{}: missing or unreadable", f.display()))
                 })?;
-            let now = serde_json::to_value(sc).expect("a scenario serialises");
             if crate::checkpoint::comparable_json(&written)
                 != crate::checkpoint::comparable_json(&now)
             {
@@ -216,7 +234,14 @@ impl SweepDir {
     /// Case `k`'s record if it finished with this twin and this scenario.
     fn done(&self, k: usize, sc: &Scenario) -> Result<Option<Value>, String> {
         let v = serde_json::to_value(sc).expect("a scenario serialises");
-        case::stored(&self.record(k), &v)
+        let r = case::stored(&self.record(k), &v)?;
+        if r.is_some() && !self.bag(k).exists() {
+            return Err(format!(
+                "{} is missing (the record stands without its bag)",
+                self.bag(k).display()
+            ));
+        }
+        Ok(r)
     }
 }
 
@@ -231,12 +256,7 @@ pub fn sweep(c: SweepCmd) -> Outcome {
 /// `twin sweep SCENARIO --set ...`: write the directory, then run it here
 /// or (`--slurm DIR`) submit it.
 fn sweep_here(a: SweepArgs) -> Outcome {
-    a.job.check()?;
-    if let (None, Some(flag)) = (&a.slurm, a.job.given()) {
-        return Err(Failure::input(anyhow::anyhow!(
-            "{flag} goes with --slurm DIR"
-        )));
-    }
+    a.job.require(a.slurm.is_some(), "--slurm DIR")?;
     let sets: Vec<SetArg> = a
         .set
         .iter()
@@ -262,19 +282,30 @@ fn sweep_here(a: SweepArgs) -> Outcome {
         scenario: std::path::absolute(&scenario).unwrap_or(scenario),
         sets,
         fit: a.fit,
-        plot: a.plot.clone(),
+        plot: a
+            .plot
+            .as_ref()
+            .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone())),
         slurm: a
             .slurm
             .as_ref()
             .map(|_| slurm::JobOptions::from_args(&a.job, None)),
     };
     let scenarios = plan.resolve()?;
-    let dir = SweepDir(
-        a.slurm
+    let dir = SweepDir::new(
+        &a.slurm
             .clone()
             .or_else(|| a.out_dir.clone())
             .unwrap_or_else(|| PathBuf::from("out").join(format!("sweep-{}", scenarios[0].name))),
     );
+    if a.fresh {
+        // set every case's results aside: all run again
+        for k in 1..=n {
+            for f in [dir.record(k), dir.checkpoint(k)] {
+                let _ = std::fs::remove_file(f);
+            }
+        }
+    }
     dir.write(&plan, &scenarios)?;
     if a.slurm.is_some() {
         let todo: Vec<usize> = (1..=n)
@@ -296,7 +327,7 @@ fn sweep_here(a: SweepArgs) -> Outcome {
 
 /// `twin sweep run DIR`: the cases not done, here.
 fn run_dir(a: SweepRunArgs) -> Outcome {
-    let dir = SweepDir(a.dir.clone());
+    let dir = SweepDir::new(&a.dir);
     let (plan, scenarios) = dir.read()?;
     let select = match &a.cases {
         Some(s) => crate::study::parse_ids(s, plan.cases(), "--cases", "the sweep's cases")
@@ -312,13 +343,8 @@ fn run_dir(a: SweepRunArgs) -> Outcome {
 
 /// `twin sweep collect DIR [--resubmit]`.
 fn collect(a: SweepCollectArgs) -> Outcome {
-    a.job.check()?;
-    if let (false, Some(flag)) = (a.resubmit, a.job.given()) {
-        return Err(Failure::input(anyhow::anyhow!(
-            "{flag} goes with --resubmit"
-        )));
-    }
-    let dir = SweepDir(a.dir.clone());
+    a.job.require(a.resubmit, "--resubmit")?;
+    let dir = SweepDir::new(&a.dir);
     let (mut plan, scenarios) = dir.read()?;
     let missing = report(&dir, &plan, &scenarios, a.json, true)?;
     if !a.resubmit {
@@ -329,17 +355,19 @@ fn collect(a: SweepCollectArgs) -> Outcome {
         return Ok(0);
     }
     plan.slurm = Some(slurm::JobOptions::from_args(&a.job, plan.slurm.as_ref()));
-    write_atomic(
-        &dir.plan(),
-        &(serde_json::to_string_pretty(&plan).expect("json") + "\n"),
-    )?;
+    if !a.job.dry_run {
+        write_atomic(
+            &dir.plan(),
+            &(serde_json::to_string_pretty(&plan).expect("json") + "\n"),
+        )?;
+    }
     submit(&dir, &plan, &missing, a.job.dry_run)
 }
 
 /// Write DIR/sweep.sbatch for the cases `ids` and submit it.
 fn submit(dir: &SweepDir, plan: &Plan, ids: &[usize], dry_run: bool) -> Outcome {
     let exe = std::env::current_exe().map_err(Failure::runtime)?;
-    let d = std::path::absolute(&dir.0).unwrap_or_else(|_| dir.0.clone());
+    let d = &dir.0;
     let name = plan
         .scenario
         .file_stem()
@@ -403,7 +431,7 @@ fn run_cases(
             scenario: sc,
             base: &base,
             set_args: ov.iter().map(|(k, v)| format!("{k}={v}")).collect(),
-            bag: dir.case(k).join("run.mcap"),
+            bag: dir.bag(k),
             checkpoint: dir.checkpoint(k),
         };
         std::fs::create_dir_all(dir.case(k))
@@ -481,7 +509,7 @@ fn report(
     if !done.is_empty() {
         let mut series = vec![];
         for (k, r) in &done {
-            let bag = dir.case(*k).join("run.mcap");
+            let bag = dir.bag(*k);
             let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
             series.push((r["set"].as_str().unwrap_or("").to_string(), data));
         }
