@@ -639,12 +639,21 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
             path.display()
         )));
     }
+    if let Some(x) = a.side.filter(|x| !(*x > 0.0 && x.is_finite())) {
+        return Err(bad(format!("--side {x}: must be a length > 0, m")));
+    }
     let bed = crate::touchdown::load_bed_file(&dem.bed_path, dem.bed_build.as_ref())
         .map_err(Failure::runtime)?;
     let t0 = std::time::Instant::now();
     let packing = bed.packing_fraction();
     let stats = tensile::bond_stats(&bed.pos, &bed.radius, bed.in_bulk(), packing);
     let s = stats.sigma_c_per_pa(g.beta);
+    if !(s > 0.0) {
+        return Err(Failure::runtime(anyhow::anyhow!(
+            "{}: no two bulk grains overlap (N_c 0 at overlap > 0): cohesion has no contact to act on in this bed",
+            dem.bed_path.display()
+        )));
+    }
     let stats_s = t0.elapsed().as_secs_f64();
     let rho = bed.spec.grain_density_kgm3;
     let r_max = bed.radius.iter().copied().fold(0.0, Real::max);
@@ -658,6 +667,20 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
     // the cube: on the bed's axis, its top 2 r_max under the free surface
     let centre = Vec3::new(0.0, 0.0, bed.surface_z() - 2.0 * r_max - 0.5 * side);
     let (pos, radius) = tensile::cut_cube(&bed.pos, &bed.radius, centre, side);
+    let inside = bed.in_bulk();
+    let h = 0.5 * side;
+    // its lower corners inside the bulk (its top is under the surface by
+    // construction): clear of the walls and the floor
+    let corners_in = [-h, h].iter().all(|&dx| {
+        [-h, h]
+            .iter()
+            .all(|&dy| inside(centre + Vec3::new(dx, dy, -h)))
+    });
+    if !a.no_test && !corners_in {
+        return Err(bad(format!(
+            "--side {side}: a cube of this side under the surface reaches out of the bed's bulk (walls or floor); take a smaller one"
+        )));
+    }
     let mut tests = vec![];
     if !a.no_test {
         if pos.len() < 64 {
@@ -736,6 +759,7 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
                         "peak_force_n": t.peak_force_n, "peak_at_m": t.peak_at_m,
                         "parted": t.parted, "pull_mps": t.pull_mps, "bond_n": t.bond_n,
                         "steps": t.steps, "dt_s": t.dt_s, "wall_s": t.wall_s,
+                        "clamp_bonds": t.clamp_bonds, "sample_coordination": t.sample_coordination,
                     });
                 }
                 v
@@ -791,13 +815,15 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
         "scenario   grains.cohesion_pa {} Pa -> sigma_c {:.1} Pa",
         g.cohesion_pa, scenario_sigma
     );
-    if !tests.is_empty() {
+    if let Some((_, _, t)) = tests.first() {
         println!(
-            "test       a {:.0} cm cube under the surface ({} grains), clamps {:.1} mm, zero g; pull at {:.2e} m/s",
+            "test       a {:.0} cm cube under the surface ({} grains, {:.2} contacts per grain as cut; {} between its top clamp and the rest), clamps {:.1} mm, zero g; pull at {:.2e} m/s",
             side * 100.0,
             pos.len(),
+            t.sample_coordination,
+            t.clamp_bonds,
             a.clamp * r_max * 1e3,
-            tests[0].2.pull_mps
+            t.pull_mps
         );
     }
     println!(
@@ -823,7 +849,7 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
         if tests.iter().any(|t| t.2.strength_pa < 0.01 * rumpf * t.0) {
             println!(
                 "note       the sample held (almost) no tension: cohesion acts only where grains overlap, \
-                 and too few of this bed's grains touch there (N_c above) for the bonds to span the cube"
+                 and too few of the cube's grains touch (its contacts per grain as cut, above) for its bonds to span it"
             );
         }
     }

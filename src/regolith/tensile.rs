@@ -17,8 +17,10 @@
 //! `clamp` of the bottom and of the top are clamps (made 1e9 times heavier,
 //! so they move as prescribed); after a rest with the cohesion on (the
 //! contacts settle to their cohesive overlap f_c / k_n), the top clamp
-//! rises at a speed slow enough that the normal dashpots carry 2% of a
-//! bond's strength (`pull = 0.02 f_c / C_n`), until the sample has parted.
+//! rises (after a ramp of 20 contact times) at a speed slow enough that the
+//! normal dashpot of a grain on a clamp grain carries 2% of a bond's
+//! strength (`pull = 0.02 f_c / C_n`, C_n of m_ij = 2 m), until the sample
+//! has parted or the clamp has risen 20 times the column's bond stretch.
 //! The tension is the force of the sample on the top clamp; its peak over
 //! L^2 is the sample's tensile strength sigma_t. Rumpf's relation for
 //! isotropic bonds gives sigma_t = P N_c f_c / (pi (2r)^2) = sigma_c / pi,
@@ -70,7 +72,8 @@ pub fn bond_stats(
     packing: Real,
 ) -> BondStats {
     let r_max = radius.iter().copied().fold(0.0, Real::max);
-    let cell = 2.0 * r_max;
+    // every pair within the largest tolerance lies in the 27 cells around
+    let cell = 2.0 * r_max * (1.0 + GAP_TOLERANCES[GAP_TOLERANCES.len() - 1]);
     let key = |p: Vec3| {
         (
             (p.x / cell).floor() as i64,
@@ -183,6 +186,11 @@ pub struct Tensile {
     pub pull_mps: Real,
     /// f_c of a pair of mean grains, N
     pub bond_n: Real,
+    /// contacts (overlap > 0) between the top clamp and the rest of the
+    /// sample as cut: the bonds the first pull meets
+    pub clamp_bonds: usize,
+    /// contacts (overlap > 0) per grain of the sample as cut
+    pub sample_coordination: Real,
     /// the sample parted: the tension fell below 5% of its peak
     pub parted: bool,
     pub dt_s: Real,
@@ -241,6 +249,17 @@ pub fn tensile(
         }
         top_by_id[i] = top;
     }
+    let (mut clamp_bonds, mut touching) = (0usize, 0usize);
+    for i in 0..pos.len() {
+        for j in 0..pos.len() {
+            if i != j && (pos[i] - pos[j]).norm() < radius[i] + radius[j] {
+                touching += 1;
+                if top_by_id[i] && !top_by_id[j] {
+                    clamp_bonds += 1;
+                }
+            }
+        }
+    }
     let law = ContactLaw::pkdgrav(&g);
     let mut w = World::new(
         p,
@@ -263,7 +282,8 @@ pub fn tensile(
     let m_mean = setup.density_kgm3 * 4.0 / 3.0 * std::f64::consts::PI * r_mean.powi(3);
     let bond_n = g.cohesion_pa * g.beta * g.beta * r_mean * r_mean;
     let b = std::f64::consts::PI / g.eps_n.ln();
-    let c_n = (m_mean * 2.0 * g.k_n / (1.0 + b * b)).sqrt();
+    // a grain against a (heavy) clamp grain: m_ij = 2 m, the largest dashpot
+    let c_n = (2.0 * m_mean * 2.0 * g.k_n / (1.0 + b * b)).sqrt();
     let pull = setup.quasi_static * bond_n / c_n;
     let t_c = std::f64::consts::PI * (m_mean / (2.0 * g.k_n) * (1.0 + 1.0 / (b * b))).sqrt();
     let dt = w.dt();
@@ -282,9 +302,17 @@ pub fn tensile(
         }
     }
     for &i in &top {
-        w.particles.vel[i] = Vec3::new(0.0, 0.0, pull);
         w.particles.omega[i] = Vec3::zeros();
     }
+    // the pull starts smoothly: the clamp's speed ramps up over 20 contact times
+    let ramp = ((20.0 * t_c / dt).ceil() as u64).max(1);
+    let set_speed = |w: &mut World, s: u64| {
+        let v = pull * (s as Real / ramp as Real).min(1.0);
+        for &i in &top {
+            w.particles.vel[i] = Vec3::new(0.0, 0.0, v);
+        }
+    };
+    set_speed(&mut w, 0);
     let z_top0: Real = top.iter().map(|&i| w.particles.pos[i].z).sum::<Real>() / top.len() as Real;
     let rise = |w: &World| -> Real {
         top.iter().map(|&i| w.particles.pos[i].z).sum::<Real>() / top.len() as Real - z_top0
@@ -295,6 +323,9 @@ pub fn tensile(
     let mut parted = false;
     let mut steps = rest_steps;
     for s in 1..=pull_steps {
+        if s <= ramp {
+            set_speed(&mut w, s);
+        }
         w.step()?;
         steps += 1;
         let f = tension(&w);
@@ -321,6 +352,8 @@ pub fn tensile(
         peak_at_m: peak_at,
         pull_mps: pull,
         bond_n,
+        clamp_bonds,
+        sample_coordination: touching as Real / pos.len() as Real,
         parted,
         dt_s: dt,
         steps,
@@ -388,6 +421,10 @@ mod tests {
         let f_c = 200.0 * 0.25 * r * r;
         let sigma_t = f_c / (a * a);
         assert!(t.parted, "{t:?}");
+        // one bond per column between the top layer (the clamp) and the next
+        assert_eq!(t.clamp_bonds, 25);
+        // 200 grains: 4x5x8 + 5x4x8 + 5x5x7 = 495 bonds, each counted from both ends
+        assert!((t.sample_coordination - 2.0 * 495.0 / 200.0).abs() < 1e-12);
         // the dashpots carry 2% of a bond at the pull speed
         let err = t.strength_pa / sigma_t - 1.0;
         eprintln!(
