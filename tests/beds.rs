@@ -499,3 +499,35 @@ fn surface_by_ring_averages_the_highest_tops_of_each_ring() {
     assert_eq!((rings[5].0, rings[5].1), (0.25, 0.3));
     assert!((rings[5].2.unwrap() - 0.21).abs() < 1e-12, "{rings:?}");
 }
+
+/// `settle.bond_cohesion_pa` is opt-in: a spec without it writes the same
+/// key as before (a cached bed stays valid), one with it says so in its
+/// key, and it is refused without a shape factor to act through.
+#[test]
+fn bond_cohesion_is_in_the_key_only_when_set() {
+    let plain = BedSpec::default_for(BedKind::Cohesive);
+    assert!(
+        !plain.to_json().contains("bond_cohesion_pa"),
+        "{}",
+        plain.to_json()
+    );
+    let toml = |extra: &str| -> toml::Value {
+        toml::from_str(&format!("kind = \"cohesive\"\n[settle]\n{extra}")).unwrap()
+    };
+    let bonded = BedSpec::from_toml(toml("beta = 0.5\nbond_cohesion_pa = 1.0")).unwrap();
+    assert_eq!(bonded.settle.bond_cohesion_pa, 1.0);
+    assert!(
+        bonded.to_json().contains("\"bond_cohesion_pa\":1.0"),
+        "{}",
+        bonded.to_json()
+    );
+    assert_ne!(bonded.to_json(), plain.to_json());
+    let e = BedSpec::from_toml(toml("bond_cohesion_pa = 1.0"))
+        .and_then(|s| s.validate().map(|_| s))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("settle.bond_cohesion_pa") && e.contains("beta"),
+        "{e}"
+    );
+}

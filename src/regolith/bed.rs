@@ -111,6 +111,16 @@ pub struct SettleLaw {
     pub beta: Real,
     /// time step = the shortest contact time / this
     pub steps_per_collision: Real,
+    /// the contact law's cohesion c switched on when the unloading starts
+    /// (phases 3 and 4), Pa: the contacts of the loaded bed then hold at
+    /// their cohesive overlap as its weight is taken off, instead of
+    /// opening; needs beta > 0 (f_c = c beta^2 l^2). 0 (the default): none
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub bond_cohesion_pa: Real,
+}
+
+fn is_zero(x: &Real) -> bool {
+    *x == 0.0
 }
 
 impl SettleLaw {
@@ -230,6 +240,7 @@ pub struct RawSettleLaw {
     pub mu_t: Option<Real>,
     pub beta: Option<Real>,
     pub steps_per_collision: Option<Real>,
+    pub bond_cohesion_pa: Option<Real>,
 }
 
 /// The study's beds (physics.md table 4) as named presets of `twin bed
@@ -381,6 +392,7 @@ impl From<RawBedSpec> for BedSpec {
                 steps_per_collision: s
                     .steps_per_collision
                     .unwrap_or(d.settle.steps_per_collision),
+                bond_cohesion_pa: s.bond_cohesion_pa.unwrap_or(d.settle.bond_cohesion_pa),
             },
             // the defaults written out are the defaults: None, so that the
             // spec (and a cached bed's key) is the same either way
@@ -411,6 +423,7 @@ impl BedSpec {
             mu_t: 0.0,
             beta: 0.0,
             steps_per_collision: 20.0,
+            bond_cohesion_pa: 0.0,
         };
         let base = BedSpec {
             kind,
@@ -649,6 +662,13 @@ impl BedSpec {
                 nonneg("settle.mu_r", l.mu_r)?;
                 nonneg("settle.mu_t", l.mu_t)?;
                 nonneg("settle.beta", l.beta)?;
+                nonneg("settle.bond_cohesion_pa", l.bond_cohesion_pa)?;
+                if l.bond_cohesion_pa > 0.0 && l.beta == 0.0 {
+                    return bad(
+                        "settle.bond_cohesion_pa",
+                        "needs settle.beta > 0: the law's cohesion is c beta^2 l^2".into(),
+                    );
+                }
                 if !(l.steps_per_collision >= 5.0 && l.steps_per_collision.is_finite()) {
                     return bad(
                         "settle.steps_per_collision",

@@ -46,7 +46,7 @@
 
 use super::bed::{BedError, BedKind, BedSpec, Container, Deposit};
 use super::cells::Cells;
-use crate::dem::{ContactLaw, World, WorldParams};
+use crate::dem::{ContactLaw, GrainParams, World, WorldParams};
 use crate::math::{Real, Vec3};
 use crate::rng::Rng;
 use std::f64::consts::PI;
@@ -155,6 +155,24 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     let t0 = w.time();
     fall_and_settle(&mut w, spec, ins.dropped, ins.top, p0, &report).map_err(fail)?;
     log.phase(&w, "phase 2 (fall and settle)");
+    // phase 2's simulated time (a world rebuilt for the bonds starts at 0)
+    let fall_s = w.time() - t0;
+    if spec.settle.bond_cohesion_pa > 0.0 {
+        // bonds at every contact of the loaded bed before its weight goes:
+        // the same grains and speeds in a world whose law has cohesion (the
+        // frictionless settling law keeps no contact history to carry over)
+        let law = ContactLaw::pkdgrav(&GrainParams {
+            cohesion_pa: spec.settle.bond_cohesion_pa,
+            ..spec.settle.grain_params()
+        });
+        let (parts, walls, params) = (w.particles.clone(), w.walls.clone(), w.params);
+        let (steps, time) = (w.steps(), w.time());
+        w = World::new(parts, walls, law, params).map_err(|e| fail(e.to_string()))?;
+        log::info!(
+            "bonds on at step {steps} (t = {time:.3} s): cohesion {} Pa",
+            spec.settle.bond_cohesion_pa
+        );
+    }
     let t1 = w.time();
     unload(&mut w, spec, &report).map_err(fail)?;
     log.phase(&w, "phase 3 (unload)");
@@ -184,7 +202,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         max_speed: v_end,
         ke_per_grain: ke,
         sim_time: w.time(),
-        phase_s: [t1 - t0, t2 - t1, w.time() - t2],
+        phase_s: [fall_s, t2 - t1, w.time() - t2],
         deposit: ins.deposit,
         steps: w.steps(),
     })
