@@ -80,6 +80,24 @@ struct RawDem {
     max_overlap_fraction: Option<Real>,
     #[serde(default)]
     head_only_constant_velocity: bool,
+    rest: Option<RawRest>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRest {
+    speed_mps: Real,
+    steps: u32,
+}
+
+/// `[dem.rest]`: grains at rest are let be (`dem::rest`): a grain calm
+/// (speed and spin times radius under `speed_mps`, net force under
+/// `speed_mps / (steps dt)` per unit mass) for `steps` steps in a row is
+/// held still until a neighbour or a moving wall disturbs it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RestSetup {
+    pub speed_mps: Real,
+    pub steps: u32,
 }
 
 /// Grain contact parameters of a DEM run (the pkdgrav law of physics.md
@@ -135,6 +153,9 @@ pub struct DemSetup {
     pub head_only_constant_velocity: bool,
     /// the step if the file gives one (else the law's rule)
     pub timestep_s: Option<Real>,
+    /// grains at rest let be (None: every grain integrated every step)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rest: Option<RestSetup>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -786,6 +807,22 @@ fn resolve_dem(
     if !matches!(impactor, Impactor::Lander { .. }) {
         return Err(ck.bad("lander", "model = \"dem\" needs the URDF lander".into()));
     }
+    let rest = match d.and_then(|d| d.rest.as_ref()) {
+        None => None,
+        Some(r) => {
+            let speed_mps = ck.positive("dem.rest.speed_mps", r.speed_mps)?;
+            if r.steps < 2 {
+                return Err(ck.bad(
+                    "dem.rest.steps",
+                    format!("must be at least 2 (got {})", r.steps),
+                ));
+            }
+            Some(RestSetup {
+                speed_mps,
+                steps: r.steps,
+            })
+        }
+    };
     if let Some(v) = &raw.regolith.build {
         crate::regolith::BedSpec::from_toml(v.clone()).map_err(|e| match e {
             crate::regolith::BedError::Spec { key, msg } if key.starts_with("regolith.") => {
@@ -805,6 +842,7 @@ fn resolve_dem(
         max_overlap_fraction: mof,
         head_only_constant_velocity: d.is_some_and(|d| d.head_only_constant_velocity),
         timestep_s: raw.timestep_s,
+        rest,
     })
 }
 

@@ -878,6 +878,10 @@ impl DemTouchdown {
                 dt: dem.timestep_s,
                 steps_per_collision: dem.steps_per_collision,
                 max_overlap_fraction: dem.max_overlap_fraction,
+                rest: dem.rest.map(|r| crate::dem::Rest {
+                    speed: r.speed_mps,
+                    steps: r.steps,
+                }),
                 ..WorldParams::default()
             },
             gravity: s.gravity_mps2,

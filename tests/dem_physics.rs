@@ -1,7 +1,7 @@
 //! The DEM engine against closed forms, and determinism across thread counts.
 
 use twin::dem::law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, SlipReset};
-use twin::dem::{Particles, Shape, Wall, World, WorldParams};
+use twin::dem::{Particles, Rest, Shape, Wall, World, WorldParams};
 use twin::math::{Real, Vec3};
 
 const R: Real = 0.01;
@@ -528,4 +528,210 @@ fn overlap_error_names_particle_and_cause() {
         e.contains("particle") && e.contains("time step is likely too large"),
         "{e}"
     );
+}
+
+/// `n` grains of radius R at rest on a cubic lattice 16 wide, 1 um apart
+/// (none touching), in an open box without gravity, the pile's law
+/// without cohesion, grains at rest let be by `rest` (None: the full
+/// run), and a sphere impactor of 6 cm parked far above (the last wall).
+fn rest_world(n: usize, rest: Option<Rest>) -> World {
+    let mut p = Particles::default();
+    let (side, a) = (16, 2.0 * R + 1e-6);
+    for k in 0..n {
+        let (x, y, z) = (k % side, (k / side) % side, k / (side * side));
+        let pos = Vec3::new(x as Real, y as Real, z as Real) * a + Vec3::repeat(R);
+        p.push_sphere(pos, R, RHO);
+    }
+    let mut walls = Wall::open_box(0.4, 0.4);
+    walls.push(Wall::fixed(Shape::Sphere {
+        center: Vec3::new(0.16, 0.16, 2.0),
+        radius: 0.06,
+        inside: false,
+    }));
+    let law = ContactLaw::pkdgrav(&GrainParams {
+        k_n: KN,
+        eps_n: 0.5,
+        eps_t: 0.5,
+        mu_s: 0.8,
+        mu_r: 1.05,
+        mu_t: 1.3,
+        beta: 0.5,
+        cohesion_pa: 0.0,
+    });
+    let params = WorldParams {
+        rest,
+        ..Default::default()
+    };
+    World::new(p, walls, law, params).unwrap()
+}
+
+/// 1e-4 of the impactor's speed
+const REST: Rest = Rest {
+    speed: 5e-6,
+    steps: 50,
+};
+
+/// Let the lattice be for `settle` steps, then bring the impactor down
+/// onto its top and push it in at 5 cm/s for `push` steps, calling `each`
+/// after every step: the impactor's vertical load per step.
+fn push_block(
+    w: &mut World,
+    settle: usize,
+    push: usize,
+    mut each: impl FnMut(&World),
+) -> Vec<Real> {
+    w.run(settle as u64, |_, _| {}).unwrap();
+    let top = w.particles.pos.iter().map(|x| x.z).fold(0.0, Real::max);
+    let k = w.walls.len() - 1;
+    if let Shape::Sphere { center, .. } = &mut w.walls[k].shape {
+        *center = Vec3::new(0.16, 0.16, top + R + 0.06 + 0.002);
+    }
+    w.walls[k].velocity = Vec3::new(0.0, 0.0, -0.05);
+    let mut load = vec![];
+    for _ in 0..push {
+        w.step().unwrap();
+        load.push(w.wall_loads[k].force.z);
+        each(w);
+    }
+    load
+}
+
+/// Grains at rest (`WorldParams::rest`): the still lattice comes to rest
+/// and is let be; the impactor wakes the grains its push reaches (through
+/// their loads: a grain beside an awake one is computed every step); every
+/// step the grains' forces and the walls' loads still sum to zero (no
+/// gravity: a grain let be keeps a force that is still right, its pairs'
+/// j sides count, nothing is counted twice); the impactor's load follows
+/// the full run's: the peak and the mean over the push within 1% (the
+/// issue's tolerance; here the two agree to every printed digit, since
+/// the lattice's still grains are exactly still in the full run too: what
+/// this checks is that nothing kept is stale. The approximation itself is
+/// measured on the touchdowns by `twin bench rest`).
+#[test]
+fn grains_at_rest_are_let_be_and_the_answer_holds() {
+    with_threads(2, || {
+        let n = 3000;
+        let mut full = rest_world(n, None);
+        let mut w = rest_world(n, Some(REST));
+        let a = push_block(&mut full, 60, 2500, |_| {});
+        let mut worst: Real = 0.0;
+        let mut before = None;
+        let b = push_block(&mut w, 60, 2500, |w| {
+            before.get_or_insert(w.rest_counts());
+            let grains: Vec3 = w.particles.force.iter().sum();
+            let walls: Vec3 = w.wall_loads.iter().map(|l| l.force).sum();
+            let scale: Real = w.particles.force.iter().map(|f| f.norm()).sum();
+            if scale > 0.0 {
+                worst = worst.max((grains + walls).norm() / scale);
+            }
+        });
+        let (g0, r0, k0) = before.unwrap();
+        let (g1, r1, k1) = w.rest_counts();
+        let at_rest = (r1 - r0) as f64 / (g1 - g0) as f64;
+        let kept = (k1 - k0) as f64 / (g1 - g0) as f64;
+        let woke = n - w.resting();
+        eprintln!("during the push: {at_rest:.3} of grain-steps at rest, {kept:.3} kept; {woke} awake at the end");
+        assert!(
+            kept > 0.3,
+            "much of the lattice let be during the push ({kept:.3})"
+        );
+        assert!(
+            woke > 30,
+            "the impactor woke the grains it reached ({woke})"
+        );
+        assert!(
+            worst < 1e-11,
+            "force balance off by {worst:e} of the summed |F|"
+        );
+        let peak = |v: &[Real]| v.iter().cloned().fold(0.0, Real::max);
+        let mean = |v: &[Real]| v.iter().sum::<Real>() / v.len() as Real;
+        let (pa, pb) = (peak(&a), peak(&b));
+        eprintln!(
+            "peak {pa} N full, {pb} N at rest; mean {} N, {} N",
+            mean(&a),
+            mean(&b)
+        );
+        assert!(pa > 0.1, "the impactor pushed into the lattice ({pa} N)");
+        assert!(
+            (pb / pa - 1.0).abs() < 0.01,
+            "peak load {pb} N at rest, {pa} N in full"
+        );
+        let (ma, mb) = (mean(&a), mean(&b));
+        assert!(
+            (mb / ma - 1.0).abs() < 0.01,
+            "mean load {mb} N at rest, {ma} N in full"
+        );
+    });
+}
+
+/// With grains at rest the step is still bit-identical for 1, 2 and 3
+/// threads (rests and wakes included), and a state saved mid-push and put
+/// back onto a new world goes on to the same bits.
+#[test]
+fn grains_at_rest_are_deterministic_and_resume_to_the_bit() {
+    let same = |a: &[Vec3], b: &[Vec3]| {
+        a.iter().zip(b).all(|(x, y)| {
+            x.iter()
+                .zip(y.iter())
+                .all(|(u, v)| u.to_bits() == v.to_bits())
+        })
+    };
+    let run = |threads: usize| {
+        with_threads(threads, || {
+            let mut w = rest_world(1500, Some(REST));
+            push_block(&mut w, 60, 800, |_| {});
+            let mut s = twin::state::StateWriter::new();
+            w.save_state(&mut s);
+            let head = w.walls.last().unwrap().clone();
+            for _ in 0..300 {
+                w.step().unwrap();
+            }
+            (w.particles.pos.clone(), w.resting(), s.into_bytes(), head)
+        })
+    };
+    let (a, rest_a, state, head) = run(1);
+    assert!(
+        rest_a > 0 && rest_a < 1500,
+        "some grains at rest, some not ({rest_a})"
+    );
+    for threads in [2, 3] {
+        let (b, _, _, _) = run(threads);
+        assert!(same(&a, &b), "{threads} threads differ");
+    }
+    // a new world, the state put back, the moving wall where it was
+    let mut w = rest_world(1500, Some(REST));
+    w.restore_state(&mut twin::state::StateReader::new(&state))
+        .unwrap();
+    *w.walls.last_mut().unwrap() = head;
+    for _ in 0..300 {
+        w.step().unwrap();
+    }
+    assert!(
+        same(&a, &w.particles.pos),
+        "the restored world went another way"
+    );
+}
+
+/// With grains at rest, `World::run` (the fused kick and drift) still gives
+/// the same bits as `step` after `step`, rests, wakes and rebuilds included.
+#[test]
+fn grains_at_rest_run_is_step_by_step_to_the_bit() {
+    with_threads(2, || {
+        let mut a = rest_world(1500, Some(REST));
+        let mut b = rest_world(1500, Some(REST));
+        push_block(&mut a, 60, 10, |_| {});
+        push_block(&mut b, 60, 10, |_| {});
+        a.run(700, |_, _| {}).unwrap();
+        for _ in 0..700 {
+            b.step().unwrap();
+        }
+        assert!(a.resting() > 0 && a.resting() < 1500);
+        assert_eq!(a.resting(), b.resting());
+        for (x, y) in a.particles.pos.iter().zip(&b.particles.pos) {
+            assert!(x
+                .iter()
+                .zip(y.iter())
+                .all(|(u, v)| u.to_bits() == v.to_bits()));
+        }
+    });
 }

@@ -1,4 +1,4 @@
-use super::{BenchImpactArgs, BenchTouchdownArgs, Failure, Outcome};
+use super::{BenchImpactArgs, BenchRestArgs, BenchTouchdownArgs, Failure, Outcome};
 use crate::bench::{accept_ranges, impact_world_with_skin, peer_speeds, run_impact_with, thermo};
 use crate::dem::World;
 use crate::math::Vec3;
@@ -419,6 +419,7 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
             t.advance().map_err(fail)?;
         }
         let (w0, l0) = (t.world.timings, t.timings);
+        let r0 = t.world.rest_counts();
         let mut sample_s = 0.0;
         let t0 = std::time::Instant::now();
         for _ in 0..a.steps {
@@ -432,6 +433,8 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
         let wall = t0.elapsed().as_secs_f64();
         let contacts = t.world.contact_count();
         let (w1, l1) = (t.world.timings, t.timings);
+        let r1 = t.world.rest_counts();
+        let gs = (r1.0 - r0.0).max(1) as f64;
         let rate = n as f64 * a.steps as f64 / wall;
         Ok(serde_json::json!({
             "scenario": a.scenario.display().to_string(),
@@ -445,6 +448,9 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
             "contacts_per_particle": 2.0 * contacts as f64 / n as f64,
             "peak_rss_mb": peak_rss_mb(),
             "rebuilds": w1.rebuilds - w0.rebuilds,
+            // [dem.rest]: the share of grain-steps at rest, and let be
+            "rest_fraction": (r1.1 - r0.1) as f64 / gs,
+            "let_be_fraction": (r1.2 - r0.2) as f64 / gs,
             "phases_s": {
                 "grain_pairs": w1.pairs_s - w0.pairs_s,
                 "gather_integrate": (w1.gather_s - w0.gather_s) + (w1.integrate_s - w0.integrate_s),
@@ -480,6 +486,13 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
             v["contacts_per_particle"].as_f64().unwrap_or(0.0)
         );
         println!("neighbour rebuilds      {}", v["rebuilds"]);
+        if s.dem.as_ref().is_some_and(|d| d.rest.is_some()) {
+            println!(
+                "grain-steps at rest     {:.1}% ({:.1}% let be)",
+                100.0 * v["rest_fraction"].as_f64().unwrap_or(0.0),
+                100.0 * v["let_be_fraction"].as_f64().unwrap_or(0.0)
+            );
+        }
         println!(
             "peak RSS                {:.0} MiB",
             v["peak_rss_mb"].as_f64().unwrap_or(0.0)
@@ -492,6 +505,187 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
             }
         }
     }
+    Ok(0)
+}
+
+/// `twin bench rest`: the scenario run to its end as pairs, every grain
+/// integrated and with `[dem.rest]` set, each pair started with the head
+/// 1 nm higher than the last (a DEM touchdown is chaotic: a change of
+/// rounding size moves its peak force by percents, so a single pair
+/// cannot tell the option's error from the run's own spread). Prints each
+/// output the option must keep (issue #13: peak force, depth 1 s after
+/// contact, max compression) for every run, the two ensembles' means and
+/// ranges, and the wall times.
+pub fn rest(a: BenchRestArgs) -> Outcome {
+    use crate::scenario::Scenario;
+    let base = super::run::overrides(&a.set)?;
+    if base.iter().any(|(k, _)| k.starts_with("dem.rest")) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--set dem.rest...: give the rule with --speed and --steps (the bench runs without it too)"
+        )));
+    }
+    if a.ensemble == 0 {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--ensemble must be at least 1"
+        )));
+    }
+    let first = Scenario::from_file_with(&a.scenario, &base).map_err(Failure::input)?;
+    match &first.dem {
+        None => {
+            return Err(Failure::input(anyhow::anyhow!(
+                "{}: not a DEM touchdown (model = \"dem\")",
+                a.scenario.display()
+            )))
+        }
+        Some(d) if d.rest.is_some() => {
+            return Err(Failure::input(anyhow::anyhow!(
+                "{}: the scenario sets [dem.rest]; the bench needs it without (it adds --speed and --steps)",
+                a.scenario.display()
+            )))
+        }
+        _ => {}
+    }
+    let h0 = first.approach.start_height_m;
+    let scenario = |m: usize, rest: bool| -> Result<Scenario, Failure> {
+        let mut o = base.clone();
+        o.push((
+            "approach.start_height_m".into(),
+            toml::Value::Float(h0 + m as f64 * 1e-9),
+        ));
+        if rest {
+            o.push(("dem.rest.speed_mps".into(), toml::Value::Float(a.speed)));
+            o.push((
+                "dem.rest.steps".into(),
+                toml::Value::Integer(a.steps as i64),
+            ));
+        }
+        Scenario::from_file_with(&a.scenario, &o).map_err(Failure::input)
+    };
+    let (threads, pool) = pool_of(a.threads)?;
+    let once = |s: &Scenario, what: &str| -> Result<(crate::telemetry::Summary, f64), Failure> {
+        let last = std::sync::atomic::AtomicU64::new(0);
+        let progress = |f: f64| {
+            let d = (f * 4.0) as u64;
+            if d > last.swap(d, std::sync::atomic::Ordering::Relaxed) {
+                eprintln!("  {what}: {:3.0}%", 100.0 * f);
+            }
+        };
+        let ctl = crate::session::RunControl {
+            progress: (!a.json).then_some(&progress as &dyn Fn(f64)),
+            ..Default::default()
+        };
+        let t0 = std::time::Instant::now();
+        let sm = crate::session::run(s, &mut [], &ctl).map_err(|e| {
+            if e.is_input() {
+                Failure::input(e)
+            } else {
+                Failure::runtime(e)
+            }
+        })?;
+        Ok((sm, t0.elapsed().as_secs_f64()))
+    };
+    if !a.json {
+        eprintln!(
+            "rest bench: {}, {} pair(s), {threads} thread(s): every grain, then at rest under {:e} m/s for {} steps",
+            a.scenario.display(),
+            a.ensemble,
+            a.speed,
+            a.steps
+        );
+    }
+    const KEYS: [&str; 4] = [
+        "peak_force_n",
+        "depth_at_1s_m",
+        "max_arm_compression_m",
+        "spring_engaged_s",
+    ];
+    let outputs = |s: &crate::telemetry::Summary| -> [Option<f64>; 4] {
+        [
+            Some(s.peak_force_n),
+            s.depth_at_1s_m,
+            Some(s.max_arm_compression_m),
+            Some(s.spring_engaged_s),
+        ]
+    };
+    let mut runs = vec![];
+    pool.install(|| -> Result<(), Failure> {
+        for m in 0..a.ensemble {
+            let up = format!("head +{m} nm");
+            let (f, fw) = once(&scenario(m, false)?, &format!("{up}, every grain"))?;
+            let (r, rw) = once(&scenario(m, true)?, &format!("{up}, grains at rest"))?;
+            runs.push((outputs(&f), fw, outputs(&r), rw));
+        }
+        Ok(())
+    })?;
+    let stats = |xs: Vec<f64>| -> serde_json::Value {
+        if xs.is_empty() {
+            return serde_json::Value::Null;
+        }
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let lo = xs.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        serde_json::json!({"mean": mean, "min": lo, "max": hi, "runs": xs})
+    };
+    let mut out = serde_json::Map::new();
+    for (q, k) in KEYS.iter().enumerate() {
+        let full: Vec<f64> = runs.iter().filter_map(|r| r.0[q]).collect();
+        let rest: Vec<f64> = runs.iter().filter_map(|r| r.2[q]).collect();
+        let (f, r) = (stats(full), stats(rest));
+        let rel = match (f["mean"].as_f64(), r["mean"].as_f64()) {
+            (Some(x), Some(y)) if x != 0.0 => serde_json::json!((y - x) / x.abs()),
+            _ => serde_json::Value::Null,
+        };
+        out.insert(
+            k.to_string(),
+            serde_json::json!({"full": f, "rest": r, "mean_relative": rel}),
+        );
+    }
+    let fw: f64 = runs.iter().map(|r| r.1).sum();
+    let rw: f64 = runs.iter().map(|r| r.3).sum();
+    let v = serde_json::json!({
+        "scenario": a.scenario.display().to_string(),
+        "threads": threads,
+        "pairs": a.ensemble,
+        "rest": {"speed_mps": a.speed, "steps": a.steps},
+        "outputs": out,
+        "wall_s": {"full": fw, "rest": rw, "speed_up": fw / rw},
+    });
+    if a.json {
+        println!("{v}");
+        return Ok(0);
+    }
+    let cell = |x: &serde_json::Value| x.as_f64().map_or("-".to_string(), |x| format!("{x:.5}"));
+    println!(
+        "{:<22}{:>30}{:>30}{:>9}",
+        "(mean, min..max)", "every grain", "grains at rest", "means"
+    );
+    for k in KEYS {
+        let e = &v["outputs"][k];
+        let col = |s: &serde_json::Value| {
+            format!(
+                "{} {}..{}",
+                cell(&s["mean"]),
+                cell(&s["min"]),
+                cell(&s["max"])
+            )
+        };
+        let d = e["mean_relative"]
+            .as_f64()
+            .map_or("-".to_string(), |d| format!("{:+.2}%", 100.0 * d));
+        println!(
+            "{k:<22}{:>30}{:>30}{:>9}",
+            col(&e["full"]),
+            col(&e["rest"]),
+            d
+        );
+    }
+    println!(
+        "{:<22}{:>30.1}{:>30.1}{:>8.2}x",
+        "wall_s (all runs)",
+        fw,
+        rw,
+        fw / rw
+    );
     Ok(0)
 }
 

@@ -533,6 +533,40 @@ twin bench touchdown                                          # scenarios/dem_fr
 twin bench touchdown scenarios/dem_quick.toml --steps 5000 --threads 2 --json\n  \
 twin bench touchdown --set lander.urdf=../urdf/osiris_rex_closed.urdf   # the closed head")]
     Touchdown(BenchTouchdownArgs),
+    /// A DEM touchdown as pairs of runs, every grain integrated and with grains at rest
+    /// let be ([dem.rest]): peak force, depth at 1 s, max compression of both ensembles,
+    /// and the speed-up
+    #[command(after_help = "Examples:\n  \
+twin bench rest                                               # scenarios/dem_quick.toml, 1e-5 m/s, 100 steps, 3 pairs\n  \
+twin bench rest scenarios/dem_friction_high.toml --set duration_s=1.5 --json\n  \
+twin bench rest scenarios/study_friction_high.toml --ensemble 1   # hours on 2 cores")]
+    Rest(BenchRestArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct BenchRestArgs {
+    /// DEM touchdown scenario (without [dem.rest]: the bench adds it)
+    #[arg(default_value = "scenarios/dem_quick.toml")]
+    pub scenario: PathBuf,
+    /// A grain is calm under this speed (and spin times radius), m/s
+    #[arg(long, default_value_t = 1e-5)]
+    pub speed: f64,
+    /// Calm steps in a row before a grain comes to rest
+    #[arg(long, default_value_t = 100)]
+    pub steps: u32,
+    /// Pairs of runs, each with the head started 1 nm higher than the last (the
+    /// touchdown's own spread under a rounding-size change)
+    #[arg(long, default_value_t = 3)]
+    pub ensemble: usize,
+    /// Threads [default: all cores]
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// KEY=VALUE: replace a scenario key first (as `twin run --set`), in both runs
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print one JSON object
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -773,6 +807,7 @@ pub fn main() -> i32 {
         Command::Bed(BedCommand::Info(a)) => bed::info(a),
         Command::Bench(BenchCommand::Impact(a)) => bench::impact(a),
         Command::Bench(BenchCommand::Touchdown(a)) => bench::touchdown(a),
+        Command::Bench(BenchCommand::Rest(a)) => bench::rest(a),
         Command::Calibrate(c) => calibrate::calibrate(c),
     };
     match r {

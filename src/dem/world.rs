@@ -26,15 +26,16 @@
 //! rayon pool the world is made in has (`ThreadPool::install`, or
 //! `RAYON_NUM_THREADS`).
 
-use super::lanes::{self, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
+use super::lanes::{self, ForceX, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
 use super::law::{contact, ContactLaw, Geometry, History, Kinematics, Prepared};
 use super::particles::Particles;
+use super::rest::{Rest, Resting};
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
 use crate::state::{StateError, StateReader, StateWriter};
 
-const CHUNK: usize = 1024;
+pub(crate) const CHUNK: usize = 1024;
 /// wall slots per job
 const WALL_CHUNK: usize = 512;
 
@@ -49,6 +50,8 @@ pub struct WorldParams {
     pub skin: Option<Real>,
     /// stop with an error when an overlap exceeds this fraction of the smaller radius
     pub max_overlap_fraction: Real,
+    /// grains at rest are let be ([`super::rest`]); None: every grain integrated every step
+    pub rest: Option<Rest>,
 }
 
 impl Default for WorldParams {
@@ -59,6 +62,7 @@ impl Default for WorldParams {
             steps_per_collision: 25.0,
             skin: None,
             max_overlap_fraction: 0.1,
+            rest: None,
         }
     }
 }
@@ -104,7 +108,8 @@ pub struct StepReport {
     /// grain-grain contacts (pairs with overlap)
     pub contacts: usize,
     pub rebuilt: bool,
-    /// largest overlap over the smaller radius
+    /// largest overlap over the smaller radius (of the contacts computed
+    /// this step: with grains at rest, those replayed count when computed)
     pub max_overlap_fraction: Real,
 }
 
@@ -198,6 +203,8 @@ pub struct World {
     spare: Vec<Contacts>,
     /// the threads of the step (as many as the rayon pool the world was made in)
     team: Team,
+    /// which grains are at rest, which chunks let be
+    resting: Resting,
     pub timings: Timings,
 }
 
@@ -252,6 +259,14 @@ impl World {
             None => law.time_step(m_min, r_min, params.steps_per_collision),
         };
         let skin = params.skin.unwrap_or(0.3 * r_min);
+        if let Some(r) = params.rest {
+            if !(r.speed > 0.0 && r.speed.is_finite()) || r.steps < 2 {
+                return Err(DemError::Setup(format!(
+                    "grains at rest: the speed must be > 0 and the steps at least 2 (got {} m/s, {})",
+                    r.speed, r.steps
+                )));
+            }
+        }
         // sort by cell for locality
         let grid = Grid::new(&particles.pos, 2.0 * r_max + skin);
         let mut order: Vec<usize> = (0..n).collect();
@@ -296,6 +311,7 @@ impl World {
             contacts: vec![],
             spare: vec![],
             team: Team::new(rayon::current_num_threads()),
+            resting: Resting::new(params.rest, n),
             timings: Timings::default(),
         };
         w.xr = packed(&w.particles);
@@ -370,6 +386,29 @@ impl World {
         }
         for v in [&self.wf, &self.wt_i, &self.wt_w, &self.wpoint] {
             w.vec3s(v);
+        }
+        // grains at rest: their flags, and what is replayed and kept (the
+        // contacts' forces, the j-side slots of the last pass), so a run
+        // goes on to the bit
+        w.section("rest");
+        let q = &self.resting;
+        w.bool(q.on());
+        if q.on() {
+            w.u8s(&q.rest);
+            w.u32s(&q.calm);
+            w.bool(q.fresh);
+            for c in &self.contacts {
+                w.vec3s(&c.out.iter().flatten().copied().collect::<Vec<_>>());
+            }
+            w.vec3s(&self.pj.iter().map(|x| x.f).collect::<Vec<_>>());
+            w.vec3s(&self.pj.iter().map(|x| x.t).collect::<Vec<_>>());
+            w.u64(self.pj.len() as u64);
+            for x in &self.pj {
+                w.u64(x.stamp);
+            }
+            for c in [q.grain_steps, q.resting_steps, q.kept_steps] {
+                w.u64(c);
+            }
         }
     }
 
@@ -491,7 +530,11 @@ impl World {
                     "contacts without their histories".into(),
                 ));
             }
-            contacts.push(Contacts { pairs, hist });
+            contacts.push(Contacts {
+                pairs,
+                hist,
+                out: vec![],
+            });
         }
         if contacts.len() != self.nl.chunks.len() {
             return Err(StateError::Mismatch(
@@ -509,6 +552,48 @@ impl World {
         let wpoint = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
         (self.wf, self.wt_i, self.wt_w, self.wpoint) = (wf, wt_i, wt_w, wpoint);
         self.pj = vec![JSide::default(); self.nl.rev_k.len()];
+        r.section("rest")?;
+        let on = r.bool()?;
+        if on != self.resting.on() {
+            return Err(StateError::Mismatch(format!(
+                "grains at rest are {} in the checkpoint, {} in this run",
+                if on { "on" } else { "off" },
+                if self.resting.on() { "on" } else { "off" }
+            )));
+        }
+        self.resting
+            .rebuilt(&self.nl.start, &self.nl.j, &self.nl.chunks);
+        if on {
+            let q = &mut self.resting;
+            q.rest = StateReader::expect_len(r.u8s()?, n, "grains at rest")?;
+            q.calm = StateReader::expect_len(r.u32s()?, n, "grains at rest")?;
+            q.fresh = r.bool()?;
+            for c in self.contacts.iter_mut() {
+                let flat = r.vec3s()?;
+                if flat.len() != 3 * c.pairs.len() {
+                    return Err(StateError::Mismatch(
+                        "contact forces do not match the contacts".into(),
+                    ));
+                }
+                c.out = flat.chunks_exact(3).map(|x| [x[0], x[1], x[2]]).collect();
+            }
+            let np = self.pj.len();
+            let f = StateReader::expect_len(r.vec3s()?, np, "j-side slots")?;
+            let t = StateReader::expect_len(r.vec3s()?, np, "j-side slots")?;
+            if r.u64()? as usize != np {
+                return Err(StateError::Mismatch("j-side slots".into()));
+            }
+            for k in 0..np {
+                self.pj[k] = JSide {
+                    f: f[k],
+                    t: t[k],
+                    stamp: r.u64()?,
+                };
+            }
+            q.grain_steps = r.u64()?;
+            q.resting_steps = r.u64()?;
+            q.kept_steps = r.u64()?;
+        }
         self.xr = packed(&self.particles);
         (self.step, self.time, self.passes) = (step, time, passes);
         self.ahead = None;
@@ -517,6 +602,24 @@ impl World {
 
     pub fn dt(&self) -> Real {
         self.dt
+    }
+
+    /// Grain-steps so far, of those at rest, and of those not touched
+    /// (their forces kept, not computed): all zero without
+    /// [`WorldParams::rest`].
+    pub fn rest_counts(&self) -> (u64, u64, u64) {
+        let q = &self.resting;
+        (q.grain_steps, q.resting_steps, q.kept_steps)
+    }
+
+    /// Whether grain `k` (in the world's order) is at rest.
+    pub fn at_rest(&self, k: usize) -> bool {
+        self.resting.rest.get(k).is_some_and(|&r| r != 0)
+    }
+
+    /// Grains at rest now.
+    pub fn resting(&self) -> usize {
+        self.resting.rest.iter().filter(|&&r| r != 0).count()
     }
     pub fn skin(&self) -> Real {
         self.skin
@@ -642,11 +745,17 @@ impl World {
             .zip(p.inv_inertia.chunks(CHUNK))
             .zip(self.nl.x_ref.chunks(CHUNK))
             .zip(self.xr.chunks_mut(CHUNK))
+            .zip(
+                self.resting
+                    .rest
+                    .chunks(CHUNK)
+                    .chain(std::iter::repeat(&[][..])),
+            )
             .collect();
         self.team
             .map(
                 jobs,
-                |((((((((x, v), w), f), t), im), ii), xref), packed)| {
+                |(((((((((x, v), w), f), t), im), ii), xref), packed), rest)| {
                     KickDrift {
                         x,
                         v,
@@ -657,6 +766,7 @@ impl World {
                         ii,
                         xref,
                         packed,
+                        rest,
                     }
                     .apply(half, dt)
                 },
@@ -674,6 +784,19 @@ impl World {
         let t0 = std::time::Instant::now();
         self.passes += 1;
         let stamp = self.passes;
+        if self.resting.on() {
+            let moving: Vec<bool> = self
+                .walls
+                .iter()
+                .map(|w| w.velocity != Vec3::zeros() || w.angular_velocity != Vec3::zeros())
+                .collect();
+            let nl = &self.nl;
+            let near = (nl.slot_wall.iter().zip(&nl.slot_particle))
+                .filter(|(w, _)| moving[**w as usize])
+                .map(|(_, &i)| i as usize);
+            self.resting
+                .prepare(&self.team, &nl.start, &nl.j, &nl.chunks, near);
+        }
         let PairTotals {
             contacts,
             mut worst,
@@ -737,7 +860,7 @@ impl World {
         let law = self.law;
         let nl = &mut self.nl;
         let pm = &mut self.particles;
-        let old = std::mem::take(&mut self.contacts);
+        let mut old = std::mem::take(&mut self.contacts);
         let mut new = std::mem::take(&mut self.spare);
         // (a panic in a pair job would leave these taken: the world is then
         // not to be stepped again)
@@ -748,11 +871,12 @@ impl World {
             let mut pj = &mut self.pj[..];
             let (mut af, mut at) = (&mut pm.force[..], &mut pm.torque[..]);
             let mut rows_done = 0usize;
+            let let_be = &self.resting.let_be;
             for ((c, &(r0, r1)), (was, now)) in nl
                 .chunks
                 .iter()
                 .enumerate()
-                .zip(old.iter().zip(new.iter_mut()))
+                .zip(old.iter_mut().zip(new.iter_mut()))
             {
                 let nx = (nl.chunk_xbase[c + 1] - nl.chunk_xbase[c]) as usize;
                 let (x, xr) = pj.split_at_mut(nx);
@@ -766,6 +890,7 @@ impl World {
                     pj: x,
                     force: fa,
                     torque: ta,
+                    let_be: let_be.get(c).copied().unwrap_or(false),
                 });
                 pj = xr;
                 af = far;
@@ -789,8 +914,17 @@ impl World {
             mass: &pm.mass,
             dt,
             stamp,
+            live: self.resting.on().then_some(&self.resting.live[..]),
+            touched: &self.resting.touched,
+            row_x: &self.resting.row_x,
         };
-        let results = self.team.map(jobs, |job| pair_chunk(&ctx, job));
+        let results = self.team.map(jobs, |job| {
+            if job.let_be {
+                let_be(job, stamp)
+            } else {
+                pair_chunk(&ctx, job)
+            }
+        });
         self.contacts = new;
         self.spare = old;
         let mut totals = PairTotals::default();
@@ -815,6 +949,9 @@ impl World {
         let p = &self.particles;
         let walls = &self.walls;
         let lever = law.law.lever;
+        // a grain let be keeps its wall contacts as they were (its wall
+        // stands still: a moving wall's candidates are awake)
+        let touched = &self.resting.touched[..];
         let jobs: Vec<_> = nl
             .slot_particle
             .chunks(WALL_CHUNK)
@@ -835,6 +972,9 @@ impl World {
                     for k in 0..sp.len() {
                         let slot = b * WALL_CHUNK + k;
                         let i = sp[k] as usize;
+                        if touched.get(i).is_some_and(|&z| z == 0) {
+                            continue;
+                        }
                         let wall = &walls[sw[k] as usize];
                         let ri = p.radius[i];
                         match wall.shape.hit(p.pos[i], ri, 0.0) {
@@ -914,6 +1054,16 @@ impl World {
         let slot_active = &nl.slot_active;
         let (rev_start, rev_k, rev_j) = (&nl.rev_start, &nl.rev_k, &nl.rev_j);
         let (pw_start, pw_slot, pw_i) = (&nl.pw_start, &nl.pw_slot, &nl.pw_i);
+        // grains at rest: the speed and the acceleration under which a grain is calm
+        let rule = self
+            .resting
+            .rule
+            .map(|r| (r.speed, r.speed / (r.steps as Real * dt), r.steps));
+        let parts = self.resting.gather_parts();
+        let parts = parts
+            .into_iter()
+            .map(Some)
+            .chain(std::iter::repeat_with(|| None));
         let pm = &mut self.particles;
         let jobs: Vec<_> = pm
             .force
@@ -927,22 +1077,73 @@ impl World {
             .zip(pm.pos.chunks_mut(CHUNK))
             .zip(self.xr.chunks_mut(CHUNK))
             .zip(nl.x_ref.chunks(CHUNK))
+            .zip(pm.radius.chunks(CHUNK))
+            .zip(parts)
             .enumerate()
             .collect();
         let gathered = self.team.map(
             jobs,
-            |(c, (((((((((fo, to), v), w), m), im), ii), x), packed), xref))| {
+            |(c, (((((((((((fo, to), v), w), m), im), ii), x), packed), xref), rad), mut part))| {
+                // grains not touched keep their forces as gathered; a few
+                // touched are gathered one by one, in the same order
+                let mut kept = vec![];
+                let (i0, i1) = (c * CHUNK, c * CHUNK + fo.len());
+                let nz = Vec3::repeat(-0.0);
+                let mut sparse = false;
+                if let Some((mode, _, _)) = &part {
+                    let few: Vec<usize> = (0..mode.len()).filter(|&k| mode[k] != 0).collect();
+                    if few.is_empty() {
+                        // nothing moves here; the next step's rebuild test
+                        // still counts the grains' displacements
+                        let m = if then_drift {
+                            (0..x.len())
+                                .map(|k| (x[k] - xref[k]).norm_squared())
+                                .fold(0.0, Real::max)
+                        } else {
+                            0.0
+                        };
+                        return (None, m);
+                    }
+                    if few.len() * 4 <= mode.len() {
+                        sparse = true;
+                        for &k in &few {
+                            let i = i0 + k;
+                            fo[k] = g * m[k] + fo[k];
+                            for &xs in &rev_k[rev_start[i] as usize..rev_start[i + 1] as usize] {
+                                let x = &pj[xs as usize];
+                                let on = x.stamp == stamp;
+                                fo[k] -= if on { x.f } else { Vec3::zeros() };
+                                to[k] += if on { x.t } else { nz };
+                            }
+                            for &s in &pw_slot[pw_start[i] as usize..pw_start[i + 1] as usize] {
+                                let s = s as usize;
+                                let on = slot_active[s] != 0;
+                                fo[k] += if on { wf[s] } else { nz };
+                                to[k] += if on { wti[s] } else { nz };
+                            }
+                        }
+                    } else {
+                        for (k, &z) in mode.iter().enumerate() {
+                            if z == 0 {
+                                kept.push((k, fo[k], to[k]));
+                            }
+                        }
+                    }
+                }
                 // in flat passes over the chunk's lists (most grains have no
                 // j-side or wall entry: a loop per grain would mostly end at
                 // once, unpredictably); each grain still sums in the fixed
                 // order own pairs, j sides, walls. A slot not in contact adds
                 // the identity (f - (+0) = f, t + (-0) = t, to the bit).
-                let (i0, i1) = (c * CHUNK, c * CHUNK + fo.len());
-                for k in 0..fo.len() {
+                let dense = !sparse;
+                for k in 0..fo.len() * dense as usize {
                     fo[k] = g * m[k] + fo[k];
                 }
-                let nz = Vec3::repeat(-0.0);
-                let q = rev_start[i0] as usize..rev_start[i1] as usize;
+                let q = if dense {
+                    rev_start[i0] as usize..rev_start[i1] as usize
+                } else {
+                    0..0
+                };
                 let ahead = &rev_k[q.start..];
                 for (a, (&xs, &j)) in rev_k[q.clone()].iter().zip(&rev_j[q]).enumerate() {
                     // the slot a few ahead: written by another chunk's thread, scattered
@@ -955,7 +1156,11 @@ impl World {
                     fo[k] -= if on { x.f } else { Vec3::zeros() };
                     to[k] += if on { x.t } else { nz };
                 }
-                let q = pw_start[i0] as usize..pw_start[i1] as usize;
+                let q = if dense {
+                    pw_start[i0] as usize..pw_start[i1] as usize
+                } else {
+                    0..0
+                };
                 for (&s, &i) in pw_slot[q.clone()].iter().zip(&pw_i[q]) {
                     let s = s as usize;
                     let on = slot_active[s] != 0;
@@ -963,14 +1168,54 @@ impl World {
                     fo[k] += if on { wf[s] } else { nz };
                     to[k] += if on { wti[s] } else { nz };
                 }
+                for (k, f, t) in kept {
+                    fo[k] = f;
+                    to[k] = t;
+                }
                 let mut bad = None;
                 let mut max_d2: Real = 0.0;
                 for k in 0..fo.len() {
                     let i = i0 + k;
                     let (f, t) = (fo[k], to[k]);
-                    if kick {
-                        v[k] += f * (half * im[k]);
-                        w[k] += t * (half * ii[k]);
+                    match (&mut part, rule) {
+                        (Some((mode, rest, calm)), Some((speed, accel, steps))) => {
+                            if mode[k] == 0 {
+                                continue;
+                            }
+                            if kick {
+                                let a2 = accel * accel;
+                                let af2 = f.norm_squared() * (im[k] * im[k]);
+                                let at2 = t.norm_squared() * (ii[k] * rad[k]).powi(2);
+                                let pushed = af2 > a2 || at2 > a2;
+                                if rest[k] == 0 || pushed {
+                                    v[k] += f * (half * im[k]);
+                                    w[k] += t * (half * ii[k]);
+                                }
+                                if rest[k] != 0 {
+                                    if pushed {
+                                        rest[k] = 0;
+                                        calm[k] = 0;
+                                    }
+                                } else {
+                                    let s2 = speed * speed;
+                                    let still = !pushed
+                                        && v[k].norm_squared() < s2
+                                        && w[k].norm_squared() * (rad[k] * rad[k]) < s2;
+                                    calm[k] = if still { calm[k] + 1 } else { 0 };
+                                    if calm[k] >= steps {
+                                        rest[k] = 1;
+                                        v[k] = Vec3::zeros();
+                                        w[k] = Vec3::zeros();
+                                    }
+                                }
+                            }
+                        }
+                        _ => {
+                            if kick {
+                                v[k] += f * (half * im[k]);
+                                w[k] += t * (half * ii[k]);
+                            }
+                        }
                     }
                     // NaN and infinities survive a sum: one test covers all six
                     let (vk, wk) = (v[k], w[k]);
@@ -991,6 +1236,7 @@ impl World {
                         ii,
                         xref,
                         packed,
+                        rest: part.as_ref().map_or(&[][..], |p| &p.1[..]),
                     }
                     .apply(half, dt);
                 }
@@ -1076,6 +1322,8 @@ impl World {
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
+        self.resting
+            .rebuilt(&self.nl.start, &self.nl.j, &self.nl.chunks);
     }
 }
 
@@ -1364,6 +1612,8 @@ struct KickDrift<'a> {
     ii: &'a [Real],
     xref: &'a [Vec3],
     packed: &'a mut [Xr],
+    /// per grain 1 at rest (not moved); empty: none at rest
+    rest: &'a [u8],
 }
 
 impl KickDrift<'_> {
@@ -1381,9 +1631,14 @@ impl KickDrift<'_> {
             ii,
             xref,
             packed,
+            rest,
         } = self;
         let mut m: Real = 0.0;
         for k in 0..x.len() {
+            if rest.get(k).is_some_and(|&r| r != 0) {
+                m = m.max((x[k] - xref[k]).norm_squared());
+                continue;
+            }
             v[k] += f[k] * (half * im[k]);
             w[k] += t[k] * (half * ii[k]);
             x[k] += v[k] * dt;
@@ -1409,6 +1664,12 @@ struct PairCtx<'a> {
     dt: Real,
     /// this force computation's number, for the j-side slots it writes
     stamp: u64,
+    /// with grains at rest: per grain, whether its row is computed (else
+    /// its contacts are replayed), whether its force can change, and its
+    /// row's first j-side slot in its chunk's block
+    live: Option<&'a [u8]>,
+    touched: &'a [u8],
+    row_x: &'a [u32],
 }
 
 /// One chunk of rows and the slots it alone writes.
@@ -1416,7 +1677,7 @@ struct PairJob<'a> {
     r0: usize,
     r1: usize,
     /// the chunk's contacts at the step before (pair order)
-    was: &'a Contacts,
+    was: &'a mut Contacts,
     /// this step's, written here
     now: &'a mut Contacts,
     /// the chunk's j-side slots (stamped when written)
@@ -1424,6 +1685,8 @@ struct PairJob<'a> {
     /// the chunk's rows of the particle force and torque (partial sums until the gather)
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
+    /// let be (no grain of it touched, [`super::rest`]): nothing computed
+    let_be: bool,
 }
 
 /// The pairs of one chunk in contact, in pair order: (i, pair slot, j-side
@@ -1434,6 +1697,9 @@ struct PairJob<'a> {
 struct Contacts {
     pairs: Vec<[u32; 4]>,
     hist: Vec<History>,
+    /// with grains at rest: each contact's force on i and torques on i
+    /// and j, replayed while its row is not live ([`super::rest`])
+    out: Vec<[Vec3; 3]>,
 }
 
 /// Positions and radii packed together for the neighbour distance test.
@@ -1501,6 +1767,27 @@ struct PairTotals {
     who: Option<(u32, u32)>,
 }
 
+/// A chunk let be ([`super::rest`]): its contacts, histories and forces
+/// carried as they are, its j-side slots of the last pass stamped for this
+/// one, its grains' forces left as gathered (their rows are not cleared).
+/// Its overlaps are as they were when computed (not counted again).
+fn let_be(job: PairJob, stamp: u64) -> PairOut {
+    std::mem::swap(job.now, job.was);
+    for x in job.pj.iter_mut() {
+        if x.stamp + 1 == stamp {
+            x.stamp = stamp;
+        }
+    }
+    PairOut {
+        contacts: job.now.pairs.len(),
+        worst: 0.0,
+        worst_i: 0,
+        worst_j: 0,
+        scan_s: 0.0,
+        law_s: 0.0,
+    }
+}
+
 /// The pair forces of one chunk.
 /// With AVX2 where the CPU has it; the results are the same bits either way.
 fn pair_chunk(c: &PairCtx, job: PairJob) -> PairOut {
@@ -1509,13 +1796,185 @@ fn pair_chunk(c: &PairCtx, job: PairJob) -> PairOut {
         // SAFETY: the CPU has AVX2, checked just above
         return unsafe { pair_chunk_avx2(c, job) };
     }
-    pair_chunk_impl(c, job)
+    pair_chunk_any(c, job)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn pair_chunk_avx2(c: &PairCtx, job: PairJob) -> PairOut {
-    pair_chunk_impl(c, job)
+    pair_chunk_any(c, job)
+}
+
+/// The flat path for a chunk whose rows are all live (with grains at rest
+/// on it also keeps each contact's forces), else the path of
+/// [`pair_chunk_resting`].
+#[inline(always)]
+fn pair_chunk_any(c: &PairCtx, job: PairJob) -> PairOut {
+    match c.live {
+        Some(live) if live[job.r0..job.r1].iter().any(|&l| l == 0) => {
+            pair_chunk_resting(c, job, live)
+        }
+        _ => pair_chunk_impl(c, job),
+    }
+}
+
+/// A chunk with grains at rest ([`super::rest`]): the runs of live rows
+/// are tested and merged as in [`pair_chunk_impl`]; the contacts of the
+/// other rows are carried with their histories and forces. The law runs on
+/// the live contacts in batches; every contact's force is then summed in
+/// pair order (the order of the flat path: a chunk all live gives its
+/// bits). Grains not touched keep the forces they were gathered with.
+#[inline(always)]
+fn pair_chunk_resting(c: &PairCtx, job: PairJob, live: &[u8]) -> PairOut {
+    let t0 = std::time::Instant::now();
+    let PairJob {
+        r0,
+        r1,
+        was,
+        now,
+        pj,
+        force: acc_f,
+        torque: acc_t,
+        ..
+    } = job;
+    let (start, ilist, jlist, xr) = (c.start, c.ilist, c.jlist, c.xr);
+    let kept_f: Vec<(usize, Vec3, Vec3)> = (r0..r1)
+        .filter(|&i| c.touched[i] == 0)
+        .map(|i| (i - r0, acc_f[i - r0], acc_t[i - r0]))
+        .collect();
+    acc_f.fill(Vec3::zeros());
+    acc_t.fill(Vec3::zeros());
+    now.pairs.clear();
+    now.hist.clear();
+    now.out.clear();
+    let (wk, wh, wo) = (&was.pairs[..], &was.hist[..], &was.out[..]);
+    // per entry: carried (its row not live)
+    let mut carried: Vec<bool> = Vec::new();
+    let mut a = 0usize;
+    let mut i = r0;
+    while i < r1 {
+        let on = live[i] != 0;
+        let mut e = i + 1;
+        while e < r1 && (live[e] != 0) == on {
+            e += 1;
+        }
+        let (k0, k1) = (start[i] as usize, start[e] as usize);
+        if on {
+            let mut xs = c.row_x[i];
+            now.pairs.reserve(k1 - k0);
+            let base = now.pairs.len();
+            let buf = &mut now.pairs.spare_capacity_mut()[..k1 - k0];
+            let mut n = 0;
+            for k in k0..k1 {
+                if let Some(&ja) = jlist.get(k + SCAN_AHEAD) {
+                    prefetch(&xr[ja as usize]);
+                }
+                let (ii, jj) = (ilist[k] as usize, jlist[k] as usize);
+                let (p, q) = (&xr[ii], &xr[jj]);
+                let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
+                let sum = p.r + q.r;
+                let hit = dx * dx + dy * dy + dz * dz < sum * sum;
+                buf[n].write([ii as u32, k as u32, xs, NEW]);
+                n += hit as usize;
+                xs += (jj >= r1) as u32;
+            }
+            // SAFETY: entries 0..n of the spare capacity are written (as in pair_chunk_impl)
+            unsafe { now.pairs.set_len(base + n) };
+            carried.resize(base + n, false);
+        } else {
+            while a < wk.len() && (wk[a][1] as usize) < k0 {
+                a += 1;
+            }
+            while a < wk.len() && (wk[a][1] as usize) < k1 {
+                now.pairs.push(wk[a]);
+                carried.push(true);
+                a += 1;
+            }
+        }
+        i = e;
+    }
+    // where each entry was in the step before's list (every carried one is
+    // there); a live contact's history from there unless NEW
+    let keep = c.law.law.has_history();
+    let mut from = vec![NEW; now.pairs.len()];
+    {
+        let mut b = 0;
+        for (q, e) in now.pairs.iter_mut().enumerate() {
+            while b < wk.len() && wk[b][1] < e[1] {
+                b += 1;
+            }
+            let found = b < wk.len() && wk[b][1] == e[1];
+            if found {
+                from[q] = b as u32;
+            }
+            e[3] = if keep && found { b as u32 } else { NEW };
+        }
+    }
+    let t_scan = t0.elapsed().as_secs_f64();
+    let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
+    let m = now.pairs.len();
+    let zero = History::default();
+    now.hist.resize(m, zero);
+    now.out.resize(m, [Vec3::zeros(); 3]);
+    let todo: Vec<usize> = (0..m).filter(|&q| !carried[q]).collect();
+    for b in todo.chunks(LANES) {
+        let batch: [[u32; 4]; LANES] = std::array::from_fn(|l| now.pairs[b[l.min(b.len() - 1)]]);
+        let Batch {
+            ii,
+            jj,
+            out,
+            hx,
+            frac,
+        } = law_batch(c, &batch[..b.len()], wh, &zero);
+        for (l, &q) in b.iter().enumerate() {
+            if frac.0[l] > worst {
+                worst = frac.0[l];
+                wi = ii[l] as u32;
+                wj = jj[l] as u32;
+            }
+            now.hist[q] = hx.get(l);
+            now.out[q] = [out.f.get(l), out.t_i.get(l), out.t_j.get(l)];
+        }
+    }
+    for q in 0..m {
+        if carried[q] {
+            let w = from[q] as usize;
+            now.hist[q] = wh.get(w).copied().unwrap_or(zero);
+            now.out[q] = wo[w];
+        }
+    }
+    if !keep {
+        now.hist.clear();
+    }
+    for (q, &[i, k, x, _]) in now.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, jlist[k as usize] as usize);
+        let [f, t_i, t_j] = now.out[q];
+        acc_f[i - r0] += f;
+        acc_t[i - r0] += t_i;
+        if j < r1 {
+            acc_f[j - r0] -= f;
+            acc_t[j - r0] += t_j;
+        } else {
+            pj[x as usize] = JSide {
+                f,
+                t: t_j,
+                stamp: c.stamp,
+            };
+        }
+    }
+    for (k, f, t) in kept_f {
+        acc_f[k] = f;
+        acc_t[k] = t;
+    }
+    let t_all = t0.elapsed().as_secs_f64();
+    PairOut {
+        contacts: m,
+        worst,
+        worst_i: wi,
+        worst_j: wj,
+        scan_s: t_scan,
+        law_s: t_all - t_scan,
+    }
 }
 
 /// Three passes: the distance test over every pair of the chunk; a merge
@@ -1534,6 +1993,7 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         pj,
         force: acc_f,
         torque: acc_t,
+        ..
     } = job;
     let (start, ilist, jlist, xr) = (c.start, c.ilist, c.jlist, c.xr);
     acc_f.fill(Vec3::zeros());
@@ -1587,9 +2047,18 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         }
     }
     let t_scan = t0.elapsed().as_secs_f64();
-    let lever = c.law.law.lever;
     let (mut worst, mut wi, mut wj) = (0.0 as Real, 0u32, 0u32);
-    let Contacts { pairs, hist } = now;
+    let Contacts {
+        pairs,
+        hist,
+        out: outs,
+    } = now;
+    // grains at rest replay these when the rows are no longer live
+    let record = c.live.is_some();
+    outs.clear();
+    if record {
+        outs.reserve(pairs.len());
+    }
     if keep {
         hist.reserve(pairs.len());
     }
@@ -1610,39 +2079,13 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         for e in pairs.iter().skip((nb + LAW_AHEAD) * LANES).take(LANES) {
             fetch(e);
         }
-        let n = b.len();
-        // a short last batch repeats its first contact in the spare lanes
-        let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
-        let ii: [usize; LANES] = std::array::from_fn(|l| b[at[l]][0] as usize);
-        let jj: [usize; LANES] = std::array::from_fn(|l| jlist[b[at[l]][1] as usize] as usize);
-        let rij =
-            V3::from_fn(|l| Vec3::from(xr[ii[l]].x)) - V3::from_fn(|l| Vec3::from(xr[jj[l]].x));
-        let r2 = rij.norm_squared();
-        let ri = V(std::array::from_fn(|l| xr[ii[l]].r));
-        let rj = V(std::array::from_fn(|l| xr[jj[l]].r));
-        let mi = V(std::array::from_fn(|l| c.mass[ii[l]]));
-        let mj = V(std::array::from_fn(|l| c.mass[jj[l]]));
-        let kin = KinematicsX {
-            v_i: V3::from_fn(|l| c.vel[ii[l]]),
-            v_j: V3::from_fn(|l| c.vel[jj[l]]),
-            w_i: if c.spins {
-                V3::from_fn(|l| c.omega[ii[l]])
-            } else {
-                V3::zeros()
-            },
-            w_j: if c.spins {
-                V3::from_fn(|l| c.omega[jj[l]])
-            } else {
-                V3::zeros()
-            },
-        };
-        let mut hx = HistoryX::from_fn(|l| match b[at[l]][3] {
-            NEW => &zero,
-            a => &wh[a as usize],
-        });
-        let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
-        let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
-        let frac = g.d / ri.min(rj);
+        let Batch {
+            ii,
+            jj,
+            out,
+            hx,
+            frac,
+        } = law_batch(c, b, wh, &zero);
         for (l, &[_, _, x, _]) in b.iter().enumerate() {
             let (i, j) = (ii[l], jj[l]);
             if frac.0[l] > worst {
@@ -1654,6 +2097,9 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
                 hist.push(hx.get(l));
             }
             let (f, t_i, t_j) = (out.f.get(l), out.t_i.get(l), out.t_j.get(l));
+            if record {
+                outs.push([f, t_i, t_j]);
+            }
             acc_f[i - r0] += f;
             acc_t[i - r0] += t_i;
             if j < r1 {
@@ -1677,6 +2123,61 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         worst_j: wj,
         scan_s: t_scan,
         law_s: t_all - t_scan,
+    }
+}
+
+/// The law on one batch of up to `LANES` contacts (entries as in
+/// [`Contacts`], histories from `wh` by their fourth field, or zero if
+/// [`NEW`]); a short batch repeats its first contact in the spare lanes.
+struct Batch {
+    ii: [usize; LANES],
+    jj: [usize; LANES],
+    out: ForceX,
+    hx: HistoryX,
+    frac: V,
+}
+
+#[inline(always)]
+fn law_batch(c: &PairCtx, b: &[[u32; 4]], wh: &[History], zero: &History) -> Batch {
+    let (jlist, xr) = (c.jlist, c.xr);
+    let lever = c.law.law.lever;
+    let n = b.len();
+    let at: [usize; LANES] = std::array::from_fn(|l| if l < n { l } else { 0 });
+    let ii: [usize; LANES] = std::array::from_fn(|l| b[at[l]][0] as usize);
+    let jj: [usize; LANES] = std::array::from_fn(|l| jlist[b[at[l]][1] as usize] as usize);
+    let rij = V3::from_fn(|l| Vec3::from(xr[ii[l]].x)) - V3::from_fn(|l| Vec3::from(xr[jj[l]].x));
+    let r2 = rij.norm_squared();
+    let ri = V(std::array::from_fn(|l| xr[ii[l]].r));
+    let rj = V(std::array::from_fn(|l| xr[jj[l]].r));
+    let mi = V(std::array::from_fn(|l| c.mass[ii[l]]));
+    let mj = V(std::array::from_fn(|l| c.mass[jj[l]]));
+    let kin = KinematicsX {
+        v_i: V3::from_fn(|l| c.vel[ii[l]]),
+        v_j: V3::from_fn(|l| c.vel[jj[l]]),
+        w_i: if c.spins {
+            V3::from_fn(|l| c.omega[ii[l]])
+        } else {
+            V3::zeros()
+        },
+        w_j: if c.spins {
+            V3::from_fn(|l| c.omega[jj[l]])
+        } else {
+            V3::zeros()
+        },
+    };
+    let mut hx = HistoryX::from_fn(|l| match b[at[l]][3] {
+        NEW => zero,
+        a => &wh[a as usize],
+    });
+    let g = GeometryX::pair(lever, rij, r2, ri, rj, mi, mj);
+    let out = lanes::contact(c.law, &g, &kin, &mut hx, c.dt);
+    let frac = g.d / ri.min(rj);
+    Batch {
+        ii,
+        jj,
+        out,
+        hx,
+        frac,
     }
 }
 

@@ -721,6 +721,7 @@ pub fn run(
         skin: None,
         // a safety stop only: the largest overlap is reported
         max_overlap_fraction: 0.4,
+        rest: None,
     };
     let floor = b.floor;
     let mut w = World::new(b.particles, b.walls, settle_law, params)?;

@@ -144,6 +144,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         steps_per_collision: spec.settle.steps_per_collision,
         skin: None,
         max_overlap_fraction: 0.2,
+        rest: None,
     };
     let mut w = World::new(p, ins.walls, law, params).map_err(|e| fail(e.to_string()))?;
     let report = |x: Real| {

@@ -271,6 +271,7 @@ pub fn tensile(
             steps_per_collision: setup.steps_per_collision,
             skin: None,
             max_overlap_fraction: 0.5,
+            rest: None,
         },
     )?;
     let top: Vec<usize> = (0..w.particles.len())

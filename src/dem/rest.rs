@@ -1,0 +1,271 @@
+//! Grains at rest: a world's cost that follows the moving grains.
+//!
+//! On a study-size bed most grains sit still far from the head and would be
+//! integrated anyway. With [`Rest`] set, a grain that has been calm for
+//! `steps` steps in a row (its speed, its spin times its radius, and its
+//! net force and torque over its mass and inertia (times its radius) under
+//! the thresholds) comes to rest: its velocity and spin are set to zero and
+//! it is no longer integrated. A grain at rest wakes the step its net force
+//! or torque exceed the threshold (a neighbour pushed it, or its support
+//! went), or when it is a candidate of a moving wall (the head).
+//!
+//! The saving, each step: a grain *touched* (awake, sharing a neighbour
+//! pair with an awake grain, or the j of a live row) is computed as
+//! always; the others
+//! keep the forces they were last gathered with. A row of pairs is *live*
+//! (tested and run through the law) when its grain or one of its j is
+//! awake; the contacts of the other rows are replayed as they were
+//! (history and forces), in pair order, so a touched grain still sums all
+//! its contacts in the order of the full run. A pair chunk with no grain
+//! touched is let be: nothing of it is read but its j-side slots, stamped
+//! again. Grains at rest are not integrated; the wall slots of grains not
+//! touched keep their forces (their walls stand still: a moving wall's
+//! candidates are awake).
+//!
+//! Exact where it can be: between two grains at rest nothing changes (both
+//! hold still), so replaying their contact gives what computing it would,
+//! but for rounding in the law's spring projections and for the dashpot,
+//! which keeps the relative speed (under the rest speed) the contact had
+//! when last computed; both grains of a recomputed contact are gathered,
+//! so the pair forces stay equal and opposite. A grain at
+//! rest beside a moving one feels the load it puts on it the step it does.
+//! The approximation is the rest itself: a grain is held where it is while
+//! its speed and net force stay under the thresholds. Its size is measured
+//! against the full run (`twin bench rest`), not assumed.
+//!
+//! The pass after a neighbour rebuild computes every grain: the j-side
+//! slots start empty there, and the lists carried over a rebuild hold no
+//! forces. A checkpoint keeps the rest flags, the contacts' forces and the
+//! j-side slots, so a restored run goes on to the bit.
+
+use super::team::Team;
+use super::world::CHUNK;
+use crate::math::Real;
+
+/// When a grain comes to rest (see the module).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rest {
+    /// calm while the speed, and the spin times the radius, are under this, m/s
+    pub speed: Real,
+    /// steps calm in a row before the grain comes to rest; the force
+    /// threshold is `speed / (steps dt)`: the acceleration that would bring
+    /// the grain to `speed` over that many steps
+    pub steps: u32,
+}
+
+/// The rest state of a world's grains and chunks.
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Resting {
+    pub rule: Option<Rest>,
+    /// per grain: 1 while at rest
+    pub rest: Vec<u8>,
+    /// per grain: calm steps in a row
+    pub calm: Vec<u32>,
+    /// per grain, this step: 1 when its force can change (it is awake,
+    /// beside an awake grain, or the j of a live row): computed and
+    /// gathered; 0: its force is kept
+    pub touched: Vec<u8>,
+    /// per grain, this step: 1 when its row of pairs is computed (it or a
+    /// j of its row is awake); 0: the row's contacts are replayed as they were
+    pub live: Vec<u8>,
+    /// per pair chunk, this step: no grain of it touched (nothing computed)
+    pub let_be: Vec<bool>,
+    /// per grain j: the rows i < j holding j (CSR)
+    rows_of_start: Vec<u32>,
+    rows_of: Vec<u32>,
+    /// per grain: its row's first j-side slot within its chunk's block
+    pub row_x: Vec<u32>,
+    /// every grain counts as awake at the next pass (set by a rebuild; a
+    /// restore puts back the checkpoint's)
+    pub fresh: bool,
+    /// counters: grain-steps, and of those at rest and not touched
+    pub grain_steps: u64,
+    pub resting_steps: u64,
+    pub kept_steps: u64,
+}
+
+impl Resting {
+    pub fn new(rule: Option<Rest>, n: usize) -> Resting {
+        let len = if rule.is_some() { n } else { 0 };
+        Resting {
+            rule,
+            rest: vec![0; len],
+            calm: vec![0; len],
+            touched: vec![1; len],
+            live: vec![1; len],
+            fresh: true,
+            ..Resting::default()
+        }
+    }
+
+    pub fn on(&self) -> bool {
+        self.rule.is_some()
+    }
+
+    /// After a neighbour rebuild: the rows holding each grain, each row's
+    /// first j-side slot; every grain computed at the next pass.
+    pub fn rebuilt(&mut self, start: &[u32], j: &[u32], chunks: &[(usize, usize)]) {
+        self.fresh = true;
+        if !self.on() {
+            return;
+        }
+        let n = start.len() - 1;
+        let mut rs = vec![0u32; n + 1];
+        for &jj in j {
+            rs[jj as usize + 1] += 1;
+        }
+        for k in 0..n {
+            rs[k + 1] += rs[k];
+        }
+        let mut fill = rs.clone();
+        let mut rows = vec![0u32; j.len()];
+        for i in 0..n {
+            for &jj in &j[start[i] as usize..start[i + 1] as usize] {
+                rows[fill[jj as usize] as usize] = i as u32;
+                fill[jj as usize] += 1;
+            }
+        }
+        (self.rows_of_start, self.rows_of) = (rs, rows);
+        self.row_x = vec![0; n];
+        for &(a, b) in chunks {
+            let mut x = 0u32;
+            for i in a..b {
+                self.row_x[i] = x;
+                x += j[start[i] as usize..start[i + 1] as usize]
+                    .iter()
+                    .filter(|&&jj| jj as usize >= b)
+                    .count() as u32;
+            }
+        }
+        self.let_be = vec![false; chunks.len()];
+    }
+
+    /// Before a force computation: wake the candidates of moving walls,
+    /// then mark what this pass computes: the grains touched (awake, or
+    /// sharing a pair with an awake grain), the rows live (their grain or
+    /// one of their j awake), the chunks with no grain touched (let be).
+    /// Each grain reads its neighbours' flags (in parallel on `team`).
+    pub fn prepare(
+        &mut self,
+        team: &Team,
+        start: &[u32],
+        j: &[u32],
+        chunks: &[(usize, usize)],
+        near_moving: impl Iterator<Item = usize>,
+    ) {
+        if !self.on() {
+            return;
+        }
+        for i in near_moving {
+            self.rest[i] = 0;
+            self.calm[i] = 0;
+        }
+        let n = self.rest.len();
+        self.grain_steps += n as u64;
+        let fresh = self.fresh;
+        let awake = self.rest.iter().filter(|&&r| r == 0).count();
+        if !fresh && awake * 8 < n {
+            // few awake: mark from them (each marks its row's j and the rows holding it)
+            self.resting_steps += (n - awake) as u64;
+            self.touched.fill(0);
+            self.live.fill(0);
+            for a in 0..n {
+                if self.rest[a] != 0 {
+                    continue;
+                }
+                self.touched[a] = 1;
+                self.live[a] = 1;
+                for &jj in &j[start[a] as usize..start[a + 1] as usize] {
+                    self.touched[jj as usize] = 1;
+                }
+                let (q0, q1) = (
+                    self.rows_of_start[a] as usize,
+                    self.rows_of_start[a + 1] as usize,
+                );
+                for &i in &self.rows_of[q0..q1] {
+                    self.touched[i as usize] = 1;
+                    self.live[i as usize] = 1;
+                    // the j of a live row: its contact with i is computed again
+                    let i = i as usize;
+                    for &jj in &j[start[i] as usize..start[i + 1] as usize] {
+                        self.touched[jj as usize] = 1;
+                    }
+                }
+            }
+            self.kept_steps += self.touched.iter().filter(|&&t| t == 0).count() as u64;
+            for (c, &(a, b)) in chunks.iter().enumerate() {
+                self.let_be[c] = self.touched[a..b].iter().all(|&t| t == 0);
+            }
+            return;
+        }
+        let (rest, rs, ro) = (&self.rest, &self.rows_of_start, &self.rows_of);
+        // live: the grain or a j of its row awake
+        let resting: u64 = team
+            .map(
+                self.live.chunks_mut(CHUNK).enumerate().collect(),
+                |(c, live)| {
+                    let i0 = c * CHUNK;
+                    let mut resting = 0u64;
+                    for k in 0..live.len() {
+                        let i = i0 + k;
+                        resting += rest[i] as u64;
+                        live[k] = (fresh
+                            || rest[i] == 0
+                            || j[start[i] as usize..start[i + 1] as usize]
+                                .iter()
+                                .any(|&jj| rest[jj as usize] == 0))
+                            as u8;
+                    }
+                    resting
+                },
+            )
+            .into_iter()
+            .sum();
+        // touched: its row live, or a row holding it live (that row computes
+        // their contact again)
+        let live = &self.live;
+        let kept: u64 = team
+            .map(
+                self.touched.chunks_mut(CHUNK).enumerate().collect(),
+                |(c, touched)| {
+                    let i0 = c * CHUNK;
+                    let mut kept = 0u64;
+                    for k in 0..touched.len() {
+                        let i = i0 + k;
+                        let t = live[i] != 0
+                            || ro[rs[i] as usize..rs[i + 1] as usize]
+                                .iter()
+                                .any(|&h| live[h as usize] != 0);
+                        touched[k] = t as u8;
+                        kept += (!t) as u64;
+                    }
+                    kept
+                },
+            )
+            .into_iter()
+            .sum();
+        let counts = [(resting, kept)];
+        for (r, k) in counts {
+            self.resting_steps += r;
+            self.kept_steps += k;
+        }
+        for (c, &(a, b)) in chunks.iter().enumerate() {
+            self.let_be[c] = self.touched[a..b].iter().all(|&t| t == 0);
+        }
+        self.fresh = false;
+    }
+
+    /// The gather's slices of the per-grain state for its chunk of grains
+    /// (`CHUNK` each; empty when off).
+    pub fn gather_parts(&mut self) -> Vec<(&[u8], &mut [u8], &mut [u32])> {
+        if !self.on() {
+            return vec![];
+        }
+        self.touched
+            .chunks(CHUNK)
+            .zip(self.rest.chunks_mut(CHUNK))
+            .zip(self.calm.chunks_mut(CHUNK))
+            .map(|((m, r), c)| (m, r, c))
+            .collect()
+    }
+}
