@@ -788,3 +788,53 @@ fn bench_touchdown_reports_its_phases() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("not a DEM touchdown"), "{}", stderr(&o));
 }
+
+/// `twin bench rest` runs a DEM touchdown as pairs (every grain, then with
+/// grains at rest) and reports both ensembles; a rule given through --set,
+/// an empty ensemble or a scenario without grains is bad input.
+#[test]
+fn bench_rest_runs_both_and_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let bed = dir.path().join("tiny.bed");
+    let bed_set = format!("regolith.bed=\"{}\"", bed.display());
+    let args = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = [
+            "bench",
+            "rest",
+            "scenarios/dem_porous_p30.toml",
+            "--set",
+            &bed_set,
+            "--set",
+            "regolith.build.box_m=[0.4,0.4,0.1]",
+            "--set",
+            "duration_s=0.02",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        twin(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = run(&["--ensemble", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["pairs"], 1);
+    for side in ["full", "rest"] {
+        let p = &v["outputs"]["peak_force_n"][side]["runs"];
+        assert_eq!(p.as_array().map(|a| a.len()), Some(1), "{v}");
+        assert!(v["wall_s"][side].as_f64().unwrap() > 0.0);
+    }
+    let o = run(&["--set", "dem.rest.steps=10"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--speed and --steps"), "{}", stderr(&o));
+    let o = run(&["--ensemble", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--ensemble"), "{}", stderr(&o));
+    let o = twin(&["bench", "rest", "scenarios/bennu_nightingale.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a DEM touchdown"), "{}", stderr(&o));
+}
