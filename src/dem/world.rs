@@ -910,7 +910,10 @@ impl World {
             // law without torques (the frictionless settling): the law then
             // reads zero spins from registers instead of the spin array,
             // the same arithmetic on the same values
-            spins: !pm.omega.iter().all(|w| w.iter().all(|c| c.to_bits() == 0)),
+            // (with grains at rest most spins are zero: the scan would read
+            // them all every step; reading the zeros gives the same bits)
+            spins: self.resting.on()
+                || !pm.omega.iter().all(|w| w.iter().all(|c| c.to_bits() == 0)),
             mass: &pm.mass,
             dt,
             stamp,
@@ -1837,7 +1840,7 @@ fn pair_chunk_resting(c: &PairCtx, job: PairJob, live: &[u8]) -> PairOut {
         torque: acc_t,
         ..
     } = job;
-    let (start, ilist, jlist, xr) = (c.start, c.ilist, c.jlist, c.xr);
+    let (start, jlist) = (c.start, c.jlist);
     let kept_f: Vec<(usize, Vec3, Vec3)> = (r0..r1)
         .filter(|&i| c.touched[i] == 0)
         .map(|i| (i - r0, acc_f[i - r0], acc_t[i - r0]))
@@ -1860,27 +1863,8 @@ fn pair_chunk_resting(c: &PairCtx, job: PairJob, live: &[u8]) -> PairOut {
         }
         let (k0, k1) = (start[i] as usize, start[e] as usize);
         if on {
-            let mut xs = c.row_x[i];
-            now.pairs.reserve(k1 - k0);
-            let base = now.pairs.len();
-            let buf = &mut now.pairs.spare_capacity_mut()[..k1 - k0];
-            let mut n = 0;
-            for k in k0..k1 {
-                if let Some(&ja) = jlist.get(k + SCAN_AHEAD) {
-                    prefetch(&xr[ja as usize]);
-                }
-                let (ii, jj) = (ilist[k] as usize, jlist[k] as usize);
-                let (p, q) = (&xr[ii], &xr[jj]);
-                let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
-                let sum = p.r + q.r;
-                let hit = dx * dx + dy * dy + dz * dz < sum * sum;
-                buf[n].write([ii as u32, k as u32, xs, NEW]);
-                n += hit as usize;
-                xs += (jj >= r1) as u32;
-            }
-            // SAFETY: entries 0..n of the spare capacity are written (as in pair_chunk_impl)
-            unsafe { now.pairs.set_len(base + n) };
-            carried.resize(base + n, false);
+            scan_pairs(c, &mut now.pairs, k0..k1, r1, c.row_x[i]);
+            carried.resize(now.pairs.len(), false);
         } else {
             while a < wk.len() && (wk[a][1] as usize) < k0 {
                 a += 1;
@@ -1995,39 +1979,19 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         torque: acc_t,
         ..
     } = job;
-    let (start, ilist, jlist, xr) = (c.start, c.ilist, c.jlist, c.xr);
+    let (start, jlist) = (c.start, c.jlist);
     acc_f.fill(Vec3::zeros());
     acc_t.fill(Vec3::zeros());
     now.pairs.clear();
     now.hist.clear();
-    // one flat loop over the chunk's pairs (a loop per row would end,
-    // unpredictably, every 3.4 pairs); every pair writes a candidate entry
-    // and only a contact moves the end past it, so nothing branches on the
-    // distance test
-    let (k0, k1) = (start[r0] as usize, start[r1] as usize);
-    now.pairs.reserve(k1 - k0);
-    let buf = &mut now.pairs.spare_capacity_mut()[..k1 - k0];
-    let mut n = 0;
     // j-side slots: the chunk's cross pairs, numbered in pair order
-    let mut xs = 0u32;
-    for k in k0..k1 {
-        // the j a few pairs ahead: on a bed larger than the cache its
-        // position is a miss the loop would otherwise wait for
-        if let Some(&ja) = jlist.get(k + SCAN_AHEAD) {
-            prefetch(&xr[ja as usize]);
-        }
-        let (i, j) = (ilist[k] as usize, jlist[k] as usize);
-        let (p, q) = (&xr[i], &xr[j]);
-        let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
-        let sum = p.r + q.r;
-        let hit = dx * dx + dy * dy + dz * dz < sum * sum;
-        buf[n].write([i as u32, k as u32, xs, NEW]); // n <= k - k0: in bounds
-        n += hit as usize;
-        xs += (j >= r1) as u32;
-    }
-    // SAFETY: entries 0..n are written: each pair writes entry n, and a
-    // contact then moves n past it
-    unsafe { now.pairs.set_len(n) };
+    scan_pairs(
+        c,
+        &mut now.pairs,
+        start[r0] as usize..start[r1] as usize,
+        r1,
+        0,
+    );
     // each contact's history: from the step before's list (both in pair
     // order), else zero; a contact that opened is not carried on (a law
     // without history keeps none: every contact starts from zero, as NEW)
@@ -2124,6 +2088,46 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         scan_s: t_scan,
         law_s: t_all - t_scan,
     }
+}
+
+/// The distance test over the pairs `ks` of a chunk ending at row `r1`:
+/// each contact is appended to `out` as (i, pair slot, j-side slot, NEW),
+/// the j-side slots numbered from `xs` in pair order. One flat loop (a loop
+/// per row would end, unpredictably, every 3.4 pairs): every pair writes a
+/// candidate entry and only a contact moves the end past it, so nothing
+/// branches on the distance test.
+#[inline(always)]
+fn scan_pairs(
+    c: &PairCtx,
+    out: &mut Vec<[u32; 4]>,
+    ks: std::ops::Range<usize>,
+    r1: usize,
+    mut xs: u32,
+) {
+    let (ilist, jlist, xr) = (c.ilist, c.jlist, c.xr);
+    let (k0, k1) = (ks.start, ks.end);
+    out.reserve(k1 - k0);
+    let base = out.len();
+    let buf = &mut out.spare_capacity_mut()[..k1 - k0];
+    let mut n = 0;
+    for k in k0..k1 {
+        // the j a few pairs ahead: on a bed larger than the cache its
+        // position is a miss the loop would otherwise wait for
+        if let Some(&ja) = jlist.get(k + SCAN_AHEAD) {
+            prefetch(&xr[ja as usize]);
+        }
+        let (i, j) = (ilist[k] as usize, jlist[k] as usize);
+        let (p, q) = (&xr[i], &xr[j]);
+        let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
+        let sum = p.r + q.r;
+        let hit = dx * dx + dy * dy + dz * dz < sum * sum;
+        buf[n].write([i as u32, k as u32, xs, NEW]); // n <= k - k0: in bounds
+        n += hit as usize;
+        xs += (j >= r1) as u32;
+    }
+    // SAFETY: entries base..base + n are written: each pair writes entry n,
+    // and a contact then moves n past it
+    unsafe { out.set_len(base + n) };
 }
 
 /// The law on one batch of up to `LANES` contacts (entries as in
