@@ -371,9 +371,9 @@ fn pile_world(n: usize) -> World {
     law_world(pile(n))
 }
 
-/// The grains and walls with the pile's law and gravity.
-fn law_world((p, walls): (Particles, Vec<Wall>)) -> World {
-    let law = ContactLaw::pkdgrav(&GrainParams {
+/// The pile's law: all the springs of the pkdgrav law, with `cohesion_pa`.
+fn pile_law(cohesion_pa: Real) -> ContactLaw {
+    ContactLaw::pkdgrav(&GrainParams {
         k_n: KN,
         eps_n: 0.5,
         eps_t: 0.5,
@@ -381,8 +381,13 @@ fn law_world((p, walls): (Particles, Vec<Wall>)) -> World {
         mu_r: 1.05,
         mu_t: 1.3,
         beta: 0.5,
-        cohesion_pa: 10.0,
-    });
+        cohesion_pa,
+    })
+}
+
+/// The grains and walls with the pile's law and gravity.
+fn law_world((p, walls): (Particles, Vec<Wall>)) -> World {
+    let law = pile_law(10.0);
     let params = WorldParams {
         gravity: Vec3::new(0.0, 0.0, -9.81),
         ..Default::default()
@@ -548,16 +553,7 @@ fn rest_world(n: usize, rest: Option<Rest>) -> World {
         radius: 0.06,
         inside: false,
     }));
-    let law = ContactLaw::pkdgrav(&GrainParams {
-        k_n: KN,
-        eps_n: 0.5,
-        eps_t: 0.5,
-        mu_s: 0.8,
-        mu_r: 1.05,
-        mu_t: 1.3,
-        beta: 0.5,
-        cohesion_pa: 0.0,
-    });
+    let law = pile_law(0.0);
     let params = WorldParams {
         rest,
         ..Default::default()
