@@ -33,10 +33,13 @@
 //! its speed and net force stay under the thresholds. Its size is measured
 //! against the full run (`twin bench rest`), not assumed.
 //!
-//! The pass after a neighbour rebuild computes every grain: the j-side
-//! slots start empty there, and the lists carried over a rebuild hold no
-//! forces. A checkpoint keeps the rest flags, the contacts' forces and the
-//! j-side slots, so a restored run goes on to the bit.
+//! With a quarter of the grains awake or more nearly every row holds an
+//! awake grain, and every grain is computed (the rest rule still holds:
+//! grains at rest are not moved). The pass after a neighbour rebuild
+//! computes every grain too: the j-side slots start empty there, and the
+//! lists carried over a rebuild hold no forces. A checkpoint keeps the rest
+//! flags, the contacts' forces and the j-side slots, so a restored run goes
+//! on to the bit.
 
 use super::team::Team;
 use super::world::CHUNK;
@@ -162,8 +165,11 @@ impl Resting {
         }
         let n = self.rest.len();
         self.grain_steps += n as u64;
-        let fresh = self.fresh;
         let awake = self.rest.iter().filter(|&&r| r == 0).count();
+        // a quarter awake: nearly every row has an awake grain, and marking
+        // them costs more than it saves: compute every grain (the rest rule
+        // holds the same)
+        let fresh = self.fresh || awake * 4 > n;
         if !fresh && awake * 8 < n {
             // few awake: mark from them (each marks its row's j and the rows holding it)
             self.resting_steps += (n - awake) as u64;
