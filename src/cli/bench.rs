@@ -656,7 +656,7 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
     }
     let cell = |x: &serde_json::Value| x.as_f64().map_or("-".to_string(), |x| format!("{x:.5}"));
     println!(
-        "{:<22}{:>30}{:>30}{:>9}",
+        "{:<22} {:>34} {:>34} {:>9}",
         "(mean, min..max)", "every grain", "grains at rest", "means"
     );
     for k in KEYS {
@@ -673,14 +673,14 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
             .as_f64()
             .map_or("-".to_string(), |d| format!("{:+.2}%", 100.0 * d));
         println!(
-            "{k:<22}{:>30}{:>30}{:>9}",
+            "{k:<22} {:>34} {:>34} {:>9}",
             col(&e["full"]),
             col(&e["rest"]),
             d
         );
     }
     println!(
-        "{:<22}{:>30.1}{:>30.1}{:>8.2}x",
+        "{:<22} {:>34.1} {:>34.1} {:>8.2}x",
         "wall_s (all runs)",
         fw,
         rw,
