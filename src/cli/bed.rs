@@ -6,11 +6,7 @@ use crate::regolith::bed::{self, Bed, BedError, BedKind, BedPreset, BedSpec, Raw
 use std::path::{Path, PathBuf};
 
 fn fail(e: BedError) -> Failure {
-    if e.is_input() {
-        Failure::input(e)
-    } else {
-        Failure::runtime(e)
-    }
+    Failure::classed(e.is_input(), e)
 }
 
 /// The spec and the bed path a scenario's `[regolith]` gives (`build`, `bed`).

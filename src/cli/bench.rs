@@ -390,13 +390,7 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
     }
     let (threads, pool) = pool_of(a.threads)?;
     let run = || -> Result<serde_json::Value, Failure> {
-        let fail = |e: crate::touchdown::TouchdownError| {
-            if e.is_input() {
-                Failure::input(e)
-            } else {
-                Failure::runtime(e)
-            }
-        };
+        let fail = |e: crate::touchdown::TouchdownError| Failure::classed(e.is_input(), e);
         let mut t = crate::touchdown::DemTouchdown::new(&s).map_err(fail)?;
         let n = t.world.particles.len();
         if !a.json {
@@ -575,13 +569,8 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
             ..Default::default()
         };
         let t0 = std::time::Instant::now();
-        let sm = crate::session::run(s, &mut [], &ctl).map_err(|e| {
-            if e.is_input() {
-                Failure::input(e)
-            } else {
-                Failure::runtime(e)
-            }
-        })?;
+        let sm =
+            crate::session::run(s, &mut [], &ctl).map_err(|e| Failure::classed(e.is_input(), e))?;
         Ok((sm, t0.elapsed().as_secs_f64()))
     };
     if !a.json {

@@ -756,6 +756,14 @@ impl Failure {
             error: e.into(),
         }
     }
+    /// Bad input when the error says so (`is_input`), else a runtime failure.
+    pub fn classed(input: bool, e: impl Into<anyhow::Error>) -> Self {
+        if input {
+            Failure::input(e)
+        } else {
+            Failure::runtime(e)
+        }
+    }
 }
 
 pub type Outcome = Result<i32, Failure>;

@@ -257,13 +257,7 @@ pub fn run(a: RunArgs) -> Outcome {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    let mut summary = result.map_err(|e| {
-        if e.is_input() {
-            Failure::input(e)
-        } else {
-            Failure::runtime(e)
-        }
-    })?;
+    let mut summary = result.map_err(|e| Failure::classed(e.is_input(), e))?;
     summary.bag = Some(bag_path.display().to_string());
 
     let fig = if a.no_plot {

@@ -42,7 +42,7 @@
 //! on to the bit.
 
 use super::team::Team;
-use super::world::CHUNK;
+use super::world::{by_particle, CHUNK};
 use crate::math::Real;
 
 /// When a grain comes to rest (see the module).
@@ -107,27 +107,21 @@ impl Resting {
 
     /// After a neighbour rebuild: the rows holding each grain, each row's
     /// first j-side slot; every grain computed at the next pass.
-    pub fn rebuilt(&mut self, start: &[u32], j: &[u32], chunks: &[(usize, usize)]) {
+    pub fn rebuilt(
+        &mut self,
+        start: &[u32],
+        rows_of_pair: &[u32],
+        j: &[u32],
+        chunks: &[(usize, usize)],
+    ) {
         self.fresh = true;
         if !self.on() {
             return;
         }
         let n = start.len() - 1;
-        let mut rs = vec![0u32; n + 1];
-        for &jj in j {
-            rs[jj as usize + 1] += 1;
-        }
-        for k in 0..n {
-            rs[k + 1] += rs[k];
-        }
-        let mut fill = rs.clone();
-        let mut rows = vec![0u32; j.len()];
-        for i in 0..n {
-            for &jj in &j[start[i] as usize..start[i + 1] as usize] {
-                rows[fill[jj as usize] as usize] = i as u32;
-                fill[jj as usize] += 1;
-            }
-        }
+        // the pairs by their j (each j's pairs in row order), as their rows
+        let (rs, by_j) = by_particle(j, n);
+        let rows = by_j.iter().map(|&k| rows_of_pair[k as usize]).collect();
         (self.rows_of_start, self.rows_of) = (rs, rows);
         self.row_x = vec![0; n];
         for &(a, b) in chunks {
@@ -199,61 +193,55 @@ impl Resting {
                 }
             }
             self.kept_steps += self.touched.iter().filter(|&&t| t == 0).count() as u64;
-            for (c, &(a, b)) in chunks.iter().enumerate() {
-                self.let_be[c] = self.touched[a..b].iter().all(|&t| t == 0);
-            }
-            return;
-        }
-        let (rest, rs, ro) = (&self.rest, &self.rows_of_start, &self.rows_of);
-        // live: the grain or a j of its row awake
-        let resting: u64 = team
-            .map(
-                self.live.chunks_mut(CHUNK).enumerate().collect(),
-                |(c, live)| {
-                    let i0 = c * CHUNK;
-                    let mut resting = 0u64;
-                    for k in 0..live.len() {
-                        let i = i0 + k;
-                        resting += rest[i] as u64;
-                        live[k] = (fresh
-                            || rest[i] == 0
-                            || j[start[i] as usize..start[i + 1] as usize]
-                                .iter()
-                                .any(|&jj| rest[jj as usize] == 0))
-                            as u8;
-                    }
-                    resting
-                },
-            )
-            .into_iter()
-            .sum();
-        // touched: its row live, or a row holding it live (that row computes
-        // their contact again)
-        let live = &self.live;
-        let kept: u64 = team
-            .map(
-                self.touched.chunks_mut(CHUNK).enumerate().collect(),
-                |(c, touched)| {
-                    let i0 = c * CHUNK;
-                    let mut kept = 0u64;
-                    for k in 0..touched.len() {
-                        let i = i0 + k;
-                        let t = live[i] != 0
-                            || ro[rs[i] as usize..rs[i + 1] as usize]
-                                .iter()
-                                .any(|&h| live[h as usize] != 0);
-                        touched[k] = t as u8;
-                        kept += (!t) as u64;
-                    }
-                    kept
-                },
-            )
-            .into_iter()
-            .sum();
-        let counts = [(resting, kept)];
-        for (r, k) in counts {
-            self.resting_steps += r;
-            self.kept_steps += k;
+        } else {
+            let (rest, rs, ro) = (&self.rest, &self.rows_of_start, &self.rows_of);
+            // live: the grain or a j of its row awake
+            let resting: u64 = team
+                .map(
+                    self.live.chunks_mut(CHUNK).enumerate().collect(),
+                    |(c, live)| {
+                        let i0 = c * CHUNK;
+                        let mut resting = 0u64;
+                        for k in 0..live.len() {
+                            let i = i0 + k;
+                            resting += rest[i] as u64;
+                            live[k] = (fresh
+                                || rest[i] == 0
+                                || j[start[i] as usize..start[i + 1] as usize]
+                                    .iter()
+                                    .any(|&jj| rest[jj as usize] == 0))
+                                as u8;
+                        }
+                        resting
+                    },
+                )
+                .into_iter()
+                .sum();
+            // touched: its row live, or a row holding it live (that row computes
+            // their contact again)
+            let live = &self.live;
+            let kept: u64 = team
+                .map(
+                    self.touched.chunks_mut(CHUNK).enumerate().collect(),
+                    |(c, touched)| {
+                        let i0 = c * CHUNK;
+                        let mut kept = 0u64;
+                        for k in 0..touched.len() {
+                            let i = i0 + k;
+                            let t = live[i] != 0
+                                || ro[rs[i] as usize..rs[i + 1] as usize]
+                                    .iter()
+                                    .any(|&h| live[h as usize] != 0);
+                            touched[k] = t as u8;
+                            kept += (!t) as u64;
+                        }
+                        kept
+                    },
+                )
+                .into_iter()
+                .sum();
+            self.resting_steps += resting;
+            self.kept_steps += kept;
         }
         for (c, &(a, b)) in chunks.iter().enumerate() {
             self.let_be[c] = self.touched[a..b].iter().all(|&t| t == 0);

@@ -562,7 +562,7 @@ impl World {
             )));
         }
         self.resting
-            .rebuilt(&self.nl.start, &self.nl.j, &self.nl.chunks);
+            .rebuilt(&self.nl.start, &self.nl.i, &self.nl.j, &self.nl.chunks);
         if on {
             let q = &mut self.resting;
             q.rest = StateReader::expect_len(r.u8s()?, n, "grains at rest")?;
@@ -1094,8 +1094,8 @@ impl World {
                 let nz = Vec3::repeat(-0.0);
                 let mut sparse = false;
                 if let Some((mode, _, _)) = &part {
-                    let few: Vec<usize> = (0..mode.len()).filter(|&k| mode[k] != 0).collect();
-                    if few.is_empty() {
+                    let touched = mode.iter().filter(|&&z| z != 0).count();
+                    if touched == 0 {
                         // nothing moves here; the next step's rebuild test
                         // still counts the grains' displacements
                         let m = if then_drift {
@@ -1107,9 +1107,9 @@ impl World {
                         };
                         return (None, m);
                     }
-                    if few.len() * 4 <= mode.len() {
+                    if touched * 4 <= mode.len() {
                         sparse = true;
-                        for &k in &few {
+                        for k in (0..mode.len()).filter(|&k| mode[k] != 0) {
                             let i = i0 + k;
                             fo[k] = g * m[k] + fo[k];
                             for &xs in &rev_k[rev_start[i] as usize..rev_start[i + 1] as usize] {
@@ -1326,7 +1326,7 @@ impl World {
         self.wt_w.resize(nslots, Vec3::zeros());
         self.wpoint.resize(nslots, Vec3::zeros());
         self.resting
-            .rebuilt(&self.nl.start, &self.nl.j, &self.nl.chunks);
+            .rebuilt(&self.nl.start, &self.nl.i, &self.nl.j, &self.nl.chunks);
     }
 }
 
@@ -1584,8 +1584,9 @@ fn wall_slots(
     }
 }
 
-/// Each grain's wall slots (CSR): start per grain and the slots.
-fn by_particle(slot_particle: &[u32], n: usize) -> (Vec<u32>, Vec<u32>) {
+/// Each grain's entries (CSR) of a list naming a grain per entry (the
+/// wall slots' particles, the pairs' j): start per grain and the entries.
+pub(crate) fn by_particle(slot_particle: &[u32], n: usize) -> (Vec<u32>, Vec<u32>) {
     let mut pw_start = vec![0u32; n + 1];
     for &i in slot_particle {
         pw_start[i as usize + 1] += 1;
