@@ -169,6 +169,8 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         let (parts, walls, params) = (w.particles.clone(), w.walls.clone(), w.params);
         let (steps, time) = (w.steps(), w.time());
         w = World::new(parts, walls, law, params).map_err(|e| fail(e.to_string()))?;
+        // the new world counts its steps and timings from 0
+        log = PhaseLog::new(&w);
         log::info!(
             "bonds on at step {steps} (t = {time:.3} s): cohesion {} Pa",
             spec.settle.bond_cohesion_pa
