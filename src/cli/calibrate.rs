@@ -610,14 +610,53 @@ fn print_table(results: &[(Option<usize>, Repose, Option<Real>)]) {
     );
 }
 
-/// `twin calibrate cohesion`.
-fn cohesion_cmd(a: CohesionArgs) -> Outcome {
+/// What `twin calibrate cohesion` sets: the targets and the tensile test.
+#[derive(Debug, Clone)]
+pub(super) struct CohesionSettings {
+    /// target sigma_c values, Pa
+    pub target: Vec<f64>,
+    /// the cube's side, m (default: 10 mean grain diameters)
+    pub side: Option<f64>,
+    /// clamp thickness in largest radii
+    pub clamp: f64,
+    /// bond statistics only
+    pub no_test: bool,
+}
+
+/// What `twin calibrate cohesion` measured on a scenario's bed.
+pub(super) struct CohesionRun {
+    pub scenario: PathBuf,
+    pub bed: PathBuf,
+    pub bed_grains: usize,
+    pub stats: crate::regolith::tensile::BondStats,
+    /// seconds the bond statistics took
+    pub stats_s: f64,
+    pub beta: Real,
+    /// sigma_c per unit of the contact law's cohesion c
+    pub s: Real,
+    /// the scenario's own c (grains.cohesion_pa)
+    pub scenario_cohesion_pa: Real,
+    pub settings: CohesionSettings,
+    /// the cube: side, centre, grains, clamp thickness (m)
+    pub side: Real,
+    pub centre: Vec3,
+    pub cube_grains: usize,
+    pub clamp_m: Real,
+    /// (target sigma_c, contact c, the test) per target tested
+    pub tests: Vec<(f64, f64, crate::regolith::tensile::Tensile)>,
+}
+
+/// Rumpf's sigma_t / sigma_c for isotropic normal bonds.
+const RUMPF: f64 = 1.0 / std::f64::consts::PI;
+
+/// Measure a bed's sigma_c per unit of c and run the tensile test at each
+/// target (progress on stderr); bad settings are bad input.
+pub(super) fn measure_cohesion(
+    path: &std::path::Path,
+    a: &CohesionSettings,
+) -> Result<CohesionRun, Failure> {
     use crate::regolith::tensile::{self, TensileSetup};
-    let path = a
-        .scenario
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("scenarios/study_cohesive.toml"));
-    let sc = crate::scenario::Scenario::from_file(&path).map_err(Failure::input)?;
+    let sc = crate::scenario::Scenario::from_file(path).map_err(Failure::input)?;
     let dem = sc.dem.as_ref().ok_or_else(|| {
         bad(format!(
             "{}: model: twin calibrate cohesion needs a DEM scenario (model = \"dem\") with a bed",
@@ -693,7 +732,7 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
         for (k, target) in a.target.iter().enumerate() {
             let c = target / s;
             let setup = TensileSetup::new(
-                crate::dem::GrainParams {
+                GrainParams {
                     cohesion_pa: c,
                     ..g
                 },
@@ -718,42 +757,66 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
             tests.push((*target, c, t));
         }
     }
-    let rumpf = 1.0 / std::f64::consts::PI;
-    if let Some(fig) = &a.plot {
-        if !tests.is_empty() {
-            let series: Vec<(String, Vec<(f64, f64)>, f64)> = tests
-                .iter()
-                .map(|(target, c, t)| {
-                    (
-                        format!(
-                            "sigma_c {target} Pa (c {c:.1} Pa): sigma_t {:.1} Pa",
-                            t.strength_pa
-                        ),
-                        t.trace.iter().map(|&(x, f)| (x, f / t.area_m2)).collect(),
-                        target * rumpf,
-                    )
-                })
-                .collect();
-            crate::plot::tensile(
-                &series,
-                &format!(
-                    "Tensile tests: {} grains cut from {} (dashed: sigma_c / pi)",
-                    pos.len(),
-                    dem.bed_path.display()
-                ),
-                fig,
-            )
-            .map_err(Failure::runtime)?;
+    Ok(CohesionRun {
+        scenario: path.to_path_buf(),
+        bed: dem.bed_path.clone(),
+        bed_grains: bed.len(),
+        stats,
+        stats_s,
+        beta: g.beta,
+        s,
+        scenario_cohesion_pa: g.cohesion_pa,
+        settings: a.clone(),
+        side,
+        centre,
+        cube_grains: pos.len(),
+        clamp_m: a.clamp * r_max,
+        tests,
+    })
+}
+
+impl CohesionRun {
+    /// The figure: each tensile test's stress against the clamp's rise.
+    pub(super) fn plot(&self, fig: &std::path::Path) -> Result<(), Failure> {
+        if self.tests.is_empty() {
+            return Ok(());
         }
+        let series: Vec<(String, Vec<(f64, f64)>, f64)> = self
+            .tests
+            .iter()
+            .map(|(target, c, t)| {
+                (
+                    format!(
+                        "sigma_c {target} Pa (c {c:.1} Pa): sigma_t {:.1} Pa",
+                        t.strength_pa
+                    ),
+                    t.trace.iter().map(|&(x, f)| (x, f / t.area_m2)).collect(),
+                    target * RUMPF,
+                )
+            })
+            .collect();
+        crate::plot::tensile(
+            &series,
+            &format!(
+                "Tensile tests: {} grains cut from {} (dashed: sigma_c / pi)",
+                self.cube_grains,
+                self.bed.display()
+            ),
+            fig,
+        )
+        .map_err(Failure::runtime)
     }
-    let scenario_sigma = g.cohesion_pa * s;
-    if a.json {
-        let rows: Vec<serde_json::Value> = a
+
+    /// The `--json` object.
+    pub(super) fn to_json(&self, plot: Option<&std::path::Path>) -> serde_json::Value {
+        let s = self.s;
+        let rows: Vec<serde_json::Value> = self
+            .settings
             .target
             .iter()
             .map(|target| {
                 let mut v = serde_json::json!({"sigma_c_pa": target, "cohesion_pa": target / s});
-                if let Some((_, _, t)) = tests.iter().find(|x| x.0 == *target) {
+                if let Some((_, _, t)) = self.tests.iter().find(|x| x.0 == *target) {
                     v["tensile"] = serde_json::json!({
                         "strength_pa": t.strength_pa, "over_sigma_c": t.strength_pa / target,
                         "peak_force_n": t.peak_force_n, "peak_at_m": t.peak_at_m,
@@ -765,96 +828,128 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
                 v
             })
             .collect();
-        let out = serde_json::json!({
-            "scenario": path.display().to_string(),
-            "bed": dem.bed_path.display().to_string(),
-            "bed_grains": bed.len(),
-            "bonds": stats,
-            "beta": g.beta,
+        let c = self.centre;
+        serde_json::json!({
+            "scenario": self.scenario.display().to_string(),
+            "bed": self.bed.display().to_string(),
+            "bed_grains": self.bed_grains,
+            "bonds": self.stats,
+            "beta": self.beta,
             "sigma_c_per_cohesion_pa": s,
-            "scenario_cohesion_pa": g.cohesion_pa,
-            "scenario_sigma_c_pa": scenario_sigma,
+            "scenario_cohesion_pa": self.scenario_cohesion_pa,
+            "scenario_sigma_c_pa": self.scenario_cohesion_pa * s,
             "targets": rows,
-            "test": (!tests.is_empty()).then(|| serde_json::json!({
-                "side_m": side, "grains": pos.len(), "clamp_m": a.clamp * r_max,
-                "centre_m": [centre.x, centre.y, centre.z], "rumpf_over_sigma_c": rumpf,
+            "test": (!self.tests.is_empty()).then(|| serde_json::json!({
+                "side_m": self.side, "grains": self.cube_grains, "clamp_m": self.clamp_m,
+                "centre_m": [c.x, c.y, c.z], "rumpf_over_sigma_c": RUMPF,
             })),
-            "plot": a.plot.as_ref().map(|p| p.display().to_string()),
-        });
-        println!("{out}");
-        return Ok(0);
+            "plot": plot.map(|p| p.display().to_string()),
+        })
     }
-    println!(
-        "bed        {} ({} grains)",
-        dem.bed_path.display(),
-        bed.len()
-    );
-    println!(
-        "bonds      P {:.4} (bulk), N_c {:.3} contacts (overlap > 0) per bulk grain ({} grains), <l_ij^2>^1/2 {:.2} mm, <r> {:.2} mm ({:.1} s)",
-        stats.packing,
-        stats.coordination,
-        stats.grains,
-        stats.mean_arm2_m2.sqrt() * 1e3,
-        stats.mean_radius_m * 1e3,
-        stats_s
-    );
-    let within: Vec<String> = stats
-        .coordination_within
-        .iter()
-        .map(|(t, n)| format!("{n:.2} within {t:e}"))
-        .collect();
-    println!(
-        "near       neighbours per bulk grain with a gap under a fraction of R_i + R_j: {}",
-        within.join(", ")
-    );
-    println!(
-        "sigma_c    = {s:.4} x c   (P N_c beta^2 <l_ij^2> / (4 <r>^2), beta {}; c = grains.cohesion_pa)",
-        g.beta
-    );
-    println!(
-        "scenario   grains.cohesion_pa {} Pa -> sigma_c {:.1} Pa",
-        g.cohesion_pa, scenario_sigma
-    );
-    if let Some((_, _, t)) = tests.first() {
+
+    /// The text report.
+    fn print(&self, plot: Option<&std::path::Path>) {
+        let (stats, s) = (&self.stats, self.s);
         println!(
-            "test       a {:.0} cm cube under the surface ({} grains, {:.2} contacts per grain as cut; {} between its top clamp and the rest), clamps {:.1} mm, zero g; pull at {:.2e} m/s",
-            side * 100.0,
-            pos.len(),
-            t.sample_coordination,
-            t.clamp_bonds,
-            a.clamp * r_max * 1e3,
-            t.pull_mps
+            "bed        {} ({} grains)",
+            self.bed.display(),
+            self.bed_grains
         );
-    }
-    println!(
-        "{:>12} {:>22} {:>14} {:>12} {:>8} {:>8}",
-        "sigma_c Pa", "grains.cohesion_pa Pa", "sigma_t Pa", "sigma_t/sc", "parted", "wall s"
-    );
-    for target in &a.target {
-        match tests.iter().find(|x| x.0 == *target) {
-            Some((_, c, t)) => println!(
-                "{:>12} {:>22.2} {:>14.2} {:>12.3} {:>8} {:>8.1}",
-                target,
-                c,
-                t.strength_pa,
-                t.strength_pa / target,
-                if t.parted { "yes" } else { "no" },
-                t.wall_s
-            ),
-            None => println!("{:>12} {:>22.2}", target, target / s),
-        }
-    }
-    if !tests.is_empty() {
-        println!("Rumpf      sigma_t / sigma_c = 1/pi = {rumpf:.3} for isotropic normal bonds");
-        if tests.iter().any(|t| t.2.strength_pa < 0.01 * rumpf * t.0) {
+        println!(
+            "bonds      P {:.4} (bulk), N_c {:.3} contacts (overlap > 0) per bulk grain ({} grains), <l_ij^2>^1/2 {:.2} mm, <r> {:.2} mm ({:.1} s)",
+            stats.packing,
+            stats.coordination,
+            stats.grains,
+            stats.mean_arm2_m2.sqrt() * 1e3,
+            stats.mean_radius_m * 1e3,
+            self.stats_s
+        );
+        let within: Vec<String> = stats
+            .coordination_within
+            .iter()
+            .map(|(t, n)| format!("{n:.2} within {t:e}"))
+            .collect();
+        println!(
+            "near       neighbours per bulk grain with a gap under a fraction of R_i + R_j: {}",
+            within.join(", ")
+        );
+        println!(
+            "sigma_c    = {s:.4} x c   (P N_c beta^2 <l_ij^2> / (4 <r>^2), beta {}; c = grains.cohesion_pa)",
+            self.beta
+        );
+        println!(
+            "scenario   grains.cohesion_pa {} Pa -> sigma_c {:.1} Pa",
+            self.scenario_cohesion_pa,
+            self.scenario_cohesion_pa * s
+        );
+        if let Some((_, _, t)) = self.tests.first() {
             println!(
-                "note       the sample held (almost) no tension: cohesion acts only where grains overlap, \
-                 and too few of the cube's grains touch (its contacts per grain as cut, above) for its bonds to span it"
+                "test       a {:.0} cm cube under the surface ({} grains, {:.2} contacts per grain as cut; {} between its top clamp and the rest), clamps {:.1} mm, zero g; pull at {:.2e} m/s",
+                self.side * 100.0,
+                self.cube_grains,
+                t.sample_coordination,
+                t.clamp_bonds,
+                self.clamp_m * 1e3,
+                t.pull_mps
             );
         }
+        println!(
+            "{:>12} {:>22} {:>14} {:>12} {:>8} {:>8}",
+            "sigma_c Pa", "grains.cohesion_pa Pa", "sigma_t Pa", "sigma_t/sc", "parted", "wall s"
+        );
+        for target in &self.settings.target {
+            match self.tests.iter().find(|x| x.0 == *target) {
+                Some((_, c, t)) => println!(
+                    "{:>12} {:>22.2} {:>14.2} {:>12.3} {:>8} {:>8.1}",
+                    target,
+                    c,
+                    t.strength_pa,
+                    t.strength_pa / target,
+                    if t.parted { "yes" } else { "no" },
+                    t.wall_s
+                ),
+                None => println!("{:>12} {:>22.2}", target, target / s),
+            }
+        }
+        if !self.tests.is_empty() {
+            println!("Rumpf      sigma_t / sigma_c = 1/pi = {RUMPF:.3} for isotropic normal bonds");
+            if self
+                .tests
+                .iter()
+                .any(|t| t.2.strength_pa < 0.01 * RUMPF * t.0)
+            {
+                println!(
+                    "note       the sample held (almost) no tension: cohesion acts only where grains overlap, \
+                     and too few of the cube's grains touch (its contacts per grain as cut, above) for its bonds to span it"
+                );
+            }
+        }
+        if let Some(f) = plot {
+            println!("plot       {}", f.display());
+        }
     }
-    if let Some(f) = &a.plot {
-        println!("plot       {}", f.display());
+}
+
+/// `twin calibrate cohesion`.
+fn cohesion_cmd(a: CohesionArgs) -> Outcome {
+    let path = a
+        .scenario
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("scenarios/study_cohesive.toml"));
+    let settings = CohesionSettings {
+        target: a.target.clone(),
+        side: a.side,
+        clamp: a.clamp,
+        no_test: a.no_test,
+    };
+    let run = measure_cohesion(&path, &settings)?;
+    if let Some(fig) = &a.plot {
+        run.plot(fig)?;
+    }
+    if a.json {
+        println!("{}", run.to_json(a.plot.as_deref()));
+    } else {
+        run.print(a.plot.as_deref());
     }
     Ok(0)
 }
