@@ -283,6 +283,24 @@ pub const STUDY_SETTLE_STEPS: Real = 10.0;
 /// 5/s), bulk P 0.6420 against 0.6418, coordination 6.68 against 6.66.
 pub const STUDY_UNLOAD_DAMPING_PER_S: Real = 1.0 / super::settle::UNLOAD_TAU_S;
 
+/// The contact law's cohesion switched on when the cohesive preset's
+/// unloading starts, Pa (with the shape factor [`STUDY_BOND_BETA`]): the
+/// study's cohesive bed is cohesive from the start, so its contacts must
+/// hold as its weight is taken off. Without it the 210 000-grain bowl,
+/// unloaded from 2 m/s^2 to 1 micro-g, keeps no contact in its top 12 cm
+/// (N_c 2.09 per bulk grain, a cube cut under the surface 0.00 contacts
+/// per grain and no tensile strength; README "Cohesion"). 1 Pa is the
+/// value tried on the 3 000-grain bowl (N_c 5.17 -> 5.70); it is far
+/// under the campaign's contact cohesions (0-3 500 Pa), so the bed is the
+/// same for every row.
+pub const STUDY_BOND_COHESION_PA: Real = 1.0;
+
+/// The shape factor while the cohesive preset settles: the law's cohesion
+/// acts over beta^2 l^2, so the bonds need beta > 0; the study's grains'
+/// 0.5. Rolling and twisting stay off (their coefficients are 0 while
+/// settling), so the packing is the frictionless one.
+pub const STUDY_BOND_BETA: Real = 0.5;
+
 impl BedPreset {
     pub fn name(self) -> &'static str {
         match self {
@@ -332,6 +350,8 @@ impl BedPreset {
                 grain_density_kgm3: Some(2500.0),
                 settle: Some(RawSettleLaw {
                     steps_per_collision: Some(STUDY_SETTLE_STEPS),
+                    beta: Some(STUDY_BOND_BETA),
+                    bond_cohesion_pa: Some(STUDY_BOND_COHESION_PA),
                     ..RawSettleLaw::default()
                 }),
                 // aimed low: a level surface (a uniform aim leaves it as
