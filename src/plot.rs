@@ -1136,3 +1136,90 @@ pub fn study_friction(
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
+
+/// The cohesion campaign: max compression, spring-engaged time, max depth
+/// and peak force against the bed's sigma_c, and the arm compression and
+/// force traces of each row.
+pub fn study_cohesion(
+    points: &[crate::study::CohesionPoint],
+    traces: &[(String, BagData)],
+    out: &Path,
+) -> Result<(), PlotError> {
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1300, 1200)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root
+        .titled(
+            "Cohesion campaign: TAGSAM touchdown on the cohesive bed against its bulk cohesive strength",
+            ("sans-serif", 22),
+        )
+        .map_err(|x| e(&x))?;
+    let panels = root.split_evenly((3, 2));
+    let blue = RGBColor(31, 119, 180);
+    let (slo, shi) = range(points.iter().map(|p| p.sigma_c_pa), true);
+    type Of = fn(&crate::study::CohesionPoint) -> f64;
+    let scalars: [(&str, &str, Of); 4] = [
+        ("max arm compression", "compression (cm)", |p| {
+            p.max_compression_m * 100.0
+        }),
+        ("spring engaged", "time (s)", |p| p.spring_engaged_s),
+        ("max depth of the head", "depth (cm)", |p| {
+            p.max_depth_m * 100.0
+        }),
+        ("peak force on the head", "force (N)", |p| p.peak_force_n),
+    ];
+    for (k, (title, y_desc, of)) in scalars.iter().enumerate() {
+        let (y0, y1) = range(points.iter().map(of), true);
+        let mut c = captioned(
+            &panels[k],
+            (*title, 18),
+            (slo..shi.max(slo + 1.0), y0..y1.max(y0 + 1e-6)),
+            ("sigma_c (Pa, the bed's bulk strength)", y_desc),
+            &e,
+        )?;
+        let mut line: Vec<(f64, f64)> = points.iter().map(|p| (p.sigma_c_pa, of(p))).collect();
+        line.sort_by(|a, b| a.0.total_cmp(&b.0));
+        c.draw_series(LineSeries::new(line.clone(), blue.mix(0.5)))
+            .map_err(|x| e(&x))?;
+        c.draw_series(line.iter().map(|&p| Circle::new(p, 5, blue.filled())))
+            .map_err(|x| e(&x))?;
+    }
+    type Get = fn(&BagData) -> Vec<(f64, f64)>;
+    let series: [(&str, &str, Get); 2] = [
+        ("arm compression", "compression (cm)", |b| {
+            b.arm
+                .iter()
+                .map(|a| (a.t, a.compression_m * 100.0))
+                .collect()
+        }),
+        ("force on the head", "force (N)", |b| b.wrench.clone()),
+    ];
+    for (k, (title, y_desc, get)) in series.iter().enumerate() {
+        let data: Vec<(String, Vec<(f64, f64)>)> =
+            traces.iter().map(|(l, b)| (l.clone(), get(b))).collect();
+        let (t0, t1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.0)), false);
+        let (y0, y1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.1)), true);
+        let mut c = captioned(
+            &panels[4 + k],
+            (*title, 18),
+            (t0..t1.max(t0 + 1e-6), y0..y1.max(y0 + 1e-6)),
+            ("time (s)", y_desc),
+            &e,
+        )?;
+        for (i, (label, pts)) in data.into_iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            c.draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(|x| e(&x))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        if !traces.is_empty() {
+            legend(&mut c, SeriesLabelPosition::UpperRight, 13, &e)?;
+        }
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}

@@ -19,6 +19,8 @@ pub enum Campaign {
     Friction,
     /// porous beds across packing, grain density, friction and speed
     Packing,
+    /// the cohesive bed across the bulk cohesive strength sigma_c
+    Cohesion,
 }
 
 impl Campaign {
@@ -26,6 +28,7 @@ impl Campaign {
         match self {
             Campaign::Friction => "friction",
             Campaign::Packing => "packing",
+            Campaign::Cohesion => "cohesion",
         }
     }
 
@@ -34,6 +37,7 @@ impl Campaign {
         match self {
             Campaign::Friction => "scenarios/study_friction_high.toml",
             Campaign::Packing => "scenarios/study_porous_p30.toml",
+            Campaign::Cohesion => "scenarios/study_cohesive.toml",
         }
     }
 }
@@ -251,6 +255,52 @@ pub fn friction_rows() -> Vec<Row> {
             }
         })
         .collect()
+}
+
+/// The cohesion campaign's bulk cohesive strengths sigma_c, Pa
+/// (physics.md 4, the study's values).
+pub const COHESION_SIGMA_C_PA: [Real; 5] = [0.0, 25.0, 50.0, 150.0, 300.0];
+
+/// The cohesion campaign: the base scenario (the study's cohesive bed) at
+/// each sigma_c of [`COHESION_SIGMA_C_PA`]. sigma_c is the bed's bulk
+/// strength as the study defines it (P N_c f_c / (4 r^2)), not the
+/// contact law's parameter c: `sigma_c_per_c` is what `twin calibrate
+/// cohesion` measures on the bed (S = sigma_c / c), so each row sets
+/// `grains.cohesion_pa` = sigma_c / S, and `regolith.cohesion_pa` (the
+/// site as the reduced-order model and the replay describe it) = sigma_c.
+pub fn cohesion_rows(sigma_c_per_c: Real) -> Vec<Row> {
+    COHESION_SIGMA_C_PA
+        .iter()
+        .enumerate()
+        .map(|(k, &sigma)| {
+            let c = sigma / sigma_c_per_c;
+            let set = vec![
+                ("grains.cohesion_pa".into(), f(c)),
+                ("regolith.cohesion_pa".into(), f(sigma)),
+            ];
+            let mut inputs = Map::new();
+            inputs.insert("sigma_c_pa".into(), json!(sigma));
+            inputs.insert("cohesion_pa".into(), json!(c));
+            inputs.insert("sigma_c_per_cohesion_pa".into(), json!(sigma_c_per_c));
+            Row {
+                id: k + 1,
+                label: format!("sigma_c {sigma} Pa (c {c:.1} Pa)"),
+                set,
+                inputs,
+            }
+        })
+        .collect()
+}
+
+/// One finished cohesion run, as the table and figure read it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CohesionPoint {
+    pub id: usize,
+    pub sigma_c_pa: Real,
+    pub max_compression_m: Real,
+    pub spring_engaged_s: Real,
+    pub max_depth_m: Real,
+    pub peak_force_n: Real,
 }
 
 /// One finished packing run, as the fits read it.
@@ -612,6 +662,30 @@ mod tests {
         let pairs = same_phi_pairs(&pts, 0.0);
         let phis: Vec<Real> = pairs.iter().map(|(a, _)| a.phi_deg).collect();
         assert_eq!(phis, vec![25.2, 34.4]);
+    }
+
+    #[test]
+    fn cohesion_rows_set_the_contact_cohesion_for_each_sigma_c() {
+        let rows = cohesion_rows(0.2);
+        assert_eq!(rows.len(), 5);
+        let sigma: Vec<Real> = rows
+            .iter()
+            .map(|r| r.inputs["sigma_c_pa"].as_f64().unwrap())
+            .collect();
+        assert_eq!(sigma, [0.0, 25.0, 50.0, 150.0, 300.0]);
+        // c = sigma_c / S, and the site's sigma_c beside it
+        let r = &rows[3];
+        assert_eq!(r.id, 4);
+        assert_eq!(r.set[0], ("grains.cohesion_pa".into(), f(150.0 / 0.2)));
+        assert_eq!(r.set[1], ("regolith.cohesion_pa".into(), f(150.0)));
+        assert_eq!(r.label, "sigma_c 150 Pa (c 750.0 Pa)");
+        assert_eq!(rows[0].set[0].1, f(0.0));
+        assert!(
+            r.command("scenarios/study_cohesive.toml")
+                .ends_with("--set grains.cohesion_pa=750.0 --set regolith.cohesion_pa=150.0"),
+            "{}",
+            r.command("b")
+        );
     }
 
     #[test]

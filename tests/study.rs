@@ -166,6 +166,105 @@ fn a_packing_row_runs_once_is_kept_and_reruns_to_the_same_bits() {
     assert!(text(&c).contains("row 1: not started"), "{}", text(&c));
 }
 
+/// The cohesion campaign measures S = sigma_c / c on its bed first (kept
+/// in calibration.json), and each row's contact cohesion is sigma_c / S.
+#[test]
+fn the_cohesion_campaign_calibrates_its_bed_and_sets_each_rows_contact_cohesion() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = common::tiny_cohesive(dir.path());
+    let base = base.to_str().unwrap();
+    let out = dir.path().join("cohesion");
+    let out = out.to_str().unwrap();
+    let mut args = vec![
+        "study",
+        "cohesion",
+        "--scenario",
+        base,
+        "--out",
+        out,
+        "--rows",
+        "1,4",
+        "--side",
+        "0.04",
+    ];
+    let first = twin(&args);
+    assert_eq!(first.status.code(), Some(0), "{}", text(&first));
+    assert!(
+        text(&first).contains("calibrating the bed"),
+        "{}",
+        text(&first)
+    );
+    let read = |f: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join(f)).unwrap()).unwrap()
+    };
+    let cal = read("cohesion/calibration.json");
+    let s = cal["calibration"]["sigma_c_per_cohesion_pa"]
+        .as_f64()
+        .unwrap();
+    // bonded as it settled: its bulk grains touch (about 5.8 per grain)
+    assert!(
+        cal["calibration"]["bonds"]["coordination"]
+            .as_f64()
+            .unwrap()
+            > 3.0,
+        "{cal}"
+    );
+    assert!(s > 0.05 && s < 1.0, "S {s}");
+    let tests = cal["calibration"]["targets"].as_array().unwrap();
+    assert_eq!(tests.len(), 4, "sigma_c 25, 50, 150, 300");
+    for t in tests {
+        assert!(t["tensile"]["strength_pa"].as_f64().unwrap() > 0.0, "{t}");
+    }
+    let table = read("cohesion/cohesion.json");
+    assert_eq!(table["campaign"], "cohesion");
+    assert_eq!(table["missing"], serde_json::json!([2, 3, 5]));
+    assert_eq!(
+        table["calibration"]["sigma_c_per_cohesion_pa"].as_f64(),
+        Some(s)
+    );
+    let rows = table["rows"].as_array().unwrap();
+    assert_eq!(rows[0]["sigma_c_pa"], 0.0);
+    assert_eq!(rows[0]["cohesion_pa"], 0.0);
+    assert_eq!(rows[1]["sigma_c_pa"], 150.0);
+    assert_eq!(rows[1]["cohesion_pa"].as_f64(), Some(150.0 / s));
+    // the row's run used that contact cohesion, and the site's sigma_c
+    let rec = read("cohesion/runs/04.json");
+    assert_eq!(
+        rec["scenario"]["dem"]["grains"]["cohesion_pa"].as_f64(),
+        Some(150.0 / s),
+        "{}",
+        rec["scenario"]["dem"]
+    );
+    assert_eq!(rec["scenario"]["regolith"]["cohesion_pa"], 150.0);
+    for f in [
+        "cohesion.csv",
+        "cohesion.png",
+        "tensile.png",
+        "runs/04.mcap",
+    ] {
+        assert!(dir.path().join("cohesion").join(f).exists(), "{f}");
+    }
+    // again without --side: the kept calibration and rows stand
+    args.truncate(8);
+    let again = twin(&args);
+    assert_eq!(again.status.code(), Some(0), "{}", text(&again));
+    let t = text(&again);
+    assert!(
+        !t.contains("calibrating") && t.matches("done, kept").count() == 2,
+        "{t}"
+    );
+    // another cube: calibrated again, but S is the bed's, not the cube's,
+    // so the rows are the same runs and stay kept
+    args.extend(["--side", "0.045"]);
+    let other = twin(&args);
+    let t = text(&other);
+    assert_eq!(other.status.code(), Some(0), "{t}");
+    assert!(
+        t.contains("calibrating") && t.matches("done, kept").count() == 2,
+        "{t}"
+    );
+}
+
 #[test]
 fn bad_study_input_is_named() {
     let dir = tempfile::tempdir().unwrap();

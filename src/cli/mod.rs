@@ -95,13 +95,19 @@ phi 35 and 19 deg (rows of friction-calibration.csv), zero g, the head at 0.1 m/
 and 0.40, at 0.1-0.5 m/s; each run lasts until the head has moved 4 cm past its first grain. Fits law 4 (K mu P rho_g A \
 U^n) and, per speed series, laws with an intercept in U^(4/3) and U^2.\n\
 friction: the 23 rows of friction-calibration.csv as the grains of the touchdown on the \
-study-settled bed (5 s).",
+study-settled bed (5 s).\n\
+cohesion: the study-cohesive bed (210 000 grains in a 90 cm bowl, bonded as it settled) at the bulk \
+cohesive strength sigma_c 0, 25, 50, 150, 300 Pa. sigma_c is the bed's, as the study defines it \
+(P N_c f_c / (4 r^2)): the campaign first measures S = sigma_c / c on the bed and runs the tensile \
+test at each sigma_c (as `twin calibrate cohesion`; kept in DIR/calibration.json), then sets each \
+row's contact cohesion grains.cohesion_pa = sigma_c / S.",
         after_help = "Examples:\n  \
 twin study packing --list                 # the rows, their state and the command for each\n  \
 twin study packing                        # all rows not yet done -> docs/study/packing/\n  \
 twin study packing --rows 1-9             # the P 0.30 speed series\n  \
 twin study packing --rows 3 --rerun       # run row 3 again: same outputs to the bit?\n  \
-twin study friction --rows 12 --out out/friction"
+twin study friction --rows 12 --out out/friction\n  \
+twin study cohesion --list                # calibrates the bed first (minutes), then lists the rows"
     )]
     Study(StudyArgs),
     /// Run the twin as a ROS 2 node beside GNC software: publishes what the spacecraft
@@ -326,6 +332,8 @@ pub enum CampaignArg {
     Friction,
     /// porous beds across packing, density, friction and speed
     Packing,
+    /// the cohesive bed across the bulk cohesive strength sigma_c
+    Cohesion,
 }
 
 #[derive(clap::Args, Debug)]
@@ -357,6 +365,11 @@ pub struct StudyArgs {
     pub slurm: bool,
     #[command(flatten)]
     pub job: SlurmArgs,
+    /// cohesion: the side of the tensile test's cube when the campaign calibrates its bed, m
+    /// [default: 10 mean grain diameters]; a kept calibration (DIR/calibration.json) is reused
+    /// unless this differs from its own
+    #[arg(long, value_name = "M")]
+    pub side: Option<f64>,
     /// Run nothing: build the table, fits and figure from the finished rows and say which are
     /// missing (with the last line of their Slurm log)
     #[arg(long, conflicts_with_all = ["slurm", "rerun", "list"])]

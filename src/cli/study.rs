@@ -133,6 +133,109 @@ fn repose_of(row: &Row, runs: &Path) -> Result<Value, Failure> {
     Ok(v)
 }
 
+/// The cohesion campaign's calibration of its bed: S = sigma_c / c and the
+/// tensile test at each sigma_c > 0 (`twin calibrate cohesion` on the base
+/// scenario), measured once and kept in `DIR/calibration.json` (with its
+/// figure `DIR/tensile.png`) for this twin and this resolved base scenario
+/// (its bed and grains); S and that record.
+fn cohesion_calibration(
+    base_path: &Path,
+    base: &Scenario,
+    out: &Path,
+    side: Option<f64>,
+) -> Result<(f64, Value), Failure> {
+    let path = out.join("calibration.json");
+    let key = json!({"twin": crate::VERSION,
+                     "scenario": serde_json::to_value(base).expect("a scenario serialises")});
+    if let Some(v) = std::fs::read_to_string(&path)
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok())
+        .filter(|v| v["key"] == key)
+        .filter(|v| side.is_none() || v["calibration"]["test"]["side_m"].as_f64() == side)
+    {
+        if let Some(s) = v["calibration"]["sigma_c_per_cohesion_pa"].as_f64() {
+            return Ok((s, v["calibration"].clone()));
+        }
+    }
+    let settings = super::calibrate::CohesionSettings {
+        target: study::COHESION_SIGMA_C_PA
+            .iter()
+            .copied()
+            .filter(|s| *s > 0.0)
+            .collect(),
+        side,
+        clamp: 3.0,
+        no_test: false,
+    };
+    eprintln!(
+        "cohesion: calibrating the bed of {} first (as twin calibrate cohesion: bond statistics, then a tensile test per sigma_c)",
+        base_path.display()
+    );
+    let t0 = std::time::Instant::now();
+    let run = super::calibrate::measure_cohesion(base_path, &settings)?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", out.display())))?;
+    let fig = out.join("tensile.png");
+    run.plot(&fig)?;
+    let mut cal = run.to_json(Some(&fig));
+    cal["wall_s"] = json!(t0.elapsed().as_secs_f64());
+    eprintln!(
+        "  sigma_c = {:.4} c (N_c {:.2} per bulk grain); tensile strength {} in {}",
+        run.s,
+        run.stats.coordination,
+        run.tests
+            .iter()
+            .map(|(t, _, x)| format!("{:.1} Pa at sigma_c {t}", x.strength_pa))
+            .collect::<Vec<_>>()
+            .join(", "),
+        hms(t0.elapsed().as_secs_f64())
+    );
+    let v = json!({
+        "key": key,
+        "command": format!("twin calibrate cohesion {} --target {}{} --json", base_path.display(),
+            settings.target.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(","),
+            side.map(|x| format!(" --side {x}")).unwrap_or_default()),
+        "calibration": cal,
+    });
+    write_atomic(&path, &serde_json::to_string_pretty(&v).expect("json"))?;
+    Ok((run.s, v["calibration"].clone()))
+}
+
+/// The cohesion campaign's figure (max compression, spring-engaged time,
+/// max depth and peak force against sigma_c, and the compression and
+/// force traces of every row) from its finished rows.
+fn cohesion_outputs(
+    done: &[Value],
+    out: &Path,
+    runs: &Path,
+) -> Result<(Option<PathBuf>, Map<String, Value>), Failure> {
+    let pts: Vec<study::CohesionPoint> = done
+        .iter()
+        .filter_map(|r| {
+            let s = &r["summary"];
+            Some(study::CohesionPoint {
+                id: r["id"].as_u64()? as usize,
+                sigma_c_pa: r["inputs"]["sigma_c_pa"].as_f64()?,
+                max_compression_m: s["max_arm_compression_m"].as_f64()?,
+                spring_engaged_s: s["spring_engaged_s"].as_f64().unwrap_or(0.0),
+                max_depth_m: s["max_depth_m"].as_f64()?,
+                peak_force_n: s["peak_force_n"].as_f64()?,
+            })
+        })
+        .collect();
+    let mut traces = vec![];
+    for p in &pts {
+        let bag = runs.join(format!("{:02}.mcap", p.id));
+        let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
+        traces.push((format!("sigma_c {} Pa", p.sigma_c_pa), data));
+    }
+    let fig = out.join("cohesion.png");
+    if !pts.is_empty() {
+        crate::plot::study_cohesion(&pts, &traces, &fig).map_err(Failure::runtime)?;
+    }
+    Ok(((!pts.is_empty()).then_some(fig), Map::new()))
+}
+
 /// A finished row as the campaign table has it: its inputs and the outputs
 /// named as `twin run --json` names them, with the run's facts.
 fn table_row(r: &Value) -> Value {
@@ -289,7 +392,7 @@ fn run_cases(
         }
         let repose = match campaign {
             Campaign::Friction => Some(repose_of(row, runs)?),
-            Campaign::Packing => None,
+            Campaign::Packing | Campaign::Cohesion => None,
         };
         let how = if old.is_some() {
             CaseRun::Rerun
@@ -470,6 +573,7 @@ pub fn study(a: StudyArgs) -> Outcome {
     let campaign = match a.campaign {
         super::CampaignArg::Friction => Campaign::Friction,
         super::CampaignArg::Packing => Campaign::Packing,
+        super::CampaignArg::Cohesion => Campaign::Cohesion,
     };
     let base_path = a
         .scenario
@@ -478,12 +582,23 @@ pub fn study(a: StudyArgs) -> Outcome {
     let base_str = base_path.display().to_string();
     a.job.require(a.slurm, "--slurm")?;
     let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("docs/study").join(campaign.name()));
+    let runs = out.join("runs");
+    let mut calibration = None;
     let rows = match campaign {
         Campaign::Packing => {
             let bed = base_bed(&base_path)?;
             study::packing_rows(&base, &bed)
         }
         Campaign::Friction => study::friction_rows(),
+        Campaign::Cohesion => {
+            let (s, cal) = cohesion_calibration(&base_path, &base, &out, a.side)?;
+            calibration = Some(cal);
+            study::cohesion_rows(s)
+        }
     };
     let selected: Vec<usize> = match &a.rows {
         Some(s) => {
@@ -504,11 +619,6 @@ pub fn study(a: StudyArgs) -> Outcome {
         })?;
         cases.push((row, sc));
     }
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("docs/study").join(campaign.name()));
-    let runs = out.join("runs");
     if a.list {
         for (row, sc) in &cases {
             let v = serde_json::to_value(sc).expect("a scenario serialises");
@@ -550,6 +660,11 @@ pub fn study(a: StudyArgs) -> Outcome {
             (f, g, Map::new())
         }
         Campaign::Friction => friction_outputs(&done, &out, &runs)?,
+        Campaign::Cohesion => {
+            let (g, mut extra) = cohesion_outputs(&done, &out, &runs)?;
+            extra.insert("calibration".into(), calibration.unwrap_or(Value::Null));
+            (vec![], g, extra)
+        }
     };
     let wall: f64 = done.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
     let mut doc = json!({
@@ -664,6 +779,26 @@ fn slurm(
 
 fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
     let s = |r: &Value, k: &str| r["summary"][k].as_f64().unwrap_or(f64::NAN);
+    if campaign == Campaign::Cohesion {
+        println!(
+            "{:>3} {:>11} {:>10} {:>9} {:>9} {:>9} {:>10} {:>8}",
+            "row", "sigma_c Pa", "c Pa", "peak N", "max c cm", "engaged s", "depth cm", "wall"
+        );
+        for r in done {
+            println!(
+                "{:>3} {:>11} {:>10.1} {:>9.2} {:>9.2} {:>9.3} {:>10.2} {:>8}",
+                r["id"].as_u64().unwrap_or(0),
+                r["inputs"]["sigma_c_pa"].as_f64().unwrap_or(f64::NAN),
+                r["inputs"]["cohesion_pa"].as_f64().unwrap_or(f64::NAN),
+                s(r, "peak_force_n"),
+                s(r, "max_arm_compression_m") * 100.0,
+                s(r, "spring_engaged_s"),
+                s(r, "max_depth_m") * 100.0,
+                hms(r["wall_s"].as_f64().unwrap_or(0.0))
+            );
+        }
+        return;
+    }
     let friction = campaign == Campaign::Friction;
     // friction: the measured angle of repose, the depth 1 s after contact
     // and when the bus turns up; packing: the maximum depth and the grains
@@ -696,7 +831,7 @@ fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
         };
         println!(
             "{:>3} {:<38} {:>9.2} {:>9} {:>9.2} {:>9.3} {:>9} {:>8} {:>8}",
-            r["id"],
+            r["id"].as_u64().unwrap_or(0),
             r["label"].as_str().unwrap_or(""),
             s(r, "peak_force_n"),
             v1,
