@@ -1,7 +1,7 @@
 //! From a chain to an answer: quantiles, correlations, what the data do and
 //! do not constrain, the regime, and the convergence diagnostics.
 
-use super::prior::{CohesionPrior, Point, DIM, ID, IP, IS, ITC, IU};
+use super::prior::{CohesionPrior, Point, Priors, DIM, ID, IP, IS, ITC, IU};
 use super::sampler::{autocorr_time, split_rhat, Chain};
 use super::{forward::Site, Options, Prepared};
 use crate::laws::TAGSAM_DRAG_COEFF;
@@ -142,14 +142,36 @@ fn pearson(a: &[Real], b: &[Real]) -> Real {
     }
 }
 
-pub(super) fn summarise(
-    site: &Site,
-    prep: Prepared,
-    chain: Chain,
-    opts: &Options,
-    evaluations: u64,
-    seconds: Real,
-) -> Posterior {
+/// What the 90% interval of a marginal says, from its width over the prior's.
+fn constraint_word(r: Real) -> &'static str {
+    if r < 0.35 {
+        "constrained"
+    } else if r < 0.75 {
+        "weakly constrained"
+    } else {
+        "not constrained"
+    }
+}
+
+/// Posterior 90% width over the prior's 90% width, both in the prior's own scale.
+fn width_ratio(e: &Estimate, lo: Real, hi: Real) -> Real {
+    (e.hi - e.lo) / (0.9 * (hi - lo))
+}
+
+/// The marginals the statements are made of: estimates of P, phi (deg),
+/// sigma_c (Pa) and the drag product (kg/m^3), and the samples of
+/// log10 sigma_c.
+struct Marginals<'a> {
+    p: Estimate,
+    phi: Estimate,
+    sc: Estimate,
+    d: Estimate,
+    lsc: &'a [Real],
+}
+
+/// Every sample of the chain decoded, step by step and walker by walker, and
+/// the highest-density one (None for an empty chain).
+fn decode_chain(prep: &Prepared, chain: &Chain) -> (Vec<Point>, Option<Point>) {
     let sp = prep.space;
     let mut points = Vec::with_capacity(chain.steps * chain.walkers);
     let mut best = (Real::NEG_INFINITY, None);
@@ -164,17 +186,21 @@ pub(super) fn summarise(
             points.push(pt);
         }
     }
-    let col = |f: &dyn Fn(&Point) -> Real| -> Vec<Real> { points.iter().map(f).collect() };
-    let p = col(&|q| q.theta.packing);
-    let phi = col(&|q| q.theta.friction_deg);
-    let sc = col(&|q| q.theta.cohesion_pa);
-    let d = col(&|q| q.drag_product);
-    let lsc_floor = match opts.priors.cohesion {
+    (points, best.1)
+}
+
+/// log10 of sigma_c (Pa), with zero and tiny values raised to the floor of the
+/// cohesion prior (its lower bound, or 1e-6 of a uniform prior's top).
+fn log_cohesion(sc: &[Real], prior: &CohesionPrior) -> Vec<Real> {
+    let lsc_floor = match *prior {
         CohesionPrior::LogUniform { lo, .. } | CohesionPrior::PointMass { lo, .. } => lo,
         CohesionPrior::Uniform { hi } => hi * 1e-6,
     };
-    let lsc: Vec<Real> = sc.iter().map(|v| v.max(lsc_floor).log10()).collect();
-    let cols = [&p, &phi, &lsc, &d];
+    sc.iter().map(|v| v.max(lsc_floor).log10()).collect()
+}
+
+/// Pearson correlations between the columns (1 on the diagonal).
+fn correlation_matrix(cols: [&Vec<Real>; 4]) -> [[Real; 4]; 4] {
     let mut correlation = [[0.0; 4]; 4];
     for i in 0..4 {
         for j in 0..4 {
@@ -185,45 +211,39 @@ pub(super) fn summarise(
             };
         }
     }
-    let est = |v: &[Real]| Estimate::of(v);
-    let (ep, ephi, esc, ed) = (est(&p), est(&phi), est(&sc), est(&d));
+    correlation
+}
+
+/// The fraction of samples where cohesion dominates the drag at the approach
+/// speed: gamma sigma_bulk > 5.2 mu rho U^(4/3)
+/// (laws::cohesion_dominance_threshold).
+fn cohesive_fraction(site: &Site, points: &[Point]) -> Real {
     let n = points.len() as Real;
-    let p_cohesion_zero = matches!(opts.priors.cohesion, CohesionPrior::PointMass { .. })
-        .then(|| sc.iter().filter(|v| **v == 0.0).count() as Real / n);
-    let p_dense = p.iter().filter(|v| **v >= 0.6).count() as Real / n;
-    // cohesion dominates when gamma sigma_bulk > 5.2 mu rho U^(4/3) (laws::cohesion_dominance_threshold)
-    let p_cohesive = points
+    points
         .iter()
         .filter(|q| {
             let strength = site.compressive_ratio * site.bulk_cohesion_ratio * q.theta.cohesion_pa;
             strength > TAGSAM_DRAG_COEFF * q.drag_product * q.u.powf(4.0 / 3.0)
         })
         .count() as Real
-        / n;
-    let regime = if p_cohesive > 0.5 {
-        Regime::Cohesive
-    } else if p_dense > 0.5 {
-        Regime::DenseFrictional
-    } else {
-        Regime::Loose
-    };
+        / n
+}
 
-    // identifiability: posterior 90% width over the prior's, in the prior's own scale
-    let pr = &opts.priors;
-    let width_ratio = |e: &Estimate, lo: Real, hi: Real| (e.hi - e.lo) / (0.9 * (hi - lo));
+/// Identifiability: which parameters the data constrain (name, verdict) and
+/// the statements saying so, P and phi first, then sigma_c and, with a
+/// point-mass prior, the probability of sigma_c = 0.
+fn identifiability(
+    pr: &Priors,
+    m: &Marginals,
+    corr_p_phi: Real,
+    p_cohesion_zero: Option<Real>,
+) -> (Vec<(String, String)>, Vec<String>) {
+    let (ep, ephi, ed) = (&m.p, &m.phi, &m.d);
     let mut constrained = vec![];
     let mut statements = vec![];
-    let word = |r: Real| {
-        if r < 0.35 {
-            "constrained"
-        } else if r < 0.75 {
-            "weakly constrained"
-        } else {
-            "not constrained"
-        }
-    };
-    let rp = width_ratio(&ep, pr.packing.0, pr.packing.1);
-    let rphi = width_ratio(&ephi, pr.friction_deg.0, pr.friction_deg.1);
+    let word = constraint_word;
+    let rp = width_ratio(ep, pr.packing.0, pr.packing.1);
+    let rphi = width_ratio(ephi, pr.friction_deg.0, pr.friction_deg.1);
     let d_rel = 0.5 * (ed.hi - ed.lo) / ed.median;
     constrained.push(("packing_fraction".to_string(), word(rp).to_string()));
     constrained.push(("friction_angle_deg".to_string(), word(rphi).to_string()));
@@ -242,7 +262,7 @@ pub(super) fn summarise(
             "P and phi not constrained separately (90% widths {:.0}% and {:.0}% of the prior's; correlation {:+.2}): only the drag product {dtext}",
             100.0 * rp,
             100.0 * rphi,
-            correlation[0][1]
+            corr_p_phi
         ));
     } else {
         statements.push(format!(
@@ -255,10 +275,30 @@ pub(super) fn summarise(
             ephi.hi
         ));
     }
-    // cohesion, in its prior's scale
-    let (cw, ctext) = match pr.cohesion {
+    let (cw, ctext) = cohesion_verdict(&pr.cohesion, m);
+    constrained.push(("cohesion_pa".to_string(), cw.to_string()));
+    constrained.push(("drag_product_kg_m3".to_string(), dword.to_string()));
+    statements.push(ctext);
+    if let Some(z) = p_cohesion_zero {
+        statements.push(format!(
+            "posterior probability of sigma_c = 0: {z:.2} (prior {})",
+            match pr.cohesion {
+                CohesionPrior::PointMass { weight, .. } => weight,
+                _ => 0.0,
+            }
+        ));
+    }
+    (constrained, statements)
+}
+
+/// What the posterior says of sigma_c, in its prior's scale (log10 for a
+/// log-uniform or point-mass prior): the verdict and the statement.
+fn cohesion_verdict(prior: &CohesionPrior, m: &Marginals) -> (&'static str, String) {
+    let esc = &m.sc;
+    let word = constraint_word;
+    match *prior {
         CohesionPrior::LogUniform { lo, hi } | CohesionPrior::PointMass { lo, hi, .. } => {
-            let e = Estimate::of(&lsc);
+            let e = Estimate::of(m.lsc);
             let r = width_ratio(&e, lo.log10(), hi.log10());
             let span = hi.log10() - lo.log10();
             let at_floor = e.lo <= lo.log10() + 0.15 * span;
@@ -288,7 +328,7 @@ pub(super) fn summarise(
             )
         }
         CohesionPrior::Uniform { hi } => {
-            let r = width_ratio(&esc, 0.0, hi);
+            let r = width_ratio(esc, 0.0, hi);
             let t = if esc.lo <= 0.05 * hi && r < 0.75 {
                 format!(
                     "sigma_c: only an upper bound, sigma_c < {} Pa (95%)",
@@ -304,39 +344,29 @@ pub(super) fn summarise(
             };
             (word(r), t)
         }
-    };
-    constrained.push(("cohesion_pa".to_string(), cw.to_string()));
-    constrained.push(("drag_product_kg_m3".to_string(), dword.to_string()));
-    statements.push(ctext);
-    if let Some(z) = p_cohesion_zero {
-        statements.push(format!(
-            "posterior probability of sigma_c = 0: {z:.2} (prior {})",
-            match pr.cohesion {
-                CohesionPrior::PointMass { weight, .. } => weight,
-                _ => 0.0,
-            }
-        ));
     }
+}
 
-    let mut warnings = vec![];
-    if p_dense > 0.05 {
-        warnings.push(format!(
-            "P >= 0.6 has posterior probability {p_dense:.2}: there the reduced-order force laws (fitted on loose beds, P <= 0.4) do not hold (strength and jamming govern); a DEM-based inversion is needed to weigh that part"
-        ));
-    }
-
-    // diagnostics
+/// Convergence diagnostics of the production chain: acceptance, integrated
+/// autocorrelation times and split R-hat per coordinate; a warning is pushed
+/// when convergence is not shown.
+fn diagnose(
+    chain: &Chain,
+    opts: &Options,
+    evaluations: u64,
+    warnings: &mut Vec<String>,
+) -> Diagnostics {
     let acc = chain.acceptance();
     let acc_mean = acc.iter().sum::<Real>() / acc.len() as Real;
     let acc_min = acc.iter().cloned().fold(Real::INFINITY, Real::min);
     let dims = [IP, ID, IS, ITC, IU];
     let taus: Vec<(String, Real)> = dims
         .iter()
-        .map(|i| (NAMES[*i].to_string(), autocorr_time(&chain, *i)))
+        .map(|i| (NAMES[*i].to_string(), autocorr_time(chain, *i)))
         .collect();
     let rhats: Vec<(String, Real)> = dims
         .iter()
-        .map(|i| (NAMES[*i].to_string(), split_rhat(&chain, *i)))
+        .map(|i| (NAMES[*i].to_string(), split_rhat(chain, *i)))
         .collect();
     let tau_max = taus.iter().map(|t| t.1).fold(1.0, Real::max);
     let rhat_max = rhats.iter().map(|t| t.1).fold(1.0, Real::max);
@@ -347,7 +377,7 @@ pub(super) fn summarise(
             "convergence not shown: max split R-hat {rhat_max:.3}, mean acceptance {acc_mean:.2}, chain {steps_over_tau:.0} autocorrelation times long; run with more --samples or --burn-in"
         ));
     }
-    let diagnostics = Diagnostics {
+    Diagnostics {
         sampler:
             "affine-invariant ensemble: stretch (a = 2, 20%) and differential-evolution (80%) moves",
         walkers: chain.walkers,
@@ -361,14 +391,18 @@ pub(super) fn summarise(
         split_rhat: rhats,
         steps_over_tau,
         converged,
-    };
-    let best = best.1.expect("at least one sample");
-    let accel_offset = prep
-        .channels
+    }
+}
+
+/// The IMU's constant offset at the best sample, m/s^2: the mean of the
+/// measured minus the predicted acceleration (None without an accelerometer
+/// channel).
+fn accel_offset(site: &Site, prep: &Prepared, best: &Point) -> Option<Real> {
+    prep.channels
         .iter()
         .find(|c| c.kind == super::data::Channel::Accel)
         .map(|c| {
-            let tr = super::simulate(site, &prep, &best);
+            let tr = super::simulate(site, prep, best);
             c.data
                 .t
                 .iter()
@@ -376,7 +410,60 @@ pub(super) fn summarise(
                 .map(|(t, y)| y - super::predict(&tr, c, best.tc, *t))
                 .sum::<Real>()
                 / c.data.len() as Real
-        });
+        })
+}
+
+/// The answer from the production chain: marginals and correlations, the
+/// regime, what the data constrain, and the convergence diagnostics.
+pub(super) fn summarise(
+    site: &Site,
+    prep: Prepared,
+    chain: Chain,
+    opts: &Options,
+    evaluations: u64,
+    seconds: Real,
+) -> Posterior {
+    let (points, best) = decode_chain(&prep, &chain);
+    let col = |f: &dyn Fn(&Point) -> Real| -> Vec<Real> { points.iter().map(f).collect() };
+    let p = col(&|q| q.theta.packing);
+    let phi = col(&|q| q.theta.friction_deg);
+    let sc = col(&|q| q.theta.cohesion_pa);
+    let d = col(&|q| q.drag_product);
+    let lsc = log_cohesion(&sc, &opts.priors.cohesion);
+    let correlation = correlation_matrix([&p, &phi, &lsc, &d]);
+    let est = |v: &[Real]| Estimate::of(v);
+    let (ep, ephi, esc, ed) = (est(&p), est(&phi), est(&sc), est(&d));
+    let n = points.len() as Real;
+    let p_cohesion_zero = matches!(opts.priors.cohesion, CohesionPrior::PointMass { .. })
+        .then(|| sc.iter().filter(|v| **v == 0.0).count() as Real / n);
+    let p_dense = p.iter().filter(|v| **v >= 0.6).count() as Real / n;
+    let p_cohesive = cohesive_fraction(site, &points);
+    let regime = if p_cohesive > 0.5 {
+        Regime::Cohesive
+    } else if p_dense > 0.5 {
+        Regime::DenseFrictional
+    } else {
+        Regime::Loose
+    };
+    let marginals = Marginals {
+        p: ep,
+        phi: ephi,
+        sc: esc,
+        d: ed,
+        lsc: &lsc,
+    };
+    let (constrained, statements) =
+        identifiability(&opts.priors, &marginals, correlation[0][1], p_cohesion_zero);
+
+    let mut warnings = vec![];
+    if p_dense > 0.05 {
+        warnings.push(format!(
+            "P >= 0.6 has posterior probability {p_dense:.2}: there the reduced-order force laws (fitted on loose beds, P <= 0.4) do not hold (strength and jamming govern); a DEM-based inversion is needed to weigh that part"
+        ));
+    }
+    let diagnostics = diagnose(&chain, opts, evaluations, &mut warnings);
+    let best = best.expect("at least one sample");
+    let accel_offset = accel_offset(site, &prep, &best);
     Posterior {
         regime,
         accel_offset,

@@ -133,36 +133,40 @@ pub struct Prepared {
     pub notes: Vec<String>,
 }
 
-/// Read noise levels, contact, approach speed and burn from the telemetry.
-pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared, InvertError> {
-    let present: Vec<Channel> = tel
-        .channels()
-        .into_iter()
-        .filter(|c| tel.get(*c).is_some_and(|s| s.len() >= 10))
-        .collect();
-    if present.is_empty() {
-        return Err(InvertError::NoTelemetry(
-            "bus velocity (odometry), IMU specific force, arm compression, head force".into(),
-        ));
+/// The sensor noise of channel `c` (1 sigma, channel units): given in the
+/// options, or estimated from `s`; true when given.
+fn noise_of(opts: &Options, c: Channel, s: &Series) -> (Real, bool) {
+    match opts.noise.get(&c) {
+        Some(v) => (*v, true),
+        None => (data::noise_level(s), false),
     }
-    let mut notes = vec![];
-    let noise_of = |c: Channel, s: &Series| -> (Real, bool) {
-        match opts.noise.get(&c) {
-            Some(v) => (*v, true),
-            None => (data::noise_level(s), false),
-        }
-    };
-    let eff = |c: Channel, n: Real| (n * n + c.floor() * c.floor()).sqrt();
+}
 
-    // first contact: a step up in the IMU or the head force, the arm
-    // engaging, or the velocity's slope changing; the earliest credible one
+/// The noise the likelihood uses: sensor noise `n` and the forward model's
+/// error floor of channel `c` in quadrature.
+fn effective_sigma(c: Channel, n: Real) -> Real {
+    (n * n + c.floor() * c.floor()).sqrt()
+}
+
+/// The noise of a local slope of the velocity over 2 `half` + 1 points
+/// spaced by the series' interval, m/s^2, for velocity noise `n` (m/s).
+fn slope_noise(s: &Series, half: usize, n: Real) -> Real {
+    let h = half as Real;
+    effective_sigma(Channel::Velocity, n)
+        / (s.interval() * (h * (h + 1.0) * (2.0 * h + 1.0) / 3.0).sqrt())
+}
+
+/// First contact, s (bag time), and how it was found: a step up in the IMU or
+/// the head force, the arm engaging, or the velocity's slope changing; the
+/// earliest credible one.
+fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), InvertError> {
     let mut found: Vec<(Real, String)> = vec![];
     // detection compares against the sensor noise alone (the model floor is
     // not noise), over windows of 0.2, 0.5 and 1 s (a weak contact needs the
     // longer ones); the earliest 5-sigma step of any window and channel wins
     for c in [Channel::Accel, Channel::Force] {
         if let Some(s) = tel.get(c).filter(|s| s.len() >= 10) {
-            let (n, _) = noise_of(c, s);
+            let (n, _) = noise_of(opts, c, s);
             let sd = n.max(1e-3 * c.floor());
             for win in [0.2, 0.5, 1.0] {
                 let w = ((win / s.interval().max(1e-6)).round() as usize).clamp(3, s.len() / 3);
@@ -188,11 +192,8 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
         if let Some(s) = tel.get(Channel::Velocity).filter(|s| s.len() >= 10) {
             let half = ((0.25 / s.interval().max(1e-6)).round() as usize).max(2);
             let slope = data::local_slope(s, half);
-            let (n, _) = noise_of(Channel::Velocity, s);
-            // noise of a local slope over 2 half + 1 points spaced dt
-            let h = half as Real;
-            let sd = eff(Channel::Velocity, n)
-                / (s.interval() * (h * (h + 1.0) * (2.0 * h + 1.0) / 3.0).sqrt());
+            let (n, _) = noise_of(opts, Channel::Velocity, s);
+            let sd = slope_noise(s, half, n);
             // neighbouring local slopes share most of their points: a higher bar
             if let Some((k, d)) = data::first_step(&slope, half, sd, 10.0) {
                 found.push((
@@ -205,7 +206,7 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
     if let Some((t, _)) = tel.engaged.iter().find(|(_, e)| *e) {
         found.push((*t, format!("arm engaged at {t:.3} s")));
     }
-    let (contact_t, contact_by) = found
+    found
         .into_iter()
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .ok_or_else(|| {
@@ -213,10 +214,18 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
                 "a step in the IMU specific force or the head force, the arm engaging, a change of the bus velocity's slope"
                     .into(),
             )
-        })?;
+        })
+}
 
-    // approach speed from the velocity before contact
-    let approach_speed = match tel.get(Channel::Velocity) {
+/// The approach speed, m/s: the mean descent speed before contact, or the
+/// site's without velocity telemetry (a note says so).
+fn approach_speed(
+    tel: &Telemetry,
+    site: &Site,
+    contact_t: Real,
+    notes: &mut Vec<String>,
+) -> Result<Real, InvertError> {
+    Ok(match tel.get(Channel::Velocity) {
         Some(v) => {
             let pre = v.window(Real::NEG_INFINITY, contact_t - 0.05);
             let vz = if pre.len() >= 3 {
@@ -236,9 +245,21 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
             ));
             u
         }
-    };
+    })
+}
 
-    // the back-away burn
+/// The back-away burn and the fitted window, s: the burn as the site gives
+/// it (the whole span of the `present` channels is fitted), or found in the
+/// data at least 0.5 s after contact (the window then ends before it, and a
+/// note says so).
+fn find_burn(
+    tel: &Telemetry,
+    site: &Site,
+    opts: &Options,
+    present: &[Channel],
+    contact_t: Real,
+    notes: &mut Vec<String>,
+) -> (Burn, (Real, Real)) {
     let t_first = present
         .iter()
         .filter_map(|c| tel.get(*c).map(|s| s.t[0]))
@@ -253,13 +274,13 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
         burn = Burn::Known { after_s: b.after_s };
     } else {
         let detected = if let Some(s) = tel.get(Channel::Accel) {
-            let (n, _) = noise_of(Channel::Accel, s);
+            let (n, _) = noise_of(opts, Channel::Accel, s);
             let w = ((0.2 / s.interval().max(1e-6)).round() as usize).clamp(3, s.len() / 3);
             let from =
                 s.t.iter()
                     .position(|t| *t > contact_t + 0.5)
                     .unwrap_or(s.len());
-            data::largest_step(&s.y, w, eff(Channel::Accel, n), from)
+            data::largest_step(&s.y, w, effective_sigma(Channel::Accel, n), from)
                 .filter(|(_, d, z)| *z > 8.0 && *d > 0.0)
                 .map(|(k, d, _)| (s.t[k], s.t[k.saturating_sub(1)], d))
         } else if let Some(s) = tel.get(Channel::Velocity) {
@@ -269,10 +290,8 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
                 s.t.iter()
                     .position(|t| *t > contact_t + 0.5)
                     .unwrap_or(s.len());
-            let (n, _) = noise_of(Channel::Velocity, s);
-            let h = half as Real;
-            let sd = eff(Channel::Velocity, n)
-                / (s.interval() * (h * (h + 1.0) * (2.0 * h + 1.0) / 3.0).sqrt());
+            let (n, _) = noise_of(opts, Channel::Velocity, s);
+            let sd = slope_noise(s, half, n);
             data::largest_step(&slope, half, sd, from)
                 .filter(|(_, d, z)| *z > 8.0 && *d > 0.0)
                 .map(|(k, d, _)| {
@@ -290,6 +309,25 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
             ));
         }
     }
+    (burn, window)
+}
+
+/// Read noise levels, contact, approach speed and burn from the telemetry.
+pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared, InvertError> {
+    let present: Vec<Channel> = tel
+        .channels()
+        .into_iter()
+        .filter(|c| tel.get(*c).is_some_and(|s| s.len() >= 10))
+        .collect();
+    if present.is_empty() {
+        return Err(InvertError::NoTelemetry(
+            "bus velocity (odometry), IMU specific force, arm compression, head force".into(),
+        ));
+    }
+    let mut notes = vec![];
+    let (contact_t, contact_by) = find_contact(tel, opts)?;
+    let approach_speed = approach_speed(tel, site, contact_t, &mut notes)?;
+    let (burn, window) = find_burn(tel, site, opts, &present, contact_t, &mut notes);
 
     let mut channels = vec![];
     for c in present {
@@ -297,11 +335,11 @@ pub fn prepare(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Prepared,
         if s.len() < 5 {
             continue;
         }
-        let (noise, given) = noise_of(c, &s);
+        let (noise, given) = noise_of(opts, c, &s);
         channels.push(ChannelData {
             kind: c,
             width: s.interval(),
-            sigma: eff(c, noise),
+            sigma: effective_sigma(c, noise),
             noise,
             noise_given: given,
             data: s,
