@@ -184,90 +184,17 @@ impl LanderModel {
             file: file.into(),
             msg: e.to_string(),
         })?;
-        let inv = |element: String, msg: String| LanderError::Invalid {
-            file: file.into(),
-            element,
-            msg,
-        };
+        let inv = |element: String, msg: String| invalid(file, element, msg);
         validate_graph(&robot).map_err(|(el, msg)| inv(el, msg))?;
         for l in &robot.links {
             check_inertial(l).map_err(|m| inv(format!("link `{}` <inertial>", l.name), m))?;
         }
         let plugin = read_plugin(text).map_err(|(el, msg)| inv(el, msg))?;
-        let joint_name = plugin.get("joint").cloned().ok_or_else(|| {
-            inv(
-                format!("<plugin name=\"{SPRING_PLUGIN}\">"),
-                "missing <joint> (the prismatic spring joint)".into(),
-            )
-        })?;
-        let joint = robot
-            .joints
-            .iter()
-            .find(|j| j.name == joint_name)
-            .ok_or_else(|| {
-                inv(
-                    format!("<plugin name=\"{SPRING_PLUGIN}\"> <joint>"),
-                    format!("no joint named `{joint_name}`"),
-                )
-            })?;
+        let joint = spring_joint(&robot, &plugin, file)?;
         let jel = format!("joint `{}`", joint.name);
-        if joint.joint_type != urdf_rs::JointType::Prismatic {
-            return Err(inv(jel, "the spring joint must be prismatic".into()));
-        }
-        let (lo, hi) = (joint.limit.lower, joint.limit.upper);
-        if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-            return Err(inv(jel, format!("prismatic joint needs <limit lower upper> with lower < upper (got {lo} .. {hi})")));
-        }
-        if lo != 0.0 {
-            return Err(inv(
-                jel,
-                format!("the spring stroke must start at lower=\"0\" (got {lo})"),
-            ));
-        }
+        let hi = joint.limit.upper;
         let axis = Vec3::from(joint.axis.xyz.0);
-        let num = |key: &str| -> Result<Real, LanderError> {
-            let el = format!("<plugin name=\"{SPRING_PLUGIN}\"> <{key}>");
-            let s = plugin
-                .get(key)
-                .ok_or_else(|| inv(el.clone(), "missing".into()))?;
-            let v: Real = s
-                .trim()
-                .parse()
-                .map_err(|_| inv(el.clone(), format!("not a number: `{s}`")))?;
-            if !(v.is_finite() && v > 0.0) {
-                return Err(inv(el, format!("must be a positive number (got {v})")));
-            }
-            Ok(v)
-        };
-        match plugin.get("c_unit").map(|s| s.trim()) {
-            Some("m") => {}
-            other => {
-                return Err(inv(
-                    format!("<plugin name=\"{SPRING_PLUGIN}\"> <c_unit>"),
-                    format!("must be `m` (the compression law is meaningless without its unit; got {other:?})"),
-                ))
-            }
-        }
-        let spring = SpringParams {
-            threshold_n: num("threshold_n")?,
-            base_n: num("base_n")?,
-            gain_n: num("gain_n")?,
-            growth: num("growth")?,
-            expansion_n: num("expansion_n")?,
-            stroke_m: hi,
-        };
-        if spring.expansion_n >= spring.compression_force(hi) {
-            return Err(inv(
-                format!("<plugin name=\"{SPRING_PLUGIN}\"> <expansion_n>"),
-                format!(
-                    "expansion force {} N must be below the compression force over the whole stroke (F({hi}) = {:.3} N)",
-                    spring.expansion_n,
-                    spring.compression_force(hi)
-                ),
-            ));
-        }
-        let contact_area = num("contact_area_m2")?;
-        let head_volume = num("head_volume_m3")?;
+        let (spring, contact_area, head_volume) = spring_params(&plugin, hi, file)?;
 
         // Kinematics at zero compression: world pose of every link frame.
         let poses = link_poses(&robot);
@@ -306,68 +233,12 @@ impl LanderModel {
                 format!("the spring axis must point up (+z) in the bus frame (got {world_axis:?})"),
             ));
         }
-        let mut bottom = Real::INFINITY;
-        let mut radius: Real = 0.0;
-        let mut prims = Vec::new();
         let head = robot
             .links
             .iter()
             .find(|l| l.name == joint.child.link)
             .expect("validated");
-        for name in &head_links {
-            let l = robot
-                .links
-                .iter()
-                .find(|l| &l.name == name)
-                .expect("validated");
-            for (i, c) in l.collision.iter().enumerate() {
-                let el = format!(
-                    "link `{}` <collision> #{} {}",
-                    l.name,
-                    i + 1,
-                    c.name.clone().unwrap_or_default()
-                );
-                let pose = poses[&l.name] * pose_of(&c.origin);
-                let mesh = match &c.geometry {
-                    urdf_rs::Geometry::Mesh { filename, scale } => Some(
-                        read_mesh(filename, scale.map(|s| s.0), dir, &pose)
-                            .map_err(|m| inv(el.clone(), m))?,
-                    ),
-                    _ => None,
-                };
-                let (low, r) = match &mesh {
-                    Some((v, _)) => mesh_extent(v, &pose),
-                    None => lowest_point(&c.geometry, &pose).map_err(|m| inv(el.clone(), m))?,
-                };
-                bottom = bottom.min(low);
-                radius = radius.max(r);
-                let shape = match &c.geometry {
-                    urdf_rs::Geometry::Cylinder { radius, length }
-                    | urdf_rs::Geometry::Capsule { radius, length } => PrimitiveShape::Cylinder {
-                        radius: *radius,
-                        length: *length,
-                    },
-                    urdf_rs::Geometry::Sphere { radius } => {
-                        PrimitiveShape::Sphere { radius: *radius }
-                    }
-                    urdf_rs::Geometry::Box { size } => PrimitiveShape::Box { size: size.0 },
-                    urdf_rs::Geometry::Mesh { filename, .. } => {
-                        let (vertices, triangles) = mesh.expect("read above");
-                        PrimitiveShape::Mesh {
-                            file: filename.clone(),
-                            vertices,
-                            triangles,
-                        }
-                    }
-                };
-                prims.push((
-                    c.name.clone().unwrap_or_else(|| format!("#{}", i + 1)),
-                    shape,
-                    pose.translation.vector,
-                    pose.rotation * Vec3::z(),
-                ));
-            }
-        }
+        let (bottom, radius, prims) = head_geometry(&robot, &head_links, &poses, dir, file)?;
         if !bottom.is_finite() {
             return Err(inv(
                 format!("link `{}`", head.name),
@@ -377,24 +248,7 @@ impl LanderModel {
         let bus_inertia = inertia_of(root_link);
         let head_com =
             poses[&head.name] * nalgebra::Point3::from(Vec3::from(head.inertial.origin.xyz.0));
-        let head_primitives = prims
-            .into_iter()
-            .map(
-                |(name, mut shape, c, a): (String, PrimitiveShape, Vec3, Vec3)| {
-                    if let PrimitiveShape::Mesh { vertices, .. } = &mut shape {
-                        for v in vertices.iter_mut() {
-                            *v = (Vec3::from(*v) - head_com.coords).into();
-                        }
-                    }
-                    Primitive {
-                        name,
-                        shape,
-                        center: (c - head_com.coords).into(),
-                        axis: a.into(),
-                    }
-                },
-            )
-            .collect();
+        let head_primitives = about_com(prims, head_com.coords);
         Ok(LanderModel {
             name: robot.name.clone(),
             bus_mass,
@@ -412,6 +266,215 @@ impl LanderModel {
             head_primitives,
         })
     }
+}
+
+/// A [`LanderError::Invalid`] of `file`, naming `element`.
+fn invalid(file: &str, element: String, msg: String) -> LanderError {
+    LanderError::Invalid {
+        file: file.into(),
+        element,
+        msg,
+    }
+}
+
+/// The spring joint the plugin names, checked: it exists, is prismatic, and
+/// its stroke runs from lower="0" to a finite upper limit, m.
+fn spring_joint<'r>(
+    robot: &'r urdf_rs::Robot,
+    plugin: &BTreeMap<String, String>,
+    file: &str,
+) -> Result<&'r urdf_rs::Joint, LanderError> {
+    let inv = |element: String, msg: String| invalid(file, element, msg);
+    let joint_name = plugin.get("joint").cloned().ok_or_else(|| {
+        inv(
+            format!("<plugin name=\"{SPRING_PLUGIN}\">"),
+            "missing <joint> (the prismatic spring joint)".into(),
+        )
+    })?;
+    let joint = robot
+        .joints
+        .iter()
+        .find(|j| j.name == joint_name)
+        .ok_or_else(|| {
+            inv(
+                format!("<plugin name=\"{SPRING_PLUGIN}\"> <joint>"),
+                format!("no joint named `{joint_name}`"),
+            )
+        })?;
+    let jel = format!("joint `{}`", joint.name);
+    if joint.joint_type != urdf_rs::JointType::Prismatic {
+        return Err(inv(jel, "the spring joint must be prismatic".into()));
+    }
+    let (lo, hi) = (joint.limit.lower, joint.limit.upper);
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Err(inv(
+            jel,
+            format!(
+                "prismatic joint needs <limit lower upper> with lower < upper (got {lo} .. {hi})"
+            ),
+        ));
+    }
+    if lo != 0.0 {
+        return Err(inv(
+            jel,
+            format!("the spring stroke must start at lower=\"0\" (got {lo})"),
+        ));
+    }
+    Ok(joint)
+}
+
+/// The spring law and the force-law contact parameters of the plugin block:
+/// (spring, contact area m^2, head volume m^3). `hi` is the spring joint's
+/// upper limit, the stroke, m.
+fn spring_params(
+    plugin: &BTreeMap<String, String>,
+    hi: Real,
+    file: &str,
+) -> Result<(SpringParams, Real, Real), LanderError> {
+    let inv = |element: String, msg: String| invalid(file, element, msg);
+    let num = |key: &str| -> Result<Real, LanderError> {
+        let el = format!("<plugin name=\"{SPRING_PLUGIN}\"> <{key}>");
+        let s = plugin
+            .get(key)
+            .ok_or_else(|| inv(el.clone(), "missing".into()))?;
+        let v: Real = s
+            .trim()
+            .parse()
+            .map_err(|_| inv(el.clone(), format!("not a number: `{s}`")))?;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(inv(el, format!("must be a positive number (got {v})")));
+        }
+        Ok(v)
+    };
+    match plugin.get("c_unit").map(|s| s.trim()) {
+        Some("m") => {}
+        other => {
+            return Err(inv(
+                format!("<plugin name=\"{SPRING_PLUGIN}\"> <c_unit>"),
+                format!(
+                "must be `m` (the compression law is meaningless without its unit; got {other:?})"
+            ),
+            ))
+        }
+    }
+    let spring = SpringParams {
+        threshold_n: num("threshold_n")?,
+        base_n: num("base_n")?,
+        gain_n: num("gain_n")?,
+        growth: num("growth")?,
+        expansion_n: num("expansion_n")?,
+        stroke_m: hi,
+    };
+    if spring.expansion_n >= spring.compression_force(hi) {
+        return Err(inv(
+            format!("<plugin name=\"{SPRING_PLUGIN}\"> <expansion_n>"),
+            format!(
+                "expansion force {} N must be below the compression force over the whole stroke (F({hi}) = {:.3} N)",
+                spring.expansion_n,
+                spring.compression_force(hi)
+            ),
+        ));
+    }
+    let contact_area = num("contact_area_m2")?;
+    let head_volume = num("head_volume_m3")?;
+    Ok((spring, contact_area, head_volume))
+}
+
+/// A head collision element at zero compression, in the bus frame: name,
+/// shape, centre (m) and axis (the element's z).
+type PlacedShape = (String, PrimitiveShape, Vec3, Vec3);
+
+/// The collision elements of the head's links, placed at zero compression
+/// (`poses`: the world pose of every link frame), with the lowest z any of
+/// them reaches and the largest horizontal radius of one about its own
+/// centre, m. Meshes not in the embedded table are read relative to `dir`.
+fn head_geometry(
+    robot: &urdf_rs::Robot,
+    head_links: &BTreeSet<String>,
+    poses: &BTreeMap<String, Pose>,
+    dir: Option<&Path>,
+    file: &str,
+) -> Result<(Real, Real, Vec<PlacedShape>), LanderError> {
+    let inv = |element: String, msg: String| invalid(file, element, msg);
+    let mut bottom = Real::INFINITY;
+    let mut radius: Real = 0.0;
+    let mut prims = Vec::new();
+    for name in head_links {
+        let l = robot
+            .links
+            .iter()
+            .find(|l| &l.name == name)
+            .expect("validated");
+        for (i, c) in l.collision.iter().enumerate() {
+            let el = format!(
+                "link `{}` <collision> #{} {}",
+                l.name,
+                i + 1,
+                c.name.clone().unwrap_or_default()
+            );
+            let pose = poses[&l.name] * pose_of(&c.origin);
+            let mesh = match &c.geometry {
+                urdf_rs::Geometry::Mesh { filename, scale } => Some(
+                    read_mesh(filename, scale.map(|s| s.0), dir, &pose)
+                        .map_err(|m| inv(el.clone(), m))?,
+                ),
+                _ => None,
+            };
+            let (low, r) = match &mesh {
+                Some((v, _)) => mesh_extent(v, &pose),
+                None => lowest_point(&c.geometry, &pose).map_err(|m| inv(el.clone(), m))?,
+            };
+            bottom = bottom.min(low);
+            radius = radius.max(r);
+            let shape = match &c.geometry {
+                urdf_rs::Geometry::Cylinder { radius, length }
+                | urdf_rs::Geometry::Capsule { radius, length } => PrimitiveShape::Cylinder {
+                    radius: *radius,
+                    length: *length,
+                },
+                urdf_rs::Geometry::Sphere { radius } => PrimitiveShape::Sphere { radius: *radius },
+                urdf_rs::Geometry::Box { size } => PrimitiveShape::Box { size: size.0 },
+                urdf_rs::Geometry::Mesh { filename, .. } => {
+                    let (vertices, triangles) = mesh.expect("read above");
+                    PrimitiveShape::Mesh {
+                        file: filename.clone(),
+                        vertices,
+                        triangles,
+                    }
+                }
+            };
+            prims.push((
+                c.name.clone().unwrap_or_else(|| format!("#{}", i + 1)),
+                shape,
+                pose.translation.vector,
+                pose.rotation * Vec3::z(),
+            ));
+        }
+    }
+    Ok((bottom, radius, prims))
+}
+
+/// The placed shapes as the model's primitives: centres and mesh vertices
+/// taken about the head's centre of mass `com` (bus frame, m).
+fn about_com(prims: Vec<PlacedShape>, com: Vec3) -> Vec<Primitive> {
+    prims
+        .into_iter()
+        .map(
+            |(name, mut shape, c, a): (String, PrimitiveShape, Vec3, Vec3)| {
+                if let PrimitiveShape::Mesh { vertices, .. } = &mut shape {
+                    for v in vertices.iter_mut() {
+                        *v = (Vec3::from(*v) - com).into();
+                    }
+                }
+                Primitive {
+                    name,
+                    shape,
+                    center: (c - com).into(),
+                    axis: a.into(),
+                }
+            },
+        )
+        .collect()
 }
 
 trait OriginRotation {
