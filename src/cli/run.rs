@@ -66,7 +66,135 @@ pub(super) fn parse_duration(s: &str) -> Result<std::time::Duration, Failure> {
     }
 }
 
+/// `twin run`: the scenario through the session, into the bag (and the CSV and
+/// VTK snapshots if asked), with checkpoints if asked; then the figure and
+/// the summary.
 pub fn run(a: RunArgs) -> Outcome {
+    let Plan {
+        resume,
+        scenario_arg,
+        set,
+        scenario,
+        bag_path,
+        every,
+        ckpt_path,
+    } = plan(&a)?;
+    let mut bag = match &resume {
+        Some(_) => BagWriter::create_resuming(&bag_path).map_err(Failure::input)?,
+        None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
+    };
+    let mut csv = match &a.csv {
+        Some(p) => Some(open_csv(p)?),
+        None => None,
+    };
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let c = cancel.clone();
+        // a second handler registration (tests calling run twice) is harmless to ignore
+        let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
+    }
+    let dem = scenario.model == crate::scenario::Model::Dem;
+    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let bar = progress_bar((a.real_time_factor > 0.0 || dem) && terminal);
+    let duration = scenario.duration_s;
+    let tenth = std::cell::Cell::new(0i64);
+    let wall0 = std::time::Instant::now();
+    let progress = |f: f64| {
+        if let Some(b) = &bar {
+            b.set_position((f * 1000.0) as u64);
+            b.set_message(format!("{:.2} / {duration} s", f * duration));
+        } else if dem && (f * 10.0).floor() as i64 > tenth.get() {
+            // long DEM runs without a terminal (CI logs): a line every 10%
+            tenth.set((f * 10.0).floor() as i64);
+            let el = wall0.elapsed().as_secs_f64();
+            eprintln!(
+                "{:>3.0}%  sim {:.2} / {duration} s  wall {el:.0} s  (about {:.0} s left)",
+                f * 100.0,
+                f * duration,
+                el * (1.0 - f) / f.max(1e-9)
+            );
+        }
+    };
+    let vtp_dir = a.vtp.clone();
+    let write_snapshot = |s: &crate::model::Snapshot<'_>| -> Result<(), session::ObserverError> {
+        write_vtp(vtp_dir.as_ref().expect("set with --vtp"), s)
+    };
+    let scenario_json = crate::checkpoint::comparable(&scenario);
+    let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
+    let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
+        let path = ckpt_path.as_ref().expect("checkpoints asked for");
+        let header = crate::checkpoint::Header::now(
+            scenario_arg
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            set.clone(),
+            scenario_json.clone(),
+            bag_path.display().to_string(),
+            (step, t),
+            every.as_secs_f64(),
+            wall_before + wall0.elapsed().as_secs_f64(),
+        );
+        crate::checkpoint::write(path, &header, state)?;
+        let line = format!(
+            "checkpoint at t = {t:.4} s (step {step}, {:.1} MB) -> {}",
+            state.len() as f64 / 1e6,
+            path.display()
+        );
+        match &bar {
+            Some(b) => b.println(line),
+            None => eprintln!("{line}"),
+        }
+        Ok(())
+    };
+    let ctl = RunControl {
+        cancel: Some(&cancel),
+        real_time_factor: Some(a.real_time_factor),
+        progress: Some(&progress),
+        snapshot: a.vtp.as_ref().map(|_| {
+            (
+                a.vtp_every,
+                &write_snapshot as &dyn Fn(&crate::model::Snapshot<'_>) -> _,
+            )
+        }),
+        checkpoint: ckpt_path.as_ref().map(|_| session::Checkpoints {
+            every,
+            write: &write_ckpt,
+        }),
+        resume: resume.as_ref().map(|(_, s)| s.as_slice()),
+        stop_at: a.stop_at,
+    };
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut bag];
+    if let Some(c) = csv.as_mut() {
+        observers.push(c);
+    }
+    let result = session::run(&scenario, &mut observers, &ctl);
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let mut summary = result.map_err(|e| Failure::classed(e.is_input(), e))?;
+    summary.bag = Some(bag_path.display().to_string());
+
+    report(&a, &scenario, &summary, &bag_path)?;
+    Ok(if summary.interrupted { 130 } else { 0 })
+}
+
+/// What a run resolves its flags to: the checkpoint it resumes from, the
+/// scenario file and `--set` overrides (a resumed run's own), the scenario,
+/// the bag, the checkpoint interval and the checkpoint file.
+struct Plan {
+    resume: Option<(crate::checkpoint::Header, Vec<u8>)>,
+    scenario_arg: Option<PathBuf>,
+    set: Vec<String>,
+    scenario: Scenario,
+    bag_path: PathBuf,
+    every: std::time::Duration,
+    ckpt_path: Option<PathBuf>,
+}
+
+/// The flags checked and resolved, in the order their errors are reported;
+/// creates the `--vtp` folder.
+fn plan(a: &RunArgs) -> Result<Plan, Failure> {
     let resume = match &a.resume {
         Some(f) => Some(crate::checkpoint::read(f).map_err(Failure::input)?),
         None => None,
@@ -137,34 +265,34 @@ pub fn run(a: RunArgs) -> Outcome {
             "--checkpoint needs a scenario file (the embedded default runs in seconds)"
         )));
     }
-    let mut bag = match &resume {
-        Some(_) => BagWriter::create_resuming(&bag_path).map_err(Failure::input)?,
-        None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
-    };
-    let mut csv = match &a.csv {
-        Some(p) => {
-            if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(d)
-                    .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
-            }
-            let f = std::fs::File::create(p)
-                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", p.display())))?;
-            Some(CsvOut {
-                path: p.clone(),
-                w: std::io::BufWriter::new(f),
-            })
-        }
-        None => None,
-    };
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let c = cancel.clone();
-        // a second handler registration (tests calling run twice) is harmless to ignore
-        let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
+    Ok(Plan {
+        resume,
+        scenario_arg,
+        set,
+        scenario,
+        bag_path,
+        every,
+        ckpt_path,
+    })
+}
+
+/// The `--csv` file created (with its folder) for the telemetry rows.
+fn open_csv(p: &std::path::Path) -> Result<CsvOut, Failure> {
+    if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d)
+            .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
     }
-    let dem = scenario.model == crate::scenario::Model::Dem;
-    let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let bar = ((a.real_time_factor > 0.0 || dem) && terminal).then(|| {
+    let f = std::fs::File::create(p)
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", p.display())))?;
+    Ok(CsvOut {
+        path: p.to_path_buf(),
+        w: std::io::BufWriter::new(f),
+    })
+}
+
+/// The progress bar, when `show` (a terminal, and a paced or DEM run).
+fn progress_bar(show: bool) -> Option<indicatif::ProgressBar> {
+    show.then(|| {
         let b = indicatif::ProgressBar::new(1000);
         b.set_style(
             indicatif::ProgressStyle::with_template(
@@ -173,93 +301,31 @@ pub fn run(a: RunArgs) -> Outcome {
             .expect("valid template"),
         );
         b
-    });
-    let duration = scenario.duration_s;
-    let tenth = std::cell::Cell::new(0i64);
-    let wall0 = std::time::Instant::now();
-    let progress = |f: f64| {
-        if let Some(b) = &bar {
-            b.set_position((f * 1000.0) as u64);
-            b.set_message(format!("{:.2} / {duration} s", f * duration));
-        } else if dem && (f * 10.0).floor() as i64 > tenth.get() {
-            // long DEM runs without a terminal (CI logs): a line every 10%
-            tenth.set((f * 10.0).floor() as i64);
-            let el = wall0.elapsed().as_secs_f64();
-            eprintln!(
-                "{:>3.0}%  sim {:.2} / {duration} s  wall {el:.0} s  (about {:.0} s left)",
-                f * 100.0,
-                f * duration,
-                el * (1.0 - f) / f.max(1e-9)
-            );
-        }
-    };
-    let vtp_dir = a.vtp.clone();
-    let write_snapshot = |s: &crate::model::Snapshot<'_>| -> Result<(), session::ObserverError> {
-        let d = vtp_dir.as_ref().expect("set with --vtp");
-        let g = d.join(format!("grains_{:05}.vtp", s.index));
-        crate::record::vtk::write_particles(&g, s.particles, s.t)
-            .map_err(|e| format!("{}: {e}", g.display()))?;
-        let h = d.join(format!("head_{:05}.vtp", s.index));
-        crate::record::vtk::write_shapes(&h, &s.lander, s.t)
-            .map_err(|e| format!("{}: {e}", h.display()))?;
-        Ok(())
-    };
-    let scenario_json = crate::checkpoint::comparable(&scenario);
-    let wall_before = resume.as_ref().map_or(0.0, |(h, _)| h.wall_s);
-    let write_ckpt = |state: &[u8], step: u64, t: f64| -> Result<(), session::ObserverError> {
-        let path = ckpt_path.as_ref().expect("checkpoints asked for");
-        let header = crate::checkpoint::Header::now(
-            scenario_arg
-                .as_ref()
-                .map(|p| p.display().to_string())
-                .unwrap_or_default(),
-            set.clone(),
-            scenario_json.clone(),
-            bag_path.display().to_string(),
-            (step, t),
-            every.as_secs_f64(),
-            wall_before + wall0.elapsed().as_secs_f64(),
-        );
-        crate::checkpoint::write(path, &header, state)?;
-        let line = format!(
-            "checkpoint at t = {t:.4} s (step {step}, {:.1} MB) -> {}",
-            state.len() as f64 / 1e6,
-            path.display()
-        );
-        match &bar {
-            Some(b) => b.println(line),
-            None => eprintln!("{line}"),
-        }
-        Ok(())
-    };
-    let ctl = RunControl {
-        cancel: Some(&cancel),
-        real_time_factor: Some(a.real_time_factor),
-        progress: Some(&progress),
-        snapshot: a.vtp.as_ref().map(|_| {
-            (
-                a.vtp_every,
-                &write_snapshot as &dyn Fn(&crate::model::Snapshot<'_>) -> _,
-            )
-        }),
-        checkpoint: ckpt_path.as_ref().map(|_| session::Checkpoints {
-            every,
-            write: &write_ckpt,
-        }),
-        resume: resume.as_ref().map(|(_, s)| s.as_slice()),
-        stop_at: a.stop_at,
-    };
-    let mut observers: Vec<&mut dyn Observer> = vec![&mut bag];
-    if let Some(c) = csv.as_mut() {
-        observers.push(c);
-    }
-    let result = session::run(&scenario, &mut observers, &ctl);
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    let mut summary = result.map_err(|e| Failure::classed(e.is_input(), e))?;
-    summary.bag = Some(bag_path.display().to_string());
+    })
+}
 
+/// The VTK snapshot `s` into `d`: grains_NNNNN.vtp and head_NNNNN.vtp.
+fn write_vtp(
+    d: &std::path::Path,
+    s: &crate::model::Snapshot<'_>,
+) -> Result<(), session::ObserverError> {
+    let g = d.join(format!("grains_{:05}.vtp", s.index));
+    crate::record::vtk::write_particles(&g, s.particles, s.t)
+        .map_err(|e| format!("{}: {e}", g.display()))?;
+    let h = d.join(format!("head_{:05}.vtp", s.index));
+    crate::record::vtk::write_shapes(&h, &s.lander, s.t)
+        .map_err(|e| format!("{}: {e}", h.display()))?;
+    Ok(())
+}
+
+/// After the run: the figure from the bag (unless `--no-plot`), then the
+/// summary as JSON or text on stdout.
+fn report(
+    a: &RunArgs,
+    scenario: &Scenario,
+    summary: &telemetry::Summary,
+    bag_path: &std::path::Path,
+) -> Result<(), Failure> {
     let fig = if a.no_plot {
         None
     } else {
@@ -270,7 +336,7 @@ pub fn run(a: RunArgs) -> Outcome {
         )
     };
     if let Some(fig) = &fig {
-        let data = crate::record::read_bag(&bag_path).map_err(Failure::runtime)?;
+        let data = crate::record::read_bag(bag_path).map_err(Failure::runtime)?;
         let threshold = match &scenario.impactor {
             Impactor::Lander { model, .. } => Some(model.spring.threshold_n),
             Impactor::Sphere { .. } => None,
@@ -285,16 +351,16 @@ pub fn run(a: RunArgs) -> Outcome {
         .map_err(Failure::runtime)?;
     }
     if a.json {
-        let mut v = serde_json::to_value(&summary).map_err(Failure::runtime)?;
+        let mut v = serde_json::to_value(summary).map_err(Failure::runtime)?;
         if let Some(f) = &fig {
             v["plot"] = serde_json::Value::String(f.display().to_string());
         }
         println!("{v}");
     } else {
-        print!("{}", telemetry::render_summary(&summary));
+        print!("{}", telemetry::render_summary(summary));
         if let Some(f) = &fig {
             println!("plot      {}", f.display());
         }
     }
-    Ok(if summary.interrupted { 130 } else { 0 })
+    Ok(())
 }
