@@ -687,15 +687,18 @@ fn build(s: &ReposeSetup) -> Result<Built, ReposeError> {
     })
 }
 
-/// Run a repose test: build, settle, lift, rest, measure. `progress` is
-/// called about every 0.01 s of simulated time. Uses rayon's current pool.
-pub fn run(
-    setup: &ReposeSetup,
-    progress: &mut dyn FnMut(&Progress),
-) -> Result<Repose, ReposeError> {
-    setup.validate().map_err(ReposeError::Setup)?;
-    let t_wall = std::time::Instant::now();
-    let b = build(setup)?;
+/// The contact laws and the world's parameters of a test: the grains (k_n
+/// by the 1% rule when not set), their law, the frictionless law the fill
+/// settles with, the time step (s) and the world parameters.
+struct Laws {
+    grains: GrainParams,
+    law: ContactLaw,
+    settle_law: ContactLaw,
+    dt: Real,
+    params: WorldParams,
+}
+
+fn laws(setup: &ReposeSetup, b: &Built) -> Laws {
     let mut grains = setup.grains;
     if grains.k_n <= 0.0 {
         grains.k_n = setup.k_n_rule(b.solid_volume);
@@ -723,6 +726,124 @@ pub fn run(
         max_overlap_fraction: 0.4,
         rest: None,
     };
+    Laws {
+        grains,
+        law,
+        settle_law,
+        dt,
+        params,
+    }
+}
+
+/// The height of the tube's bottom edge, m.
+fn tube_bottom(w: &World) -> Real {
+    match w.walls[TUBE].shape {
+        Shape::Tube {
+            center,
+            half_length,
+            ..
+        } => center.z - half_length,
+        _ => unreachable!("wall 1 is the tube"),
+    }
+}
+
+/// Freeze the moving grains that ran off the floor (farther than `off` from
+/// the axis, m, or fallen below z = -1 m) and mark them lost (by id; ids
+/// below `floor` are the floor's).
+fn freeze_runaways(w: &mut World, lost: &mut [bool], floor: usize, off: Real) {
+    let p = &mut w.particles;
+    for i in 0..p.len() {
+        let id = p.id[i] as usize;
+        if id < floor || lost[id] {
+            continue;
+        }
+        let q = p.pos[i];
+        if (q.x * q.x + q.y * q.y).sqrt() > off || q.z < -1.0 {
+            lost[id] = true;
+            p.vel[i] = Vec3::zeros();
+            p.omega[i] = Vec3::zeros();
+            p.inv_mass[i] = 0.0;
+            p.inv_inertia[i] = 0.0;
+        }
+    }
+}
+
+/// The top of the highest moving grain, m.
+fn pile_top(w: &World, lost: &[bool], floor: usize) -> Real {
+    let p = &w.particles;
+    (0..p.len())
+        .filter(|&i| {
+            let id = p.id[i] as usize;
+            id >= floor && !lost[id]
+        })
+        .map(|i| p.pos[i].z + p.radius[i])
+        .fold(0.0, Real::max)
+}
+
+/// The tops (x, y, z + r) of the grains not of the floor nor lost, m.
+fn grain_tops(w: &World, lost: &[bool], floor: usize) -> Vec<[Real; 3]> {
+    let p = &w.particles;
+    (0..p.len())
+        .filter(|&i| {
+            let id = p.id[i] as usize;
+            id >= floor && !lost[id]
+        })
+        .map(|i| [p.pos[i].x, p.pos[i].y, p.pos[i].z + p.radius[i]])
+        .collect()
+}
+
+/// The fill falls at a limited speed (LIGGGHTS `nve/limit` style): a free
+/// fall of half the column would hit at several m/s and overlap far beyond
+/// 1%. Speeds above `v_cap` (m/s) are scaled down to it.
+fn cap_speed(w: &mut World, v_cap: Real) {
+    for v in w.particles.vel.iter_mut() {
+        let s2 = v.norm_squared();
+        if s2 > v_cap * v_cap {
+            *v *= v_cap / s2.sqrt();
+        }
+    }
+}
+
+/// The index and speed (m/s) of the fastest grain (the first of equals).
+fn fastest(w: &World) -> (usize, Real) {
+    w.particles
+        .vel
+        .iter()
+        .enumerate()
+        .map(|(k, v)| (k, v.norm()))
+        .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a })
+}
+
+/// The settled fill at rest, then friction on: a new world of the same
+/// grains and walls, with the grains' own law.
+fn at_rest_with_friction(
+    mut w: World,
+    law: ContactLaw,
+    params: WorldParams,
+) -> Result<World, ReposeError> {
+    let mut p = std::mem::take(&mut w.particles);
+    p.vel.iter_mut().for_each(|v| *v = Vec3::zeros());
+    p.omega.iter_mut().for_each(|v| *v = Vec3::zeros());
+    let walls = w.walls.clone();
+    Ok(World::new(p, walls, law, params)?)
+}
+
+/// Run a repose test: build, settle, lift, rest, measure. `progress` is
+/// called about every 0.01 s of simulated time. Uses rayon's current pool.
+pub fn run(
+    setup: &ReposeSetup,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Repose, ReposeError> {
+    setup.validate().map_err(ReposeError::Setup)?;
+    let t_wall = std::time::Instant::now();
+    let b = build(setup)?;
+    let Laws {
+        grains,
+        law,
+        settle_law,
+        dt,
+        params,
+    } = laws(setup, &b);
     let floor = b.floor;
     let mut w = World::new(b.particles, b.walls, settle_law, params)?;
     let (mut steps_before, mut time_before) = (0u64, 0.0);
@@ -737,44 +858,8 @@ pub fn run(
     let mut lost = vec![false; w.particles.len()]; // by id
     let mut max_overlap: Real = 0.0;
     let mut phases = vec![];
-    let tube_bottom = |w: &World| match w.walls[TUBE].shape {
-        Shape::Tube {
-            center,
-            half_length,
-            ..
-        } => center.z - half_length,
-        _ => unreachable!("wall 1 is the tube"),
-    };
-    // freeze grains that ran off the floor
+    // grains beyond this distance from the axis ran off the floor, m
     let off = b.floor_radius - 2.0 * setup.psd.r_max;
-    let freeze = |w: &mut World, lost: &mut Vec<bool>| {
-        let p = &mut w.particles;
-        for i in 0..p.len() {
-            let id = p.id[i] as usize;
-            if id < floor || lost[id] {
-                continue;
-            }
-            let q = p.pos[i];
-            if (q.x * q.x + q.y * q.y).sqrt() > off || q.z < -1.0 {
-                lost[id] = true;
-                p.vel[i] = Vec3::zeros();
-                p.omega[i] = Vec3::zeros();
-                p.inv_mass[i] = 0.0;
-                p.inv_inertia[i] = 0.0;
-            }
-        }
-    };
-    // the top of the highest moving grain
-    let top = |w: &World, lost: &[bool]| {
-        let p = &w.particles;
-        (0..p.len())
-            .filter(|&i| {
-                let id = p.id[i] as usize;
-                id >= floor && !lost[id]
-            })
-            .map(|i| p.pos[i].z + p.radius[i])
-            .fold(0.0, Real::max)
-    };
     // settling speed limit: 2.5 sqrt(g d) (1 m/s at 1 g for the study's
     // grains: collisions overlap by about 5% of the smallest radius)
     let v_cap = 2.5 * (setup.gravity * 2.0 * r_mean).sqrt();
@@ -797,29 +882,15 @@ pub fn run(
                 let r = w.step()?;
                 max_overlap = max_overlap.max(r.max_overlap_fraction);
                 if name == "settle" {
-                    // the fill falls at a limited speed (LIGGGHTS `nve/limit`
-                    // style): a free fall of half the column would hit at
-                    // several m/s and overlap far beyond 1%
-                    for v in w.particles.vel.iter_mut() {
-                        let s2 = v.norm_squared();
-                        if s2 > v_cap * v_cap {
-                            *v *= v_cap / s2.sqrt();
-                        }
-                    }
+                    cap_speed(&mut w, v_cap);
                 }
             }
             if name != "settle" {
-                freeze(&mut w, &mut lost);
+                freeze_runaways(&mut w, &mut lost, floor, off);
             }
             let e = energy(&w);
             let tb = tube_bottom(&w);
-            let (k, vmax) = w
-                .particles
-                .vel
-                .iter()
-                .enumerate()
-                .map(|(k, v)| (k, v.norm()))
-                .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+            let (k, vmax) = fastest(&w);
             progress(&Progress {
                 max_speed: vmax,
                 fastest_at: w.particles.pos[k],
@@ -832,7 +903,7 @@ pub fn run(
             let elapsed = w.time() - time0;
             moved |= e > 100.0 * setup.rest_energy;
             let done = match name {
-                "lift" => tb > top(&w, &lost) + setup.psd.r_max,
+                "lift" => tb > pile_top(&w, &lost, floor) + setup.psd.r_max,
                 // the frictionless fill rattles long before it is still; it
                 // is stopped anyway, so nearly at rest is enough
                 "settle" => moved && e < 100.0 * setup.rest_energy,
@@ -856,24 +927,12 @@ pub fn run(
             completed,
         });
         if name == "settle" {
-            // at rest, then friction on
-            let mut p = std::mem::take(&mut w.particles);
-            p.vel.iter_mut().for_each(|v| *v = Vec3::zeros());
-            p.omega.iter_mut().for_each(|v| *v = Vec3::zeros());
-            let walls = w.walls.clone();
             steps_before += w.steps();
             time_before += w.time();
-            w = World::new(p, walls, law, params)?;
+            w = at_rest_with_friction(w, law, params)?;
         }
     }
-    let p = &w.particles;
-    let tops: Vec<[Real; 3]> = (0..p.len())
-        .filter(|&i| {
-            let id = p.id[i] as usize;
-            id >= floor && !lost[id]
-        })
-        .map(|i| [p.pos[i].x, p.pos[i].y, p.pos[i].z + p.radius[i]])
-        .collect();
+    let tops = grain_tops(&w, &lost, floor);
     let mut fit = SlopeFit::for_grains(r_mean);
     fit.sectors = setup.sectors;
     let slope = measure_slope(&tops, [0.0, 0.0], b.floor_top, &fit)?;
