@@ -1,8 +1,10 @@
 use super::{BenchImpactArgs, BenchRestArgs, BenchTouchdownArgs, Failure, Outcome};
-use crate::bench::{accept_ranges, impact_world_with_skin, peer_speeds, run_impact_with, thermo};
+use crate::bench::{
+    accept_ranges, impact_world_with_skin, peer_speeds, run_impact_with, thermo, BenchResult,
+};
 use crate::dem::World;
 use crate::math::Vec3;
-use crate::regolith::lammps::{read_data, read_vars};
+use crate::regolith::lammps::{read_data, read_vars, Bed};
 
 /// Peak resident memory of this process, MiB (Linux /proc; 0 elsewhere).
 pub fn peak_rss_mb() -> f64 {
@@ -36,6 +38,9 @@ fn pool_of(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), Failure
     Ok((threads, pool))
 }
 
+/// `twin bench impact`: the LAMMPS-style impact bench on a bed of
+/// `shared/bench/`, with the peers run too when `--peers` is given; the
+/// result as JSON or text, each value against its accepted range.
 pub fn impact(a: BenchImpactArgs) -> Outcome {
     if let Some(dir) = &a.peers {
         check_peers(dir)?; // before the twin's run, not after it
@@ -64,69 +69,13 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
             a.bed.display()
         );
     }
-    let bar = (!quiet && std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| {
-        let b = indicatif::ProgressBar::new(steps);
-        b.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}",
-            )
-            .expect("template"),
-        );
-        b
-    });
+    let bar = step_bar(
+        !quiet && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        steps,
+    );
     let bar_ref = &bar;
     let a_ref = &a;
-    let r = pool.install(move || -> Result<_, Failure> {
-        let (bar, a) = (bar_ref, a_ref);
-        let mut w = impact_world_with_skin(bed, l, c, a.skin).map_err(Failure::runtime)?;
-        let progress = |s: u64| {
-            if let Some(b) = bar {
-                b.set_position(s);
-            }
-        };
-        if let Some(dir) = &a.vtk {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
-        }
-        let vtk_failed = std::sync::Mutex::new(None);
-        let observe = |w: &World, step: u64| {
-            if a.thermo.is_some_and(|n| step % n.max(1) == 0) {
-                let t = thermo(w, step);
-                eprintln!(
-                    "thermo {:>7} {:.6e} {:.4} {:.4}",
-                    t.step, t.kinetic_energy_j, t.contacts_per_particle, t.impactor_force_z_n
-                );
-            }
-            if let (Some(dir), Some(n)) = (&a.vtk, a.vtk_every) {
-                if step % n.max(1) == 0 {
-                    let f = dir.join(format!("impact_{step:06}.vtp"));
-                    if let Err(e) = crate::record::vtk::write_particles(&f, &w.particles, w.time())
-                    {
-                        vtk_failed
-                            .lock()
-                            .unwrap()
-                            .get_or_insert(format!("{}: {e}", f.display()));
-                    }
-                }
-            }
-        };
-        let every = [a.thermo, a.vtk_every]
-            .into_iter()
-            .flatten()
-            .fold(0u64, |g, n| gcd(g, n.max(1)));
-        let obs = (every > 0).then_some((every, &observe as &dyn Fn(&World, u64)));
-        let r =
-            run_impact_with(&mut w, steps, threads, &progress, obs).map_err(Failure::runtime)?;
-        if let Some(e) = vtk_failed.lock().unwrap().take() {
-            return Err(Failure::runtime(anyhow::anyhow!(e)));
-        }
-        if let Some(dir) = &a.vtk {
-            let f = dir.join(format!("impact_{:06}.vtp", w.steps()));
-            crate::record::vtk::write_particles(&f, &w.particles, w.time())
-                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", f.display())))?;
-        }
-        Ok(r)
-    })?;
+    let r = pool.install(move || twin_impact(a_ref, bed, l, c, steps, threads, bar_ref))?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
@@ -145,89 +94,182 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         )?),
         None => None,
     };
-    let acc = accept_ranges(n);
-    let inside = |v: f64, k: usize| acc.map(|a| v >= a[k].0 && v <= a[k].1);
     if a.json {
-        let mut v = serde_json::to_value(&r).map_err(Failure::runtime)?;
-        if let Some(a) = acc {
-            v["physics_matches_peers"] = serde_json::Value::Bool(
-                inside(r.kinetic_energy_j, 0) == Some(true)
-                    && inside(r.mean_contacts_per_particle, 1) == Some(true)
-                    && inside(r.mean_impactor_force_n, 2) == Some(true),
-            );
-            v["accept_ranges"] = serde_json::json!({"kinetic_energy_j": a[0], "mean_contacts_per_particle": a[1], "mean_impactor_force_n": a[2]});
-        }
-        if let Some((lmp, lig)) = peer_speeds(n) {
-            v["ratio_to_lammps_2ranks"] = serde_json::json!(r.particle_steps_per_s / lmp);
-            v["ratio_to_liggghts_2ranks"] = serde_json::json!(r.particle_steps_per_s / lig);
-        }
-        if let Some(p) = &peers {
-            v["peers"] = serde_json::to_value(p).map_err(Failure::runtime)?;
-        }
-        println!("{v}");
+        print_impact_json(&r, n, peers.as_deref())?;
     } else {
-        let mark = |v: f64, k: usize| match (inside(v, k), acc) {
-            (Some(true), Some(a)) => format!("ok, accept {}-{}", a[k].0, a[k].1),
-            (Some(false), Some(a)) => format!("OUTSIDE accept {}-{}", a[k].0, a[k].1),
-            _ => "no reference".into(),
-        };
-        println!("particles               {}", r.particles);
-        println!(
-            "steps                   {} (dt {:e} s), {} neighbour rebuilds",
-            r.steps, r.dt_s, r.neighbour_rebuilds
-        );
-        println!("threads                 {}", r.threads);
-        println!("wall time               {:.2} s", r.wall_s);
-        println!("particle-steps/s        {:.3e}", r.particle_steps_per_s);
-        println!(
-            "kinetic energy (end)    {:.4} J  [{}]",
-            r.kinetic_energy_j,
-            mark(r.kinetic_energy_j, 0)
-        );
-        println!(
-            "contacts per particle   {:.3}  [{}]",
-            r.mean_contacts_per_particle,
-            mark(r.mean_contacts_per_particle, 1)
-        );
-        println!(
-            "impactor |F_z|          {:.2} N  [{}]",
-            r.mean_impactor_force_n,
-            mark(r.mean_impactor_force_n, 2)
-        );
-        println!("peak RSS                {:.0} MiB", r.peak_rss_mb);
-        println!(
-            "time split              kick+drift {:.2} s, neighbours {:.2} s, pair forces {:.2} s, walls {:.2} s, gather+kick+next kick+drift {:.2} s",
-            r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
-        );
-        println!(
-            "pair phase              threads' time: distance test {:.2} s, law {:.2} s",
-            r.scan_thread_s, r.law_thread_s
-        );
-        println!(
-            "neighbour pairs         {:.2} per particle (half list), {:.0}% across chunks; {} wall candidates",
-            r.pairs_per_particle,
-            100.0 * r.cross_chunk_fraction,
-            r.wall_slots
-        );
-        if let Some((lmp, lig)) = peer_speeds(n) {
-            println!(
-                "vs peers (2 ranks)      {:.2}x LAMMPS ({lmp:.2e}), {:.2}x LIGGGHTS ({lig:.2e}) [shared/bench/README.md figures]",
-                r.particle_steps_per_s / lmp,
-                r.particle_steps_per_s / lig
-            );
-        }
-        for p in peers.iter().flatten() {
-            println!(
-                "{:<24}{:.2} s with {} rank(s) ({:.2e} particle-steps/s): twin {:.2}x",
-                format!("{} (run now)", p.code),
-                p.loop_s,
-                p.ranks,
-                p.particle_steps_per_s,
-                p.twin_ratio
-            );
-        }
+        print_impact_text(&r, n, peers.as_deref());
     }
     Ok(0)
+}
+
+/// A progress bar of `steps` steps, when `show`.
+fn step_bar(show: bool, steps: u64) -> Option<indicatif::ProgressBar> {
+    show.then(|| {
+        let b = indicatif::ProgressBar::new(steps);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} steps  {per_sec}  eta {eta}",
+            )
+            .expect("template"),
+        );
+        b
+    })
+}
+
+/// The twin's run of the bench (in the caller's pool): the impactor of
+/// side `l` (m) centred at `c` into the bed for `steps` steps, with the
+/// `--thermo` lines and `--vtk` snapshots asked for.
+fn twin_impact(
+    a: &BenchImpactArgs,
+    bed: Bed,
+    l: f64,
+    c: Vec3,
+    steps: u64,
+    threads: usize,
+    bar: &Option<indicatif::ProgressBar>,
+) -> Result<BenchResult, Failure> {
+    let mut w = impact_world_with_skin(bed, l, c, a.skin).map_err(Failure::runtime)?;
+    let progress = |s: u64| {
+        if let Some(b) = bar {
+            b.set_position(s);
+        }
+    };
+    if let Some(dir) = &a.vtk {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
+    }
+    let vtk_failed = std::sync::Mutex::new(None);
+    let observe = |w: &World, step: u64| {
+        if a.thermo.is_some_and(|n| step % n.max(1) == 0) {
+            let t = thermo(w, step);
+            eprintln!(
+                "thermo {:>7} {:.6e} {:.4} {:.4}",
+                t.step, t.kinetic_energy_j, t.contacts_per_particle, t.impactor_force_z_n
+            );
+        }
+        if let (Some(dir), Some(n)) = (&a.vtk, a.vtk_every) {
+            if step % n.max(1) == 0 {
+                let f = dir.join(format!("impact_{step:06}.vtp"));
+                if let Err(e) = crate::record::vtk::write_particles(&f, &w.particles, w.time()) {
+                    vtk_failed
+                        .lock()
+                        .unwrap()
+                        .get_or_insert(format!("{}: {e}", f.display()));
+                }
+            }
+        }
+    };
+    let every = [a.thermo, a.vtk_every]
+        .into_iter()
+        .flatten()
+        .fold(0u64, |g, n| gcd(g, n.max(1)));
+    let obs = (every > 0).then_some((every, &observe as &dyn Fn(&World, u64)));
+    let r = run_impact_with(&mut w, steps, threads, &progress, obs).map_err(Failure::runtime)?;
+    if let Some(e) = vtk_failed.lock().unwrap().take() {
+        return Err(Failure::runtime(anyhow::anyhow!(e)));
+    }
+    if let Some(dir) = &a.vtk {
+        let f = dir.join(format!("impact_{:06}.vtp", w.steps()));
+        crate::record::vtk::write_particles(&f, &w.particles, w.time())
+            .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", f.display())))?;
+    }
+    Ok(r)
+}
+
+/// Whether `v` lies in accepted range `k` (None without ranges for this bed).
+fn in_range(acc: Option<[(f64, f64); 3]>, v: f64, k: usize) -> Option<bool> {
+    acc.map(|a| v >= a[k].0 && v <= a[k].1)
+}
+
+/// The impact bench's result as one JSON line, with the accepted ranges, the
+/// ratios to the peers' figures and the peers run now.
+fn print_impact_json(r: &BenchResult, n: usize, peers: Option<&[PeerRun]>) -> Result<(), Failure> {
+    let acc = accept_ranges(n);
+    let inside = |v: f64, k: usize| in_range(acc, v, k);
+    let mut v = serde_json::to_value(r).map_err(Failure::runtime)?;
+    if let Some(a) = acc {
+        v["physics_matches_peers"] = serde_json::Value::Bool(
+            inside(r.kinetic_energy_j, 0) == Some(true)
+                && inside(r.mean_contacts_per_particle, 1) == Some(true)
+                && inside(r.mean_impactor_force_n, 2) == Some(true),
+        );
+        v["accept_ranges"] = serde_json::json!({"kinetic_energy_j": a[0], "mean_contacts_per_particle": a[1], "mean_impactor_force_n": a[2]});
+    }
+    if let Some((lmp, lig)) = peer_speeds(n) {
+        v["ratio_to_lammps_2ranks"] = serde_json::json!(r.particle_steps_per_s / lmp);
+        v["ratio_to_liggghts_2ranks"] = serde_json::json!(r.particle_steps_per_s / lig);
+    }
+    if let Some(p) = peers {
+        v["peers"] = serde_json::to_value(p).map_err(Failure::runtime)?;
+    }
+    println!("{v}");
+    Ok(())
+}
+
+/// The impact bench's result as text, each value against its accepted range.
+fn print_impact_text(r: &BenchResult, n: usize, peers: Option<&[PeerRun]>) {
+    let acc = accept_ranges(n);
+    let inside = |v: f64, k: usize| in_range(acc, v, k);
+    let mark = |v: f64, k: usize| match (inside(v, k), acc) {
+        (Some(true), Some(a)) => format!("ok, accept {}-{}", a[k].0, a[k].1),
+        (Some(false), Some(a)) => format!("OUTSIDE accept {}-{}", a[k].0, a[k].1),
+        _ => "no reference".into(),
+    };
+    println!("particles               {}", r.particles);
+    println!(
+        "steps                   {} (dt {:e} s), {} neighbour rebuilds",
+        r.steps, r.dt_s, r.neighbour_rebuilds
+    );
+    println!("threads                 {}", r.threads);
+    println!("wall time               {:.2} s", r.wall_s);
+    println!("particle-steps/s        {:.3e}", r.particle_steps_per_s);
+    println!(
+        "kinetic energy (end)    {:.4} J  [{}]",
+        r.kinetic_energy_j,
+        mark(r.kinetic_energy_j, 0)
+    );
+    println!(
+        "contacts per particle   {:.3}  [{}]",
+        r.mean_contacts_per_particle,
+        mark(r.mean_contacts_per_particle, 1)
+    );
+    println!(
+        "impactor |F_z|          {:.2} N  [{}]",
+        r.mean_impactor_force_n,
+        mark(r.mean_impactor_force_n, 2)
+    );
+    println!("peak RSS                {:.0} MiB", r.peak_rss_mb);
+    println!(
+        "time split              kick+drift {:.2} s, neighbours {:.2} s, pair forces {:.2} s, walls {:.2} s, gather+kick+next kick+drift {:.2} s",
+        r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
+    );
+    println!(
+        "pair phase              threads' time: distance test {:.2} s, law {:.2} s",
+        r.scan_thread_s, r.law_thread_s
+    );
+    println!(
+        "neighbour pairs         {:.2} per particle (half list), {:.0}% across chunks; {} wall candidates",
+        r.pairs_per_particle,
+        100.0 * r.cross_chunk_fraction,
+        r.wall_slots
+    );
+    if let Some((lmp, lig)) = peer_speeds(n) {
+        println!(
+            "vs peers (2 ranks)      {:.2}x LAMMPS ({lmp:.2e}), {:.2}x LIGGGHTS ({lig:.2e}) [shared/bench/README.md figures]",
+            r.particle_steps_per_s / lmp,
+            r.particle_steps_per_s / lig
+        );
+    }
+    for p in peers.into_iter().flatten() {
+        println!(
+            "{:<24}{:.2} s with {} rank(s) ({:.2e} particle-steps/s): twin {:.2}x",
+            format!("{} (run now)", p.code),
+            p.loop_s,
+            p.ranks,
+            p.particle_steps_per_s,
+            p.twin_ratio
+        );
+    }
 }
 
 /// One peer's run of the bench.
@@ -513,32 +555,7 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
 pub fn rest(a: BenchRestArgs) -> Outcome {
     use crate::scenario::Scenario;
     let base = super::run::overrides(&a.set)?;
-    if base.iter().any(|(k, _)| k.starts_with("dem.rest")) {
-        return Err(Failure::input(anyhow::anyhow!(
-            "--set dem.rest...: give the rule with --speed and --steps (the bench runs without it too)"
-        )));
-    }
-    if a.ensemble == 0 {
-        return Err(Failure::input(anyhow::anyhow!(
-            "--ensemble must be at least 1"
-        )));
-    }
-    let first = Scenario::from_file_with(&a.scenario, &base).map_err(Failure::input)?;
-    match &first.dem {
-        None => {
-            return Err(Failure::input(anyhow::anyhow!(
-                "{}: not a DEM touchdown (model = \"dem\")",
-                a.scenario.display()
-            )))
-        }
-        Some(d) if d.rest.is_some() => {
-            return Err(Failure::input(anyhow::anyhow!(
-                "{}: the scenario sets [dem.rest]; the bench needs it without (it adds --speed and --steps)",
-                a.scenario.display()
-            )))
-        }
-        _ => {}
-    }
+    let first = rest_base(&a, &base)?;
     let h0 = first.approach.start_height_m;
     let scenario = |m: usize, rest: bool| -> Result<Scenario, Failure> {
         let mut o = base.clone();
@@ -556,23 +573,7 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
         Scenario::from_file_with(&a.scenario, &o).map_err(Failure::input)
     };
     let (threads, pool) = pool_of(a.threads)?;
-    let once = |s: &Scenario, what: &str| -> Result<(crate::telemetry::Summary, f64), Failure> {
-        let last = std::sync::atomic::AtomicU64::new(0);
-        let progress = |f: f64| {
-            let d = (f * 4.0) as u64;
-            if d > last.swap(d, std::sync::atomic::Ordering::Relaxed) {
-                eprintln!("  {what}: {:3.0}%", 100.0 * f);
-            }
-        };
-        let ctl = crate::session::RunControl {
-            progress: (!a.json).then_some(&progress as &dyn Fn(f64)),
-            ..Default::default()
-        };
-        let t0 = std::time::Instant::now();
-        let sm =
-            crate::session::run(s, &mut [], &ctl).map_err(|e| Failure::classed(e.is_input(), e))?;
-        Ok((sm, t0.elapsed().as_secs_f64()))
-    };
+    let once = |s: &Scenario, what: &str| rest_once(s, what, a.json);
     if !a.json {
         eprintln!(
             "rest bench: {}, {} pair(s), {threads} thread(s): every grain, then at rest under {:e} m/s for {} steps",
@@ -582,12 +583,6 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
             a.steps
         );
     }
-    const KEYS: [&str; 4] = [
-        "peak_force_n",
-        "depth_at_1s_m",
-        "max_arm_compression_m",
-        "spring_engaged_s",
-    ];
     let outputs = |s: &crate::telemetry::Summary| -> [Option<f64>; 4] {
         [
             Some(s.peak_force_n),
@@ -606,29 +601,7 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
         }
         Ok(())
     })?;
-    let stats = |xs: Vec<f64>| -> serde_json::Value {
-        if xs.is_empty() {
-            return serde_json::Value::Null;
-        }
-        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
-        let lo = xs.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        serde_json::json!({"mean": mean, "min": lo, "max": hi, "runs": xs})
-    };
-    let mut out = serde_json::Map::new();
-    for (q, k) in KEYS.iter().enumerate() {
-        let full: Vec<f64> = runs.iter().filter_map(|r| r.0[q]).collect();
-        let rest: Vec<f64> = runs.iter().filter_map(|r| r.2[q]).collect();
-        let (f, r) = (stats(full), stats(rest));
-        let rel = match (f["mean"].as_f64(), r["mean"].as_f64()) {
-            (Some(x), Some(y)) if x != 0.0 => serde_json::json!((y - x) / x.abs()),
-            _ => serde_json::Value::Null,
-        };
-        out.insert(
-            k.to_string(),
-            serde_json::json!({"full": f, "rest": r, "mean_relative": rel}),
-        );
-    }
+    let out = rest_outputs(&runs);
     let fw: f64 = runs.iter().map(|r| r.1).sum();
     let rw: f64 = runs.iter().map(|r| r.3).sum();
     let v = serde_json::json!({
@@ -643,12 +616,126 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
         println!("{v}");
         return Ok(0);
     }
+    print_rest_table(&v, fw, rw);
+    Ok(0)
+}
+
+/// The outputs the rest bench compares (issue #13).
+const REST_KEYS: [&str; 4] = [
+    "peak_force_n",
+    "depth_at_1s_m",
+    "max_arm_compression_m",
+    "spring_engaged_s",
+];
+
+/// One pair of the rest bench: the outputs of [`REST_KEYS`] and the wall time
+/// (s) of the run with every grain, then of the run with grains at rest.
+type RestPair = ([Option<f64>; 4], f64, [Option<f64>; 4], f64);
+
+/// The rest bench's scenario as given, checked: a DEM touchdown without
+/// `[dem.rest]` (the bench adds it), `--set` not setting it, and at least one
+/// pair.
+fn rest_base(
+    a: &BenchRestArgs,
+    base: &[(String, toml::Value)],
+) -> Result<crate::scenario::Scenario, Failure> {
+    if base.iter().any(|(k, _)| k.starts_with("dem.rest")) {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--set dem.rest...: give the rule with --speed and --steps (the bench runs without it too)"
+        )));
+    }
+    if a.ensemble == 0 {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--ensemble must be at least 1"
+        )));
+    }
+    let first =
+        crate::scenario::Scenario::from_file_with(&a.scenario, base).map_err(Failure::input)?;
+    match &first.dem {
+        None => {
+            return Err(Failure::input(anyhow::anyhow!(
+                "{}: not a DEM touchdown (model = \"dem\")",
+                a.scenario.display()
+            )))
+        }
+        Some(d) if d.rest.is_some() => {
+            return Err(Failure::input(anyhow::anyhow!(
+                "{}: the scenario sets [dem.rest]; the bench needs it without (it adds --speed and --steps)",
+                a.scenario.display()
+            )))
+        }
+        _ => {}
+    }
+    Ok(first)
+}
+
+/// One run of the rest bench to the scenario's end: its summary and wall
+/// time, s; progress by quarters on stderr (`what` names the run) unless
+/// `json`.
+fn rest_once(
+    s: &crate::scenario::Scenario,
+    what: &str,
+    json: bool,
+) -> Result<(crate::telemetry::Summary, f64), Failure> {
+    let last = std::sync::atomic::AtomicU64::new(0);
+    let progress = |f: f64| {
+        let d = (f * 4.0) as u64;
+        if d > last.swap(d, std::sync::atomic::Ordering::Relaxed) {
+            eprintln!("  {what}: {:3.0}%", 100.0 * f);
+        }
+    };
+    let ctl = crate::session::RunControl {
+        progress: (!json).then_some(&progress as &dyn Fn(f64)),
+        ..Default::default()
+    };
+    let t0 = std::time::Instant::now();
+    let sm =
+        crate::session::run(s, &mut [], &ctl).map_err(|e| Failure::classed(e.is_input(), e))?;
+    Ok((sm, t0.elapsed().as_secs_f64()))
+}
+
+/// Mean, min, max and the values of one output over an ensemble (null when
+/// no run has it).
+fn rest_stats(xs: Vec<f64>) -> serde_json::Value {
+    if xs.is_empty() {
+        return serde_json::Value::Null;
+    }
+    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+    let lo = xs.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    serde_json::json!({"mean": mean, "min": lo, "max": hi, "runs": xs})
+}
+
+/// Per output of [`REST_KEYS`]: both ensembles' statistics and the relative
+/// change of the mean with grains at rest.
+fn rest_outputs(runs: &[RestPair]) -> serde_json::Map<String, serde_json::Value> {
+    let stats = rest_stats;
+    let mut out = serde_json::Map::new();
+    for (q, k) in REST_KEYS.iter().enumerate() {
+        let full: Vec<f64> = runs.iter().filter_map(|r| r.0[q]).collect();
+        let rest: Vec<f64> = runs.iter().filter_map(|r| r.2[q]).collect();
+        let (f, r) = (stats(full), stats(rest));
+        let rel = match (f["mean"].as_f64(), r["mean"].as_f64()) {
+            (Some(x), Some(y)) if x != 0.0 => serde_json::json!((y - x) / x.abs()),
+            _ => serde_json::Value::Null,
+        };
+        out.insert(
+            k.to_string(),
+            serde_json::json!({"full": f, "rest": r, "mean_relative": rel}),
+        );
+    }
+    out
+}
+
+/// The rest bench's table: each output's mean and range for both ensembles
+/// and the change of the mean; then the wall times `fw` and `rw`, s.
+fn print_rest_table(v: &serde_json::Value, fw: f64, rw: f64) {
     let cell = |x: &serde_json::Value| x.as_f64().map_or("-".to_string(), |x| format!("{x:.5}"));
     println!(
         "{:<22} {:>34} {:>34} {:>9}",
         "(mean, min..max)", "every grain", "grains at rest", "means"
     );
-    for k in KEYS {
+    for k in REST_KEYS {
         let e = &v["outputs"][k];
         let col = |s: &serde_json::Value| {
             format!(
@@ -675,7 +762,6 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
         rw,
         fw / rw
     );
-    Ok(0)
 }
 
 #[cfg(test)]
