@@ -424,6 +424,32 @@ impl From<RawBedSpec> for BedSpec {
     }
 }
 
+/// A [`BedError::Spec`] naming `key`.
+fn bad(key: &str, msg: String) -> Result<(), BedError> {
+    Err(BedError::Spec {
+        key: key.into(),
+        msg,
+    })
+}
+
+/// `v` must be finite and > 0.
+fn pos(key: &str, v: Real) -> Result<(), BedError> {
+    if v > 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        bad(key, format!("must be > 0 (got {v})"))
+    }
+}
+
+/// `v` must be finite and >= 0.
+fn nonneg(key: &str, v: Real) -> Result<(), BedError> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(())
+    } else {
+        bad(key, format!("must be >= 0 (got {v})"))
+    }
+}
+
 impl BedSpec {
     /// The defaults of a kind (see the module docs for the sizes and why).
     ///
@@ -525,26 +551,18 @@ impl BedSpec {
 
     /// Checks every field; the error names the key (as in `[regolith.build]`).
     pub fn validate(&self) -> Result<(), BedError> {
-        let bad = |key: &str, msg: String| {
-            Err(BedError::Spec {
-                key: key.into(),
-                msg,
-            })
-        };
-        let pos = |key: &str, v: Real| -> Result<(), BedError> {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                bad(key, format!("must be > 0 (got {v})"))
+        self.validate_grains()?;
+        match self.kind {
+            BedKind::Porous => self.validate_porous(),
+            BedKind::Settled | BedKind::Cohesive => {
+                self.validate_vessel()?;
+                self.validate_settle_law()
             }
-        };
-        let nonneg = |key: &str, v: Real| -> Result<(), BedError> {
-            if v >= 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                bad(key, format!("must be >= 0 (got {v})"))
-            }
-        };
+        }
+    }
+
+    /// The grains: size distribution, density and count.
+    fn validate_grains(&self) -> Result<(), BedError> {
         pos("r_min_m", self.r_min_m)?;
         pos("r_max_m", self.r_max_m)?;
         if self.r_max_m < self.r_min_m {
@@ -572,130 +590,138 @@ impl BedSpec {
                 format!("must be 1 to 2 000 000 (got {})", self.count),
             );
         }
-        match self.kind {
-            BedKind::Porous => {
-                if self.vessel.is_some() {
-                    return bad(
-                        "container",
-                        "applies to settled and cohesive beds (a porous bed grows in its box_m)"
-                            .into(),
-                    );
-                }
-                if self.deposit.is_some() {
-                    return bad(
-                        "deposit",
-                        "applies to settled and cohesive beds (a porous bed is grown)".into(),
-                    );
-                }
-                if self.settle_max_s.is_some() {
-                    return bad(
-                        "settle_max_s",
-                        "applies to settled and cohesive beds (a porous bed is not settled)".into(),
-                    );
-                }
-                if self.unload_damping_per_s.is_some() {
-                    return bad(
-                        "unload_damping_per_s",
-                        "applies to settled and cohesive beds (a porous bed is not settled)".into(),
-                    );
-                }
-                for (k, v) in self.box_m.iter().enumerate() {
-                    pos("box_m", *v)?;
-                    if *v < 6.0 * self.r_max_m {
-                        return bad(
-                            "box_m",
-                            format!(
-                                "side {k} ({v} m) must be at least 6 r_max_m (the 3 r neighbourhood of the growth)"
-                            ),
-                        );
-                    }
-                }
-                if !(0.15..=0.40).contains(&self.target_packing) {
-                    return bad(
-                        "target_packing",
-                        format!(
-                            "must be 0.15 to 0.40, the study's range (growth by attachment jams near 0.40; got {})",
-                            self.target_packing
-                        ),
-                    );
-                }
-                nonneg("gravity_mps2", self.gravity_mps2)?;
+        Ok(())
+    }
+
+    /// A porous bed: no settling keys, its box and its target packing.
+    fn validate_porous(&self) -> Result<(), BedError> {
+        if self.vessel.is_some() {
+            return bad(
+                "container",
+                "applies to settled and cohesive beds (a porous bed grows in its box_m)".into(),
+            );
+        }
+        if self.deposit.is_some() {
+            return bad(
+                "deposit",
+                "applies to settled and cohesive beds (a porous bed is grown)".into(),
+            );
+        }
+        if self.settle_max_s.is_some() {
+            return bad(
+                "settle_max_s",
+                "applies to settled and cohesive beds (a porous bed is not settled)".into(),
+            );
+        }
+        if self.unload_damping_per_s.is_some() {
+            return bad(
+                "unload_damping_per_s",
+                "applies to settled and cohesive beds (a porous bed is not settled)".into(),
+            );
+        }
+        for (k, v) in self.box_m.iter().enumerate() {
+            pos("box_m", *v)?;
+            if *v < 6.0 * self.r_max_m {
+                return bad(
+                    "box_m",
+                    format!(
+                        "side {k} ({v} m) must be at least 6 r_max_m (the 3 r neighbourhood of the growth)"
+                    ),
+                );
             }
-            BedKind::Settled | BedKind::Cohesive => {
-                pos("radius_m", self.radius_m)?;
-                pos("height_m", self.height_m)?;
-                if self.radius_m < 4.0 * self.r_max_m {
-                    return bad(
-                        "radius_m",
-                        format!("must be at least 4 r_max_m (got {})", self.radius_m),
-                    );
-                }
-                if self.vessel == Some(Vessel::Bowl) && self.height_m < self.radius_m {
-                    return bad(
-                        "height_m",
-                        format!(
-                            "a bowl's walls reach its rim at radius_m ({}) and a collar above it up to height_m: height_m must be >= radius_m (got {})",
-                            self.radius_m, self.height_m
-                        ),
-                    );
-                }
-                if self.vessel == Some(Vessel::Bowl) && !self.deposit.is_some_and(Deposit::dropped)
-                {
-                    return bad(
-                        "container",
-                        "a bowl needs deposit = \"drop\" or \"level\" (a pour is inserted above the rim, where the bowl has no wall)".into(),
-                    );
-                }
-                pos("settle_gravity_mps2", self.settle_gravity_mps2)?;
-                nonneg("gravity_mps2", self.gravity_mps2)?;
-                if self.gravity_mps2 > self.settle_gravity_mps2 {
-                    return bad(
-                        "gravity_mps2",
-                        format!(
-                            "must not exceed settle_gravity_mps2 ({} > {})",
-                            self.gravity_mps2, self.settle_gravity_mps2
-                        ),
-                    );
-                }
-                nonneg("settle_damping_per_s", self.settle_damping_per_s)?;
-                if let Some(c) = self.unload_damping_per_s {
-                    nonneg("unload_damping_per_s", c)?;
-                }
-                if let Some(t) = self.settle_max_s {
-                    if !(t >= 0.2 && t <= MAX_SETTLE_S_SPEC) {
-                        return bad(
-                            "settle_max_s",
-                            format!("must be 0.2 to {MAX_SETTLE_S_SPEC} s (got {t})"),
-                        );
-                    }
-                }
-                pos("rest_speed_mps", self.rest_speed_mps)?;
-                nonneg("relax_s", self.relax_s)?;
-                let l = &self.settle;
-                pos("settle.k_n", l.k_n)?;
-                for (k, v) in [("settle.eps_n", l.eps_n), ("settle.eps_t", l.eps_t)] {
-                    if !(v > 0.0 && v <= 1.0) {
-                        return bad(k, format!("must be in (0, 1] (got {v})"));
-                    }
-                }
-                nonneg("settle.mu_s", l.mu_s)?;
-                nonneg("settle.mu_r", l.mu_r)?;
-                nonneg("settle.mu_t", l.mu_t)?;
-                nonneg("settle.beta", l.beta)?;
-                nonneg("settle.bond_cohesion_pa", l.bond_cohesion_pa)?;
-                if l.bond_cohesion_pa > 0.0 && l.beta == 0.0 {
-                    return bad(
-                        "settle.bond_cohesion_pa",
-                        "needs settle.beta > 0: the law's cohesion is c beta^2 l^2".into(),
-                    );
-                }
-                if !(l.steps_per_collision >= 5.0 && l.steps_per_collision.is_finite()) {
-                    return bad(
-                        "settle.steps_per_collision",
-                        format!("must be >= 5 (got {})", l.steps_per_collision),
-                    );
-                }
+        }
+        if !(0.15..=0.40).contains(&self.target_packing) {
+            return bad(
+                "target_packing",
+                format!(
+                    "must be 0.15 to 0.40, the study's range (growth by attachment jams near 0.40; got {})",
+                    self.target_packing
+                ),
+            );
+        }
+        nonneg("gravity_mps2", self.gravity_mps2)?;
+        Ok(())
+    }
+
+    /// A settled or cohesive bed's vessel, gravities, damping and settling
+    /// time.
+    fn validate_vessel(&self) -> Result<(), BedError> {
+        pos("radius_m", self.radius_m)?;
+        pos("height_m", self.height_m)?;
+        if self.radius_m < 4.0 * self.r_max_m {
+            return bad(
+                "radius_m",
+                format!("must be at least 4 r_max_m (got {})", self.radius_m),
+            );
+        }
+        if self.vessel == Some(Vessel::Bowl) && self.height_m < self.radius_m {
+            return bad(
+                "height_m",
+                format!(
+                    "a bowl's walls reach its rim at radius_m ({}) and a collar above it up to height_m: height_m must be >= radius_m (got {})",
+                    self.radius_m, self.height_m
+                ),
+            );
+        }
+        if self.vessel == Some(Vessel::Bowl) && !self.deposit.is_some_and(Deposit::dropped) {
+            return bad(
+                "container",
+                "a bowl needs deposit = \"drop\" or \"level\" (a pour is inserted above the rim, where the bowl has no wall)".into(),
+            );
+        }
+        pos("settle_gravity_mps2", self.settle_gravity_mps2)?;
+        nonneg("gravity_mps2", self.gravity_mps2)?;
+        if self.gravity_mps2 > self.settle_gravity_mps2 {
+            return bad(
+                "gravity_mps2",
+                format!(
+                    "must not exceed settle_gravity_mps2 ({} > {})",
+                    self.gravity_mps2, self.settle_gravity_mps2
+                ),
+            );
+        }
+        nonneg("settle_damping_per_s", self.settle_damping_per_s)?;
+        if let Some(c) = self.unload_damping_per_s {
+            nonneg("unload_damping_per_s", c)?;
+        }
+        if let Some(t) = self.settle_max_s {
+            if !(t >= 0.2 && t <= MAX_SETTLE_S_SPEC) {
+                return bad(
+                    "settle_max_s",
+                    format!("must be 0.2 to {MAX_SETTLE_S_SPEC} s (got {t})"),
+                );
             }
+        }
+        pos("rest_speed_mps", self.rest_speed_mps)?;
+        nonneg("relax_s", self.relax_s)?;
+        Ok(())
+    }
+
+    /// The settling contact law (`settle.*`).
+    fn validate_settle_law(&self) -> Result<(), BedError> {
+        let l = &self.settle;
+        pos("settle.k_n", l.k_n)?;
+        for (k, v) in [("settle.eps_n", l.eps_n), ("settle.eps_t", l.eps_t)] {
+            if !(v > 0.0 && v <= 1.0) {
+                return bad(k, format!("must be in (0, 1] (got {v})"));
+            }
+        }
+        nonneg("settle.mu_s", l.mu_s)?;
+        nonneg("settle.mu_r", l.mu_r)?;
+        nonneg("settle.mu_t", l.mu_t)?;
+        nonneg("settle.beta", l.beta)?;
+        nonneg("settle.bond_cohesion_pa", l.bond_cohesion_pa)?;
+        if l.bond_cohesion_pa > 0.0 && l.beta == 0.0 {
+            return bad(
+                "settle.bond_cohesion_pa",
+                "needs settle.beta > 0: the law's cohesion is c beta^2 l^2".into(),
+            );
+        }
+        if !(l.steps_per_collision >= 5.0 && l.steps_per_collision.is_finite()) {
+            return bad(
+                "settle.steps_per_collision",
+                format!("must be >= 5 (got {})", l.steps_per_collision),
+            );
         }
         Ok(())
     }
