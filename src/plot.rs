@@ -305,6 +305,9 @@ pub fn lab_comparison(p: &[CasePrediction], out: &Path) -> Result<(), PlotError>
     Ok(())
 }
 
+/// The colour of the posterior's bands and histograms in `twin replay`'s figure.
+const REPLAY_BAND: RGBColor = RGBColor(120, 160, 230);
+
 /// `twin replay`'s figure: on the left each fitted channel, data (dots)
 /// against the posterior predictive (median line, 90% band); on the right a
 /// corner plot of (P, phi, log10 sigma_c, D): histograms on the diagonal,
@@ -315,7 +318,6 @@ pub fn replay(
     title: &str,
     out: &Path,
 ) -> Result<(), PlotError> {
-    use crate::invert::data::Channel;
     fonts();
     let e = perr(out);
     let root = BitMapBackend::new(out, (1800, 1000)).into_drawing_area();
@@ -323,69 +325,107 @@ pub fn replay(
     let root = root.titled(title, ("sans-serif", 24)).map_err(|x| e(&x))?;
     let (left, right) = root.split_horizontally(900);
     let panels = left.split_evenly((pred.len().max(1), 1));
-    let band = RGBColor(120, 160, 230);
     for (p, area) in pred.iter().zip(panels.iter()) {
-        let (scale, label) = match p.kind {
-            Channel::Velocity => (100.0, "bus velocity (cm/s)".to_string()),
-            Channel::Accel => (
-                1000.0,
-                format!(
-                    "IMU specific force (mm/s^2, offset {:.2} removed)",
-                    p.offset * 1000.0
-                ),
-            ),
-            Channel::Compression => (100.0, "arm compression (cm)".to_string()),
-            Channel::Force => (1.0, "force on head (N)".to_string()),
-        };
-        let (t0, t1) = range(p.t.iter().copied(), false);
-        let ys = p.data.iter().chain(&p.lo).chain(&p.hi).map(|v| v * scale);
-        let (y0, y1) = range(ys, false);
-        let mut c = ChartBuilder::on(area)
-            .margin(10)
-            .x_label_area_size(32)
-            .y_label_area_size(64)
-            .caption(&label, ("sans-serif", 16))
-            .build_cartesian_2d(t0..t1, y0..y1)
-            .map_err(|x| e(&x))?;
-        c.configure_mesh()
-            .x_desc("time (s)")
-            .label_style(("sans-serif", 13))
-            .draw()
-            .map_err(|x| e(&x))?;
-        c.draw_series(
-            p.t.iter()
-                .zip(&p.data)
-                .map(|(t, y)| Circle::new((*t, y * scale), 1, BLACK.mix(0.45).filled())),
-        )
-        .map_err(|x| e(&x))?
-        .label("data")
-        .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
-        let poly: Vec<(f64, f64)> =
-            p.t.iter()
-                .zip(&p.hi)
-                .map(|(t, v)| (*t, v * scale))
-                .chain(p.t.iter().zip(&p.lo).rev().map(|(t, v)| (*t, v * scale)))
-                .collect();
-        c.draw_series(std::iter::once(Polygon::new(poly, band.mix(0.5).filled())))
-            .map_err(|x| e(&x))?
-            .label("posterior predictive 90%")
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band.filled()));
-        c.draw_series(LineSeries::new(
-            p.t.iter().zip(&p.median).map(|(t, v)| (*t, v * scale)),
-            RED.stroke_width(1),
-        ))
-        .map_err(|x| e(&x))?
-        .label("posterior predictive median")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
-        if std::ptr::eq(p, &pred[0]) {
-            // one legend, on the first panel, where the curve leaves room
-            legend(&mut c, SeriesLabelPosition::LowerRight, 13, &e)?;
-        }
+        // one legend, on the first panel, where the curve leaves room
+        replay_channel(area, p, std::ptr::eq(p, &pred[0]), &e)?;
     }
 
     // corner plot
+    let cols = corner_columns(post);
+    let ranges: Vec<(f64, f64)> = cols
+        .iter()
+        .map(|c| range(c.1.iter().copied(), false))
+        .collect();
+    let cells = right.margin(10, 10, 10, 10).split_evenly((4, 4));
+    let stride = (post.points.len() / 1500).max(1);
+    for i in 0..4 {
+        for j in 0..4 {
+            let area = &cells[i * 4 + j];
+            if j > i {
+                continue;
+            }
+            corner_cell(area, &cols, &ranges, (i, j), stride, &e)?;
+        }
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// One channel's panel of `twin replay`'s figure: data (dots) against the
+/// posterior predictive (median line, 90% band), with the legend when
+/// `with_legend`.
+fn replay_channel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    p: &crate::invert::Predictive,
+    with_legend: bool,
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError> {
+    use crate::invert::data::Channel;
+    let band = REPLAY_BAND;
+    let (scale, label) = match p.kind {
+        Channel::Velocity => (100.0, "bus velocity (cm/s)".to_string()),
+        Channel::Accel => (
+            1000.0,
+            format!(
+                "IMU specific force (mm/s^2, offset {:.2} removed)",
+                p.offset * 1000.0
+            ),
+        ),
+        Channel::Compression => (100.0, "arm compression (cm)".to_string()),
+        Channel::Force => (1.0, "force on head (N)".to_string()),
+    };
+    let (t0, t1) = range(p.t.iter().copied(), false);
+    let ys = p.data.iter().chain(&p.lo).chain(&p.hi).map(|v| v * scale);
+    let (y0, y1) = range(ys, false);
+    let mut c = ChartBuilder::on(area)
+        .margin(10)
+        .x_label_area_size(32)
+        .y_label_area_size(64)
+        .caption(&label, ("sans-serif", 16))
+        .build_cartesian_2d(t0..t1, y0..y1)
+        .map_err(|x| e(&x))?;
+    c.configure_mesh()
+        .x_desc("time (s)")
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|x| e(&x))?;
+    c.draw_series(
+        p.t.iter()
+            .zip(&p.data)
+            .map(|(t, y)| Circle::new((*t, y * scale), 1, BLACK.mix(0.45).filled())),
+    )
+    .map_err(|x| e(&x))?
+    .label("data")
+    .legend(|(x, y)| Circle::new((x + 10, y), 3, BLACK.filled()));
+    let poly: Vec<(f64, f64)> =
+        p.t.iter()
+            .zip(&p.hi)
+            .map(|(t, v)| (*t, v * scale))
+            .chain(p.t.iter().zip(&p.lo).rev().map(|(t, v)| (*t, v * scale)))
+            .collect();
+    c.draw_series(std::iter::once(Polygon::new(poly, band.mix(0.5).filled())))
+        .map_err(|x| e(&x))?
+        .label("posterior predictive 90%")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band.filled()));
+    c.draw_series(LineSeries::new(
+        p.t.iter().zip(&p.median).map(|(t, v)| (*t, v * scale)),
+        RED.stroke_width(1),
+    ))
+    .map_err(|x| e(&x))?
+    .label("posterior predictive median")
+    .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+    if with_legend {
+        legend(&mut c, SeriesLabelPosition::LowerRight, 13, e)?;
+    }
+    Ok(())
+}
+
+/// The corner plot's columns, name and posterior samples: P, phi (deg),
+/// log10 sigma_c (Pa; sigma_c raised to half its 5% quantile, at least
+/// 0.5 mPa, so zero shows) and D (kg/m^3).
+fn corner_columns(post: &crate::invert::Posterior) -> [(String, Vec<f64>); 4] {
     let floor = post.cohesion_pa.lo.max(1e-3) * 0.5;
-    let cols: [(String, Vec<f64>); 4] = [
+    [
         (
             "P".into(),
             post.points.iter().map(|q| q.theta.packing).collect(),
@@ -405,75 +445,74 @@ pub fn replay(
             "D = tan(phi) P rho_g (kg/m^3)".into(),
             post.points.iter().map(|q| q.drag_product).collect(),
         ),
-    ];
-    let ranges: Vec<(f64, f64)> = cols
-        .iter()
-        .map(|c| range(c.1.iter().copied(), false))
-        .collect();
-    let cells = right.margin(10, 10, 10, 10).split_evenly((4, 4));
-    let stride = (post.points.len() / 1500).max(1);
-    for i in 0..4 {
-        for j in 0..4 {
-            let area = &cells[i * 4 + j];
-            if j > i {
-                continue;
-            }
-            let (x0, x1) = ranges[j];
-            if i == j {
-                let bins = 30;
-                let w = (x1 - x0) / bins as f64;
-                let mut h = vec![0u32; bins];
-                for v in &cols[j].1 {
-                    let k = (((v - x0) / w) as usize).min(bins - 1);
-                    h[k] += 1;
-                }
-                let top = *h.iter().max().unwrap_or(&1) as f64 * 1.1;
-                let mut c = ChartBuilder::on(area)
-                    .margin(4)
-                    .x_label_area_size(if i == 3 { 36 } else { 18 })
-                    .y_label_area_size(10)
-                    .caption(&cols[j].0, ("sans-serif", 13))
-                    .build_cartesian_2d(x0..x1, 0.0..top)
-                    .map_err(|x| e(&x))?;
-                c.configure_mesh()
-                    .disable_y_mesh()
-                    .y_labels(0)
-                    .x_labels(4)
-                    .label_style(("sans-serif", 11))
-                    .draw()
-                    .map_err(|x| e(&x))?;
-                c.draw_series(h.iter().enumerate().map(|(k, n)| {
-                    let a = x0 + k as f64 * w;
-                    Rectangle::new([(a, 0.0), (a + w, *n as f64)], band.filled())
-                }))
-                .map_err(|x| e(&x))?;
-            } else {
-                let (y0, y1) = ranges[i];
-                let mut c = ChartBuilder::on(area)
-                    .margin(4)
-                    .x_label_area_size(if i == 3 { 36 } else { 18 })
-                    .y_label_area_size(if j == 0 { 44 } else { 10 })
-                    .build_cartesian_2d(x0..x1, y0..y1)
-                    .map_err(|x| e(&x))?;
-                c.configure_mesh()
-                    .x_labels(4)
-                    .y_labels(if j == 0 { 4 } else { 0 })
-                    .label_style(("sans-serif", 11))
-                    .draw()
-                    .map_err(|x| e(&x))?;
-                c.draw_series(
-                    cols[j]
-                        .1
-                        .iter()
-                        .zip(&cols[i].1)
-                        .step_by(stride)
-                        .map(|(x, y)| Circle::new((*x, *y), 1, BLUE.mix(0.35).filled())),
-                )
-                .map_err(|x| e(&x))?;
-            }
+    ]
+}
+
+/// Cell (row i, column j <= i) of the corner plot: the histogram of column
+/// j on the diagonal, else every `stride`-th sample of column j against
+/// column i.
+fn corner_cell(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    cols: &[(String, Vec<f64>); 4],
+    ranges: &[(f64, f64)],
+    (i, j): (usize, usize),
+    stride: usize,
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError> {
+    let band = REPLAY_BAND;
+    let (x0, x1) = ranges[j];
+    if i == j {
+        let bins = 30;
+        let w = (x1 - x0) / bins as f64;
+        let mut h = vec![0u32; bins];
+        for v in &cols[j].1 {
+            let k = (((v - x0) / w) as usize).min(bins - 1);
+            h[k] += 1;
         }
+        let top = *h.iter().max().unwrap_or(&1) as f64 * 1.1;
+        let mut c = ChartBuilder::on(area)
+            .margin(4)
+            .x_label_area_size(if i == 3 { 36 } else { 18 })
+            .y_label_area_size(10)
+            .caption(&cols[j].0, ("sans-serif", 13))
+            .build_cartesian_2d(x0..x1, 0.0..top)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh()
+            .disable_y_mesh()
+            .y_labels(0)
+            .x_labels(4)
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(|x| e(&x))?;
+        c.draw_series(h.iter().enumerate().map(|(k, n)| {
+            let a = x0 + k as f64 * w;
+            Rectangle::new([(a, 0.0), (a + w, *n as f64)], band.filled())
+        }))
+        .map_err(|x| e(&x))?;
+    } else {
+        let (y0, y1) = ranges[i];
+        let mut c = ChartBuilder::on(area)
+            .margin(4)
+            .x_label_area_size(if i == 3 { 36 } else { 18 })
+            .y_label_area_size(if j == 0 { 44 } else { 10 })
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(|x| e(&x))?;
+        c.configure_mesh()
+            .x_labels(4)
+            .y_labels(if j == 0 { 4 } else { 0 })
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(|x| e(&x))?;
+        c.draw_series(
+            cols[j]
+                .1
+                .iter()
+                .zip(&cols[i].1)
+                .step_by(stride)
+                .map(|(x, y)| Circle::new((*x, *y), 1, BLUE.mix(0.35).filled())),
+        )
+        .map_err(|x| e(&x))?;
     }
-    root.present().map_err(|x| e(&x))?;
     Ok(())
 }
 
@@ -840,7 +879,6 @@ pub fn study_packing(
     area: f64,
     out: &Path,
 ) -> Result<(), PlotError> {
-    use crate::study::DragPoint;
     fonts();
     let e = perr(out);
     let root = BitMapBackend::new(out, (1300, 560)).into_drawing_area();
@@ -852,6 +890,22 @@ pub fn study_packing(
         )
         .map_err(|x| e(&x))?;
     let (left, right) = root.split_horizontally(650);
+    packing_speed_series(&left, points, fits, &e)?;
+    packing_at_speed(&right, points, fits, area, &e)?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+/// The packing campaign's left panel: peak force against head speed for
+/// each bed (P, rho_g, phi) run at 3 speeds or more, with the fitted
+/// F0 + c U^(4/3) (solid) and F0 + c U^2 (dashed).
+fn packing_speed_series(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    points: &[crate::study::DragPoint],
+    fits: &[crate::study::Fit],
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError> {
+    use crate::study::DragPoint;
     let key = |p: &DragPoint| (p.packing, p.grain_density, p.mu);
     let mut groups: Vec<(f64, f64, f64)> = vec![];
     for p in points {
@@ -866,7 +920,6 @@ pub fn study_packing(
             mu.atan().to_degrees()
         )
     };
-    // left: the speed series
     let series: Vec<(f64, f64, f64)> = groups
         .iter()
         .copied()
@@ -890,7 +943,7 @@ pub fn study_packing(
         .fold(1.0, f64::max)
         * 1.1;
     let mut c = captioned(
-        &left,
+        area,
         ("speed series", 18),
         (0.0..umax, 0.0..fmax),
         ("head speed U (m/s)", "peak force (N)"),
@@ -938,9 +991,21 @@ pub fn study_packing(
         }
     }
     if !series.is_empty() {
-        legend(&mut c, SeriesLabelPosition::UpperLeft, 14, &e)?;
+        legend(&mut c, SeriesLabelPosition::UpperLeft, 14, e)?;
     }
-    // right: peak force against P at 0.1 m/s
+    Ok(())
+}
+
+/// The packing campaign's right panel: peak force against P at 0.1 m/s per
+/// (rho_g, phi), with law 4 at the fitted K for a head of `area` m^2.
+fn packing_at_speed(
+    plot_area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    points: &[crate::study::DragPoint],
+    fits: &[crate::study::Fit],
+    area: f64,
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError> {
+    use crate::study::DragPoint;
     let at = |p: &&DragPoint| (p.speed - 0.1).abs() < 1e-9;
     let fmax = points
         .iter()
@@ -949,7 +1014,7 @@ pub fn study_packing(
         .fold(1.0, f64::max)
         * 1.15;
     let mut c = captioned(
-        &right,
+        plot_area,
         ("at 0.1 m/s; lines: law 4 at the fitted K", 18),
         (0.1..0.45, 0.0..fmax),
         ("packing fraction P", "peak force (N)"),
@@ -989,9 +1054,8 @@ pub fn study_packing(
         }
     }
     if !sets.is_empty() {
-        legend(&mut c, SeriesLabelPosition::UpperLeft, 14, &e)?;
+        legend(&mut c, SeriesLabelPosition::UpperLeft, 14, e)?;
     }
-    root.present().map_err(|x| e(&x))?;
     Ok(())
 }
 
