@@ -41,6 +41,7 @@
 
 use super::bed::{BedError, BedSpec};
 use super::cells::Cells;
+use super::psd::PowerLaw;
 use crate::math::{Real, Vec3};
 use crate::rng::Rng;
 use std::cmp::Reverse;
@@ -94,6 +95,18 @@ const WALL_EXT: Real = 0.5;
 /// Mean spacing of the seed grains, m.
 const SEED_SPACING: Real = 0.05;
 
+/// The points of a regular m x m x m lattice on [-1, 1]^3 (cell centres)
+/// inside the unit ball.
+fn unit_ball_lattice(m: usize) -> Vec<Vec3> {
+    (0..m * m * m)
+        .map(|k| {
+            let c = |i: usize| -1.0 + (i as Real + 0.5) * 2.0 / m as Real;
+            Vec3::new(c(k % m), c(k / m % m), c(k / (m * m)))
+        })
+        .filter(|p| p.norm_squared() <= 1.0)
+        .collect()
+}
+
 /// Grow a porous bed in the spec's box; returns positions and radii (in
 /// the order grown).
 pub fn grow(
@@ -113,14 +126,7 @@ pub fn grow(
     let r_max = spec.r_max_m;
     let target_v = spec.target_packing * lx * ly * lz;
     // lattice points of the unit ball, for the ball-in-box volume
-    let m = 24;
-    let ball: Vec<Vec3> = (0..m * m * m)
-        .map(|k| {
-            let c = |i: usize| -1.0 + (i as Real + 0.5) * 2.0 / m as Real;
-            Vec3::new(c(k % m), c(k / m % m), c(k / (m * m)))
-        })
-        .filter(|p| p.norm_squared() <= 1.0)
-        .collect();
+    let ball = unit_ball_lattice(24);
     let full_ball = 4.0 / 3.0 * PI * big * big * big;
     let ball_in_box = |p: Vec3| -> Real {
         let ext = WALL_EXT * psd.moment(1.0);
@@ -139,6 +145,8 @@ pub fn grow(
     let mut g = Grower {
         big,
         r_max,
+        lo,
+        hi,
         cells: Cells::new(lo, hi, big + r_max),
         pos: vec![],
         rad: vec![],
@@ -149,25 +157,9 @@ pub fn grow(
         heap: BinaryHeap::new(),
         vol: 0.0,
     };
-    // seed grains at random positions, one per SEED_SPACING cube on
-    // average, so the growth starts everywhere at once instead of spreading
-    // as one blob from a single grain (whose early interior ends denser
-    // than the far corners at low P)
+    // seeds everywhere at once (Grower::seed)
     let n_seed = ((lx * ly * lz / SEED_SPACING.powi(3)).round() as usize).max(1);
-    for _ in 0..n_seed {
-        let r0 = psd.sample(&mut rng);
-        for _ in 0..100 {
-            let p0 = Vec3::new(
-                rng.range(lo.x + r0, hi.x - r0),
-                rng.range(lo.y + r0, hi.y - r0),
-                rng.range(lo.z + r0, hi.z - r0),
-            );
-            if g.overlap(p0, r0).is_none() {
-                g.add(p0, r0, &ball_in_box);
-                break;
-            }
-        }
-    }
+    g.seed(&mut rng, &psd, n_seed, &ball_in_box);
     let mut r_new = psd.sample(&mut rng);
     let mut next_report = 0.01;
     while g.vol < target_v {
@@ -187,60 +179,7 @@ pub fn grow(
         if g.retired[i] || phi != g.key[i] {
             continue; // stale entry
         }
-        let (xi, ri) = (g.pos[i], g.rad[i]);
-        let mut placed = None;
-        // directions that leave the box cost nothing: wall and corner
-        // grains get as many real tries as the others
-        let (mut tries, mut draws, mut found) = (0, 0, 0);
-        while tries < TRIES && draws < 64 * TRIES {
-            draws += 1;
-            let z = rng.range(-1.0, 1.0);
-            let a = rng.range(0.0, 2.0 * PI);
-            let s = (1.0 - z * z).max(0.0).sqrt();
-            let u = Vec3::new(s * a.cos(), s * a.sin(), z);
-            let x = xi + u * ((ri + r_new) * (1.0 + 1e-12));
-            if !(0..3).all(|k| x[k] - r_new >= lo[k] && x[k] + r_new <= hi[k]) {
-                continue;
-            }
-            tries += 1;
-            let mut x = x;
-            let mut hit = g.overlap(x, r_new);
-            if let Some(j) = hit {
-                // slide into the pocket: a random point touching both i and j
-                let (a, b) = (ri + r_new, g.rad[j] + r_new);
-                let dv = g.pos[j] - xi;
-                let d = dv.norm();
-                let e = dv / d;
-                let t = (d * d + a * a - b * b) / (2.0 * d);
-                if a * a > t * t {
-                    let rho = (a * a - t * t).sqrt();
-                    let p = e
-                        .cross(&if e.x.abs() < 0.9 {
-                            Vec3::x()
-                        } else {
-                            Vec3::y()
-                        })
-                        .normalize();
-                    let q = e.cross(&p);
-                    let th = rng.range(0.0, 2.0 * PI);
-                    x = xi + e * t + (p * th.cos() + q * th.sin()) * (rho * (1.0 + 1e-12));
-                    let inside = (0..3).all(|k| x[k] - r_new >= lo[k] && x[k] + r_new <= hi[k]);
-                    hit = if inside { g.overlap(x, r_new) } else { Some(j) };
-                }
-            }
-            let hit = hit.is_some();
-            if !hit {
-                let phi = g.density_at(x, &ball_in_box);
-                if placed.is_none_or(|(_, best)| phi < best) {
-                    placed = Some((x, phi));
-                }
-                found += 1;
-                if found == CANDIDATES {
-                    break;
-                }
-            }
-        }
-        let placed = placed.map(|p| p.0);
+        let placed = g.attach(&mut rng, i, r_new, &ball_in_box);
         match placed {
             Some(x) => {
                 g.add(x, r_new, &ball_in_box);
@@ -261,6 +200,9 @@ pub fn grow(
 }
 
 struct Grower {
+    /// the box's lower and upper corners, m
+    lo: Vec3,
+    hi: Vec3,
     big: Real,
     r_max: Real,
     cells: Cells,
@@ -277,6 +219,130 @@ struct Grower {
 }
 
 impl Grower {
+    /// Seed grains at random positions, one per SEED_SPACING cube on
+    /// average, so the growth starts everywhere at once instead of spreading
+    /// as one blob from a single grain (whose early interior ends denser
+    /// than the far corners at low P); a seed that finds no free place in
+    /// 100 draws is dropped.
+    fn seed(
+        &mut self,
+        rng: &mut Rng,
+        psd: &PowerLaw,
+        n_seed: usize,
+        ball_in_box: &dyn Fn(Vec3) -> Real,
+    ) {
+        let (lo, hi) = (self.lo, self.hi);
+        for _ in 0..n_seed {
+            let r0 = psd.sample(rng);
+            for _ in 0..100 {
+                let p0 = Vec3::new(
+                    rng.range(lo.x + r0, hi.x - r0),
+                    rng.range(lo.y + r0, hi.y - r0),
+                    rng.range(lo.z + r0, hi.z - r0),
+                );
+                if self.overlap(p0, r0).is_none() {
+                    self.add(p0, r0, ball_in_box);
+                    break;
+                }
+            }
+        }
+    }
+
+    /// Whether a grain of radius `r` at `x` lies inside the box.
+    fn fits(&self, x: Vec3, r: Real) -> bool {
+        let (lo, hi) = (self.lo, self.hi);
+        (0..3).all(|k| x[k] - r >= lo[k] && x[k] + r <= hi[k])
+    }
+
+    /// Where a new grain of radius `r_new` touching grain `i` goes: of up to
+    /// CANDIDATES free touching positions (from up to TRIES directions that
+    /// keep it in the box), the one with the lowest packing in its own ball;
+    /// None when none is free.
+    fn attach(
+        &self,
+        rng: &mut Rng,
+        i: usize,
+        r_new: Real,
+        ball_in_box: &dyn Fn(Vec3) -> Real,
+    ) -> Option<Vec3> {
+        let (xi, ri) = (self.pos[i], self.rad[i]);
+        let mut placed = None;
+        // directions that leave the box cost nothing: wall and corner
+        // grains get as many real tries as the others
+        let (mut tries, mut draws, mut found) = (0, 0, 0);
+        while tries < TRIES && draws < 64 * TRIES {
+            draws += 1;
+            let z = rng.range(-1.0, 1.0);
+            let a = rng.range(0.0, 2.0 * PI);
+            let s = (1.0 - z * z).max(0.0).sqrt();
+            let u = Vec3::new(s * a.cos(), s * a.sin(), z);
+            let x = xi + u * ((ri + r_new) * (1.0 + 1e-12));
+            if !self.fits(x, r_new) {
+                continue;
+            }
+            tries += 1;
+            let mut x = x;
+            let mut hit = self.overlap(x, r_new);
+            if let Some(j) = hit {
+                if let Some((xp, hp)) = self.pocket(rng, i, j, r_new) {
+                    x = xp;
+                    hit = hp;
+                }
+            }
+            let hit = hit.is_some();
+            if !hit {
+                let phi = self.density_at(x, ball_in_box);
+                if placed.is_none_or(|(_, best)| phi < best) {
+                    placed = Some((x, phi));
+                }
+                found += 1;
+                if found == CANDIDATES {
+                    break;
+                }
+            }
+        }
+        placed.map(|p| p.0)
+    }
+
+    /// A direction from grain `i` that overlaps grain `j` slides into their
+    /// pocket: a random point where a grain of radius `r_new` touches both,
+    /// with the grain it then overlaps (`j` itself if the point leaves the
+    /// box). None when no point touches both.
+    fn pocket(
+        &self,
+        rng: &mut Rng,
+        i: usize,
+        j: usize,
+        r_new: Real,
+    ) -> Option<(Vec3, Option<usize>)> {
+        let (xi, ri) = (self.pos[i], self.rad[i]);
+        let (a, b) = (ri + r_new, self.rad[j] + r_new);
+        let dv = self.pos[j] - xi;
+        let d = dv.norm();
+        let e = dv / d;
+        let t = (d * d + a * a - b * b) / (2.0 * d);
+        if a * a > t * t {
+            let rho = (a * a - t * t).sqrt();
+            let p = e
+                .cross(&if e.x.abs() < 0.9 {
+                    Vec3::x()
+                } else {
+                    Vec3::y()
+                })
+                .normalize();
+            let q = e.cross(&p);
+            let th = rng.range(0.0, 2.0 * PI);
+            let x = xi + e * t + (p * th.cos() + q * th.sin()) * (rho * (1.0 + 1e-12));
+            let hit = if self.fits(x, r_new) {
+                self.overlap(x, r_new)
+            } else {
+                Some(j)
+            };
+            return Some((x, hit));
+        }
+        None
+    }
+
     /// Local packing of grain i: the solid volume of its neighbours in its
     /// ball over the rest of the ball inside the box (the grain itself left
     /// out of both, else the smaller balls of wall grains would count their
