@@ -149,53 +149,7 @@ fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
         s = Scenario::from_file(p).map_err(Failure::input)?;
         site_from = format!("from {}", p.display());
     } else if let Some(text) = &d.scenario {
-        let v: Value = serde_json::from_str(text)
-            .map_err(|e| Failure::input(anyhow!("{bag}: {}: not JSON: {e}", topics::SCENARIO)))?;
-        let num = |path: &[&str]| -> Option<f64> {
-            let mut x = &v;
-            for k in path {
-                x = x.get(k)?;
-            }
-            x.as_f64()
-        };
-        let need = |path: &[&str]| {
-            num(path).ok_or_else(|| {
-                Failure::input(anyhow!(
-                    "{bag}: {}: no number at `{}`",
-                    topics::SCENARIO,
-                    path.join(".")
-                ))
-            })
-        };
-        if v.get("law")
-            .and_then(Value::as_str)
-            .is_some_and(|l| l != "ballouz2021")
-        {
-            return Err(Failure::input(anyhow!(
-                "{bag}: {}: law `{}`: replay inverts the TAGSAM law (ballouz2021) only",
-                topics::SCENARIO,
-                v["law"]
-            )));
-        }
-        if v.get("impactor").and_then(|i| i.get("sphere")).is_some() {
-            return Err(Failure::input(anyhow!(
-                "{bag}: {}: the impactor is a sphere: replay inverts lander touchdowns only",
-                topics::SCENARIO
-            )));
-        }
-        s.gravity_mps2 = need(&["gravity_mps2"])?;
-        s.regolith.grain_density_kg_m3 = need(&["regolith", "grain_density_kg_m3"])?;
-        s.regolith.compressive_ratio = need(&["regolith", "compressive_ratio"])?;
-        s.regolith.bulk_cohesion_ratio = need(&["regolith", "bulk_cohesion_ratio"])?;
-        s.approach.speed_mps = need(&["approach", "speed_mps"])?;
-        s.approach.backaway = match v.get("approach").and_then(|x| x.get("backaway")) {
-            Some(b) if !b.is_null() => Some(Backaway {
-                after_s: need(&["approach", "backaway", "after_s"])?,
-                accel_mps2: need(&["approach", "backaway", "accel_mps2"])?,
-                departure_speed_mps: num(&["approach", "backaway", "departure_speed_mps"]),
-            }),
-            _ => None,
-        };
+        apply_bag_scenario(&bag, text, &mut s)?;
         site_from = format!(
             "from the bag's {} (its regolith is not used)",
             topics::SCENARIO
@@ -208,22 +162,7 @@ fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
         )));
     }
     // lander: --urdf, else the bag's, else the scenario's
-    let lander = if let Some(u) = &a.urdf {
-        let m = LanderModel::from_file(u).map_err(Failure::input)?;
-        said.push(format!("lander    {} (--urdf)", u.display()));
-        Some((
-            m,
-            std::fs::read_to_string(u).unwrap_or_default(),
-            u.display().to_string(),
-        ))
-    } else if let Some(text) = &d.robot_description {
-        let m = LanderModel::from_urdf(text, &format!("{bag}: {}", topics::ROBOT_DESCRIPTION))
-            .map_err(Failure::input)?;
-        said.push(format!("lander    the bag's {}", topics::ROBOT_DESCRIPTION));
-        Some((m, text.clone(), topics::ROBOT_DESCRIPTION.to_string()))
-    } else {
-        None
-    };
+    let lander = given_lander(a, d, &bag, &mut said)?;
     match lander {
         Some((model, urdf_text, urdf_path)) => {
             s.impactor = Impactor::Lander {
@@ -244,20 +183,7 @@ fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
             }
         },
     }
-    if let Some(g) = a.gravity {
-        if !(g.is_finite() && g >= 0.0) {
-            return Err(Failure::input(anyhow!("--gravity {g}: must be >= 0")));
-        }
-        s.gravity_mps2 = g;
-        site_from += "; gravity from --gravity";
-    }
-    if let Some(r) = a.grain_density {
-        if !(r.is_finite() && r > 0.0) {
-            return Err(Failure::input(anyhow!("--grain-density {r}: must be > 0")));
-        }
-        s.regolith.grain_density_kg_m3 = r;
-        site_from += "; grain density from --grain-density";
-    }
+    apply_site_flags(a, &mut s, &mut site_from)?;
     let Impactor::Lander { model, .. } = &s.impactor else {
         unreachable!("checked above")
     };
@@ -294,6 +220,111 @@ fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
         bulk_cohesion_ratio: s.regolith.bulk_cohesion_ratio,
     };
     Ok((site, said))
+}
+
+/// The site of the bag's own scenario (its JSON `text`) into `s`: gravity,
+/// grain density, gamma, sigma_bulk/sigma_c, approach speed and burn (its
+/// regolith is not used); a law other than the TAGSAM one or a sphere
+/// impactor is refused.
+fn apply_bag_scenario(bag: &str, text: &str, s: &mut Scenario) -> Result<(), Failure> {
+    let v: Value = serde_json::from_str(text)
+        .map_err(|e| Failure::input(anyhow!("{bag}: {}: not JSON: {e}", topics::SCENARIO)))?;
+    let num = |path: &[&str]| -> Option<f64> {
+        let mut x = &v;
+        for k in path {
+            x = x.get(k)?;
+        }
+        x.as_f64()
+    };
+    let need = |path: &[&str]| {
+        num(path).ok_or_else(|| {
+            Failure::input(anyhow!(
+                "{bag}: {}: no number at `{}`",
+                topics::SCENARIO,
+                path.join(".")
+            ))
+        })
+    };
+    if v.get("law")
+        .and_then(Value::as_str)
+        .is_some_and(|l| l != "ballouz2021")
+    {
+        return Err(Failure::input(anyhow!(
+            "{bag}: {}: law `{}`: replay inverts the TAGSAM law (ballouz2021) only",
+            topics::SCENARIO,
+            v["law"]
+        )));
+    }
+    if v.get("impactor").and_then(|i| i.get("sphere")).is_some() {
+        return Err(Failure::input(anyhow!(
+            "{bag}: {}: the impactor is a sphere: replay inverts lander touchdowns only",
+            topics::SCENARIO
+        )));
+    }
+    s.gravity_mps2 = need(&["gravity_mps2"])?;
+    s.regolith.grain_density_kg_m3 = need(&["regolith", "grain_density_kg_m3"])?;
+    s.regolith.compressive_ratio = need(&["regolith", "compressive_ratio"])?;
+    s.regolith.bulk_cohesion_ratio = need(&["regolith", "bulk_cohesion_ratio"])?;
+    s.approach.speed_mps = need(&["approach", "speed_mps"])?;
+    s.approach.backaway = match v.get("approach").and_then(|x| x.get("backaway")) {
+        Some(b) if !b.is_null() => Some(Backaway {
+            after_s: need(&["approach", "backaway", "after_s"])?,
+            accel_mps2: need(&["approach", "backaway", "accel_mps2"])?,
+            departure_speed_mps: num(&["approach", "backaway", "departure_speed_mps"]),
+        }),
+        _ => None,
+    };
+    Ok(())
+}
+
+/// The lander given (`--urdf`, else the bag's /robot_description) as its
+/// model, URDF text and path, with a line saying which; None for neither.
+fn given_lander(
+    a: &ReplayArgs,
+    d: &BagData,
+    bag: &str,
+    said: &mut Vec<String>,
+) -> Result<Option<(LanderModel, String, String)>, Failure> {
+    Ok(if let Some(u) = &a.urdf {
+        let m = LanderModel::from_file(u).map_err(Failure::input)?;
+        said.push(format!("lander    {} (--urdf)", u.display()));
+        Some((
+            m,
+            std::fs::read_to_string(u).unwrap_or_default(),
+            u.display().to_string(),
+        ))
+    } else if let Some(text) = &d.robot_description {
+        let m = LanderModel::from_urdf(text, &format!("{bag}: {}", topics::ROBOT_DESCRIPTION))
+            .map_err(Failure::input)?;
+        said.push(format!("lander    the bag's {}", topics::ROBOT_DESCRIPTION));
+        Some((m, text.clone(), topics::ROBOT_DESCRIPTION.to_string()))
+    } else {
+        None
+    })
+}
+
+/// `--gravity` (m/s^2, >= 0) and `--grain-density` (kg/m^3, > 0) over the
+/// site, noted in `site_from`.
+fn apply_site_flags(
+    a: &ReplayArgs,
+    s: &mut Scenario,
+    site_from: &mut String,
+) -> Result<(), Failure> {
+    if let Some(g) = a.gravity {
+        if !(g.is_finite() && g >= 0.0) {
+            return Err(Failure::input(anyhow!("--gravity {g}: must be >= 0")));
+        }
+        s.gravity_mps2 = g;
+        *site_from += "; gravity from --gravity";
+    }
+    if let Some(r) = a.grain_density {
+        if !(r.is_finite() && r > 0.0) {
+            return Err(Failure::input(anyhow!("--grain-density {r}: must be > 0")));
+        }
+        s.regolith.grain_density_kg_m3 = r;
+        *site_from += "; grain density from --grain-density";
+    }
+    Ok(())
 }
 
 fn est(e: &invert::Estimate) -> Value {
