@@ -248,9 +248,65 @@ fn reference_for(mu_s: Real, mu_r: Real, mu_t: Real, beta: Real) -> Option<Real>
 
 fn repose_cmd(a: ReposeArgs) -> Outcome {
     // the whole input is checked before anything runs
-    let jobs: Vec<(Option<usize>, ReposeSetup, Option<Real>)> = match &a.table {
+    let jobs = repose_jobs(&a)?;
+    for (_, s, _) in &jobs {
+        s.validate().map_err(|e| bad(flag_names(&e)))?;
+    }
+    if let Some(0) = a.threads {
+        return Err(bad("--threads must be at least 1".into()));
+    }
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = a.threads {
+        pool = pool.num_threads(t);
+    }
+    let pool = pool.build().map_err(Failure::runtime)?;
+    let total = jobs.len();
+    let mut results: Vec<(Option<usize>, Repose, Option<Real>)> = vec![];
+    for (k, (row, s, reference)) in jobs.into_iter().enumerate() {
+        let r = run_repose_job(&pool, &s, row, reference, (k, total))?;
+        results.push((row, r, reference));
+    }
+    if let Some(p) = &a.plot {
+        repose_figure(&a, &results, p)?;
+    }
+    if a.json {
+        let v: Vec<serde_json::Value> = results
+            .iter()
+            .map(|(row, r, reference)| to_json(*row, r, *reference))
+            .collect();
+        let out = if a.table.is_some() {
+            let diffs: Vec<Real> = results
+                .iter()
+                .filter_map(|(_, r, reference)| Some(r.slope.phi_deg - (*reference)?))
+                .collect();
+            serde_json::json!({"rows": v, "summary": summary_json(&diffs)})
+        } else {
+            v.into_iter().next().expect("one run")
+        };
+        println!("{out}");
+    } else if a.table.is_some() {
+        print_table(&results);
+    } else {
+        print_one(&results[0].1, results[0].2);
+    }
+    if let Some(p) = &a.plot {
+        if !a.json {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(0)
+}
+
+/// One repose test to run: its table row (None for a single run), the
+/// setup, and the study's phi for it (deg), if known.
+type ReposeJob = (Option<usize>, ReposeSetup, Option<Real>);
+
+/// The tests the flags ask for: one run of the given coefficients, or the
+/// `--rows` of a calibration table (`--table`: the embedded one, or a CSV).
+fn repose_jobs(a: &ReposeArgs) -> Result<Vec<ReposeJob>, Failure> {
+    Ok(match &a.table {
         None => {
-            let s = setup_of(&a, a.mu_s, a.mu_r, a.mu_t, a.beta);
+            let s = setup_of(a, a.mu_s, a.mu_r, a.mu_t, a.beta);
             vec![(None, s, reference_for(a.mu_s, a.mu_r, a.mu_t, a.beta))]
         }
         Some(file) => {
@@ -281,124 +337,102 @@ fn repose_cmd(a: ReposeArgs) -> Outcome {
                     let r = rows[k];
                     (
                         Some(k),
-                        setup_of(&a, r.mu_s, r.mu_r, r.mu_t, r.beta),
+                        setup_of(a, r.mu_s, r.mu_r, r.mu_t, r.beta),
                         Some(r.phi_deg),
                     )
                 })
                 .collect()
         }
+    })
+}
+
+/// One repose test in `pool`, with its progress on stderr: `row` and the
+/// study's phi `reference` (deg) name it, `(k, total)` its place in the list.
+fn run_repose_job(
+    pool: &rayon::ThreadPool,
+    s: &ReposeSetup,
+    row: Option<usize>,
+    reference: Option<Real>,
+    (k, total): (usize, usize),
+) -> Result<Repose, Failure> {
+    let tag = match row {
+        Some(r) => format!("row {r} ({}/{total})", k + 1),
+        None => "run".into(),
     };
-    for (_, s, _) in &jobs {
-        s.validate().map_err(|e| bad(flag_names(&e)))?;
-    }
-    if let Some(0) = a.threads {
-        return Err(bad("--threads must be at least 1".into()));
-    }
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = a.threads {
-        pool = pool.num_threads(t);
-    }
-    let pool = pool.build().map_err(Failure::runtime)?;
-    let total = jobs.len();
-    let mut results: Vec<(Option<usize>, Repose, Option<Real>)> = vec![];
-    for (k, (row, s, reference)) in jobs.into_iter().enumerate() {
-        let tag = match row {
-            Some(r) => format!("row {r} ({}/{total})", k + 1),
-            None => "run".into(),
-        };
-        let g = s.grains;
-        eprintln!(
-            "repose {tag}: mu_s {} mu_r {} mu_t {} beta {}, {} grains{}",
-            g.mu_s,
-            g.mu_r,
-            g.mu_t,
-            g.beta,
-            s.count,
-            reference
-                .map(|p| format!(", study phi {p} deg"))
-                .unwrap_or_default()
-        );
-        let t0 = std::time::Instant::now();
-        let mut last_phase = "";
-        let mut last_print = 0.0;
-        let mut progress = |p: &Progress| {
-            let el = t0.elapsed().as_secs_f64();
-            if p.phase != last_phase || el - last_print > 3.0 {
-                eprintln!(
-                    "  {:<6} t {:6.3} s  step {:>7}  E/(N m g d) {:9.2e}  tube bottom {:6.3} m  fastest {:.3} m/s at ({:.3}, {:.3}, {:.3}) m  [{:.0} s]",
-                    p.phase, p.time, p.steps, p.energy, p.tube_bottom, p.max_speed,
-                    p.fastest_at.x, p.fastest_at.y, p.fastest_at.z, el
-                );
-                last_phase = p.phase;
-                last_print = el;
-            }
-        };
-        let r = pool
-            .install(|| repose::run(&s, &mut progress))
-            .map_err(|e| Failure::runtime(anyhow::anyhow!("repose {tag}: {e}")))?;
-        eprintln!(
-            "  done: phi {:.1} +- {:.1} deg in {:.0} s ({} steps){}",
-            r.slope.phi_deg,
-            r.slope.phi_sd_deg,
-            r.wall_s,
-            r.steps,
-            if r.settled() {
-                ""
-            } else {
-                ", NOT fully at rest (a phase hit its time limit)"
-            }
-        );
-        results.push((row, r, reference));
-    }
-    if let Some(p) = &a.plot {
-        if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(d)
-                .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
+    let g = s.grains;
+    eprintln!(
+        "repose {tag}: mu_s {} mu_r {} mu_t {} beta {}, {} grains{}",
+        g.mu_s,
+        g.mu_r,
+        g.mu_t,
+        g.beta,
+        s.count,
+        reference
+            .map(|p| format!(", study phi {p} deg"))
+            .unwrap_or_default()
+    );
+    let t0 = std::time::Instant::now();
+    let mut last_phase = "";
+    let mut last_print = 0.0;
+    let mut progress = |p: &Progress| {
+        let el = t0.elapsed().as_secs_f64();
+        if p.phase != last_phase || el - last_print > 3.0 {
+            eprintln!(
+                "  {:<6} t {:6.3} s  step {:>7}  E/(N m g d) {:9.2e}  tube bottom {:6.3} m  fastest {:.3} m/s at ({:.3}, {:.3}, {:.3}) m  [{:.0} s]",
+                p.phase, p.time, p.steps, p.energy, p.tube_bottom, p.max_speed,
+                p.fastest_at.x, p.fastest_at.y, p.fastest_at.z, el
+            );
+            last_phase = p.phase;
+            last_print = el;
         }
-        if a.table.is_some() {
-            let pts: Vec<(usize, Real, Real, Real)> = results
-                .iter()
-                .filter_map(|(row, r, reference)| {
-                    Some((
-                        row.unwrap_or(0),
-                        (*reference)?,
-                        r.slope.phi_deg,
-                        r.slope.phi_sd_deg,
-                    ))
-                })
-                .collect();
-            crate::plot::repose_table(&pts, p).map_err(Failure::runtime)?;
+    };
+    let r = pool
+        .install(|| repose::run(s, &mut progress))
+        .map_err(|e| Failure::runtime(anyhow::anyhow!("repose {tag}: {e}")))?;
+    eprintln!(
+        "  done: phi {:.1} +- {:.1} deg in {:.0} s ({} steps){}",
+        r.slope.phi_deg,
+        r.slope.phi_sd_deg,
+        r.wall_s,
+        r.steps,
+        if r.settled() {
+            ""
         } else {
-            let (_, r, reference) = &results[0];
-            crate::plot::repose_pile(r, *reference, p).map_err(Failure::runtime)?;
+            ", NOT fully at rest (a phase hit its time limit)"
         }
+    );
+    Ok(r)
+}
+
+/// The `--plot` figure: measured against the study's phi for a table, else
+/// the one pile.
+fn repose_figure(
+    a: &ReposeArgs,
+    results: &[(Option<usize>, Repose, Option<Real>)],
+    p: &std::path::Path,
+) -> Result<(), Failure> {
+    if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(d)
+            .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", d.display())))?;
     }
-    if a.json {
-        let v: Vec<serde_json::Value> = results
+    if a.table.is_some() {
+        let pts: Vec<(usize, Real, Real, Real)> = results
             .iter()
-            .map(|(row, r, reference)| to_json(*row, r, *reference))
+            .filter_map(|(row, r, reference)| {
+                Some((
+                    row.unwrap_or(0),
+                    (*reference)?,
+                    r.slope.phi_deg,
+                    r.slope.phi_sd_deg,
+                ))
+            })
             .collect();
-        let out = if a.table.is_some() {
-            let diffs: Vec<Real> = results
-                .iter()
-                .filter_map(|(_, r, reference)| Some(r.slope.phi_deg - (*reference)?))
-                .collect();
-            serde_json::json!({"rows": v, "summary": summary_json(&diffs)})
-        } else {
-            v.into_iter().next().expect("one run")
-        };
-        println!("{out}");
-    } else if a.table.is_some() {
-        print_table(&results);
+        crate::plot::repose_table(&pts, p).map_err(Failure::runtime)?;
     } else {
-        print_one(&results[0].1, results[0].2);
+        let (_, r, reference) = &results[0];
+        crate::plot::repose_pile(r, *reference, p).map_err(Failure::runtime)?;
     }
-    if let Some(p) = &a.plot {
-        if !a.json {
-            println!("wrote {}", p.display());
-        }
-    }
-    Ok(0)
+    Ok(())
 }
 
 /// Setup messages start with the setting's field name; the user typed a flag.
