@@ -607,34 +607,9 @@ pub fn study(a: StudyArgs) -> Outcome {
         None => (1..=rows.len()).collect(),
     };
     // resolve every selected row first: a bad one fails before any run
-    let mut cases = vec![];
-    for &id in &selected {
-        let row = &rows[id - 1];
-        let sc = Scenario::from_file_with(&base_path, &row.set).map_err(|e| {
-            Failure::input(anyhow::anyhow!(
-                "{} row {id} ({}): {e}",
-                campaign.name(),
-                row.label
-            ))
-        })?;
-        cases.push((row, sc));
-    }
+    let cases = resolve_cases(campaign, &rows, &selected, &base_path)?;
     if a.list {
-        for (row, sc) in &cases {
-            let v = serde_json::to_value(sc).expect("a scenario serialises");
-            let state = match stored(&record_path(&runs, row.id), &v) {
-                Ok(Some(_)) => "done",
-                Ok(None) => "to run",
-                Err(_) => "stale",
-            };
-            println!(
-                "{:>3}  {:<7} {}\n     {}",
-                row.id,
-                state,
-                row.label,
-                row.command(&base_str)
-            );
-        }
+        list_cases(&cases, &runs, &base_str);
         return Ok(0);
     }
     if a.slurm {
@@ -650,22 +625,7 @@ pub fn study(a: StudyArgs) -> Outcome {
     }
     let (done, missing) = finished(&rows, &base_path, &runs);
     let table: Vec<Value> = done.iter().map(table_row).collect();
-    let area = match &base.impactor {
-        Impactor::Lander { model, .. } => model.contact_area,
-        Impactor::Sphere { .. } => f64::NAN,
-    };
-    let (fits, figure, extra) = match campaign {
-        Campaign::Packing => {
-            let (f, g) = packing_outputs(&done, &out, area)?;
-            (f, g, Map::new())
-        }
-        Campaign::Friction => friction_outputs(&done, &out, &runs)?,
-        Campaign::Cohesion => {
-            let (g, mut extra) = cohesion_outputs(&done, &out, &runs)?;
-            extra.insert("calibration".into(), calibration.unwrap_or(Value::Null));
-            (vec![], g, extra)
-        }
-    };
+    let (fits, figure, extra) = campaign_outputs(campaign, &base, &done, &out, &runs, calibration)?;
     let wall: f64 = done.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
     let mut doc = json!({
         "campaign": campaign.name(),
@@ -691,27 +651,8 @@ pub fn study(a: StudyArgs) -> Outcome {
     if a.json {
         println!("{doc}");
     } else {
-        print_table(campaign, &done, &fits);
-        println!(
-            "{} of {} rows done ({} of runs); table {}",
-            done.len(),
-            rows.len(),
-            hms(wall),
-            json_path.display()
-        );
-        if let Some(f) = &figure {
-            println!("figure    {}", f.display());
-        }
-        if !missing.is_empty() {
-            println!("to run    rows {}", slurm::compress(&missing));
-            if a.collect {
-                for id in &missing {
-                    let log = out.join("slurm").join(format!("{id}.log"));
-                    let ck = runs.join(format!("{id:02}.ckpt"));
-                    println!("  row {id}: {}", slurm::why_missing(&log, &ck));
-                }
-            }
-        }
+        print_summary(campaign, rows.len(), &done, &fits, wall, &json_path);
+        print_files(a.collect, figure.as_deref(), &missing, &out, &runs);
     }
     if reproduced.iter().any(|r| !r.1) {
         return Err(Failure::runtime(anyhow::anyhow!(
@@ -724,6 +665,117 @@ pub fn study(a: StudyArgs) -> Outcome {
         )));
     }
     Ok(if interrupted { 130 } else { 0 })
+}
+
+/// The selected rows (ids from 1) with their scenarios, each resolved from
+/// the base scenario and the row's `--set`; the first bad one is the error.
+fn resolve_cases<'r>(
+    campaign: Campaign,
+    rows: &'r [Row],
+    selected: &[usize],
+    base_path: &Path,
+) -> Result<Vec<(&'r Row, Scenario)>, Failure> {
+    let mut cases = vec![];
+    for &id in selected {
+        let row = &rows[id - 1];
+        let sc = Scenario::from_file_with(base_path, &row.set).map_err(|e| {
+            Failure::input(anyhow::anyhow!(
+                "{} row {id} ({}): {e}",
+                campaign.name(),
+                row.label
+            ))
+        })?;
+        cases.push((row, sc));
+    }
+    Ok(cases)
+}
+
+/// `--list`: each row's id, state (done, to run, stale), label and command.
+fn list_cases(cases: &[(&Row, Scenario)], runs: &Path, base_str: &str) {
+    for (row, sc) in cases {
+        let v = serde_json::to_value(sc).expect("a scenario serialises");
+        let state = match stored(&record_path(runs, row.id), &v) {
+            Ok(Some(_)) => "done",
+            Ok(None) => "to run",
+            Err(_) => "stale",
+        };
+        println!(
+            "{:>3}  {:<7} {}\n     {}",
+            row.id,
+            state,
+            row.label,
+            row.command(base_str)
+        );
+    }
+}
+
+/// A campaign's fits, figure (if drawn) and extra fields of its JSON.
+type CampaignOutputs = (Vec<study::Fit>, Option<PathBuf>, Map<String, Value>);
+
+/// The campaign's fits, figure and extra JSON fields (the cohesion
+/// campaign's `calibration` among them) from its finished rows.
+fn campaign_outputs(
+    campaign: Campaign,
+    base: &Scenario,
+    done: &[Value],
+    out: &Path,
+    runs: &Path,
+    calibration: Option<Value>,
+) -> Result<CampaignOutputs, Failure> {
+    let area = match &base.impactor {
+        Impactor::Lander { model, .. } => model.contact_area,
+        Impactor::Sphere { .. } => f64::NAN,
+    };
+    Ok(match campaign {
+        Campaign::Packing => {
+            let (f, g) = packing_outputs(done, out, area)?;
+            (f, g, Map::new())
+        }
+        Campaign::Friction => friction_outputs(done, out, runs)?,
+        Campaign::Cohesion => {
+            let (g, mut extra) = cohesion_outputs(done, out, runs)?;
+            extra.insert("calibration".into(), calibration.unwrap_or(Value::Null));
+            (vec![], g, extra)
+        }
+    })
+}
+
+/// The campaign's table and how many rows are done, with their run time and
+/// the table's file.
+fn print_summary(
+    campaign: Campaign,
+    rows: usize,
+    done: &[Value],
+    fits: &[study::Fit],
+    wall: f64,
+    json_path: &Path,
+) {
+    print_table(campaign, done, fits);
+    println!(
+        "{} of {} rows done ({} of runs); table {}",
+        done.len(),
+        rows,
+        hms(wall),
+        json_path.display()
+    );
+}
+
+/// The figure, the rows still to run and, with `--collect`, why each is
+/// missing (from its Slurm log and checkpoint).
+fn print_files(collect: bool, figure: Option<&Path>, missing: &[usize], out: &Path, runs: &Path) {
+    if let Some(f) = figure {
+        println!("figure    {}", f.display());
+    }
+    if !missing.is_empty() {
+        println!("to run    rows {}", slurm::compress(missing));
+        if collect {
+            for id in missing {
+                let log = out.join("slurm").join(format!("{id}.log"));
+                let ck = runs.join(format!("{id:02}.ckpt"));
+                println!("  row {id}: {}", slurm::why_missing(&log, &ck));
+            }
+        }
+    }
 }
 
 /// `twin study --slurm`: a job array of the selected rows not yet done,
