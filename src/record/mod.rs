@@ -13,6 +13,7 @@ pub mod dynamic;
 mod frame;
 pub mod msgs;
 mod reader;
+pub mod tf;
 pub mod vtk;
 mod writer;
 
@@ -29,6 +30,10 @@ pub mod topics {
     pub const IMU: &str = "/spacecraft/imu";
     pub const CLOCK: &str = "/clock";
     pub const ROBOT_DESCRIPTION: &str = "/robot_description";
+    /// tf2_msgs/TFMessage: the moving frames (the bus in `surface`, the spring joint)
+    pub const TF: &str = "/tf";
+    /// tf2_msgs/TFMessage, transient local: the fixed joints of the URDF
+    pub const TF_STATIC: &str = "/tf_static";
     pub const SCENARIO: &str = "/twin/scenario";
     /// GNC commands to the twin (`twin node` subscribes; its bags record the accepted ones)
     pub const APPROACH_CMD: &str = "/tag/approach_cmd";
@@ -36,9 +41,10 @@ pub mod topics {
     pub const RESET: &str = "/twin/reset";
     /// frame of the wrench
     pub const HEAD_FRAME: &str = "tagsam_head";
-    /// fixed frame: surface at z = 0, z up
+    /// the world frame: surface at z = 0, z up (REP 105's `odom` role: record::tf)
     pub const SURFACE_FRAME: &str = "surface";
-    pub const BUS_FRAME: &str = "bus";
+    /// the bus link of the URDF (odometry's child frame, the IMU's frame)
+    pub const BUS_FRAME: &str = "spacecraft_bus";
     pub const SPRING_JOINT: &str = "tagsam_compression";
 }
 

@@ -181,6 +181,29 @@ pub struct JointState {
 }
 ros_type!(JointState, "sensor_msgs/msg/JointState");
 
+/// geometry_msgs/msg/Transform
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Transform {
+    pub translation: Vector3,
+    pub rotation: Quaternion,
+}
+
+/// geometry_msgs/msg/TransformStamped: `child_frame_id`'s pose in
+/// `header.frame_id`
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TransformStamped {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub transform: Transform,
+}
+
+/// tf2_msgs/msg/TFMessage (`/tf`, `/tf_static`)
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TfMessage {
+    pub transforms: Vec<TransformStamped>,
+}
+ros_type!(TfMessage, "tf2_msgs/msg/TFMessage");
+
 /// rosgraph_msgs/msg/Clock
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Clock {
@@ -338,6 +361,18 @@ pub const MSG_FILES: &[(&str, &str)] = &[
     (
         "geometry_msgs/msg/TwistWithCovariance",
         include_str!("../../msgs/std/geometry_msgs/msg/TwistWithCovariance.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Transform",
+        include_str!("../../msgs/std/geometry_msgs/msg/Transform.msg"),
+    ),
+    (
+        "geometry_msgs/msg/TransformStamped",
+        include_str!("../../msgs/std/geometry_msgs/msg/TransformStamped.msg"),
+    ),
+    (
+        "tf2_msgs/msg/TFMessage",
+        include_str!("../../msgs/std/tf2_msgs/msg/TFMessage.msg"),
     ),
     (
         "nav_msgs/msg/Odometry",

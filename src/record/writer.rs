@@ -22,6 +22,8 @@ struct Channels {
     odom: u16,
     imu: u16,
     clock: u16,
+    /// `/tf` (a lander: its URDF's tree)
+    tf: Option<u16>,
     /// created on the first command / reset
     cmd: Option<u16>,
     reset: Option<u16>,
@@ -34,6 +36,8 @@ pub struct BagWriter {
     ch: Option<Channels>,
     seq: BTreeMap<u16, u32>,
     sensors: Option<crate::sensors::SensorModel>,
+    /// the lander's frames (`/tf`, `/tf_static`)
+    tree: Option<super::tf::TfTree>,
     flight_like: bool,
     flush_every: u64,
     since_flush: u64,
@@ -75,6 +79,7 @@ impl BagWriter {
             ch: None,
             seq: BTreeMap::new(),
             sensors: None,
+            tree: None,
             flight_like: false,
             flush_every: 100,
             since_flush: 0,
@@ -290,7 +295,10 @@ impl Observer for BagWriter {
             .expect("open")
             .write_metadata(&meta)
             .map_err(|e| self.err(e))?;
-        if let Impactor::Lander { urdf_text, .. } = &s.impactor {
+        if let Impactor::Lander {
+            urdf_text, model, ..
+        } = &s.impactor
+        {
             let c = self.channel(ROBOT_DESCRIPTION, StringMsg::TYPE, true, true)?;
             self.put(
                 c,
@@ -299,6 +307,11 @@ impl Observer for BagWriter {
                     data: urdf_text.clone(),
                 },
             )?;
+            let tree = super::tf::TfTree::from_urdf(urdf_text, &model.spring_joint)
+                .map_err(|e| self.err(e))?;
+            let c = self.channel(TF_STATIC, TfMessage::TYPE, true, true)?;
+            self.put(c, 0, &tree.static_message())?;
+            self.tree = Some(tree);
         }
         let full = !self.flight_like;
         if full {
@@ -320,6 +333,10 @@ impl Observer for BagWriter {
             odom: self.channel(ODOM, Odometry::TYPE, true, false)?,
             imu: self.channel(IMU, Imu::TYPE, true, false)?,
             clock: self.channel(CLOCK, Clock::TYPE, false, false)?,
+            tf: match self.tree {
+                Some(_) => Some(self.channel(TF, TfMessage::TYPE, true, false)?),
+                None => None,
+            },
             cmd: None,
             reset: None,
         });
@@ -332,6 +349,7 @@ impl Observer for BagWriter {
         let ns = s.stamp_ns;
         let ch = self.ch.as_ref().expect("started");
         let (cw, ca, cj, co, ci, cc) = (ch.wrench, ch.arm, ch.joints, ch.odom, ch.imu, ch.clock);
+        let ct = ch.tf;
         let f = super::Frame::of(s);
         self.put(cc, ns, &f.clock)?;
         if let Some(cw) = cw {
@@ -343,6 +361,9 @@ impl Observer for BagWriter {
         }
         self.put(co, ns, &f.odom)?;
         self.put(ci, ns, &f.imu)?;
+        if let (Some(ct), Some(m)) = (ct, self.tree.as_ref().map(|t| t.moving_message(s))) {
+            self.put(ct, ns, &m)?;
+        }
         self.since_flush += 1;
         if self.since_flush >= self.flush_every {
             self.since_flush = 0;

@@ -273,6 +273,10 @@ pub struct RosPublisher {
     odom: Publisher<msgs::Odometry>,
     imu: Publisher<msgs::Imu>,
     description: Publisher<StringMsg>,
+    tf: Publisher<msgs::TfMessage>,
+    tf_static: Publisher<msgs::TfMessage>,
+    /// the lander's frames (from its URDF at start)
+    tree: Option<crate::record::tf::TfTree>,
     sensors: Option<crate::sensors::SensorModel>,
     errors: u64,
     log: RateLog,
@@ -294,7 +298,16 @@ impl RosPublisher {
             joints: publisher(node, topics::JOINT_STATES, RELIABLE)?,
             odom: publisher(node, topics::ODOM, RELIABLE)?,
             imu: publisher(node, topics::IMU, RELIABLE)?,
-            description: publisher(node, topics::ROBOT_DESCRIPTION, latched)?,
+            description: publisher(node, topics::ROBOT_DESCRIPTION, latched.clone())?,
+            // as tf2's broadcasters: /tf reliable, volatile, depth 100;
+            // /tf_static reliable, transient local, depth 1
+            tf: publisher(
+                node,
+                topics::TF,
+                RELIABLE.history(History::KeepLast { depth: 100 }),
+            )?,
+            tf_static: publisher(node, topics::TF_STATIC, latched)?,
+            tree: None,
             sensors: None,
             errors: 0,
             log: RateLog::new(5),
@@ -315,18 +328,26 @@ impl Observer for RosPublisher {
         self.sensors = s
             .sensors
             .map(|p| crate::sensors::SensorModel::new(p, s.seed, s.gravity_mps2));
-        if let Impactor::Lander { urdf_text, .. } = &s.impactor {
+        if let Impactor::Lander {
+            urdf_text, model, ..
+        } = &s.impactor
+        {
             let r = self.description.publish(StringMsg {
                 data: urdf_text.clone(),
             });
             self.check(topics::ROBOT_DESCRIPTION, r);
+            let tree = crate::record::tf::TfTree::from_urdf(urdf_text, &model.spring_joint)?;
+            let r = self.tf_static.publish(tree.static_message());
+            self.check(topics::TF_STATIC, r);
+            self.tree = Some(tree);
         }
         Ok(())
     }
 
     fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
         let measured = self.sensors.as_mut().map(|m| m.measure(truth));
-        let f = Frame::of(measured.as_ref().unwrap_or(truth));
+        let sent = measured.as_ref().unwrap_or(truth);
+        let f = Frame::of(sent);
         let r = self.clock.publish(f.clock);
         self.check(topics::CLOCK, r);
         let r = self.wrench.publish(f.wrench);
@@ -339,6 +360,10 @@ impl Observer for RosPublisher {
         self.check(topics::ODOM, r);
         let r = self.imu.publish(f.imu);
         self.check(topics::IMU, r);
+        if let Some(m) = self.tree.as_ref().map(|t| t.moving_message(sent)) {
+            let r = self.tf.publish(m);
+            self.check(topics::TF, r);
+        }
         Ok(())
     }
 }

@@ -300,7 +300,7 @@ def _chk_arm_state(fail, who, t, k, lt, m, row):
 
 def _chk_odom(fail, who, t, k, lt, m, row):
     check_header(fail, who, t, k, m, lt, "surface", row)
-    if m.child_frame_id != "bus":
+    if m.child_frame_id != "spacecraft_bus":
         fail.add(f"[{who}] {t} #{k}: child_frame_id {m.child_frame_id!r}, expected 'bus'",
                  kind=f"child {who}")
     if row:
@@ -309,7 +309,7 @@ def _chk_odom(fail, who, t, k, lt, m, row):
 
 
 def _chk_imu(fail, who, t, k, lt, m, row):
-    check_header(fail, who, t, k, m, lt, "bus", row)
+    check_header(fail, who, t, k, m, lt, "spacecraft_bus", row)
     if row:
         eq(fail, who, t, k, "linear_acceleration.z", m.linear_acceleration.z, row,
            "bus_specific_force_z_mps2")

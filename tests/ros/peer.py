@@ -140,6 +140,24 @@ class Imu(IdlStruct, typename="sensor_msgs::msg::dds_::Imu_"):
 
 
 @dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3 = field(default_factory=Vector3)
+    rotation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    transform: Transform = field(default_factory=Transform)
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: t.sequence[TransformStamped] = field(default_factory=list)
+
+
+@dataclass
 class ApproachCommand(IdlStruct, typename="twin_msgs::msg::dds_::ApproachCommand_"):
     header: Header = field(default_factory=Header)
     mode: t.uint8 = 0
@@ -207,6 +225,8 @@ class Peer:
             ("imu", Imu, RELIABLE_READER),
             ("clock", Clock, CLOCK_QOS),
             ("description", String, LATCHED),
+            ("tf", TFMessage, RELIABLE_READER),
+            ("tf_static", TFMessage, LATCHED),
         ]:
             topic = {
                 "wrench": "rt/tag/wrench",
@@ -215,6 +235,8 @@ class Peer:
                 "imu": "rt/spacecraft/imu",
                 "clock": "rt/clock",
                 "description": "rt/robot_description",
+                "tf": "rt/tf",
+                "tf_static": "rt/tf_static",
             }[name]
             self.readers[name] = DataReader(self.dp, Topic(self.dp, topic, ty, qos=qos), qos=qos)
             self.got[name] = []
@@ -254,6 +276,38 @@ class Peer:
         return time.monotonic()
 
 
+def check_tf(p):
+    """/tf_static reaches a late-joining reader; composing /tf gives the head height that
+    odometry and the arm state imply; every frame_id seen is a frame of the tree."""
+    p.wait("/tf_static (transient local)", lambda: p.got["tf_static"], 5)
+    p.wait("/tf", lambda: len(p.got["tf"]) >= 50, 5)
+    st = p.got["tf_static"][0][1].transforms
+    edges = {(x.header.frame_id, x.child_frame_id): x.transform for x in st}
+    check(("spacecraft_bus", "tagsam_arm") in edges, f"/tf_static lacks the arm mount: {list(edges)}")
+    tree = {"surface"} | {a for a, _ in edges} | {b for _, b in edges}
+    for _, m in p.got["tf"]:
+        for x in m.transforms:
+            tree |= {x.header.frame_id, x.child_frame_id}
+    check(tree == {"surface", "spacecraft_bus", "tagsam_arm", "tagsam_head"}, f"tf frames: {sorted(tree)}")
+    seen = {m.header.frame_id for k in ("wrench", "arm", "odom", "imu") for _, m in p.got[k]}
+    seen |= {m.child_frame_id for _, m in p.got["odom"]}
+    check(seen <= tree, f"frame_ids outside the tf tree: {sorted(seen - tree)}")
+    odom = {ns(m.header.stamp): m for _, m in p.got["odom"]}
+    arm = {ns(m.header.stamp): m for _, m in p.got["arm"]}
+    mount = edges[("spacecraft_bus", "tagsam_arm")].translation.z
+    n = 0
+    for _, m in p.got["tf"]:
+        t0 = ns(m.transforms[0].header.stamp)
+        if t0 not in odom or t0 not in arm:
+            continue
+        d = {(x.header.frame_id, x.child_frame_id): x.transform for x in m.transforms}
+        z = d[("surface", "spacecraft_bus")].translation.z + mount + d[("tagsam_arm", "tagsam_head")].translation.z
+        want = odom[t0].pose.pose.position.z - 0.5 - 1.0 + arm[t0].compression_m
+        check(abs(z - want) <= 1e-9, f"tf head height {z} against odometry and arm state {want} at {t0}")
+        n += 1
+    check(n >= 20, f"only {n} /tf messages matched odometry and arm state by stamp")
+
+
 def test(args):
     p = Peer(args.domain)
     rate = args.rate
@@ -274,6 +328,7 @@ def test(args):
     check(gaps == {round(1e9 / rate)}, f"wrench stamps not every {1e3 / rate} ms: {sorted(gaps)[:5]}")
     a = [m for _, m in p.got["arm"]]
     check(all(m.header.frame_id == "tagsam_head" and m.compression_m >= 0.0 for m in a), "arm_state fields")
+    check_tf(p)
     ck = [ns(m.clock) for _, m in p.got["clock"]]
     check(all(b > a for a, b in zip(ck, ck[1:])), "/clock not increasing")
     p.wait("the node's /tag/approach_cmd and /twin/reset readers to match",
@@ -462,7 +517,8 @@ def check_bag(args):
                 cmds.append(msg)
             if ch.topic == "/clock":
                 stamps.append(m.log_time)
-    for t in ["/tag/wrench", "/tag/arm_state", "/joint_states", "/spacecraft/odom", "/spacecraft/imu", "/clock"]:
+    check(counts.get("/tf_static") == 1, f"/tf_static: {counts.get('/tf_static')} in the bag")
+    for t in ["/tag/wrench", "/tag/arm_state", "/joint_states", "/spacecraft/odom", "/spacecraft/imu", "/clock", "/tf"]:
         check(counts.get(t) == rep["samples"], f"{t}: {counts.get(t)} in the bag, {rep['samples']} published")
     check(all(b > a for a, b in zip(stamps, stamps[1:])), "bag /clock log times not increasing across the reset")
     check(counts.get("/tag/approach_cmd") == rep["commands_applied"],
