@@ -52,6 +52,8 @@ fn a_recorded_run_reads_back_exactly() {
         ("/clock", "rosgraph_msgs/msg/Clock", n),
         ("/robot_description", "std_msgs/msg/String", 1),
         ("/twin/scenario", "std_msgs/msg/String", 1),
+        ("/tf", "tf2_msgs/msg/TFMessage", n),
+        ("/tf_static", "tf2_msgs/msg/TFMessage", 1),
     ] {
         assert!(topics.contains(&want), "{want:?} not in {topics:?}");
     }

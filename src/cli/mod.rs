@@ -116,7 +116,8 @@ twin study cohesion --list                # calibrates the bed first (minutes), 
         long_about = "Run the twin as the ROS 2 node /tag/touchdown_twin (DDS through ros2-client; \
 no ROS install needed). Publishes /tag/wrench, /tag/arm_state, /joint_states, /spacecraft/odom, \
 /spacecraft/imu (reliable), /clock (rosgraph_msgs/Clock, best effort: the twin is the clock) and \
-/robot_description (transient local). Subscribes /tag/approach_cmd (twin_msgs/ApproachCommand: \
+/robot_description (transient local), and the URDF's frames: /tf_static (transient local) and /tf \
+(the bus in `surface`, the head on its spring joint). Subscribes /tag/approach_cmd (twin_msgs/ApproachCommand: \
 MODE_VELOCITY holds velocity_mps.z with a bounded controller, MODE_FORCE applies force_n.z, \
 MODE_COAST cuts thrust; the first command replaces the scenario's scheduled back-away) and \
 /twin/reset (std_msgs/Empty: restart the touchdown; the clock keeps running). Bad commands \

@@ -18,6 +18,8 @@
 //! | `/spacecraft/imu` | sensor_msgs/msg/Imu | same | pub |
 //! | `/clock` | rosgraph_msgs/msg/Clock | best effort, keep last 1 (rclcpp ClockQoS) | pub |
 //! | `/robot_description` | std_msgs/msg/String | reliable, transient local, keep last 1 | pub |
+//! | `/tf_static` | tf2_msgs/msg/TFMessage | reliable, transient local, keep last 1 | pub |
+//! | `/tf` | tf2_msgs/msg/TFMessage | reliable, volatile, keep last 100 | pub |
 //! | `/tag/approach_cmd` | twin_msgs/msg/ApproachCommand | reliable, volatile, keep last 10 | sub |
 //! | `/twin/reset` | std_msgs/msg/Empty | reliable, volatile, keep last 10 | sub |
 //!

@@ -46,11 +46,13 @@ EXPECTED_TYPES = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/robot_description": "std_msgs/msg/String",
     "/twin/scenario": "std_msgs/msg/String",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
 }
 # Topics with one message per CSV row.
 SAMPLED = ["/tag/wrench", "/tag/arm_state", "/spacecraft/odom", "/spacecraft/imu", "/clock",
-           "/joint_states"]
-SINGLETONS = ["/robot_description", "/twin/scenario"]
+           "/joint_states", "/tf"]
+SINGLETONS = ["/robot_description", "/twin/scenario", "/tf_static"]
 CSV_COLUMNS = ["stamp_ns", "force_z_n", "compression_m", "spring_force_n", "engaged", "bus_z_m",
                "bus_vz_mps", "bus_specific_force_z_mps2", "compression_rate_mps"]
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
@@ -301,7 +303,7 @@ def _chk_arm_state(fail, who, t, k, lt, m, row):
 def _chk_odom(fail, who, t, k, lt, m, row):
     check_header(fail, who, t, k, m, lt, "surface", row)
     if m.child_frame_id != "spacecraft_bus":
-        fail.add(f"[{who}] {t} #{k}: child_frame_id {m.child_frame_id!r}, expected 'bus'",
+        fail.add(f"[{who}] {t} #{k}: child_frame_id {m.child_frame_id!r}, expected 'spacecraft_bus'",
                  kind=f"child {who}")
     if row:
         eq(fail, who, t, k, "pose.pose.position.z", m.pose.pose.position.z, row, "bus_z_m")
@@ -342,6 +344,26 @@ def _chk_joint_states(fail, who, t, k, lt, m, row):
         eq(fail, who, t, k, "effort[0]", m.effort[0], row, "spring_force_n")
 
 
+def _chk_tf(fail, who, t, k, lt, m, row):
+    where = f"[{who}] {t} #{k}"
+    edges = [(x.header.frame_id, x.child_frame_id) for x in m.transforms]
+    if edges != [("surface", "spacecraft_bus"), ("tagsam_arm", "tagsam_head")]:
+        fail.add(f"{where}: transforms {edges}, expected surface -> spacecraft_bus, "
+                 f"tagsam_arm -> tagsam_head", kind=f"tfedges {who}")
+        return
+    for x in m.transforms:
+        check_header(fail, who, t, k, x, lt, None, row)
+    if row:
+        eq(fail, who, t, k, "bus translation.z", m.transforms[0].transform.translation.z, row,
+           "bus_z_m")
+        # the head on the spring joint: its origin (z -1.0 below the arm) plus the compression
+        # (to rounding: -1.0 + c is not exact)
+        z = m.transforms[1].transform.translation.z
+        if abs(z - (-1.0 + row["compression_m"])) > 1e-15:
+            fail.add(f"{where}: head translation.z {z!r} != -1.0 + CSV compression_m "
+                     f"{row['compression_m']!r} (line {row['line']})", kind=f"tfhead {who}")
+
+
 CHECKERS = {
     "/tag/wrench": _chk_wrench,
     "/tag/arm_state": _chk_arm_state,
@@ -349,6 +371,7 @@ CHECKERS = {
     "/spacecraft/imu": _chk_imu,
     "/clock": _chk_clock,
     "/joint_states": _chk_joint_states,
+    "/tf": _chk_tf,
 }
 assert list(CHECKERS) == SAMPLED
 
