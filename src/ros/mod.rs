@@ -27,8 +27,17 @@
 //! does not use ros2-client's `use_sim_time` (which speaks
 //! `builtin_interfaces/Time` on `/clock`, interop-notes A.5).
 //!
-//! Threads: RustDDS runs its own; a small tokio runtime runs the spinner and
-//! the two subscription tasks, which check each message and hand it to the
+//! No Spinner: ros2-client's Spinner always subscribes `/clock` as
+//! `builtin_interfaces/Time`, which gives `rt/clock` a second type beside
+//! the twin's `rosgraph_msgs/Clock` (RustDDS logs "Inconsistent topic",
+//! rosbag2 will not record a topic of two types). What the Spinner would
+//! serve the twin does not use: parameter services (switched off; the twin
+//! is configured by its scenario, it has no ROS parameters), other nodes'
+//! graph and `wait_for_*`. The node still announces itself (the context
+//! publishes `ros_discovery_info`), so `ros2 node list` shows it.
+//!
+//! Threads: RustDDS runs its own; a small tokio runtime runs the two
+//! subscription tasks, which check each message and hand it to the
 //! loop through a bounded queue; the loop (the calling thread) drains the
 //! queue, advances the model one output interval, publishes, records, and
 //! sleeps until the next sample is due.
@@ -413,7 +422,9 @@ pub fn run(
                 what: "node name".into(),
                 msg: format!("{e:?}"),
             })?,
-            NodeOptions::new().enable_rosout(false),
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
         )
         .map_err(|e| NodeError::Create {
             what: "node /tag/touchdown_twin".into(),
@@ -436,12 +447,7 @@ pub fn run(
     let reset_sub = node
         .create_subscription::<Empty>(&reset_topic, None)
         .map_err(create_err(topics::RESET))?;
-    let spinner = node.spinner().map_err(create_err("spinner"))?;
-    rt.spawn(async move {
-        if let Err(e) = spinner.spin().await {
-            log::error!("ROS spinner stopped: {e:?}");
-        }
-    });
+    // no Spinner (module docs): one type on rt/clock
 
     // commands: checked here, queued for the loop; the queue is bounded so
     // a flood costs memory only up to its size

@@ -308,6 +308,47 @@ def check_tf(p):
     check(n >= 20, f"only {n} /tf messages matched odometry and arm state by stamp")
 
 
+def discovery(args):
+    """Print {topic: [types]} of every rt/ endpoint discovery reports, as JSON. The built-in
+    topics need cyclonedds' BuiltinDataReader (a plain DataReader on them crashes in take():
+    realloc(): invalid old size), in a participant of its own."""
+    from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsPublication,
+                                    BuiltinTopicDcpsSubscription)
+
+    dp = DomainParticipant(args.domain)
+    readers = [BuiltinDataReader(dp, t) for t in (BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription)]
+    types, ends = {}, 0
+    end = time.monotonic() + args.seconds
+    while time.monotonic() < end:
+        for r in readers:
+            for x in r.take(N=1000):
+                ends += 1
+                if x.topic_name.startswith("rt/"):
+                    types.setdefault(x.topic_name, set()).add(x.type_name)
+        time.sleep(0.05)
+    print(json.dumps({"endpoints": ends, "types": {t: sorted(v) for t, v in sorted(types.items())}}))
+
+
+def check_one_type_per_topic(p, domain):
+    """Every rt/ topic has one type among all the endpoints discovery reports (the node's and
+    this peer's): rt/clock only rosgraph_msgs/Clock (ros2-client's Spinner would add a
+    builtin_interfaces/Time reader)."""
+    d = subprocess.Popen([sys.executable, __file__, "discovery", "--domain", str(domain)],
+                         stdout=subprocess.PIPE, text=True)
+    while d.poll() is None:
+        p.poll()  # keep draining the node's topics meanwhile
+        time.sleep(0.01)
+    out, _ = d.communicate()
+    check(d.returncode == 0, f"the discovery reader exited {d.returncode}")
+    rep = json.loads(out)
+    types = rep["types"]
+    check("rt/tf" in types and "rt/tag/approach_cmd" in types, f"discovery saw too little: {sorted(types)}")
+    check(types.get("rt/clock") == ["rosgraph_msgs::msg::dds_::Clock_"], f"rt/clock types: {types.get('rt/clock')}")
+    multi = {t: v for t, v in types.items() if len(v) > 1}
+    check(not multi, f"topics with more than one type: {multi}")
+    return {"endpoints": rep["endpoints"], "topics": len(types)}
+
+
 def test(args):
     p = Peer(args.domain)
     rate = args.rate
@@ -329,6 +370,7 @@ def test(args):
     a = [m for _, m in p.got["arm"]]
     check(all(m.header.frame_id == "tagsam_head" and m.compression_m >= 0.0 for m in a), "arm_state fields")
     check_tf(p)
+    res["discovery"] = check_one_type_per_topic(p, args.domain)
     ck = [ns(m.clock) for _, m in p.got["clock"]]
     check(all(b > a for a, b in zip(ck, ck[1:])), "/clock not increasing")
     p.wait("the node's /tag/approach_cmd and /twin/reset readers to match",
@@ -546,12 +588,15 @@ def main():
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--hz", type=float, default=10000)
     a.add_argument("--seconds", type=float, default=5)
+    a = sub.add_parser("discovery")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--seconds", type=float, default=2.0)
     a = sub.add_parser("check-bag")
     a.add_argument("bag")
     a.add_argument("--report", required=True)
     args = ap.parse_args()
     try:
-        {"test": test, "flood": flood, "check-bag": check_bag}[args.cmd](args)
+        {"test": test, "flood": flood, "discovery": discovery, "check-bag": check_bag}[args.cmd](args)
     except Failed as e:
         print(f"FAIL: {e}", file=sys.stderr)
         sys.exit(1)
