@@ -158,6 +158,8 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     log.phase(&w, "phase 2 (fall and settle)");
     // phase 2's simulated time (a world rebuilt for the bonds starts at 0)
     let fall_s = w.time() - t0;
+    // what a world rebuilt for the bonds no longer counts (it starts at 0)
+    let (mut steps_before, mut time_before) = (0, 0.0);
     if spec.settle.bond_cohesion_pa > 0.0 {
         // bonds at every contact of the loaded bed before its weight goes:
         // the same grains and speeds in a world whose law has cohesion (the
@@ -168,6 +170,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         });
         let (parts, walls, params) = (w.particles.clone(), w.walls.clone(), w.params);
         let (steps, time) = (w.steps(), w.time());
+        (steps_before, time_before) = (steps, time);
         w = World::new(parts, walls, law, params).map_err(|e| fail(e.to_string()))?;
         // the new world counts its steps and timings from 0
         log = PhaseLog::new(&w);
@@ -204,10 +207,10 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         radius: out_r,
         max_speed: v_end,
         ke_per_grain: ke,
-        sim_time: w.time(),
+        sim_time: time_before + w.time(),
         phase_s: [fall_s, t2 - t1, w.time() - t2],
         deposit: ins.deposit,
-        steps: w.steps(),
+        steps: steps_before + w.steps(),
     })
 }
 
