@@ -1202,7 +1202,7 @@ pub fn study_friction(
 }
 
 /// The cohesion campaign: max compression, spring-engaged time, max depth
-/// and peak force against the bed's sigma_c, and the arm compression and
+/// and peak force against the bed's grain-grain sigma_c, and the arm compression and
 /// force traces of each row.
 pub fn study_cohesion(
     points: &[crate::study::CohesionPoint],
@@ -1215,7 +1215,7 @@ pub fn study_cohesion(
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let root = root
         .titled(
-            "Cohesion campaign: TAGSAM touchdown on the cohesive bed against its bulk cohesive strength",
+            "Cohesion campaign: TAGSAM touchdown on the cohesive bed against its grain-grain cohesive strength",
             ("sans-serif", 22),
         )
         .map_err(|x| e(&x))?;
@@ -1239,7 +1239,7 @@ pub fn study_cohesion(
             &panels[k],
             (*title, 18),
             (slo..shi.max(slo + 1.0), y0..y1.max(y0 + 1e-6)),
-            ("sigma_c (Pa, the bed's bulk strength)", y_desc),
+            ("sigma_c (Pa, grain-grain, physics.md 3)", y_desc),
             &e,
         )?;
         let mut line: Vec<(f64, f64)> = points.iter().map(|p| (p.sigma_c_pa, of(p))).collect();

@@ -19,7 +19,7 @@ pub enum Campaign {
     Friction,
     /// porous beds across packing, grain density, friction and speed
     Packing,
-    /// the cohesive bed across the bulk cohesive strength sigma_c
+    /// the cohesive bed across its grain-grain cohesive strength sigma_c
     Cohesion,
 }
 
@@ -262,8 +262,9 @@ pub fn friction_rows() -> Vec<Row> {
 pub const COHESION_SIGMA_C_PA: [Real; 5] = [0.0, 25.0, 50.0, 150.0, 300.0];
 
 /// The cohesion campaign: the base scenario (the study's cohesive bed) at
-/// each sigma_c of [`COHESION_SIGMA_C_PA`]. sigma_c is the bed's bulk
-/// strength as the study defines it (P N_c f_c / (4 r^2)), not the
+/// each sigma_c of [`COHESION_SIGMA_C_PA`]. sigma_c is the bed's
+/// grain-grain cohesive strength as the study defines it (physics.md 3:
+/// P N_c f_c / (4 r^2); the bulk strength is about 0.2 sigma_c), not the
 /// contact law's parameter c: `sigma_c_per_c` is what `twin calibrate
 /// cohesion` measures on the bed (S = sigma_c / c), so each row sets
 /// `grains.cohesion_pa` = sigma_c / S, and `regolith.cohesion_pa` (the

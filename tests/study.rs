@@ -244,8 +244,7 @@ fn the_cohesion_campaign_calibrates_its_bed_and_sets_each_rows_contact_cohesion(
     ] {
         assert!(dir.path().join("cohesion").join(f).exists(), "{f}");
     }
-    // again without --side: the kept calibration and rows stand
-    args.truncate(8);
+    // again: the kept calibration and rows stand
     let again = twin(&args);
     assert_eq!(again.status.code(), Some(0), "{}", text(&again));
     let t = text(&again);
@@ -255,6 +254,7 @@ fn the_cohesion_campaign_calibrates_its_bed_and_sets_each_rows_contact_cohesion(
     );
     // another cube: calibrated again, but S is the bed's, not the cube's,
     // so the rows are the same runs and stay kept
+    args.truncate(8);
     args.extend(["--side", "0.045"]);
     let other = twin(&args);
     let t = text(&other);
@@ -263,6 +263,24 @@ fn the_cohesion_campaign_calibrates_its_bed_and_sets_each_rows_contact_cohesion(
         t.contains("calibrating") && t.matches("done, kept").count() == 2,
         "{t}"
     );
+    // a bad row is refused before any calibrating; --collect never calibrates
+    let mut bad = args.clone();
+    bad[7] = "6";
+    let o = twin(&bad);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(!text(&o).contains("calibrating"), "{}", text(&o));
+    std::fs::remove_file(dir.path().join("cohesion/calibration.json")).unwrap();
+    let o = twin(&[
+        "study",
+        "cohesion",
+        "--scenario",
+        base,
+        "--out",
+        out,
+        "--collect",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("calibration.json"), "{}", text(&o));
 }
 
 #[test]

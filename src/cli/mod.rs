@@ -96,10 +96,11 @@ and 0.40, at 0.1-0.5 m/s; each run lasts until the head has moved 4 cm past its 
 U^n) and, per speed series, laws with an intercept in U^(4/3) and U^2.\n\
 friction: the 23 rows of friction-calibration.csv as the grains of the touchdown on the \
 study-settled bed (5 s).\n\
-cohesion: the study-cohesive bed (210 000 grains in a 90 cm bowl, bonded as it settled) at the bulk \
+cohesion: the study-cohesive bed (210 000 grains in a 90 cm bowl, bonded as it settled) at the grain-grain \
 cohesive strength sigma_c 0, 25, 50, 150, 300 Pa. sigma_c is the bed's, as the study defines it \
 (P N_c f_c / (4 r^2)): the campaign first measures S = sigma_c / c on the bed and runs the tensile \
-test at each sigma_c (as `twin calibrate cohesion`; kept in DIR/calibration.json), then sets each \
+test at each sigma_c (as `twin calibrate cohesion`; kept in DIR/calibration.json for this build, \
+bed file and cube, and never run by --collect), then sets each \
 row's contact cohesion grains.cohesion_pa = sigma_c / S.",
         after_help = "Examples:\n  \
 twin study packing --list                 # the rows, their state and the command for each\n  \
@@ -333,7 +334,7 @@ pub enum CampaignArg {
     Friction,
     /// porous beds across packing, density, friction and speed
     Packing,
-    /// the cohesive bed across the bulk cohesive strength sigma_c
+    /// the cohesive bed across its grain-grain cohesive strength sigma_c
     Cohesion,
 }
 

@@ -143,19 +143,37 @@ fn cohesion_calibration(
     base: &Scenario,
     out: &Path,
     side: Option<f64>,
+    may_run: bool,
 ) -> Result<(f64, Value), Failure> {
     let path = out.join("calibration.json");
-    let key = json!({"twin": crate::VERSION,
-                     "scenario": serde_json::to_value(base).expect("a scenario serialises")});
+    // what S and the tests depend on: this build, the scenario (its grains
+    // and bed spec; not how its path was spelled), the bed file itself and
+    // the cube asked for (None: the default)
+    let bed = base.dem.as_ref().map(|d| d.bed_path.clone());
+    let bed_crc = |b: &Option<PathBuf>| {
+        b.as_ref()
+            .and_then(|b| std::fs::read(b).ok())
+            .map(|bytes| format!("{:08x}", crc32fast::hash(&bytes)))
+    };
+    let key = |crc: Option<String>| {
+        json!({"build": crate::checkpoint::build_id(),
+               "scenario": crate::checkpoint::comparable(base),
+               "bed_crc32": crc, "side_m": side})
+    };
     if let Some(v) = std::fs::read_to_string(&path)
         .ok()
         .and_then(|t| serde_json::from_str::<Value>(&t).ok())
-        .filter(|v| v["key"] == key)
-        .filter(|v| side.is_none() || v["calibration"]["test"]["side_m"].as_f64() == side)
+        .filter(|v| v["key"] == key(bed_crc(&bed)))
     {
         if let Some(s) = v["calibration"]["sigma_c_per_cohesion_pa"].as_f64() {
             return Ok((s, v["calibration"].clone()));
         }
+    }
+    if !may_run {
+        return Err(Failure::input(anyhow::anyhow!(
+            "{}: no calibration of this bed by this build (run `twin study cohesion --list` first)",
+            path.display()
+        )));
     }
     let settings = super::calibrate::CohesionSettings {
         target: study::COHESION_SIGMA_C_PA
@@ -191,7 +209,7 @@ fn cohesion_calibration(
         hms(t0.elapsed().as_secs_f64())
     );
     let v = json!({
-        "key": key,
+        "key": key(bed_crc(&bed)),
         "command": format!("twin calibrate cohesion {} --target {}{} --json", base_path.display(),
             settings.target.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(","),
             side.map(|x| format!(" --side {x}")).unwrap_or_default()),
@@ -581,6 +599,11 @@ pub fn study(a: StudyArgs) -> Outcome {
         .unwrap_or_else(|| PathBuf::from(campaign.base_scenario()));
     let base_str = base_path.display().to_string();
     a.job.require(a.slurm, "--slurm")?;
+    if a.side.is_some() && campaign != Campaign::Cohesion {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--side: only the cohesion campaign has a tensile test"
+        )));
+    }
     let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
     let out = a
         .out
@@ -595,7 +618,13 @@ pub fn study(a: StudyArgs) -> Outcome {
         }
         Campaign::Friction => study::friction_rows(),
         Campaign::Cohesion => {
-            let (s, cal) = cohesion_calibration(&base_path, &base, &out, a.side)?;
+            // the rows are known before the calibration that sets their c:
+            // a bad --rows is refused before minutes of calibrating
+            if let Some(r) = &a.rows {
+                study::parse_rows(r, study::COHESION_SIGMA_C_PA.len())
+                    .map_err(|m| Failure::input(anyhow::anyhow!(m)))?;
+            }
+            let (s, cal) = cohesion_calibration(&base_path, &base, &out, a.side, !a.collect)?;
             calibration = Some(cal);
             study::cohesion_rows(s)
         }
@@ -816,9 +845,10 @@ fn slurm(
         ids: &todo,
         log: dir.join("%a.log"),
         command: format!(
-            "{} study {c} --scenario {base_str} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table",
+            "{} study {c} --scenario {base_str} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{}",
             exe.display(),
-            out.display()
+            out.display(),
+            a.side.map(|x| format!(" --side {x}")).unwrap_or_default()
         ),
         note: format!(
             "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str} --out {} --collect",
@@ -834,7 +864,7 @@ fn print_table(campaign: Campaign, done: &[Value], fits: &[study::Fit]) {
     if campaign == Campaign::Cohesion {
         println!(
             "{:>3} {:>11} {:>10} {:>9} {:>9} {:>9} {:>10} {:>8}",
-            "row", "sigma_c Pa", "c Pa", "peak N", "max c cm", "engaged s", "depth cm", "wall"
+            "row", "sigma_c Pa", "c Pa", "peak N", "comp cm", "engaged s", "depth cm", "wall"
         );
         for r in done {
             println!(

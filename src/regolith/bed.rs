@@ -291,7 +291,7 @@ pub const STUDY_UNLOAD_DAMPING_PER_S: Real = 1.0 / super::settle::UNLOAD_TAU_S;
 /// (N_c 2.09 per bulk grain, a cube cut under the surface 0.00 contacts
 /// per grain and no tensile strength; README "Cohesion"). 1 Pa is the
 /// value tried on the 3 000-grain bowl (N_c 5.17 -> 5.70); it is far
-/// under the campaign's contact cohesions (0-3 500 Pa), so the bed is the
+/// under the campaign's contact cohesions (0-1 671 Pa), so the bed is the
 /// same for every row.
 pub const STUDY_BOND_COHESION_PA: Real = 1.0;
 
