@@ -3,7 +3,9 @@
 //! `/tf` for what does: the bus in the world frame (`surface`, from the bus
 //! pose of odometry) and the spring joint (from the arm compression).
 //!
-//! Frames are the URDF's links; the world frame `surface` (z = 0 on the
+//! Frames are the URDF's links (a URDF whose bus and head links are not
+//! `spacecraft_bus` and `tagsam_head`, the names the messages use, gets no
+//! tf: a warning says so); the world frame `surface` (z = 0 on the
 //! mean surface, z up) plays REP 105's `odom` role: fixed to the asteroid,
 //! the bus pose in it continuous. There is no `map` above it: the twin is
 //! its own truth (a flight-like bag's tf follows its noisy odometry, as the
@@ -104,6 +106,14 @@ impl TfTree {
             .iter()
             .find(|j| j.name == spring_joint)
             .ok_or_else(|| TfError(format!("no joint named `{spring_joint}` (the spring)")))?;
+        // the messages' frames are the twin's names for these links
+        use super::topics::{BUS_FRAME, HEAD_FRAME};
+        if root != BUS_FRAME || spring.child.link != HEAD_FRAME {
+            return Err(TfError(format!(
+                "its bus and head links are `{root}` and `{}`, the twin's messages name them `{BUS_FRAME}` and `{HEAD_FRAME}`: rename the links for a tf tree",
+                spring.child.link
+            )));
+        }
         let a = spring.axis.xyz.0;
         let axis = V3::new(a[0], a[1], a[2]);
         if !(axis.norm() > 0.0) {
@@ -251,8 +261,8 @@ mod tests {
     #[test]
     fn a_rotated_origin_moves_the_child_along_the_rotated_axis() {
         let urdf = r#"<robot name="r">
-  <link name="a"/><link name="b"/>
-  <joint name="s" type="prismatic"><parent link="a"/><child link="b"/>
+  <link name="spacecraft_bus"/><link name="tagsam_head"/>
+  <joint name="s" type="prismatic"><parent link="spacecraft_bus"/><child link="tagsam_head"/>
     <origin xyz="1 0 0" rpy="0 0 1.5707963267948966"/><axis xyz="1 0 0"/>
     <limit lower="0" upper="1" effort="1" velocity="1"/></joint>
 </robot>"#;
@@ -265,8 +275,14 @@ mod tests {
         let h = std::f64::consts::FRAC_1_SQRT_2;
         assert!((tr.rotation.z - h).abs() < 1e-12 && (tr.rotation.w - h).abs() < 1e-12);
         assert!(TfTree::from_urdf(urdf, "nope").is_err());
-        let two_roots = urdf.replace("<link name=\"b\"/>", "<link name=\"b\"/><link name=\"c\"/>");
+        let two_roots = urdf.replace(
+            "<link name=\"tagsam_head\"/>",
+            "<link name=\"tagsam_head\"/><link name=\"c\"/>",
+        );
         let e = TfTree::from_urdf(&two_roots, "s").unwrap_err().to_string();
         assert!(e.contains("exactly one root"), "{e}");
+        let renamed = urdf.replace("tagsam_head", "head");
+        let e = TfTree::from_urdf(&renamed, "s").unwrap_err().to_string();
+        assert!(e.contains("rename the links"), "{e}");
     }
 }

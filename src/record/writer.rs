@@ -307,11 +307,14 @@ impl Observer for BagWriter {
                     data: urdf_text.clone(),
                 },
             )?;
-            let tree = super::tf::TfTree::from_urdf(urdf_text, &model.spring_joint)
-                .map_err(|e| self.err(e))?;
-            let c = self.channel(TF_STATIC, TfMessage::TYPE, true, true)?;
-            self.put(c, 0, &tree.static_message())?;
-            self.tree = Some(tree);
+            match super::tf::TfTree::from_urdf(urdf_text, &model.spring_joint) {
+                Ok(tree) => {
+                    let c = self.channel(TF_STATIC, TfMessage::TYPE, true, true)?;
+                    self.put(c, 0, &tree.static_message())?;
+                    self.tree = Some(tree);
+                }
+                Err(e) => log::warn!("{}: no /tf in the bag: {e}", self.path.display()),
+            }
         }
         let full = !self.flight_like;
         if full {

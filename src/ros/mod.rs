@@ -347,10 +347,14 @@ impl Observer for RosPublisher {
                 data: urdf_text.clone(),
             });
             self.check(topics::ROBOT_DESCRIPTION, r);
-            let tree = crate::record::tf::TfTree::from_urdf(urdf_text, &model.spring_joint)?;
-            let r = self.tf_static.publish(tree.static_message());
-            self.check(topics::TF_STATIC, r);
-            self.tree = Some(tree);
+            match crate::record::tf::TfTree::from_urdf(urdf_text, &model.spring_joint) {
+                Ok(tree) => {
+                    let r = self.tf_static.publish(tree.static_message());
+                    self.check(topics::TF_STATIC, r);
+                    self.tree = Some(tree);
+                }
+                Err(e) => log::warn!("no /tf: {e}"),
+            }
         }
         Ok(())
     }

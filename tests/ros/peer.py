@@ -226,7 +226,6 @@ class Peer:
             ("clock", Clock, CLOCK_QOS),
             ("description", String, LATCHED),
             ("tf", TFMessage, RELIABLE_READER),
-            ("tf_static", TFMessage, LATCHED),
         ]:
             topic = {
                 "wrench": "rt/tag/wrench",
@@ -236,7 +235,6 @@ class Peer:
                 "clock": "rt/clock",
                 "description": "rt/robot_description",
                 "tf": "rt/tf",
-                "tf_static": "rt/tf_static",
             }[name]
             self.readers[name] = DataReader(self.dp, Topic(self.dp, topic, ty, qos=qos), qos=qos)
             self.got[name] = []
@@ -279,7 +277,11 @@ class Peer:
 def check_tf(p):
     """/tf_static reaches a late-joining reader; composing /tf gives the head height that
     odometry and the arm state imply; every frame_id seen is a frame of the tree."""
-    p.wait("/tf_static (transient local)", lambda: p.got["tf_static"], 5)
+    # a reader made now, long after the node published /tf_static: only transient local delivers it
+    late = DataReader(p.dp, Topic(p.dp, "rt/tf_static", TFMessage, qos=LATCHED), qos=LATCHED)
+    got = []
+    p.wait("/tf_static for a late joiner (transient local)", lambda: got.extend(late.take(N=10)) or got, 5)
+    p.got["tf_static"] = [(time.monotonic(), m) for m in got]
     p.wait("/tf", lambda: len(p.got["tf"]) >= 50, 5)
     st = p.got["tf_static"][0][1].transforms
     edges = {(x.header.frame_id, x.child_frame_id): x.transform for x in st}
@@ -302,7 +304,8 @@ def check_tf(p):
             continue
         d = {(x.header.frame_id, x.child_frame_id): x.transform for x in m.transforms}
         z = d[("surface", "spacecraft_bus")].translation.z + mount + d[("tagsam_arm", "tagsam_head")].translation.z
-        want = odom[t0].pose.pose.position.z - 0.5 - 1.0 + arm[t0].compression_m
+        # the arm mount from /tf_static, the arm's 1.0 m from the URDF (osiris_rex.urdf)
+        want = odom[t0].pose.pose.position.z + mount - 1.0 + arm[t0].compression_m
         check(abs(z - want) <= 1e-9, f"tf head height {z} against odometry and arm state {want} at {t0}")
         n += 1
     check(n >= 20, f"only {n} /tf messages matched odometry and arm state by stamp")
