@@ -324,27 +324,8 @@ impl Shape {
                 rotation,
                 ref surface,
             } => {
-                let m = &surface.0;
-                let local = rotation.inverse_transform_vector(&(p - center));
-                // broad phase: the bounding sphere
-                if (local - m.bound_center).norm() > m.bound_radius + r + reach {
-                    return None;
-                }
-                let proj = m.mesh.project_local_point_with_max_dist(
-                    &Point3::from(local),
-                    false,
-                    r + reach,
-                )?;
-                let w = local - proj.point.coords;
-                let dist = w.norm();
-                if dist == 0.0 {
-                    return None; // on the surface: no direction to push
-                }
-                mk(
-                    dist,
-                    rotation * (w / dist),
-                    center + rotation * proj.point.coords,
-                )
+                let (dist, n, point) = mesh_nearest(center, rotation, &surface.0, p, r, reach)?;
+                mk(dist, n, point)
             }
             Shape::Plane { point, normal } => {
                 let dist = (p - point).dot(&normal);
@@ -417,83 +398,148 @@ impl Shape {
                 radius,
                 half_length,
             } => {
-                let v = p - center;
-                let s = v.dot(&axis);
-                let radial = v - axis * s;
-                let rho = radial.norm();
-                if rho == 0.0 {
-                    return None; // on the axis: never within a radius of a sane tube
-                }
-                let u = radial / rho;
-                if s.abs() <= half_length {
-                    // the lateral surface, from whichever side the grain is on
-                    let gap = rho - radius;
-                    if gap == 0.0 {
-                        return None;
-                    }
-                    mk(gap.abs(), u * gap.signum(), center + axis * s + u * radius)
-                } else {
-                    // the nearer rim circle
-                    let rim = center + axis * (half_length * s.signum()) + u * radius;
-                    let w = p - rim;
-                    let dist = w.norm();
-                    if dist == 0.0 {
-                        return None;
-                    }
-                    mk(dist, w / dist, rim)
-                }
+                let (dist, n, point) = tube_nearest(center, axis, radius, half_length, p)?;
+                mk(dist, n, point)
             }
             Shape::Disk {
                 center,
                 normal,
                 radius,
             } => {
-                let v = p - center;
-                let h = v.dot(&normal);
-                let radial = v - normal * h;
-                let rho = radial.norm();
-                if rho <= radius {
-                    let n = if h >= 0.0 { normal } else { -normal };
-                    mk(h.abs(), n, p - normal * h)
-                } else {
-                    let rim = center + radial * (radius / rho);
-                    let w = p - rim;
-                    let dist = w.norm();
-                    if dist == 0.0 {
-                        return None;
-                    }
-                    mk(dist, w / dist, rim)
-                }
+                let (dist, n, point) = disk_nearest(center, normal, radius, p)?;
+                mk(dist, n, point)
             }
             Shape::Box { center, half } => {
-                let v = p - center;
-                let q = Vec3::new(
-                    v.x.clamp(-half.x, half.x),
-                    v.y.clamp(-half.y, half.y),
-                    v.z.clamp(-half.z, half.z),
-                );
-                let w = v - q;
-                let dist = w.norm();
-                if dist > 0.0 {
-                    mk(dist, w / dist, center + q)
-                } else {
-                    // centre inside the box: push out through the nearest face
-                    let dx = half - v.abs();
-                    let (k, s) = if dx.x <= dx.y && dx.x <= dx.z {
-                        (0, v.x.signum())
-                    } else if dx.y <= dx.z {
-                        (1, v.y.signum())
-                    } else {
-                        (2, v.z.signum())
-                    };
-                    let mut n = Vec3::zeros();
-                    n[k] = if s == 0.0 { 1.0 } else { s };
-                    let mut point = v;
-                    point[k] = half[k] * n[k];
-                    mk(-dx[k], n, center + point)
-                }
+                let (dist, n, point) = box_nearest(center, half, p);
+                mk(dist, n, point)
             }
         }
+    }
+}
+
+// The nearest surface point of the larger shapes, for [`Shape::hit`]: the
+// distance of the grain's centre from it (negative: inside a box), the
+// outward normal there and the point, or None where no direction is
+// defined (or, for a mesh, nothing is within the grain's reach).
+
+/// A mesh wall (its mesh in local coordinates, placed by `center` and
+/// `rotation`): parry's projection, within `r + reach` of the centre.
+#[inline]
+fn mesh_nearest(
+    center: Vec3,
+    rotation: UnitQuaternion<Real>,
+    m: &MeshSurface,
+    p: Vec3,
+    r: Real,
+    reach: Real,
+) -> Option<(Real, Vec3, Vec3)> {
+    let local = rotation.inverse_transform_vector(&(p - center));
+    // broad phase: the bounding sphere
+    if (local - m.bound_center).norm() > m.bound_radius + r + reach {
+        return None;
+    }
+    let proj = m
+        .mesh
+        .project_local_point_with_max_dist(&Point3::from(local), false, r + reach)?;
+    let w = local - proj.point.coords;
+    let dist = w.norm();
+    if dist == 0.0 {
+        return None; // on the surface: no direction to push
+    }
+    Some((
+        dist,
+        rotation * (w / dist),
+        center + rotation * proj.point.coords,
+    ))
+}
+
+/// A tube (the lateral surface of a cylinder, touched from either side,
+/// with its two rim circles).
+#[inline]
+fn tube_nearest(
+    center: Vec3,
+    axis: Vec3,
+    radius: Real,
+    half_length: Real,
+    p: Vec3,
+) -> Option<(Real, Vec3, Vec3)> {
+    let v = p - center;
+    let s = v.dot(&axis);
+    let radial = v - axis * s;
+    let rho = radial.norm();
+    if rho == 0.0 {
+        return None; // on the axis: never within a radius of a sane tube
+    }
+    let u = radial / rho;
+    if s.abs() <= half_length {
+        // the lateral surface, from whichever side the grain is on
+        let gap = rho - radius;
+        if gap == 0.0 {
+            return None;
+        }
+        Some((gap.abs(), u * gap.signum(), center + axis * s + u * radius))
+    } else {
+        // the nearer rim circle
+        let rim = center + axis * (half_length * s.signum()) + u * radius;
+        let w = p - rim;
+        let dist = w.norm();
+        if dist == 0.0 {
+            return None;
+        }
+        Some((dist, w / dist, rim))
+    }
+}
+
+/// A disk (both faces and its rim).
+#[inline]
+fn disk_nearest(center: Vec3, normal: Vec3, radius: Real, p: Vec3) -> Option<(Real, Vec3, Vec3)> {
+    let v = p - center;
+    let h = v.dot(&normal);
+    let radial = v - normal * h;
+    let rho = radial.norm();
+    if rho <= radius {
+        let n = if h >= 0.0 { normal } else { -normal };
+        Some((h.abs(), n, p - normal * h))
+    } else {
+        let rim = center + radial * (radius / rho);
+        let w = p - rim;
+        let dist = w.norm();
+        if dist == 0.0 {
+            return None;
+        }
+        Some((dist, w / dist, rim))
+    }
+}
+
+/// A solid box (a centre inside it is pushed out through the nearest face,
+/// at a negative distance).
+#[inline]
+fn box_nearest(center: Vec3, half: Vec3, p: Vec3) -> (Real, Vec3, Vec3) {
+    let v = p - center;
+    let q = Vec3::new(
+        v.x.clamp(-half.x, half.x),
+        v.y.clamp(-half.y, half.y),
+        v.z.clamp(-half.z, half.z),
+    );
+    let w = v - q;
+    let dist = w.norm();
+    if dist > 0.0 {
+        (dist, w / dist, center + q)
+    } else {
+        // centre inside the box: push out through the nearest face
+        let dx = half - v.abs();
+        let (k, s) = if dx.x <= dx.y && dx.x <= dx.z {
+            (0, v.x.signum())
+        } else if dx.y <= dx.z {
+            (1, v.y.signum())
+        } else {
+            (2, v.z.signum())
+        };
+        let mut n = Vec3::zeros();
+        n[k] = if s == 0.0 { 1.0 } else { s };
+        let mut point = v;
+        point[k] = half[k] * n[k];
+        (-dx[k], n, center + point)
     }
 }
 

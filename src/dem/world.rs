@@ -427,6 +427,19 @@ impl World {
             )));
         }
         let passes = r.u64()?;
+        self.restore_grains(r)?;
+        self.restore_neighbours(r)?;
+        self.restore_contacts(r)?;
+        self.restore_rest(r)?;
+        self.xr = packed(&self.particles);
+        (self.step, self.time, self.passes) = (step, time, passes);
+        self.ahead = None;
+        Ok(())
+    }
+
+    /// [`World::restore_state`]'s grains (after the step, time and passes
+    /// of the "world" section): the same grains by id, radius and mass.
+    fn restore_grains(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
         let n = self.particles.len();
         let id = StateReader::expect_len(r.u32s()?, n, "grains")?;
         let mut v3 = vec![];
@@ -477,6 +490,13 @@ impl World {
         ] {
             *dst = sc.next().expect("five");
         }
+        Ok(())
+    }
+
+    /// [`World::restore_state`]'s "neighbours" section: the lists, chunks,
+    /// reference positions and wall slots.
+    fn restore_neighbours(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
+        let n = self.particles.len();
         r.section("neighbours")?;
         let mut u = vec![];
         for _ in 0..7 {
@@ -515,6 +535,12 @@ impl World {
             pw_slot,
             pw_i,
         };
+        Ok(())
+    }
+
+    /// [`World::restore_state`]'s "contacts" section: each chunk's pairs and
+    /// histories, then the wall slots' forces, torques and points.
+    fn restore_contacts(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
         r.section("contacts")?;
         let nc = r.u64()? as usize;
         let mut contacts = Vec::with_capacity(nc.min(1 << 20));
@@ -552,6 +578,14 @@ impl World {
         let wpoint = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
         (self.wf, self.wt_i, self.wt_w, self.wpoint) = (wf, wt_i, wt_w, wpoint);
         self.pj = vec![JSide::default(); self.nl.rev_k.len()];
+        Ok(())
+    }
+
+    /// [`World::restore_state`]'s "rest" section: whether grains at rest are
+    /// on (as in this run) and, if so, their flags, the contacts' forces and
+    /// the j-side slots.
+    fn restore_rest(&mut self, r: &mut StateReader<'_>) -> Result<(), StateError> {
+        let n = self.particles.len();
         r.section("rest")?;
         let on = r.bool()?;
         if on != self.resting.on() {
@@ -594,9 +628,6 @@ impl World {
             q.resting_steps = r.u64()?;
             q.kept_steps = r.u64()?;
         }
-        self.xr = packed(&self.particles);
-        (self.step, self.time, self.passes) = (step, time, passes);
-        self.ahead = None;
         Ok(())
     }
 
