@@ -111,6 +111,45 @@ where
         .map_err(|x| e(&x))
 }
 
+/// What a trace panel draws of a bag: (time s, value) points.
+type Trace = fn(&BagData) -> Vec<(f64, f64)>;
+
+/// One panel per series (title, y description, what to draw), each with a
+/// line per run of `traces` (label, bag) and a legend.
+fn trace_panels<DB: DrawingBackend>(
+    panels: &[DrawingArea<DB, plotters::coord::Shift>],
+    series: &[(&str, &str, Trace)],
+    traces: &[(String, BagData)],
+    e: &dyn Fn(&dyn std::fmt::Display) -> PlotError,
+) -> Result<(), PlotError> {
+    for (panel, (title, y_desc, get)) in panels.iter().zip(series) {
+        let data: Vec<(String, Vec<(f64, f64)>)> =
+            traces.iter().map(|(l, b)| (l.clone(), get(b))).collect();
+        let (t0, t1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.0)), false);
+        let (y0, y1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.1)), true);
+        let mut c = captioned(
+            panel,
+            (*title, 18),
+            (t0..t1.max(t0 + 1e-6), y0..y1.max(y0 + 1e-6)),
+            ("time (s)", y_desc),
+            e,
+        )?;
+        for (i, (label, pts)) in data.into_iter().enumerate() {
+            let colour = Palette99::pick(i).to_rgba();
+            c.draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                .map_err(|x| e(&x))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
+        if !traces.is_empty() {
+            legend(&mut c, SeriesLabelPosition::UpperRight, 13, e)?;
+        }
+    }
+    Ok(())
+}
+
 fn range(v: impl Iterator<Item = f64>, pad_zero: bool) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for x in v.filter(|x| x.is_finite()) {
@@ -1134,8 +1173,7 @@ pub fn study_friction(
             .map(|d| Circle::new((p.phi_deg, d * 100.0), 5, blue.filled()))
     }))
     .map_err(|x| e(&x))?;
-    type Get = fn(&BagData) -> Vec<(f64, f64)>;
-    let series: [(&str, &str, Get); 3] = [
+    let series: [(&str, &str, Trace); 3] = [
         ("force on the head", "force (N)", |b| b.wrench.clone()),
         ("arm compression", "compression (cm)", |b| {
             b.arm
@@ -1147,31 +1185,7 @@ pub fn study_friction(
             b.odom.iter().map(|o| (o.0, o.2 * 100.0)).collect()
         }),
     ];
-    for (k, (title, y_desc, get)) in series.iter().enumerate() {
-        let data: Vec<(String, Vec<(f64, f64)>)> =
-            traces.iter().map(|(l, b)| (l.clone(), get(b))).collect();
-        let (t0, t1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.0)), false);
-        let (y0, y1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.1)), true);
-        let mut c = captioned(
-            &panels[2 + k],
-            (*title, 18),
-            (t0..t1, y0..y1.max(y0 + 1e-6)),
-            ("time (s)", y_desc),
-            &e,
-        )?;
-        for (i, (label, pts)) in data.into_iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
-            c.draw_series(LineSeries::new(pts, colour.stroke_width(2)))
-                .map_err(|x| e(&x))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
-                });
-        }
-        if !traces.is_empty() {
-            legend(&mut c, SeriesLabelPosition::UpperRight, 13, &e)?;
-        }
-    }
+    trace_panels(&panels[2..5], &series, traces, &e)?;
     // the twin's angle of repose for each row against the table's
     let rep: Vec<(f64, f64, f64)> = points
         .iter()
@@ -1249,8 +1263,7 @@ pub fn study_cohesion(
         c.draw_series(line.iter().map(|&p| Circle::new(p, 5, blue.filled())))
             .map_err(|x| e(&x))?;
     }
-    type Get = fn(&BagData) -> Vec<(f64, f64)>;
-    let series: [(&str, &str, Get); 2] = [
+    let series: [(&str, &str, Trace); 2] = [
         ("arm compression", "compression (cm)", |b| {
             b.arm
                 .iter()
@@ -1259,31 +1272,7 @@ pub fn study_cohesion(
         }),
         ("force on the head", "force (N)", |b| b.wrench.clone()),
     ];
-    for (k, (title, y_desc, get)) in series.iter().enumerate() {
-        let data: Vec<(String, Vec<(f64, f64)>)> =
-            traces.iter().map(|(l, b)| (l.clone(), get(b))).collect();
-        let (t0, t1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.0)), false);
-        let (y0, y1) = range(data.iter().flat_map(|d| d.1.iter().map(|p| p.1)), true);
-        let mut c = captioned(
-            &panels[4 + k],
-            (*title, 18),
-            (t0..t1.max(t0 + 1e-6), y0..y1.max(y0 + 1e-6)),
-            ("time (s)", y_desc),
-            &e,
-        )?;
-        for (i, (label, pts)) in data.into_iter().enumerate() {
-            let colour = Palette99::pick(i).to_rgba();
-            c.draw_series(LineSeries::new(pts, colour.stroke_width(2)))
-                .map_err(|x| e(&x))?
-                .label(label)
-                .legend(move |(x, y)| {
-                    PathElement::new([(x, y), (x + 20, y)], colour.stroke_width(2))
-                });
-        }
-        if !traces.is_empty() {
-            legend(&mut c, SeriesLabelPosition::UpperRight, 13, &e)?;
-        }
-    }
+    trace_panels(&panels[4..6], &series, traces, &e)?;
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }
