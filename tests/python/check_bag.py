@@ -411,6 +411,17 @@ def check_singletons(fail, who, per_topic):
         elif not (data.lstrip().startswith("<?xml") or "<robot" in data):
             fail.add(f"[{who}] /robot_description: data does not look like URDF "
                      f"(starts {data[:40]!r})")
+    st = per_topic.get("/tf_static", [])
+    if st:
+        # the URDF's arm mount (osiris_rex.urdf: 0.5 m under the bus centre), stamped at 0
+        edges = {(x.header.frame_id, x.child_frame_id): x for x in st[0][2].transforms}
+        mount = edges.get(("spacecraft_bus", "tagsam_arm"))
+        if mount is None:
+            fail.add(f"[{who}] /tf_static: no spacecraft_bus -> tagsam_arm in {sorted(edges)}")
+        elif (mount.transform.translation.z != -0.5 or mount.transform.rotation.w != 1.0
+              or stamp_ns(mount.header.stamp) != 0):
+            fail.add(f"[{who}] /tf_static: the arm mount is {mount.transform}, stamped "
+                     f"{stamp_ns(mount.header.stamp)}; the URDF's is z -0.5, unrotated, at 0")
 
 
 # --------------------------------------------------------------------------------------------
