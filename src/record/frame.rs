@@ -17,6 +17,23 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The covariances of measured values (REP 145, the model's vertical
+    /// channels): the pose's and the twist's z variance from the position
+    /// and velocity noise, the IMU's z acceleration variance from its noise
+    /// (its bias, a constant, is not in a covariance). Truth (no sensors)
+    /// keeps zeros: it is exact.
+    pub fn with_noise(mut self, noise: Option<&crate::sensors::Sensors>) -> Self {
+        if let Some(n) = noise {
+            // row-major 6x6 over (x, y, z, rot x, rot y, rot z): z is 2
+            self.odom.pose.covariance[2 * 6 + 2] = n.position_noise_m * n.position_noise_m;
+            self.odom.twist.covariance[2 * 6 + 2] = n.velocity_noise_mps * n.velocity_noise_mps;
+            // row-major 3x3
+            self.imu.linear_acceleration_covariance[2 * 3 + 2] =
+                n.accel_noise_mps2 * n.accel_noise_mps2;
+        }
+        self
+    }
+
     pub fn of(s: &Sample) -> Self {
         let ns = s.stamp_ns;
         Frame {
@@ -71,5 +88,46 @@ impl Frame {
                 linear_acceleration_covariance: [0.0; 9],
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::Sensors;
+
+    #[test]
+    fn measured_values_carry_their_noise_as_covariance() {
+        let s = Sample {
+            t: 0.5,
+            stamp_ns: 500_000_000,
+            ground_force_n: 1.0,
+            compression_m: 0.01,
+            compression_rate_mps: 0.0,
+            spring_force_n: 0.0,
+            engaged: false,
+            bus_z_m: 1.6,
+            bus_vz_mps: -0.1,
+            bus_az_mps2: 0.0,
+            bus_specific_force_z_mps2: 0.0,
+            head_z_m: 0.1,
+            head_vz_mps: -0.1,
+            thrust_n: 0.0,
+        };
+        let truth = Frame::of(&s).with_noise(None);
+        assert_eq!(truth, Frame::of(&s), "truth is exact: zero covariances");
+        let f = Frame::of(&s).with_noise(Some(&Sensors::FLIGHT));
+        // 1 cm, 1 mm/s, 2 mm/s^2 (Sensors::FLIGHT)
+        let (p, t) = (&f.odom.pose.covariance, &f.odom.twist.covariance);
+        assert_eq!(p[14], 0.01 * 0.01);
+        assert_eq!(t[14], 1e-3 * 1e-3);
+        assert_eq!(f.imu.linear_acceleration_covariance[8], 2e-3 * 2e-3);
+        // nothing else: the model is vertical
+        let mut others = p.iter().chain(t).enumerate().filter(|(k, _)| k % 36 != 14);
+        assert!(others.all(|(_, v)| *v == 0.0));
+        assert_eq!(
+            f.imu.linear_acceleration_covariance.iter().sum::<f64>(),
+            4e-6
+        );
     }
 }

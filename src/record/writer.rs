@@ -353,7 +353,7 @@ impl Observer for BagWriter {
         let ch = self.ch.as_ref().expect("started");
         let (cw, ca, cj, co, ci, cc) = (ch.wrench, ch.arm, ch.joints, ch.odom, ch.imu, ch.clock);
         let ct = ch.tf;
-        let f = super::Frame::of(s);
+        let f = super::Frame::of(s).with_noise(self.sensors.as_ref().map(|m| &m.p));
         self.put(cc, ns, &f.clock)?;
         if let Some(cw) = cw {
             self.put(cw, ns, &f.wrench)?;

@@ -362,7 +362,7 @@ impl Observer for RosPublisher {
     fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
         let measured = self.sensors.as_mut().map(|m| m.measure(truth));
         let sent = measured.as_ref().unwrap_or(truth);
-        let f = Frame::of(sent);
+        let f = Frame::of(sent).with_noise(self.sensors.as_ref().map(|m| &m.p));
         let r = self.clock.publish(f.clock);
         self.check(topics::CLOCK, r);
         let r = self.wrench.publish(f.wrench);
