@@ -480,14 +480,20 @@ fn tube_nearest(
         Some((gap.abs(), u * gap.signum(), center + axis * s + u * radius))
     } else {
         // the nearer rim circle
-        let rim = center + axis * (half_length * s.signum()) + u * radius;
-        let w = p - rim;
-        let dist = w.norm();
-        if dist == 0.0 {
-            return None;
-        }
-        Some((dist, w / dist, rim))
+        point_nearest(p, center + axis * (half_length * s.signum()) + u * radius)
     }
+}
+
+/// A point of a rim circle nearest the grain: the distance, the direction
+/// from it to the centre, and the point (None on it: no direction).
+#[inline]
+fn point_nearest(p: Vec3, rim: Vec3) -> Option<(Real, Vec3, Vec3)> {
+    let w = p - rim;
+    let dist = w.norm();
+    if dist == 0.0 {
+        return None;
+    }
+    Some((dist, w / dist, rim))
 }
 
 /// A disk (both faces and its rim).
@@ -501,13 +507,7 @@ fn disk_nearest(center: Vec3, normal: Vec3, radius: Real, p: Vec3) -> Option<(Re
         let n = if h >= 0.0 { normal } else { -normal };
         Some((h.abs(), n, p - normal * h))
     } else {
-        let rim = center + radial * (radius / rho);
-        let w = p - rim;
-        let dist = w.norm();
-        if dist == 0.0 {
-            return None;
-        }
-        Some((dist, w / dist, rim))
+        point_nearest(p, center + radial * (radius / rho))
     }
 }
 
