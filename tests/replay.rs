@@ -47,6 +47,23 @@ fn replay_json(bag: &Path, extra: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).expect("one JSON object")
 }
 
+/// Converged by default: every parameter the diagnostics follow at split
+/// R-hat <= 1.01 and at least 400 effective samples.
+fn assert_converged(j: &serde_json::Value) {
+    let d = &j["diagnostics"];
+    let rhat = d["split_rhat"].as_object().expect("split_rhat per parameter");
+    let ess = d["effective_samples_per"]
+        .as_object()
+        .expect("effective_samples_per per parameter");
+    for name in ["P", "phi", "log10 sigma_c", "D", "ln D*", "s (cohesion)", "t_c", "U"] {
+        let r = rhat[name].as_f64().unwrap();
+        let e = ess[name].as_f64().unwrap();
+        assert!(r <= 1.01, "{name}: split R-hat {r} > 1.01\n{d}");
+        assert!(e >= 400.0, "{name}: ESS {e} < 400\n{d}");
+    }
+    assert_eq!(d["converged"], true, "{d}");
+}
+
 /// The acceptance checks of the issue, with the numbers in the message.
 fn assert_recovers(j: &serde_json::Value, p: f64, phi: f64, sc: f64, rho_g: f64) {
     let inside = |key: &str, truth: f64| {
@@ -83,6 +100,15 @@ fn assert_recovers(j: &serde_json::Value, p: f64, phi: f64, sc: f64, rho_g: f64)
     for q in ["median", "lo", "hi"] {
         assert!(j["packing_fraction"][q].is_f64());
     }
+    assert_converged(j);
+}
+
+/// The shipped flight-like bag converges on the default settings.
+#[test]
+fn the_shipped_bag_converges() {
+    let j = replay_json(Path::new("bags/tag.mcap"), &[]);
+    assert_converged(&j);
+    assert_recovers(&j, 0.35, 35.0, 0.0, 2000.0);
 }
 
 /// Flight-like bag (odometry, IMU, arm state only; no scenario, so the burn
@@ -173,6 +199,8 @@ fn same_seed_same_answer_and_a_figure() {
         "100",
         "--seed",
         "5",
+        "--max-samples",
+        "1600",
     ];
     let mut with_fig = small.to_vec();
     with_fig.extend(["--plot", fig.to_str().unwrap(), "--threads", "1"]);
@@ -190,7 +218,7 @@ fn same_seed_same_answer_and_a_figure() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // the human report says what was assumed and what is constrained
     let mut args = vec!["replay", b.to_str().unwrap()];
-    args.extend(&small[..6]); // the same run, default seed
+    args.extend(&small[..6]); // the same run, default seed (and cap)
     let o = twin(&args);
     let out = String::from_utf8_lossy(&o.stdout);
     for want in [
@@ -212,7 +240,16 @@ fn bad_bags_are_told_apart() {
     let dir = tempfile::tempdir().unwrap();
     let b = bag(dir.path(), "good", 0.35, 35.0, 0.0, FLIGHT, 15);
     let bytes = std::fs::read(&b).unwrap();
-    let quick = ["--samples", "800", "--walkers", "16", "--burn-in", "60"];
+    let quick = [
+        "--samples",
+        "800",
+        "--walkers",
+        "16",
+        "--burn-in",
+        "60",
+        "--max-samples",
+        "800",
+    ];
 
     // truncated at 70%: what is complete is used, and the damage is said
     let cut = dir.path().join("cut.mcap");

@@ -442,6 +442,11 @@ pub struct ReplayArgs {
     /// Posterior samples to keep (walkers x production steps)
     #[arg(long, default_value_t = 14400)]
     pub samples: usize,
+    /// Most posterior samples (walkers x steps) the production chain may run to: after --samples
+    /// it goes on in blocks of half that until every parameter has split R-hat <= 1.01 and
+    /// at least 400 effective samples, or it reaches this cap (then it says so)
+    #[arg(long, default_value_t = 36000)]
+    pub max_samples: usize,
     /// Ensemble walkers (even, at least 10)
     #[arg(long, default_value_t = 24)]
     pub walkers: usize,

@@ -106,6 +106,13 @@ fn options(a: &ReplayArgs) -> Result<Options, Failure> {
     if a.samples == 0 {
         return Err(Failure::input(anyhow!("--samples must be at least 1")));
     }
+    if a.max_samples < a.samples {
+        return Err(Failure::input(anyhow!(
+            "--max-samples {} is below --samples {}: the cap must allow the first block",
+            a.max_samples,
+            a.samples
+        )));
+    }
     let mut o = Options {
         priors: Priors {
             packing,
@@ -114,6 +121,7 @@ fn options(a: &ReplayArgs) -> Result<Options, Failure> {
         },
         seed: a.seed,
         samples: a.samples,
+        max_samples: a.max_samples,
         walkers: a.walkers,
         burn_in: a.burn_in,
         dt: a.dt,
@@ -331,9 +339,30 @@ fn est(e: &invert::Estimate) -> Value {
     json!({"median": e.median, "lo": e.lo, "hi": e.hi})
 }
 
+/// The sampler's diagnostics as `--json` gives them.
+fn diagnostics_json(p: &Posterior) -> Value {
+    let dg = &p.diagnostics;
+    let map = |v: &[(String, f64)]| {
+        v.iter()
+            .map(|(k, x)| (k.clone(), json!(x)))
+            .collect::<serde_json::Map<_, _>>()
+    };
+    json!({
+        "sampler": dg.sampler, "walkers": dg.walkers, "burn_in_steps": dg.burn_in_steps,
+        "steps": dg.steps, "evaluations": dg.evaluations,
+        "acceptance_mean": dg.acceptance_mean, "acceptance_min": dg.acceptance_min,
+        "independence_acceptance": dg.independence_acceptance,
+        "autocorr_steps": map(&dg.autocorr_steps),
+        "split_rhat": map(&dg.split_rhat),
+        "effective_samples": dg.effective_samples,
+        "effective_samples_per": map(&dg.effective_samples_per),
+        "steps_over_tau": dg.steps_over_tau,
+        "converged": dg.converged, "forward_dt_s": p.prepared.dt,
+    })
+}
+
 fn render_json(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> Value {
     let pr = &p.prepared;
-    let dg = &p.diagnostics;
     let corr: Vec<Vec<f64>> = p.correlation.iter().map(|r| r.to_vec()).collect();
     json!({
         "bag": a.bag.display().to_string(),
@@ -369,15 +398,7 @@ fn render_json(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> V
             Burn::Detected { t, step } => json!({"known": false, "detected_at_s": t, "step_mps2": step}),
             Burn::None => Value::Null,
         },
-        "diagnostics": {
-            "sampler": dg.sampler, "walkers": dg.walkers, "burn_in_steps": dg.burn_in_steps,
-            "steps": dg.steps, "evaluations": dg.evaluations,
-            "acceptance_mean": dg.acceptance_mean, "acceptance_min": dg.acceptance_min,
-            "autocorr_steps": dg.autocorr_steps.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
-            "split_rhat": dg.split_rhat.iter().map(|(k, v)| (k.clone(), json!(v))).collect::<serde_json::Map<_, _>>(),
-            "effective_samples": dg.effective_samples, "steps_over_tau": dg.steps_over_tau,
-            "converged": dg.converged, "forward_dt_s": pr.dt,
-        },
+        "diagnostics": diagnostics_json(p),
     })
 }
 

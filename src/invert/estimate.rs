@@ -1,8 +1,8 @@
 //! From a chain to an answer: quantiles, correlations, what the data do and
 //! do not constrain, the regime, and the convergence diagnostics.
 
-use super::prior::{CohesionPrior, Point, Priors, DIM, ID, IP, IS, ITC, IU};
-use super::sampler::{autocorr_time, split_rhat, Chain};
+use super::prior::{CohesionPrior, Point, Priors, DIM};
+use super::sampler::{autocorr_time_of, split_rhat_of, Chain};
 use super::{forward::Site, Options, Prepared};
 use crate::laws::TAGSAM_DRAG_COEFF;
 use crate::math::Real;
@@ -79,10 +79,14 @@ pub struct Diagnostics {
     pub evaluations: u64,
     pub acceptance_mean: Real,
     pub acceptance_min: Real,
+    /// acceptance of the independence moves alone (None without them)
+    pub independence_acceptance: Option<Real>,
     /// integrated autocorrelation time per coordinate, steps
     pub autocorr_steps: Vec<(String, Real)>,
-    /// effective samples: walkers x steps / max tau
+    /// the fewest effective samples of any parameter
     pub effective_samples: Real,
+    /// effective samples per parameter: walkers x steps / tau
+    pub effective_samples_per: Vec<(String, Real)>,
     /// split R-hat over the walkers' half-chains, per coordinate
     pub split_rhat: Vec<(String, Real)>,
     /// chain length over the largest tau (emcee advises >= 50 for a reliable tau)
@@ -347,10 +351,93 @@ fn cohesion_verdict(prior: &CohesionPrior, m: &Marginals) -> (&'static str, Stri
     }
 }
 
+/// Largest split R-hat a parameter may have for the chain to count as converged.
+pub const RHAT_TARGET: Real = 1.01;
+/// Fewest effective samples a parameter may have for the chain to count as converged.
+pub const ESS_TARGET: Real = 400.0;
+/// Shortest chain, in autocorrelation times, whose tau estimate is trusted
+/// (emcee's advice).
+pub const STEPS_OVER_TAU_TARGET: Real = 50.0;
+
+/// The parameters the diagnostics follow: the sampling coordinates and
+/// phi, log10 sigma_c and the drag product.
+pub const DIAGNOSED: [&str; DIM + 3] = [
+    "P",
+    "ln D*",
+    "s (cohesion)",
+    "t_c",
+    "U",
+    "phi",
+    "log10 sigma_c",
+    "D",
+];
+
+/// Autocorrelation time, effective samples and split R-hat of every
+/// parameter of [`DIAGNOSED`].
+#[derive(Debug, Clone)]
+pub struct Convergence {
+    pub walkers: usize,
+    pub steps: usize,
+    /// (name, tau in steps, effective samples walkers x steps / tau, split R-hat)
+    pub per: Vec<(&'static str, Real, Real, Real)>,
+}
+
+impl Convergence {
+    pub fn rhat_max(&self) -> Real {
+        self.per.iter().map(|p| p.3).fold(1.0, Real::max)
+    }
+    pub fn ess_min(&self) -> Real {
+        self.per.iter().map(|p| p.2).fold(Real::INFINITY, Real::min)
+    }
+    pub fn tau_max(&self) -> Real {
+        self.per.iter().map(|p| p.1).fold(1.0, Real::max)
+    }
+    /// Every parameter at split R-hat <= [`RHAT_TARGET`] and ESS >=
+    /// [`ESS_TARGET`], the chain at least [`STEPS_OVER_TAU_TARGET`] tau long.
+    pub fn passes(&self) -> bool {
+        self.rhat_max() <= RHAT_TARGET
+            && self.ess_min() >= ESS_TARGET
+            && self.steps as Real / self.tau_max() >= STEPS_OVER_TAU_TARGET
+    }
+}
+
+/// The diagnostics of every parameter of a chain (decoded with `prep`'s space).
+pub(super) fn convergence(prep: &Prepared, chain: &Chain, priors: &Priors) -> Convergence {
+    let sp = prep.space;
+    let (w, n) = (chain.walkers, chain.steps);
+    let mut series = vec![vec![Vec::with_capacity(n); w]; DIAGNOSED.len()];
+    for st in 0..n {
+        for k in 0..w {
+            let x = chain.at(st, k);
+            let pt = sp.decode(x).expect("chain stays in the support");
+            for i in 0..DIM {
+                series[i][k].push(x[i]);
+            }
+            series[DIM][k].push(pt.theta.friction_deg);
+            series[DIM + 1][k].push(log_cohesion(&[pt.theta.cohesion_pa], &priors.cohesion)[0]);
+            series[DIM + 2][k].push(pt.drag_product);
+        }
+    }
+    let per = DIAGNOSED
+        .iter()
+        .zip(&series)
+        .map(|(name, s)| {
+            let tau = autocorr_time_of(s);
+            (*name, tau, (w * n) as Real / tau.max(1.0), split_rhat_of(s))
+        })
+        .collect();
+    Convergence {
+        walkers: w,
+        steps: n,
+        per,
+    }
+}
+
 /// Convergence diagnostics of the production chain: acceptance, integrated
-/// autocorrelation times and split R-hat per coordinate; a warning is pushed
-/// when convergence is not shown.
+/// autocorrelation times, effective samples and split R-hat per parameter;
+/// a warning is pushed when convergence is not shown.
 fn diagnose(
+    prep: &Prepared,
     chain: &Chain,
     opts: &Options,
     evaluations: u64,
@@ -359,36 +446,45 @@ fn diagnose(
     let acc = chain.acceptance();
     let acc_mean = acc.iter().sum::<Real>() / acc.len() as Real;
     let acc_min = acc.iter().cloned().fold(Real::INFINITY, Real::min);
-    let dims = [IP, ID, IS, ITC, IU];
-    let taus: Vec<(String, Real)> = dims
-        .iter()
-        .map(|i| (NAMES[*i].to_string(), autocorr_time(chain, *i)))
-        .collect();
-    let rhats: Vec<(String, Real)> = dims
-        .iter()
-        .map(|i| (NAMES[*i].to_string(), split_rhat(chain, *i)))
-        .collect();
-    let tau_max = taus.iter().map(|t| t.1).fold(1.0, Real::max);
-    let rhat_max = rhats.iter().map(|t| t.1).fold(1.0, Real::max);
-    let steps_over_tau = chain.steps as Real / tau_max;
-    let converged = rhat_max < 1.1 && acc_mean > 0.1 && steps_over_tau >= 20.0;
+    let cv = convergence(prep, chain, &opts.priors);
+    let steps_over_tau = chain.steps as Real / cv.tau_max();
+    let converged = cv.passes();
     if !converged {
+        let worst = cv
+            .per
+            .iter()
+            .max_by(|a, b| a.3.total_cmp(&b.3))
+            .map_or("", |p| p.0);
         warnings.push(format!(
-            "convergence not shown: max split R-hat {rhat_max:.3}, mean acceptance {acc_mean:.2}, chain {steps_over_tau:.0} autocorrelation times long; run with more --samples or --burn-in"
+            "convergence not shown: after {} steps ({} samples; the cap is --max-samples {}) the largest split R-hat is {:.3} ({worst}; needs <= {RHAT_TARGET}) and the fewest effective samples {:.0} (needs >= {ESS_TARGET}), the chain {steps_over_tau:.0} autocorrelation times long; the intervals may be off: run with a larger --max-samples or --burn-in",
+            chain.steps,
+            chain.steps * chain.walkers,
+            opts.max_samples,
+            cv.rhat_max(),
+            cv.ess_min(),
         ));
     }
+    let named = |f: &dyn Fn(&(&'static str, Real, Real, Real)) -> Real| {
+        cv.per
+            .iter()
+            .map(|p| (p.0.to_string(), f(p)))
+            .collect::<Vec<_>>()
+    };
     Diagnostics {
         sampler:
-            "affine-invariant ensemble: stretch (a = 2, 20%) and differential-evolution (80%) moves",
+            "affine-invariant ensemble (stretch and differential-evolution moves) with independence moves from a Student-t mixture fitted to the burn-in",
         walkers: chain.walkers,
         burn_in_steps: opts.burn_in,
         steps: chain.steps,
         evaluations,
         acceptance_mean: acc_mean,
         acceptance_min: acc_min,
-        autocorr_steps: taus,
-        effective_samples: (chain.steps * chain.walkers) as Real / tau_max,
-        split_rhat: rhats,
+        independence_acceptance: (chain.independence.0 > 0)
+            .then(|| chain.independence.1 as Real / chain.independence.0 as Real),
+        autocorr_steps: named(&|p| p.1),
+        effective_samples: cv.ess_min(),
+        effective_samples_per: named(&|p| p.2),
+        split_rhat: named(&|p| p.3),
         steps_over_tau,
         converged,
     }
@@ -461,7 +557,7 @@ pub(super) fn summarise(
             "P >= 0.6 has posterior probability {p_dense:.2}: there the reduced-order force laws (fitted on loose beds, P <= 0.4) do not hold (strength and jamming govern); a DEM-based inversion is needed to weigh that part"
         ));
     }
-    let diagnostics = diagnose(&chain, opts, evaluations, &mut warnings);
+    let diagnostics = diagnose(&prep, &chain, opts, evaluations, &mut warnings);
     let best = best.expect("at least one sample");
     let accel_offset = accel_offset(site, &prep, &best);
     Posterior {

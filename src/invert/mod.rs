@@ -26,6 +26,7 @@ pub mod data;
 pub mod estimate;
 pub mod forward;
 pub mod prior;
+pub mod proposal;
 pub mod sampler;
 
 use crate::math::Real;
@@ -67,6 +68,10 @@ pub struct Options {
     pub noise: BTreeMap<Channel, Real>,
     /// half-width of the contact-time prior around the detected contact, s
     pub contact_window_s: Real,
+    /// the production chain runs samples / walkers steps, then blocks of
+    /// half that until the diagnostics pass, at most this many samples
+    /// (walkers x steps) in all
+    pub max_samples: usize,
 }
 
 impl Default for Options {
@@ -84,6 +89,7 @@ impl Default for Options {
             dt: forward::DEFAULT_DT,
             noise: BTreeMap::new(),
             contact_window_s: 0.3,
+            max_samples: 36000,
         }
     }
 }
@@ -398,11 +404,18 @@ pub const OUTLIER_SHARE: Real = 0.01;
 pub const OUTLIER_SCALE: Real = 10.0;
 
 /// -log of the noise density of a residual in sigmas, up to a constant.
+/// Summed in logs (log-sum-exp), so a residual of thousands of sigmas (a
+/// model that does not fit at all) still has a finite density instead of
+/// an underflow to zero.
 fn neg_log_density(z: Real) -> Real {
-    let core = (1.0 - OUTLIER_SHARE) * (-0.5 * z * z).exp();
-    let wide =
-        OUTLIER_SHARE / OUTLIER_SCALE * (-0.5 * z * z / (OUTLIER_SCALE * OUTLIER_SCALE)).exp();
-    -(core + wide).ln()
+    let core = (1.0 - OUTLIER_SHARE).ln() - 0.5 * z * z;
+    let wide = (OUTLIER_SHARE / OUTLIER_SCALE).ln() - 0.5 * z * z / (OUTLIER_SCALE * OUTLIER_SCALE);
+    let (hi, lo) = if core > wide {
+        (core, wide)
+    } else {
+        (wide, core)
+    };
+    -(hi + (lo - hi).exp().ln_1p())
 }
 
 /// Log likelihood (up to a constant) of a forward run: independent samples,
@@ -448,6 +461,100 @@ pub fn log_posterior(site: &Site, prep: &Prepared, x: &[Real]) -> Real {
     } else {
         Real::NEG_INFINITY
     }
+}
+
+/// Share of the production half-updates that are independence moves.
+pub const INDEPENDENCE_SHARE: Real = 0.8;
+
+/// The independence proposal fitted to a burn-in run: under the point-mass
+/// cohesion prior two components, the positions inside the point mass
+/// (sigma_c = 0: the likelihood does not depend on the cohesion coordinate
+/// there, so it is uniform on the point mass's interval) and the others,
+/// each weighted by its share of the positions; one component otherwise.
+fn fit_proposal(cloud: &[Vec<Real>], sp: &Space) -> Option<proposal::Proposal> {
+    let pts = cloud.to_vec();
+    let groups = match sp.priors.cohesion {
+        prior::CohesionPrior::PointMass { lo, .. } => {
+            let (s0, _) = sp.s_range();
+            let (zero, rest): (Vec<_>, Vec<_>) = pts.into_iter().partition(|x| x[IS] < lo.ln());
+            vec![
+                proposal::Group {
+                    weight: zero.len() as Real,
+                    points: zero,
+                    flat: vec![(IS, s0, lo.ln())],
+                },
+                proposal::Group {
+                    weight: rest.len() as Real,
+                    points: rest,
+                    flat: vec![],
+                },
+            ]
+        }
+        _ => vec![proposal::Group {
+            weight: 1.0,
+            points: pts,
+            flat: vec![],
+        }],
+    };
+    // P uniform between the bounds the friction prior puts on it at the
+    // drawn drag product: given the rest, P's posterior is its prior's
+    // (the likelihood hardly depends on P at a fixed drag product)
+    let sp = *sp;
+    let p_range: proposal::Conditional = Box::new(move |x: &[Real]| {
+        let pr = &sp.priors;
+        let d = x[ID].exp() - sp.kappa * pr.cohesion.value(x[IS]);
+        if !(d > 0.0) {
+            return None;
+        }
+        let lo = pr
+            .packing
+            .0
+            .max(d / (sp.grain_density * pr.friction_deg.1.to_radians().tan()));
+        let hi = pr
+            .packing
+            .1
+            .min(d / (sp.grain_density * pr.friction_deg.0.to_radians().tan()));
+        (hi > lo).then_some((lo, hi))
+    });
+    proposal::Proposal::fit(&groups, DIM, Some((IP, p_range)))
+}
+
+/// The kappa of D* = D + kappa sigma_c along which the burn-in cloud lies:
+/// minus the least-squares slope of D on sigma_c over its points with
+/// sigma_c > 0 (None with fewer than 20 of them or no spread in sigma_c).
+/// The data constrain the resistance over the whole deceleration, not only
+/// at the approach speed that sets the first kappa, so the ridge's slope
+/// differs from it (by a third on the shipped bag); in coordinates along the
+/// ridge the cohesive part of the posterior is a straight band again.
+fn ridge_kappa(cloud: &[Vec<Real>], sp: &Space) -> Option<Real> {
+    let pts: Vec<(Real, Real)> = cloud
+        .iter()
+        .filter_map(|x| sp.decode(x))
+        .filter(|p| p.theta.cohesion_pa > 0.0)
+        .map(|p| (p.theta.cohesion_pa, p.drag_product))
+        .collect();
+    if pts.len() < 20 {
+        return None;
+    }
+    let n = pts.len() as Real;
+    let ms = pts.iter().map(|p| p.0).sum::<Real>() / n;
+    let md = pts.iter().map(|p| p.1).sum::<Real>() / n;
+    let vs = pts.iter().map(|p| (p.0 - ms).powi(2)).sum::<Real>();
+    let cv = pts.iter().map(|p| (p.0 - ms) * (p.1 - md)).sum::<Real>();
+    if !(vs > 0.0) {
+        return None;
+    }
+    let k = -cv / vs;
+    (k.is_finite() && k > 0.0).then_some(k)
+}
+
+/// The same point in the coordinates of another kappa.
+fn recode(from: &Space, to: &Space, x: &[Real]) -> Vec<Real> {
+    let mut y = x.to_vec();
+    let sigma = from.priors.cohesion.value(x[IS]);
+    let d = x[ID].exp() - from.kappa * sigma;
+    y[ID] = (d + to.kappa * sigma).ln();
+    y
 }
 
 /// Sample the posterior.
@@ -536,6 +643,12 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     let mut tries = 0;
     while init.len() < opts.walkers {
         tries += 1;
+        if tries > 200 * opts.walkers {
+            return Err(InvertError::Options(format!(
+                "no starting point for the walkers: the posterior density is zero at the best fit found and around it (log density {:.3e}); the data do not look like a touchdown the model can produce",
+                best.1
+            )));
+        }
         let mut x = xb.clone();
         x[IP] = if p_hi > p_lo {
             rng.range(p_lo, p_hi)
@@ -559,7 +672,7 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         }
         evaluations += 1;
     }
-    let production = opts.samples.div_ceil(opts.walkers).max(1);
+    let block = opts.samples.div_ceil(opts.walkers).max(1);
     // burn-in in three stages (1/2, 1/4, 1/4); after the first two, walkers
     // stuck in a low-density pocket are moved onto healthy ones (Hou et al.
     // 2012, ApJ 745, 198, sec. 3.3); the production chain runs untouched
@@ -570,26 +683,90 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         opts.burn_in / 4,
         opts.burn_in - opts.burn_in / 2 - opts.burn_in / 4,
     ];
+    let mut last_stage = None;
     for (k, n) in stages.into_iter().enumerate() {
         if n == 0 {
             continue;
         }
         let b = sampler::stretch(&lp, &pos, n, &mut rng, opts.threads);
         evaluations += b.evaluations;
-        pos = (0..opts.walkers)
-            .map(|w| b.at(b.steps - 1, w).to_vec())
-            .collect();
+        pos = b.last();
         if k < 2 {
             let moved = sampler::prune_stuck(&b, &mut pos, &mut rng);
             pruned += moved;
         }
+        last_stage = Some(b);
     }
     if pruned > 0 {
         prep.notes.push(format!(
             "burn-in moved {pruned} stuck walker(s) onto healthy ones"
         ));
     }
-    let chain = sampler::stretch(&lp, &pos, production, &mut rng, opts.threads);
+    // production, in coordinates whose D* follows the ridge the burn-in
+    // found (kappa refitted), with the ensemble's moves and independence
+    // moves from a mixture fitted to the last burn-in stage; block after
+    // block until the diagnostics pass or the cap
+    let mut cloud: Vec<Vec<Real>> = last_stage.as_ref().map_or(vec![], |b| {
+        (0..b.steps)
+            .flat_map(|s| (0..b.walkers).map(move |w| (s, w)))
+            .map(|(s, w)| b.at(s, w).to_vec())
+            .collect()
+    });
+    if let Some(kappa) = ridge_kappa(&cloud, &prep_eval.space) {
+        let old = prep_eval.space;
+        prep.space.kappa = kappa;
+        for x in cloud.iter_mut().chain(pos.iter_mut()) {
+            *x = recode(&old, &prep.space, x);
+        }
+    }
+    let prep_prod = prep.clone();
+    let lp = |x: &[Real]| log_posterior(site, &prep_prod, x);
+    let mut proposal = fit_proposal(&cloud, &prep_prod.space);
+    let share = INDEPENDENCE_SHARE;
+    fn ind(q: &Option<proposal::Proposal>, share: Real) -> Option<sampler::Independence<'_>> {
+        q.as_ref()
+            .map(|q| sampler::Independence { proposal: q, share })
+    }
+    let mut chain = sampler::ensemble(
+        &lp,
+        &pos,
+        block,
+        &mut rng,
+        opts.threads,
+        ind(&proposal, share),
+    );
+    // later blocks: half as long, with the proposal refitted to the block before
+    let more_steps = block.div_ceil(2);
+    let cap = block.max(opts.max_samples / opts.walkers);
+    let mut blocks = 1;
+    while chain.steps < cap && !estimate::convergence(&prep_prod, &chain, &opts.priors).passes() {
+        let from = chain.steps.saturating_sub(more_steps.max(block / 2));
+        let recent: Vec<Vec<Real>> = (from..chain.steps)
+            .flat_map(|s| (0..chain.walkers).map(move |w| (s, w)))
+            .map(|(s, w)| chain.at(s, w).to_vec())
+            .collect();
+        if let Some(q) = fit_proposal(&recent, &prep_prod.space) {
+            proposal = Some(q);
+        }
+        let more = sampler::ensemble(
+            &lp,
+            &chain.last(),
+            more_steps,
+            &mut rng,
+            opts.threads,
+            ind(&proposal, share),
+        );
+        chain.append(more);
+        blocks += 1;
+    }
+    if blocks > 1 {
+        prep.notes.push(format!(
+            "the production chain ran {} steps in {blocks} blocks (until split R-hat <= {} and ESS >= {} for every parameter, at most {cap} steps), the independence proposal refitted to each block before the next",
+            chain.steps,
+            estimate::RHAT_TARGET,
+            estimate::ESS_TARGET,
+        ));
+    }
     evaluations += chain.evaluations;
     Ok(estimate::summarise(
         site,
@@ -642,6 +819,7 @@ pub(crate) mod tests {
             samples: 1600,
             walkers: 16,
             burn_in: 150,
+            max_samples: 1600,
             ..Options::default()
         };
         let post = invert(&tel, &site, &opts).unwrap();

@@ -42,7 +42,7 @@ impl CohesionPrior {
         }
     }
     /// sigma_c for the coordinate s
-    fn value(&self, s: Real) -> Real {
+    pub fn value(&self, s: Real) -> Real {
         match *self {
             CohesionPrior::LogUniform { .. } => s.exp(),
             CohesionPrior::PointMass { lo, .. } => {

@@ -17,6 +17,7 @@
 //! Deterministic for a seed: every random number is drawn in a fixed order
 //! on the calling thread; only the log-density evaluations run in parallel.
 
+use super::proposal::Proposal;
 use crate::math::Real;
 use crate::rng::Rng;
 
@@ -39,6 +40,8 @@ pub struct Chain {
     pub accepted: Vec<u64>,
     /// log-density evaluations
     pub evaluations: u64,
+    /// independence proposals made and accepted
+    pub independence: (u64, u64),
 }
 
 impl Chain {
@@ -51,6 +54,25 @@ impl Chain {
         self.accepted
             .iter()
             .map(|a| *a as Real / self.steps.max(1) as Real)
+            .collect()
+    }
+    /// Append a run that went on from this one's last positions (the same walkers).
+    pub fn append(&mut self, more: Chain) {
+        assert_eq!((self.walkers, self.dim), (more.walkers, more.dim));
+        self.x.extend_from_slice(&more.x);
+        self.lp.extend_from_slice(&more.lp);
+        self.steps += more.steps;
+        for (a, b) in self.accepted.iter_mut().zip(&more.accepted) {
+            *a += b;
+        }
+        self.evaluations += more.evaluations;
+        self.independence.0 += more.independence.0;
+        self.independence.1 += more.independence.1;
+    }
+    /// The last position of every walker.
+    pub fn last(&self) -> Vec<Vec<Real>> {
+        (0..self.walkers)
+            .map(|w| self.at(self.steps - 1, w).to_vec())
             .collect()
     }
     /// The chain of coordinate `i` of walker `w`.
@@ -95,6 +117,35 @@ pub fn stretch<F>(
 where
     F: Fn(&[Real]) -> Real + Sync,
 {
+    ensemble(log_p, init, steps, rng, threads, None)
+}
+
+/// An independence move for the ensemble: a fixed proposal density and the
+/// share of half-updates that use it (the rest: stretch and
+/// differential-evolution as in [`stretch`]).
+#[derive(Clone, Copy)]
+pub struct Independence<'a> {
+    pub proposal: &'a Proposal,
+    pub share: Real,
+}
+
+/// [`stretch`], with (when given) a share of the half-updates made by
+/// independence Metropolis-Hastings moves from a fixed proposal: every
+/// walker of the half draws y ~ q and accepts it with probability
+/// min(1, p(y) q(x) / (p(x) q(y))). A mixture of kernels that each keep p
+/// invariant keeps it invariant. Without a proposal the random numbers are
+/// drawn exactly as [`stretch`] draws them.
+pub fn ensemble<F>(
+    log_p: &F,
+    init: &[Vec<Real>],
+    steps: usize,
+    rng: &mut Rng,
+    threads: usize,
+    indep: Option<Independence<'_>>,
+) -> Chain
+where
+    F: Fn(&[Real]) -> Real + Sync,
+{
     let nw = init.len();
     let dim = init[0].len();
     assert!(
@@ -111,6 +162,7 @@ where
         steps,
         accepted: vec![0; nw],
         evaluations: nw as u64,
+        independence: (0, 0),
     };
     let half = nw / 2;
     for _ in 0..steps {
@@ -122,6 +174,27 @@ where
             };
             let mut props = Vec::with_capacity(half);
             let mut log_jac = Vec::with_capacity(half);
+            if let Some(ind) = indep.filter(|i| rng.uniform() < i.share) {
+                // independence move: log_jac carries log q(x) - log q(y)
+                for k in active.clone() {
+                    let y = ind.proposal.draw(rng);
+                    log_jac.push(ind.proposal.log_density(&pos[k]) - ind.proposal.log_density(&y));
+                    props.push(y);
+                }
+                let lpy = par_map(&props, log_p, threads);
+                ch.evaluations += half as u64;
+                ch.independence.0 += half as u64;
+                for (n, k) in active.enumerate() {
+                    let q = log_jac[n] + lpy[n] - lp[k];
+                    if lpy[n].is_finite() && rng.uniform().ln() < q {
+                        pos[k] = std::mem::take(&mut props[n]);
+                        lp[k] = lpy[n];
+                        ch.accepted[k] += 1;
+                        ch.independence.1 += 1;
+                    }
+                }
+                continue;
+            }
             let stretch_move = rng.uniform() < STRETCH_SHARE;
             let gamma = if rng.uniform() < 0.1 {
                 1.0
@@ -281,40 +354,45 @@ pub fn nelder_mead<F: Fn(&[Real]) -> Real>(
     (s[b].clone(), fs[b], evals)
 }
 
-/// Normalised autocorrelation function of a series (direct sum).
-fn autocorr(x: &[Real], max_lag: usize) -> Vec<Real> {
-    let n = x.len();
-    let m = x.iter().sum::<Real>() / n as Real;
-    let c0: Real = x.iter().map(|v| (v - m) * (v - m)).sum::<Real>() / n as Real;
-    (0..=max_lag.min(n - 1))
-        .map(|lag| {
-            if c0 <= 0.0 {
-                return if lag == 0 { 1.0 } else { 0.0 };
-            }
-            let s: Real = (0..n - lag).map(|i| (x[i] - m) * (x[i + lag] - m)).sum();
-            s / n as Real / c0
-        })
-        .collect()
+/// Integrated autocorrelation time of coordinate `i`, in steps (see
+/// [`autocorr_time_of`]).
+pub fn autocorr_time(ch: &Chain, i: usize) -> Real {
+    let series: Vec<Vec<Real>> = (0..ch.walkers).map(|w| ch.series(w, i)).collect();
+    autocorr_time_of(&series)
 }
 
-/// Integrated autocorrelation time of coordinate `i`, in steps: the
-/// walkers' autocorrelation functions averaged, then
-/// tau = 1 + 2 sum_{t=1}^{M} rho(t) with the smallest M >= 5 tau(M).
-pub fn autocorr_time(ch: &Chain, i: usize) -> Real {
-    let n = ch.steps;
+/// Integrated autocorrelation time of a quantity followed by every walker
+/// (one series per walker, all of the same length), in steps: the walkers'
+/// normalised autocorrelation functions averaged, then
+/// tau = 1 + 2 sum_{t=1}^{M} rho(t) with the smallest M >= 5 tau(M)
+/// (Sokal's automatic window, c = 5, as emcee's `integrated_time`). Each
+/// lag is summed directly, and only the lags up to the window.
+pub fn autocorr_time_of(series: &[Vec<Real>]) -> Real {
+    let n = series.first().map_or(0, |s| s.len());
     if n < 4 {
         return Real::NAN;
     }
-    let max_lag = n - 1;
-    let mut f = vec![0.0; max_lag + 1];
-    for w in 0..ch.walkers {
-        for (k, v) in autocorr(&ch.series(w, i), max_lag).into_iter().enumerate() {
-            f[k] += v / ch.walkers as Real;
+    let stats: Vec<(Real, Real)> = series
+        .iter()
+        .map(|x| {
+            let m = x.iter().sum::<Real>() / n as Real;
+            let c0 = x.iter().map(|v| (v - m) * (v - m)).sum::<Real>() / n as Real;
+            (m, c0)
+        })
+        .collect();
+    let rho = |lag: usize| -> Real {
+        let mut f = 0.0;
+        for (x, (m, c0)) in series.iter().zip(&stats) {
+            if *c0 > 0.0 {
+                let s: Real = (0..n - lag).map(|i| (x[i] - m) * (x[i + lag] - m)).sum();
+                f += s / n as Real / c0;
+            }
         }
-    }
+        f / series.len() as Real
+    };
     let mut tau = 1.0;
-    for m in 1..=max_lag {
-        tau += 2.0 * f[m];
+    for m in 1..n {
+        tau += 2.0 * rho(m);
         if m as Real >= 5.0 * tau {
             return tau;
         }
@@ -324,14 +402,22 @@ pub fn autocorr_time(ch: &Chain, i: usize) -> Real {
 
 /// Split R-hat of coordinate `i` over the walkers' half-chains.
 pub fn split_rhat(ch: &Chain, i: usize) -> Real {
-    let h = ch.steps / 2;
+    let series: Vec<Vec<Real>> = (0..ch.walkers).map(|w| ch.series(w, i)).collect();
+    split_rhat_of(&series)
+}
+
+/// Split R-hat (Gelman et al. 2013, BDA3 sec. 11.4) of a quantity followed
+/// by every walker: each walker's series cut in two halves, between- and
+/// within-half variances compared. A quantity constant over the whole chain
+/// gives 1.
+pub fn split_rhat_of(series: &[Vec<Real>]) -> Real {
+    let h = series.first().map_or(0, |s| s.len()) / 2;
     if h < 2 {
         return Real::NAN;
     }
     let mut means = vec![];
     let mut vars = vec![];
-    for w in 0..ch.walkers {
-        let s = ch.series(w, i);
+    for s in series {
         for part in [&s[..h], &s[h..2 * h]] {
             let m = part.iter().sum::<Real>() / h as Real;
             let v = part.iter().map(|x| (x - m).powi(2)).sum::<Real>() / (h as Real - 1.0);
