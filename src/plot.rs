@@ -413,6 +413,10 @@ fn replay_channel(
         Channel::Compression => (100.0, "arm compression (cm)".to_string()),
         Channel::Force => (1.0, "force on head (N)".to_string()),
     };
+    let label = match p.ppc {
+        Some(v) => format!("{label}; predictive check p = {v:.2}"),
+        None => label,
+    };
     let (t0, t1) = range(p.t.iter().copied(), false);
     let ys = p.data.iter().chain(&p.lo).chain(&p.hi).map(|v| v * scale);
     let (y0, y1) = range(ys, false);

@@ -64,6 +64,25 @@ fn assert_converged(j: &serde_json::Value) {
     assert_eq!(d["converged"], true, "{d}");
 }
 
+/// Posterior predictive checks: a p-value for every fitted channel; on a
+/// bag the twin's own model wrote, none below 0.001 (the data come from the
+/// model the inversion fits: a p that small would mean the check or the
+/// likelihood is broken).
+fn assert_model_fits(j: &serde_json::Value) {
+    let ppc = j["ppc"].as_object().expect("ppc per channel");
+    let chans: Vec<&str> = j["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["channel"].as_str().unwrap())
+        .collect();
+    assert_eq!(ppc.len(), chans.len(), "{ppc:?}");
+    for c in chans {
+        let p = ppc[c]["p_value"].as_f64().unwrap();
+        assert!((0.001..=1.0).contains(&p), "{c}: p {p}\n{ppc:?}");
+    }
+}
+
 /// The acceptance checks of the issue, with the numbers in the message.
 fn assert_recovers(j: &serde_json::Value, p: f64, phi: f64, sc: f64, rho_g: f64) {
     let inside = |key: &str, truth: f64| {
@@ -101,6 +120,7 @@ fn assert_recovers(j: &serde_json::Value, p: f64, phi: f64, sc: f64, rho_g: f64)
         assert!(j["packing_fraction"][q].is_f64());
     }
     assert_converged(j);
+    assert_model_fits(j);
 }
 
 /// The shipped flight-like bag converges on the default settings.
@@ -230,6 +250,24 @@ fn same_seed_same_answer_and_a_figure() {
     ] {
         assert!(out.contains(want), "`{want}` not in\n{out}");
     }
+}
+
+/// tests/fixtures/foreign_mcap_ros2.mcap is a format fixture (linear ramps
+/// on every topic), no touchdown: the replay runs, and the predictive checks
+/// say the model reproduces none of its channels.
+#[test]
+fn a_bag_that_is_no_touchdown_fails_the_predictive_checks() {
+    let j = replay_json(Path::new("tests/fixtures/foreign_mcap_ros2.mcap"), &[]);
+    let ppc = j["ppc"].as_object().unwrap();
+    assert_eq!(ppc.len(), 4, "{ppc:?}");
+    for (c, v) in ppc {
+        assert!(v["p_value"].as_f64().unwrap() < 0.01, "{c}: {v}");
+    }
+    let warnings = j["warnings"].to_string();
+    assert!(
+        warnings.contains("does not reproduce the velocity data"),
+        "{warnings}"
+    );
 }
 
 /// Damage: a truncated bag and a bag with a flipped byte give partial

@@ -399,6 +399,7 @@ fn render_json(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> V
             Burn::None => Value::Null,
         },
         "diagnostics": diagnostics_json(p),
+        "ppc": p.ppc.iter().map(|c| (c.channel.name().to_string(), json!({"p_value": c.p_value, "mean_z2": c.mean_z2}))).collect::<serde_json::Map<_, _>>(),
     })
 }
 
@@ -502,6 +503,17 @@ fn render_text(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> S
         rh,
         if dg.converged { "" } else { " (NOT converged)" }
     );
+    if !p.ppc.is_empty() {
+        let checks: Vec<String> = p
+            .ppc
+            .iter()
+            .map(|c| format!("{} p {:.2}", c.channel.name(), c.p_value))
+            .collect();
+        o += &format!(
+            "check     {} (posterior predictive; near 0: the model does not fit that channel)\n",
+            checks.join(", ")
+        );
+    }
     for w in &p.warnings {
         o += &format!("warning   {w}\n");
     }

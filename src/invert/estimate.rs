@@ -116,6 +116,8 @@ pub struct Posterior {
     pub statements: Vec<String>,
     pub warnings: Vec<String>,
     pub diagnostics: Diagnostics,
+    /// posterior predictive checks per channel (filled by [`super::invert`])
+    pub ppc: Vec<super::check::ChannelCheck>,
     pub points: Vec<Point>,
     /// the highest-density sample
     pub best: Point,
@@ -577,6 +579,7 @@ pub(super) fn summarise(
         statements,
         warnings,
         diagnostics,
+        ppc: vec![],
         best,
         points,
         grain_density: site.grain_density,

@@ -8,7 +8,8 @@
 //! - [`prior`]: the stated priors and the sampling coordinates;
 //! - [`sampler`]: the affine-invariant ensemble (stretch move) and its
 //!   diagnostics;
-//! - [`estimate`]: quantiles, correlations, identifiability and regime.
+//! - [`estimate`]: quantiles, correlations, identifiability and regime;
+//! - [`check`]: posterior predictive checks, a p-value per channel.
 //!
 //! The likelihood runs over the whole time series of every channel present
 //! (bus velocity, IMU specific force, arm compression, head force), each with
@@ -22,6 +23,7 @@
 //! messages (the CLI does that I/O). May use: `laws`, `rom`, `scenario`,
 //! `telemetry`, `math`, `rng`.
 
+pub mod check;
 pub mod data;
 pub mod estimate;
 pub mod forward;
@@ -47,6 +49,8 @@ pub enum InvertError {
     NoContact(String),
     #[error("the bus is not descending before contact (velocity {0:.4} m/s, z up)")]
     NotDescending(Real),
+    #[error("no starting point for the walkers: the posterior density is zero at the best fit found and around it (log density {0:.3e}); the data do not look like a touchdown the model can produce")]
+    NoStart(Real),
     #[error("{0}")]
     Options(String),
 }
@@ -407,7 +411,7 @@ pub const OUTLIER_SCALE: Real = 10.0;
 /// Summed in logs (log-sum-exp), so a residual of thousands of sigmas (a
 /// model that does not fit at all) still has a finite density instead of
 /// an underflow to zero.
-fn neg_log_density(z: Real) -> Real {
+pub(crate) fn neg_log_density(z: Real) -> Real {
     let core = (1.0 - OUTLIER_SHARE).ln() - 0.5 * z * z;
     let wide = (OUTLIER_SHARE / OUTLIER_SCALE).ln() - 0.5 * z * z / (OUTLIER_SCALE * OUTLIER_SCALE);
     let (hi, lo) = if core > wide {
@@ -644,10 +648,7 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     while init.len() < opts.walkers {
         tries += 1;
         if tries > 200 * opts.walkers {
-            return Err(InvertError::Options(format!(
-                "no starting point for the walkers: the posterior density is zero at the best fit found and around it (log density {:.3e}); the data do not look like a touchdown the model can produce",
-                best.1
-            )));
+            return Err(InvertError::NoStart(best.1));
         }
         let mut x = xb.clone();
         x[IP] = if p_hi > p_lo {
@@ -768,14 +769,20 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         ));
     }
     evaluations += chain.evaluations;
-    Ok(estimate::summarise(
-        site,
-        prep,
-        chain,
-        opts,
-        evaluations,
-        t0.elapsed().as_secs_f64(),
-    ))
+    let mut post = estimate::summarise(site, prep, chain, opts, evaluations, 0.0);
+    post.ppc = check::posterior_predictive(site, &post, opts.seed);
+    for c in &post.ppc {
+        if c.p_value < check::WARN_BELOW {
+            post.warnings.push(format!(
+                "the model does not reproduce the {} data: posterior predictive p = {:.3} (mean squared residual {:.1} sigma^2); the estimates hold only as far as the model does",
+                c.channel.name(),
+                c.p_value,
+                c.mean_z2
+            ));
+        }
+    }
+    post.seconds = t0.elapsed().as_secs_f64();
+    Ok(post)
 }
 
 #[cfg(test)]
@@ -872,6 +879,8 @@ pub struct Predictive {
     pub hi: Vec<Real>,
     /// the IMU offset profiled out of the data (subtracted), channel units
     pub offset: Real,
+    /// the channel's posterior predictive p-value ([`check`])
+    pub ppc: Option<Real>,
 }
 
 /// Run the model for `draws` posterior samples (chosen with `seed`).
@@ -921,6 +930,11 @@ pub fn predictive(site: &Site, post: &Posterior, draws: usize, seed: u64) -> Vec
                 median: med,
                 hi,
                 offset,
+                ppc: post
+                    .ppc
+                    .iter()
+                    .find(|k| k.channel == c.kind)
+                    .map(|k| k.p_value),
             }
         })
         .collect()
