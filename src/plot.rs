@@ -390,6 +390,82 @@ pub fn replay(
     Ok(())
 }
 
+/// `twin replay --every`'s figure: for D, sigma_c, P and phi, each tick's
+/// median and 5-95% interval from the data up to that time (hollow where it
+/// did not converge), and the final estimate on all the data as a band.
+pub fn replay_progressive(
+    ticks: &[crate::invert::progressive::Tick],
+    fin: &crate::invert::Posterior,
+    title: &str,
+    out: &Path,
+) -> Result<(), PlotError> {
+    use crate::invert::{Estimate, Posterior};
+    fonts();
+    let e = perr(out);
+    let root = BitMapBackend::new(out, (1400, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|x| e(&x))?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|x| e(&x))?;
+    let panels = root.split_evenly((2, 2));
+    type Pick = fn(&Posterior) -> Estimate;
+    let quantities: [(&str, &str, Pick); 4] = [
+        ("drag product D = tan(phi) P rho_g", "kg/m^3", |p| {
+            p.drag_product_kg_m3
+        }),
+        ("cohesion sigma_c", "Pa", |p| p.cohesion_pa),
+        ("packing fraction P", "", |p| p.packing_fraction),
+        ("friction angle phi", "deg", |p| p.friction_angle_deg),
+    ];
+    let done: Vec<(f64, &Posterior)> = ticks
+        .iter()
+        .filter_map(|t| t.result.as_ref().ok().map(|p| (t.until, p)))
+        .collect();
+    let t_all = ticks.iter().map(|t| t.until);
+    let (t0, t1) = range(t_all, false);
+    for (area, (name, unit, pick)) in panels.iter().zip(quantities) {
+        let f = pick(fin);
+        let ys = done
+            .iter()
+            .flat_map(|(_, p)| [pick(p).lo, pick(p).hi])
+            .chain([f.lo, f.hi]);
+        let (y0, y1) = range(ys, false);
+        let mut c = captioned(
+            area,
+            (name, 18),
+            (t0..t1.max(t0 + 1e-6), y0..y1.max(y0 + 1e-9)),
+            ("data up to (s, bag time)", unit),
+            &e,
+        )?;
+        c.draw_series(std::iter::once(Rectangle::new(
+            [(t0, f.lo), (t1, f.hi)],
+            REPLAY_BAND.mix(0.35).filled(),
+        )))
+        .map_err(|x| e(&x))?
+        .label("final (all data), 90%")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], REPLAY_BAND.filled()));
+        c.draw_series(done.iter().map(|(t, p)| {
+            let q = pick(p);
+            PathElement::new([(*t, q.lo), (*t, q.hi)], BLACK.stroke_width(2))
+        }))
+        .map_err(|x| e(&x))?
+        .label("tick: median, 90%")
+        .legend(|(x, y)| {
+            PathElement::new([(x + 10, y - 6), (x + 10, y + 6)], BLACK.stroke_width(2))
+        });
+        c.draw_series(done.iter().map(|(t, p)| {
+            let style = if p.diagnostics.converged {
+                RED.filled()
+            } else {
+                RED.stroke_width(2)
+            };
+            Circle::new((*t, pick(p).median), 5, style)
+        }))
+        .map_err(|x| e(&x))?;
+        legend(&mut c, SeriesLabelPosition::UpperRight, 13, &e)?;
+    }
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
 /// One channel's panel of `twin replay`'s figure: data (dots) against the
 /// posterior predictive (median line, 90% band), with the legend when
 /// `with_legend`.

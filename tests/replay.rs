@@ -51,11 +51,22 @@ fn replay_json(bag: &Path, extra: &[&str]) -> serde_json::Value {
 /// R-hat <= 1.01 and at least 400 effective samples.
 fn assert_converged(j: &serde_json::Value) {
     let d = &j["diagnostics"];
-    let rhat = d["split_rhat"].as_object().expect("split_rhat per parameter");
+    let rhat = d["split_rhat"]
+        .as_object()
+        .expect("split_rhat per parameter");
     let ess = d["effective_samples_per"]
         .as_object()
         .expect("effective_samples_per per parameter");
-    for name in ["P", "phi", "log10 sigma_c", "D", "ln D*", "s (cohesion)", "t_c", "U"] {
+    for name in [
+        "P",
+        "phi",
+        "log10 sigma_c",
+        "D",
+        "ln D*",
+        "s (cohesion)",
+        "t_c",
+        "U",
+    ] {
         let r = rhat[name].as_f64().unwrap();
         let e = ess[name].as_f64().unwrap();
         assert!(r <= 1.01, "{name}: split R-hat {r} > 1.01\n{d}");
@@ -250,6 +261,43 @@ fn same_seed_same_answer_and_a_figure() {
     ] {
         assert!(out.contains(want), "`{want}` not in\n{out}");
     }
+}
+
+/// `--every`: the estimate from the data up to each tick, as a live
+/// estimator would make it. Before contact there is none (said); after it
+/// the drag product's interval narrows, the last tick agrees with the final
+/// estimate on all the data, and the figure is written.
+#[test]
+fn every_tick_gives_the_estimate_so_far() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = bag(dir.path(), "ticks", 0.35, 35.0, 0.0, FLIGHT, 16);
+    let fig = dir.path().join("ticks.png");
+    let j = replay_json(&b, &["--every", "2", "--plot", fig.to_str().unwrap()]);
+    let ticks = j["progressive"].as_array().expect("progressive ticks");
+    assert!(ticks.len() >= 5, "{ticks:?}");
+    // contact at 0.5 s: the first tick (2 s) may already have it; none before
+    let first = &ticks[0];
+    assert!(first["until_s"].as_f64().unwrap() > 1.9, "{first}");
+    let est: Vec<&serde_json::Value> = ticks.iter().filter(|t| t["error"].is_null()).collect();
+    assert!(est.len() >= 4, "{ticks:?}");
+    let width = |t: &serde_json::Value| {
+        let d = &t["drag_product_kg_m3"];
+        d["hi"].as_f64().unwrap() - d["lo"].as_f64().unwrap()
+    };
+    let (w0, w1) = (width(est[0]), width(est[est.len() - 1]));
+    assert!(w1 < w0, "D interval {w0} -> {w1}: should narrow");
+    let last = est[est.len() - 1]["drag_product_kg_m3"].clone();
+    let fin = &j["drag_product_kg_m3"];
+    let (lo, hi) = (fin["lo"].as_f64().unwrap(), fin["hi"].as_f64().unwrap());
+    let m = last["median"].as_f64().unwrap();
+    assert!(lo <= m && m <= hi, "last tick's median {m} outside the final [{lo}, {hi}]");
+    let prog = dir.path().join("ticks-progressive.png");
+    assert_eq!(j["progressive_plot"], prog.to_str().unwrap());
+    assert_eq!(&std::fs::read(&prog).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    // a bad tick length is refused
+    let o = twin(&["replay", b.to_str().unwrap(), "--every", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--every 0"));
 }
 
 /// tests/fixtures/foreign_mcap_ros2.mcap is a format fixture (linear ramps

@@ -155,7 +155,8 @@ twin replay bags/tag.mcap\n  \
 twin replay bags/tag.mcap --json --plot out/tag-posterior.png\n  \
 twin replay out/cohesive.mcap --cohesion-prior point-mass --seed 7\n  \
 twin replay flight.mcap --urdf urdf/osiris_rex.urdf --grain-density 2400 --gravity 6.3e-5\n  \
-twin replay flight.mcap --noise velocity=1e-3,accel=2e-3,compression=1e-3\n\n\
+twin replay flight.mcap --noise velocity=1e-3,accel=2e-3,compression=1e-3\n  \
+twin replay bags/tag.mcap --every 1 --plot out/tag.png   # and out/tag-progressive.png\n\n\
 Not here yet: --publish and --play need the ROS 2 node (issue #5)."
     )]
     Replay(ReplayArgs),
@@ -442,6 +443,11 @@ pub struct ReplayArgs {
     /// Posterior samples to keep (walkers x production steps)
     #[arg(long, default_value_t = 14400)]
     pub samples: usize,
+    /// Also estimate from the data up to every S seconds of bag time, as a live estimator
+    /// would have (4800 samples each, at most 9600, burn-in 150): a line per tick, `progressive`
+    /// in --json, and with --plot a second figure FIG-progressive.png of the intervals narrowing
+    #[arg(long, value_name = "S")]
+    pub every: Option<f64>,
     /// Most posterior samples (walkers x steps) the production chain may run to: after --samples
     /// it goes on in blocks of half that until every parameter has split R-hat <= 1.01 and
     /// at least 400 effective samples, or it reaches this cap (then it says so)

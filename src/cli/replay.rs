@@ -562,6 +562,10 @@ pub fn replay(a: ReplayArgs) -> Outcome {
         }
     }
     let (site, said) = site(&a, &d)?;
+    let ticks = match a.every {
+        Some(every) => progressive(&a, &tel, &site, &opts, every)?,
+        None => vec![],
+    };
     let post = invert::invert(&tel, &site, &opts).map_err(|e| match e {
         invert::InvertError::Options(_) => Failure::input(e),
         _ => Failure::input(anyhow!("{bag}: {e}")),
@@ -575,10 +579,30 @@ pub fn replay(a: ReplayArgs) -> Outcome {
         crate::plot::replay(&post, &pred, &format!("twin replay {bag}"), fig)
             .map_err(Failure::runtime)?;
     }
+    let prog_fig = a
+        .plot
+        .as_ref()
+        .filter(|_| a.every.is_some())
+        .map(|f| progressive_figure_path(f));
+    if let Some(f) = &prog_fig {
+        crate::plot::replay_progressive(
+            &ticks,
+            &post,
+            &format!("twin replay {bag} --every {}", a.every.unwrap_or(0.0)),
+            f,
+        )
+        .map_err(Failure::runtime)?;
+    }
     if a.json {
         let mut v = render_json(&post, &a, &d, &said);
         if let Some(f) = &a.plot {
             v["plot"] = json!(f.display().to_string());
+        }
+        if a.every.is_some() {
+            v["progressive"] = json!(ticks.iter().map(tick_json).collect::<Vec<_>>());
+        }
+        if let Some(f) = &prog_fig {
+            v["progressive_plot"] = json!(f.display().to_string());
         }
         println!("{v}");
     } else {
@@ -586,6 +610,107 @@ pub fn replay(a: ReplayArgs) -> Outcome {
         if let Some(f) = &a.plot {
             println!("plot      {}", f.display());
         }
+        if let Some(f) = &prog_fig {
+            println!("plot      {} (the estimate tick by tick)", f.display());
+        }
     }
     Ok(0)
+}
+
+/// FIG.png -> FIG-progressive.png
+fn progressive_figure_path(f: &std::path::Path) -> std::path::PathBuf {
+    let stem = f
+        .file_stem()
+        .map_or("replay".into(), |s| s.to_string_lossy());
+    let ext = f.extension().map_or("png".into(), |s| s.to_string_lossy());
+    f.with_file_name(format!("{stem}-progressive.{ext}"))
+}
+
+/// The estimate from the data up to every `every` seconds: a line per tick
+/// (to stdout, or to stderr with --json), as it is made.
+fn progressive(
+    a: &ReplayArgs,
+    tel: &Telemetry,
+    site: &Site,
+    opts: &Options,
+    every: f64,
+) -> Result<Vec<invert::progressive::Tick>, Failure> {
+    if !(every.is_finite() && every > 0.0) {
+        return Err(Failure::input(anyhow!(
+            "--every {every}: must be a positive number of seconds"
+        )));
+    }
+    let json = a.json;
+    let budget = invert::progressive::Budget::default();
+    let head = format!(
+        "tick      data up to each {every} s, {} samples each (at most {}, burn-in {}): D = tan(phi) P rho_g and sigma_c, median [5%, 95%]",
+        budget.samples, budget.max_samples, budget.burn_in
+    );
+    if json {
+        eprintln!("{head}");
+    } else {
+        println!("{head}");
+    }
+    Ok(invert::progressive::ticks(
+        tel,
+        site,
+        opts,
+        budget,
+        every,
+        |t| {
+            let line = tick_line(t, every);
+            if json {
+                eprintln!("{line}");
+            } else {
+                println!("{line}");
+            }
+        },
+    ))
+}
+
+fn tick_line(t: &invert::progressive::Tick, every: f64) -> String {
+    match &t.result {
+        Ok(p) => format!(
+            "  {:>7.2} s  D {} [{}, {}] kg/m^3  sigma_c {} [{}, {}] Pa  {}{}  ({:.2} s{})",
+            t.until,
+            sig(p.drag_product_kg_m3.median),
+            sig(p.drag_product_kg_m3.lo),
+            sig(p.drag_product_kg_m3.hi),
+            sig(p.cohesion_pa.median),
+            sig(p.cohesion_pa.lo),
+            sig(p.cohesion_pa.hi),
+            p.regime.as_str(),
+            if p.diagnostics.converged {
+                ""
+            } else {
+                ", not converged"
+            },
+            p.seconds,
+            if p.seconds > every {
+                ", slower than the ticks"
+            } else {
+                ""
+            }
+        ),
+        Err(e) => format!("  {:>7.2} s  no estimate yet: {e}", t.until),
+    }
+}
+
+fn tick_json(t: &invert::progressive::Tick) -> Value {
+    match &t.result {
+        Ok(p) => json!({
+            "until_s": t.until,
+            "regime": p.regime.as_str(),
+            "packing_fraction": est(&p.packing_fraction),
+            "friction_angle_deg": est(&p.friction_angle_deg),
+            "cohesion_pa": est(&p.cohesion_pa),
+            "drag_product_kg_m3": est(&p.drag_product_kg_m3),
+            "contact_time_s": est(&p.contact_time_s),
+            "converged": p.diagnostics.converged,
+            "max_split_rhat": p.diagnostics.split_rhat.iter().map(|x| x.1).fold(1.0, f64::max),
+            "effective_samples": p.diagnostics.effective_samples,
+            "seconds": p.seconds,
+        }),
+        Err(e) => json!({"until_s": t.until, "error": e.to_string()}),
+    }
 }

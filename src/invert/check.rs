@@ -59,7 +59,10 @@ pub fn posterior_predictive(site: &Site, post: &Posterior, seed: u64) -> Vec<Cha
     let picks: Vec<_> = (0..DRAWS)
         .map(|_| post.points[rng.below(post.points.len())])
         .collect();
-    let tracks: Vec<_> = picks.iter().map(|p| (simulate(site, prep, p), p.tc)).collect();
+    let tracks: Vec<_> = picks
+        .iter()
+        .map(|p| (simulate(site, prep, p), p.tc))
+        .collect();
     prep.channels
         .iter()
         .map(|c| {

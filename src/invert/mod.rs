@@ -9,7 +9,9 @@
 //! - [`sampler`]: the affine-invariant ensemble (stretch move) and its
 //!   diagnostics;
 //! - [`estimate`]: quantiles, correlations, identifiability and regime;
-//! - [`check`]: posterior predictive checks, a p-value per channel.
+//! - [`check`]: posterior predictive checks, a p-value per channel;
+//! - [`progressive`]: the estimate from the data up to each tick, as a live
+//!   estimator would make it.
 //!
 //! The likelihood runs over the whole time series of every channel present
 //! (bus velocity, IMU specific force, arm compression, head force), each with
@@ -28,6 +30,7 @@ pub mod data;
 pub mod estimate;
 pub mod forward;
 pub mod prior;
+pub mod progressive;
 pub mod proposal;
 pub mod sampler;
 

@@ -1,0 +1,108 @@
+//! The estimate as a touchdown goes on: the inversion of the telemetry
+//! received up to each tick, as a live estimator would make it.
+//!
+//! Each tick runs [`super::invert`] on the data up to that time with a
+//! smaller budget ([`Budget`]): a live estimate must be ready within about
+//! a second of the data it uses (issue #17 item 3, `twin estimate`), so it
+//! keeps fewer samples; its diagnostics say whether it converged, and
+//! `seconds` says whether it kept up. Before first contact can be found in
+//! the data there is no estimate (the tick says so). The final estimate,
+//! on all the data, is the ordinary `twin replay` inversion.
+
+use super::data::{Series, Telemetry};
+use super::forward::Site;
+use super::{invert, InvertError, Options, Posterior};
+use crate::math::Real;
+
+/// What a tick's inversion may spend, in samples (walkers x steps).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Budget {
+    pub samples: usize,
+    pub max_samples: usize,
+    pub burn_in: usize,
+}
+
+impl Default for Budget {
+    /// A third of `twin replay`'s samples and half its burn-in.
+    fn default() -> Self {
+        Budget {
+            samples: 4800,
+            max_samples: 9600,
+            burn_in: 150,
+        }
+    }
+}
+
+/// One tick: the data up to `until` and what they gave.
+#[derive(Debug)]
+pub struct Tick {
+    /// bag time of the tick, s
+    pub until: Real,
+    /// the estimate, or why there is none yet
+    pub result: Result<Posterior, InvertError>,
+}
+
+/// The telemetry with every sample after `until` dropped.
+pub fn until(tel: &Telemetry, until: Real) -> Telemetry {
+    let cut = |s: &Option<Series>| s.as_ref().map(|s| s.window(Real::NEG_INFINITY, until));
+    Telemetry {
+        velocity: cut(&tel.velocity),
+        accel: cut(&tel.accel),
+        compression: cut(&tel.compression),
+        force: cut(&tel.force),
+        engaged: tel
+            .engaged
+            .iter()
+            .filter(|(t, _)| *t <= until)
+            .copied()
+            .collect(),
+    }
+}
+
+/// The first and last sample time over every channel, s.
+pub fn span(tel: &Telemetry) -> Option<(Real, Real)> {
+    let chans = tel.channels();
+    let first = chans
+        .iter()
+        .filter_map(|c| tel.get(*c).map(|s| s.t[0]))
+        .fold(Real::INFINITY, Real::min);
+    let last = chans
+        .iter()
+        .filter_map(|c| tel.get(*c).map(|s| *s.t.last().expect("non-empty")))
+        .fold(Real::NEG_INFINITY, Real::max);
+    (first <= last).then_some((first, last))
+}
+
+/// The ticks every `every` seconds from the first sample to the last (the
+/// last tick at the last sample), each inverted with `budget` (and `opts`'
+/// priors, seed and threads). `on_tick` sees each tick as it is made.
+pub fn ticks(
+    tel: &Telemetry,
+    site: &Site,
+    opts: &Options,
+    budget: Budget,
+    every: Real,
+    mut on_tick: impl FnMut(&Tick),
+) -> Vec<Tick> {
+    let Some((t0, t1)) = span(tel) else {
+        return vec![];
+    };
+    let o = Options {
+        samples: budget.samples,
+        max_samples: budget.max_samples.max(budget.samples),
+        burn_in: budget.burn_in,
+        ..opts.clone()
+    };
+    let n = ((t1 - t0) / every).ceil().max(1.0) as usize;
+    (1..=n)
+        .map(|k| {
+            let t = (t0 + k as Real * every).min(t1);
+            let tick = Tick {
+                until: t,
+                result: invert(&until(tel, t), site, &o),
+            };
+            on_tick(&tick);
+            tick
+        })
+        .collect()
+}
