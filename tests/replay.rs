@@ -75,18 +75,23 @@ fn assert_converged(j: &serde_json::Value) {
     assert_eq!(d["converged"], true, "{d}");
 }
 
+/// The fitted channels' names, in the order `--json` lists them.
+fn channel_names(j: &serde_json::Value) -> Vec<&str> {
+    j["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["channel"].as_str().unwrap())
+        .collect()
+}
+
 /// Posterior predictive checks: a p-value for every fitted channel; on a
 /// bag the twin's own model wrote, none below 0.001 (the data come from the
 /// model the inversion fits: a p that small would mean the check or the
 /// likelihood is broken).
 fn assert_model_fits(j: &serde_json::Value) {
     let ppc = j["ppc"].as_object().expect("ppc per channel");
-    let chans: Vec<&str> = j["channels"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["channel"].as_str().unwrap())
-        .collect();
+    let chans = channel_names(j);
     assert_eq!(ppc.len(), chans.len(), "{ppc:?}");
     for c in chans {
         let p = ppc[c]["p_value"].as_f64().unwrap();
@@ -174,13 +179,10 @@ fn loose_cohesive_full_topics() {
     assert_recovers(&j, 0.3, 30.0, 20.0, 2000.0);
     assert_eq!(j["constrained"]["cohesion_pa"], "constrained", "{j}");
     assert_eq!(j["burn"]["known"], true);
-    let chans: Vec<&str> = j["channels"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["channel"].as_str().unwrap())
-        .collect();
-    assert_eq!(chans, ["velocity", "accel", "compression", "force"]);
+    assert_eq!(
+        channel_names(&j),
+        ["velocity", "accel", "compression", "force"]
+    );
 }
 
 /// Denser (P 0.5, phi 40) and cohesive enough (200 Pa) to engage the arm spring.
@@ -290,7 +292,10 @@ fn every_tick_gives_the_estimate_so_far() {
     let fin = &j["drag_product_kg_m3"];
     let (lo, hi) = (fin["lo"].as_f64().unwrap(), fin["hi"].as_f64().unwrap());
     let m = last["median"].as_f64().unwrap();
-    assert!(lo <= m && m <= hi, "last tick's median {m} outside the final [{lo}, {hi}]");
+    assert!(
+        lo <= m && m <= hi,
+        "last tick's median {m} outside the final [{lo}, {hi}]"
+    );
     let prog = dir.path().join("ticks-progressive.png");
     assert_eq!(j["progressive_plot"], prog.to_str().unwrap());
     assert_eq!(&std::fs::read(&prog).unwrap()[..8], b"\x89PNG\r\n\x1a\n");

@@ -562,14 +562,15 @@ pub fn replay(a: ReplayArgs) -> Outcome {
         }
     }
     let (site, said) = site(&a, &d)?;
-    let ticks = match a.every {
-        Some(every) => progressive(&a, &tel, &site, &opts, every)?,
-        None => vec![],
-    };
     let post = invert::invert(&tel, &site, &opts).map_err(|e| match e {
         invert::InvertError::Options(_) => Failure::input(e),
         _ => Failure::input(anyhow!("{bag}: {e}")),
     })?;
+    // the ticks after the final estimate, so a bag it cannot invert fails at once
+    let ticks = match a.every {
+        Some(every) => progressive(&a, &tel, &site, &opts, every)?,
+        None => vec![],
+    };
     if let Some(fig) = &a.plot {
         if let Some(dir) = fig.parent().filter(|x| !x.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir)
@@ -640,6 +641,15 @@ fn progressive(
             "--every {every}: must be a positive number of seconds"
         )));
     }
+    if let Some((t0, t1)) = tel.span(&tel.channels()) {
+        let n = ((t1 - t0) / every).ceil();
+        if n > MAX_TICKS as f64 {
+            return Err(Failure::input(anyhow!(
+                "--every {every}: {n} ticks over the bag's {:.1} s; at most {MAX_TICKS} (a longer --every)",
+                t1 - t0
+            )));
+        }
+    }
     let json = a.json;
     let budget = invert::progressive::Budget::default();
     let head = format!(
@@ -668,6 +678,9 @@ fn progressive(
     ))
 }
 
+/// Most ticks `--every` may ask for.
+const MAX_TICKS: usize = 1000;
+
 fn tick_line(t: &invert::progressive::Tick, every: f64) -> String {
     match &t.result {
         Ok(p) => format!(
@@ -692,7 +705,7 @@ fn tick_line(t: &invert::progressive::Tick, every: f64) -> String {
                 ""
             }
         ),
-        Err(e) => format!("  {:>7.2} s  no estimate yet: {e}", t.until),
+        Err(e) => format!("  {:>7.2} s  no estimate: {e}", t.until),
     }
 }
 

@@ -129,6 +129,20 @@ impl Telemetry {
             .filter(|c| self.get(*c).is_some())
             .collect()
     }
+    /// The first and last sample time over `channels` (those present), s;
+    /// None when none of them has a sample.
+    pub fn span(&self, channels: &[Channel]) -> Option<(Real, Real)> {
+        let series: Vec<&Series> = channels.iter().filter_map(|c| self.get(*c)).collect();
+        let first = series
+            .iter()
+            .map(|s| s.t[0])
+            .fold(Real::INFINITY, Real::min);
+        let last = series
+            .iter()
+            .map(|s| *s.t.last().expect("non-empty"))
+            .fold(Real::NEG_INFINITY, Real::max);
+        (first <= last).then_some((first, last))
+    }
 }
 
 /// Median of a slice (reorders it); 0 for empty input.

@@ -128,7 +128,6 @@ pub struct Posterior {
     pub seconds: Real,
 }
 
-pub const NAMES: [&str; DIM] = ["P", "ln D*", "s (cohesion)", "t_c", "U"];
 pub const CORR_NAMES: [&str; 4] = ["P", "phi", "log10 sigma_c", "D"];
 
 fn pearson(a: &[Real], b: &[Real]) -> Real {
@@ -397,7 +396,10 @@ impl Convergence {
     /// Every parameter at split R-hat <= [`RHAT_TARGET`] and ESS >=
     /// [`ESS_TARGET`], the chain at least [`STEPS_OVER_TAU_TARGET`] tau long.
     pub fn passes(&self) -> bool {
-        self.rhat_max() <= RHAT_TARGET
+        self.per
+            .iter()
+            .all(|p| p.1.is_finite() && p.2.is_finite() && p.3.is_finite())
+            && self.rhat_max() <= RHAT_TARGET
             && self.ess_min() >= ESS_TARGET
             && self.steps as Real / self.tau_max() >= STEPS_OVER_TAU_TARGET
     }
@@ -474,7 +476,7 @@ fn diagnose(
     };
     Diagnostics {
         sampler:
-            "affine-invariant ensemble (stretch and differential-evolution moves) with independence moves from a Student-t mixture fitted to the burn-in",
+            "affine-invariant ensemble (stretch and differential-evolution moves) with independence moves from a Student-t mixture fitted to the burn-in and refitted at each block",
         walkers: chain.walkers,
         burn_in_steps: opts.burn_in,
         steps: chain.steps,

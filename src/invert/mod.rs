@@ -6,8 +6,10 @@
 //!   the regolith changed per evaluation;
 //! - [`data`]: telemetry values, noise levels, contact and burn detection;
 //! - [`prior`]: the stated priors and the sampling coordinates;
-//! - [`sampler`]: the affine-invariant ensemble (stretch move) and its
-//!   diagnostics;
+//! - [`sampler`]: the affine-invariant ensemble (stretch and
+//!   differential-evolution moves, and independence moves from
+//!   [`proposal`]) and its diagnostics;
+//! - [`proposal`]: the Student-t mixture the independence moves draw from;
 //! - [`estimate`]: quantiles, correlations, identifiability and regime;
 //! - [`check`]: posterior predictive checks, a p-value per channel;
 //! - [`progressive`]: the estimate from the data up to each tick, as a live
@@ -75,6 +77,8 @@ pub struct Options {
     pub noise: BTreeMap<Channel, Real>,
     /// half-width of the contact-time prior around the detected contact, s
     pub contact_window_s: Real,
+    /// run the posterior predictive checks ([`check`]) on the result
+    pub predictive_checks: bool,
     /// the production chain runs samples / walkers steps, then blocks of
     /// half that until the diagnostics pass, at most this many samples
     /// (walkers x steps) in all
@@ -97,6 +101,7 @@ impl Default for Options {
             noise: BTreeMap::new(),
             contact_window_s: 0.3,
             max_samples: 36000,
+            predictive_checks: true,
         }
     }
 }
@@ -273,16 +278,10 @@ fn find_burn(
     contact_t: Real,
     notes: &mut Vec<String>,
 ) -> (Burn, (Real, Real)) {
-    let t_first = present
-        .iter()
-        .filter_map(|c| tel.get(*c).map(|s| s.t[0]))
-        .fold(Real::INFINITY, Real::min);
-    let t_last = present
-        .iter()
-        .filter_map(|c| tel.get(*c).map(|s| *s.t.last().unwrap()))
-        .fold(Real::NEG_INFINITY, Real::max);
     let mut burn = Burn::None;
-    let mut window = (t_first, t_last);
+    let mut window = tel
+        .span(present)
+        .unwrap_or((Real::INFINITY, Real::NEG_INFINITY));
     if let Some(b) = site.base.backaway {
         burn = Burn::Known { after_s: b.after_s };
     } else {
@@ -504,8 +503,10 @@ fn fit_proposal(cloud: &[Vec<Real>], sp: &Space) -> Option<proposal::Proposal> {
         }],
     };
     // P uniform between the bounds the friction prior puts on it at the
-    // drawn drag product: given the rest, P's posterior is its prior's
-    // (the likelihood hardly depends on P at a fixed drag product)
+    // drawn drag product: given the rest, the likelihood hardly depends on
+    // P, and P's prior conditional (proportional to sin(phi) cos(phi) in
+    // these coordinates) varies by at most 2x over that band, which costs
+    // acceptance, not correctness
     let sp = *sp;
     let p_range: proposal::Conditional = Box::new(move |x: &[Real]| {
         let pr = &sp.priors;
@@ -531,7 +532,7 @@ fn fit_proposal(cloud: &[Vec<Real>], sp: &Space) -> Option<proposal::Proposal> {
 /// sigma_c > 0 (None with fewer than 20 of them or no spread in sigma_c).
 /// The data constrain the resistance over the whole deceleration, not only
 /// at the approach speed that sets the first kappa, so the ridge's slope
-/// differs from it (by a third on the shipped bag); in coordinates along the
+/// differs from it (on the shipped bag the ridge has kappa 12.4 against the first 8.2); in coordinates along the
 /// ridge the cohesive part of the posterior is a straight band again.
 fn ridge_kappa(cloud: &[Vec<Real>], sp: &Space) -> Option<Real> {
     let pts: Vec<(Real, Real)> = cloud
@@ -552,7 +553,8 @@ fn ridge_kappa(cloud: &[Vec<Real>], sp: &Space) -> Option<Real> {
         return None;
     }
     let k = -cv / vs;
-    (k.is_finite() && k > 0.0).then_some(k)
+    // a noisy fit must not make D* ill-conditioned: within 10x of the first kappa
+    (k.is_finite() && k > 0.0).then(|| k.clamp(0.1 * sp.kappa, 10.0 * sp.kappa))
 }
 
 /// The same point in the coordinates of another kappa.
@@ -564,41 +566,22 @@ fn recode(from: &Space, to: &Space, x: &[Real]) -> Vec<Real> {
     y
 }
 
-/// Sample the posterior.
-pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior, InvertError> {
-    let t0 = std::time::Instant::now();
-    if opts.walkers < 2 * DIM || opts.walkers % 2 != 0 {
-        return Err(InvertError::Options(format!(
-            "walkers must be even and at least {} (got {})",
-            2 * DIM,
-            opts.walkers
-        )));
-    }
-    let pr = &opts.priors;
-    if !(pr.packing.0 > 0.0
-        && pr.packing.0 < pr.packing.1
-        && pr.packing.1 <= crate::scenario::MAX_PACKING)
-        || !(pr.friction_deg.0 > 0.0
-            && pr.friction_deg.0 < pr.friction_deg.1
-            && pr.friction_deg.1 < 90.0)
-    {
-        return Err(InvertError::Options(format!(
-            "prior ranges must be increasing, P within (0, {}], phi within (0, 90) deg (got P {:?}, phi {:?})",
-            crate::scenario::MAX_PACKING,
-            pr.packing,
-            pr.friction_deg
-        )));
-    }
-    let mut prep = prepare(tel, site, opts)?;
-    let prep_eval = prep.clone();
-    let lp = |x: &[Real]| log_posterior(site, &prep_eval, x);
-    let mut rng = Rng::new(opts.seed);
-
+/// The walkers' start: the best of 64 prior draws
+/// (t_c and U at what the data show), polished by two Nelder-Mead runs, and
+/// the walkers spread over the drag-product band in P and around that point
+/// in the rest. Returns the walkers and the evaluations spent.
+fn cold_start<F: Fn(&[Real]) -> Real + Sync>(
+    lp: &F,
+    prep: &Prepared,
+    site: &Site,
+    opts: &Options,
+    rng: &mut Rng,
+) -> Result<(Vec<Vec<Real>>, u64), InvertError> {
     // start: the best of prior draws (t_c, U at what the data show), polished by Nelder-Mead
     let sp = &prep.space;
     let mut starts: Vec<(Vec<Real>, Real)> = (0..64)
         .map(|_| {
-            let th = opts.priors.draw(&mut rng);
+            let th = opts.priors.draw(rng);
             sp.encode(&th, prep.contact_t, prep.approach_speed).to_vec()
         })
         .map(|x| {
@@ -630,7 +613,7 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     }
     // walkers: spread over the drag-product band in P and around the start in the rest
     let xb = best.0.clone();
-    let sp = &prep_eval.space;
+    let sp = &prep.space;
     let d = sp
         .decode(&xb)
         .map(|q| q.drag_product)
@@ -676,6 +659,40 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         }
         evaluations += 1;
     }
+    Ok((init, evaluations))
+}
+
+/// Sample the posterior.
+pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior, InvertError> {
+    let t0 = std::time::Instant::now();
+    if opts.walkers < 2 * DIM || opts.walkers % 2 != 0 {
+        return Err(InvertError::Options(format!(
+            "walkers must be even and at least {} (got {})",
+            2 * DIM,
+            opts.walkers
+        )));
+    }
+    let pr = &opts.priors;
+    if !(pr.packing.0 > 0.0
+        && pr.packing.0 < pr.packing.1
+        && pr.packing.1 <= crate::scenario::MAX_PACKING)
+        || !(pr.friction_deg.0 > 0.0
+            && pr.friction_deg.0 < pr.friction_deg.1
+            && pr.friction_deg.1 < 90.0)
+    {
+        return Err(InvertError::Options(format!(
+            "prior ranges must be increasing, P within (0, {}], phi within (0, 90) deg (got P {:?}, phi {:?})",
+            crate::scenario::MAX_PACKING,
+            pr.packing,
+            pr.friction_deg
+        )));
+    }
+    let mut prep = prepare(tel, site, opts)?;
+    let prep_eval = prep.clone();
+    let lp = |x: &[Real]| log_posterior(site, &prep_eval, x);
+    let mut rng = Rng::new(opts.seed);
+
+    let (init, mut evaluations) = cold_start(&lp, &prep_eval, site, opts, &mut rng)?;
     let block = opts.samples.div_ceil(opts.walkers).max(1);
     // burn-in in three stages (1/2, 1/4, 1/4); after the first two, walkers
     // stuck in a low-density pocket are moved onto healthy ones (Hou et al.
@@ -718,9 +735,25 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     });
     if let Some(kappa) = ridge_kappa(&cloud, &prep_eval.space) {
         let old = prep_eval.space;
-        prep.space.kappa = kappa;
-        for x in cloud.iter_mut().chain(pos.iter_mut()) {
-            *x = recode(&old, &prep.space, x);
+        let mut new = prep.clone();
+        new.space.kappa = kappa;
+        let moved: Vec<Vec<Real>> = pos.iter().map(|x| recode(&old, &new.space, x)).collect();
+        // rounding in the recoding must not put a walker on a prior bound outside
+        if moved
+            .iter()
+            .all(|x| log_posterior(site, &new, x).is_finite())
+        {
+            evaluations += moved.len() as u64;
+            pos = moved;
+            for x in cloud.iter_mut() {
+                *x = recode(&old, &new.space, x);
+            }
+            cloud.retain(|x| new.space.decode(x).is_some());
+            prep.space.kappa = kappa;
+            prep.notes.push(format!(
+                "D* = D + kappa sigma_c with kappa {kappa:.4} kg/m^3 per Pa, refitted to the burn-in (from {:.4})",
+                old.kappa
+            ));
         }
     }
     let prep_prod = prep.clone();
@@ -739,12 +772,13 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         opts.threads,
         ind(&proposal, share),
     );
-    // later blocks: half as long, with the proposal refitted to the block before
-    let more_steps = block.div_ceil(2);
+    // later blocks: half as long (at least 50 steps), with the proposal
+    // refitted to the block before
+    let more_steps = block.div_ceil(2).max(50);
     let cap = block.max(opts.max_samples / opts.walkers);
     let mut blocks = 1;
     while chain.steps < cap && !estimate::convergence(&prep_prod, &chain, &opts.priors).passes() {
-        let from = chain.steps.saturating_sub(more_steps.max(block / 2));
+        let from = chain.steps.saturating_sub(more_steps);
         let recent: Vec<Vec<Real>> = (from..chain.steps)
             .flat_map(|s| (0..chain.walkers).map(move |w| (s, w)))
             .map(|(s, w)| chain.at(s, w).to_vec())
@@ -755,7 +789,7 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         let more = sampler::ensemble(
             &lp,
             &chain.last(),
-            more_steps,
+            more_steps.min(cap - chain.steps),
             &mut rng,
             opts.threads,
             ind(&proposal, share),
@@ -773,7 +807,9 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     }
     evaluations += chain.evaluations;
     let mut post = estimate::summarise(site, prep, chain, opts, evaluations, 0.0);
-    post.ppc = check::posterior_predictive(site, &post, opts.seed);
+    if opts.predictive_checks {
+        post.ppc = check::posterior_predictive(site, &post, opts.seed);
+    }
     for c in &post.ppc {
         if c.p_value < check::WARN_BELOW {
             post.warnings.push(format!(

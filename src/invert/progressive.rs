@@ -5,7 +5,11 @@
 //! smaller budget ([`Budget`]): a live estimate must be ready within about
 //! a second of the data it uses (issue #17 item 3, `twin estimate`), so it
 //! keeps fewer samples; its diagnostics say whether it converged, and
-//! `seconds` says whether it kept up. Before first contact can be found in
+//! `seconds` says whether it kept up. (Starting each tick from the last
+//! one's samples, with a shorter burn-in and the first proposal fitted to
+//! them, was tried: on `bags/tag.mcap --every 1` it was no faster, 21.8 s
+//! against 20.4 s for the 12 ticks back to back, and 5 ticks converged
+//! instead of 8: the wider cloud of the last tick needs more blocks.) Before first contact can be found in
 //! the data there is no estimate (the tick says so). The final estimate,
 //! on all the data, is the ordinary `twin replay` inversion.
 
@@ -59,20 +63,6 @@ pub fn until(tel: &Telemetry, until: Real) -> Telemetry {
     }
 }
 
-/// The first and last sample time over every channel, s.
-pub fn span(tel: &Telemetry) -> Option<(Real, Real)> {
-    let chans = tel.channels();
-    let first = chans
-        .iter()
-        .filter_map(|c| tel.get(*c).map(|s| s.t[0]))
-        .fold(Real::INFINITY, Real::min);
-    let last = chans
-        .iter()
-        .filter_map(|c| tel.get(*c).map(|s| *s.t.last().expect("non-empty")))
-        .fold(Real::NEG_INFINITY, Real::max);
-    (first <= last).then_some((first, last))
-}
-
 /// The ticks every `every` seconds from the first sample to the last (the
 /// last tick at the last sample), each inverted with `budget` (and `opts`'
 /// priors, seed and threads). `on_tick` sees each tick as it is made.
@@ -84,19 +74,25 @@ pub fn ticks(
     every: Real,
     mut on_tick: impl FnMut(&Tick),
 ) -> Vec<Tick> {
-    let Some((t0, t1)) = span(tel) else {
+    let Some((t0, t1)) = tel.span(&tel.channels()) else {
         return vec![];
     };
+    // the predictive checks (200 more model runs) are the final estimate's
     let o = Options {
         samples: budget.samples,
         max_samples: budget.max_samples.max(budget.samples),
         burn_in: budget.burn_in,
+        predictive_checks: false,
         ..opts.clone()
     };
     let n = ((t1 - t0) / every).ceil().max(1.0) as usize;
     (1..=n)
         .map(|k| {
-            let t = (t0 + k as Real * every).min(t1);
+            let t = if k == n {
+                t1
+            } else {
+                (t0 + k as Real * every).min(t1)
+            };
             let tick = Tick {
                 until: t,
                 result: invert(&until(tel, t), site, &o),

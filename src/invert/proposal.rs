@@ -12,8 +12,16 @@
 //! wherever q covers the posterior with heavier tails; it keeps the
 //! posterior invariant for any such q (acceptance
 //! min(1, pi(y) q(x) / (pi(x) q(y)))), so a poor fit costs acceptance, not
-//! correctness. q is fitted once, before production, and never adapted
-//! during it.
+//! correctness. q is fitted to the burn-in and held fixed through the first
+//! production block; when that block does not pass the diagnostics, q is
+//! refitted to it and held fixed through the next, and so on, at most a few
+//! times (`--max-samples`). Each block is then a chain of one fixed kernel
+//! started where the last one ended; the refit uses the walkers' own past,
+//! so the blocks together are a finitely adapted chain (Roberts &
+//! Rosenthal 2007, J. Appl. Prob. 44, 458, on when adaptation keeps the
+//! target), not one time-homogeneous Markov chain: the samples of every
+//! block are kept, and a bias of the adaptation's size is possible; it is
+//! not measured here beyond the coverage study.
 //!
 //! Each component is a Student-t with nu = [`NU`] over some coordinates
 //! (location the points' mean, scale matrix their covariance, so its
@@ -313,7 +321,8 @@ impl Proposal {
             let dims: Vec<usize> = (0..dim)
                 .filter(|d| !g.flat.iter().any(|f| f.0 == *d) && Some(*d) != skip)
                 .collect();
-            if g.points.len() < 2 * (dims.len() + 1) {
+            // a group with no t-coordinate, or too few points for one piece
+            if dims.is_empty() || g.points.len() < 2 * (dims.len() + 1) {
                 continue;
             }
             for (wp, m, c) in mixture(&g.points, &dims) {

@@ -9,7 +9,9 @@
 //! Both moves are affine-invariant and keep the posterior invariant; on the
 //! touchdown posteriors (a long flat ridge in P) the mixture's integrated
 //! autocorrelation time is several times shorter than the stretch move's
-//! alone. Also: a Nelder-Mead start, and convergence diagnostics: acceptance
+//! alone. [`ensemble`] adds independence Metropolis-Hastings moves from a
+//! fixed proposal density ([`super::proposal`]) as a third kind of
+//! half-update. Also: a Nelder-Mead start, and convergence diagnostics: acceptance
 //! fractions, integrated autocorrelation times (Sokal's automatic window,
 //! c = 5, as emcee's `integrated_time`) and split R-hat (Gelman et al. 2013,
 //! BDA3 sec. 11.4) over the walkers' half-chains.
@@ -69,8 +71,9 @@ impl Chain {
         self.independence.0 += more.independence.0;
         self.independence.1 += more.independence.1;
     }
-    /// The last position of every walker.
+    /// The last position of every walker (a chain of at least one step).
     pub fn last(&self) -> Vec<Vec<Real>> {
+        assert!(self.steps > 0, "an empty chain has no last position");
         (0..self.walkers)
             .map(|w| self.at(self.steps - 1, w).to_vec())
             .collect()
@@ -184,15 +187,13 @@ where
                 let lpy = par_map(&props, log_p, threads);
                 ch.evaluations += half as u64;
                 ch.independence.0 += half as u64;
-                for (n, k) in active.enumerate() {
-                    let q = log_jac[n] + lpy[n] - lp[k];
-                    if lpy[n].is_finite() && rng.uniform().ln() < q {
-                        pos[k] = std::mem::take(&mut props[n]);
-                        lp[k] = lpy[n];
-                        ch.accepted[k] += 1;
-                        ch.independence.1 += 1;
-                    }
-                }
+                let half_update = Half {
+                    active: active.clone(),
+                    props,
+                    log_jac,
+                    lpy,
+                };
+                ch.independence.1 += half_update.accept(&mut pos, &mut lp, &mut ch.accepted, rng);
                 continue;
             }
             let stretch_move = rng.uniform() < STRETCH_SHARE;
@@ -226,14 +227,13 @@ where
             }
             let lpy = par_map(&props, log_p, threads);
             ch.evaluations += half as u64;
-            for (n, k) in active.enumerate() {
-                let q = log_jac[n] + lpy[n] - lp[k];
-                if lpy[n].is_finite() && rng.uniform().ln() < q {
-                    pos[k] = std::mem::take(&mut props[n]);
-                    lp[k] = lpy[n];
-                    ch.accepted[k] += 1;
-                }
+            Half {
+                active,
+                props,
+                log_jac,
+                lpy,
             }
+            .accept(&mut pos, &mut lp, &mut ch.accepted, rng);
         }
         for k in 0..nw {
             ch.x.extend_from_slice(&pos[k]);
@@ -241,6 +241,40 @@ where
         }
     }
     ch
+}
+
+/// The proposals of one half-update and their log densities.
+struct Half {
+    active: std::ops::Range<usize>,
+    props: Vec<Vec<Real>>,
+    /// log of the proposal's density ratio q(x) / q(y), or of the move's Jacobian
+    log_jac: Vec<Real>,
+    lpy: Vec<Real>,
+}
+
+impl Half {
+    /// Metropolis-Hastings: walker k takes its proposal with probability
+    /// min(1, exp(log_jac + lp(y) - lp(x))); the uniforms are drawn in
+    /// walker order on the calling thread. Returns how many moved.
+    fn accept(
+        mut self,
+        pos: &mut [Vec<Real>],
+        lp: &mut [Real],
+        accepted: &mut [u64],
+        rng: &mut Rng,
+    ) -> u64 {
+        let mut moved = 0;
+        for (n, k) in self.active.clone().enumerate() {
+            let q = self.log_jac[n] + self.lpy[n] - lp[k];
+            if self.lpy[n].is_finite() && rng.uniform().ln() < q {
+                pos[k] = std::mem::take(&mut self.props[n]);
+                lp[k] = self.lpy[n];
+                accepted[k] += 1;
+                moved += 1;
+            }
+        }
+        moved
+    }
 }
 
 /// Move walkers whose mean log density over the second half of `ch` is far
@@ -380,6 +414,13 @@ pub fn autocorr_time_of(series: &[Vec<Real>]) -> Real {
             (m, c0)
         })
         .collect();
+    // a walker whose series never moved (one that stayed inside the point
+    // mass, for log10 sigma_c) has no autocorrelation: it is left out of
+    // the average rather than counted as uncorrelated
+    let moving = stats.iter().filter(|(_, c0)| *c0 > 0.0).count();
+    if moving == 0 {
+        return 1.0;
+    }
     let rho = |lag: usize| -> Real {
         let mut f = 0.0;
         for (x, (m, c0)) in series.iter().zip(&stats) {
@@ -388,7 +429,7 @@ pub fn autocorr_time_of(series: &[Vec<Real>]) -> Real {
                 f += s / n as Real / c0;
             }
         }
-        f / series.len() as Real
+        f / moving as Real
     };
     let mut tau = 1.0;
     for m in 1..n {
@@ -483,6 +524,68 @@ mod tests {
         let tau = autocorr_time(&ch, 0);
         assert!(tau > 1.0 && tau < 100.0, "{tau}");
         assert!(split_rhat(&ch, 1) < 1.05);
+    }
+
+    /// Independence moves from a mixture fitted to exact draws of a
+    /// correlated 2-D Gaussian (rho 0.9, scales 1 and 10): the moments come
+    /// back, 1 and 2 threads give the same chain, the independence moves
+    /// are accepted often and the chain decorrelates in a few steps.
+    #[test]
+    fn independence_moves_sample_a_correlated_gaussian() {
+        use crate::invert::proposal::{Group, Proposal};
+        let (s1, s2, rho) = (1.0, 10.0, 0.9);
+        let lp = |x: &[Real]| {
+            let (a, b) = (x[0] / s1, x[1] / s2);
+            -0.5 * (a * a - 2.0 * rho * a * b + b * b) / (1.0 - rho * rho)
+        };
+        let mut r = Rng::new(21);
+        let exact: Vec<Vec<Real>> = (0..4000)
+            .map(|_| {
+                let (u, v) = (r.normal(), r.normal());
+                vec![s1 * u, s2 * (rho * u + (1.0 - rho * rho).sqrt() * v)]
+            })
+            .collect();
+        let q = Proposal::fit(
+            &[Group {
+                points: exact,
+                flat: vec![],
+                weight: 1.0,
+            }],
+            2,
+            None,
+        )
+        .unwrap();
+        let init: Vec<Vec<Real>> = (0..16)
+            .map(|_| vec![0.1 * r.normal(), 0.1 * r.normal()])
+            .collect();
+        let ind = Some(Independence {
+            proposal: &q,
+            share: 0.8,
+        });
+        let run = |threads| ensemble(&lp, &init, 2000, &mut Rng::new(4), threads, ind);
+        let ch = run(1);
+        assert_eq!(ch.x, run(2).x, "deterministic across thread counts");
+        let xs: Vec<&[Real]> = (100..ch.steps)
+            .flat_map(|s| (0..ch.walkers).map(move |w| (s, w)))
+            .map(|(s, w)| ch.at(s, w))
+            .collect();
+        let n = xs.len() as Real;
+        let m = [0, 1].map(|i| xs.iter().map(|x| x[i]).sum::<Real>() / n);
+        let v = [0, 1].map(|i| xs.iter().map(|x| (x[i] - m[i]).powi(2)).sum::<Real>() / n);
+        let c = xs
+            .iter()
+            .map(|x| (x[0] - m[0]) * (x[1] - m[1]))
+            .sum::<Real>()
+            / n
+            / (v[0] * v[1]).sqrt();
+        assert!(m[0].abs() < 0.05 && m[1].abs() < 0.5, "{m:?}");
+        assert!((v[0].sqrt() - s1).abs() < 0.05 * s1, "{v:?}");
+        assert!((v[1].sqrt() - s2).abs() < 0.05 * s2, "{v:?}");
+        assert!((c - rho).abs() < 0.01, "{c}");
+        let acc = ch.independence.1 as Real / ch.independence.0 as Real;
+        assert!(acc > 0.4, "independence acceptance {acc}");
+        let tau = autocorr_time(&ch, 1);
+        assert!(tau < 5.0, "tau {tau}");
     }
 
     #[test]
