@@ -532,8 +532,9 @@ fn fit_proposal(cloud: &[Vec<Real>], sp: &Space) -> Option<proposal::Proposal> {
 /// sigma_c > 0 (None with fewer than 20 of them or no spread in sigma_c).
 /// The data constrain the resistance over the whole deceleration, not only
 /// at the approach speed that sets the first kappa, so the ridge's slope
-/// differs from it (on the shipped bag the ridge has kappa 12.4 against the first 8.2); in coordinates along the
-/// ridge the cohesive part of the posterior is a straight band again.
+/// differs from it (on the shipped bag the ridge has kappa 12.4 against the
+/// first 8.2); in coordinates along the ridge the cohesive part of the
+/// posterior is a straight band again.
 fn ridge_kappa(cloud: &[Vec<Real>], sp: &Space) -> Option<Real> {
     let pts: Vec<(Real, Real)> = cloud
         .iter()
