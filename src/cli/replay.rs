@@ -562,6 +562,9 @@ pub fn replay(a: ReplayArgs) -> Outcome {
         }
     }
     let (site, said) = site(&a, &d)?;
+    if let Some(every) = a.every {
+        check_every(every, &tel)?;
+    }
     let post = invert::invert(&tel, &site, &opts).map_err(|e| match e {
         invert::InvertError::Options(_) => Failure::input(e),
         _ => Failure::input(anyhow!("{bag}: {e}")),
@@ -627,15 +630,9 @@ fn progressive_figure_path(f: &std::path::Path) -> std::path::PathBuf {
     f.with_file_name(format!("{stem}-progressive.{ext}"))
 }
 
-/// The estimate from the data up to every `every` seconds: a line per tick
-/// (to stdout, or to stderr with --json), as it is made.
-fn progressive(
-    a: &ReplayArgs,
-    tel: &Telemetry,
-    site: &Site,
-    opts: &Options,
-    every: f64,
-) -> Result<Vec<invert::progressive::Tick>, Failure> {
+/// `--every S`: a positive number of seconds, at most [`MAX_TICKS`] ticks
+/// over the bag (checked before any inversion runs).
+fn check_every(every: f64, tel: &Telemetry) -> Result<(), Failure> {
     if !(every.is_finite() && every > 0.0) {
         return Err(Failure::input(anyhow!(
             "--every {every}: must be a positive number of seconds"
@@ -650,6 +647,19 @@ fn progressive(
             )));
         }
     }
+    Ok(())
+}
+
+/// The estimate from the data up to every `every` seconds (checked by
+/// [`check_every`]): a line per tick (to stdout, or to stderr with --json),
+/// as it is made.
+fn progressive(
+    a: &ReplayArgs,
+    tel: &Telemetry,
+    site: &Site,
+    opts: &Options,
+    every: f64,
+) -> Result<Vec<invert::progressive::Tick>, Failure> {
     let json = a.json;
     let budget = invert::progressive::Budget::default();
     let head = format!(

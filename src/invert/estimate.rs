@@ -197,11 +197,16 @@ fn decode_chain(prep: &Prepared, chain: &Chain) -> (Vec<Point>, Option<Point>) {
 /// log10 of sigma_c (Pa), with zero and tiny values raised to the floor of the
 /// cohesion prior (its lower bound, or 1e-6 of a uniform prior's top).
 fn log_cohesion(sc: &[Real], prior: &CohesionPrior) -> Vec<Real> {
-    let lsc_floor = match *prior {
+    let floor = cohesion_floor(prior);
+    sc.iter().map(|v| v.max(floor).log10()).collect()
+}
+
+/// The floor [`log_cohesion`] raises zero and tiny values of sigma_c to, Pa.
+fn cohesion_floor(prior: &CohesionPrior) -> Real {
+    match *prior {
         CohesionPrior::LogUniform { lo, .. } | CohesionPrior::PointMass { lo, .. } => lo,
         CohesionPrior::Uniform { hi } => hi * 1e-6,
-    };
-    sc.iter().map(|v| v.max(lsc_floor).log10()).collect()
+    }
 }
 
 /// Pearson correlations between the columns (1 on the diagonal).
@@ -379,26 +384,39 @@ pub const DIAGNOSED: [&str; DIM + 3] = [
 pub struct Convergence {
     pub walkers: usize,
     pub steps: usize,
-    /// (name, tau in steps, effective samples walkers x steps / tau, split R-hat)
-    pub per: Vec<(&'static str, Real, Real, Real)>,
+    pub per: Vec<ParameterDiagnostics>,
+}
+
+/// The diagnostics of one parameter.
+#[derive(Debug, Clone, Copy)]
+pub struct ParameterDiagnostics {
+    pub name: &'static str,
+    /// integrated autocorrelation time, steps
+    pub tau: Real,
+    /// effective samples: walkers x steps / tau
+    pub ess: Real,
+    pub split_rhat: Real,
 }
 
 impl Convergence {
     pub fn rhat_max(&self) -> Real {
-        self.per.iter().map(|p| p.3).fold(1.0, Real::max)
+        self.per.iter().map(|p| p.split_rhat).fold(1.0, Real::max)
     }
     pub fn ess_min(&self) -> Real {
-        self.per.iter().map(|p| p.2).fold(Real::INFINITY, Real::min)
+        self.per
+            .iter()
+            .map(|p| p.ess)
+            .fold(Real::INFINITY, Real::min)
     }
     pub fn tau_max(&self) -> Real {
-        self.per.iter().map(|p| p.1).fold(1.0, Real::max)
+        self.per.iter().map(|p| p.tau).fold(1.0, Real::max)
     }
     /// Every parameter at split R-hat <= [`RHAT_TARGET`] and ESS >=
     /// [`ESS_TARGET`], the chain at least [`STEPS_OVER_TAU_TARGET`] tau long.
     pub fn passes(&self) -> bool {
         self.per
             .iter()
-            .all(|p| p.1.is_finite() && p.2.is_finite() && p.3.is_finite())
+            .all(|p| p.tau.is_finite() && p.ess.is_finite() && p.split_rhat.is_finite())
             && self.rhat_max() <= RHAT_TARGET
             && self.ess_min() >= ESS_TARGET
             && self.steps as Real / self.tau_max() >= STEPS_OVER_TAU_TARGET
@@ -409,6 +427,7 @@ impl Convergence {
 pub(super) fn convergence(prep: &Prepared, chain: &Chain, priors: &Priors) -> Convergence {
     let sp = prep.space;
     let (w, n) = (chain.walkers, chain.steps);
+    let floor = cohesion_floor(&priors.cohesion);
     let mut series = vec![vec![Vec::with_capacity(n); w]; DIAGNOSED.len()];
     for st in 0..n {
         for k in 0..w {
@@ -418,7 +437,7 @@ pub(super) fn convergence(prep: &Prepared, chain: &Chain, priors: &Priors) -> Co
                 series[i][k].push(x[i]);
             }
             series[DIM][k].push(pt.theta.friction_deg);
-            series[DIM + 1][k].push(log_cohesion(&[pt.theta.cohesion_pa], &priors.cohesion)[0]);
+            series[DIM + 1][k].push(pt.theta.cohesion_pa.max(floor).log10());
             series[DIM + 2][k].push(pt.drag_product);
         }
     }
@@ -427,7 +446,12 @@ pub(super) fn convergence(prep: &Prepared, chain: &Chain, priors: &Priors) -> Co
         .zip(&series)
         .map(|(name, s)| {
             let tau = autocorr_time_of(s);
-            (*name, tau, (w * n) as Real / tau.max(1.0), split_rhat_of(s))
+            ParameterDiagnostics {
+                name,
+                tau,
+                ess: (w * n) as Real / tau.max(1.0),
+                split_rhat: split_rhat_of(s),
+            }
         })
         .collect();
     Convergence {
@@ -437,12 +461,13 @@ pub(super) fn convergence(prep: &Prepared, chain: &Chain, priors: &Priors) -> Co
     }
 }
 
-/// Convergence diagnostics of the production chain: acceptance, integrated
-/// autocorrelation times, effective samples and split R-hat per parameter;
-/// a warning is pushed when convergence is not shown.
+/// Convergence diagnostics of the production chain: acceptance, and `cv`
+/// (its [`convergence`]: integrated autocorrelation times, effective
+/// samples and split R-hat per parameter); a warning is pushed when
+/// convergence is not shown.
 fn diagnose(
-    prep: &Prepared,
     chain: &Chain,
+    cv: Convergence,
     opts: &Options,
     evaluations: u64,
     warnings: &mut Vec<String>,
@@ -450,15 +475,14 @@ fn diagnose(
     let acc = chain.acceptance();
     let acc_mean = acc.iter().sum::<Real>() / acc.len() as Real;
     let acc_min = acc.iter().cloned().fold(Real::INFINITY, Real::min);
-    let cv = convergence(prep, chain, &opts.priors);
     let steps_over_tau = chain.steps as Real / cv.tau_max();
     let converged = cv.passes();
     if !converged {
         let worst = cv
             .per
             .iter()
-            .max_by(|a, b| a.3.total_cmp(&b.3))
-            .map_or("", |p| p.0);
+            .max_by(|a, b| a.split_rhat.total_cmp(&b.split_rhat))
+            .map_or("", |p| p.name);
         warnings.push(format!(
             "convergence not shown: after {} steps ({} samples; the cap is --max-samples {}) the largest split R-hat is {:.3} ({worst}; needs <= {RHAT_TARGET}) and the fewest effective samples {:.0} (needs >= {ESS_TARGET}), the chain {steps_over_tau:.0} autocorrelation times long; the intervals may be off: run with a larger --max-samples or --burn-in",
             chain.steps,
@@ -468,10 +492,10 @@ fn diagnose(
             cv.ess_min(),
         ));
     }
-    let named = |f: &dyn Fn(&(&'static str, Real, Real, Real)) -> Real| {
+    let named = |f: fn(&ParameterDiagnostics) -> Real| {
         cv.per
             .iter()
-            .map(|p| (p.0.to_string(), f(p)))
+            .map(|p| (p.name.to_string(), f(p)))
             .collect::<Vec<_>>()
     };
     Diagnostics {
@@ -485,10 +509,10 @@ fn diagnose(
         acceptance_min: acc_min,
         independence_acceptance: (chain.independence.0 > 0)
             .then(|| chain.independence.1 as Real / chain.independence.0 as Real),
-        autocorr_steps: named(&|p| p.1),
+        autocorr_steps: named(|p| p.tau),
         effective_samples: cv.ess_min(),
-        effective_samples_per: named(&|p| p.2),
-        split_rhat: named(&|p| p.3),
+        effective_samples_per: named(|p| p.ess),
+        split_rhat: named(|p| p.split_rhat),
         steps_over_tau,
         converged,
     }
@@ -514,11 +538,13 @@ fn accel_offset(site: &Site, prep: &Prepared, best: &Point) -> Option<Real> {
 }
 
 /// The answer from the production chain: marginals and correlations, the
-/// regime, what the data constrain, and the convergence diagnostics.
+/// regime, what the data constrain, and the convergence diagnostics (from
+/// `cv`, the chain's [`convergence`], computed once by the caller).
 pub(super) fn summarise(
     site: &Site,
     prep: Prepared,
     chain: Chain,
+    cv: Convergence,
     opts: &Options,
     evaluations: u64,
     seconds: Real,
@@ -561,7 +587,7 @@ pub(super) fn summarise(
             "P >= 0.6 has posterior probability {p_dense:.2}: there the reduced-order force laws (fitted on loose beds, P <= 0.4) do not hold (strength and jamming govern); a DEM-based inversion is needed to weigh that part"
         ));
     }
-    let diagnostics = diagnose(&prep, &chain, opts, evaluations, &mut warnings);
+    let diagnostics = diagnose(&chain, cv, opts, evaluations, &mut warnings);
     let best = best.expect("at least one sample");
     let accel_offset = accel_offset(site, &prep, &best);
     Posterior {

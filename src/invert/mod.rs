@@ -728,23 +728,16 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     // found (kappa refitted), with the ensemble's moves and independence
     // moves from a mixture fitted to the last burn-in stage; block after
     // block until the diagnostics pass or the cap
-    let mut cloud: Vec<Vec<Real>> = last_stage.as_ref().map_or(vec![], |b| {
-        (0..b.steps)
-            .flat_map(|s| (0..b.walkers).map(move |w| (s, w)))
-            .map(|(s, w)| b.at(s, w).to_vec())
-            .collect()
-    });
+    let mut cloud: Vec<Vec<Real>> = last_stage.as_ref().map_or(vec![], |b| b.positions(0));
     if let Some(kappa) = ridge_kappa(&cloud, &prep_eval.space) {
         let old = prep_eval.space;
         let mut new = prep.clone();
         new.space.kappa = kappa;
         let moved: Vec<Vec<Real>> = pos.iter().map(|x| recode(&old, &new.space, x)).collect();
-        // rounding in the recoding must not put a walker on a prior bound outside
-        if moved
-            .iter()
-            .all(|x| log_posterior(site, &new, x).is_finite())
-        {
-            evaluations += moved.len() as u64;
+        // rounding in the recoding must not put a walker on a prior bound
+        // outside (inside the support the density is finite: the noise
+        // mixture is summed in logs; the first block evaluates them anyway)
+        if moved.iter().all(|x| new.space.decode(x).is_some()) {
             pos = moved;
             for x in cloud.iter_mut() {
                 *x = recode(&old, &new.space, x);
@@ -760,30 +753,23 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     let prep_prod = prep.clone();
     let lp = |x: &[Real]| log_posterior(site, &prep_prod, x);
     let mut proposal = fit_proposal(&cloud, &prep_prod.space);
-    let share = INDEPENDENCE_SHARE;
-    fn ind(q: &Option<proposal::Proposal>, share: Real) -> Option<sampler::Independence<'_>> {
-        q.as_ref()
-            .map(|q| sampler::Independence { proposal: q, share })
+    fn ind(q: &Option<proposal::Proposal>) -> Option<sampler::Independence<'_>> {
+        q.as_ref().map(|q| sampler::Independence {
+            proposal: q,
+            share: INDEPENDENCE_SHARE,
+        })
     }
-    let mut chain = sampler::ensemble(
-        &lp,
-        &pos,
-        block,
-        &mut rng,
-        opts.threads,
-        ind(&proposal, share),
-    );
+    let mut chain = sampler::ensemble(&lp, &pos, block, &mut rng, opts.threads, ind(&proposal));
     // later blocks: half as long (at least 50 steps), with the proposal
     // refitted to the block before
     let more_steps = block.div_ceil(2).max(50);
     let cap = block.max(opts.max_samples / opts.walkers);
     let mut blocks = 1;
-    while chain.steps < cap && !estimate::convergence(&prep_prod, &chain, &opts.priors).passes() {
-        let from = chain.steps.saturating_sub(more_steps);
-        let recent: Vec<Vec<Real>> = (from..chain.steps)
-            .flat_map(|s| (0..chain.walkers).map(move |w| (s, w)))
-            .map(|(s, w)| chain.at(s, w).to_vec())
-            .collect();
+    // the diagnostics of the chain so far: what decides another block, and
+    // (of the final chain) what the answer reports
+    let mut cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
+    while chain.steps < cap && !cv.passes() {
+        let recent = chain.positions(chain.steps.saturating_sub(more_steps));
         if let Some(q) = fit_proposal(&recent, &prep_prod.space) {
             proposal = Some(q);
         }
@@ -793,10 +779,11 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
             more_steps.min(cap - chain.steps),
             &mut rng,
             opts.threads,
-            ind(&proposal, share),
+            ind(&proposal),
         );
         chain.append(more);
         blocks += 1;
+        cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
     }
     if blocks > 1 {
         prep.notes.push(format!(
@@ -807,7 +794,7 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         ));
     }
     evaluations += chain.evaluations;
-    let mut post = estimate::summarise(site, prep, chain, opts, evaluations, 0.0);
+    let mut post = estimate::summarise(site, prep, chain, cv, opts, evaluations, 0.0);
     if opts.predictive_checks {
         post.ppc = check::posterior_predictive(site, &post, opts.seed);
     }

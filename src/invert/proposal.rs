@@ -236,7 +236,7 @@ fn mixture(pts: &[Vec<Real>], dims: &[usize]) -> Vec<(Real, DVector<Real>, DMatr
             })
             .filter(|(w, _, _)| *w * n as Real >= (k + 1) as Real)
             .collect();
-        if iter == EM_ITERATIONS || fit.len() <= 1 && pieces == 1 {
+        if iter == EM_ITERATIONS || pieces == 1 {
             break;
         }
         // E step
@@ -300,9 +300,10 @@ impl std::fmt::Debug for Proposal {
 }
 
 impl Proposal {
-    /// Fit one component (and its defensive companion) per group with
-    /// enough points (at least 2 (k + 1) for k t-coordinates); None when no
-    /// group has. With `conditional`, that coordinate is left out of the
+    /// Fit a Gaussian mixture ([`mixture`]) to each group with enough points
+    /// (at least 2 (k + 1) for k t-coordinates), one t component per piece
+    /// and its defensive companion, weighted by the group's weight times the
+    /// piece's; None when no group could be fitted. With `conditional`, that coordinate is left out of the
     /// fits and drawn uniformly on its interval given the others.
     pub fn fit(
         groups: &[Group],

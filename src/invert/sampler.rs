@@ -71,6 +71,13 @@ impl Chain {
         self.independence.0 += more.independence.0;
         self.independence.1 += more.independence.1;
     }
+    /// Every position from step `from` on, step by step and walker by walker.
+    pub fn positions(&self, from: usize) -> Vec<Vec<Real>> {
+        (from.min(self.steps)..self.steps)
+            .flat_map(|s| (0..self.walkers).map(move |w| (s, w)))
+            .map(|(s, w)| self.at(s, w).to_vec())
+            .collect()
+    }
     /// The last position of every walker (a chain of at least one step).
     pub fn last(&self) -> Vec<Vec<Real>> {
         assert!(self.steps > 0, "an empty chain has no last position");
@@ -481,6 +488,19 @@ pub fn split_rhat_of(series: &[Vec<Real>]) -> Real {
 mod tests {
     use super::*;
 
+    /// Means, variances and correlation of 2-D points.
+    fn moments(xs: &[Vec<Real>]) -> ([Real; 2], [Real; 2], Real) {
+        let n = xs.len() as Real;
+        let m = [0, 1].map(|i| xs.iter().map(|x| x[i]).sum::<Real>() / n);
+        let v = [0, 1].map(|i| xs.iter().map(|x| (x[i] - m[i]).powi(2)).sum::<Real>() / n);
+        let c = xs
+            .iter()
+            .map(|x| (x[0] - m[0]) * (x[1] - m[1]))
+            .sum::<Real>()
+            / n;
+        (m, v, c / (v[0] * v[1]).sqrt())
+    }
+
     /// A strongly correlated 2-D Gaussian (rho = 0.99, scales 1 and 100):
     /// the ensemble recovers its moments, the same seed gives the same
     /// chain on 1 and 2 threads, and the diagnostics are sane.
@@ -499,19 +519,7 @@ mod tests {
         let ch = run(1);
         let ch2 = run(2);
         assert_eq!(ch.x, ch2.x, "deterministic across thread counts");
-        let burn = 500;
-        let mut xs = vec![];
-        for s in burn..ch.steps {
-            for w in 0..ch.walkers {
-                xs.push(ch.at(s, w).to_vec());
-            }
-        }
-        let n = xs.len() as Real;
-        let m0 = xs.iter().map(|x| x[0]).sum::<Real>() / n;
-        let v0 = xs.iter().map(|x| (x[0] - m0).powi(2)).sum::<Real>() / n;
-        let m1 = xs.iter().map(|x| x[1]).sum::<Real>() / n;
-        let v1 = xs.iter().map(|x| (x[1] - m1).powi(2)).sum::<Real>() / n;
-        let c = xs.iter().map(|x| (x[0] - m0) * (x[1] - m1)).sum::<Real>() / n / (v0 * v1).sqrt();
+        let ([m0, _], [v0, v1], c) = moments(&ch.positions(500));
         assert!(
             m0.abs() < 0.15 && (v0.sqrt() - 1.0).abs() < 0.1,
             "{m0} {v0}"
@@ -565,19 +573,7 @@ mod tests {
         let run = |threads| ensemble(&lp, &init, 2000, &mut Rng::new(4), threads, ind);
         let ch = run(1);
         assert_eq!(ch.x, run(2).x, "deterministic across thread counts");
-        let xs: Vec<&[Real]> = (100..ch.steps)
-            .flat_map(|s| (0..ch.walkers).map(move |w| (s, w)))
-            .map(|(s, w)| ch.at(s, w))
-            .collect();
-        let n = xs.len() as Real;
-        let m = [0, 1].map(|i| xs.iter().map(|x| x[i]).sum::<Real>() / n);
-        let v = [0, 1].map(|i| xs.iter().map(|x| (x[i] - m[i]).powi(2)).sum::<Real>() / n);
-        let c = xs
-            .iter()
-            .map(|x| (x[0] - m[0]) * (x[1] - m[1]))
-            .sum::<Real>()
-            / n
-            / (v[0] * v[1]).sqrt();
+        let (m, v, c) = moments(&ch.positions(100));
         assert!(m[0].abs() < 0.05 && m[1].abs() < 0.5, "{m:?}");
         assert!((v[0].sqrt() - s1).abs() < 0.05 * s1, "{v:?}");
         assert!((v[1].sqrt() - s2).abs() < 0.05 * s2, "{v:?}");
