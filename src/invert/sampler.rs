@@ -488,6 +488,14 @@ pub fn split_rhat_of(series: &[Vec<Real>]) -> Real {
 mod tests {
     use super::*;
 
+    /// Log density (up to a constant) of a 2-D Gaussian of scales s1, s2 and correlation rho.
+    fn gaussian_2d(s1: Real, s2: Real, rho: Real) -> impl Fn(&[Real]) -> Real + Sync {
+        move |x: &[Real]| {
+            let (a, b) = (x[0] / s1, x[1] / s2);
+            -0.5 * (a * a - 2.0 * rho * a * b + b * b) / (1.0 - rho * rho)
+        }
+    }
+
     /// Means, variances and correlation of 2-D points.
     fn moments(xs: &[Vec<Real>]) -> ([Real; 2], [Real; 2], Real) {
         let n = xs.len() as Real;
@@ -507,10 +515,7 @@ mod tests {
     #[test]
     fn samples_a_correlated_gaussian() {
         let (s1, s2, rho) = (1.0, 100.0, 0.99);
-        let lp = |x: &[Real]| {
-            let (a, b) = (x[0] / s1, x[1] / s2);
-            -0.5 * (a * a - 2.0 * rho * a * b + b * b) / (1.0 - rho * rho)
-        };
+        let lp = gaussian_2d(s1, s2, rho);
         let mut r = Rng::new(11);
         let init: Vec<Vec<Real>> = (0..16)
             .map(|_| vec![0.01 * r.normal(), 0.01 * r.normal()])
@@ -542,10 +547,7 @@ mod tests {
     fn independence_moves_sample_a_correlated_gaussian() {
         use crate::invert::proposal::{Group, Proposal};
         let (s1, s2, rho) = (1.0, 10.0, 0.9);
-        let lp = |x: &[Real]| {
-            let (a, b) = (x[0] / s1, x[1] / s2);
-            -0.5 * (a * a - 2.0 * rho * a * b + b * b) / (1.0 - rho * rho)
-        };
+        let lp = gaussian_2d(s1, s2, rho);
         let mut r = Rng::new(21);
         let exact: Vec<Vec<Real>> = (0..4000)
             .map(|_| {
