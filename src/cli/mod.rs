@@ -425,6 +425,20 @@ pub struct ReplayArgs {
     /// Write a figure: data against the posterior predictive, and a corner plot
     #[arg(long, value_name = "FIG.png")]
     pub plot: Option<PathBuf>,
+    /// Also estimate from the data up to every S seconds of bag time, as a live estimator
+    /// would have (4800 samples each, at most 9600, burn-in 150): a line per tick, `progressive`
+    /// in --json, and with --plot a second figure FIG-progressive.png of the intervals narrowing
+    #[arg(long, value_name = "S")]
+    pub every: Option<f64>,
+    #[command(flatten)]
+    pub site: SiteArgs,
+    #[command(flatten)]
+    pub inversion: InversionArgs,
+}
+
+/// What is known about the site and the lander (`twin replay`, `twin estimate`).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SiteArgs {
     /// Site and lander from this scenario file (instead of the bag's /twin/scenario); its regolith is ignored
     #[arg(long, value_name = "SCENARIO")]
     pub scenario: Option<PathBuf>,
@@ -437,17 +451,17 @@ pub struct ReplayArgs {
     /// Surface gravity, m/s^2 [default: the bag's scenario, else 7e-5 (Bennu)]
     #[arg(long, value_name = "G")]
     pub gravity: Option<f64>,
+}
+
+/// How to sample the posterior (`twin replay`, `twin estimate`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct InversionArgs {
     /// Seed of the sampler (same seed, same answer)
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Posterior samples to keep (walkers x production steps)
     #[arg(long, default_value_t = 14400)]
     pub samples: usize,
-    /// Also estimate from the data up to every S seconds of bag time, as a live estimator
-    /// would have (4800 samples each, at most 9600, burn-in 150): a line per tick, `progressive`
-    /// in --json, and with --plot a second figure FIG-progressive.png of the intervals narrowing
-    #[arg(long, value_name = "S")]
-    pub every: Option<f64>,
     /// Most posterior samples (walkers x steps) the production chain may run to: after --samples
     /// it goes on in blocks of half that until every parameter has split R-hat <= 1.01 and
     /// at least 400 effective samples, or it reaches this cap (then it says so)

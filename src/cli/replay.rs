@@ -1,8 +1,8 @@
 //! `twin replay BAG`: read the bag, decide what is known about the lander and
 //! the site, run the inversion, report.
 
-use super::{CohesionPriorArg, Failure, Outcome, ReplayArgs};
-use crate::invert::data::{Channel, Series, Telemetry};
+use super::{CohesionPriorArg, Failure, InversionArgs, Outcome, ReplayArgs, SiteArgs};
+use crate::invert::data::{Channel, Telemetry};
 use crate::invert::forward::Site;
 use crate::invert::prior::{CohesionPrior, Priors};
 use crate::invert::{self, estimate::sig, Burn, Options, Posterior};
@@ -28,7 +28,8 @@ fn pair(flag: &str, s: &str) -> Result<(f64, f64), Failure> {
     }
 }
 
-fn options(a: &ReplayArgs) -> Result<Options, Failure> {
+/// The inversion's options from the command line, checked.
+pub fn options(a: &InversionArgs) -> Result<Options, Failure> {
     let packing = pair("packing-prior", &a.packing_prior)?;
     let friction_deg = pair("friction-prior", &a.friction_prior)?;
     let (clo, chi) = pair("cohesion-range", &a.cohesion_range)?;
@@ -136,19 +137,17 @@ fn options(a: &ReplayArgs) -> Result<Options, Failure> {
 
 /// The telemetry the inversion can use, from whichever topics are present.
 pub fn telemetry(d: &BagData) -> Telemetry {
-    let opt = |s: Series| (!s.is_empty()).then_some(s);
-    Telemetry {
-        velocity: opt(Series::new(d.odom.iter().map(|p| (p.0, p.2)))),
-        accel: opt(Series::new(d.imu.iter().copied())),
-        compression: opt(Series::new(d.arm.iter().map(|p| (p.t, p.compression_m)))),
-        force: opt(Series::new(d.wrench.iter().copied())),
-        engaged: d.arm.iter().map(|p| (p.t, p.engaged)).collect(),
-    }
+    Telemetry::from_points(
+        d.odom.iter().map(|p| (p.0, p.2)),
+        d.imu.iter().copied(),
+        d.arm.iter().map(|p| (p.t, p.compression_m, p.engaged)),
+        d.wrench.iter().copied(),
+    )
 }
 
-/// What is known: lander and site, with a line for each assumption.
-fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
-    let bag = a.bag.display().to_string();
+/// What is known: lander and site, with a line for each assumption. `bag`
+/// names where `d` came from (in messages).
+pub fn site(a: &SiteArgs, bag: &str, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
     let mut said = vec![];
     let mut s = Scenario::default_embedded();
     s.approach.backaway = None;
@@ -157,7 +156,7 @@ fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
         s = Scenario::from_file(p).map_err(Failure::input)?;
         site_from = format!("from {}", p.display());
     } else if let Some(text) = &d.scenario {
-        apply_bag_scenario(&bag, text, &mut s)?;
+        apply_bag_scenario(bag, text, &mut s)?;
         site_from = format!(
             "from the bag's {} (its regolith is not used)",
             topics::SCENARIO
@@ -170,7 +169,7 @@ fn site(a: &ReplayArgs, d: &BagData) -> Result<(Site, Vec<String>), Failure> {
         )));
     }
     // lander: --urdf, else the bag's, else the scenario's
-    let lander = given_lander(a, d, &bag, &mut said)?;
+    let lander = given_lander(a, d, bag, &mut said)?;
     match lander {
         Some((model, urdf_text, urdf_path)) => {
             s.impactor = Impactor::Lander {
@@ -288,7 +287,7 @@ fn apply_bag_scenario(bag: &str, text: &str, s: &mut Scenario) -> Result<(), Fai
 /// The lander given (`--urdf`, else the bag's /robot_description) as its
 /// model, URDF text and path, with a line saying which; None for neither.
 fn given_lander(
-    a: &ReplayArgs,
+    a: &SiteArgs,
     d: &BagData,
     bag: &str,
     said: &mut Vec<String>,
@@ -314,7 +313,7 @@ fn given_lander(
 /// `--gravity` (m/s^2, >= 0) and `--grain-density` (kg/m^3, > 0) over the
 /// site, noted in `site_from`.
 fn apply_site_flags(
-    a: &ReplayArgs,
+    a: &SiteArgs,
     s: &mut Scenario,
     site_from: &mut String,
 ) -> Result<(), Failure> {
@@ -374,7 +373,7 @@ fn render_json(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> V
         "grain_density_kg_m3": p.grain_density,
         "samples": p.points.len(),
         "seconds": p.seconds,
-        "seed": a.seed,
+        "seed": a.inversion.seed,
         "contact_time_s": est(&p.contact_time_s),
         "approach_speed_mps": est(&p.approach_speed_mps),
         "imu_offset_mps2": p.accel_offset,
@@ -521,7 +520,7 @@ fn render_text(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> S
 }
 
 pub fn replay(a: ReplayArgs) -> Outcome {
-    let opts = options(&a)?;
+    let opts = options(&a.inversion)?;
     let d = read_bag(&a.bag).map_err(Failure::input)?;
     let bag = a.bag.display().to_string();
     let tel = telemetry(&d);
@@ -561,7 +560,7 @@ pub fn replay(a: ReplayArgs) -> Outcome {
             );
         }
     }
-    let (site, said) = site(&a, &d)?;
+    let (site, said) = site(&a.site, &bag, &d)?;
     if let Some(every) = a.every {
         check_every(every, &tel)?;
     }
@@ -579,7 +578,7 @@ pub fn replay(a: ReplayArgs) -> Outcome {
             std::fs::create_dir_all(dir)
                 .map_err(|e| Failure::runtime(anyhow!("{}: {e}", dir.display())))?;
         }
-        let pred = invert::predictive(&site, &post, 60, a.seed);
+        let pred = invert::predictive(&site, &post, 60, a.inversion.seed);
         crate::plot::replay(&post, &pred, &format!("twin replay {bag}"), fig)
             .map_err(Failure::runtime)?;
     }

@@ -114,6 +114,26 @@ pub struct Telemetry {
 }
 
 impl Telemetry {
+    /// From samples as a bag or a live stream gives them: bus (t, vertical
+    /// velocity), IMU (t, specific force z), arm (t, compression, engaged),
+    /// head (t, vertical force); an empty channel is absent.
+    pub fn from_points(
+        velocity: impl IntoIterator<Item = (Real, Real)>,
+        accel: impl IntoIterator<Item = (Real, Real)>,
+        arm: impl IntoIterator<Item = (Real, Real, bool)>,
+        force: impl IntoIterator<Item = (Real, Real)>,
+    ) -> Telemetry {
+        let opt = |s: Series| (!s.is_empty()).then_some(s);
+        let arm: Vec<(Real, Real, bool)> = arm.into_iter().collect();
+        Telemetry {
+            velocity: opt(Series::new(velocity)),
+            accel: opt(Series::new(accel)),
+            compression: opt(Series::new(arm.iter().map(|p| (p.0, p.1)))),
+            force: opt(Series::new(force)),
+            engaged: arm.iter().map(|p| (p.0, p.2)).collect(),
+        }
+    }
+
     pub fn get(&self, c: Channel) -> Option<&Series> {
         match c {
             Channel::Velocity => self.velocity.as_ref(),
