@@ -239,6 +239,7 @@ fn every_subcommand_has_help_with_examples() {
         vec!["check", "--help"],
         vec!["replay", "--help"],
         vec!["node", "--help"],
+        vec!["estimate", "--help"],
         vec!["calibrate", "repose", "--help"],
     ] {
         let o = twin(&args);
@@ -288,6 +289,28 @@ fn node_rejects_bad_settings_before_starting() {
     ] {
         let o = run(&args, env);
         assert_eq!(o.status.code(), Some(2), "{args:?} {env:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
+}
+
+/// `twin estimate` too: bad flags, site or sampler settings are exit 2
+/// naming the flag or file, before any DDS traffic.
+#[test]
+fn estimate_rejects_bad_settings_before_starting() {
+    for (args, expect) in [
+        (vec!["--every", "0"], "--every 0: must be > 0"),
+        (vec!["--max-rate=-5"], "--max-rate -5: must be > 0"),
+        (vec!["--idle", "NaN"], "--idle NaN: must be > 0"),
+        (vec!["--tick-deadline", "0"], "--tick-deadline 0: must be > 0"),
+        (vec!["--walkers", "7"], "--walkers 7"),
+        (vec!["--scenario", "no/such/site.toml"], "no/such/site.toml"),
+        (vec!["--urdf", "no/such/lander.urdf"], "no/such/lander.urdf"),
+        (vec!["--gravity=-1"], "--gravity -1: must be >= 0"),
+    ] {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_twin"));
+        c.arg("estimate").args(&args).env_remove("ROS_DOMAIN_ID");
+        let o = c.output().expect("spawn twin");
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
     }
 }

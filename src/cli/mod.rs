@@ -9,6 +9,7 @@ mod bench;
 mod calibrate;
 mod case;
 mod check;
+mod estimate;
 mod node;
 mod plot;
 mod replay;
@@ -160,6 +161,29 @@ twin replay bags/tag.mcap --every 1 --plot out/tag.png   # and out/tag-progressi
 Not here yet: --publish and --play need the ROS 2 node (issue #5)."
     )]
     Replay(ReplayArgs),
+    /// A ROS 2 node that estimates the regolith live during a touchdown
+    #[command(
+        long_about = "The regolith estimate while the touchdown happens. A ROS 2 node \
+(/tag/regolith_estimator) subscribing /spacecraft/odom, /spacecraft/imu, /tag/arm_state, \
+/tag/wrench (when present), /robot_description (the lander, transient local) and /twin/reset \
+(start over). It finds first contact as `twin replay` does and from then on publishes \
+twin_msgs/msg/RegolithEstimate on /twin/regolith_estimate (reliable, transient local) every \
+--every seconds of telemetry: the posterior of the data so far (median and 5-95% of P, phi, \
+sigma_c and the drag product tan(phi) P rho_g, the regime, what the data constrain, the \
+sampler's diagnostics, the latency). A live tick samples with a smaller budget and a \
+deadline, so it is ready within about a second of its data; a tick that comes due while the \
+last is still being made is skipped. When the telemetry stops (--idle seconds without a \
+message after contact) it publishes the final estimate, with `twin replay`'s budget: \
+`twin replay` of the --record bag (with the same site and sampler flags) gives the same \
+numbers. Site and lander: as `twin replay` without a bag scenario (--scenario, --urdf, the \
+received /robot_description, the flags). The DDS domain is ROS_DOMAIN_ID (default 0).",
+        after_help = "Examples:\n  \
+twin estimate --localhost-only                    # beside `twin node --localhost-only`\n  \
+twin estimate --record out/estimate.mcap --exit-after-final --json > out/estimate.json\n  \
+twin replay out/estimate.mcap                     # the final estimate again, from the bag\n  \
+twin estimate --scenario scenarios/tag_flight.toml --every 0.5 --grain-density 2400"
+    )]
+    Estimate(EstimateArgs),
     /// Validate the models against reference data
     #[command(subcommand)]
     Validate(ValidateCommand),
@@ -430,6 +454,41 @@ pub struct ReplayArgs {
     /// in --json, and with --plot a second figure FIG-progressive.png of the intervals narrowing
     #[arg(long, value_name = "S")]
     pub every: Option<f64>,
+    #[command(flatten)]
+    pub site: SiteArgs,
+    #[command(flatten)]
+    pub inversion: InversionArgs,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct EstimateArgs {
+    /// Seconds of telemetry between live estimates
+    #[arg(long, value_name = "S", default_value_t = 1.0)]
+    pub every: f64,
+    /// Keep each topic at most this often, Hz (faster telemetry is thinned before the inversion)
+    #[arg(long, value_name = "HZ", default_value_t = 100.0)]
+    pub max_rate: f64,
+    /// After contact, wall seconds without telemetry before the final estimate
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub idle: f64,
+    /// A live tick's wall-clock budget, s: no production block starts after it
+    #[arg(long, value_name = "S", default_value_t = 0.6)]
+    pub tick_deadline: f64,
+    /// Exit once the final estimate is published
+    #[arg(long)]
+    pub exit_after_final: bool,
+    /// Exit after this many wall-clock seconds [default: run until Ctrl-C]
+    #[arg(long, value_name = "S")]
+    pub duration: Option<f64>,
+    /// Record the telemetry used (after thinning), /robot_description and every estimate to this MCAP bag
+    #[arg(long, value_name = "BAG")]
+    pub record: Option<PathBuf>,
+    /// Announce and listen on 127.0.0.1 only (development machines)
+    #[arg(long)]
+    pub localhost_only: bool,
+    /// Print the session report (every estimate, latencies) as one JSON object on stdout
+    #[arg(long)]
+    pub json: bool,
     #[command(flatten)]
     pub site: SiteArgs,
     #[command(flatten)]
@@ -847,6 +906,7 @@ pub fn main() -> i32 {
         Command::Node(a) => node::node(a),
         Command::Plot(a) => plot::plot(a),
         Command::Replay(a) => replay::replay(a),
+        Command::Estimate(a) => estimate::estimate(a),
         Command::Validate(ValidateCommand::Laws(a)) => validate::laws(a),
         Command::Bag(BagCommand::Info(a)) => bag::info(a),
         Command::Bag(BagCommand::Diff(a)) => bag::diff(a),

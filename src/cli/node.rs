@@ -5,7 +5,8 @@ use crate::scenario::Scenario;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-pub fn node(a: NodeArgs) -> Outcome {
+/// The nodes' log: stderr, RUST_LOG or the default below.
+pub(super) fn init_log() {
     // RustDDS warns on every datagram over 1500 bytes (batched samples, the
     // URDF), which is fine on loopback and floods the log at 1 kHz; RUST_LOG
     // replaces this default
@@ -16,6 +17,32 @@ pub fn node(a: NodeArgs) -> Outcome {
     .format_timestamp_millis()
     .try_init()
     .ok();
+}
+
+/// ROS_DOMAIN_ID (default 0), checked; ROS_DISTRO set to jazzy if unset.
+pub(super) fn ros_setup() -> Result<u16, Failure> {
+    let domain_id = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| {
+                Failure::input(anyhow::anyhow!(
+                    "ROS_DOMAIN_ID must be an integer 0..=232 (got `{s}`)"
+                ))
+            })?,
+        _ => 0,
+    };
+    if std::env::var_os("ROS_DISTRO").is_none() {
+        // ros2-client warns without it; it speaks Jazzy (16-byte Gids)
+        std::env::set_var("ROS_DISTRO", "jazzy");
+    }
+    Ok(domain_id)
+}
+
+pub fn node(a: NodeArgs) -> Outcome {
+    init_log();
     let mut scenario = match &a.scenario {
         Some(p) => Scenario::from_file(p).map_err(Failure::input)?,
         None => Scenario::default_embedded(),
@@ -36,23 +63,7 @@ pub fn node(a: NodeArgs) -> Outcome {
             )));
         }
     }
-    let domain_id = match std::env::var("ROS_DOMAIN_ID") {
-        Ok(s) if !s.trim().is_empty() => s
-            .trim()
-            .parse::<u16>()
-            .ok()
-            .filter(|d| *d <= 232)
-            .ok_or_else(|| {
-                Failure::input(anyhow::anyhow!(
-                    "ROS_DOMAIN_ID must be an integer 0..=232 (got `{s}`)"
-                ))
-            })?,
-        _ => 0,
-    };
-    if std::env::var_os("ROS_DISTRO").is_none() {
-        // ros2-client warns without it; it speaks Jazzy (16-byte Gids)
-        std::env::set_var("ROS_DISTRO", "jazzy");
-    }
+    let domain_id = ros_setup()?;
     let mut bag = match &a.record {
         Some(p) => Some(BagWriter::create(p).map_err(Failure::runtime)?),
         None => None,

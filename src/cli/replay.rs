@@ -312,11 +312,7 @@ fn given_lander(
 
 /// `--gravity` (m/s^2, >= 0) and `--grain-density` (kg/m^3, > 0) over the
 /// site, noted in `site_from`.
-fn apply_site_flags(
-    a: &SiteArgs,
-    s: &mut Scenario,
-    site_from: &mut String,
-) -> Result<(), Failure> {
+fn apply_site_flags(a: &SiteArgs, s: &mut Scenario, site_from: &mut String) -> Result<(), Failure> {
     if let Some(g) = a.gravity {
         if !(g.is_finite() && g >= 0.0) {
             return Err(Failure::input(anyhow!("--gravity {g}: must be >= 0")));

@@ -83,6 +83,11 @@ pub struct Options {
     /// half that until the diagnostics pass, at most this many samples
     /// (walkers x steps) in all
     pub max_samples: usize,
+    /// a live estimate's wall-clock deadline: no production block starts
+    /// after it (the first always runs; the diagnostics say whether the
+    /// chain converged). None: the answer does not depend on the machine's
+    /// speed
+    pub deadline: Option<std::time::Instant>,
 }
 
 impl Default for Options {
@@ -102,6 +107,7 @@ impl Default for Options {
             contact_window_s: 0.3,
             max_samples: 36000,
             predictive_checks: true,
+            deadline: None,
         }
     }
 }
@@ -172,6 +178,12 @@ fn slope_noise(s: &Series, half: usize, n: Real) -> Real {
     let h = half as Real;
     effective_sigma(Channel::Velocity, n)
         / (s.interval() * (h * (h + 1.0) * (2.0 * h + 1.0) / 3.0).sqrt())
+}
+
+/// First contact in `tel`, s (bag time), and how it was found, as
+/// [`invert`] finds it (a live estimator asks before it has a posterior).
+pub fn first_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), InvertError> {
+    find_contact(tel, opts)
 }
 
 /// First contact, s (bag time), and how it was found: a step up in the IMU or
@@ -768,7 +780,11 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     // the diagnostics of the chain so far: what decides another block, and
     // (of the final chain) what the answer reports
     let mut cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
-    while chain.steps < cap && !cv.passes() {
+    let past_deadline = || {
+        opts.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+    };
+    while chain.steps < cap && !cv.passes() && !past_deadline() {
         let recent = chain.positions(chain.steps.saturating_sub(more_steps));
         if let Some(q) = fit_proposal(&recent, &prep_prod.space) {
             proposal = Some(q);
@@ -785,7 +801,12 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         blocks += 1;
         cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
     }
-    if blocks > 1 {
+    if !cv.passes() && chain.steps < cap && past_deadline() {
+        prep.notes.push(format!(
+            "the production chain stopped at its deadline after {} steps in {blocks} block(s), before the diagnostics passed",
+            chain.steps
+        ));
+    } else if blocks > 1 {
         prep.notes.push(format!(
             "the production chain ran {} steps in {blocks} blocks (until split R-hat <= {} and ESS >= {} for every parameter, at most {cap} steps), the independence proposal refitted to each block before the next",
             chain.steps,

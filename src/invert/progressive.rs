@@ -37,6 +37,19 @@ impl Default for Budget {
     }
 }
 
+impl Budget {
+    /// A live tick's (`twin estimate`): a sixth of `twin replay`'s samples and
+    /// a third of its burn-in, with blocks of 50 steps after the first so
+    /// a wall-clock deadline can stop it between blocks.
+    pub fn live() -> Self {
+        Budget {
+            samples: 2400,
+            max_samples: 9600,
+            burn_in: 100,
+        }
+    }
+}
+
 /// One tick: the data up to `until` and what they gave.
 #[derive(Debug)]
 pub struct Tick {

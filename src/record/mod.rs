@@ -37,6 +37,8 @@ pub mod topics {
     pub const SCENARIO: &str = "/twin/scenario";
     /// GNC commands to the twin (`twin node` subscribes; its bags record the accepted ones)
     pub const APPROACH_CMD: &str = "/tag/approach_cmd";
+    /// twin_msgs/RegolithEstimate, transient local: the live estimate (`twin estimate`)
+    pub const REGOLITH_ESTIMATE: &str = "/twin/regolith_estimate";
     /// std_msgs/Empty: restart the touchdown (`twin node`)
     pub const RESET: &str = "/twin/reset";
     /// frame of the wrench

@@ -255,6 +255,20 @@ pub struct RegolithEstimate {
     pub cohesion_pa_lo: f64,
     pub cohesion_pa_hi: f64,
     pub regime: String,
+    pub drag_product_kg_m3_median: f64,
+    pub drag_product_kg_m3_lo: f64,
+    pub drag_product_kg_m3_hi: f64,
+    pub packing_fraction_constraint: String,
+    pub friction_angle_constraint: String,
+    pub cohesion_constraint: String,
+    pub drag_product_constraint: String,
+    pub contact_time_s: f64,
+    pub p_cohesion_zero: f64,
+    pub converged: bool,
+    pub max_split_rhat: f64,
+    pub effective_samples: u32,
+    pub is_final: bool,
+    pub latency_s: f64,
 }
 ros_type!(RegolithEstimate, "twin_msgs/msg/RegolithEstimate");
 

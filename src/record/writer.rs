@@ -237,6 +237,43 @@ impl BagWriter {
 }
 
 impl BagWriter {
+    /// Record a message on a topic of the caller's, at `stamp_ns` (log
+    /// time); the channel (`T`'s schema, the QoS given) is made on the
+    /// topic's first message. What a node records beside the run's own
+    /// topics (`twin estimate`: the telemetry it used and its estimates).
+    pub fn record<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        reliable: bool,
+        latched: bool,
+        stamp_ns: i64,
+        m: &T,
+    ) -> Result<(), ObserverError> {
+        let c = match self.topics.iter().find(|(_, t)| t.as_str() == topic) {
+            Some((c, _)) => *c,
+            None => self.channel(topic, T::TYPE, reliable, latched)?,
+        };
+        self.put(c, stamp_ns, m)
+    }
+
+    /// Close the current chunk and flush the file: what was recorded so
+    /// far survives a crash.
+    pub fn flush(&mut self) -> Result<(), ObserverError> {
+        self.w
+            .as_mut()
+            .expect("open")
+            .flush()
+            .map_err(|e| self.err(e))
+    }
+
+    /// Finish a bag that holds no run (no summary): the footer and index.
+    pub fn close(mut self) -> Result<(), ObserverError> {
+        let w = self.w.take().expect("close once");
+        let mut w = w;
+        w.finish().map_err(|e| self.err(e))?;
+        Ok(())
+    }
+
     /// Record a command the node accepted, at the simulation time it took
     /// effect (log time); the message is stored as received.
     pub fn record_command(

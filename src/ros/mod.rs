@@ -43,6 +43,7 @@
 //! sleeps until the next sample is due.
 
 pub mod command;
+pub mod estimate;
 
 use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
 use crate::record::{topics, BagWriter, Frame};
@@ -386,8 +387,12 @@ impl Observer for RosPublisher {
 /// The DDS context: ROS_DOMAIN_ID, and loopback only if asked (without it
 /// RustDDS announces on every interface; interop-notes A.2).
 fn context(cfg: &NodeConfig) -> Result<Context, NodeError> {
-    if cfg.localhost_only {
-        let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(cfg.domain_id)
+    context_for(cfg.domain_id, cfg.localhost_only)
+}
+
+fn context_for(domain_id: u16, localhost_only: bool) -> Result<Context, NodeError> {
+    if localhost_only {
+        let dp = ros2_client::dds::rustdds::DomainParticipantBuilder::new(domain_id)
             .with_only_networks([std::net::IpAddr::from([127, 0, 0, 1])])
             .build()
             .map_err(|e| NodeError::Create {
@@ -396,7 +401,7 @@ fn context(cfg: &NodeConfig) -> Result<Context, NodeError> {
             })?;
         Context::from_domain_participant(dp).map_err(create_err("ROS context"))
     } else {
-        Context::with_options(ros2_client::ContextOptions::new().domain_id(cfg.domain_id))
+        Context::with_options(ros2_client::ContextOptions::new().domain_id(domain_id))
             .map_err(create_err("ROS context"))
     }
 }

@@ -11,6 +11,10 @@ Run by tests/ros/interop.sh inside a private network namespace. Modes:
   peer.py flood --domain D --hz 10000 --seconds 5
       writes ApproachCommands at HZ for SECONDS (one in ten bad), then prints
       how many it wrote.
+  peer.py estimates --domain D --truth-d D_KG_M3 --out result.json
+      `twin estimate` beside `twin node`: the live estimates and the final one on
+      /twin/regolith_estimate (at least 5 live, narrowing, the truth inside the final
+      interval, a late reader gets the final).
   peer.py check-bag BAG --report node.json
       the node's bag: every topic present, commands and resets recorded.
 
@@ -173,6 +177,35 @@ class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
 @dataclass
 class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
     structure_needs_at_least_one_member: t.uint8 = 0
+
+
+@dataclass
+class RegolithEstimate(IdlStruct, typename="twin_msgs::msg::dds_::RegolithEstimate_"):
+    header: Header = field(default_factory=Header)
+    packing_fraction_median: t.float64 = 0.0
+    packing_fraction_lo: t.float64 = 0.0
+    packing_fraction_hi: t.float64 = 0.0
+    friction_angle_deg_median: t.float64 = 0.0
+    friction_angle_deg_lo: t.float64 = 0.0
+    friction_angle_deg_hi: t.float64 = 0.0
+    cohesion_pa_median: t.float64 = 0.0
+    cohesion_pa_lo: t.float64 = 0.0
+    cohesion_pa_hi: t.float64 = 0.0
+    regime: str = ""
+    drag_product_kg_m3_median: t.float64 = 0.0
+    drag_product_kg_m3_lo: t.float64 = 0.0
+    drag_product_kg_m3_hi: t.float64 = 0.0
+    packing_fraction_constraint: str = ""
+    friction_angle_constraint: str = ""
+    cohesion_constraint: str = ""
+    drag_product_constraint: str = ""
+    contact_time_s: t.float64 = 0.0
+    p_cohesion_zero: t.float64 = 0.0
+    converged: bool = False
+    max_split_rhat: t.float64 = 0.0
+    effective_samples: t.uint32 = 0
+    is_final: bool = False
+    latency_s: t.float64 = 0.0
 
 
 MODE_VELOCITY, MODE_FORCE, MODE_COAST = 0, 1, 2
@@ -575,6 +608,85 @@ def check_bag(args):
     print(json.dumps({"bag": args.bag, "counts": counts}))
 
 
+ESTIMATE_READER = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(100),
+)
+REGIMES = {"loose", "dense-frictional", "cohesive"}
+CONSTRAINTS = {"constrained", "weakly constrained", "not constrained", "upper bound only"}
+
+
+def estimate_dict(m):
+    import dataclasses
+    return {f.name: (ns(m.header.stamp) if f.name == "header" else getattr(m, f.name))
+            for f in dataclasses.fields(m)}
+
+
+def estimates(args):
+    """`twin estimate` beside `twin node`: read /twin/regolith_estimate until the final
+    estimate; check the live ticks and the final; a late reader gets the final (transient
+    local); one type on the topic."""
+    dp = DomainParticipant(args.domain)
+    topic = Topic(dp, "rt/twin/regolith_estimate", RegolithEstimate, qos=LATCHED)
+    r = DataReader(dp, topic, qos=ESTIMATE_READER)
+    got, end = [], time.monotonic() + args.timeout
+    while time.monotonic() < end and not any(m.is_final for m in got):
+        got += list(r.take(N=100))
+        time.sleep(0.02)
+    check(got, "no estimate on /twin/regolith_estimate")
+    check(got[-1].is_final, f"no final estimate within {args.timeout} s ({len(got)} live)")
+    live, final = got[:-1], got[-1]
+    check(not any(m.is_final for m in live), "a final estimate before the last message")
+    check(len(live) >= 5, f"{len(live)} live estimates, expected at least 5")
+    st = [ns(m.header.stamp) for m in got]
+    check(all(b > a for a, b in zip(st, st[1:])), f"estimate stamps not increasing: {st}")
+    for m in got:
+        check(m.header.frame_id == "surface", f"frame_id {m.header.frame_id!r}")
+        check(m.regime in REGIMES, f"regime {m.regime!r}")
+        for c in (m.packing_fraction_constraint, m.friction_angle_constraint, m.cohesion_constraint,
+                  m.drag_product_constraint):
+            check(c in CONSTRAINTS, f"constraint {c!r}")
+        for q in ("packing_fraction", "friction_angle_deg", "cohesion_pa", "drag_product_kg_m3"):
+            lo, med, hi = (getattr(m, f"{q}_{k}") for k in ("lo", "median", "hi"))
+            check(all(math.isfinite(x) for x in (lo, med, hi)) and lo <= med <= hi,
+                  f"{q}: {lo} {med} {hi}")
+        check(m.max_split_rhat >= 1.0 and m.effective_samples > 0, "diagnostics")
+        check(m.latency_s >= 0.0, "latency")
+    first_w = live[0].drag_product_kg_m3_hi - live[0].drag_product_kg_m3_lo
+    final_w = final.drag_product_kg_m3_hi - final.drag_product_kg_m3_lo
+    check(final_w < first_w, f"the D interval did not narrow: first {first_w:.1f}, final {final_w:.1f} kg/m^3")
+    d = args.truth_d
+    check(final.drag_product_kg_m3_lo <= d <= final.drag_product_kg_m3_hi,
+          f"true D {d:.1f} outside the final interval [{final.drag_product_kg_m3_lo:.1f}, {final.drag_product_kg_m3_hi:.1f}]")
+    lat = sorted(m.latency_s for m in live)
+    check(statistics.median(lat) <= 1.0, f"median live latency {statistics.median(lat):.2f} s > 1 s")
+    # a reader that joins after the final gets it (transient local, keep last 1)
+    late_dp = DomainParticipant(args.domain)
+    late = DataReader(late_dp, Topic(late_dp, "rt/twin/regolith_estimate", RegolithEstimate, qos=LATCHED),
+                      qos=ESTIMATE_READER)
+    seen, end = [], time.monotonic() + 10
+    while time.monotonic() < end and not seen:
+        seen = list(late.take(N=10))
+        time.sleep(0.05)
+    # RustDDS 0.15 trims a writer's history to its depth only at the next write
+    # (rtps/writer.rs, remove_all_acked_changes_but_keep_depth: acked changes only), so a
+    # reader joining after the last write may get the sample before it too; the newest is
+    # the final
+    check(1 <= len(seen) <= 2 and seen[-1].is_final and ns(seen[-1].header.stamp) == st[-1],
+          f"a late reader got {len(seen)} estimates, not the final: {[(ns(m.header.stamp), m.is_final) for m in seen]}")
+    d2 = subprocess.run([sys.executable, __file__, "discovery", "--domain", str(args.domain)],
+                        capture_output=True, text=True, check=True)
+    types = json.loads(d2.stdout)["types"].get("rt/twin/regolith_estimate")
+    check(types == ["twin_msgs::msg::dds_::RegolithEstimate_"], f"rt/twin/regolith_estimate types: {types}")
+    out = {"live": len(live), "latency_s": {"median": statistics.median(lat), "max": lat[-1]},
+           "first_d_width": first_w, "final_d_width": final_w, "truth_d": d,
+           "estimates": [estimate_dict(m) for m in got]}
+    if args.out:
+        json.dump(out, open(args.out, "w"), indent=1)
+    print(json.dumps({k: v for k, v in out.items() if k != "estimates"}))
+
+
 def main():
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -594,12 +706,18 @@ def main():
     a = sub.add_parser("discovery")
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--seconds", type=float, default=2.0)
+    a = sub.add_parser("estimates")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--truth-d", type=float, required=True, help="the true drag product, kg/m^3")
+    a.add_argument("--timeout", type=float, default=60)
+    a.add_argument("--out")
     a = sub.add_parser("check-bag")
     a.add_argument("bag")
     a.add_argument("--report", required=True)
     args = ap.parse_args()
     try:
-        {"test": test, "flood": flood, "discovery": discovery, "check-bag": check_bag}[args.cmd](args)
+        {"test": test, "flood": flood, "discovery": discovery, "check-bag": check_bag,
+         "estimates": estimates}[args.cmd](args)
     except Failed as e:
         print(f"FAIL: {e}", file=sys.stderr)
         sys.exit(1)

@@ -1,0 +1,733 @@
+//! `twin estimate`: the regolith estimate live, during the touchdown.
+//!
+//! A ROS 2 node (`/tag/regolith_estimator`) beside the flight software or
+//! `twin node`. It subscribes to the telemetry `twin replay` inverts, finds
+//! first contact as the inversion does, and from then on publishes the
+//! posterior of the data received so far every `every_s` seconds of
+//! telemetry; when the telemetry stops (no message for `idle_s` wall
+//! seconds after contact) it publishes the final estimate: the inversion of
+//! everything received with `twin replay`'s own budget, which is
+//! `twin replay` of the node's `--record` bag to the bit (same data, same
+//! seed, same code).
+//!
+//! | topic | type | QoS | dir |
+//! |---|---|---|---|
+//! | `/spacecraft/odom` | nav_msgs/msg/Odometry | reliable, volatile, keep last 10 | sub |
+//! | `/spacecraft/imu` | sensor_msgs/msg/Imu | same | sub |
+//! | `/tag/arm_state` | twin_msgs/msg/ArmState | same | sub |
+//! | `/tag/wrench` | geometry_msgs/msg/WrenchStamped (when present) | same | sub |
+//! | `/robot_description` | std_msgs/msg/String | reliable, transient local, keep last 1 | sub |
+//! | `/twin/reset` | std_msgs/msg/Empty (start over) | reliable, volatile, keep last 10 | sub |
+//! | `/twin/regolith_estimate` | twin_msgs/msg/RegolithEstimate | reliable, transient local, keep last 1 | pub |
+//!
+//! Telemetry faster than `max_rate_hz` per topic is thinned to it before
+//! anything else (the reduced-order model's step is 2 ms; a 1 kHz stream
+//! adds cost, not information the model can use).
+//!
+//! Timing. A live estimate is made on a worker thread while the node keeps
+//! receiving; a tick that comes due while the last one is still being made
+//! is skipped (counted), so each estimate is about the newest data. A live
+//! tick samples with a smaller budget ([`Budget`]) and a wall-clock
+//! deadline (no production block starts after it); its diagnostics say
+//! whether it converged, `latency_s` how long after the newest sample it
+//! used it was published. Live ticks therefore depend on the machine's
+//! speed; the final estimate does not.
+//!
+//! May use: `invert` (the inversion), `record` (messages, the bag writer).
+
+use super::{context_for, create_err, name, type_name, Hist, NodeError, Percentiles, RELIABLE};
+use crate::invert::data::Telemetry;
+use crate::invert::forward::Site;
+use crate::invert::progressive::Budget;
+use crate::invert::{self, InvertError, Options, Posterior};
+use crate::record::msgs::{
+    ArmState, Empty, Header, Imu, Odometry, RegolithEstimate, RosMessage, StringMsg, Time,
+    WrenchStamped,
+};
+use crate::record::{topics, ArmPoint, BagData, BagWriter};
+use futures::StreamExt;
+use ros2_client::qos::{Durability, History};
+use ros2_client::{Node, NodeName, NodeOptions, Publisher};
+use serde::de::DeserializeOwned;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// How the estimator runs.
+#[derive(Debug, Clone)]
+pub struct EstimateConfig {
+    pub domain_id: u16,
+    pub localhost_only: bool,
+    /// seconds of telemetry between live estimates
+    pub every_s: f64,
+    /// each topic kept at most this often, Hz
+    pub max_rate_hz: f64,
+    /// after contact, wall seconds without telemetry before the final estimate
+    pub idle_s: f64,
+    /// a live tick's budget
+    pub budget: Budget,
+    /// a live tick's wall-clock deadline, s after it starts
+    pub tick_deadline_s: f64,
+    /// stop once the final estimate is published
+    pub exit_after_final: bool,
+    /// stop after this many wall seconds (None: until cancelled)
+    pub duration_s: Option<f64>,
+}
+
+/// One published estimate, as the report lists it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Published {
+    /// the newest telemetry used, s on the touchdown's clock
+    pub until_s: f64,
+    pub is_final: bool,
+    pub regime: String,
+    pub packing_fraction: [f64; 3],
+    pub friction_angle_deg: [f64; 3],
+    pub cohesion_pa: [f64; 3],
+    pub drag_product_kg_m3: [f64; 3],
+    pub converged: bool,
+    pub max_split_rhat: f64,
+    pub effective_samples: f64,
+    /// the inversion's own time, s
+    pub seconds: f64,
+    /// from the arrival of the newest sample used to publication, s
+    pub latency_s: f64,
+}
+
+/// What a session of the estimator did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EstimateReport {
+    pub wall_s: f64,
+    /// messages received per topic
+    pub received: BTreeMap<String, u64>,
+    /// of those, kept (after thinning to `max_rate_hz`)
+    pub kept: BTreeMap<String, u64>,
+    pub undecodable: u64,
+    /// first contact as last found, s on the touchdown's clock
+    pub contact_time_s: Option<f64>,
+    pub contact_by: Option<String>,
+    /// live estimates published
+    pub ticks: u64,
+    /// ticks not made because the estimate before was still being made
+    pub ticks_skipped: u64,
+    /// ticks the inversion could not make (the reason is logged)
+    pub tick_errors: u64,
+    /// live ticks' latency (arrival of the newest sample used to publication)
+    pub latency_ms: Option<Percentiles>,
+    pub estimates: Vec<Published>,
+    pub resets: u64,
+    pub publish_errors: u64,
+    pub interrupted: bool,
+}
+
+/// What the subscriptions hand to the loop, with its arrival time.
+enum Inbox {
+    Odom(Box<Odometry>),
+    Imu(Box<Imu>),
+    Arm(ArmState),
+    Wrench(WrenchStamped),
+    Description(String),
+    Reset,
+    Undecodable(String),
+}
+
+/// An estimate to make on the worker.
+struct Job {
+    tel: Telemetry,
+    site: Site,
+    opts: Options,
+    until: f64,
+    newest: Instant,
+    is_final: bool,
+}
+
+struct Done {
+    until: f64,
+    newest: Instant,
+    is_final: bool,
+    result: Result<Posterior, InvertError>,
+}
+
+fn stamp_s(h: &Header) -> f64 {
+    h.stamp.to_nanos() as f64 * 1e-9
+}
+
+/// The telemetry received so far (the same points `twin replay` reads from
+/// the bag the node records).
+fn telemetry(d: &BagData) -> Telemetry {
+    Telemetry::from_points(
+        d.odom.iter().map(|p| (p.0, p.2)),
+        d.imu.iter().copied(),
+        d.arm.iter().map(|p| (p.t, p.compression_m, p.engaged)),
+        d.wrench.iter().copied(),
+    )
+}
+
+/// The message for an estimate.
+pub fn message(p: &Posterior, until: f64, is_final: bool, latency_s: f64) -> RegolithEstimate {
+    let c = |k: &str| {
+        p.constrained
+            .iter()
+            .find(|(n, _)| n == k)
+            .map(|(_, w)| w.clone())
+            .unwrap_or_default()
+    };
+    RegolithEstimate {
+        header: Header {
+            stamp: Time::from_nanos((until * 1e9).round() as i64),
+            frame_id: topics::SURFACE_FRAME.into(),
+        },
+        packing_fraction_median: p.packing_fraction.median,
+        packing_fraction_lo: p.packing_fraction.lo,
+        packing_fraction_hi: p.packing_fraction.hi,
+        friction_angle_deg_median: p.friction_angle_deg.median,
+        friction_angle_deg_lo: p.friction_angle_deg.lo,
+        friction_angle_deg_hi: p.friction_angle_deg.hi,
+        cohesion_pa_median: p.cohesion_pa.median,
+        cohesion_pa_lo: p.cohesion_pa.lo,
+        cohesion_pa_hi: p.cohesion_pa.hi,
+        regime: p.regime.as_str().into(),
+        drag_product_kg_m3_median: p.drag_product_kg_m3.median,
+        drag_product_kg_m3_lo: p.drag_product_kg_m3.lo,
+        drag_product_kg_m3_hi: p.drag_product_kg_m3.hi,
+        packing_fraction_constraint: c("packing_fraction"),
+        friction_angle_constraint: c("friction_angle_deg"),
+        cohesion_constraint: c("cohesion_pa"),
+        drag_product_constraint: c("drag_product_kg_m3"),
+        contact_time_s: p.contact_time_s.median,
+        p_cohesion_zero: p.p_cohesion_zero.unwrap_or(f64::NAN),
+        converged: p.diagnostics.converged,
+        max_split_rhat: max_rhat(p),
+        effective_samples: p.diagnostics.effective_samples.max(0.0).round() as u32,
+        is_final,
+        latency_s,
+    }
+}
+
+fn max_rhat(p: &Posterior) -> f64 {
+    p.diagnostics
+        .split_rhat
+        .iter()
+        .map(|x| x.1)
+        .fold(1.0, f64::max)
+}
+
+fn published(p: &Posterior, until: f64, is_final: bool, latency_s: f64) -> Published {
+    let e = |e: &invert::Estimate| [e.median, e.lo, e.hi];
+    Published {
+        until_s: until,
+        is_final,
+        regime: p.regime.as_str().into(),
+        packing_fraction: e(&p.packing_fraction),
+        friction_angle_deg: e(&p.friction_angle_deg),
+        cohesion_pa: e(&p.cohesion_pa),
+        drag_product_kg_m3: e(&p.drag_product_kg_m3),
+        converged: p.diagnostics.converged,
+        max_split_rhat: max_rhat(p),
+        effective_samples: p.diagnostics.effective_samples,
+        seconds: p.seconds,
+        latency_s,
+    }
+}
+
+/// Subscribe `topic` as `M` and hand each message to the loop.
+fn subscribe<M>(
+    node: &mut Node,
+    rt: &tokio::runtime::Runtime,
+    topic: &'static str,
+    qos: ros2_client::QosProfile,
+    tx: mpsc::SyncSender<(Inbox, Instant)>,
+    wrap: fn(M) -> Inbox,
+) -> Result<(), NodeError>
+where
+    M: RosMessage + DeserializeOwned + Send + Sync + 'static,
+{
+    let t = node
+        .create_topic(&name(topic)?, type_name::<M>(), &qos)
+        .map_err(create_err(topic))?;
+    let sub = node
+        .create_subscription::<M>(&t, None)
+        .map_err(create_err(topic))?;
+    rt.spawn(async move {
+        let mut s = std::pin::pin!(sub.async_stream());
+        while let Some(r) = s.next().await {
+            let m = match r {
+                Ok((m, _info)) => wrap(m),
+                Err(e) => Inbox::Undecodable(format!("{topic}: undecodable message: {e:?}")),
+            };
+            // the loop reads faster than telemetry comes; a full queue means
+            // it is gone (stopping), and then nothing is lost that matters
+            if tx.send((m, Instant::now())).is_err() {
+                break;
+            }
+        }
+    });
+    Ok(())
+}
+
+/// Keeps a topic's messages at most `hz` often (by stamp).
+struct Thin {
+    last: Option<f64>,
+    min_gap: f64,
+}
+
+impl Thin {
+    fn new(hz: f64) -> Self {
+        Thin {
+            last: None,
+            // a hair under the period, so a stream at exactly `hz` keeps all
+            min_gap: (1.0 / hz) * (1.0 - 1e-6),
+        }
+    }
+    fn keep(&mut self, t: f64) -> bool {
+        let k = self.last.is_none_or(|l| t - l >= self.min_gap);
+        if k {
+            self.last = Some(t);
+        }
+        k
+    }
+}
+
+/// Run the estimator until `cancel` is set, `cfg.duration_s` has passed or
+/// (with `exit_after_final`) the final estimate is out. `opts` are the final
+/// estimate's options (a live tick's are them with `cfg.budget`);
+/// `site_for` gives the site and lander from what was received (the
+/// `/robot_description` in `BagData`), as `twin replay` takes them from a
+/// bag. `on_estimate` sees each published estimate (the CLI prints a line).
+pub fn run(
+    cfg: &EstimateConfig,
+    opts: &Options,
+    site_for: &dyn Fn(&BagData) -> Result<Site, String>,
+    mut bag: Option<&mut BagWriter>,
+    cancel: &AtomicBool,
+    mut on_estimate: impl FnMut(&Published),
+) -> Result<EstimateReport, NodeError> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .thread_name("twin-estimate-ros")
+        .build()
+        .map_err(|e| NodeError::Create {
+            what: "tokio runtime".into(),
+            msg: e.to_string(),
+        })?;
+    let ctx = context_for(cfg.domain_id, cfg.localhost_only)?;
+    let mut node = ctx
+        .new_node(
+            NodeName::new("/tag", "regolith_estimator").map_err(|e| NodeError::Create {
+                what: "node name".into(),
+                msg: format!("{e:?}"),
+            })?,
+            NodeOptions::new()
+                .enable_rosout(false)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| NodeError::Create {
+            what: "node /tag/regolith_estimator".into(),
+            msg: format!("{e:?}"),
+        })?;
+    let latched = RELIABLE
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 });
+    let est_topic = node
+        .create_topic(
+            &name(topics::REGOLITH_ESTIMATE)?,
+            type_name::<RegolithEstimate>(),
+            &latched,
+        )
+        .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
+    let publisher: Publisher<RegolithEstimate> = node
+        .create_publisher(&est_topic, None)
+        .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
+    // telemetry: deep enough a queue for seconds of 1 kHz on every topic
+    let (tx, rx) = mpsc::sync_channel::<(Inbox, Instant)>(65536);
+    subscribe::<Odometry>(&mut node, &rt, topics::ODOM, RELIABLE, tx.clone(), |m| {
+        Inbox::Odom(Box::new(m))
+    })?;
+    subscribe::<Imu>(&mut node, &rt, topics::IMU, RELIABLE, tx.clone(), |m| {
+        Inbox::Imu(Box::new(m))
+    })?;
+    subscribe::<ArmState>(
+        &mut node,
+        &rt,
+        topics::ARM_STATE,
+        RELIABLE,
+        tx.clone(),
+        Inbox::Arm,
+    )?;
+    subscribe::<WrenchStamped>(
+        &mut node,
+        &rt,
+        topics::WRENCH,
+        RELIABLE,
+        tx.clone(),
+        Inbox::Wrench,
+    )?;
+    subscribe::<StringMsg>(
+        &mut node,
+        &rt,
+        topics::ROBOT_DESCRIPTION,
+        latched.clone(),
+        tx.clone(),
+        |m| Inbox::Description(m.data),
+    )?;
+    subscribe::<Empty>(&mut node, &rt, topics::RESET, RELIABLE, tx.clone(), |_| {
+        Inbox::Reset
+    })?;
+    drop(tx);
+
+    // the worker: one estimate at a time
+    let (job_tx, job_rx) = mpsc::channel::<Job>();
+    let (done_tx, done_rx) = mpsc::channel::<Done>();
+    let worker = std::thread::Builder::new()
+        .name("twin-estimate".into())
+        .spawn(move || {
+            for j in job_rx {
+                let result = invert::invert(&j.tel, &j.site, &j.opts);
+                let d = Done {
+                    until: j.until,
+                    newest: j.newest,
+                    is_final: j.is_final,
+                    result,
+                };
+                if done_tx.send(d).is_err() {
+                    break;
+                }
+            }
+        })
+        .map_err(|e| NodeError::Create {
+            what: "estimator thread".into(),
+            msg: e.to_string(),
+        })?;
+    log::info!(
+        "node /tag/regolith_estimator up: domain {}, {}; an estimate every {} s of telemetry from contact, the final after {} s without telemetry",
+        cfg.domain_id,
+        if cfg.localhost_only { "loopback only" } else { "all interfaces" },
+        cfg.every_s,
+        cfg.idle_s
+    );
+
+    let live_opts = |deadline: Instant| Options {
+        samples: cfg.budget.samples,
+        max_samples: cfg.budget.max_samples.max(cfg.budget.samples),
+        burn_in: cfg.budget.burn_in,
+        predictive_checks: false,
+        deadline: Some(deadline),
+        ..opts.clone()
+    };
+    let bag_err = NodeError::Bag;
+    let wall0 = Instant::now();
+    let mut data = BagData::default();
+    let mut received: BTreeMap<String, u64> = BTreeMap::new();
+    let mut kept: BTreeMap<String, u64> = BTreeMap::new();
+    let mut thin: BTreeMap<&'static str, Thin> = BTreeMap::new();
+    let mut undecodable = 0u64;
+    let (mut contact, mut contact_by): (Option<f64>, Option<String>) = (None, None);
+    let mut newest_t = f64::NEG_INFINITY;
+    let mut newest_at = Instant::now();
+    let mut kept_total = 0u64;
+    let mut next_contact_check = f64::NEG_INFINITY;
+    let mut next_tick = f64::INFINITY;
+    let mut busy = false;
+    // the kept count the last final estimate was made on
+    let mut final_on: Option<u64> = None;
+    let mut since_flush = 0u64;
+    let (mut ticks, mut skipped, mut tick_errors, mut resets, mut publish_errors) =
+        (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut latencies = Hist::new();
+    let mut estimates = vec![];
+    let mut interrupted = false;
+    let mut site_warned = false;
+    let result: Result<(), NodeError> = (|| loop {
+        if cancel.load(Ordering::SeqCst) {
+            interrupted = true;
+            return Ok(());
+        }
+        if cfg
+            .duration_s
+            .is_some_and(|d| wall0.elapsed().as_secs_f64() >= d)
+        {
+            return Ok(());
+        }
+        // what arrived, in order
+        let mut inbox = vec![];
+        match rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(m) => {
+                inbox.push(m);
+                while let Ok(m) = rx.try_recv() {
+                    inbox.push(m);
+                    if inbox.len() >= 4096 {
+                        break;
+                    }
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(()),
+        }
+        for (m, at) in inbox {
+            let (topic, t) = match &m {
+                Inbox::Odom(o) => (topics::ODOM, stamp_s(&o.header)),
+                Inbox::Imu(i) => (topics::IMU, stamp_s(&i.header)),
+                Inbox::Arm(a) => (topics::ARM_STATE, stamp_s(&a.header)),
+                Inbox::Wrench(w) => (topics::WRENCH, stamp_s(&w.header)),
+                Inbox::Description(_) => (topics::ROBOT_DESCRIPTION, 0.0),
+                Inbox::Reset => (topics::RESET, 0.0),
+                Inbox::Undecodable(e) => {
+                    undecodable += 1;
+                    log::warn!("{e}");
+                    continue;
+                }
+            };
+            *received.entry(topic.into()).or_insert(0) += 1;
+            let telemetry_msg = !matches!(m, Inbox::Description(_) | Inbox::Reset);
+            if telemetry_msg {
+                if !t.is_finite() {
+                    continue;
+                }
+                if !thin
+                    .entry(topic)
+                    .or_insert_with(|| Thin::new(cfg.max_rate_hz))
+                    .keep(t)
+                {
+                    continue;
+                }
+                *kept.entry(topic.into()).or_insert(0) += 1;
+                kept_total += 1;
+                if t > newest_t {
+                    newest_t = t;
+                }
+                newest_at = at;
+            }
+            let ns = (t * 1e9).round() as i64;
+            match m {
+                Inbox::Odom(o) => {
+                    data.odom
+                        .push((t, o.pose.pose.position.z, o.twist.twist.linear.z));
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record(topics::ODOM, true, false, ns, &*o)
+                            .map_err(bag_err)?;
+                    }
+                }
+                Inbox::Imu(i) => {
+                    data.imu.push((t, i.linear_acceleration.z));
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record(topics::IMU, true, false, ns, &*i)
+                            .map_err(bag_err)?;
+                    }
+                }
+                Inbox::Arm(a) => {
+                    data.arm.push(ArmPoint {
+                        t,
+                        compression_m: a.compression_m,
+                        spring_force_n: a.spring_force_n,
+                        engaged: a.engaged,
+                    });
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record(topics::ARM_STATE, true, false, ns, &a)
+                            .map_err(bag_err)?;
+                    }
+                }
+                Inbox::Wrench(w) => {
+                    data.wrench.push((t, w.wrench.force.z));
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record(topics::WRENCH, true, false, ns, &w)
+                            .map_err(bag_err)?;
+                    }
+                }
+                Inbox::Description(text) => {
+                    if data.robot_description.as_deref() != Some(text.as_str()) {
+                        if let Some(b) = bag.as_deref_mut() {
+                            b.record(
+                                topics::ROBOT_DESCRIPTION,
+                                true,
+                                true,
+                                0,
+                                &StringMsg { data: text.clone() },
+                            )
+                            .map_err(bag_err)?;
+                        }
+                        data.robot_description = Some(text);
+                        site_warned = false;
+                    }
+                }
+                Inbox::Reset => {
+                    resets += 1;
+                    log::info!(
+                        "/twin/reset: starting over (the telemetry so far is dropped{})",
+                        if bag.is_some() {
+                            "; the bag keeps it"
+                        } else {
+                            ""
+                        }
+                    );
+                    let description = data.robot_description.take();
+                    data = BagData {
+                        robot_description: description,
+                        ..BagData::default()
+                    };
+                    thin.clear();
+                    (contact, contact_by) = (None, None);
+                    newest_t = f64::NEG_INFINITY;
+                    next_contact_check = f64::NEG_INFINITY;
+                    next_tick = f64::INFINITY;
+                    final_on = None;
+                    kept_total = 0;
+                    if let Some(b) = bag.as_deref_mut() {
+                        b.record(topics::RESET, true, false, 0, &Empty::default())
+                            .map_err(bag_err)?;
+                    }
+                }
+                Inbox::Undecodable(_) => unreachable!("handled above"),
+            }
+            since_flush += 1;
+        }
+        if since_flush >= 500 {
+            since_flush = 0;
+            if let Some(b) = bag.as_deref_mut() {
+                b.flush().map_err(bag_err)?;
+            }
+        }
+        // estimates made
+        while let Ok(d) = done_rx.try_recv() {
+            busy = false;
+            let latency = d.newest.elapsed().as_secs_f64();
+            match d.result {
+                Ok(p) => {
+                    let m = message(&p, d.until, d.is_final, latency);
+                    if let Err(e) = publisher.publish(m.clone()) {
+                        publish_errors += 1;
+                        log::warn!("{}: publish failed: {e:?}", topics::REGOLITH_ESTIMATE);
+                    }
+                    if let Some(b) = bag.as_deref_mut() {
+                        let ns = (d.until * 1e9).round() as i64;
+                        b.record(topics::REGOLITH_ESTIMATE, true, true, ns, &m)
+                            .map_err(bag_err)?;
+                        b.flush().map_err(bag_err)?;
+                    }
+                    let rec = published(&p, d.until, d.is_final, latency);
+                    on_estimate(&rec);
+                    estimates.push(rec);
+                    if d.is_final {
+                        if cfg.exit_after_final {
+                            return Ok(());
+                        }
+                    } else {
+                        ticks += 1;
+                        latencies.add(latency * 1e3);
+                    }
+                }
+                Err(e) => {
+                    if !d.is_final {
+                        tick_errors += 1;
+                    }
+                    log::info!(
+                        "{} at {:.3} s: no estimate: {e}",
+                        if d.is_final { "final" } else { "tick" },
+                        d.until
+                    );
+                }
+            }
+        }
+        if kept_total == 0 {
+            continue;
+        }
+        // first contact, looked for every 0.1 s of telemetry until found
+        if contact.is_none() && newest_t >= next_contact_check {
+            next_contact_check = newest_t + 0.1;
+            if let Ok((tc, by)) = invert::first_contact(&telemetry(&data), opts) {
+                log::info!("first contact: {by}");
+                contact = Some(tc);
+                contact_by = Some(by);
+                next_tick = tc + cfg.every_s;
+            }
+        }
+        if contact.is_none() || busy {
+            continue;
+        }
+        let site = match site_for(&data) {
+            Ok(s) => s,
+            Err(e) => {
+                if !site_warned {
+                    site_warned = true;
+                    log::warn!("no estimate: {e}");
+                }
+                continue;
+            }
+        };
+        let idle = newest_at.elapsed().as_secs_f64() >= cfg.idle_s;
+        if idle && final_on != Some(kept_total) {
+            final_on = Some(kept_total);
+            busy = true;
+            let _ = job_tx.send(Job {
+                tel: telemetry(&data),
+                site,
+                opts: opts.clone(),
+                until: newest_t,
+                newest: newest_at,
+                is_final: true,
+            });
+        } else if !idle && newest_t >= next_tick {
+            // ticks that came due while the last estimate was being made
+            skipped += ((newest_t - next_tick) / cfg.every_s).floor() as u64;
+            next_tick = newest_t + cfg.every_s;
+            busy = true;
+            let deadline = Instant::now() + Duration::from_secs_f64(cfg.tick_deadline_s);
+            let _ = job_tx.send(Job {
+                tel: telemetry(&data),
+                site,
+                opts: live_opts(deadline),
+                until: newest_t,
+                newest: newest_at,
+                is_final: false,
+            });
+        }
+    })();
+    let wall = wall0.elapsed().as_secs_f64();
+    drop(job_tx);
+    if !interrupted && busy {
+        // an estimate under way when the duration ran out: let it finish
+        // (at most its deadline, or the final's time) and publish nothing more
+        let _ = worker.join();
+    }
+    let closed = match bag {
+        Some(b) => b.flush().map_err(NodeError::Bag),
+        None => Ok(()),
+    };
+    drop(publisher);
+    drop(node);
+    rt.shutdown_timeout(Duration::from_millis(200));
+    result?;
+    closed?;
+    Ok(EstimateReport {
+        wall_s: wall,
+        received,
+        kept,
+        undecodable,
+        contact_time_s: contact,
+        contact_by,
+        ticks,
+        ticks_skipped: skipped,
+        tick_errors,
+        latency_ms: latencies.percentiles(),
+        estimates,
+        resets,
+        publish_errors,
+        interrupted,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thinning_keeps_a_stream_at_the_rate_and_thins_a_faster_one() {
+        let mut t = Thin::new(100.0);
+        let kept = (0..1000).filter(|k| t.keep(*k as f64 * 0.01)).count();
+        assert_eq!(kept, 1000);
+        let mut t = Thin::new(100.0);
+        let kept = (0..1000).filter(|k| t.keep(*k as f64 * 0.001)).count();
+        assert_eq!(kept, 100);
+    }
+}

@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# DDS test of `twin estimate` beside `twin node` with a Cyclone DDS peer reading the estimates,
+# ONLY inside a private network namespace with nothing but loopback (as tests/ros/interop.sh).
+# Needs root (unshare --net), a built target/debug/twin (or $TWIN) and .venv with
+# tests/ros/requirements.txt.
+#
+#   tests/ros/estimate.sh [OUTDIR]       # default out/ci/estimate
+#
+# What it checks: the node publishes the flight-like touchdown of scenarios/tag_flight.toml
+# (the shipped bag's) in real time; `twin estimate` (default site, as for a flight bag) finds
+# contact and publishes at least 5 live estimates, at most 1 s after their newest sample
+# (median), narrowing, and a final one whose 90% interval of the drag product holds the true
+# tan(phi) P rho_g; a reader that joins late gets the final (peer.py estimates). Then `twin
+# replay` of the estimator's bag gives the final estimate's numbers exactly.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+root=$PWD
+out=${1:-out/ci/estimate}
+
+if [[ "${TWIN_IN_NETNS:-}" != 1 ]]; then
+  command -v unshare >/dev/null || { echo "estimate: needs unshare (util-linux)" >&2; exit 1; }
+  exec unshare --net env TWIN_IN_NETNS=1 bash "$0" "$@"
+fi
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+others=$(ip -o link show | awk -F': ' '$2 != "lo" {print $2}')
+if [[ -n "$others" ]]; then echo "estimate: unexpected interfaces in the namespace: $others" >&2; exit 1; fi
+
+export CYCLONEDDS_URI='<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>'
+export ROS_DOMAIN_ID=23
+export ROS_DISTRO=jazzy
+twin=${TWIN:-$root/target/debug/twin}
+py=$root/.venv/bin/python
+scenario=scenarios/tag_flight.toml
+mkdir -p "$out"
+rm -f "$out"/*.mcap "$out"/*.json "$out"/*.log
+
+truth=$("$py" - "$scenario" <<'PY'
+import math, sys, tomllib
+r = tomllib.load(open(sys.argv[1], "rb"))["regolith"]
+print(math.tan(math.radians(r["friction_angle_deg"])) * r["packing_fraction"] * r["grain_density_kg_m3"])
+PY
+)
+echo "== twin estimate beside twin node ($scenario, real time; true D $truth kg/m^3; netns, lo only)"
+"$twin" estimate --localhost-only --record "$out/estimate.mcap" --duration 120 \
+  --json >"$out/estimate.json" 2>"$out/estimate.log" &
+est=$!
+trap 'kill -9 $est 2>/dev/null || true; kill -9 ${peer:-} 2>/dev/null || true' EXIT
+timeout 120 "$py" tests/ros/peer.py estimates --domain "$ROS_DOMAIN_ID" --truth-d "$truth" \
+  --timeout 80 --out "$out/peer.json" >"$out/peer.out" 2>&1 &
+peer=$!
+sleep 1
+"$twin" node "$scenario" --localhost-only --duration 12 --record "$out/node.mcap" --json \
+  >"$out/node.json" 2>"$out/node.log"
+rc=0
+wait $peer || rc=$?
+cat "$out/peer.out"
+if [[ $rc != 0 ]]; then echo "estimate: peer failed ($rc); estimator log tail:" >&2; tail -20 "$out/estimate.log" >&2; exit 1; fi
+# the peer has the final (and a late reader got it): stop the estimator as a user would
+kill -0 $est 2>/dev/null || { echo "estimate: twin estimate died" >&2; tail -20 "$out/estimate.log" >&2; exit 1; }
+kill -INT $est
+est_rc=0
+timeout 20 tail --pid=$est -f /dev/null || { echo "estimate: twin estimate did not stop on SIGINT" >&2; exit 1; }
+wait $est || est_rc=$?
+trap - EXIT
+[[ $est_rc == 130 ]] || { echo "estimate: twin estimate exit $est_rc, expected 130 (interrupted)" >&2; tail -20 "$out/estimate.log" >&2; exit 1; }
+grep -E '^(tick|final)' "$out/estimate.log"
+if grep -E 'panicked|ERROR twin' "$out/estimate.log"; then echo "estimate: estimator errors" >&2; exit 1; fi
+
+echo "== twin replay of the estimator's bag: the final estimate again"
+"$twin" replay "$out/estimate.mcap" --json >"$out/replay.json"
+"$py" - "$out/estimate.json" "$out/replay.json" <<'PY'
+import json, sys
+e, r = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+final = [x for x in e["estimates"] if x["is_final"]]
+assert len(final) == 1, f"{len(final)} final estimates"
+f = final[0]
+for q in ["packing_fraction", "friction_angle_deg", "cohesion_pa", "drag_product_kg_m3"]:
+    got, want = f[q], [r[q]["median"], r[q]["lo"], r[q]["hi"]]
+    assert got == want, f"{q}: final {got}, replay {want}"
+assert f["regime"] == r["regime"], (f["regime"], r["regime"])
+assert e["ticks"] >= 5 and e["publish_errors"] == 0, e
+print(f"final estimate = twin replay of the bag: D {f['drag_product_kg_m3'][0]:.1f} "
+      f"[{f['drag_product_kg_m3'][1]:.1f}, {f['drag_product_kg_m3'][2]:.1f}] kg/m^3; "
+      f"{e['ticks']} live ticks, {e['ticks_skipped']} skipped, latency median {e['latency_ms']['median']:.0f} ms, max {e['latency_ms']['max']:.0f} ms")
+PY
+echo "estimate: ok ($out)"
