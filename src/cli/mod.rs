@@ -158,7 +158,7 @@ twin replay out/cohesive.mcap --cohesion-prior point-mass --seed 7\n  \
 twin replay flight.mcap --urdf urdf/osiris_rex.urdf --grain-density 2400 --gravity 6.3e-5\n  \
 twin replay flight.mcap --noise velocity=1e-3,accel=2e-3,compression=1e-3\n  \
 twin replay bags/tag.mcap --every 1 --plot out/tag.png   # and out/tag-progressive.png\n\n\
-Not here yet: --publish and --play need the ROS 2 node (issue #5)."
+Live, during the touchdown: `twin estimate` (a ROS 2 node). Not here yet: --publish and --play (issue #16)."
     )]
     Replay(ReplayArgs),
     /// A ROS 2 node that estimates the regolith live during a touchdown
