@@ -413,6 +413,12 @@ fn coverage() {
     // TWIN_COVERAGE_FLIGHT=1: flight-like bags (no scenario, no head force:
     // the burn is found in the data and not fitted)
     let flight = std::env::var("TWIN_COVERAGE_FLIGHT").is_ok_and(|v| v == "1");
+    // TWIN_COVERAGE_FROM=K: bags K.. only (the truths of 0..K are drawn and
+    // not inverted, so bag i is the same bag whatever K), to extend a study
+    let from: usize = std::env::var("TWIN_COVERAGE_FROM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
     let dir = tempfile::tempdir().unwrap();
     let mut r = twin::rng::Rng::new(2024);
     let mut hits = [0usize; 4];
@@ -426,6 +432,9 @@ fn coverage() {
         } else {
             (r.range(0.1f64.ln(), 1000f64.ln())).exp()
         };
+        if i < from {
+            continue;
+        }
         let s = Sensors {
             flight_like: flight,
             ..FLIGHT
@@ -461,14 +470,16 @@ fn coverage() {
     }
     let names = ["P", "phi", "sigma_c", "D"];
     let total: usize = hits.iter().sum();
+    let inverted = n - from.min(n);
     for (k, h) in hits.iter().enumerate() {
         println!(
-            "coverage {}: {h}/{n} = {:.2}",
+            "coverage {}: {h}/{inverted} = {:.2}",
             names[k],
-            *h as f64 / n as f64
+            *h as f64 / inverted.max(1) as f64
         );
     }
-    let frac = total as f64 / (4 * n) as f64;
+    let n = n - from.min(n);
+    let frac = total as f64 / (4 * n.max(1)) as f64;
     println!("coverage all: {total}/{} = {frac:.3}", 4 * n);
     // binomial: 0.9 +- 3 sd for 4n trials (the four are correlated; a loose band)
     assert!(frac > 0.75 && frac < 0.99, "coverage {frac}");
