@@ -301,7 +301,10 @@ fn estimate_rejects_bad_settings_before_starting() {
         (vec!["--every", "0"], "--every 0: must be > 0"),
         (vec!["--max-rate=-5"], "--max-rate -5: must be > 0"),
         (vec!["--idle", "NaN"], "--idle NaN: must be > 0"),
-        (vec!["--tick-deadline", "0"], "--tick-deadline 0: must be > 0"),
+        (
+            vec!["--tick-deadline", "0"],
+            "--tick-deadline 0: must be > 0",
+        ),
         (vec!["--walkers", "7"], "--walkers 7"),
         (vec!["--scenario", "no/such/site.toml"], "no/such/site.toml"),
         (vec!["--urdf", "no/such/lander.urdf"], "no/such/lander.urdf"),

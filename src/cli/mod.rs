@@ -157,8 +157,11 @@ twin replay bags/tag.mcap --json --plot out/tag-posterior.png\n  \
 twin replay out/cohesive.mcap --cohesion-prior point-mass --seed 7\n  \
 twin replay flight.mcap --urdf urdf/osiris_rex.urdf --grain-density 2400 --gravity 6.3e-5\n  \
 twin replay flight.mcap --noise velocity=1e-3,accel=2e-3,compression=1e-3\n  \
-twin replay bags/tag.mcap --every 1 --plot out/tag.png   # and out/tag-progressive.png\n\n\
-Live, during the touchdown: `twin estimate` (a ROS 2 node). Not here yet: --publish and --play (issue #16)."
+twin replay bags/tag.mcap --every 1 --plot out/tag.png   # and out/tag-progressive.png\n  \
+twin replay bags/tag.mcap --publish --localhost-only     # the estimate as a latched ROS 2 message\n  \
+twin replay bags/tag.mcap --play --clock --localhost-only   # the bag on ROS 2 again (no inversion)\n\n\
+Live, during the touchdown: `twin estimate` (a ROS 2 node), beside the flight software, \
+`twin node` or `twin replay BAG --play`."
     )]
     Replay(ReplayArgs),
     /// A ROS 2 node that estimates the regolith live during a touchdown
@@ -454,6 +457,29 @@ pub struct ReplayArgs {
     /// in --json, and with --plot a second figure FIG-progressive.png of the intervals narrowing
     #[arg(long, value_name = "S")]
     pub every: Option<f64>,
+    /// Publish the estimate on /twin/regolith_estimate (twin_msgs/msg/RegolithEstimate,
+    /// reliable, transient local) after printing it, and hold it for late readers until Ctrl-C
+    #[arg(long)]
+    pub publish: bool,
+    /// Do not invert: publish the bag's topics again in time, with their recorded types and
+    /// QoS, as `ros2 bag play` does (e.g. for `twin estimate`)
+    #[arg(long, conflicts_with_all = ["publish", "every", "plot"])]
+    pub play: bool,
+    /// --play: bag seconds per wall second
+    #[arg(long, value_name = "X", default_value_t = 1.0, requires = "play")]
+    pub rate: f64,
+    /// --play: start again at the end, until Ctrl-C
+    #[arg(long = "loop", requires = "play")]
+    pub looped: bool,
+    /// --play: publish /clock (rosgraph_msgs/Clock) from the bag's times instead of playing a recorded /clock
+    #[arg(long, requires = "play")]
+    pub clock: bool,
+    /// --play: wall seconds between creating the publishers and the first message (discovery)
+    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "play")]
+    pub delay: f64,
+    /// --play, --publish: announce and listen on 127.0.0.1 only
+    #[arg(long)]
+    pub localhost_only: bool,
     #[command(flatten)]
     pub site: SiteArgs,
     #[command(flatten)]

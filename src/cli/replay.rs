@@ -516,6 +516,9 @@ fn render_text(p: &Posterior, a: &ReplayArgs, d: &BagData, said: &[String]) -> S
 }
 
 pub fn replay(a: ReplayArgs) -> Outcome {
+    if a.play {
+        return play(&a);
+    }
     let opts = options(&a.inversion)?;
     let d = read_bag(&a.bag).map_err(Failure::input)?;
     let bag = a.bag.display().to_string();
@@ -613,7 +616,103 @@ pub fn replay(a: ReplayArgs) -> Outcome {
             println!("plot      {} (the estimate tick by tick)", f.display());
         }
     }
+    if a.publish {
+        return publish(&a, &post, &tel);
+    }
     Ok(0)
+}
+
+/// Ctrl-C sets the flag.
+fn cancel_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
+    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let c = cancel.clone();
+    let _ = ctrlc::set_handler(move || c.store(true, std::sync::atomic::Ordering::SeqCst));
+    cancel
+}
+
+/// `--publish`: the estimate, latched, until Ctrl-C.
+fn publish(a: &ReplayArgs, post: &Posterior, tel: &Telemetry) -> Outcome {
+    super::node::init_log();
+    let domain_id = super::node::ros_setup()?;
+    let until = tel.span(&tel.channels()).map_or(0.0, |s| s.1);
+    let m = crate::ros::estimate::message(post, until, true, 0.0);
+    let cancel = cancel_on_ctrl_c();
+    eprintln!(
+        "publishing the estimate on {} (transient local, domain {domain_id}) until Ctrl-C",
+        topics::REGOLITH_ESTIMATE
+    );
+    crate::ros::play::publish_estimate(m, domain_id, a.localhost_only, &cancel)
+        .map_err(Failure::runtime)?;
+    Ok(130)
+}
+
+/// `--play`: the bag's topics again, in time.
+fn play(a: &ReplayArgs) -> Outcome {
+    if !(a.rate.is_finite() && a.rate > 0.0) {
+        return Err(Failure::input(anyhow!("--rate {}: must be > 0", a.rate)));
+    }
+    if !(a.delay.is_finite() && a.delay >= 0.0) {
+        return Err(Failure::input(anyhow!("--delay {}: must be >= 0", a.delay)));
+    }
+    let bag = crate::record::read_raw(&a.bag).map_err(Failure::input)?;
+    let name = a.bag.display().to_string();
+    if let Some(x) = &bag.damage {
+        eprintln!("warning: {name}: {x}; playing what was complete");
+    }
+    if bag.messages.is_empty() {
+        return Err(Failure::input(anyhow!("{name}: no messages to play")));
+    }
+    super::node::init_log();
+    let domain_id = super::node::ros_setup()?;
+    let cfg = crate::ros::play::PlayConfig {
+        domain_id,
+        localhost_only: a.localhost_only,
+        rate: a.rate,
+        looped: a.looped,
+        clock: a.clock,
+        delay_s: a.delay,
+    };
+    let cancel = cancel_on_ctrl_c();
+    let span = (bag.messages.last().map_or(0, |m| m.1) - bag.messages[0].1) as f64 * 1e-9;
+    let json = a.json;
+    let r = crate::ros::play::play(&bag, &cfg, &cancel, |pass| {
+        let l = format!(
+            "playing   {name}: {} messages, {span:.2} s of bag time at {}x{}",
+            bag.messages.len(),
+            a.rate,
+            if a.looped {
+                format!(" (pass {})", pass + 1)
+            } else {
+                String::new()
+            }
+        );
+        if json {
+            eprintln!("{l}");
+        } else {
+            println!("{l}");
+        }
+    })
+    .map_err(Failure::runtime)?;
+    if json {
+        println!("{}", serde_json::to_value(&r).map_err(Failure::runtime)?);
+    } else {
+        for s in &r.skipped {
+            println!("skipped   {s}");
+        }
+        println!(
+            "played    {} messages on {} topics{} in {:.2} s wall; {} publish errors",
+            r.messages,
+            r.per_topic.len(),
+            if a.clock {
+                format!(", {} /clock", r.clock_messages)
+            } else {
+                String::new()
+            },
+            r.wall_s,
+            r.publish_errors
+        );
+    }
+    Ok(if r.interrupted { 130 } else { 0 })
 }
 
 /// FIG.png -> FIG-progressive.png

@@ -181,6 +181,105 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
     Ok(data)
 }
 
+/// A channel of a bag as it was recorded, for playing it back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawChannel {
+    pub topic: String,
+    /// schema name, normalised to `pkg/msg/Type` (empty without a schema)
+    pub msg_type: String,
+    pub encoding: String,
+    /// from the channel's `offered_qos_profiles` (rosbag2's YAML); reliable
+    /// and volatile when the bag does not say
+    pub reliable: bool,
+    pub transient_local: bool,
+}
+
+/// A bag's messages as recorded: (channel index, log time ns, bytes), in
+/// log-time order (stable for equal times).
+#[derive(Debug, Clone, Default)]
+pub struct RawBag {
+    pub channels: Vec<RawChannel>,
+    pub messages: Vec<(usize, u64, Vec<u8>)>,
+    /// why reading stopped early, if it did
+    pub damage: Option<String>,
+}
+
+/// The reliability and durability a rosbag2 `offered_qos_profiles` YAML
+/// states (numbers as rosbag2 writes them, 1 reliable / 2 best effort,
+/// 1 transient local / 2 volatile, or the names); None for a key it lacks.
+fn qos_of(yaml: &str) -> (Option<bool>, Option<bool>) {
+    let value = |key: &str| {
+        yaml.lines()
+            .filter_map(|l| l.trim().trim_start_matches("- ").split_once(':'))
+            .find(|(k, _)| k.trim() == key)
+            .map(|(_, v)| v.trim().to_ascii_lowercase())
+    };
+    let reliable = value("reliability").and_then(|v| match v.as_str() {
+        "1" | "reliable" => Some(true),
+        "2" | "best_effort" => Some(false),
+        _ => None,
+    });
+    let latched = value("durability").and_then(|v| match v.as_str() {
+        "1" | "transient_local" => Some(true),
+        "2" | "volatile" => Some(false),
+        _ => None,
+    });
+    (reliable, latched)
+}
+
+/// Every complete message of a bag, undecoded, with its channel's topic,
+/// type and QoS (`twin replay --play`). Chunk CRCs are checked as in
+/// [`read_bag`]; a damaged file gives what was complete.
+pub fn read_raw(path: &Path) -> Result<RawBag, BagError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| BagError::Io {
+        file: file.clone(),
+        msg: e.to_string(),
+    })?;
+    header(&file, &bytes)?;
+    let opts = mcap::sans_io::LinearReaderOptions::default()
+        .with_prevalidate_chunk_crcs(true)
+        .with_skip_end_magic(false);
+    let reader = mcap::io::MessageReader::new_with_options(&bytes[..], opts);
+    let mut bag = RawBag::default();
+    let mut index: BTreeMap<u16, usize> = BTreeMap::new();
+    for m in reader {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                bag.damage = Some(format!(
+                    "reading stopped after {} complete messages: {e}",
+                    bag.messages.len()
+                ));
+                break;
+            }
+        };
+        let ch = &m.channel;
+        let k = *index.entry(ch.id).or_insert_with(|| {
+            let (reliable, latched) = ch
+                .metadata
+                .get("offered_qos_profiles")
+                .map(|y| qos_of(y))
+                .unwrap_or((None, None));
+            bag.channels.push(RawChannel {
+                topic: ch.topic.clone(),
+                msg_type: ch
+                    .schema
+                    .as_ref()
+                    .map(|s| normalise(&s.name))
+                    .unwrap_or_default(),
+                encoding: ch.message_encoding.clone(),
+                reliable: reliable.unwrap_or(true),
+                transient_local: latched.unwrap_or(false),
+            });
+            bag.channels.len() - 1
+        });
+        bag.messages.push((k, m.log_time, m.data.into_owned()));
+    }
+    bag.messages.sort_by_key(|m| m.1);
+    Ok(bag)
+}
+
 fn is_telemetry(topic: &str) -> bool {
     matches!(
         topic,
@@ -282,4 +381,43 @@ fn decode_typed(topic: &str, ty: &str, bytes: &[u8], data: &mut BagData) -> Resu
         }
         _ => false,
     })
+}
+
+#[cfg(test)]
+mod raw_tests {
+    use super::*;
+
+    #[test]
+    fn qos_reads_rosbag2_numbers_and_names() {
+        let y = super::super::qos_yaml(true, true);
+        assert_eq!(qos_of(&y), (Some(true), Some(true)));
+        let y = super::super::qos_yaml(false, false);
+        assert_eq!(qos_of(&y), (Some(false), Some(false)));
+        assert_eq!(
+            qos_of(
+                "- history: keep_last\n  reliability: best_effort\n  durability: transient_local"
+            ),
+            (Some(false), Some(true))
+        );
+        assert_eq!(qos_of(""), (None, None));
+    }
+
+    /// The shipped bag as recorded: every message, in time order, CDR
+    /// little-endian, its latched topics marked.
+    #[test]
+    fn raw_read_of_the_shipped_bag() {
+        let b = read_raw(Path::new("bags/tag.mcap")).unwrap();
+        let d = read_bag(Path::new("bags/tag.mcap")).unwrap();
+        assert_eq!(b.messages.len() as u64, d.messages);
+        assert!(b.messages.windows(2).all(|w| w[0].1 <= w[1].1));
+        assert!(b.messages.iter().all(|m| m.2[..2] == [0, 1]));
+        let rd = b
+            .channels
+            .iter()
+            .find(|c| c.topic == ROBOT_DESCRIPTION)
+            .unwrap();
+        assert!(rd.reliable && rd.transient_local && rd.msg_type == "std_msgs/msg/String");
+        let odom = b.channels.iter().find(|c| c.topic == ODOM).unwrap();
+        assert!(odom.reliable && !odom.transient_local);
+    }
 }

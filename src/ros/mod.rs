@@ -44,6 +44,7 @@
 
 pub mod command;
 pub mod estimate;
+pub mod play;
 
 use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
 use crate::record::{topics, BagWriter, Frame};
