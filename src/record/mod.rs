@@ -39,6 +39,10 @@ pub mod topics {
     pub const APPROACH_CMD: &str = "/tag/approach_cmd";
     /// twin_msgs/RegolithEstimate, transient local: the live estimate (`twin estimate`)
     pub const REGOLITH_ESTIMATE: &str = "/twin/regolith_estimate";
+    /// geometry_msgs/TwistStamped: hold the bus's vertical velocity (`twin node`)
+    pub const CMD_VEL: &str = "/spacecraft/cmd_vel";
+    /// geometry_msgs/WrenchStamped: the bus's vertical thrust (`twin node`)
+    pub const CMD_THRUST: &str = "/spacecraft/cmd_thrust";
     /// std_msgs/Empty: restart the touchdown (`twin node`)
     pub const RESET: &str = "/twin/reset";
     /// frame of the wrench

@@ -99,6 +99,14 @@ pub struct Wrench {
     pub torque: Vector3,
 }
 
+/// geometry_msgs/msg/TwistStamped
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TwistStamped {
+    pub header: Header,
+    pub twist: Twist,
+}
+ros_type!(TwistStamped, "geometry_msgs/msg/TwistStamped");
+
 /// geometry_msgs/msg/WrenchStamped
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct WrenchStamped {
@@ -355,6 +363,10 @@ pub const MSG_FILES: &[(&str, &str)] = &[
     (
         "geometry_msgs/msg/Wrench",
         include_str!("../../msgs/std/geometry_msgs/msg/Wrench.msg"),
+    ),
+    (
+        "geometry_msgs/msg/TwistStamped",
+        include_str!("../../msgs/std/geometry_msgs/msg/TwistStamped.msg"),
     ),
     (
         "geometry_msgs/msg/WrenchStamped",

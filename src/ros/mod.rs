@@ -21,6 +21,8 @@
 //! | `/tf_static` | tf2_msgs/msg/TFMessage | reliable, transient local, keep last 1 | pub |
 //! | `/tf` | tf2_msgs/msg/TFMessage | reliable, volatile, keep last 100 | pub |
 //! | `/tag/approach_cmd` | twin_msgs/msg/ApproachCommand | reliable, volatile, keep last 10 | sub |
+//! | `/spacecraft/cmd_vel` | geometry_msgs/msg/TwistStamped (velocity hold, `twist.linear.z`) | same | sub |
+//! | `/spacecraft/cmd_thrust` | geometry_msgs/msg/WrenchStamped (thrust, `wrench.force.z`) | same | sub |
 //! | `/twin/reset` | std_msgs/msg/Empty | reliable, volatile, keep last 10 | sub |
 //!
 //! The twin is the clock: it publishes `rosgraph_msgs/Clock` itself and
@@ -205,11 +207,92 @@ const RELIABLE: QosProfile = QosProfile::publisher_default()
     .durability(Durability::Volatile)
     .history(History::KeepLast { depth: 10 });
 
+/// A command message as received, for the bag.
+enum Recorded {
+    Approach(ApproachCommand),
+    Twist(msgs::TwistStamped),
+    Wrench(msgs::WrenchStamped),
+}
+
 /// What the subscription tasks hand to the loop.
 enum Inbox {
     /// the model's command, the message as received, when it was received
-    Command(crate::model::Command, ApproachCommand, Instant),
+    Command(crate::model::Command, Recorded, Instant),
     Reset,
+}
+
+/// The command tasks' counts.
+#[derive(Default)]
+struct Counters {
+    accepted: Arc<AtomicU64>,
+    rejected: Arc<AtomicU64>,
+    dropped: Arc<AtomicU64>,
+}
+
+/// Subscribe a command topic of type `M`: each message checked by `validate`
+/// (a rejection logged naming the field), a lateral part `lateral` finds
+/// warned about once, the good ones queued for the loop.
+#[allow(clippy::too_many_arguments)]
+fn commands<M>(
+    node: &mut Node,
+    rt: &tokio::runtime::Runtime,
+    topic: &'static str,
+    tx: &mpsc::SyncSender<Inbox>,
+    counters: &Counters,
+    validate: fn(&M) -> Result<crate::model::Command, command::CommandError>,
+    lateral: fn(&M) -> Option<&'static str>,
+    recorded: fn(M) -> Recorded,
+) -> Result<(), NodeError>
+where
+    M: RosMessage + serde::de::DeserializeOwned + Send + Sync + 'static,
+{
+    let t = node
+        .create_topic(&name(topic)?, type_name::<M>(), &RELIABLE)
+        .map_err(create_err(topic))?;
+    let sub = node
+        .create_subscription::<M>(&t, None)
+        .map_err(create_err(topic))?;
+    let (tx, accepted, rejected, dropped) = (
+        tx.clone(),
+        counters.accepted.clone(),
+        counters.rejected.clone(),
+        counters.dropped.clone(),
+    );
+    rt.spawn(async move {
+        let mut log = RateLog::new(10);
+        let mut lateral_warned = false;
+        let mut s = std::pin::pin!(sub.async_stream());
+        while let Some(r) = s.next().await {
+            let m = match r {
+                Ok((m, _info)) => m,
+                Err(e) => {
+                    rejected.fetch_add(1, Ordering::Relaxed);
+                    log.warn(|| format!("{topic}: undecodable message: {e:?}"));
+                    continue;
+                }
+            };
+            match validate(&m) {
+                Ok(c) => {
+                    if let (Some(f), false) = (lateral(&m), lateral_warned) {
+                        lateral_warned = true;
+                        log::warn!("{topic}: `{f}` ignored: the model is vertical (z) only");
+                    }
+                    accepted.fetch_add(1, Ordering::Relaxed);
+                    if tx
+                        .try_send(Inbox::Command(c, recorded(m), Instant::now()))
+                        .is_err()
+                    {
+                        dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                Err(e) => {
+                    rejected.fetch_add(1, Ordering::Relaxed);
+                    log.warn(|| e.to_string());
+                }
+            }
+        }
+    });
+    Ok(())
 }
 
 /// At most `per_s` lines a second; counts what it held back.
@@ -441,16 +524,6 @@ pub fn run(
             msg: format!("{e:?}"),
         })?;
     let mut pubs = RosPublisher::new(&mut node)?;
-    let cmd_topic = node
-        .create_topic(
-            &name(topics::APPROACH_CMD)?,
-            type_name::<ApproachCommand>(),
-            &RELIABLE,
-        )
-        .map_err(create_err(topics::APPROACH_CMD))?;
-    let cmd_sub = node
-        .create_subscription::<ApproachCommand>(&cmd_topic, None)
-        .map_err(create_err(topics::APPROACH_CMD))?;
     let reset_topic = node
         .create_topic(&name(topics::RESET)?, type_name::<Empty>(), &RELIABLE)
         .map_err(create_err(topics::RESET))?;
@@ -462,50 +535,42 @@ pub fn run(
     // commands: checked here, queued for the loop; the queue is bounded so
     // a flood costs memory only up to its size
     let (tx, rx) = mpsc::sync_channel::<Inbox>(4096);
-    let accepted = Arc::new(AtomicU64::new(0));
-    let rejected = Arc::new(AtomicU64::new(0));
-    let dropped = Arc::new(AtomicU64::new(0));
-    {
-        let (tx, accepted, rejected, dropped) = (
-            tx.clone(),
-            accepted.clone(),
-            rejected.clone(),
-            dropped.clone(),
-        );
-        rt.spawn(async move {
-            let mut log = RateLog::new(10);
-            let mut lateral_warned = false;
-            let mut s = std::pin::pin!(cmd_sub.async_stream());
-            while let Some(r) = s.next().await {
-                let m = match r {
-                    Ok((m, _info)) => m,
-                    Err(e) => {
-                        rejected.fetch_add(1, Ordering::Relaxed);
-                        log.warn(|| format!("/tag/approach_cmd: undecodable message: {e:?}"));
-                        continue;
-                    }
-                };
-                match command::validate(&m) {
-                    Ok(c) => {
-                        if let (Some(f), false) = (command::lateral(&m), lateral_warned) {
-                            lateral_warned = true;
-                            log::warn!(
-                                "/tag/approach_cmd: `{f}` ignored: the model is vertical (z) only"
-                            );
-                        }
-                        accepted.fetch_add(1, Ordering::Relaxed);
-                        if tx.try_send(Inbox::Command(c, m, Instant::now())).is_err() {
-                            dropped.fetch_add(1, Ordering::Relaxed);
-                        }
-                    }
-                    Err(e) => {
-                        rejected.fetch_add(1, Ordering::Relaxed);
-                        log.warn(|| e.to_string());
-                    }
-                }
-            }
-        });
-    }
+    let counters = Counters::default();
+    commands(
+        &mut node,
+        &rt,
+        topics::APPROACH_CMD,
+        &tx,
+        &counters,
+        command::validate,
+        command::lateral,
+        Recorded::Approach,
+    )?;
+    commands(
+        &mut node,
+        &rt,
+        topics::CMD_VEL,
+        &tx,
+        &counters,
+        command::validate_twist,
+        command::lateral_twist,
+        Recorded::Twist,
+    )?;
+    commands(
+        &mut node,
+        &rt,
+        topics::CMD_THRUST,
+        &tx,
+        &counters,
+        command::validate_wrench,
+        command::lateral_wrench,
+        Recorded::Wrench,
+    )?;
+    let Counters {
+        accepted,
+        rejected,
+        dropped,
+    } = counters;
     {
         let tx = tx.clone();
         rt.spawn(async move {
@@ -582,7 +647,14 @@ pub fn run(
                     applied += 1;
                     pending.push(at);
                     if let Some(b) = bag.as_deref_mut() {
-                        b.record_command(ns, &raw).map_err(bag_err)?;
+                        match raw {
+                            Recorded::Approach(m) => b.record_command(ns, &m),
+                            Recorded::Twist(m) => b.record(topics::CMD_VEL, true, false, ns, &m),
+                            Recorded::Wrench(m) => {
+                                b.record(topics::CMD_THRUST, true, false, ns, &m)
+                            }
+                        }
+                        .map_err(bag_err)?;
                     }
                 }
                 Inbox::Reset => {

@@ -74,7 +74,8 @@ assert r["commands_applied"] == r["commands_accepted"] - r["commands_dropped"], 
 assert r["command_latency_ms"]["n"] == r["commands_applied"], r["command_latency_ms"]
 EOF
 for field in '`velocity_mps.z` is NaN' '`mode` is 7' '`force_n.z` is 1000000000' '`force_n.x` is inf' \
-             '`mode` is 9' '`velocity_mps.x/y` ignored'; do
+             '`mode` is 9' '`velocity_mps.x/y` ignored' \
+             '/spacecraft/cmd_vel: `twist.linear.z` is NaN' '/spacecraft/cmd_thrust: `wrench.force.z` is 1000000000'; do
   grep -qF "$field" "$out/node.log" || { echo "interop: no log line naming $field" >&2; exit 1; }
 done
 if grep -E 'panicked|ERROR twin' "$out/node.log"; then echo "interop: node errors" >&2; exit 1; fi

@@ -121,6 +121,12 @@ class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
 
 
 @dataclass
+class TwistStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
+    header: Header = field(default_factory=Header)
+    twist: Twist = field(default_factory=Twist)
+
+
+@dataclass
 class TwistWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::TwistWithCovariance_"):
     twist: Twist = field(default_factory=Twist)
     covariance: t.array[t.float64, 36] = field(default_factory=lambda: [0.0] * 36)
@@ -278,6 +284,12 @@ class Peer:
         )
         self.reset = DataWriter(
             self.dp, Topic(self.dp, "rt/twin/reset", Empty, qos=RELIABLE), qos=RELIABLE
+        )
+        self.cmd_vel = DataWriter(
+            self.dp, Topic(self.dp, "rt/spacecraft/cmd_vel", TwistStamped, qos=RELIABLE), qos=RELIABLE
+        )
+        self.cmd_thrust = DataWriter(
+            self.dp, Topic(self.dp, "rt/spacecraft/cmd_thrust", WrenchStamped, qos=RELIABLE), qos=RELIABLE
         )
 
     def poll(self):
@@ -484,6 +496,21 @@ def test(args):
         "n": len(lat), "median": 1e3 * statistics.median(lat),
         "p99": 1e3 * lat[min(len(lat) - 1, math.ceil(0.99 * len(lat)) - 1)], "max": 1e3 * lat[-1],
     }
+    # 4b. the standard commands: a WrenchStamped thrust shows in the IMU, a TwistStamped
+    #     velocity hold in odometry
+    p.wait("the node's /spacecraft/cmd_vel and /spacecraft/cmd_thrust readers to match",
+           lambda: p.cmd_vel.get_matched_subscriptions() and p.cmd_thrust.get_matched_subscriptions(), 5)
+    n_i = len(p.got["imu"])
+    p.cmd_thrust.write(WrenchStamped(wrench=Wrench(force=Vector3(z=30.0))))
+    a30 = p.wait("a WrenchStamped 30 N thrust in /spacecraft/imu",
+                 lambda: next((m.linear_acceleration.z for _, m in p.got["imu"][n_i:]
+                               if abs(m.linear_acceleration.z - 30.0 / mass) < 0.05 * 30.0 / mass), None), 5)
+    n_o = len(p.got["odom"])
+    p.cmd_vel.write(TwistStamped(twist=Twist(linear=Vector3(z=0.25))))
+    v25 = p.wait("a TwistStamped 0.25 m/s velocity hold in /spacecraft/odom",
+                 lambda: next((m.twist.twist.linear.z for _, m in p.got["odom"][n_o:]
+                               if abs(m.twist.twist.linear.z - 0.25) < 0.01), None), 15)
+    res["standard_commands"] = {"thrust_30n_specific_force_mps2": a30, "velocity_hold_mps": v25}
     p.send(MODE_COAST)
 
     # 5. bad commands: rejected, the node keeps publishing
@@ -492,6 +519,8 @@ def test(args):
               ApproachCommand(mode=MODE_FORCE, force_n=Vector3(z=1e9)),
               ApproachCommand(mode=MODE_FORCE, force_n=Vector3(x=float("inf")))]:
         p.cmd.write(c)
+    p.cmd_vel.write(TwistStamped(twist=Twist(linear=Vector3(z=float("nan")))))
+    p.cmd_thrust.write(WrenchStamped(wrench=Wrench(force=Vector3(z=1e9))))
     n_w = len(p.got["wrench"])
     p.wait("wrench to keep flowing after bad commands", lambda: len(p.got["wrench"]) - n_w >= rate // 2, 5)
 
@@ -601,8 +630,11 @@ def check_bag(args):
     for t in ["/tag/wrench", "/tag/arm_state", "/joint_states", "/spacecraft/odom", "/spacecraft/imu", "/clock", "/tf"]:
         check(counts.get(t) == rep["samples"], f"{t}: {counts.get(t)} in the bag, {rep['samples']} published")
     check(all(b > a for a, b in zip(stamps, stamps[1:])), "bag /clock log times not increasing across the reset")
-    check(counts.get("/tag/approach_cmd") == rep["commands_applied"],
-          f"/tag/approach_cmd: {counts.get('/tag/approach_cmd')} in the bag, {rep['commands_applied']} applied")
+    recorded = sum(counts.get(t, 0) for t in ["/tag/approach_cmd", "/spacecraft/cmd_vel", "/spacecraft/cmd_thrust"])
+    check(recorded == rep["commands_applied"],
+          f"commands: {recorded} in the bag, {rep['commands_applied']} applied")
+    check(counts.get("/spacecraft/cmd_vel", 0) >= 1 and counts.get("/spacecraft/cmd_thrust", 0) >= 1,
+          "the TwistStamped and WrenchStamped commands are not in the bag")
     check(rep["commands_applied"] <= rep["commands_accepted"] - rep["commands_dropped"], "applied > accepted")
     check(counts.get("/twin/reset") == rep["resets"] == 1, f"/twin/reset: {counts.get('/twin/reset')}")
     check(any(c.mode == MODE_VELOCITY and c.velocity_mps.z == 0.1 for c in cmds), "the velocity command")
