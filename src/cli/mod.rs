@@ -121,7 +121,9 @@ no ROS install needed). Publishes /tag/wrench, /tag/arm_state, /joint_states, /s
 /robot_description (transient local), and the URDF's frames: /tf_static (transient local) and /tf \
 (the bus in `surface`, the head on its spring joint). Subscribes /tag/approach_cmd (twin_msgs/ApproachCommand: \
 MODE_VELOCITY holds velocity_mps.z with a bounded controller, MODE_FORCE applies force_n.z, \
-MODE_COAST cuts thrust; the first command replaces the scenario's scheduled back-away) and \
+MODE_COAST cuts thrust; the first command replaces the scenario's scheduled back-away), the \
+standard /spacecraft/cmd_vel (geometry_msgs/TwistStamped: hold twist.linear.z) and \
+/spacecraft/cmd_thrust (geometry_msgs/WrenchStamped: thrust wrench.force.z), and \
 /twin/reset (std_msgs/Empty: restart the touchdown; the clock keeps running). Bad commands \
 (NaN/inf, unknown mode, |velocity| > 5 m/s, |force| > 5000 N) are logged naming the field and \
 ignored. The DDS domain is ROS_DOMAIN_ID (default 0). Logs go to stderr (RUST_LOG, default \
@@ -132,6 +134,7 @@ twin node scenarios/tagsam_dense.toml --rate 1000 --record out/session.mcap\n  \
 ROS_DOMAIN_ID=7 twin node --real-time-factor 0 --duration 12 --json   # as fast as possible, then exit\n\n\
 Commands from a ROS 2 shell:\n  \
 ros2 topic pub --once /tag/approach_cmd twin_msgs/msg/ApproachCommand '{mode: 0, velocity_mps: {z: 0.1}}'\n  \
+ros2 topic pub --once /spacecraft/cmd_vel geometry_msgs/msg/TwistStamped '{twist: {linear: {z: 0.2}}}'\n  \
 ros2 topic pub --once /twin/reset std_msgs/msg/Empty '{}'"
     )]
     Node(NodeArgs),
