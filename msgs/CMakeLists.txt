@@ -6,5 +6,6 @@ find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ArmState.msg" "msg/ApproachCommand.msg" "msg/RegolithEstimate.msg"
-  DEPENDENCIES std_msgs geometry_msgs)
+  "srv/Step.srv" "srv/RunUntil.srv"
+  DEPENDENCIES std_msgs geometry_msgs builtin_interfaces)
 ament_package()

@@ -124,18 +124,24 @@ MODE_VELOCITY holds velocity_mps.z with a bounded controller, MODE_FORCE applies
 MODE_COAST cuts thrust; the first command replaces the scenario's scheduled back-away), the \
 standard /spacecraft/cmd_vel (geometry_msgs/TwistStamped: hold twist.linear.z) and \
 /spacecraft/cmd_thrust (geometry_msgs/WrenchStamped: thrust wrench.force.z), and \
-/twin/reset (std_msgs/Empty: restart the touchdown; the clock keeps running). Bad commands \
+/twin/reset (std_msgs/Empty: restart the touchdown; the clock keeps running). Lockstep services: \
+/twin/set_running (std_srvs/SetBool: run or pause), /twin/step (twin_msgs/Step: N samples, then \
+pause), /twin/run_until (twin_msgs/RunUntil: to a simulation time, then pause), /twin/reset \
+(std_srvs/Trigger). Bad commands \
 (NaN/inf, unknown mode, |velocity| > 5 m/s, |force| > 5000 N) are logged naming the field and \
 ignored. The DDS domain is ROS_DOMAIN_ID (default 0). Logs go to stderr (RUST_LOG, default \
 warn,twin=info,rustdds::network::udp_sender=error); the session report goes to stdout at exit (Ctrl-C).",
         after_help = "Examples:\n  \
 twin node --localhost-only                       # default scenario, 100 Hz, wall-clock time\n  \
 twin node scenarios/tagsam_dense.toml --rate 1000 --record out/session.mcap\n  \
-ROS_DOMAIN_ID=7 twin node --real-time-factor 0 --duration 12 --json   # as fast as possible, then exit\n\n\
+ROS_DOMAIN_ID=7 twin node --real-time-factor 0 --duration 12 --json   # as fast as possible, then exit\n  \
+twin node scenarios/dem_quick.toml --paused     # lockstep: time moves only through the services\n\n\
 Commands from a ROS 2 shell:\n  \
 ros2 topic pub --once /tag/approach_cmd twin_msgs/msg/ApproachCommand '{mode: 0, velocity_mps: {z: 0.1}}'\n  \
 ros2 topic pub --once /spacecraft/cmd_vel geometry_msgs/msg/TwistStamped '{twist: {linear: {z: 0.2}}}'\n  \
-ros2 topic pub --once /twin/reset std_msgs/msg/Empty '{}'"
+ros2 topic pub --once /twin/reset std_msgs/msg/Empty '{}'\n  \
+ros2 service call /twin/step twin_msgs/srv/Step '{samples: 10}'\n  \
+ros2 service call /twin/set_running std_srvs/srv/SetBool '{data: true}'"
     )]
     Node(NodeArgs),
     /// Plot a bag: force on the head, arm compression and bus velocity against time
@@ -431,6 +437,10 @@ pub struct NodeArgs {
     /// Exit after this much simulated time, s [default: run until Ctrl-C]
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
+    /// Start paused: simulation time moves only through the lockstep services
+    /// (/twin/set_running, /twin/step, /twin/run_until)
+    #[arg(long)]
+    pub paused: bool,
     /// Print the session report as one JSON object on stdout
     #[arg(long)]
     pub json: bool,

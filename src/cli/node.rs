@@ -9,11 +9,12 @@ use std::sync::Arc;
 pub(super) fn init_log() {
     // RustDDS warns on every datagram over 1500 bytes (batched samples, the
     // URDF), which is fine on loopback and floods the log at 1 kHz; RUST_LOG
-    // replaces this default
-    env_logger::Builder::from_env(
-        env_logger::Env::default()
-            .default_filter_or("warn,twin=info,rustdds::network::udp_sender=error"),
-    )
+    // replaces this default. ros2-client warns on every service request
+    // without a related-sample-identity inline QoS, which plain DDS clients
+    // (and the interop test's) do not send; ROS 2's do
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(
+        "warn,twin=info,rustdds::network::udp_sender=error,ros2_client::service::wrappers=error",
+    ))
     .format_timestamp_millis()
     .try_init()
     .ok();
@@ -78,6 +79,7 @@ pub fn node(a: NodeArgs) -> Outcome {
         localhost_only: a.localhost_only,
         real_time_factor: a.real_time_factor,
         duration_s: a.duration,
+        paused: a.paused,
     };
     let report = ros::run(&scenario, &cfg, bag.as_mut(), &cancel).map_err(|e| match e {
         NodeError::Run(crate::session::RunError::Unsupported(_)) => Failure::input(e),

@@ -280,6 +280,42 @@ pub struct RegolithEstimate {
 }
 ros_type!(RegolithEstimate, "twin_msgs/msg/RegolithEstimate");
 
+// ------------------------------------------------------------ services
+// (`twin node` lockstep; on the wire a request and a response, each a struct)
+
+/// std_srvs/srv/SetBool request
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct SetBoolRequest {
+    pub data: bool,
+}
+
+/// std_srvs/srv/SetBool and std_srvs/srv/Trigger response
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct SuccessResponse {
+    pub success: bool,
+    pub message: String,
+}
+
+/// twin_msgs/srv/Step request
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct StepRequest {
+    pub samples: u32,
+}
+
+/// twin_msgs/srv/RunUntil request
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct RunUntilRequest {
+    pub stamp: Time,
+}
+
+/// twin_msgs/srv/Step and twin_msgs/srv/RunUntil response
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct StampedResponse {
+    pub success: bool,
+    pub message: String,
+    pub stamp: Time,
+}
+
 /// CDR encoding error.
 #[derive(Debug, thiserror::Error)]
 pub enum CdrError {

@@ -46,6 +46,7 @@
 
 pub mod command;
 pub mod estimate;
+pub mod lockstep;
 pub mod play;
 
 use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
@@ -74,6 +75,8 @@ pub struct NodeConfig {
     pub real_time_factor: f64,
     /// stop after this much simulated time, s (None: until cancelled)
     pub duration_s: Option<f64>,
+    /// start paused: simulation time moves only through the lockstep services
+    pub paused: bool,
 }
 
 /// What a session of the node did.
@@ -219,6 +222,20 @@ enum Inbox {
     /// the model's command, the message as received, when it was received
     Command(crate::model::Command, Recorded, Instant),
     Reset,
+    /// a lockstep service request
+    Control(lockstep::Control),
+}
+
+/// What the loop does with simulation time.
+enum Mode {
+    /// paced by the real-time factor
+    Running,
+    /// time stands still (`/clock` repeats it at 10 Hz)
+    Paused,
+    /// this many more samples, as fast as the model goes, then pause and answer
+    Steps(u32, tokio::sync::oneshot::Sender<lockstep::Reply>),
+    /// to the first sample at or after this time, s, then pause and answer
+    Until(f64, tokio::sync::oneshot::Sender<lockstep::Reply>),
 }
 
 /// The command tasks' counts.
@@ -410,6 +427,12 @@ impl RosPublisher {
         })
     }
 
+    /// `/clock` alone, at the sample's time (while paused).
+    fn clock_only(&mut self, s: &Sample) {
+        let r = self.clock.publish(Frame::of(s).clock);
+        self.check(topics::CLOCK, r);
+    }
+
     fn check<M: std::fmt::Debug>(&mut self, topic: &str, r: ros2_client::WriteResult<(), M>) {
         if let Err(e) = r {
             self.errors += 1;
@@ -571,6 +594,7 @@ pub fn run(
         rejected,
         dropped,
     } = counters;
+    lockstep::services(&mut node, &rt, &tx)?;
     {
         let tx = tx.clone();
         rt.spawn(async move {
@@ -611,23 +635,54 @@ pub fn run(
     let rtf = cfg.real_time_factor;
     let mut smp = live.sample();
     let wall0 = Instant::now();
-    let pacer = (rtf > 0.0).then(|| Pacer::new(rtf));
     let t0 = smp.t;
+    // the pacer restarts at every resume, from the time it resumed at
+    let mut pacer = (rtf > 0.0).then(|| Pacer::new(rtf));
+    let mut pace_t0 = t0;
+    let mut mode = if cfg.paused {
+        Mode::Paused
+    } else {
+        Mode::Running
+    };
     let (mut samples, mut late, mut max_lag) = (0u64, 0u64, 0f64);
     let mut applied = 0u64;
     // arrival times of the commands the next published sample acts on
     let mut pending: Vec<Instant> = vec![];
     let mut latencies = Hist::new();
     let mut interrupted = false;
+    // the current sample is not yet published
+    let mut fresh = true;
+    // a step or run-until answered once its last sample is out
+    let mut answer: Option<(tokio::sync::oneshot::Sender<lockstep::Reply>, String)> = None;
+    let mut paused_clock = Instant::now();
+    let reply =
+        |o: tokio::sync::oneshot::Sender<lockstep::Reply>, ok: bool, msg: String, ns: i64| {
+            let _ = o.send(lockstep::Reply {
+                success: ok,
+                message: msg,
+                stamp_ns: ns,
+            });
+        };
     let result: Result<(), NodeError> = (|| loop {
-        pubs.sample(&smp).map_err(obs_err)?;
-        for t in pending.drain(..) {
-            latencies.add(t.elapsed().as_secs_f64() * 1e3);
+        if fresh {
+            fresh = false;
+            pubs.sample(&smp).map_err(obs_err)?;
+            for t in pending.drain(..) {
+                latencies.add(t.elapsed().as_secs_f64() * 1e3);
+            }
+            if let Some(b) = bag.as_deref_mut() {
+                b.sample(&smp).map_err(bag_err)?;
+            }
+            samples += 1;
+            if let Some((o, what)) = answer.take() {
+                reply(
+                    o,
+                    true,
+                    format!("{what}; paused at t = {:.6} s", smp.t),
+                    smp.stamp_ns,
+                );
+            }
         }
-        if let Some(b) = bag.as_deref_mut() {
-            b.sample(&smp).map_err(bag_err)?;
-        }
-        samples += 1;
         if cancel.load(Ordering::SeqCst) {
             interrupted = true;
             return Ok(());
@@ -667,13 +722,126 @@ pub fn run(
                         b.record_reset(ns).map_err(bag_err)?;
                     }
                 }
+                Inbox::Control(c) => {
+                    let busy = matches!(mode, Mode::Steps(..) | Mode::Until(..));
+                    match c {
+                        lockstep::Control::Run(run, o) => {
+                            // a step or run-until under way ends here, answered
+                            let old = std::mem::replace(&mut mode, Mode::Paused);
+                            if let Mode::Steps(_, p) | Mode::Until(_, p) = old {
+                                reply(
+                                    p,
+                                    false,
+                                    format!(
+                                        "superseded by {} before it was done",
+                                        lockstep::SET_RUNNING
+                                    ),
+                                    ns,
+                                );
+                            }
+                            if run {
+                                mode = Mode::Running;
+                                pacer = (rtf > 0.0).then(|| Pacer::new(rtf));
+                                pace_t0 = smp.t;
+                            }
+                            let state = if run { "running" } else { "paused" };
+                            log::info!("{}: {state} at t = {:.3} s", lockstep::SET_RUNNING, smp.t);
+                            reply(
+                                o,
+                                true,
+                                format!("{state} at t = {:.6} s", smp.t),
+                                smp.stamp_ns,
+                            );
+                        }
+                        lockstep::Control::Step(n, o) if busy => reply(
+                            o,
+                            false,
+                            format!(
+                                "{}: a step or run_until is under way; `samples` {n} not taken",
+                                lockstep::STEP
+                            ),
+                            smp.stamp_ns,
+                        ),
+                        lockstep::Control::Step(n, o) => mode = Mode::Steps(n, o),
+                        lockstep::Control::Until(t, o) if busy => reply(
+                            o,
+                            false,
+                            format!(
+                                "{}: a step or run_until is under way; `stamp` {t} s not taken",
+                                lockstep::RUN_UNTIL
+                            ),
+                            smp.stamp_ns,
+                        ),
+                        lockstep::Control::Until(t, o) if t < smp.t + 0.5 * interval => reply(
+                            o,
+                            false,
+                            format!(
+                                "{}: `stamp` is {t} s, not after the simulation time {:.6} s",
+                                lockstep::RUN_UNTIL,
+                                smp.t
+                            ),
+                            smp.stamp_ns,
+                        ),
+                        lockstep::Control::Until(t, o) => mode = Mode::Until(t, o),
+                        lockstep::Control::Reset(o) => {
+                            live.reset();
+                            log::info!(
+                                "{}: touchdown restarted at t = {:.3} s",
+                                lockstep::RESET,
+                                ns as f64 * 1e-9
+                            );
+                            if let Some(b) = bag.as_deref_mut() {
+                                b.record_reset(ns).map_err(bag_err)?;
+                            }
+                            reply(
+                                o,
+                                true,
+                                format!("touchdown restarted at t = {:.6} s", ns as f64 * 1e-9),
+                                ns,
+                            );
+                        }
+                    }
+                }
             }
         }
-        smp = live.tick()?;
-        if let Some(lag) = pacer.as_ref().and_then(|p| p.wait(smp.t - t0)) {
-            max_lag = max_lag.max(lag);
-            if lag > interval / rtf {
-                late += 1;
+        match &mut mode {
+            Mode::Paused => {
+                if paused_clock.elapsed() >= Duration::from_millis(100) {
+                    paused_clock = Instant::now();
+                    pubs.clock_only(&smp);
+                }
+                std::thread::sleep(Duration::from_millis(2));
+                continue;
+            }
+            Mode::Running => {
+                smp = live.tick()?;
+                fresh = true;
+                if let Some(lag) = pacer.as_ref().and_then(|p| p.wait(smp.t - pace_t0)) {
+                    max_lag = max_lag.max(lag);
+                    if lag > interval / rtf {
+                        late += 1;
+                    }
+                }
+            }
+            Mode::Steps(left, _) => {
+                smp = live.tick()?;
+                fresh = true;
+                *left -= 1;
+                if *left == 0 {
+                    if let Mode::Steps(_, o) = std::mem::replace(&mut mode, Mode::Paused) {
+                        answer = Some((o, "stepped".into()));
+                    }
+                }
+            }
+            Mode::Until(t, _) => {
+                let t = *t;
+                smp = live.tick()?;
+                fresh = true;
+                if smp.t >= t - 0.5 * interval {
+                    if let Mode::Until(_, o) = std::mem::replace(&mut mode, Mode::Paused) {
+                        answer = Some((o, format!("ran to {t} s")));
+                    }
+                }
             }
         }
     })();

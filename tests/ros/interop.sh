@@ -82,4 +82,17 @@ if grep -E 'panicked|ERROR twin' "$out/node.log"; then echo "interop: node error
 
 echo "== the node's bag"
 "$py" tests/ros/peer.py check-bag "$out/node.mcap" --report "$out/node.json"
+echo "== lockstep: twin node --paused, driven by its services"
+"$twin" node --localhost-only --paused --rate 100 --duration 120 --json \
+  >"$out/lockstep.json" 2>"$out/lockstep.log" &
+node=$!
+trap 'kill -9 $node 2>/dev/null || true' EXIT
+rc=0
+timeout 90 "$py" tests/ros/peer.py lockstep --domain "$ROS_DOMAIN_ID" --rate 100 || rc=$?
+kill -INT $node
+wait $node || true
+trap - EXIT
+if [[ $rc != 0 ]]; then echo "interop: lockstep peer failed ($rc); node log tail:" >&2; tail -20 "$out/lockstep.log" >&2; exit 1; fi
+grep -qF '/twin/step: `samples` is 0' "$out/lockstep.log" || { echo "interop: no log line for the refused step" >&2; exit 1; }
+if grep -E 'panicked|ERROR twin' "$out/lockstep.log"; then echo "interop: node errors (lockstep)" >&2; exit 1; fi
 echo "interop: ok ($out)"

@@ -15,6 +15,10 @@ Run by tests/ros/interop.sh inside a private network namespace. Modes:
       `twin estimate` beside `twin node`: the live estimates and the final one on
       /twin/regolith_estimate (at least 5 live, narrowing, the truth inside the final
       interval, a late reader gets the final).
+  peer.py lockstep --domain D --rate HZ
+      `twin node --paused`: /clock stands still; /twin/step 10 gives exactly 10 samples;
+      bad requests are refused naming the field; /twin/run_until, /twin/set_running and
+      the /twin/reset service do what they say.
   peer.py one-estimate --domain D
       join late and print the latched estimate (`twin replay --publish`) as JSON.
   peer.py check-bag BAG --report node.json
@@ -214,6 +218,52 @@ class RegolithEstimate(IdlStruct, typename="twin_msgs::msg::dds_::RegolithEstima
     effective_samples: t.uint32 = 0
     is_final: bool = False
     latency_s: t.float64 = 0.0
+
+
+@dataclass
+class SetBool_Request(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Request_"):
+    data: bool = False
+
+
+@dataclass
+class SetBool_Response(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Response_"):
+    success: bool = False
+    message: str = ""
+
+
+@dataclass
+class Trigger_Request(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Request_"):
+    structure_needs_at_least_one_member: t.uint8 = 0
+
+
+@dataclass
+class Trigger_Response(IdlStruct, typename="std_srvs::srv::dds_::Trigger_Response_"):
+    success: bool = False
+    message: str = ""
+
+
+@dataclass
+class Step_Request(IdlStruct, typename="twin_msgs::srv::dds_::Step_Request_"):
+    samples: t.uint32 = 0
+
+
+@dataclass
+class Step_Response(IdlStruct, typename="twin_msgs::srv::dds_::Step_Response_"):
+    success: bool = False
+    message: str = ""
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class RunUntil_Request(IdlStruct, typename="twin_msgs::srv::dds_::RunUntil_Request_"):
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class RunUntil_Response(IdlStruct, typename="twin_msgs::srv::dds_::RunUntil_Response_"):
+    success: bool = False
+    message: str = ""
+    stamp: Time = field(default_factory=Time)
 
 
 MODE_VELOCITY, MODE_FORCE, MODE_COAST = 0, 1, 2
@@ -738,6 +788,117 @@ def one_estimate(args):
     print(json.dumps(estimate_dict(got[-1])))
 
 
+class Service:
+    """A ROS 2 service client over plain DDS (the "enhanced" RPC mapping ROS 2's default
+    middleware uses: rq/NAMERequest and rr/NAMEReply, no header in the payload). One call at a
+    time, so any reply is the answer."""
+
+    def __init__(self, dp, name, req_t, resp_t):
+        self.name = name
+        self.w = DataWriter(dp, Topic(dp, f"rq{name}Request", req_t, qos=RELIABLE), qos=RELIABLE)
+        self.r = DataReader(dp, Topic(dp, f"rr{name}Reply", resp_t, qos=RELIABLE), qos=RELIABLE_READER)
+
+    def ready(self):
+        return self.w.get_matched_subscriptions() and self.r.get_matched_publications()
+
+    def call(self, req, timeout=30):
+        self.r.take(N=100)
+        self.w.write(req)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            got = list(self.r.take(N=10))
+            if got:
+                return got[-1]
+            time.sleep(0.005)
+        raise Failed(f"{self.name}: no reply within {timeout} s")
+
+
+def lockstep(args):
+    """`twin node --paused`: time moves only through the services."""
+    p = Peer(args.domain)
+    dt = round(1e9 / args.rate)
+    sv = {
+        "run": Service(p.dp, "/twin/set_running", SetBool_Request, SetBool_Response),
+        "step": Service(p.dp, "/twin/step", Step_Request, Step_Response),
+        "until": Service(p.dp, "/twin/run_until", RunUntil_Request, RunUntil_Response),
+        "reset": Service(p.dp, "/twin/reset", Trigger_Request, Trigger_Response),
+    }
+    p.wait("the node's /clock and its four services", lambda: p.got["clock"] and all(x.ready() for x in sv.values()), 20)
+    time.sleep(0.3)  # interop-notes B.4.1
+    res = {}
+
+    def quiet(seconds):
+        """Poll for `seconds`: the clock's stamps seen and the odometry that arrived (what was
+        in flight before is drained first: topics are not ordered against service replies)."""
+        time.sleep(0.3)
+        p.poll()
+        for k in p.got:
+            p.got[k] = []
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            p.poll()
+            time.sleep(0.01)
+        return {ns(m.clock) for _, m in p.got["clock"]}, len(p.got["odom"])
+
+    # 1. paused from the start: /clock repeats one time, nothing else moves
+    clocks, odom = quiet(2.0)
+    check(len(clocks) == 1 and odom == 0, f"paused: /clock stamps {sorted(clocks)}, {odom} odometry messages in 2 s")
+    t0 = clocks.pop()
+    res["paused_clock_ns"] = t0
+
+    # 2. step 10: exactly 10 new samples, 1/rate apart, the reply at the last
+    for k in p.got:
+        p.got[k] = []
+    r = sv["step"].call(Step_Request(samples=10))
+    check(r.success and ns(r.stamp) == t0 + 10 * dt, f"step 10: {r}")
+    time.sleep(0.3)
+    p.poll()
+    st = [ns(m.header.stamp) for _, m in p.got["odom"]]
+    check(st == [t0 + k * dt for k in range(1, 11)], f"step 10 gave odometry stamps {st}")
+    res["step"] = {"reply": r.message, "stamps": len(st)}
+
+    # 3. bad requests: refused naming the field, the node goes on
+    r = sv["step"].call(Step_Request(samples=0))
+    check(not r.success and "`samples` is 0" in r.message, f"step 0: {r}")
+    r = sv["until"].call(RunUntil_Request(stamp=Time(sec=0, nanosec=0)))
+    check(not r.success and "`stamp` is 0 s, not after the simulation time" in r.message, f"run_until 0: {r}")
+    res["refused"] = [r.message]
+
+    # 4. run_until half a second on: there and paused
+    now = t0 + 10 * dt
+    target = now + 500_000_000
+    r = sv["until"].call(RunUntil_Request(stamp=Time(sec=target // 1_000_000_000, nanosec=target % 1_000_000_000)))
+    check(r.success and ns(r.stamp) == target, f"run_until +0.5 s: {r}")
+    clocks, odom = quiet(1.0)
+    check(clocks <= {target} and odom == 0, f"after run_until: clock {sorted(clocks)}, {odom} odometry")
+
+    # 5. run, then pause: the clock moves, then stands still again
+    r = sv["run"].call(SetBool_Request(data=True))
+    check(r.success and "running" in r.message, f"set_running true: {r}")
+    clocks, odom = quiet(1.0)
+    check(len(clocks) > 10 and odom > 10, f"running: {len(clocks)} clock stamps, {odom} odometry in 1 s")
+    r = sv["run"].call(SetBool_Request(data=False))
+    check(r.success and "paused" in r.message, f"set_running false: {r}")
+    time.sleep(0.2)
+    clocks, odom = quiet(1.0)
+    check(len(clocks) == 1 and odom == 0, f"paused again: clock {sorted(clocks)}, {odom} odometry")
+    res["running_1s_samples"] = odom
+
+    # 6. reset by service: the next step starts the touchdown again from its start height
+    p.poll()
+    r = sv["reset"].call(Trigger_Request())
+    check(r.success and "restarted" in r.message, f"reset: {r}")
+    for k in p.got:
+        p.got[k] = []
+    r = sv["step"].call(Step_Request(samples=1))
+    time.sleep(0.3)
+    p.poll()
+    z = [m.pose.pose.position.z for _, m in p.got["odom"]]
+    check(r.success and len(z) == 1 and z[0] > 1.0, f"after reset, step 1: bus z {z}")
+    res["after_reset_z_m"] = z[0]
+    print(json.dumps(res))
+
+
 def main():
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -762,6 +923,9 @@ def main():
     a.add_argument("--truth-d", type=float, required=True, help="the true drag product, kg/m^3")
     a.add_argument("--timeout", type=float, default=60)
     a.add_argument("--out")
+    a = sub.add_parser("lockstep")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--rate", type=int, default=100)
     a = sub.add_parser("one-estimate")
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--timeout", type=float, default=30)
@@ -771,7 +935,7 @@ def main():
     args = ap.parse_args()
     try:
         {"test": test, "flood": flood, "discovery": discovery, "check-bag": check_bag,
-         "estimates": estimates, "one-estimate": one_estimate}[args.cmd](args)
+         "estimates": estimates, "one-estimate": one_estimate, "lockstep": lockstep}[args.cmd](args)
     except Failed as e:
         print(f"FAIL: {e}", file=sys.stderr)
         sys.exit(1)
