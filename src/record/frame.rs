@@ -16,12 +16,16 @@ pub struct Frame {
     pub imu: Imu,
 }
 
+/// A sensor_msgs/Imu covariance for a quantity not measured.
+const NO_ESTIMATE: [f64; 9] = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+
 impl Frame {
     /// The covariances of measured values (REP 145, the model's vertical
     /// channels): the pose's and the twist's z variance from the position
     /// and velocity noise, the IMU's z acceleration variance from its noise
     /// (its bias, a constant, is not in a covariance). Truth (no sensors)
-    /// keeps zeros: it is exact.
+    /// keeps zeros: it is exact. The IMU's orientation and angular rate are
+    /// never measured (element 0 of their covariances is -1).
     pub fn with_noise(mut self, noise: Option<&crate::sensors::Sensors>) -> Self {
         if let Some(n) = noise {
             // row-major 6x6 over (x, y, z, rot x, rot y, rot z): z is 2
@@ -80,10 +84,13 @@ impl Frame {
             },
             imu: Imu {
                 header: Header::new(ns, BUS_FRAME),
+                // the model's IMU gives neither an orientation nor an
+                // angular rate: element 0 of their covariances is -1, as
+                // sensor_msgs/Imu asks for "no estimate" (not 0: exact)
                 orientation: Quaternion::default(),
-                orientation_covariance: [0.0; 9],
+                orientation_covariance: NO_ESTIMATE,
                 angular_velocity: Vector3::default(),
-                angular_velocity_covariance: [0.0; 9],
+                angular_velocity_covariance: NO_ESTIMATE,
                 linear_acceleration: Vector3::z(s.bus_specific_force_z_mps2),
                 linear_acceleration_covariance: [0.0; 9],
             },
@@ -129,5 +136,10 @@ mod tests {
             f.imu.linear_acceleration_covariance.iter().sum::<f64>(),
             4e-6
         );
+        // what the IMU does not measure says so, with or without noise
+        for g in [&truth, &f] {
+            assert_eq!(g.imu.orientation_covariance, NO_ESTIMATE);
+            assert_eq!(g.imu.angular_velocity_covariance, NO_ESTIMATE);
+        }
     }
 }
