@@ -181,3 +181,43 @@ fn a_wrong_schema_is_named_not_misread() {
         );
     }
 }
+
+/// A bag asked for as `DIR/` is a rosbag2 bag directory: the MCAP file in
+/// it reads back as a plain bag does, and `metadata.yaml` lists every topic
+/// with its type and message count, the total and the time span.
+#[test]
+fn a_bag_directory_has_rosbag2_metadata() {
+    let dir = tempfile::tempdir().unwrap();
+    let bagdir = dir.path().join("session");
+    let mut as_dir = bagdir.clone().into_os_string();
+    as_dir.push("/");
+    let samples = record(Path::new(&as_dir));
+    let file = bagdir.join("session_0.mcap");
+    assert!(file.is_file(), "{}", file.display());
+    let d = read_bag(&bagdir).unwrap();
+    assert_eq!(d.odom.len(), samples.len());
+    assert_eq!(d.messages, read_bag(&file).unwrap().messages);
+    let y = std::fs::read_to_string(bagdir.join("metadata.yaml")).unwrap();
+    assert!(
+        y.starts_with("rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n")
+    );
+    assert!(
+        y.contains(&format!("  message_count: {}\n", d.messages)),
+        "{y}"
+    );
+    for t in &d.topics {
+        let entry = format!(
+            "        name: \"{}\"\n        type: \"{}\"\n",
+            t.topic, t.msg_type
+        );
+        let at = y
+            .find(&entry)
+            .unwrap_or_else(|| panic!("{entry} not in\n{y}"));
+        let count = format!("      message_count: {}\n", t.count);
+        assert!(y[at..].contains(&count), "{}: {count}", t.topic);
+    }
+    assert!(y.contains("    - \"session_0.mcap\"\n"), "{y}");
+    // from the latched topics at 0 to the last sample
+    let span = samples.last().unwrap().stamp_ns as u64;
+    assert!(y.contains(&format!("    nanoseconds: {span}\n")), "{y}");
+}

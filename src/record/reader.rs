@@ -66,6 +66,28 @@ fn normalise(ty: &str) -> String {
     }
 }
 
+/// The MCAP file of a bag path: the path itself, or for a rosbag2 bag
+/// directory the (first, by name) `.mcap` file in it.
+pub fn bag_file(path: &Path) -> Result<std::path::PathBuf, BagError> {
+    if !path.is_dir() {
+        return Ok(path.to_path_buf());
+    }
+    let io = |msg: String| BagError::Io {
+        file: path.display().to_string(),
+        msg,
+    };
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(path)
+        .map_err(|e| io(e.to_string()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .next()
+        .ok_or_else(|| io("a directory with no .mcap file (not a rosbag2 MCAP bag)".into()))
+}
+
 /// Read the header record: (profile, library).
 fn header(file: &str, bytes: &[u8]) -> Result<(String, String), BagError> {
     let bad = |m: &str| BagError::NotMcap {
@@ -99,6 +121,7 @@ fn header(file: &str, bytes: &[u8]) -> Result<(String, String), BagError> {
 /// gives what was complete and says what was lost in `damage`. Unknown topics
 /// and schemas are counted and skipped.
 pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
+    let path = &bag_file(path)?;
     let file = path.display().to_string();
     let mut f = std::fs::File::open(path).map_err(|e| BagError::Io {
         file: file.clone(),
@@ -231,6 +254,7 @@ fn qos_of(yaml: &str) -> (Option<bool>, Option<bool>) {
 /// type and QoS (`twin replay --play`). Chunk CRCs are checked as in
 /// [`read_bag`]; a damaged file gives what was complete.
 pub fn read_raw(path: &Path) -> Result<RawBag, BagError> {
+    let path = &bag_file(path)?;
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| BagError::Io {
         file: file.clone(),

@@ -48,15 +48,46 @@ pub struct BagWriter {
     /// resuming: the bag of the run before, moved aside, whose messages up
     /// to the checkpoint are copied over
     resume_src: Option<PathBuf>,
+    /// a rosbag2 directory (the bag was asked for as `DIR/`): its
+    /// `metadata.yaml` is written when the bag is finished
+    dir: Option<PathBuf>,
+    /// per channel: type, offered QoS (rosbag2's YAML), messages written
+    stats: BTreeMap<u16, (String, String, u64)>,
+    /// first and last log time, ns
+    span: Option<(u64, u64)>,
+}
+
+/// A bag asked for as `DIR/` (a trailing slash) is a rosbag2 directory.
+fn is_dir_form(path: &Path) -> bool {
+    let s = path.as_os_str().to_string_lossy();
+    s.ends_with('/') || s.ends_with(std::path::MAIN_SEPARATOR)
 }
 
 impl BagWriter {
-    /// Create the file (and its directory) for a run from its start.
+    /// Create the file (and its directory) for a run from its start. A path
+    /// ending in `/` is a rosbag2 bag directory: the MCAP file inside it is
+    /// `DIR/<dir name>_0.mcap` and `metadata.yaml` is written beside it
+    /// when the bag is finished (what `ros2 bag` and rosbags open).
     pub fn create(path: &Path) -> Result<Self, WriteError> {
         Self::open(path, None)
     }
 
+    /// The MCAP file a bag path names: itself, or for `DIR/` the file in it.
+    pub fn file_path(path: &Path) -> PathBuf {
+        if is_dir_form(path) {
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "bag".into());
+            path.join(format!("{name}_0.mcap"))
+        } else {
+            path.to_path_buf()
+        }
+    }
+
     fn create_file(path: &Path) -> Result<Self, WriteError> {
+        let dir = is_dir_form(path).then(|| path.to_path_buf());
+        let path = &Self::file_path(path);
         let file = path.display().to_string();
         let io = |e: &dyn std::fmt::Display| WriteError::Io {
             file: file.clone(),
@@ -86,13 +117,16 @@ impl BagWriter {
             messages: 0,
             topics: BTreeMap::new(),
             resume_src: None,
+            dir,
+            stats: BTreeMap::new(),
+            span: None,
         })
     }
 
     /// Where a resumed run's bag keeps the bag it continues until the
     /// messages before the checkpoint are copied over.
     pub fn resume_source(path: &Path) -> PathBuf {
-        let mut s = path.as_os_str().to_owned();
+        let mut s = Self::file_path(path).into_os_string();
         s.push(".resume-src");
         PathBuf::from(s)
     }
@@ -118,11 +152,12 @@ impl BagWriter {
             file: path.display().to_string(),
             msg: e.to_string(),
         };
+        let inner = Self::file_path(path);
         if !src.exists() {
-            if !path.exists() {
+            if !inner.exists() {
                 return Err(io(&"the bag of the checkpointed run is missing"));
             }
-            std::fs::rename(path, &src).map_err(|e| io(&e))?;
+            std::fs::rename(&inner, &src).map_err(|e| io(&e))?;
         }
         let mut w = Self::create_file(path)?;
         w.resume_src = Some(src);
@@ -156,7 +191,55 @@ impl BagWriter {
             .add_channel(sid, topic, "cdr", &meta)
             .map_err(|e| format!("{}: {e}", topic))?;
         self.topics.insert(id, topic.to_string());
+        self.stats
+            .insert(id, (ty.to_string(), qos_yaml(reliable, latched), 0));
         Ok(id)
+    }
+
+    fn count(&mut self, channel: u16, log_time: u64) {
+        if let Some(s) = self.stats.get_mut(&channel) {
+            s.2 += 1;
+        }
+        self.span = Some(match self.span {
+            None => (log_time, log_time),
+            Some((a, b)) => (a.min(log_time), b.max(log_time)),
+        });
+    }
+
+    /// A rosbag2 directory's `metadata.yaml` (version 8, as Jazzy writes
+    /// it; strings as JSON, which is YAML).
+    fn write_metadata_yaml(&self) -> Result<(), ObserverError> {
+        let Some(dir) = &self.dir else {
+            return Ok(());
+        };
+        let q = |s: &str| serde_json::to_string(s).unwrap_or_else(|_| "\"\"".into());
+        let (t0, t1) = self.span.unwrap_or((0, 0));
+        let n: u64 = self.stats.values().map(|s| s.2).sum();
+        let file = self
+            .path
+            .file_name()
+            .map(|f| f.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let mut y = format!(
+            "rosbag2_bagfile_information:\n  version: 8\n  storage_identifier: mcap\n  duration:\n    nanoseconds: {}\n  starting_time:\n    nanoseconds_since_epoch: {t0}\n  message_count: {n}\n  topics_with_message_count:\n",
+            t1 - t0
+        );
+        for (id, (ty, qos, c)) in &self.stats {
+            y += &format!(
+                "    - topic_metadata:\n        name: {}\n        type: {}\n        serialization_format: cdr\n        offered_qos_profiles: {}\n        type_description_hash: \"\"\n      message_count: {c}\n",
+                q(&self.topics[id]),
+                q(ty),
+                q(qos)
+            );
+        }
+        y += &format!(
+            "  compression_format: \"\"\n  compression_mode: \"\"\n  relative_file_paths:\n    - {f}\n  files:\n    - path: {f}\n      starting_time:\n        nanoseconds_since_epoch: {t0}\n      duration:\n        nanoseconds: {}\n      message_count: {n}\n  custom_data: {{}}\n  ros_distro: jazzy\n",
+            t1 - t0,
+            f = q(&file)
+        );
+        let p = dir.join("metadata.yaml");
+        std::fs::write(&p, y).map_err(|e| format!("{}: {e}", p.display()))?;
+        Ok(())
     }
 
     /// Copy the messages `from..to` (in file order) of the bag at `src`
@@ -197,6 +280,7 @@ impl BagWriter {
                     .expect("open")
                     .write_to_known_channel(&header, &m.data)
                     .map_err(|e| self.err(e))?;
+                self.count(m.channel.id, m.log_time);
             }
             k += 1;
         }
@@ -232,6 +316,7 @@ impl BagWriter {
             .write_to_known_channel(&header, &data);
         r.map_err(|e| self.err(e))?;
         self.messages += 1;
+        self.count(channel, header.log_time);
         Ok(())
     }
 }
@@ -266,12 +351,12 @@ impl BagWriter {
             .map_err(|e| self.err(e))
     }
 
-    /// Finish a bag that holds no run (no summary): the footer and index.
+    /// Finish a bag that holds no run (no summary): the footer and index
+    /// (and a bag directory's metadata.yaml).
     pub fn close(mut self) -> Result<(), ObserverError> {
-        let w = self.w.take().expect("close once");
-        let mut w = w;
+        let mut w = self.w.take().expect("close once");
         w.finish().map_err(|e| self.err(e))?;
-        Ok(())
+        self.write_metadata_yaml()
     }
 
     /// Record a command the node accepted, at the simulation time it took
@@ -497,7 +582,7 @@ impl Observer for BagWriter {
             .map_err(|e| self.err(e))?;
         }
         w.finish().map_err(|e| self.err(e))?;
-        Ok(())
+        self.write_metadata_yaml()
     }
 }
 
@@ -506,6 +591,7 @@ impl Drop for BagWriter {
         // a run that failed mid-way still gets a complete, readable file
         if let Some(mut w) = self.w.take() {
             let _ = w.finish();
+            let _ = self.write_metadata_yaml();
         }
     }
 }
