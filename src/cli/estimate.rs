@@ -5,12 +5,9 @@ use super::node::{init_log, ros_setup};
 use super::{EstimateArgs, Failure, Outcome};
 use crate::invert::estimate::sig;
 use crate::invert::progressive::Budget;
-use crate::record::{BagData, BagWriter};
+use crate::record::BagData;
 use crate::ros::estimate::{self, EstimateConfig, Published};
-use crate::ros::NodeError;
 use anyhow::anyhow;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 fn positive(flag: &str, x: f64) -> Result<(), Failure> {
     if x.is_finite() && x > 0.0 {
@@ -47,6 +44,14 @@ pub fn estimate(a: EstimateArgs) -> Outcome {
     positive("max-rate", a.max_rate)?;
     positive("idle", a.idle)?;
     positive("tick-deadline", a.tick_deadline)?;
+    if a.tick_deadline > 3600.0 || a.every > 3600.0 || a.idle > 86400.0 {
+        return Err(Failure::input(anyhow!(
+            "--every {} / --tick-deadline {} / --idle {}: at most 3600, 3600 and 86400 s",
+            a.every,
+            a.tick_deadline,
+            a.idle
+        )));
+    }
     if let Some(d) = a.duration {
         positive("duration", d)?;
     }
@@ -54,15 +59,8 @@ pub fn estimate(a: EstimateArgs) -> Outcome {
     // URDF is an error now, not a warning at contact
     super::replay::site(&a.site, "(no telemetry yet)", &BagData::default())?;
     let domain_id = ros_setup()?;
-    let mut bag = match &a.record {
-        Some(p) => Some(BagWriter::create(p).map_err(Failure::runtime)?),
-        None => None,
-    };
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let c = cancel.clone();
-        let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
-    }
+    let mut bag = super::node::record_bag(a.record.as_deref())?;
+    let cancel = super::node::cancel_on_ctrl_c();
     let cfg = EstimateConfig {
         domain_id,
         localhost_only: a.localhost_only,
@@ -94,10 +92,7 @@ pub fn estimate(a: EstimateArgs) -> Outcome {
             println!("{l}");
         }
     })
-    .map_err(|e| match e {
-        NodeError::Create { .. } => Failure::runtime(e),
-        e => Failure::runtime(e),
-    });
+    .map_err(Failure::runtime);
     // the bag is finished even when the node failed
     let closed = match bag {
         Some(b) => b.close().map_err(|e| Failure::runtime(anyhow!("bag: {e}"))),

@@ -20,6 +20,20 @@ pub(super) fn init_log() {
     .ok();
 }
 
+/// A flag Ctrl-C (and SIGTERM) sets.
+pub(super) fn cancel_on_ctrl_c() -> Arc<AtomicBool> {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let c = cancel.clone();
+    let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
+    cancel
+}
+
+/// The bag `--record` asks for, created (its directory too).
+pub(super) fn record_bag(p: Option<&std::path::Path>) -> Result<Option<BagWriter>, Failure> {
+    p.map(|p| BagWriter::create(p).map_err(Failure::runtime))
+        .transpose()
+}
+
 /// ROS_DOMAIN_ID (default 0), checked; ROS_DISTRO set to jazzy if unset.
 pub(super) fn ros_setup() -> Result<u16, Failure> {
     let domain_id = match std::env::var("ROS_DOMAIN_ID") {
@@ -65,15 +79,8 @@ pub fn node(a: NodeArgs) -> Outcome {
         }
     }
     let domain_id = ros_setup()?;
-    let mut bag = match &a.record {
-        Some(p) => Some(BagWriter::create(p).map_err(Failure::runtime)?),
-        None => None,
-    };
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let c = cancel.clone();
-        let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
-    }
+    let mut bag = record_bag(a.record.as_deref())?;
+    let cancel = cancel_on_ctrl_c();
     let cfg = NodeConfig {
         domain_id,
         localhost_only: a.localhost_only,

@@ -135,15 +135,9 @@ pub fn options(a: &InversionArgs) -> Result<Options, Failure> {
     Ok(o)
 }
 
-/// The telemetry the inversion can use, from whichever topics are present.
-pub fn telemetry(d: &BagData) -> Telemetry {
-    Telemetry::from_points(
-        d.odom.iter().map(|p| (p.0, p.2)),
-        d.imu.iter().copied(),
-        d.arm.iter().map(|p| (p.t, p.compression_m, p.engaged)),
-        d.wrench.iter().copied(),
-    )
-}
+/// The telemetry the inversion can use, from whichever topics are present
+/// (the conversion `twin estimate` uses on what it receives).
+pub use crate::ros::estimate::telemetry;
 
 /// What is known: lander and site, with a line for each assumption. `bag`
 /// names where `d` came from (in messages).
@@ -548,6 +542,12 @@ pub fn replay(a: ReplayArgs) -> Outcome {
     if let Some(x) = &d.damage {
         eprintln!("warning: {bag}: {x}; inverting what was complete");
     }
+    if let Some(r) = d.resets_s.iter().copied().reduce(f64::max) {
+        eprintln!(
+            "note: {bag}: the touchdown was reset {} time(s), last at {r:.3} s: only the telemetry after it is inverted",
+            d.resets_s.len()
+        );
+    }
     for t in &d.topics {
         if let Some(e) = &t.error {
             eprintln!(
@@ -622,21 +622,13 @@ pub fn replay(a: ReplayArgs) -> Outcome {
     Ok(0)
 }
 
-/// Ctrl-C sets the flag.
-fn cancel_on_ctrl_c() -> std::sync::Arc<std::sync::atomic::AtomicBool> {
-    let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let c = cancel.clone();
-    let _ = ctrlc::set_handler(move || c.store(true, std::sync::atomic::Ordering::SeqCst));
-    cancel
-}
-
 /// `--publish`: the estimate, latched, until Ctrl-C.
 fn publish(a: &ReplayArgs, post: &Posterior, tel: &Telemetry) -> Outcome {
     super::node::init_log();
     let domain_id = super::node::ros_setup()?;
     let until = tel.span(&tel.channels()).map_or(0.0, |s| s.1);
     let m = crate::ros::estimate::message(post, until, true, 0.0);
-    let cancel = cancel_on_ctrl_c();
+    let cancel = super::node::cancel_on_ctrl_c();
     eprintln!(
         "publishing the estimate on {} (transient local, domain {domain_id}) until Ctrl-C",
         topics::REGOLITH_ESTIMATE
@@ -648,11 +640,17 @@ fn publish(a: &ReplayArgs, post: &Posterior, tel: &Telemetry) -> Outcome {
 
 /// `--play`: the bag's topics again, in time.
 fn play(a: &ReplayArgs) -> Outcome {
-    if !(a.rate.is_finite() && a.rate > 0.0) {
-        return Err(Failure::input(anyhow!("--rate {}: must be > 0", a.rate)));
+    if !(a.rate.is_finite() && (1e-3..=1e3).contains(&a.rate)) {
+        return Err(Failure::input(anyhow!(
+            "--rate {}: must be in [0.001, 1000] (bag seconds per wall second)",
+            a.rate
+        )));
     }
-    if !(a.delay.is_finite() && a.delay >= 0.0) {
-        return Err(Failure::input(anyhow!("--delay {}: must be >= 0", a.delay)));
+    if !(a.delay.is_finite() && (0.0..=3600.0).contains(&a.delay)) {
+        return Err(Failure::input(anyhow!(
+            "--delay {}: must be in [0, 3600] s",
+            a.delay
+        )));
     }
     let bag = crate::record::read_raw(&a.bag).map_err(Failure::input)?;
     let name = a.bag.display().to_string();
@@ -672,7 +670,7 @@ fn play(a: &ReplayArgs) -> Outcome {
         clock: a.clock,
         delay_s: a.delay,
     };
-    let cancel = cancel_on_ctrl_c();
+    let cancel = super::node::cancel_on_ctrl_c();
     let span = (bag.messages.last().map_or(0, |m| m.1) - bag.messages[0].1) as f64 * 1e-9;
     let json = a.json;
     let r = crate::ros::play::play(&bag, &cfg, &cancel, |pass| {

@@ -56,6 +56,10 @@ pub struct BagData {
     pub messages: u64,
     /// why reading stopped early (truncated file, bad chunk), if it did
     pub damage: Option<String>,
+    /// the log times of `/twin/reset` messages, s: the touchdown restarted
+    /// there; the telemetry above is the last touchdown's only (stamps after
+    /// the last reset)
+    pub resets_s: Vec<f64>,
 }
 
 fn normalise(ty: &str) -> String {
@@ -67,7 +71,7 @@ fn normalise(ty: &str) -> String {
 }
 
 /// The MCAP file of a bag path: the path itself, or for a rosbag2 bag
-/// directory the (first, by name) `.mcap` file in it.
+/// directory the one `.mcap` file in it.
 pub fn bag_file(path: &Path) -> Result<std::path::PathBuf, BagError> {
     if !path.is_dir() {
         return Ok(path.to_path_buf());
@@ -82,10 +86,15 @@ pub fn bag_file(path: &Path) -> Result<std::path::PathBuf, BagError> {
         .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
         .collect();
     files.sort();
-    files
-        .into_iter()
-        .next()
-        .ok_or_else(|| io("a directory with no .mcap file (not a rosbag2 MCAP bag)".into()))
+    match files.len() {
+        0 => Err(io(
+            "a directory with no .mcap file (not a rosbag2 MCAP bag)".into(),
+        )),
+        1 => Ok(files.remove(0)),
+        n => Err(io(format!(
+            "{n} .mcap files: a bag split over several files is not read here (name one file)"
+        ))),
+    }
 }
 
 /// Read the header record: (profile, library).
@@ -157,6 +166,9 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
         };
         data.messages += 1;
         let ch = &m.channel;
+        if ch.topic == RESET {
+            data.resets_s.push(m.log_time as f64 * 1e-9);
+        }
         let ty = ch
             .schema
             .as_ref()
@@ -195,6 +207,13 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
                 info.error.get_or_insert(e);
             }
         }
+    }
+    // a touchdown restarted: its telemetry is the last one's
+    if let Some(r) = data.resets_s.iter().copied().reduce(f64::max) {
+        data.wrench.retain(|p| p.0 > r);
+        data.arm.retain(|p| p.t > r);
+        data.odom.retain(|p| p.0 > r);
+        data.imu.retain(|p| p.0 > r);
     }
     data.wrench.sort_by(|a, b| a.0.total_cmp(&b.0));
     data.arm.sort_by(|a, b| a.t.total_cmp(&b.t));

@@ -355,8 +355,9 @@ impl BagWriter {
     /// (and a bag directory's metadata.yaml).
     pub fn close(mut self) -> Result<(), ObserverError> {
         let mut w = self.w.take().expect("close once");
-        w.finish().map_err(|e| self.err(e))?;
-        self.write_metadata_yaml()
+        let finished = w.finish().map_err(|e| self.err(e));
+        let meta = self.write_metadata_yaml();
+        finished.and(meta)
     }
 
     /// Record a command the node accepted, at the simulation time it took
@@ -581,8 +582,10 @@ impl Observer for BagWriter {
             })
             .map_err(|e| self.err(e))?;
         }
-        w.finish().map_err(|e| self.err(e))?;
-        self.write_metadata_yaml()
+        // the directory's metadata even when the file could not be finished
+        let finished = w.finish().map_err(|e| self.err(e));
+        let meta = self.write_metadata_yaml();
+        finished.and(meta)
     }
 }
 

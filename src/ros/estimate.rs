@@ -35,7 +35,10 @@
 //!
 //! May use: `invert` (the inversion), `record` (messages, the bag writer).
 
-use super::{context_for, create_err, name, type_name, Hist, NodeError, Percentiles, RELIABLE};
+use super::{
+    context_for, create_err, name, new_node, runtime, type_name, Hist, NodeError, Percentiles,
+    RELIABLE,
+};
 use crate::invert::data::Telemetry;
 use crate::invert::forward::Site;
 use crate::invert::progressive::Budget;
@@ -47,11 +50,11 @@ use crate::record::msgs::{
 use crate::record::{topics, ArmPoint, BagData, BagWriter};
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History};
-use ros2_client::{Node, NodeName, NodeOptions, Publisher};
+use ros2_client::{Node, Publisher};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{mpsc, Arc};
 use std::time::{Duration, Instant};
 
 /// How the estimator runs.
@@ -104,7 +107,9 @@ pub struct EstimateReport {
     /// of those, kept (after thinning to `max_rate_hz`)
     pub kept: BTreeMap<String, u64>,
     pub undecodable: u64,
-    /// first contact as last found, s on the touchdown's clock
+    /// messages dropped because the loop's queue was full (it fell behind)
+    pub dropped: u64,
+    /// first contact (found once per touchdown), s on the touchdown's clock
     pub contact_time_s: Option<f64>,
     pub contact_by: Option<String>,
     /// live estimates published
@@ -153,9 +158,10 @@ fn stamp_s(h: &Header) -> f64 {
     h.stamp.to_nanos() as f64 * 1e-9
 }
 
-/// The telemetry received so far (the same points `twin replay` reads from
-/// the bag the node records).
-fn telemetry(d: &BagData) -> Telemetry {
+/// The telemetry in a bag's (or a live stream's) points: what `twin replay`
+/// inverts and what this node does with what it received (the same
+/// function, so the final estimate is replay of the recorded bag).
+pub fn telemetry(d: &BagData) -> Telemetry {
     Telemetry::from_points(
         d.odom.iter().map(|p| (p.0, p.2)),
         d.imu.iter().copied(),
@@ -238,6 +244,7 @@ fn subscribe<M>(
     topic: &'static str,
     qos: ros2_client::QosProfile,
     tx: mpsc::SyncSender<(Inbox, Instant)>,
+    dropped: Arc<AtomicU64>,
     wrap: fn(M) -> Inbox,
 ) -> Result<(), NodeError>
 where
@@ -256,10 +263,14 @@ where
                 Ok((m, _info)) => wrap(m),
                 Err(e) => Inbox::Undecodable(format!("{topic}: undecodable message: {e:?}")),
             };
-            // the loop reads faster than telemetry comes; a full queue means
-            // it is gone (stopping), and then nothing is lost that matters
-            if tx.send((m, Instant::now())).is_err() {
-                break;
+            // never block the runtime's one thread: a full queue (the loop
+            // fell seconds behind) drops the message, counted
+            match tx.try_send((m, Instant::now())) {
+                Ok(()) => {}
+                Err(mpsc::TrySendError::Full(_)) => {
+                    dropped.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(mpsc::TrySendError::Disconnected(_)) => break,
             }
         }
     });
@@ -303,30 +314,9 @@ pub fn run(
     cancel: &AtomicBool,
     mut on_estimate: impl FnMut(&Published),
 ) -> Result<EstimateReport, NodeError> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .thread_name("twin-estimate-ros")
-        .build()
-        .map_err(|e| NodeError::Create {
-            what: "tokio runtime".into(),
-            msg: e.to_string(),
-        })?;
+    let rt = runtime("twin-estimate-ros")?;
     let ctx = context_for(cfg.domain_id, cfg.localhost_only)?;
-    let mut node = ctx
-        .new_node(
-            NodeName::new("/tag", "regolith_estimator").map_err(|e| NodeError::Create {
-                what: "node name".into(),
-                msg: format!("{e:?}"),
-            })?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| NodeError::Create {
-            what: "node /tag/regolith_estimator".into(),
-            msg: format!("{e:?}"),
-        })?;
+    let mut node = new_node(&ctx, "regolith_estimator")?;
     let latched = RELIABLE
         .durability(Durability::TransientLocal)
         .history(History::KeepLast { depth: 1 });
@@ -342,18 +332,32 @@ pub fn run(
         .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
     // telemetry: deep enough a queue for seconds of 1 kHz on every topic
     let (tx, rx) = mpsc::sync_channel::<(Inbox, Instant)>(65536);
-    subscribe::<Odometry>(&mut node, &rt, topics::ODOM, RELIABLE, tx.clone(), |m| {
-        Inbox::Odom(Box::new(m))
-    })?;
-    subscribe::<Imu>(&mut node, &rt, topics::IMU, RELIABLE, tx.clone(), |m| {
-        Inbox::Imu(Box::new(m))
-    })?;
+    let dropped = Arc::new(AtomicU64::new(0));
+    subscribe::<Odometry>(
+        &mut node,
+        &rt,
+        topics::ODOM,
+        RELIABLE,
+        tx.clone(),
+        dropped.clone(),
+        |m| Inbox::Odom(Box::new(m)),
+    )?;
+    subscribe::<Imu>(
+        &mut node,
+        &rt,
+        topics::IMU,
+        RELIABLE,
+        tx.clone(),
+        dropped.clone(),
+        |m| Inbox::Imu(Box::new(m)),
+    )?;
     subscribe::<ArmState>(
         &mut node,
         &rt,
         topics::ARM_STATE,
         RELIABLE,
         tx.clone(),
+        dropped.clone(),
         Inbox::Arm,
     )?;
     subscribe::<WrenchStamped>(
@@ -362,6 +366,7 @@ pub fn run(
         topics::WRENCH,
         RELIABLE,
         tx.clone(),
+        dropped.clone(),
         Inbox::Wrench,
     )?;
     subscribe::<StringMsg>(
@@ -370,11 +375,18 @@ pub fn run(
         topics::ROBOT_DESCRIPTION,
         latched.clone(),
         tx.clone(),
+        dropped.clone(),
         |m| Inbox::Description(m.data),
     )?;
-    subscribe::<Empty>(&mut node, &rt, topics::RESET, RELIABLE, tx.clone(), |_| {
-        Inbox::Reset
-    })?;
+    subscribe::<Empty>(
+        &mut node,
+        &rt,
+        topics::RESET,
+        RELIABLE,
+        tx.clone(),
+        dropped.clone(),
+        |_| Inbox::Reset,
+    )?;
     drop(tx);
 
     // the worker: one estimate at a time
@@ -549,10 +561,13 @@ pub fn run(
                         }
                         data.robot_description = Some(text);
                         site_warned = false;
+                        // another lander: the final is made again
+                        final_on = None;
                     }
                 }
                 Inbox::Reset => {
                     resets += 1;
+                    let reset_at = newest_t;
                     log::info!(
                         "/twin/reset: starting over (the telemetry so far is dropped{})",
                         if bag.is_some() {
@@ -574,7 +589,11 @@ pub fn run(
                     final_on = None;
                     kept_total = 0;
                     if let Some(b) = bag.as_deref_mut() {
-                        b.record(topics::RESET, true, false, 0, &Empty::default())
+                        // at the newest stamp before it: twin replay of the
+                        // bag then takes the telemetry after it only
+                        let at = if reset_at.is_finite() { reset_at } else { 0.0 };
+                        let ns = (at * 1e9).round() as i64;
+                        b.record(topics::RESET, true, false, ns, &Empty::default())
                             .map_err(bag_err)?;
                     }
                 }
@@ -588,8 +607,18 @@ pub fn run(
                 b.flush().map_err(bag_err)?;
             }
         }
-        // estimates made
-        while let Ok(d) = done_rx.try_recv() {
+        // estimates made (a worker that died is an error, not a silent hang)
+        loop {
+            let d = match done_rx.try_recv() {
+                Ok(d) => d,
+                Err(mpsc::TryRecvError::Empty) => break,
+                Err(mpsc::TryRecvError::Disconnected) => {
+                    return Err(NodeError::Create {
+                        what: "estimator thread".into(),
+                        msg: "it stopped (a panic in the inversion: see the log above)".into(),
+                    })
+                }
+            };
             busy = false;
             let latency = d.newest.elapsed().as_secs_f64();
             match d.result {
@@ -609,7 +638,9 @@ pub fn run(
                     on_estimate(&rec);
                     estimates.push(rec);
                     if d.is_final {
-                        if cfg.exit_after_final {
+                        // telemetry that came while it was made: another
+                        // final follows (the bag holds that telemetry too)
+                        if cfg.exit_after_final && final_on == Some(kept_total) {
                             return Ok(());
                         }
                     } else {
@@ -645,6 +676,13 @@ pub fn run(
         if contact.is_none() || busy {
             continue;
         }
+        let idle = newest_at.elapsed().as_secs_f64() >= cfg.idle_s;
+        let want_final = idle && final_on != Some(kept_total);
+        let want_tick = !idle && newest_t >= next_tick;
+        if !(want_final || want_tick) {
+            continue;
+        }
+        // the site only when an estimate is due (it parses the URDF)
         let site = match site_for(&data) {
             Ok(s) => s,
             Err(e) => {
@@ -655,8 +693,7 @@ pub fn run(
                 continue;
             }
         };
-        let idle = newest_at.elapsed().as_secs_f64() >= cfg.idle_s;
-        if idle && final_on != Some(kept_total) {
+        if want_final {
             final_on = Some(kept_total);
             busy = true;
             let _ = job_tx.send(Job {
@@ -667,7 +704,7 @@ pub fn run(
                 newest: newest_at,
                 is_final: true,
             });
-        } else if !idle && newest_t >= next_tick {
+        } else {
             // ticks that came due while the last estimate was being made
             skipped += ((newest_t - next_tick) / cfg.every_s).floor() as u64;
             next_tick = newest_t + cfg.every_s;
@@ -704,6 +741,7 @@ pub fn run(
         received,
         kept,
         undecodable,
+        dropped: dropped.load(Ordering::Relaxed),
         contact_time_s: contact,
         contact_by,
         ticks,

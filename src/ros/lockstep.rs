@@ -120,6 +120,8 @@ where
         )
         .map_err(create_err(service))?;
     let tx = tx.clone();
+    let server = std::sync::Arc::new(server);
+    let handle = rt.handle().clone();
     rt.spawn(async move {
         loop {
             let (id, req) = match server.async_receive_request().await {
@@ -135,24 +137,32 @@ where
                 message,
                 stamp_ns: 0,
             };
-            let reply = match control(req, otx) {
+            // the answer is awaited in a task of its own, so the next request
+            // (a second step while one is under way) reaches the loop at once
+            let early = match control(req, otx) {
                 Err(e) => {
                     log::warn!("{service}: {e}; request refused");
-                    fail(format!("{service}: {e}"))
+                    Some(fail(format!("{service}: {e}")))
                 }
-                Ok(c) => {
-                    if tx.try_send(Inbox::Control(c)).is_err() {
-                        fail(format!("{service}: the node's queue is full; try again"))
-                    } else {
-                        orx.await.unwrap_or_else(|_| {
-                            fail(format!("{service}: the node stopped before it was done"))
-                        })
-                    }
-                }
+                Ok(c) => tx
+                    .try_send(Inbox::Control(c))
+                    .is_err()
+                    .then(|| fail(format!("{service}: the node's queue is full; try again"))),
             };
-            if let Err(e) = server.async_send_response(id, respond(reply)).await {
-                log::warn!("{service}: response not sent: {e:?}");
-            }
+            let server = server.clone();
+            handle.spawn(async move {
+                let reply = match early {
+                    Some(r) => r,
+                    None => orx.await.unwrap_or_else(|_| Reply {
+                        success: false,
+                        message: format!("{service}: the node stopped before it was done"),
+                        stamp_ns: 0,
+                    }),
+                };
+                if let Err(e) = server.async_send_response(id, respond(reply)).await {
+                    log::warn!("{service}: response not sent: {e:?}");
+                }
+            });
         }
     });
     Ok(())

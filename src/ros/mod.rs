@@ -491,6 +491,37 @@ impl Observer for RosPublisher {
     }
 }
 
+/// The small tokio runtime a node's subscription and service tasks run on.
+fn runtime(thread_name: &str) -> Result<tokio::runtime::Runtime, NodeError> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .thread_name(thread_name)
+        .build()
+        .map_err(|e| NodeError::Create {
+            what: "tokio runtime".into(),
+            msg: e.to_string(),
+        })
+}
+
+/// The node `/tag/BASE` (no rosout, no parameter services: the twin is
+/// configured by its scenario and flags).
+fn new_node(ctx: &Context, base: &str) -> Result<Node, NodeError> {
+    ctx.new_node(
+        NodeName::new("/tag", base).map_err(|e| NodeError::Create {
+            what: "node name".into(),
+            msg: format!("{e:?}"),
+        })?,
+        NodeOptions::new()
+            .enable_rosout(false)
+            .start_parameter_services(false),
+    )
+    .map_err(|e| NodeError::Create {
+        what: format!("node /tag/{base}"),
+        msg: format!("{e:?}"),
+    })
+}
+
 /// The DDS context: ROS_DOMAIN_ID, and loopback only if asked (without it
 /// RustDDS announces on every interface; interop-notes A.2).
 fn context(cfg: &NodeConfig) -> Result<Context, NodeError> {
@@ -522,30 +553,9 @@ pub fn run(
     cancel: &AtomicBool,
 ) -> Result<NodeReport, NodeError> {
     let mut live = Live::new(scenario)?;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .thread_name("twin-ros")
-        .build()
-        .map_err(|e| NodeError::Create {
-            what: "tokio runtime".into(),
-            msg: e.to_string(),
-        })?;
+    let rt = runtime("twin-ros")?;
     let ctx = context(cfg)?;
-    let mut node = ctx
-        .new_node(
-            NodeName::new("/tag", "touchdown_twin").map_err(|e| NodeError::Create {
-                what: "node name".into(),
-                msg: format!("{e:?}"),
-            })?,
-            NodeOptions::new()
-                .enable_rosout(false)
-                .start_parameter_services(false),
-        )
-        .map_err(|e| NodeError::Create {
-            what: "node /tag/touchdown_twin".into(),
-            msg: format!("{e:?}"),
-        })?;
+    let mut node = new_node(&ctx, "touchdown_twin")?;
     let mut pubs = RosPublisher::new(&mut node)?;
     let reset_topic = node
         .create_topic(&name(topics::RESET)?, type_name::<Empty>(), &RELIABLE)
@@ -772,7 +782,7 @@ pub fn run(
                             ),
                             smp.stamp_ns,
                         ),
-                        lockstep::Control::Until(t, o) if t < smp.t + 0.5 * interval => reply(
+                        lockstep::Control::Until(t, o) if t <= smp.t + 1e-9 => reply(
                             o,
                             false,
                             format!(
@@ -837,7 +847,8 @@ pub fn run(
                 let t = *t;
                 smp = live.tick()?;
                 fresh = true;
-                if smp.t >= t - 0.5 * interval {
+                // at or after the time asked (to rounding of the sample times)
+                if smp.t >= t - 1e-9 {
                     if let Mode::Until(_, o) = std::mem::replace(&mut mode, Mode::Paused) {
                         answer = Some((o, format!("ran to {t} s")));
                     }

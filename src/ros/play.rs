@@ -9,16 +9,16 @@
 //! recorded, byte for byte: the bag's CDR payload after its 4-byte
 //! encapsulation header, behind the one RustDDS writes (both little-endian
 //! CDR; a big-endian channel is skipped with a warning). They are paced by
-//! their log times over `rate`; with `clock`, `/clock`
-//! (rosgraph_msgs/Clock) carries the bag's time, one message per distinct
-//! log time and at most every 10 ms of it, and a recorded `/clock` is not
-//! played.
+//! their log times over `rate` (latched topics at once, the pacing from
+//! the first other message); with `clock`, `/clock` (rosgraph_msgs/Clock)
+//! carries the bag's time at the messages' log times, at most every 10 ms
+//! of bag time, and a recorded `/clock` is not played.
 
-use super::{context_for, create_err, name, NodeError, RELIABLE};
+use super::{context_for, create_err, name, new_node, NodeError, RELIABLE};
 use crate::record::msgs::{Clock, RegolithEstimate, Time};
 use crate::record::{topics, RawBag};
 use ros2_client::qos::{Durability, History};
-use ros2_client::{MessageTypeName, Node, NodeName, NodeOptions, Publisher, QosProfile};
+use ros2_client::{MessageTypeName, Publisher, QosProfile};
 use serde::ser::SerializeTuple;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -48,6 +48,8 @@ pub struct PlayReport {
     /// channels not played, with why
     pub skipped: Vec<String>,
     pub clock_messages: u64,
+    /// messages not played: shorter than a CDR header, or not little-endian
+    pub bad_messages: u64,
     pub loops: u64,
     pub wall_s: f64,
     pub publish_errors: u64,
@@ -69,22 +71,6 @@ impl serde::Serialize for RawCdr {
     }
 }
 
-fn node_named(ctx: &ros2_client::Context, base: &str) -> Result<Node, NodeError> {
-    ctx.new_node(
-        NodeName::new("/tag", base).map_err(|e| NodeError::Create {
-            what: "node name".into(),
-            msg: format!("{e:?}"),
-        })?,
-        NodeOptions::new()
-            .enable_rosout(false)
-            .start_parameter_services(false),
-    )
-    .map_err(|e| NodeError::Create {
-        what: format!("node /tag/{base}"),
-        msg: format!("{e:?}"),
-    })
-}
-
 fn qos(reliable: bool, latched: bool) -> QosProfile {
     let q = if reliable {
         RELIABLE
@@ -97,6 +83,11 @@ fn qos(reliable: bool, latched: bool) -> QosProfile {
     } else {
         q
     }
+}
+
+/// A CDR message with the little-endian encapsulation header.
+fn little_endian_cdr(data: &[u8]) -> bool {
+    data.len() >= 4 && data[..2] == [0, 1]
 }
 
 /// `pkg/msg/Type` as a ros2-client type name; None if it is not of that form.
@@ -116,7 +107,7 @@ pub fn play(
     mut on_loop: impl FnMut(u64),
 ) -> Result<PlayReport, NodeError> {
     let ctx = context_for(cfg.domain_id, cfg.localhost_only)?;
-    let mut node = node_named(&ctx, "bag_player")?;
+    let mut node = new_node(&ctx, "bag_player")?;
     let mut report = PlayReport::default();
     // a publisher per playable channel
     let mut pubs: Vec<Option<Publisher<RawCdr>>> = vec![];
@@ -126,7 +117,7 @@ pub fn play(
         } else if cfg.clock && c.topic == topics::CLOCK {
             Some("/clock comes from the bag's times (--clock)".into())
         } else if let Some(m) = bag.messages.iter().find(|m| m.0 == k) {
-            (m.2.len() < 4 || m.2[..2] != [0, 1])
+            (!little_endian_cdr(&m.2))
                 .then(|| "not little-endian CDR (encapsulation header)".into())
         } else {
             None
@@ -182,13 +173,22 @@ pub fn play(
     if !wait_until(wall0 + Duration::from_secs_f64(cfg.delay_s)) {
         report.interrupted = true;
     }
-    let t0 = bag.messages.first().map_or(0, |m| m.1);
+    // latched topics (the URDF, /tf_static: log time 0 in the twin's bags)
+    // go out at once; the pacing starts at the first other message, so a
+    // bag with wall-clock stamps does not wait for decades
+    let latched = |k: usize| bag.channels[k].transient_local;
+    let t0 = bag
+        .messages
+        .iter()
+        .find(|m| !latched(m.0))
+        .map_or(0, |m| m.1);
     'passes: while !report.interrupted {
         on_loop(report.loops);
         let start = Instant::now();
         let mut last_clock: Option<u64> = None;
         for (k, t, data) in &bag.messages {
-            let due = start + Duration::from_secs_f64((t - t0) as f64 * 1e-9 / cfg.rate);
+            let after = if latched(*k) { 0 } else { t.saturating_sub(t0) };
+            let due = start + Duration::from_secs_f64(after as f64 * 1e-9 / cfg.rate);
             if !wait_until(due) {
                 report.interrupted = true;
                 break 'passes;
@@ -206,6 +206,10 @@ pub fn play(
                 }
             }
             let Some(p) = &pubs[*k] else { continue };
+            if !little_endian_cdr(data) {
+                report.bad_messages += 1;
+                continue;
+            }
             match p.publish(RawCdr(data[4..].to_vec())) {
                 Ok(()) => {
                     report.messages += 1;
@@ -226,6 +230,11 @@ pub fn play(
         }
     }
     report.wall_s = wall0.elapsed().as_secs_f64();
+    // the publishers stay up a moment: a reliable writer dropped at once
+    // can take its last samples with it before they are acknowledged
+    if !report.interrupted {
+        wait_until(Instant::now() + Duration::from_millis(1500));
+    }
     Ok(report)
 }
 
@@ -238,7 +247,7 @@ pub fn publish_estimate(
     cancel: &AtomicBool,
 ) -> Result<(), NodeError> {
     let ctx = context_for(domain_id, localhost_only)?;
-    let mut node = node_named(&ctx, "regolith_replay")?;
+    let mut node = new_node(&ctx, "regolith_replay")?;
     let q = qos(true, true);
     let t = node
         .create_topic(

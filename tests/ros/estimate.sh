@@ -22,19 +22,9 @@ cd "$(dirname "$0")/../.."
 root=$PWD
 out=${1:-out/ci/estimate}
 
-if [[ "${TWIN_IN_NETNS:-}" != 1 ]]; then
-  command -v unshare >/dev/null || { echo "estimate: needs unshare (util-linux)" >&2; exit 1; }
-  exec unshare --net env TWIN_IN_NETNS=1 bash "$0" "$@"
-fi
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo
-others=$(ip -o link show | awk -F': ' '$2 != "lo" {print $2}')
-if [[ -n "$others" ]]; then echo "estimate: unexpected interfaces in the namespace: $others" >&2; exit 1; fi
-
-export CYCLONEDDS_URI='<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>'
+netns_name=estimate
+source tests/ros/netns.sh
 export ROS_DOMAIN_ID=23
-export ROS_DISTRO=jazzy
 twin=${TWIN:-$root/target/debug/twin}
 py=$root/.venv/bin/python
 scenario=scenarios/tag_flight.toml

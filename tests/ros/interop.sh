@@ -20,21 +20,9 @@ cd "$(dirname "$0")/../.."
 root=$PWD
 out=${1:-out/ci/ros}
 
-if [[ "${TWIN_IN_NETNS:-}" != 1 ]]; then
-  command -v unshare >/dev/null || { echo "interop: needs unshare (util-linux)" >&2; exit 1; }
-  exec unshare --net env TWIN_IN_NETNS=1 bash "$0" "$@"
-fi
-
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo
-# the namespace must hold nothing but loopback
-others=$(ip -o link show | awk -F': ' '$2 != "lo" {print $2}')
-if [[ -n "$others" ]]; then echo "interop: unexpected interfaces in the namespace: $others" >&2; exit 1; fi
-
-export CYCLONEDDS_URI='<CycloneDDS><Domain><General><Interfaces><NetworkInterface name="lo" multicast="true"/></Interfaces></General></Domain></CycloneDDS>'
+netns_name=interop
+source tests/ros/netns.sh
 export ROS_DOMAIN_ID=17          # not 0: the node must read it (ros2-client does not)
-export ROS_DISTRO=jazzy
 rate=${RATE:-1000}
 rtf=${RTF:-1}
 twin=${TWIN:-$root/target/debug/twin}
