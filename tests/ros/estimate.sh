@@ -14,8 +14,9 @@
 #    whose 90% interval of the drag product holds the true tan(phi) P rho_g; a reader that
 #    joins late gets the final (peer.py estimates). `twin replay` of the estimator's bag
 #    (closed on Ctrl-C) gives the final estimate's numbers exactly.
-# 2. `twin estimate` beside `twin replay bags/tag.mcap --play --clock`: every odometry message
-#    arrives, and the final estimate is `twin replay bags/tag.mcap` exactly.
+# 2. `twin estimate` and a Cyclone peer beside `twin replay bags/tag.mcap --play --clock`: the
+#    peer gets every odometry message with the bag's values and /clock with its times; the
+#    final estimate is `twin replay bags/tag.mcap` exactly.
 # 3. `twin replay bags/tag.mcap --publish`: a reader that joins late gets the estimate.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -87,7 +88,12 @@ echo "== twin estimate beside twin replay bags/tag.mcap --play --clock: the fina
   >"$out/play-estimate.json" 2>"$out/play-estimate.log" &
 est=$!
 trap 'kill -9 $est 2>/dev/null || true' EXIT
+"$py" tests/ros/peer.py play-odom --domain "$ROS_DOMAIN_ID" --bag bags/tag.mcap >"$out/play-peer.out" 2>&1 &
+peer=$!
+sleep 2   # the peer's readers up before the player's first message
 "$twin" replay bags/tag.mcap --play --clock --localhost-only --json >"$out/play.json" 2>"$out/play.log"
+wait $peer || { echo "estimate: the Cyclone peer did not get the played odometry" >&2; cat "$out/play-peer.out" >&2; exit 1; }
+cat "$out/play-peer.out"
 timeout 90 tail --pid=$est -f /dev/null || { echo "estimate: no final estimate after the bag was played" >&2; exit 1; }
 est_rc=0; wait $est || est_rc=$?
 trap - EXIT

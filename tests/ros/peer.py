@@ -19,6 +19,8 @@ Run by tests/ros/interop.sh inside a private network namespace. Modes:
       `twin node --paused`: /clock stands still; /twin/step 10 gives exactly 10 samples;
       bad requests are refused naming the field; /twin/run_until, /twin/set_running and
       the /twin/reset service do what they say.
+  peer.py play-odom --domain D --bag BAG
+      `twin replay BAG --play --clock`: the bag's odometry values arrive, /clock has its times.
   peer.py one-estimate --domain D
       join late and print the latched estimate (`twin replay --publish`) as JSON.
   peer.py check-bag BAG --report node.json
@@ -899,6 +901,32 @@ def lockstep(args):
     print(json.dumps(res))
 
 
+def play_odom(args):
+    """`twin replay BAG --play --clock`: the bag's odometry arrives with its values, and /clock
+    carries the bag's times (read the bag with Foxglove's reader and compare)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    want = []
+    with open(args.bag, "rb") as f:
+        for _, ch, m, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/spacecraft/odom"]):
+            want.append((ns(msg.header.stamp), msg.pose.pose.position.z, msg.twist.twist.linear.z))
+    p = Peer(args.domain)
+    p.wait("the player's odometry", lambda: p.got["odom"], args.timeout)
+    end = time.monotonic() + args.timeout
+    while time.monotonic() < end and len(p.got["odom"]) < len(want):
+        p.poll()
+        time.sleep(0.01)
+    got = [(ns(m.header.stamp), m.pose.pose.position.z, m.twist.twist.linear.z) for _, m in p.got["odom"]]
+    check(got == want, f"odometry: {len(got)} received of {len(want)} in the bag, or values differ")
+    clocks = [ns(m.clock) for _, m in p.got["clock"]]
+    stamps = {w[0] for w in want}
+    check(len(clocks) > 10 and all(c in stamps for c in clocks) and clocks == sorted(clocks),
+          f"/clock: {len(clocks)} messages, not the bag's times in order")
+    print(json.dumps({"odometry": len(got), "clock": len(clocks)}))
+
+
 def main():
     ap = argparse.ArgumentParser()
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -926,6 +954,10 @@ def main():
     a = sub.add_parser("lockstep")
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--rate", type=int, default=100)
+    a = sub.add_parser("play-odom")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--bag", required=True)
+    a.add_argument("--timeout", type=float, default=40)
     a = sub.add_parser("one-estimate")
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--timeout", type=float, default=30)
@@ -935,7 +967,8 @@ def main():
     args = ap.parse_args()
     try:
         {"test": test, "flood": flood, "discovery": discovery, "check-bag": check_bag,
-         "estimates": estimates, "one-estimate": one_estimate, "lockstep": lockstep}[args.cmd](args)
+         "estimates": estimates, "one-estimate": one_estimate, "lockstep": lockstep,
+         "play-odom": play_odom}[args.cmd](args)
     except Failed as e:
         print(f"FAIL: {e}", file=sys.stderr)
         sys.exit(1)
