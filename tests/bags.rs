@@ -221,3 +221,39 @@ fn a_bag_directory_has_rosbag2_metadata() {
     let span = samples.last().unwrap().stamp_ns as u64;
     assert!(y.contains(&format!("    nanoseconds: {span}\n")), "{y}");
 }
+
+/// A bag of a touchdown that was reset (the node's `/twin/reset`): the
+/// telemetry read is the last touchdown's, stamped after the last reset,
+/// and the reset is reported.
+#[test]
+fn a_reset_bag_reads_as_its_last_touchdown() {
+    use twin::session::{Live, Observer};
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("reset.mcap");
+    let s = Scenario::default_embedded();
+    let mut bag = BagWriter::create(&p).unwrap();
+    bag.start(&s).unwrap();
+    let mut live = Live::new(&s).unwrap();
+    let mut smp = live.sample();
+    for _ in 0..50 {
+        bag.sample(&smp).unwrap();
+        smp = live.tick().unwrap();
+    }
+    let reset_ns = live.stamp_ns();
+    bag.record_reset(reset_ns).unwrap();
+    live.reset();
+    let mut after = 0;
+    for _ in 0..30 {
+        smp = live.tick().unwrap();
+        bag.sample(&smp).unwrap();
+        after += 1;
+    }
+    bag.finish(&live.summary(false)).unwrap();
+    drop(bag);
+    let d = read_bag(&p).unwrap();
+    assert_eq!(d.resets_s, vec![reset_ns as f64 * 1e-9]);
+    assert_eq!(d.odom.len(), after, "only the samples after the reset");
+    assert!(d.odom.iter().all(|o| o.0 > reset_ns as f64 * 1e-9));
+    // the bus back at its start height right after the reset
+    assert!(d.odom[0].1 > 1.5, "{:?}", d.odom[0]);
+}
