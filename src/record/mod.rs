@@ -18,7 +18,9 @@ pub mod vtk;
 mod writer;
 
 pub use frame::Frame;
-pub use reader::{read_bag, read_raw, ArmPoint, BagData, BagError, RawBag, RawChannel, TopicInfo};
+pub use reader::{
+    read_bag, read_raw, stamp_s, ArmPoint, BagData, BagError, RawBag, RawChannel, TopicInfo,
+};
 pub use writer::{BagWriter, WriteError};
 
 /// Topic names and types the twin writes.

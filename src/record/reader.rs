@@ -383,35 +383,21 @@ fn decode_by_schema(
 
 /// The twin's compiled-in layouts, for channels without a ros2msg schema.
 fn decode_typed(topic: &str, ty: &str, bytes: &[u8], data: &mut BagData) -> Result<bool, CdrError> {
-    let t_of = |h: &Header| h.stamp.to_nanos() as f64 * 1e-9;
     Ok(match (topic, ty) {
         (WRENCH, "geometry_msgs/msg/WrenchStamped") => {
-            let w: WrenchStamped = from_cdr(bytes)?;
-            data.wrench.push((t_of(&w.header), w.wrench.force.z));
+            data.add_wrench(&from_cdr(bytes)?);
             true
         }
         (ARM_STATE, "twin_msgs/msg/ArmState") => {
-            let a: ArmState = from_cdr(bytes)?;
-            data.arm.push(ArmPoint {
-                t: t_of(&a.header),
-                compression_m: a.compression_m,
-                spring_force_n: a.spring_force_n,
-                engaged: a.engaged,
-            });
+            data.add_arm(&from_cdr(bytes)?);
             true
         }
         (ODOM, "nav_msgs/msg/Odometry") => {
-            let o: Odometry = from_cdr(bytes)?;
-            data.odom.push((
-                t_of(&o.header),
-                o.pose.pose.position.z,
-                o.twist.twist.linear.z,
-            ));
+            data.add_odom(&from_cdr(bytes)?);
             true
         }
         (IMU, "sensor_msgs/msg/Imu") => {
-            let i: Imu = from_cdr(bytes)?;
-            data.imu.push((t_of(&i.header), i.linear_acceleration.z));
+            data.add_imu(&from_cdr(bytes)?);
             true
         }
         (ROBOT_DESCRIPTION, "std_msgs/msg/String") => {
@@ -424,6 +410,39 @@ fn decode_typed(topic: &str, ty: &str, bytes: &[u8], data: &mut BagData) -> Resu
         }
         _ => false,
     })
+}
+
+/// What the twin takes from each telemetry message (header stamps in
+/// seconds): the one definition for a bag's typed messages and the live
+/// ones `twin estimate` receives.
+impl BagData {
+    pub fn add_wrench(&mut self, w: &WrenchStamped) {
+        self.wrench.push((stamp_s(&w.header), w.wrench.force.z));
+    }
+    pub fn add_arm(&mut self, a: &ArmState) {
+        self.arm.push(ArmPoint {
+            t: stamp_s(&a.header),
+            compression_m: a.compression_m,
+            spring_force_n: a.spring_force_n,
+            engaged: a.engaged,
+        });
+    }
+    pub fn add_odom(&mut self, o: &Odometry) {
+        self.odom.push((
+            stamp_s(&o.header),
+            o.pose.pose.position.z,
+            o.twist.twist.linear.z,
+        ));
+    }
+    pub fn add_imu(&mut self, i: &Imu) {
+        self.imu.push((stamp_s(&i.header), i.linear_acceleration.z));
+    }
+}
+
+/// A header's stamp in seconds (integer nanoseconds first, as the schema
+/// path reads it too).
+pub fn stamp_s(h: &Header) -> f64 {
+    h.stamp.to_nanos() as f64 * 1e-9
 }
 
 #[cfg(test)]

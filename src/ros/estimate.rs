@@ -36,8 +36,8 @@
 //! May use: `invert` (the inversion), `record` (messages, the bag writer).
 
 use super::{
-    context_for, create_err, name, new_node, runtime, type_name, Hist, NodeError, Percentiles,
-    RELIABLE,
+    context_for, create_err, latched, name, new_node, runtime, type_name, Hist, NodeError,
+    Percentiles, RELIABLE,
 };
 use crate::invert::data::Telemetry;
 use crate::invert::forward::Site;
@@ -47,9 +47,9 @@ use crate::record::msgs::{
     ArmState, Empty, Header, Imu, Odometry, RegolithEstimate, RosMessage, StringMsg, Time,
     WrenchStamped,
 };
-use crate::record::{topics, ArmPoint, BagData, BagWriter};
+use crate::record::stamp_s;
+use crate::record::{topics, BagData, BagWriter};
 use futures::StreamExt;
-use ros2_client::qos::{Durability, History};
 use ros2_client::{Node, Publisher};
 use serde::de::DeserializeOwned;
 use std::collections::BTreeMap;
@@ -152,10 +152,6 @@ struct Done {
     newest: Instant,
     is_final: bool,
     result: Result<Posterior, InvertError>,
-}
-
-fn stamp_s(h: &Header) -> f64 {
-    h.stamp.to_nanos() as f64 * 1e-9
 }
 
 /// The telemetry in a bag's (or a live stream's) points: what `twin replay`
@@ -317,19 +313,8 @@ pub fn run(
     let rt = runtime("twin-estimate-ros")?;
     let ctx = context_for(cfg.domain_id, cfg.localhost_only)?;
     let mut node = new_node(&ctx, "regolith_estimator")?;
-    let latched = RELIABLE
-        .durability(Durability::TransientLocal)
-        .history(History::KeepLast { depth: 1 });
-    let est_topic = node
-        .create_topic(
-            &name(topics::REGOLITH_ESTIMATE)?,
-            type_name::<RegolithEstimate>(),
-            &latched,
-        )
-        .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
-    let publisher: Publisher<RegolithEstimate> = node
-        .create_publisher(&est_topic, None)
-        .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
+    let publisher: Publisher<RegolithEstimate> =
+        super::publisher(&mut node, topics::REGOLITH_ESTIMATE, latched())?;
     // telemetry: deep enough a queue for seconds of 1 kHz on every topic
     let (tx, rx) = mpsc::sync_channel::<(Inbox, Instant)>(65536);
     let dropped = Arc::new(AtomicU64::new(0));
@@ -373,7 +358,7 @@ pub fn run(
         &mut node,
         &rt,
         topics::ROBOT_DESCRIPTION,
-        latched.clone(),
+        latched(),
         tx.clone(),
         dropped.clone(),
         |m| Inbox::Description(m.data),
@@ -514,34 +499,28 @@ pub fn run(
             let ns = (t * 1e9).round() as i64;
             match m {
                 Inbox::Odom(o) => {
-                    data.odom
-                        .push((t, o.pose.pose.position.z, o.twist.twist.linear.z));
+                    data.add_odom(&o);
                     if let Some(b) = bag.as_deref_mut() {
                         b.record(topics::ODOM, true, false, ns, &*o)
                             .map_err(bag_err)?;
                     }
                 }
                 Inbox::Imu(i) => {
-                    data.imu.push((t, i.linear_acceleration.z));
+                    data.add_imu(&i);
                     if let Some(b) = bag.as_deref_mut() {
                         b.record(topics::IMU, true, false, ns, &*i)
                             .map_err(bag_err)?;
                     }
                 }
                 Inbox::Arm(a) => {
-                    data.arm.push(ArmPoint {
-                        t,
-                        compression_m: a.compression_m,
-                        spring_force_n: a.spring_force_n,
-                        engaged: a.engaged,
-                    });
+                    data.add_arm(&a);
                     if let Some(b) = bag.as_deref_mut() {
                         b.record(topics::ARM_STATE, true, false, ns, &a)
                             .map_err(bag_err)?;
                     }
                 }
                 Inbox::Wrench(w) => {
-                    data.wrench.push((t, w.wrench.force.z));
+                    data.add_wrench(&w);
                     if let Some(b) = bag.as_deref_mut() {
                         b.record(topics::WRENCH, true, false, ns, &w)
                             .map_err(bag_err)?;

@@ -217,6 +217,22 @@ enum Recorded {
     Wrench(msgs::WrenchStamped),
 }
 
+/// Reliable, transient local, keep last 1: what a late reader must still
+/// get (the URDF, /tf_static, an estimate).
+fn latched() -> QosProfile {
+    RELIABLE
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// `/clock` as rclcpp's ClockQoS: best effort, volatile, keep last 1.
+fn clock_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability_best_effort()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1 })
+}
+
 /// What the subscription tasks hand to the loop.
 enum Inbox {
     /// the model's command, the message as received, when it was received
@@ -397,21 +413,14 @@ pub struct RosPublisher {
 
 impl RosPublisher {
     pub fn new(node: &mut Node) -> Result<Self, NodeError> {
-        let clock_qos = QosProfile::subscription_default()
-            .reliability_best_effort()
-            .durability(Durability::Volatile)
-            .history(History::KeepLast { depth: 1 });
-        let latched = RELIABLE
-            .durability(Durability::TransientLocal)
-            .history(History::KeepLast { depth: 1 });
         Ok(RosPublisher {
-            clock: publisher(node, topics::CLOCK, clock_qos)?,
+            clock: publisher(node, topics::CLOCK, clock_qos())?,
             wrench: publisher(node, topics::WRENCH, RELIABLE)?,
             arm: publisher(node, topics::ARM_STATE, RELIABLE)?,
             joints: publisher(node, topics::JOINT_STATES, RELIABLE)?,
             odom: publisher(node, topics::ODOM, RELIABLE)?,
             imu: publisher(node, topics::IMU, RELIABLE)?,
-            description: publisher(node, topics::ROBOT_DESCRIPTION, latched.clone())?,
+            description: publisher(node, topics::ROBOT_DESCRIPTION, latched())?,
             // as tf2's broadcasters: /tf reliable, volatile, depth 100;
             // /tf_static reliable, transient local, depth 1
             tf: publisher(
@@ -419,7 +428,7 @@ impl RosPublisher {
                 topics::TF,
                 RELIABLE.history(History::KeepLast { depth: 100 }),
             )?,
-            tf_static: publisher(node, topics::TF_STATIC, latched)?,
+            tf_static: publisher(node, topics::TF_STATIC, latched())?,
             tree: None,
             sensors: None,
             errors: 0,
@@ -520,6 +529,22 @@ fn new_node(ctx: &Context, base: &str) -> Result<Node, NodeError> {
         what: format!("node /tag/{base}"),
         msg: format!("{e:?}"),
     })
+}
+
+/// Restart the touchdown at `ns` (the topic's or the service's reset, `by`),
+/// logged and recorded.
+fn reset_touchdown(
+    live: &mut Live,
+    bag: Option<&mut BagWriter>,
+    ns: i64,
+    by: &str,
+) -> Result<(), NodeError> {
+    live.reset();
+    log::info!("{by}: touchdown restarted at t = {:.3} s", ns as f64 * 1e-9);
+    match bag {
+        Some(b) => b.record_reset(ns).map_err(NodeError::Bag),
+        None => Ok(()),
+    }
 }
 
 /// The DDS context: ROS_DOMAIN_ID, and loopback only if asked (without it
@@ -723,14 +748,7 @@ pub fn run(
                     }
                 }
                 Inbox::Reset => {
-                    live.reset();
-                    log::info!(
-                        "/twin/reset: touchdown restarted at t = {:.3} s",
-                        ns as f64 * 1e-9
-                    );
-                    if let Some(b) = bag.as_deref_mut() {
-                        b.record_reset(ns).map_err(bag_err)?;
-                    }
+                    reset_touchdown(&mut live, bag.as_deref_mut(), ns, topics::RESET)?;
                 }
                 Inbox::Control(c) => {
                     let busy = matches!(mode, Mode::Steps(..) | Mode::Until(..));
@@ -794,15 +812,7 @@ pub fn run(
                         ),
                         lockstep::Control::Until(t, o) => mode = Mode::Until(t, o),
                         lockstep::Control::Reset(o) => {
-                            live.reset();
-                            log::info!(
-                                "{}: touchdown restarted at t = {:.3} s",
-                                lockstep::RESET,
-                                ns as f64 * 1e-9
-                            );
-                            if let Some(b) = bag.as_deref_mut() {
-                                b.record_reset(ns).map_err(bag_err)?;
-                            }
+                            reset_touchdown(&mut live, bag.as_deref_mut(), ns, lockstep::RESET)?;
                             reply(
                                 o,
                                 true,

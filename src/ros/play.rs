@@ -14,10 +14,11 @@
 //! carries the bag's time at the messages' log times, at most every 10 ms
 //! of bag time, and a recorded `/clock` is not played.
 
-use super::{context_for, create_err, name, new_node, NodeError, RELIABLE};
+use super::{
+    clock_qos, context_for, create_err, latched, name, new_node, publisher, NodeError, RELIABLE,
+};
 use crate::record::msgs::{Clock, RegolithEstimate, Time};
 use crate::record::{topics, RawBag};
-use ros2_client::qos::{Durability, History};
 use ros2_client::{MessageTypeName, Publisher, QosProfile};
 use serde::ser::SerializeTuple;
 use std::collections::BTreeMap;
@@ -72,16 +73,11 @@ impl serde::Serialize for RawCdr {
 }
 
 fn qos(reliable: bool, latched: bool) -> QosProfile {
-    let q = if reliable {
-        RELIABLE
-    } else {
-        RELIABLE.reliability_best_effort()
-    };
-    if latched {
-        q.durability(Durability::TransientLocal)
-            .history(History::KeepLast { depth: 1 })
-    } else {
+    let q = if latched { super::latched() } else { RELIABLE };
+    if reliable {
         q
+    } else {
+        q.reliability_best_effort()
     }
 }
 
@@ -142,21 +138,7 @@ pub fn play(
         ));
     }
     let clock: Option<Publisher<Clock>> = if cfg.clock {
-        let q = QosProfile::subscription_default()
-            .reliability_best_effort()
-            .durability(Durability::Volatile)
-            .history(History::KeepLast { depth: 1 });
-        let t = node
-            .create_topic(
-                &name(topics::CLOCK)?,
-                MessageTypeName::new("rosgraph_msgs", "Clock"),
-                &q,
-            )
-            .map_err(create_err(topics::CLOCK))?;
-        Some(
-            node.create_publisher(&t, None)
-                .map_err(create_err(topics::CLOCK))?,
-        )
+        Some(publisher(&mut node, topics::CLOCK, clock_qos())?)
     } else {
         None
     };
@@ -248,17 +230,8 @@ pub fn publish_estimate(
 ) -> Result<(), NodeError> {
     let ctx = context_for(domain_id, localhost_only)?;
     let mut node = new_node(&ctx, "regolith_replay")?;
-    let q = qos(true, true);
-    let t = node
-        .create_topic(
-            &name(topics::REGOLITH_ESTIMATE)?,
-            MessageTypeName::new("twin_msgs", "RegolithEstimate"),
-            &q,
-        )
-        .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
-    let p: Publisher<RegolithEstimate> = node
-        .create_publisher(&t, None)
-        .map_err(create_err(topics::REGOLITH_ESTIMATE))?;
+    let p: Publisher<RegolithEstimate> =
+        publisher(&mut node, topics::REGOLITH_ESTIMATE, latched())?;
     p.publish(estimate).map_err(|e| NodeError::Create {
         what: topics::REGOLITH_ESTIMATE.into(),
         msg: format!("publish: {e:?}"),
