@@ -315,66 +315,138 @@ pub fn run(
     let mut node = new_node(&ctx, "regolith_estimator")?;
     let publisher: Publisher<RegolithEstimate> =
         super::publisher(&mut node, topics::REGOLITH_ESTIMATE, latched())?;
-    // telemetry: deep enough a queue for seconds of 1 kHz on every topic
+    let (rx, dropped) = subscribe_all(&mut node, &rt)?;
+    let (job_tx, done_rx, worker) = spawn_worker()?;
+    log::info!(
+        "node /tag/regolith_estimator up: domain {}, {}; an estimate every {} s of telemetry from contact, the final after {} s without telemetry",
+        cfg.domain_id,
+        if cfg.localhost_only { "loopback only" } else { "all interfaces" },
+        cfg.every_s,
+        cfg.idle_s
+    );
+    let wall0 = Instant::now();
+    let mut s = Session::new();
+    let result: Result<(), NodeError> = (|| loop {
+        if cancel.load(Ordering::SeqCst) {
+            s.interrupted = true;
+            return Ok(());
+        }
+        if cfg
+            .duration_s
+            .is_some_and(|d| wall0.elapsed().as_secs_f64() >= d)
+        {
+            return Ok(());
+        }
+        let Some(inbox) = arrivals(&rx) else {
+            return Ok(());
+        };
+        for (m, at) in inbox {
+            s.take(m, at, cfg, &mut bag)?;
+        }
+        if s.since_flush >= 500 {
+            s.since_flush = 0;
+            if let Some(b) = bag.as_deref_mut() {
+                b.flush().map_err(NodeError::Bag)?;
+            }
+        }
+        // estimates made (a worker that died is an error, not a silent hang)
+        while let Some(d) = made(&done_rx)? {
+            if s.publish(d, cfg, &publisher, &mut bag, &mut on_estimate)? {
+                return Ok(());
+            }
+        }
+        if let Some(job) = s.due(cfg, opts, site_for) {
+            s.busy = true;
+            let _ = job_tx.send(job);
+        }
+    })();
+    let wall = wall0.elapsed().as_secs_f64();
+    drop(job_tx);
+    if !s.interrupted && s.busy {
+        // an estimate under way when the duration ran out: let it finish
+        // (at most its deadline, or the final's time) and publish nothing more
+        let _ = worker.join();
+    }
+    let closed = match bag {
+        Some(b) => b.flush().map_err(NodeError::Bag),
+        None => Ok(()),
+    };
+    drop(publisher);
+    drop(node);
+    rt.shutdown_timeout(Duration::from_millis(200));
+    result?;
+    closed?;
+    Ok(s.report(wall, dropped.load(Ordering::Relaxed)))
+}
+
+/// The subscriptions: every topic's messages into one queue, with their
+/// arrival time, deep enough for seconds of 1 kHz on every topic; the
+/// counter is of messages dropped because the queue was full.
+type Queue = (mpsc::Receiver<(Inbox, Instant)>, Arc<AtomicU64>);
+
+fn subscribe_all(node: &mut Node, rt: &tokio::runtime::Runtime) -> Result<Queue, NodeError> {
     let (tx, rx) = mpsc::sync_channel::<(Inbox, Instant)>(65536);
     let dropped = Arc::new(AtomicU64::new(0));
+    let (t, d) = (&tx, &dropped);
     subscribe::<Odometry>(
-        &mut node,
-        &rt,
+        node,
+        rt,
         topics::ODOM,
         RELIABLE,
-        tx.clone(),
-        dropped.clone(),
+        t.clone(),
+        d.clone(),
         |m| Inbox::Odom(Box::new(m)),
     )?;
-    subscribe::<Imu>(
-        &mut node,
-        &rt,
-        topics::IMU,
-        RELIABLE,
-        tx.clone(),
-        dropped.clone(),
-        |m| Inbox::Imu(Box::new(m)),
-    )?;
+    subscribe::<Imu>(node, rt, topics::IMU, RELIABLE, t.clone(), d.clone(), |m| {
+        Inbox::Imu(Box::new(m))
+    })?;
     subscribe::<ArmState>(
-        &mut node,
-        &rt,
+        node,
+        rt,
         topics::ARM_STATE,
         RELIABLE,
-        tx.clone(),
-        dropped.clone(),
+        t.clone(),
+        d.clone(),
         Inbox::Arm,
     )?;
     subscribe::<WrenchStamped>(
-        &mut node,
-        &rt,
+        node,
+        rt,
         topics::WRENCH,
         RELIABLE,
-        tx.clone(),
-        dropped.clone(),
+        t.clone(),
+        d.clone(),
         Inbox::Wrench,
     )?;
     subscribe::<StringMsg>(
-        &mut node,
-        &rt,
+        node,
+        rt,
         topics::ROBOT_DESCRIPTION,
         latched(),
-        tx.clone(),
-        dropped.clone(),
+        t.clone(),
+        d.clone(),
         |m| Inbox::Description(m.data),
     )?;
     subscribe::<Empty>(
-        &mut node,
-        &rt,
+        node,
+        rt,
         topics::RESET,
         RELIABLE,
-        tx.clone(),
-        dropped.clone(),
+        t.clone(),
+        d.clone(),
         |_| Inbox::Reset,
     )?;
-    drop(tx);
+    Ok((rx, dropped))
+}
 
-    // the worker: one estimate at a time
+/// The worker thread: one estimate at a time, in the order asked.
+type Worker = (
+    mpsc::Sender<Job>,
+    mpsc::Receiver<Done>,
+    std::thread::JoinHandle<()>,
+);
+
+fn spawn_worker() -> Result<Worker, NodeError> {
     let (job_tx, job_rx) = mpsc::channel::<Job>();
     let (done_tx, done_rx) = mpsc::channel::<Done>();
     let worker = std::thread::Builder::new()
@@ -397,341 +469,380 @@ pub fn run(
             what: "estimator thread".into(),
             msg: e.to_string(),
         })?;
-    log::info!(
-        "node /tag/regolith_estimator up: domain {}, {}; an estimate every {} s of telemetry from contact, the final after {} s without telemetry",
-        cfg.domain_id,
-        if cfg.localhost_only { "loopback only" } else { "all interfaces" },
-        cfg.every_s,
-        cfg.idle_s
-    );
+    Ok((job_tx, done_rx, worker))
+}
 
-    let live_opts = |deadline: Instant| Options {
+/// What arrived within 20 ms, in order (at most 4096 at a time); None when
+/// every subscription is gone.
+fn arrivals(rx: &mpsc::Receiver<(Inbox, Instant)>) -> Option<Vec<(Inbox, Instant)>> {
+    let mut inbox = vec![];
+    match rx.recv_timeout(Duration::from_millis(20)) {
+        Ok(m) => {
+            inbox.push(m);
+            while let Ok(m) = rx.try_recv() {
+                inbox.push(m);
+                if inbox.len() >= 4096 {
+                    break;
+                }
+            }
+        }
+        Err(mpsc::RecvTimeoutError::Timeout) => {}
+        Err(mpsc::RecvTimeoutError::Disconnected) => return None,
+    }
+    Some(inbox)
+}
+
+/// The next estimate the worker has made, if any; a worker that stopped is
+/// an error.
+fn made(done_rx: &mpsc::Receiver<Done>) -> Result<Option<Done>, NodeError> {
+    match done_rx.try_recv() {
+        Ok(d) => Ok(Some(d)),
+        Err(mpsc::TryRecvError::Empty) => Ok(None),
+        Err(mpsc::TryRecvError::Disconnected) => Err(NodeError::Create {
+            what: "estimator thread".into(),
+            msg: "it stopped (a panic in the inversion: see the log above)".into(),
+        }),
+    }
+}
+
+/// `m` into the bag (reliable; `latched`: transient local), if there is one.
+fn keep<T: RosMessage>(
+    bag: &mut Option<&mut BagWriter>,
+    topic: &str,
+    latched: bool,
+    stamp_ns: i64,
+    m: &T,
+) -> Result<(), NodeError> {
+    match bag.as_deref_mut() {
+        Some(b) => b
+            .record(topic, true, latched, stamp_ns, m)
+            .map_err(NodeError::Bag),
+        None => Ok(()),
+    }
+}
+
+/// What the estimator's loop keeps from message to message.
+struct Session {
+    /// the telemetry kept since the last reset
+    data: BagData,
+    received: BTreeMap<String, u64>,
+    kept: BTreeMap<String, u64>,
+    thin: BTreeMap<&'static str, Thin>,
+    undecodable: u64,
+    contact: Option<f64>,
+    contact_by: Option<String>,
+    /// the newest stamp kept, and when it arrived
+    newest_t: f64,
+    newest_at: Instant,
+    kept_total: u64,
+    next_contact_check: f64,
+    next_tick: f64,
+    /// an estimate is being made
+    busy: bool,
+    /// the kept count the last final estimate was made on
+    final_on: Option<u64>,
+    since_flush: u64,
+    ticks: u64,
+    skipped: u64,
+    tick_errors: u64,
+    resets: u64,
+    publish_errors: u64,
+    latencies: Hist,
+    estimates: Vec<Published>,
+    interrupted: bool,
+    site_warned: bool,
+}
+
+impl Session {
+    fn new() -> Self {
+        Session {
+            data: BagData::default(),
+            received: BTreeMap::new(),
+            kept: BTreeMap::new(),
+            thin: BTreeMap::new(),
+            undecodable: 0,
+            contact: None,
+            contact_by: None,
+            newest_t: f64::NEG_INFINITY,
+            newest_at: Instant::now(),
+            kept_total: 0,
+            next_contact_check: f64::NEG_INFINITY,
+            next_tick: f64::INFINITY,
+            busy: false,
+            final_on: None,
+            since_flush: 0,
+            ticks: 0,
+            skipped: 0,
+            tick_errors: 0,
+            resets: 0,
+            publish_errors: 0,
+            latencies: Hist::new(),
+            estimates: vec![],
+            interrupted: false,
+            site_warned: false,
+        }
+    }
+
+    /// One message that arrived at `at`: counted, thinned, kept (and
+    /// recorded) or acted on.
+    fn take(
+        &mut self,
+        m: Inbox,
+        at: Instant,
+        cfg: &EstimateConfig,
+        bag: &mut Option<&mut BagWriter>,
+    ) -> Result<(), NodeError> {
+        let (topic, t) = match &m {
+            Inbox::Odom(o) => (topics::ODOM, stamp_s(&o.header)),
+            Inbox::Imu(i) => (topics::IMU, stamp_s(&i.header)),
+            Inbox::Arm(a) => (topics::ARM_STATE, stamp_s(&a.header)),
+            Inbox::Wrench(w) => (topics::WRENCH, stamp_s(&w.header)),
+            Inbox::Description(_) => (topics::ROBOT_DESCRIPTION, 0.0),
+            Inbox::Reset => (topics::RESET, 0.0),
+            Inbox::Undecodable(e) => {
+                self.undecodable += 1;
+                log::warn!("{e}");
+                return Ok(());
+            }
+        };
+        *self.received.entry(topic.into()).or_insert(0) += 1;
+        let telemetry_msg = !matches!(m, Inbox::Description(_) | Inbox::Reset);
+        if telemetry_msg {
+            if !t.is_finite() {
+                return Ok(());
+            }
+            let rate = cfg.max_rate_hz;
+            if !self
+                .thin
+                .entry(topic)
+                .or_insert_with(|| Thin::new(rate))
+                .keep(t)
+            {
+                return Ok(());
+            }
+            *self.kept.entry(topic.into()).or_insert(0) += 1;
+            self.kept_total += 1;
+            if t > self.newest_t {
+                self.newest_t = t;
+            }
+            self.newest_at = at;
+        }
+        let ns = (t * 1e9).round() as i64;
+        match m {
+            Inbox::Odom(o) => {
+                self.data.add_odom(&o);
+                keep(bag, topics::ODOM, false, ns, &*o)?;
+            }
+            Inbox::Imu(i) => {
+                self.data.add_imu(&i);
+                keep(bag, topics::IMU, false, ns, &*i)?;
+            }
+            Inbox::Arm(a) => {
+                self.data.add_arm(&a);
+                keep(bag, topics::ARM_STATE, false, ns, &a)?;
+            }
+            Inbox::Wrench(w) => {
+                self.data.add_wrench(&w);
+                keep(bag, topics::WRENCH, false, ns, &w)?;
+            }
+            Inbox::Description(text) => {
+                if self.data.robot_description.as_deref() != Some(text.as_str()) {
+                    let m = StringMsg { data: text.clone() };
+                    keep(bag, topics::ROBOT_DESCRIPTION, true, 0, &m)?;
+                    self.data.robot_description = Some(text);
+                    self.site_warned = false;
+                    // another lander: the final is made again
+                    self.final_on = None;
+                }
+            }
+            Inbox::Reset => self.start_over(bag)?,
+            Inbox::Undecodable(_) => unreachable!("handled above"),
+        }
+        self.since_flush += 1;
+        Ok(())
+    }
+
+    /// `/twin/reset`: the telemetry so far dropped (the lander kept), the
+    /// reset in the bag at the newest stamp before it, so that `twin replay`
+    /// of the bag takes the telemetry after it only.
+    fn start_over(&mut self, bag: &mut Option<&mut BagWriter>) -> Result<(), NodeError> {
+        self.resets += 1;
+        let reset_at = self.newest_t;
+        log::info!(
+            "/twin/reset: starting over (the telemetry so far is dropped{})",
+            if bag.is_some() {
+                "; the bag keeps it"
+            } else {
+                ""
+            }
+        );
+        let description = self.data.robot_description.take();
+        self.data = BagData {
+            robot_description: description,
+            ..BagData::default()
+        };
+        self.thin.clear();
+        (self.contact, self.contact_by) = (None, None);
+        self.newest_t = f64::NEG_INFINITY;
+        self.next_contact_check = f64::NEG_INFINITY;
+        self.next_tick = f64::INFINITY;
+        self.final_on = None;
+        self.kept_total = 0;
+        let at = if reset_at.is_finite() { reset_at } else { 0.0 };
+        keep(
+            bag,
+            topics::RESET,
+            false,
+            (at * 1e9).round() as i64,
+            &Empty::default(),
+        )
+    }
+
+    /// An estimate the worker made: published, recorded, counted. True when
+    /// the node is to stop (the final is out and `exit_after_final`).
+    fn publish(
+        &mut self,
+        d: Done,
+        cfg: &EstimateConfig,
+        publisher: &Publisher<RegolithEstimate>,
+        bag: &mut Option<&mut BagWriter>,
+        on_estimate: &mut impl FnMut(&Published),
+    ) -> Result<bool, NodeError> {
+        self.busy = false;
+        let latency = d.newest.elapsed().as_secs_f64();
+        let p = match d.result {
+            Ok(p) => p,
+            Err(e) => {
+                if !d.is_final {
+                    self.tick_errors += 1;
+                }
+                let what = if d.is_final { "final" } else { "tick" };
+                log::info!("{what} at {:.3} s: no estimate: {e}", d.until);
+                return Ok(false);
+            }
+        };
+        let m = message(&p, d.until, d.is_final, latency);
+        if let Err(e) = publisher.publish(m.clone()) {
+            self.publish_errors += 1;
+            log::warn!("{}: publish failed: {e:?}", topics::REGOLITH_ESTIMATE);
+        }
+        keep(
+            bag,
+            topics::REGOLITH_ESTIMATE,
+            true,
+            (d.until * 1e9).round() as i64,
+            &m,
+        )?;
+        if let Some(b) = bag.as_deref_mut() {
+            b.flush().map_err(NodeError::Bag)?;
+        }
+        let rec = published(&p, d.until, d.is_final, latency);
+        on_estimate(&rec);
+        self.estimates.push(rec);
+        if d.is_final {
+            // telemetry that came while it was made: another final follows
+            // (the bag holds that telemetry too)
+            return Ok(cfg.exit_after_final && self.final_on == Some(self.kept_total));
+        }
+        self.ticks += 1;
+        self.latencies.add(latency * 1e3);
+        Ok(false)
+    }
+
+    /// The estimate to make now, if one is due: first contact looked for
+    /// every 0.1 s of telemetry until found; then a live tick every
+    /// `every_s` of telemetry, or the final once the telemetry has been
+    /// idle `idle_s` (once per kept count). Nothing while one is being made.
+    fn due(
+        &mut self,
+        cfg: &EstimateConfig,
+        opts: &Options,
+        site_for: &dyn Fn(&BagData) -> Result<Site, String>,
+    ) -> Option<Job> {
+        if self.kept_total == 0 {
+            return None;
+        }
+        if self.contact.is_none() && self.newest_t >= self.next_contact_check {
+            self.next_contact_check = self.newest_t + 0.1;
+            if let Ok((tc, by)) = invert::first_contact(&telemetry(&self.data), opts) {
+                log::info!("first contact: {by}");
+                self.contact = Some(tc);
+                self.contact_by = Some(by);
+                self.next_tick = tc + cfg.every_s;
+            }
+        }
+        if self.contact.is_none() || self.busy {
+            return None;
+        }
+        let idle = self.newest_at.elapsed().as_secs_f64() >= cfg.idle_s;
+        let want_final = idle && self.final_on != Some(self.kept_total);
+        let want_tick = !idle && self.newest_t >= self.next_tick;
+        if !(want_final || want_tick) {
+            return None;
+        }
+        // the site only when an estimate is due (it parses the URDF)
+        let site = match site_for(&self.data) {
+            Ok(s) => s,
+            Err(e) => {
+                if !self.site_warned {
+                    self.site_warned = true;
+                    log::warn!("no estimate: {e}");
+                }
+                return None;
+            }
+        };
+        let opts = if want_final {
+            self.final_on = Some(self.kept_total);
+            opts.clone()
+        } else {
+            // ticks that came due while the last estimate was being made
+            self.skipped += ((self.newest_t - self.next_tick) / cfg.every_s).floor() as u64;
+            self.next_tick = self.newest_t + cfg.every_s;
+            let deadline = Instant::now() + Duration::from_secs_f64(cfg.tick_deadline_s);
+            live_options(cfg, opts, deadline)
+        };
+        Some(Job {
+            tel: telemetry(&self.data),
+            site,
+            opts,
+            until: self.newest_t,
+            newest: self.newest_at,
+            is_final: want_final,
+        })
+    }
+
+    fn report(self, wall_s: f64, dropped: u64) -> EstimateReport {
+        EstimateReport {
+            wall_s,
+            received: self.received,
+            kept: self.kept,
+            undecodable: self.undecodable,
+            dropped,
+            contact_time_s: self.contact,
+            contact_by: self.contact_by,
+            ticks: self.ticks,
+            ticks_skipped: self.skipped,
+            tick_errors: self.tick_errors,
+            latency_ms: self.latencies.percentiles(),
+            estimates: self.estimates,
+            resets: self.resets,
+            publish_errors: self.publish_errors,
+            interrupted: self.interrupted,
+        }
+    }
+}
+
+/// A live tick's options: the final's with the live budget, no predictive
+/// checks and a wall-clock deadline.
+fn live_options(cfg: &EstimateConfig, opts: &Options, deadline: Instant) -> Options {
+    Options {
         samples: cfg.budget.samples,
         max_samples: cfg.budget.max_samples.max(cfg.budget.samples),
         burn_in: cfg.budget.burn_in,
         predictive_checks: false,
         deadline: Some(deadline),
         ..opts.clone()
-    };
-    let bag_err = NodeError::Bag;
-    let wall0 = Instant::now();
-    let mut data = BagData::default();
-    let mut received: BTreeMap<String, u64> = BTreeMap::new();
-    let mut kept: BTreeMap<String, u64> = BTreeMap::new();
-    let mut thin: BTreeMap<&'static str, Thin> = BTreeMap::new();
-    let mut undecodable = 0u64;
-    let (mut contact, mut contact_by): (Option<f64>, Option<String>) = (None, None);
-    let mut newest_t = f64::NEG_INFINITY;
-    let mut newest_at = Instant::now();
-    let mut kept_total = 0u64;
-    let mut next_contact_check = f64::NEG_INFINITY;
-    let mut next_tick = f64::INFINITY;
-    let mut busy = false;
-    // the kept count the last final estimate was made on
-    let mut final_on: Option<u64> = None;
-    let mut since_flush = 0u64;
-    let (mut ticks, mut skipped, mut tick_errors, mut resets, mut publish_errors) =
-        (0u64, 0u64, 0u64, 0u64, 0u64);
-    let mut latencies = Hist::new();
-    let mut estimates = vec![];
-    let mut interrupted = false;
-    let mut site_warned = false;
-    let result: Result<(), NodeError> = (|| loop {
-        if cancel.load(Ordering::SeqCst) {
-            interrupted = true;
-            return Ok(());
-        }
-        if cfg
-            .duration_s
-            .is_some_and(|d| wall0.elapsed().as_secs_f64() >= d)
-        {
-            return Ok(());
-        }
-        // what arrived, in order
-        let mut inbox = vec![];
-        match rx.recv_timeout(Duration::from_millis(20)) {
-            Ok(m) => {
-                inbox.push(m);
-                while let Ok(m) = rx.try_recv() {
-                    inbox.push(m);
-                    if inbox.len() >= 4096 {
-                        break;
-                    }
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => return Ok(()),
-        }
-        for (m, at) in inbox {
-            let (topic, t) = match &m {
-                Inbox::Odom(o) => (topics::ODOM, stamp_s(&o.header)),
-                Inbox::Imu(i) => (topics::IMU, stamp_s(&i.header)),
-                Inbox::Arm(a) => (topics::ARM_STATE, stamp_s(&a.header)),
-                Inbox::Wrench(w) => (topics::WRENCH, stamp_s(&w.header)),
-                Inbox::Description(_) => (topics::ROBOT_DESCRIPTION, 0.0),
-                Inbox::Reset => (topics::RESET, 0.0),
-                Inbox::Undecodable(e) => {
-                    undecodable += 1;
-                    log::warn!("{e}");
-                    continue;
-                }
-            };
-            *received.entry(topic.into()).or_insert(0) += 1;
-            let telemetry_msg = !matches!(m, Inbox::Description(_) | Inbox::Reset);
-            if telemetry_msg {
-                if !t.is_finite() {
-                    continue;
-                }
-                if !thin
-                    .entry(topic)
-                    .or_insert_with(|| Thin::new(cfg.max_rate_hz))
-                    .keep(t)
-                {
-                    continue;
-                }
-                *kept.entry(topic.into()).or_insert(0) += 1;
-                kept_total += 1;
-                if t > newest_t {
-                    newest_t = t;
-                }
-                newest_at = at;
-            }
-            let ns = (t * 1e9).round() as i64;
-            match m {
-                Inbox::Odom(o) => {
-                    data.add_odom(&o);
-                    if let Some(b) = bag.as_deref_mut() {
-                        b.record(topics::ODOM, true, false, ns, &*o)
-                            .map_err(bag_err)?;
-                    }
-                }
-                Inbox::Imu(i) => {
-                    data.add_imu(&i);
-                    if let Some(b) = bag.as_deref_mut() {
-                        b.record(topics::IMU, true, false, ns, &*i)
-                            .map_err(bag_err)?;
-                    }
-                }
-                Inbox::Arm(a) => {
-                    data.add_arm(&a);
-                    if let Some(b) = bag.as_deref_mut() {
-                        b.record(topics::ARM_STATE, true, false, ns, &a)
-                            .map_err(bag_err)?;
-                    }
-                }
-                Inbox::Wrench(w) => {
-                    data.add_wrench(&w);
-                    if let Some(b) = bag.as_deref_mut() {
-                        b.record(topics::WRENCH, true, false, ns, &w)
-                            .map_err(bag_err)?;
-                    }
-                }
-                Inbox::Description(text) => {
-                    if data.robot_description.as_deref() != Some(text.as_str()) {
-                        if let Some(b) = bag.as_deref_mut() {
-                            b.record(
-                                topics::ROBOT_DESCRIPTION,
-                                true,
-                                true,
-                                0,
-                                &StringMsg { data: text.clone() },
-                            )
-                            .map_err(bag_err)?;
-                        }
-                        data.robot_description = Some(text);
-                        site_warned = false;
-                        // another lander: the final is made again
-                        final_on = None;
-                    }
-                }
-                Inbox::Reset => {
-                    resets += 1;
-                    let reset_at = newest_t;
-                    log::info!(
-                        "/twin/reset: starting over (the telemetry so far is dropped{})",
-                        if bag.is_some() {
-                            "; the bag keeps it"
-                        } else {
-                            ""
-                        }
-                    );
-                    let description = data.robot_description.take();
-                    data = BagData {
-                        robot_description: description,
-                        ..BagData::default()
-                    };
-                    thin.clear();
-                    (contact, contact_by) = (None, None);
-                    newest_t = f64::NEG_INFINITY;
-                    next_contact_check = f64::NEG_INFINITY;
-                    next_tick = f64::INFINITY;
-                    final_on = None;
-                    kept_total = 0;
-                    if let Some(b) = bag.as_deref_mut() {
-                        // at the newest stamp before it: twin replay of the
-                        // bag then takes the telemetry after it only
-                        let at = if reset_at.is_finite() { reset_at } else { 0.0 };
-                        let ns = (at * 1e9).round() as i64;
-                        b.record(topics::RESET, true, false, ns, &Empty::default())
-                            .map_err(bag_err)?;
-                    }
-                }
-                Inbox::Undecodable(_) => unreachable!("handled above"),
-            }
-            since_flush += 1;
-        }
-        if since_flush >= 500 {
-            since_flush = 0;
-            if let Some(b) = bag.as_deref_mut() {
-                b.flush().map_err(bag_err)?;
-            }
-        }
-        // estimates made (a worker that died is an error, not a silent hang)
-        loop {
-            let d = match done_rx.try_recv() {
-                Ok(d) => d,
-                Err(mpsc::TryRecvError::Empty) => break,
-                Err(mpsc::TryRecvError::Disconnected) => {
-                    return Err(NodeError::Create {
-                        what: "estimator thread".into(),
-                        msg: "it stopped (a panic in the inversion: see the log above)".into(),
-                    })
-                }
-            };
-            busy = false;
-            let latency = d.newest.elapsed().as_secs_f64();
-            match d.result {
-                Ok(p) => {
-                    let m = message(&p, d.until, d.is_final, latency);
-                    if let Err(e) = publisher.publish(m.clone()) {
-                        publish_errors += 1;
-                        log::warn!("{}: publish failed: {e:?}", topics::REGOLITH_ESTIMATE);
-                    }
-                    if let Some(b) = bag.as_deref_mut() {
-                        let ns = (d.until * 1e9).round() as i64;
-                        b.record(topics::REGOLITH_ESTIMATE, true, true, ns, &m)
-                            .map_err(bag_err)?;
-                        b.flush().map_err(bag_err)?;
-                    }
-                    let rec = published(&p, d.until, d.is_final, latency);
-                    on_estimate(&rec);
-                    estimates.push(rec);
-                    if d.is_final {
-                        // telemetry that came while it was made: another
-                        // final follows (the bag holds that telemetry too)
-                        if cfg.exit_after_final && final_on == Some(kept_total) {
-                            return Ok(());
-                        }
-                    } else {
-                        ticks += 1;
-                        latencies.add(latency * 1e3);
-                    }
-                }
-                Err(e) => {
-                    if !d.is_final {
-                        tick_errors += 1;
-                    }
-                    log::info!(
-                        "{} at {:.3} s: no estimate: {e}",
-                        if d.is_final { "final" } else { "tick" },
-                        d.until
-                    );
-                }
-            }
-        }
-        if kept_total == 0 {
-            continue;
-        }
-        // first contact, looked for every 0.1 s of telemetry until found
-        if contact.is_none() && newest_t >= next_contact_check {
-            next_contact_check = newest_t + 0.1;
-            if let Ok((tc, by)) = invert::first_contact(&telemetry(&data), opts) {
-                log::info!("first contact: {by}");
-                contact = Some(tc);
-                contact_by = Some(by);
-                next_tick = tc + cfg.every_s;
-            }
-        }
-        if contact.is_none() || busy {
-            continue;
-        }
-        let idle = newest_at.elapsed().as_secs_f64() >= cfg.idle_s;
-        let want_final = idle && final_on != Some(kept_total);
-        let want_tick = !idle && newest_t >= next_tick;
-        if !(want_final || want_tick) {
-            continue;
-        }
-        // the site only when an estimate is due (it parses the URDF)
-        let site = match site_for(&data) {
-            Ok(s) => s,
-            Err(e) => {
-                if !site_warned {
-                    site_warned = true;
-                    log::warn!("no estimate: {e}");
-                }
-                continue;
-            }
-        };
-        if want_final {
-            final_on = Some(kept_total);
-            busy = true;
-            let _ = job_tx.send(Job {
-                tel: telemetry(&data),
-                site,
-                opts: opts.clone(),
-                until: newest_t,
-                newest: newest_at,
-                is_final: true,
-            });
-        } else {
-            // ticks that came due while the last estimate was being made
-            skipped += ((newest_t - next_tick) / cfg.every_s).floor() as u64;
-            next_tick = newest_t + cfg.every_s;
-            busy = true;
-            let deadline = Instant::now() + Duration::from_secs_f64(cfg.tick_deadline_s);
-            let _ = job_tx.send(Job {
-                tel: telemetry(&data),
-                site,
-                opts: live_opts(deadline),
-                until: newest_t,
-                newest: newest_at,
-                is_final: false,
-            });
-        }
-    })();
-    let wall = wall0.elapsed().as_secs_f64();
-    drop(job_tx);
-    if !interrupted && busy {
-        // an estimate under way when the duration ran out: let it finish
-        // (at most its deadline, or the final's time) and publish nothing more
-        let _ = worker.join();
     }
-    let closed = match bag {
-        Some(b) => b.flush().map_err(NodeError::Bag),
-        None => Ok(()),
-    };
-    drop(publisher);
-    drop(node);
-    rt.shutdown_timeout(Duration::from_millis(200));
-    result?;
-    closed?;
-    Ok(EstimateReport {
-        wall_s: wall,
-        received,
-        kept,
-        undecodable,
-        dropped: dropped.load(Ordering::Relaxed),
-        contact_time_s: contact,
-        contact_by,
-        ticks,
-        ticks_skipped: skipped,
-        tick_errors,
-        latency_ms: latencies.percentiles(),
-        estimates,
-        resets,
-        publish_errors,
-        interrupted,
-    })
 }
 
 #[cfg(test)]
