@@ -1082,17 +1082,27 @@ impl World {
     fn gather_phase(&mut self, kick: bool, then_drift: bool, stamp: u64) -> (Option<usize>, Real) {
         let dt = self.dt;
         let nl = &self.nl;
-        let g = self.params.gravity;
         let half = 0.5 * dt;
-        let (pj, wf, wti) = (&self.pj, &self.wf, &self.wt_i);
-        let slot_active = &nl.slot_active;
-        let (rev_start, rev_k, rev_j) = (&nl.rev_start, &nl.rev_k, &nl.rev_j);
-        let (pw_start, pw_slot, pw_i) = (&nl.pw_start, &nl.pw_slot, &nl.pw_i);
+        let sums = Sums {
+            g: self.params.gravity,
+            stamp,
+            pj: &self.pj,
+            wf: &self.wf,
+            wt_i: &self.wt_i,
+            slot_active: &nl.slot_active,
+            rev_start: &nl.rev_start,
+            rev_k: &nl.rev_k,
+            rev_j: &nl.rev_j,
+            pw_start: &nl.pw_start,
+            pw_slot: &nl.pw_slot,
+            pw_i: &nl.pw_i,
+        };
         // grains at rest: the speed and the acceleration under which a grain is calm
-        let rule = self
-            .resting
-            .rule
-            .map(|r| (r.speed, r.speed / (r.steps as Real * dt), r.steps));
+        let rule = self.resting.rule.map(|r| Calm {
+            speed: r.speed,
+            accel: r.speed / (r.steps as Real * dt),
+            steps: r.steps,
+        });
         let parts = self.resting.gather_parts();
         let parts = parts
             .into_iter()
@@ -1118,146 +1128,40 @@ impl World {
         let gathered = self.team.map(
             jobs,
             |(c, (((((((((((fo, to), v), w), m), im), ii), x), packed), xref), rad), mut part))| {
-                // grains not touched keep their forces as gathered; a few
-                // touched are gathered one by one, in the same order
-                let mut kept = vec![];
-                let (i0, i1) = (c * CHUNK, c * CHUNK + fo.len());
-                let nz = Vec3::repeat(-0.0);
-                let mut sparse = false;
-                if let Some((mode, _, _)) = &part {
-                    let touched = mode.iter().filter(|&&z| z != 0).count();
-                    if touched == 0 {
-                        // nothing moves here; the next step's rebuild test
-                        // still counts the grains' displacements
-                        let m = if then_drift {
-                            (0..x.len())
-                                .map(|k| (x[k] - xref[k]).norm_squared())
-                                .fold(0.0, Real::max)
-                        } else {
-                            0.0
-                        };
-                        return (None, m);
-                    }
-                    if touched * 4 <= mode.len() {
-                        sparse = true;
-                        for k in (0..mode.len()).filter(|&k| mode[k] != 0) {
-                            let i = i0 + k;
-                            fo[k] = g * m[k] + fo[k];
-                            for &xs in &rev_k[rev_start[i] as usize..rev_start[i + 1] as usize] {
-                                let x = &pj[xs as usize];
-                                let on = x.stamp == stamp;
-                                fo[k] -= if on { x.f } else { Vec3::zeros() };
-                                to[k] += if on { x.t } else { nz };
-                            }
-                            for &s in &pw_slot[pw_start[i] as usize..pw_start[i + 1] as usize] {
-                                let s = s as usize;
-                                let on = slot_active[s] != 0;
-                                fo[k] += if on { wf[s] } else { nz };
-                                to[k] += if on { wti[s] } else { nz };
-                            }
-                        }
+                let i0 = c * CHUNK;
+                let touched = part
+                    .as_ref()
+                    .map(|(mode, _, _)| (*mode, mode.iter().filter(|&&z| z != 0).count()));
+                if touched.is_some_and(|(_, n)| n == 0) {
+                    // nothing moves here; the next step's rebuild test
+                    // still counts the grains' displacements
+                    let m = if then_drift {
+                        (0..x.len())
+                            .map(|k| (x[k] - xref[k]).norm_squared())
+                            .fold(0.0, Real::max)
                     } else {
-                        for (k, &z) in mode.iter().enumerate() {
-                            if z == 0 {
-                                kept.push((k, fo[k], to[k]));
+                        0.0
+                    };
+                    return (None, m);
+                }
+                sums.gather(i0, m, fo, to, touched);
+                let bad = match (&mut part, rule) {
+                    (Some((mode, rest, calm)), Some(rule)) if kick => {
+                        rule.kick(mode, rest, calm, fo, to, v, w, im, ii, rad, half);
+                        first_not_finite(i0, Some(mode), fo, v, w)
+                    }
+                    (Some((mode, _, _)), Some(_)) => first_not_finite(i0, Some(mode), fo, v, w),
+                    _ => {
+                        if kick {
+                            for k in 0..fo.len() {
+                                v[k] += fo[k] * (half * im[k]);
+                                w[k] += to[k] * (half * ii[k]);
                             }
                         }
+                        first_not_finite(i0, None, fo, v, w)
                     }
-                }
-                // in flat passes over the chunk's lists (most grains have no
-                // j-side or wall entry: a loop per grain would mostly end at
-                // once, unpredictably); each grain still sums in the fixed
-                // order own pairs, j sides, walls. A slot not in contact adds
-                // the identity (f - (+0) = f, t + (-0) = t, to the bit).
-                let dense = !sparse;
-                for k in 0..fo.len() * dense as usize {
-                    fo[k] = g * m[k] + fo[k];
-                }
-                let q = if dense {
-                    rev_start[i0] as usize..rev_start[i1] as usize
-                } else {
-                    0..0
                 };
-                let ahead = &rev_k[q.start..];
-                for (a, (&xs, &j)) in rev_k[q.clone()].iter().zip(&rev_j[q]).enumerate() {
-                    // the slot a few ahead: written by another chunk's thread, scattered
-                    if let Some(&xa) = ahead.get(a + SCAN_AHEAD) {
-                        prefetch(&pj[xa as usize]);
-                    }
-                    let x = &pj[xs as usize];
-                    let on = x.stamp == stamp;
-                    let k = j as usize - i0;
-                    fo[k] -= if on { x.f } else { Vec3::zeros() };
-                    to[k] += if on { x.t } else { nz };
-                }
-                let q = if dense {
-                    pw_start[i0] as usize..pw_start[i1] as usize
-                } else {
-                    0..0
-                };
-                for (&s, &i) in pw_slot[q.clone()].iter().zip(&pw_i[q]) {
-                    let s = s as usize;
-                    let on = slot_active[s] != 0;
-                    let k = i as usize - i0;
-                    fo[k] += if on { wf[s] } else { nz };
-                    to[k] += if on { wti[s] } else { nz };
-                }
-                for (k, f, t) in kept {
-                    fo[k] = f;
-                    to[k] = t;
-                }
-                let mut bad = None;
                 let mut max_d2: Real = 0.0;
-                for k in 0..fo.len() {
-                    let i = i0 + k;
-                    let (f, t) = (fo[k], to[k]);
-                    match (&mut part, rule) {
-                        (Some((mode, rest, calm)), Some((speed, accel, steps))) => {
-                            if mode[k] == 0 {
-                                continue;
-                            }
-                            if kick {
-                                let a2 = accel * accel;
-                                let af2 = f.norm_squared() * (im[k] * im[k]);
-                                let at2 = t.norm_squared() * (ii[k] * rad[k]).powi(2);
-                                let pushed = af2 > a2 || at2 > a2;
-                                if rest[k] == 0 || pushed {
-                                    v[k] += f * (half * im[k]);
-                                    w[k] += t * (half * ii[k]);
-                                }
-                                if rest[k] != 0 {
-                                    if pushed {
-                                        rest[k] = 0;
-                                        calm[k] = 0;
-                                    }
-                                } else {
-                                    let s2 = speed * speed;
-                                    let still = !pushed
-                                        && v[k].norm_squared() < s2
-                                        && w[k].norm_squared() * (rad[k] * rad[k]) < s2;
-                                    calm[k] = if still { calm[k] + 1 } else { 0 };
-                                    if calm[k] >= steps {
-                                        rest[k] = 1;
-                                        v[k] = Vec3::zeros();
-                                        w[k] = Vec3::zeros();
-                                    }
-                                }
-                            }
-                        }
-                        _ => {
-                            if kick {
-                                v[k] += f * (half * im[k]);
-                                w[k] += t * (half * ii[k]);
-                            }
-                        }
-                    }
-                    // NaN and infinities survive a sum: one test covers all six
-                    let (vk, wk) = (v[k], w[k]);
-                    let probe = f.x + f.y + f.z + vk.x + vk.y + vk.z + wk.x + wk.y + wk.z;
-                    if bad.is_none() && !probe.is_finite() {
-                        bad = Some(i);
-                    }
-                }
                 if then_drift && bad.is_none() {
                     // the next step's first half, while the chunk is in cache
                     max_d2 = KickDrift {
@@ -1632,6 +1536,201 @@ pub(crate) fn by_particle(slot_particle: &[u32], n: usize) -> (Vec<u32>, Vec<u32
         fill[i as usize] += 1;
     }
     (pw_start, pw_slot)
+}
+
+/// What the gather adds to a grain's own pair sums: its weight, the j
+/// sides of its cross-chunk pairs (this step's, by stamp) and its wall
+/// contacts, read from the step's slots through the neighbour list's
+/// transposes. Each grain sums in the fixed order own pairs, weight, j
+/// sides, walls; a slot not in contact adds the identity
+/// (f - (+0) = f, t + (-0) = t, to the bit).
+struct Sums<'a> {
+    g: Vec3,
+    stamp: u64,
+    pj: &'a [JSide],
+    wf: &'a [Vec3],
+    wt_i: &'a [Vec3],
+    slot_active: &'a [u8],
+    rev_start: &'a [u32],
+    rev_k: &'a [u32],
+    rev_j: &'a [u32],
+    pw_start: &'a [u32],
+    pw_slot: &'a [u32],
+    pw_i: &'a [u32],
+}
+
+impl Sums<'_> {
+    /// The chunk of grains from `i0`: with grains at rest (`touched`: the
+    /// chunk's marks and how many are touched) a few touched grains are
+    /// summed one by one and the others keep their forces as gathered;
+    /// otherwise the whole chunk in flat passes.
+    #[inline]
+    fn gather(
+        &self,
+        i0: usize,
+        m: &[Real],
+        fo: &mut [Vec3],
+        to: &mut [Vec3],
+        touched: Option<(&[u8], usize)>,
+    ) {
+        let mut kept = vec![];
+        match touched {
+            Some((mode, n)) if n * 4 <= mode.len() => {
+                for k in (0..mode.len()).filter(|&k| mode[k] != 0) {
+                    self.one(i0 + k, m[k], &mut fo[k], &mut to[k]);
+                }
+                return;
+            }
+            Some((mode, _)) => {
+                for (k, &z) in mode.iter().enumerate() {
+                    if z == 0 {
+                        kept.push((k, fo[k], to[k]));
+                    }
+                }
+            }
+            None => {}
+        }
+        self.flat(i0, m, fo, to);
+        for (k, f, t) in kept {
+            fo[k] = f;
+            to[k] = t;
+        }
+    }
+
+    /// Grain `i`'s sums alone.
+    #[inline]
+    fn one(&self, i: usize, m: Real, f: &mut Vec3, t: &mut Vec3) {
+        let nz = Vec3::repeat(-0.0);
+        *f = self.g * m + *f;
+        for &xs in &self.rev_k[self.rev_start[i] as usize..self.rev_start[i + 1] as usize] {
+            let x = &self.pj[xs as usize];
+            let on = x.stamp == self.stamp;
+            *f -= if on { x.f } else { Vec3::zeros() };
+            *t += if on { x.t } else { nz };
+        }
+        for &s in &self.pw_slot[self.pw_start[i] as usize..self.pw_start[i + 1] as usize] {
+            let s = s as usize;
+            let on = self.slot_active[s] != 0;
+            *f += if on { self.wf[s] } else { nz };
+            *t += if on { self.wt_i[s] } else { nz };
+        }
+    }
+
+    /// The chunk's sums in flat passes over its lists (most grains have no
+    /// j-side or wall entry: a loop per grain would mostly end at once,
+    /// unpredictably), each grain's terms in the order of [`Sums::one`].
+    #[inline]
+    fn flat(&self, i0: usize, m: &[Real], fo: &mut [Vec3], to: &mut [Vec3]) {
+        let nz = Vec3::repeat(-0.0);
+        let i1 = i0 + fo.len();
+        for k in 0..fo.len() {
+            fo[k] = self.g * m[k] + fo[k];
+        }
+        let q = self.rev_start[i0] as usize..self.rev_start[i1] as usize;
+        let ahead = &self.rev_k[q.start..];
+        for (a, (&xs, &j)) in self.rev_k[q.clone()].iter().zip(&self.rev_j[q]).enumerate() {
+            // the slot a few ahead: written by another chunk's thread, scattered
+            if let Some(&xa) = ahead.get(a + SCAN_AHEAD) {
+                prefetch(&self.pj[xa as usize]);
+            }
+            let x = &self.pj[xs as usize];
+            let on = x.stamp == self.stamp;
+            let k = j as usize - i0;
+            fo[k] -= if on { x.f } else { Vec3::zeros() };
+            to[k] += if on { x.t } else { nz };
+        }
+        let q = self.pw_start[i0] as usize..self.pw_start[i1] as usize;
+        for (&s, &i) in self.pw_slot[q.clone()].iter().zip(&self.pw_i[q]) {
+            let s = s as usize;
+            let on = self.slot_active[s] != 0;
+            let k = i as usize - i0;
+            fo[k] += if on { self.wf[s] } else { nz };
+            to[k] += if on { self.wt_i[s] } else { nz };
+        }
+    }
+}
+
+/// The rule of grains at rest, as the gather applies it: a grain is calm
+/// under `speed` (and spin x radius) and `accel` (net force per mass, and
+/// torque per inertia x radius), and put to rest after `steps` calm steps.
+#[derive(Clone, Copy)]
+struct Calm {
+    speed: Real,
+    accel: Real,
+    steps: u32,
+}
+
+impl Calm {
+    /// The half kick of a chunk's touched grains (`mode` not 0): a grain at
+    /// rest is kicked only when its load pushes it (and then wakes); an
+    /// awake grain's calm steps are counted, and it is put to rest (its
+    /// speeds zeroed) after `steps` of them.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn kick(
+        &self,
+        mode: &[u8],
+        rest: &mut [u8],
+        calm: &mut [u32],
+        f: &[Vec3],
+        t: &[Vec3],
+        v: &mut [Vec3],
+        w: &mut [Vec3],
+        im: &[Real],
+        ii: &[Real],
+        rad: &[Real],
+        half: Real,
+    ) {
+        let (a2, s2) = (self.accel * self.accel, self.speed * self.speed);
+        for k in 0..f.len() {
+            if mode[k] == 0 {
+                continue;
+            }
+            let af2 = f[k].norm_squared() * (im[k] * im[k]);
+            let at2 = t[k].norm_squared() * (ii[k] * rad[k]).powi(2);
+            let pushed = af2 > a2 || at2 > a2;
+            if rest[k] == 0 || pushed {
+                v[k] += f[k] * (half * im[k]);
+                w[k] += t[k] * (half * ii[k]);
+            }
+            if rest[k] != 0 {
+                if pushed {
+                    rest[k] = 0;
+                    calm[k] = 0;
+                }
+            } else {
+                let still = !pushed
+                    && v[k].norm_squared() < s2
+                    && w[k].norm_squared() * (rad[k] * rad[k]) < s2;
+                calm[k] = if still { calm[k] + 1 } else { 0 };
+                if calm[k] >= self.steps {
+                    rest[k] = 1;
+                    v[k] = Vec3::zeros();
+                    w[k] = Vec3::zeros();
+                }
+            }
+        }
+    }
+}
+
+/// The first grain of the chunk from `i0` (of those `mode` marks touched,
+/// if given) whose force, velocity or spin is not finite: NaN and
+/// infinities survive a sum, so one test covers all nine components.
+#[inline]
+fn first_not_finite(
+    i0: usize,
+    mode: Option<&[u8]>,
+    f: &[Vec3],
+    v: &[Vec3],
+    w: &[Vec3],
+) -> Option<usize> {
+    (0..f.len())
+        .filter(|&k| mode.is_none_or(|m| m[k] != 0))
+        .find(|&k| {
+            let (f, v, w) = (f[k], v[k], w[k]);
+            !(f.x + f.y + f.z + v.x + v.y + v.z + w.x + w.y + w.z).is_finite()
+        })
+        .map(|k| i0 + k)
 }
 
 /// One chunk's grains for the half kick and drift that begin a step (one
