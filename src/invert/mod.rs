@@ -675,9 +675,8 @@ fn cold_start<F: Fn(&[Real]) -> Real + Sync>(
     Ok((init, evaluations))
 }
 
-/// Sample the posterior.
-pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior, InvertError> {
-    let t0 = std::time::Instant::now();
+/// The sampler's options and the prior ranges, checked before any work.
+fn check_options(opts: &Options) -> Result<(), InvertError> {
     if opts.walkers < 2 * DIM || opts.walkers % 2 != 0 {
         return Err(InvertError::Options(format!(
             "walkers must be even and at least {} (got {})",
@@ -700,6 +699,41 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
             pr.friction_deg
         )));
     }
+    Ok(())
+}
+
+/// Production's coordinates: D* = D + kappa sigma_c with kappa refitted to
+/// the last burn-in stage's `cloud`, the walkers `pos` and the cloud
+/// recoded into them (kept as they are if a recoded walker would fall
+/// outside the prior).
+fn follow_ridge(prep: &mut Prepared, pos: &mut Vec<Vec<Real>>, cloud: &mut Vec<Vec<Real>>) {
+    if let Some(kappa) = ridge_kappa(&cloud, &prep.space) {
+        let old = prep.space;
+        let mut new = prep.clone();
+        new.space.kappa = kappa;
+        let moved: Vec<Vec<Real>> = pos.iter().map(|x| recode(&old, &new.space, x)).collect();
+        // rounding in the recoding must not put a walker on a prior bound
+        // outside (inside the support the density is finite: the noise
+        // mixture is summed in logs; the first block evaluates them anyway)
+        if moved.iter().all(|x| new.space.decode(x).is_some()) {
+            *pos = moved;
+            for x in cloud.iter_mut() {
+                *x = recode(&old, &new.space, x);
+            }
+            cloud.retain(|x| new.space.decode(x).is_some());
+            prep.space.kappa = kappa;
+            prep.notes.push(format!(
+                "D* = D + kappa sigma_c with kappa {kappa:.4} kg/m^3 per Pa, refitted to the burn-in (from {:.4})",
+                old.kappa
+            ));
+        }
+    }
+}
+
+/// Sample the posterior.
+pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior, InvertError> {
+    let t0 = std::time::Instant::now();
+    check_options(opts)?;
     let mut prep = prepare(tel, site, opts)?;
     let prep_eval = prep.clone();
     let lp = |x: &[Real]| log_posterior(site, &prep_eval, x);
@@ -741,27 +775,7 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     // moves from a mixture fitted to the last burn-in stage; block after
     // block until the diagnostics pass or the cap
     let mut cloud: Vec<Vec<Real>> = last_stage.as_ref().map_or(vec![], |b| b.positions(0));
-    if let Some(kappa) = ridge_kappa(&cloud, &prep_eval.space) {
-        let old = prep_eval.space;
-        let mut new = prep.clone();
-        new.space.kappa = kappa;
-        let moved: Vec<Vec<Real>> = pos.iter().map(|x| recode(&old, &new.space, x)).collect();
-        // rounding in the recoding must not put a walker on a prior bound
-        // outside (inside the support the density is finite: the noise
-        // mixture is summed in logs; the first block evaluates them anyway)
-        if moved.iter().all(|x| new.space.decode(x).is_some()) {
-            pos = moved;
-            for x in cloud.iter_mut() {
-                *x = recode(&old, &new.space, x);
-            }
-            cloud.retain(|x| new.space.decode(x).is_some());
-            prep.space.kappa = kappa;
-            prep.notes.push(format!(
-                "D* = D + kappa sigma_c with kappa {kappa:.4} kg/m^3 per Pa, refitted to the burn-in (from {:.4})",
-                old.kappa
-            ));
-        }
-    }
+    follow_ridge(&mut prep, &mut pos, &mut cloud);
     let prep_prod = prep.clone();
     let lp = |x: &[Real]| log_posterior(site, &prep_prod, x);
     let mut proposal = fit_proposal(&cloud, &prep_prod.space);
