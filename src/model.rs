@@ -11,7 +11,7 @@
 use crate::math::Real;
 use crate::scenario::{Backaway, Model};
 use crate::state::{StateError, StateReader, StateWriter};
-use crate::telemetry::{HeadReport, Sample};
+use crate::telemetry::{Grains, HeadReport, Sample};
 
 /// A model's failure to take a step (a DEM grain gone non-finite, say).
 pub type StepError = Box<dyn std::error::Error + Send + Sync>;
@@ -37,6 +37,10 @@ pub trait Touchdown {
     fn kind(&self) -> Model;
     /// Grains and lander surfaces now (models with grains).
     fn snapshot(&self) -> Option<Snapshot<'_>> {
+        None
+    }
+    /// The grains now, in the `surface` frame's terms (models with grains).
+    fn grains(&self) -> Option<Grains<'_>> {
         None
     }
     /// Grains in the head and the load on each of its parts over the run

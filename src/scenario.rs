@@ -81,6 +81,7 @@ struct RawDem {
     #[serde(default)]
     head_only_constant_velocity: bool,
     rest: Option<RawRest>,
+    grains_hz: Option<Real>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -156,6 +157,9 @@ pub struct DemSetup {
     /// grains at rest let be (None: every grain integrated every step)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rest: Option<RestSetup>,
+    /// the grains as a point cloud (`/dem/grains`) in bags and from the
+    /// node this often, Hz (0: none)
+    pub grains_hz: Real,
 }
 
 #[derive(Debug, Deserialize)]
@@ -823,6 +827,10 @@ fn resolve_dem(
             })
         }
     };
+    let grains_hz = ck.non_negative(
+        "dem.grains_hz",
+        d.and_then(|d| d.grains_hz).unwrap_or(DEFAULT_GRAINS_HZ),
+    )?;
     if let Some(v) = &raw.regolith.build {
         crate::regolith::BedSpec::from_toml(v.clone()).map_err(|e| match e {
             crate::regolith::BedError::Spec { key, msg } if key.starts_with("regolith.") => {
@@ -843,8 +851,14 @@ fn resolve_dem(
         head_only_constant_velocity: d.is_some_and(|d| d.head_only_constant_velocity),
         timestep_s: raw.timestep_s,
         rest,
+        grains_hz,
     })
 }
+
+/// The grains' point cloud rate of DEM runs unless `[dem] grains_hz` says
+/// otherwise, Hz: enough to watch a touchdown in Foxglove (a 25 000-grain
+/// cloud is 500 kB).
+pub const DEFAULT_GRAINS_HZ: Real = 5.0;
 
 /// `[grains]`: the contact parameters, the stiffness given as `k_n` or as
 /// `sound_speed_mps` (eq. 4 for the typical grain of `[regolith]`,

@@ -13,7 +13,7 @@ use crate::model::{Command, Snapshot, Touchdown};
 use crate::rom::{Rom, RomParams};
 use crate::scenario::{Law, Model, Scenario};
 use crate::state::{StateError, StateReader, StateWriter};
-use crate::telemetry::{Outcome, Sample, Summary};
+use crate::telemetry::{Grains, Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -27,6 +27,15 @@ pub trait Observer {
         Ok(())
     }
     fn sample(&mut self, _s: &Sample) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    /// Whether this observer takes the grains of the sample stamped
+    /// `stamp_ns` (models with grains: a bag's or a node's point cloud rate).
+    fn wants_grains(&self, _stamp_ns: i64) -> bool {
+        false
+    }
+    /// The grains of the sample stamped `stamp_ns`, after its `sample`.
+    fn grains(&mut self, _stamp_ns: i64, _g: &Grains<'_>) -> Result<(), ObserverError> {
         Ok(())
     }
     fn finish(&mut self, _summary: &Summary) -> Result<(), ObserverError> {
@@ -152,14 +161,18 @@ pub fn run(
     let mut interrupted = false;
     let mut samples = 0u64;
     let mut snaps = 0u64;
-    let emit =
-        |smp: &Sample, obs: &mut [&mut dyn Observer], samples: &mut u64| -> Result<(), RunError> {
-            for o in obs.iter_mut() {
-                o.sample(smp).map_err(RunError::Observer)?;
-            }
-            *samples += 1;
-            Ok(())
-        };
+    let emit = |smp: &Sample,
+                m: &dyn Touchdown,
+                obs: &mut [&mut dyn Observer],
+                samples: &mut u64|
+     -> Result<(), RunError> {
+        for o in obs.iter_mut() {
+            o.sample(smp).map_err(RunError::Observer)?;
+        }
+        offer_grains(m.grains(), smp.stamp_ns, obs).map_err(RunError::Observer)?;
+        *samples += 1;
+        Ok(())
+    };
     let snapshot = |m: &dyn Touchdown, snaps: &mut u64| -> Result<(), RunError> {
         if let Some((every, f)) = ctl.snapshot {
             if m.t() + 1e-9 >= *snaps as Real * every {
@@ -202,7 +215,7 @@ pub fn run(
             }
         }
         None => {
-            emit(&rom.sample(), observers, &mut samples)?;
+            emit(&rom.sample(), rom.as_ref(), observers, &mut samples)?;
             snapshot(rom.as_ref(), &mut snaps)?;
         }
     }
@@ -217,7 +230,7 @@ pub fn run(
         if rom.steps() % per_sample == 0 {
             let smp = rom.sample();
             check_finite(&smp)?;
-            emit(&smp, observers, &mut samples)?;
+            emit(&smp, rom.as_ref(), observers, &mut samples)?;
             snapshot(rom.as_ref(), &mut snaps)?;
             if let Some(p) = ctl.progress {
                 p(rom.steps() as Real / total_steps as Real);
@@ -264,6 +277,23 @@ pub fn run(
         Some(e) => Err(RunError::Observer(e)),
         None => Ok(summary),
     }
+}
+
+/// The grains `g` (if the model has them) to each observer that wants them
+/// at the sample stamped `stamp_ns`.
+pub fn offer_grains(
+    g: Option<Grains<'_>>,
+    stamp_ns: i64,
+    obs: &mut [&mut dyn Observer],
+) -> Result<(), ObserverError> {
+    if let Some(g) = g {
+        for o in obs.iter_mut() {
+            if o.wants_grains(stamp_ns) {
+                o.grains(stamp_ns, &g)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A touchdown driven live, one output sample at a time, with commands and
@@ -350,6 +380,11 @@ impl Live {
             self.samples,
             interrupted,
         )
+    }
+
+    /// The grains now (models with grains).
+    pub fn grains(&self) -> Option<Grains<'_>> {
+        self.model.grains()
     }
 
     /// The GNC command in force, if any.

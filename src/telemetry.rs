@@ -2,7 +2,7 @@
 //! the bus is. Owns: the per-sample record ([`Sample`]), the run summary
 //! ([`Summary`]) and plain-text renderings of both. May use: `math`.
 
-use crate::math::Real;
+use crate::math::{Real, Vec3};
 use serde::Serialize;
 
 /// One output sample, SI units, z up, surface at z = 0.
@@ -36,6 +36,17 @@ pub struct Sample {
     pub head_vz_mps: Real,
     /// thrust on the bus, N
     pub thrust_n: Real,
+}
+
+/// The grains of a model with grains at one output sample: positions in
+/// the model's coordinates, and where the `surface` frame's origin (the
+/// bus's start above the mean surface, z = 0 on it) lies in them.
+#[derive(Debug, Clone, Copy)]
+pub struct Grains<'a> {
+    pub origin: Vec3,
+    pub pos: &'a [Vec3],
+    pub vel: &'a [Vec3],
+    pub radius: &'a [Real],
 }
 
 impl Sample {

@@ -174,6 +174,9 @@ pub struct DemTouchdown {
     pub prop: Propulsion,
     p: TouchdownParams,
     surface_z: Real,
+    /// the `surface` frame's origin in the world's coordinates: the bus's
+    /// start, horizontally, on the mean surface
+    frame_origin: Vec3,
     dt: Real,
     steps_per_sample: u64,
     step: u64,
@@ -482,6 +485,7 @@ impl DemTouchdown {
             mode: ArmMode::Locked,
             prop: Propulsion::default(),
             surface_z: bed.surface_z,
+            frame_origin: Vec3::new(bus.x.x, bus.x.y, bed.surface_z),
             dt,
             steps_per_sample,
             step: 0,
@@ -844,6 +848,16 @@ impl Touchdown for DemTouchdown {
         self.in_head = (r.u32()?, r.f64()?);
         self.world.restore_state(r)
     }
+    fn grains(&self) -> Option<crate::telemetry::Grains<'_>> {
+        let p = &self.world.particles;
+        Some(crate::telemetry::Grains {
+            origin: self.frame_origin,
+            pos: &p.pos,
+            vel: &p.vel,
+            radius: &p.radius,
+        })
+    }
+
     fn snapshot(&self) -> Option<Snapshot<'_>> {
         Some(Snapshot {
             t: self.t(),

@@ -1,6 +1,8 @@
 //! Bags: what the twin writes reads back exactly; bags from other tools
 //! read; damaged bags give what was complete and say what was lost.
 
+mod common;
+
 use std::path::Path;
 use twin::record::{read_bag, BagWriter};
 use twin::scenario::Scenario;
@@ -256,4 +258,82 @@ fn a_reset_bag_reads_as_its_last_touchdown() {
     assert!(d.odom.iter().all(|o| o.0 > reset_ns as f64 * 1e-9));
     // the bus back at its start height right after the reset
     assert!(d.odom[0].1 > 1.5, "{:?}", d.odom[0]);
+}
+
+#[test]
+fn a_dem_bag_carries_the_grains_in_the_surface_frame() {
+    use twin::record::msgs::{from_cdr, PointCloud2};
+    let dir = tempfile::tempdir().unwrap();
+    let sc = Scenario::from_file(&common::tiny_dem(dir.path())).unwrap();
+    assert_eq!(sc.dem.as_ref().unwrap().grains_hz, 100.0);
+    let path = dir.path().join("grains.mcap");
+    let mut bag = BagWriter::create(&path).unwrap();
+    let mut col = Collect::default();
+    let summary = {
+        let mut obs: Vec<&mut dyn Observer> = vec![&mut bag, &mut col];
+        run(&sc, &mut obs, &RunControl::default()).unwrap()
+    };
+    drop(bag);
+    let raw = twin::record::read_raw(&path).unwrap();
+    let c = raw
+        .channels
+        .iter()
+        .position(|c| c.topic == "/dem/grains")
+        .expect("a /dem/grains channel");
+    assert_eq!(raw.channels[c].msg_type, "sensor_msgs/msg/PointCloud2");
+    let clouds: Vec<(u64, PointCloud2)> = raw
+        .messages
+        .iter()
+        .filter(|m| m.0 == c)
+        .map(|m| (m.1, from_cdr(&m.2).unwrap()))
+        .collect();
+    // samples every 2 ms, a cloud at 0, 10, ..., 60 ms
+    let at: Vec<u64> = clouds.iter().map(|c| c.0 / 1_000_000).collect();
+    assert_eq!(at, [0, 10, 20, 30, 40, 50, 60]);
+    let n = summary.grains.expect("a DEM summary counts its grains") as usize;
+    let contact = summary.contact_time_s.expect("the head reaches the grains");
+    let mut moved = 0.0f32;
+    for (t, m) in &clouds {
+        assert_eq!(m.header.frame_id, "surface");
+        assert_eq!(
+            (m.width as usize, m.point_step, m.data.len()),
+            (n, 20, 20 * n)
+        );
+        let p: Vec<[f32; 5]> = m
+            .data
+            .chunks_exact(20)
+            .map(|b| {
+                std::array::from_fn(|k| f32::from_le_bytes(b[4 * k..4 * k + 4].try_into().unwrap()))
+            })
+            .collect();
+        // the bed's top on the mean surface (z = 0), its grains r = 1 cm
+        let top = p.iter().map(|q| q[2] + q[3]).fold(f32::MIN, f32::max);
+        assert!(top.abs() < 0.03, "bed top at {top} m");
+        assert!(p.iter().all(|q| q[3] == 0.01));
+        // centred under the bus: the box is 0.36 m wide
+        let (xs, ys): (Vec<f32>, Vec<f32>) = p.iter().map(|q| (q[0], q[1])).unzip();
+        let span = |v: &[f32]| {
+            (
+                v.iter().cloned().fold(f32::MAX, f32::min),
+                v.iter().cloned().fold(f32::MIN, f32::max),
+            )
+        };
+        for (lo, hi) in [span(&xs), span(&ys)] {
+            assert!(
+                lo > -0.19 && hi < 0.19 && lo < -0.15 && hi > 0.15,
+                "{lo}..{hi}"
+            );
+        }
+        let fastest = p.iter().map(|q| q[4]).fold(0.0, f32::max);
+        if *t == 0 {
+            assert_eq!(fastest, 0.0, "the bed is at rest before contact");
+        }
+        if *t as f64 > contact * 1e9 {
+            moved = moved.max(fastest);
+        }
+    }
+    assert!(
+        moved > 0.01,
+        "grains move after contact (fastest {moved} m/s)"
+    );
 }

@@ -9,6 +9,7 @@
 //! run killed mid-way leaves a bag whose complete chunks are readable.
 //! May use: `telemetry`, `scenario` (for the stamps), `session` (the trait).
 
+pub mod cloud;
 pub mod dynamic;
 mod frame;
 pub mod msgs;
@@ -37,6 +38,8 @@ pub mod topics {
     /// tf2_msgs/TFMessage, transient local: the fixed joints of the URDF
     pub const TF_STATIC: &str = "/tf_static";
     pub const SCENARIO: &str = "/twin/scenario";
+    /// sensor_msgs/PointCloud2: the DEM grains in `surface` (record::cloud), at `[dem] grains_hz`
+    pub const GRAINS: &str = "/dem/grains";
     /// GNC commands to the twin (`twin node` subscribes; its bags record the accepted ones)
     pub const APPROACH_CMD: &str = "/tag/approach_cmd";
     /// twin_msgs/RegolithEstimate, transient local: the live estimate (`twin estimate`)

@@ -189,6 +189,35 @@ pub struct JointState {
 }
 ros_type!(JointState, "sensor_msgs/msg/JointState");
 
+/// sensor_msgs/msg/PointField
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct PointField {
+    pub name: String,
+    pub offset: u32,
+    pub datatype: u8,
+    pub count: u32,
+}
+
+impl PointField {
+    pub const FLOAT32: u8 = 7;
+}
+
+/// sensor_msgs/msg/PointCloud2 (the DEM grains)
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct PointCloud2 {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub fields: Vec<PointField>,
+    pub is_bigendian: bool,
+    pub point_step: u32,
+    pub row_step: u32,
+    #[serde(with = "serde_bytes")]
+    pub data: Vec<u8>,
+    pub is_dense: bool,
+}
+ros_type!(PointCloud2, "sensor_msgs/msg/PointCloud2");
+
 /// geometry_msgs/msg/Transform
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Transform {
@@ -447,6 +476,14 @@ pub const MSG_FILES: &[(&str, &str)] = &[
     (
         "sensor_msgs/msg/JointState",
         include_str!("../../msgs/std/sensor_msgs/msg/JointState.msg"),
+    ),
+    (
+        "sensor_msgs/msg/PointField",
+        include_str!("../../msgs/std/sensor_msgs/msg/PointField.msg"),
+    ),
+    (
+        "sensor_msgs/msg/PointCloud2",
+        include_str!("../../msgs/std/sensor_msgs/msg/PointCloud2.msg"),
     ),
     (
         "rosgraph_msgs/msg/Clock",

@@ -2,7 +2,7 @@ use super::msgs::{self, *};
 use super::{qos_yaml, topics::*};
 use crate::scenario::{Impactor, Scenario};
 use crate::session::{Observer, ObserverError};
-use crate::telemetry::{Sample, Summary};
+use crate::telemetry::{Grains, Sample, Summary};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -27,6 +27,8 @@ struct Channels {
     /// created on the first command / reset
     cmd: Option<u16>,
     reset: Option<u16>,
+    /// `/dem/grains` (a DEM run, not flight-like, `[dem] grains_hz` > 0)
+    grains: Option<u16>,
 }
 
 /// Writes a run as a rosbag2-style MCAP file.
@@ -38,6 +40,8 @@ pub struct BagWriter {
     sensors: Option<crate::sensors::SensorModel>,
     /// the lander's frames (`/tf`, `/tf_static`)
     tree: Option<super::tf::TfTree>,
+    /// when the grains' next point cloud is due
+    cloud: Option<super::cloud::CloudRate>,
     flight_like: bool,
     flush_every: u64,
     since_flush: u64,
@@ -111,6 +115,7 @@ impl BagWriter {
             seq: BTreeMap::new(),
             sensors: None,
             tree: None,
+            cloud: None,
             flight_like: false,
             flush_every: 100,
             since_flush: 0,
@@ -465,8 +470,32 @@ impl Observer for BagWriter {
             },
             cmd: None,
             reset: None,
+            grains: None,
         });
+        // the grains are truth: a flight-like bag has none
+        self.cloud = s
+            .dem
+            .as_ref()
+            .filter(|_| full)
+            .and_then(|d| super::cloud::CloudRate::new(d.grains_hz));
+        if self.cloud.is_some() {
+            let c = self.channel(GRAINS, PointCloud2::TYPE, true, false)?;
+            self.ch.as_mut().expect("started").grains = Some(c);
+        }
         Ok(())
+    }
+
+    fn wants_grains(&self, stamp_ns: i64) -> bool {
+        self.cloud.is_some_and(|c| c.due(stamp_ns))
+    }
+
+    fn grains(&mut self, stamp_ns: i64, g: &Grains<'_>) -> Result<(), ObserverError> {
+        let (Some(c), Some(rate)) = (self.ch.as_ref().and_then(|c| c.grains), self.cloud.as_mut())
+        else {
+            return Ok(());
+        };
+        rate.sent(stamp_ns);
+        self.put(c, stamp_ns, &super::cloud::grain_cloud(stamp_ns, g))
     }
 
     fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
@@ -527,6 +556,10 @@ impl Observer for BagWriter {
         if let Some(s) = &self.sensors {
             s.save_state(w);
         }
+        w.bool(self.cloud.is_some());
+        if let Some(c) = self.cloud {
+            w.u64(c.next_ns() as u64);
+        }
         Ok(())
     }
 
@@ -555,6 +588,12 @@ impl Observer for BagWriter {
         }
         if let Some(s) = self.sensors.as_mut() {
             s.restore_state(r)?;
+        }
+        if r.bool()? != self.cloud.is_some() {
+            return Err(self.err("the checkpoint and this run differ in grain clouds"));
+        }
+        if let Some(c) = self.cloud.as_mut() {
+            c.set_next_ns(r.u64()? as i64);
         }
         // what start() wrote is the run's first messages again
         let ours = self.messages;

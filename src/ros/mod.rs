@@ -404,6 +404,12 @@ pub struct RosPublisher {
     description: Publisher<StringMsg>,
     tf: Publisher<msgs::TfMessage>,
     tf_static: Publisher<msgs::TfMessage>,
+    /// `/dem/grains` and when its next cloud is due (DEM scenarios with
+    /// `[dem] grains_hz` > 0)
+    grains: Option<(
+        Publisher<msgs::PointCloud2>,
+        crate::record::cloud::CloudRate,
+    )>,
     /// the lander's frames (from its URDF at start)
     tree: Option<crate::record::tf::TfTree>,
     sensors: Option<crate::sensors::SensorModel>,
@@ -412,7 +418,12 @@ pub struct RosPublisher {
 }
 
 impl RosPublisher {
-    pub fn new(node: &mut Node) -> Result<Self, NodeError> {
+    /// The publishers; `/dem/grains` at `grains_hz` if given (and > 0).
+    pub fn new(node: &mut Node, grains_hz: Option<f64>) -> Result<Self, NodeError> {
+        let grains = match grains_hz.and_then(crate::record::cloud::CloudRate::new) {
+            Some(rate) => Some((publisher(node, topics::GRAINS, RELIABLE)?, rate)),
+            None => None,
+        };
         Ok(RosPublisher {
             clock: publisher(node, topics::CLOCK, clock_qos())?,
             wrench: publisher(node, topics::WRENCH, RELIABLE)?,
@@ -429,6 +440,7 @@ impl RosPublisher {
                 RELIABLE.history(History::KeepLast { depth: 100 }),
             )?,
             tf_static: publisher(node, topics::TF_STATIC, latched())?,
+            grains,
             tree: None,
             sensors: None,
             errors: 0,
@@ -472,6 +484,23 @@ impl Observer for RosPublisher {
                 }
                 Err(e) => log::warn!("no /tf: {e}"),
             }
+        }
+        Ok(())
+    }
+
+    fn wants_grains(&self, stamp_ns: i64) -> bool {
+        self.grains.as_ref().is_some_and(|(_, r)| r.due(stamp_ns))
+    }
+
+    fn grains(
+        &mut self,
+        stamp_ns: i64,
+        g: &crate::telemetry::Grains<'_>,
+    ) -> Result<(), ObserverError> {
+        if let Some((p, rate)) = self.grains.as_mut() {
+            rate.sent(stamp_ns);
+            let r = p.publish(crate::record::cloud::grain_cloud(stamp_ns, g));
+            self.check(topics::GRAINS, r);
         }
         Ok(())
     }
@@ -581,7 +610,8 @@ pub fn run(
     let rt = runtime("twin-ros")?;
     let ctx = context(cfg)?;
     let mut node = new_node(&ctx, "touchdown_twin")?;
-    let mut pubs = RosPublisher::new(&mut node)?;
+    let grains_hz = scenario.dem.as_ref().map(|d| d.grains_hz);
+    let mut pubs = RosPublisher::new(&mut node, grains_hz)?;
     let reset_topic = node
         .create_topic(&name(topics::RESET)?, type_name::<Empty>(), &RELIABLE)
         .map_err(create_err(topics::RESET))?;
@@ -705,8 +735,12 @@ pub fn run(
             for t in pending.drain(..) {
                 latencies.add(t.elapsed().as_secs_f64() * 1e3);
             }
+            crate::session::offer_grains(live.grains(), smp.stamp_ns, &mut [&mut pubs])
+                .map_err(obs_err)?;
             if let Some(b) = bag.as_deref_mut() {
                 b.sample(&smp).map_err(bag_err)?;
+                crate::session::offer_grains(live.grains(), smp.stamp_ns, &mut [b])
+                    .map_err(bag_err)?;
             }
             samples += 1;
             if let Some((o, what)) = answer.take() {

@@ -44,6 +44,8 @@ mu_s = 1.0
 mu_r = 1.05
 mu_t = 1.3
 beta = 0.3
+[dem]
+grains_hz = 100
 [output]
 rate_hz = 500
 [sensors]
