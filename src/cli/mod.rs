@@ -425,6 +425,9 @@ pub struct NodeArgs {
     /// Record the session (every published sample and the accepted commands) to this MCAP bag
     #[arg(long, value_name = "BAG")]
     pub record: Option<PathBuf>,
+    /// Replace a scenario key before starting (TOML value; repeatable), e.g. --set dem.grains_hz=20
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Publishing rate, Hz [default: the scenario's output rate_hz]
     #[arg(long, value_name = "HZ")]
     pub rate: Option<f64>,

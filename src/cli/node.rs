@@ -1,7 +1,6 @@
 use super::{Failure, NodeArgs, Outcome};
 use crate::record::BagWriter;
 use crate::ros::{self, NodeConfig, NodeError};
-use crate::scenario::Scenario;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -58,10 +57,7 @@ pub(super) fn ros_setup() -> Result<u16, Failure> {
 
 pub fn node(a: NodeArgs) -> Outcome {
     init_log();
-    let mut scenario = match &a.scenario {
-        Some(p) => Scenario::from_file(p).map_err(Failure::input)?,
-        None => Scenario::default_embedded(),
-    };
+    let mut scenario = super::run::scenario_with(a.scenario.as_deref(), &a.set)?;
     super::check_real_time_factor(a.real_time_factor)?;
     if let Some(r) = a.rate {
         if !(r > 0.0 && r <= 100_000.0) {

@@ -33,6 +33,22 @@ impl Observer for CsvOut {
 }
 
 /// `--set KEY=VALUE` arguments as scenario overrides (values in TOML syntax).
+/// The scenario of `path` (None: the embedded default) with the `--set`
+/// overrides `set` applied.
+pub(super) fn scenario_with(
+    path: Option<&std::path::Path>,
+    set: &[String],
+) -> Result<Scenario, Failure> {
+    let overrides = overrides(set)?;
+    match path {
+        Some(p) => Scenario::from_file_with(p, &overrides).map_err(Failure::input),
+        None if overrides.is_empty() => Ok(Scenario::default_embedded()),
+        None => Err(Failure::input(anyhow::anyhow!(
+            "--set needs a scenario file (the embedded default is fixed)"
+        ))),
+    }
+}
+
 pub(super) fn overrides(set: &[String]) -> Result<Vec<(String, toml::Value)>, Failure> {
     set.iter()
         .map(|s| {
@@ -222,16 +238,7 @@ fn plan(a: &RunArgs) -> Result<Plan, Failure> {
         Some((h, _)) => (Some(PathBuf::from(&h.scenario_file)), h.set.clone()),
         None => (a.scenario.clone(), a.set.clone()),
     };
-    let overrides = overrides(&set)?;
-    let scenario = match &scenario_arg {
-        Some(p) => Scenario::from_file_with(p, &overrides).map_err(Failure::input)?,
-        None if overrides.is_empty() => Scenario::default_embedded(),
-        None => {
-            return Err(Failure::input(anyhow::anyhow!(
-                "--set needs a scenario file (the embedded default is fixed)"
-            )))
-        }
-    };
+    let scenario = scenario_with(scenario_arg.as_deref(), &set)?;
     if !(a.vtp_every > 0.0 && a.vtp_every.is_finite()) {
         return Err(Failure::input(anyhow::anyhow!(
             "--vtp-every must be > 0 (got {})",

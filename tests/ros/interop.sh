@@ -83,4 +83,18 @@ trap - EXIT
 if [[ $rc != 0 ]]; then echo "interop: lockstep peer failed ($rc); node log tail:" >&2; tail -20 "$out/lockstep.log" >&2; exit 1; fi
 grep -qF '/twin/step: `samples` is 0' "$out/lockstep.log" || { echo "interop: no log line for the refused step" >&2; exit 1; }
 if grep -E 'panicked|ERROR twin' "$out/lockstep.log"; then echo "interop: node errors (lockstep)" >&2; exit 1; fi
+echo "== twin node on a DEM scenario: the grains as PointCloud2 on /dem/grains"
+# the CI's small porous bed (.ci/run builds it first; built here on first use otherwise)
+"$twin" node scenarios/dem_porous_p30.toml --localhost-only --real-time-factor 0 --duration 120 \
+  --set regolith.bed=../out/ci/porous_ci.bed --set 'regolith.build.box_m=[0.4,0.4,0.15]' \
+  --set dem.grains_hz=20 --json >"$out/dem.json" 2>"$out/dem.log" &
+node=$!
+trap 'kill -9 $node 2>/dev/null || true' EXIT
+rc=0
+timeout 110 "$py" tests/ros/peer.py grains --domain "$ROS_DOMAIN_ID" --hz 20 --clouds 3 --timeout 100 || rc=$?
+kill -INT $node
+wait $node || true
+trap - EXIT
+if [[ $rc != 0 ]]; then echo "interop: grains peer failed ($rc); node log tail:" >&2; tail -20 "$out/dem.log" >&2; exit 1; fi
+if grep -E 'panicked|ERROR twin' "$out/dem.log"; then echo "interop: node errors (DEM)" >&2; exit 1; fi
 echo "interop: ok ($out)"

@@ -189,6 +189,27 @@ class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
 
 
 @dataclass
+class PointField(IdlStruct, typename="sensor_msgs::msg::dds_::PointField_"):
+    name: str = ""
+    offset: t.uint32 = 0
+    datatype: t.uint8 = 0
+    count: t.uint32 = 0
+
+
+@dataclass
+class PointCloud2(IdlStruct, typename="sensor_msgs::msg::dds_::PointCloud2_"):
+    header: Header = field(default_factory=Header)
+    height: t.uint32 = 0
+    width: t.uint32 = 0
+    fields: t.sequence[PointField] = field(default_factory=list)
+    is_bigendian: bool = False
+    point_step: t.uint32 = 0
+    row_step: t.uint32 = 0
+    data: t.sequence[t.uint8] = field(default_factory=list)
+    is_dense: bool = False
+
+
+@dataclass
 class Empty(IdlStruct, typename="std_msgs::msg::dds_::Empty_"):
     structure_needs_at_least_one_member: t.uint8 = 0
 
@@ -790,6 +811,39 @@ def one_estimate(args):
     print(json.dumps(estimate_dict(got[-1])))
 
 
+def grains(args):
+    """`twin node` on a DEM scenario: at least --clouds clouds on /dem/grains (PointCloud2 in
+    `surface`, x y z radius speed as FLOAT32), --grains points each, stamps on the period of
+    --hz, the bed's top at z = 0; one type on the topic in discovery."""
+    import struct
+    dp = DomainParticipant(args.domain)
+    r = DataReader(dp, Topic(dp, "rt/dem/grains", PointCloud2), qos=RELIABLE_READER)
+    got, end = [], time.monotonic() + args.timeout
+    while time.monotonic() < end and len(got) < args.clouds:
+        got += list(r.take(N=10))
+        time.sleep(0.02)
+    check(len(got) >= args.clouds, f"/dem/grains: {len(got)} clouds within {args.timeout} s")
+    every = round(1e9 / args.hz)
+    n = args.grains or got[0].width
+    check(n >= 100, f"/dem/grains: {n} grains")
+    stamps = [ns(m.header.stamp) for m in got]
+    check(stamps == sorted(stamps), f"/dem/grains: stamps out of order {stamps}")
+    for m in got:
+        check(m.header.frame_id == "surface", f"/dem/grains frame {m.header.frame_id!r}")
+        check((m.height, m.width, m.point_step, m.row_step) == (1, n, 20, 20 * n),
+              f"/dem/grains layout {(m.height, m.width, m.point_step, m.row_step)}")
+        check([(f.name, f.offset, f.datatype) for f in m.fields]
+              == [(n, 4 * i, 7) for i, n in enumerate(["x", "y", "z", "radius", "speed"])],
+              f"/dem/grains fields {m.fields}")
+        check(len(m.data) == 20 * n, f"/dem/grains: {len(m.data)} bytes")
+        p = [struct.unpack_from("<5f", bytes(m.data), 20 * k) for k in range(n)]
+        top = max(q[2] + q[3] for q in p)
+        check(abs(top) < 0.05, f"/dem/grains: bed top at z = {top} m, not at the surface's 0")
+    gaps = sorted({b - a for a, b in zip(stamps, stamps[1:])})
+    check(all(g >= every * 0.999 for g in gaps), f"/dem/grains: clouds closer than 1/hz: {gaps}")
+    print(json.dumps({"clouds": len(got), "grains": n, "first_ns": stamps[0], "last_ns": stamps[-1]}))
+
+
 class Service:
     """A ROS 2 service client over plain DDS (the "enhanced" RPC mapping ROS 2's default
     middleware uses: rq/NAMERequest and rr/NAMEReply, no header in the payload). One call at a
@@ -961,6 +1015,12 @@ def main():
     a = sub.add_parser("one-estimate")
     a.add_argument("--domain", type=int, required=True)
     a.add_argument("--timeout", type=float, default=30)
+    a = sub.add_parser("grains")
+    a.add_argument("--domain", type=int, required=True)
+    a.add_argument("--grains", type=int, default=0, help="points a cloud (0: as the first says)")
+    a.add_argument("--hz", type=float, required=True)
+    a.add_argument("--clouds", type=int, default=3)
+    a.add_argument("--timeout", type=float, default=60)
     a = sub.add_parser("check-bag")
     a.add_argument("bag")
     a.add_argument("--report", required=True)
@@ -968,7 +1028,7 @@ def main():
     try:
         {"test": test, "flood": flood, "discovery": discovery, "check-bag": check_bag,
          "estimates": estimates, "one-estimate": one_estimate, "lockstep": lockstep,
-         "play-odom": play_odom}[args.cmd](args)
+         "play-odom": play_odom, "grains": grains}[args.cmd](args)
     except Failed as e:
         print(f"FAIL: {e}", file=sys.stderr)
         sys.exit(1)
