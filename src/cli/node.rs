@@ -11,12 +11,16 @@ pub(super) fn init_log() {
     // replaces this default. ros2-client warns on every service request
     // without a related-sample-identity inline QoS, which plain DDS clients
     // (and the interop test's) do not send; ROS 2's do
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(
+    // and the twin's own records on the node's /rosout (crate::ros::rosout)
+    let inner = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(
         "warn,twin=info,rustdds::network::udp_sender=error,ros2_client::service::wrappers=error",
     ))
     .format_timestamp_millis()
-    .try_init()
-    .ok();
+    .build();
+    let max = inner.filter();
+    if log::set_boxed_logger(Box::new(crate::ros::rosout::Tee { inner })).is_ok() {
+        log::set_max_level(max);
+    }
 }
 
 /// A flag Ctrl-C (and SIGTERM) sets.

@@ -48,6 +48,7 @@ pub mod command;
 pub mod estimate;
 pub mod lockstep;
 pub mod play;
+pub mod rosout;
 
 use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
 use crate::record::{topics, BagWriter, Frame};
@@ -542,22 +543,25 @@ fn runtime(thread_name: &str) -> Result<tokio::runtime::Runtime, NodeError> {
         })
 }
 
-/// The node `/tag/BASE` (no rosout, no parameter services: the twin is
-/// configured by its scenario and flags).
+/// The node `/tag/BASE`, its log on `/rosout` ([`rosout`]; no parameter
+/// services: the twin is configured by its scenario and flags).
 fn new_node(ctx: &Context, base: &str) -> Result<Node, NodeError> {
-    ctx.new_node(
-        NodeName::new("/tag", base).map_err(|e| NodeError::Create {
-            what: "node name".into(),
+    let node = ctx
+        .new_node(
+            NodeName::new("/tag", base).map_err(|e| NodeError::Create {
+                what: "node name".into(),
+                msg: format!("{e:?}"),
+            })?,
+            NodeOptions::new()
+                .enable_rosout(true)
+                .start_parameter_services(false),
+        )
+        .map_err(|e| NodeError::Create {
+            what: format!("node /tag/{base}"),
             msg: format!("{e:?}"),
-        })?,
-        NodeOptions::new()
-            .enable_rosout(false)
-            .start_parameter_services(false),
-    )
-    .map_err(|e| NodeError::Create {
-        what: format!("node /tag/{base}"),
-        msg: format!("{e:?}"),
-    })
+        })?;
+    rosout::attach(&node, format!("tag.{base}"));
+    Ok(node)
 }
 
 /// Restart the touchdown at `ns` (the topic's or the service's reset, `by`),

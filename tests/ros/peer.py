@@ -189,6 +189,17 @@ class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
 
 
 @dataclass
+class Log(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
+    stamp: Time = field(default_factory=Time)
+    level: t.uint8 = 0
+    name: str = ""
+    msg: str = ""
+    file: str = ""
+    function: str = ""
+    line: t.uint32 = 0
+
+
+@dataclass
 class PointField(IdlStruct, typename="sensor_msgs::msg::dds_::PointField_"):
     name: str = ""
     offset: t.uint32 = 0
@@ -307,6 +318,11 @@ LATCHED = Qos(
     Policy.Durability.TransientLocal,
     Policy.History.KeepLast(1),
 )
+ROSOUT_READER = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(1000),
+)
 CLOCK_QOS = Qos(
     Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(1)
 )
@@ -340,6 +356,7 @@ class Peer:
             ("clock", Clock, CLOCK_QOS),
             ("description", String, LATCHED),
             ("tf", TFMessage, RELIABLE_READER),
+            ("rosout", Log, ROSOUT_READER),
         ]:
             topic = {
                 "wrench": "rt/tag/wrench",
@@ -349,6 +366,7 @@ class Peer:
                 "clock": "rt/clock",
                 "description": "rt/robot_description",
                 "tf": "rt/tf",
+                "rosout": "rt/rosout",
             }[name]
             self.readers[name] = DataReader(self.dp, Topic(self.dp, topic, ty, qos=qos), qos=qos)
             self.got[name] = []
@@ -632,6 +650,15 @@ def test(args):
           f"publishing collapsed during the flood: {res['flood']['during']}")
     n_w = len(p.got["wrench"])
     p.wait("wrench after the flood", lambda: len(p.got["wrench"]) - n_w >= rate // 2, 5)
+
+    # 7. the node's log on /rosout: its warnings about the flood's bad commands among them
+    logs = [m for _, m in p.got["rosout"]]
+    check(logs and all(m.name == "tag.touchdown_twin" and m.level in (10, 20, 30, 40, 50) for m in logs),
+          f"/rosout: {len(logs)} records, names {sorted({m.name for m in logs})}")
+    warned = [m for m in logs if m.level == 30 and "/tag/approach_cmd" in m.msg and "is" in m.msg]
+    check(warned, f"/rosout: no warning about a rejected command among {len(logs)} records")
+    res["rosout"] = {"records": len(logs), "warnings": len(warned), "example": warned[0].msg[:120],
+                     "file": warned[0].file}
 
     print(json.dumps(res, indent=1))
     if args.out:
