@@ -339,6 +339,7 @@ impl Rom {
             head_z_m: self.head_z,
             head_vz_mps: self.head_v,
             thrust_n: self.prop.thrust,
+            rigid: None,
         }
     }
 }

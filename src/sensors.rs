@@ -101,6 +101,9 @@ impl SensorModel {
         m.compression_m += p.compression_noise_m * r.normal();
         m.ground_force_n += p.force_noise_n * r.normal();
         m.spring_force_n += p.force_noise_n * r.normal();
+        // the noise model is the vertical channels': a measured sample
+        // carries those only (no exact six-degree-of-freedom truth beside them)
+        m.rigid = None;
         m
     }
 }

@@ -36,6 +36,34 @@ pub struct Sample {
     pub head_vz_mps: Real,
     /// thrust on the bus, N
     pub thrust_n: Real,
+    /// the bus and the head's load in six degrees of freedom (models that
+    /// have them: the DEM touchdown; None for the vertical reduced-order model)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rigid: Option<Rigid>,
+}
+
+/// The bus's state and the head's load in six degrees of freedom. The bus
+/// frame is the URDF's bus link (upright at the start: identity attitude);
+/// the head's frame has the bus's axes (the arm is rigid in the URDF's
+/// tree, the spring joint prismatic along it).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rigid {
+    /// the bus's horizontal position in `surface` (its start above the
+    /// bed's centre is x = y = 0), m; z is [`Sample::bus_z_m`]
+    pub bus_xy_m: [Real; 2],
+    /// the bus frame's attitude in `surface` (x, y, z, w)
+    pub attitude: [Real; 4],
+    /// the bus's velocity in the bus frame, m/s (nav_msgs' child-frame twist)
+    pub bus_velocity_body_mps: [Real; 3],
+    /// the bus's angular velocity in the bus frame, rad/s
+    pub bus_angular_velocity_body_rps: [Real; 3],
+    /// what a bus accelerometer reads (a - g) in the bus frame, m/s^2
+    pub specific_force_body_mps2: [Real; 3],
+    /// the regolith's force on the head in the head frame, N
+    pub head_force_n: [Real; 3],
+    /// the regolith's torque on the head about its centre of mass, in the
+    /// head frame, N m
+    pub head_torque_nm: [Real; 3],
 }
 
 /// The grains of a model with grains at one output sample: positions in

@@ -177,6 +177,8 @@ pub struct DemTouchdown {
     /// the `surface` frame's origin in the world's coordinates: the bus's
     /// start, horizontally, on the mean surface
     frame_origin: Vec3,
+    /// the bus's principal frame to world at the start (the bus link upright)
+    bus_q0: UnitQuaternion<Real>,
     dt: Real,
     steps_per_sample: u64,
     step: u64,
@@ -486,6 +488,7 @@ impl DemTouchdown {
             prop: Propulsion::default(),
             surface_z: bed.surface_z,
             frame_origin: Vec3::new(bus.x.x, bus.x.y, bed.surface_z),
+            bus_q0: q_bus,
             dt,
             steps_per_sample,
             step: 0,
@@ -723,6 +726,30 @@ impl DemTouchdown {
             head_z_m: self.head_z(),
             head_vz_mps: self.head.v.z,
             thrust_n: self.prop.thrust,
+            rigid: Some(self.rigid()),
+        }
+    }
+
+    /// The bus and the head's load in six degrees of freedom: the bus
+    /// frame's attitude is the rotation since the start (q q0^-1, upright
+    /// then), vectors in the bus frame.
+    fn rigid(&self) -> crate::telemetry::Rigid {
+        let att = self.bus.q * self.bus_q0.inverse();
+        let to_body = |v: Vec3| -> [Real; 3] { (att.inverse() * v).into() };
+        let w_principal = self.bus.pi.component_div(&self.bus.inertia);
+        let q = att.quaternion().coords;
+        let up = Vec3::z();
+        crate::telemetry::Rigid {
+            bus_xy_m: [
+                self.bus.x.x - self.frame_origin.x,
+                self.bus.x.y - self.frame_origin.y,
+            ],
+            attitude: [q.x, q.y, q.z, q.w],
+            bus_velocity_body_mps: to_body(self.bus.v),
+            bus_angular_velocity_body_rps: (self.bus_q0 * w_principal).into(),
+            specific_force_body_mps2: to_body(self.bus_a + self.p.gravity * up),
+            head_force_n: to_body(self.head_force),
+            head_torque_nm: to_body(self.head_torque),
         }
     }
 

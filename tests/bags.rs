@@ -337,3 +337,118 @@ fn a_dem_bag_carries_the_grains_in_the_surface_frame() {
         "grains move after contact (fastest {moved} m/s)"
     );
 }
+
+#[test]
+fn a_dem_bag_has_the_bus_in_six_degrees_of_freedom_and_reads_back_vertical() {
+    use nalgebra::{Quaternion as Q, UnitQuaternion, Vector3 as V};
+    use twin::record::msgs::{from_cdr, Imu, Odometry, TfMessage, WrenchStamped};
+    let dir = tempfile::tempdir().unwrap();
+    // the tiny DEM scenario without its sensor noise (a measured sample is
+    // vertical only: the noise model is)
+    let text = std::fs::read_to_string(common::tiny_dem(dir.path())).unwrap();
+    let text = text.split("[sensors]").next().unwrap().to_string();
+    let path = dir.path().join("tiny6.toml");
+    std::fs::write(&path, text).unwrap();
+    let sc = Scenario::from_file(&path).unwrap();
+    let bag_path = dir.path().join("six.mcap");
+    let mut bag = BagWriter::create(&bag_path).unwrap();
+    let mut col = Collect::default();
+    {
+        let mut obs: Vec<&mut dyn Observer> = vec![&mut bag, &mut col];
+        run(&sc, &mut obs, &RunControl::default()).unwrap();
+    }
+    drop(bag);
+    let truth = col.0;
+    let close = |a: f64, b: f64, size: f64| (a - b).abs() <= 1e-12 * (1.0 + size);
+    // read back: the vertical channels are the model's, to rounding
+    let d = read_bag(&bag_path).unwrap();
+    assert_eq!(d.odom.len(), truth.len());
+    for (k, s) in truth.iter().enumerate() {
+        let r = s
+            .rigid
+            .expect("the DEM touchdown has six degrees of freedom");
+        let size = |v: [f64; 3]| V::from(v).norm();
+        assert_eq!(d.odom[k].1, s.bus_z_m);
+        assert!(
+            close(d.odom[k].2, s.bus_vz_mps, size(r.bus_velocity_body_mps)),
+            "odom vz #{k}"
+        );
+        assert!(
+            close(d.wrench[k].1, s.ground_force_n, size(r.head_force_n)),
+            "wrench #{k}: {} vs {} (t {} / {}), force {:?}, att {:?}",
+            d.wrench[k].1,
+            s.ground_force_n,
+            d.wrench[k].0,
+            s.t,
+            r.head_force_n,
+            r.attitude
+        );
+        assert!(
+            close(
+                d.imu[k].1,
+                s.bus_specific_force_z_mps2,
+                size(r.specific_force_body_mps2)
+            ),
+            "imu #{k}"
+        );
+    }
+    // the bus turns under the grains' load (else the test would prove nothing)
+    let att = |s: &twin::telemetry::Sample| {
+        let a = s.rigid.unwrap().attitude;
+        UnitQuaternion::from_quaternion(Q::new(a[3], a[0], a[1], a[2]))
+    };
+    let tilt = truth.iter().map(|s| att(s).angle()).fold(0.0, f64::max);
+    assert!(tilt > 1e-7, "the bus stays upright to {tilt} rad");
+    // the attitude's rate is the angular velocity in the bus frame: between
+    // samples, q(t)^-1 q(t + dt) is the rotation by the mean rate times dt
+    let dt = truth[1].t - truth[0].t;
+    let (mut moved, mut miss) = (0.0, 0.0);
+    for w in truth.windows(2) {
+        let turn = (att(&w[0]).inverse() * att(&w[1])).scaled_axis();
+        let w0 = V::from(w[0].rigid.unwrap().bus_angular_velocity_body_rps);
+        let w1 = V::from(w[1].rigid.unwrap().bus_angular_velocity_body_rps);
+        moved += turn.norm();
+        miss += (turn - (w0 + w1) * (0.5 * dt)).norm();
+    }
+    eprintln!("tilt {tilt:.3e} rad; turned {moved:.3e} rad in all, off the rate by {miss:.3e}");
+    assert!(
+        moved > 0.0 && miss < 0.05 * moved,
+        "turned {moved} rad, off the rate by {miss}"
+    );
+    // the messages: odometry's pose and child-frame twist, the IMU's rate
+    // (exact), /tf's bus pose = odometry's
+    let raw = twin::record::read_raw(&bag_path).unwrap();
+    let ch = |t: &str| raw.channels.iter().position(|c| c.topic == t).unwrap();
+    let of = |c: usize| raw.messages.iter().filter(move |m| m.0 == c).map(|m| &m.2);
+    let odom: Vec<Odometry> = of(ch("/spacecraft/odom"))
+        .map(|b| from_cdr(b).unwrap())
+        .collect();
+    let imu: Vec<Imu> = of(ch("/spacecraft/imu"))
+        .map(|b| from_cdr(b).unwrap())
+        .collect();
+    let tf: Vec<TfMessage> = of(ch("/tf")).map(|b| from_cdr(b).unwrap()).collect();
+    let wrench: Vec<WrenchStamped> = of(ch("/tag/wrench"))
+        .map(|b| from_cdr(b).unwrap())
+        .collect();
+    let last = truth.len() - 1;
+    let r = truth[last].rigid.unwrap();
+    let o = &odom[last];
+    assert_eq!(o.pose.pose.orientation.w, r.attitude[3]);
+    assert_eq!(o.pose.pose.position.x, r.bus_xy_m[0]);
+    assert_eq!(o.twist.twist.linear.x, r.bus_velocity_body_mps[0]);
+    assert_eq!(o.twist.twist.angular, imu[last].angular_velocity);
+    assert_eq!(imu[last].angular_velocity_covariance, [0.0; 9]);
+    assert_eq!(imu[last].orientation_covariance[0], -1.0);
+    assert_eq!(
+        tf[last].transforms[0].transform.rotation,
+        o.pose.pose.orientation
+    );
+    assert_eq!(
+        tf[last].transforms[0].transform.translation.x,
+        o.pose.pose.position.x
+    );
+    assert_eq!(wrench[last].wrench.torque.y, r.head_torque_nm[1]);
+    assert!(wrench
+        .iter()
+        .any(|w| w.wrench.torque.x != 0.0 && w.wrench.force.x != 0.0));
+}

@@ -20,6 +20,29 @@ pub struct Frame {
 const NO_ESTIMATE: [f64; 9] = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
 
 impl Frame {
+    /// The six-degree-of-freedom channels where the sample has them (the
+    /// DEM touchdown): the bus's pose (x, y, attitude) and its twist in the
+    /// child frame (nav_msgs: `spacecraft_bus`), the IMU's angular rate
+    /// (exact: covariance 0) and specific force in the bus frame, the
+    /// wrench's force and torque (about the head's centre of mass) in the
+    /// head frame.
+    fn with_rigid(mut self, s: &Sample) -> Self {
+        if let Some(r) = &s.rigid {
+            self.wrench.wrench.force = Vector3::of(r.head_force_n);
+            self.wrench.wrench.torque = Vector3::of(r.head_torque_nm);
+            let pose = &mut self.odom.pose.pose;
+            pose.position.x = r.bus_xy_m[0];
+            pose.position.y = r.bus_xy_m[1];
+            pose.orientation = Quaternion::of(r.attitude);
+            self.odom.twist.twist.linear = Vector3::of(r.bus_velocity_body_mps);
+            self.odom.twist.twist.angular = Vector3::of(r.bus_angular_velocity_body_rps);
+            self.imu.angular_velocity = Vector3::of(r.bus_angular_velocity_body_rps);
+            self.imu.angular_velocity_covariance = [0.0; 9];
+            self.imu.linear_acceleration = Vector3::of(r.specific_force_body_mps2);
+        }
+        self
+    }
+
     /// The covariances of measured values (REP 145, the model's vertical
     /// channels): the pose's and the twist's z variance from the position
     /// and velocity noise, the IMU's z acceleration variance from its noise
@@ -95,6 +118,7 @@ impl Frame {
                 linear_acceleration_covariance: [0.0; 9],
             },
         }
+        .with_rigid(s)
     }
 }
 
@@ -120,6 +144,7 @@ mod tests {
             head_z_m: 0.1,
             head_vz_mps: -0.1,
             thrust_n: 0.0,
+            rigid: None,
         };
         let truth = Frame::of(&s).with_noise(None);
         assert_eq!(truth, Frame::of(&s), "truth is exact: zero covariances");

@@ -67,6 +67,41 @@ impl Vector3 {
     pub fn z(z: f64) -> Self {
         Vector3 { x: 0.0, y: 0.0, z }
     }
+    pub fn of(v: [f64; 3]) -> Self {
+        Vector3 {
+            x: v[0],
+            y: v[1],
+            z: v[2],
+        }
+    }
+}
+
+impl Quaternion {
+    /// From (x, y, z, w).
+    pub fn of(q: [f64; 4]) -> Self {
+        Quaternion {
+            x: q[0],
+            y: q[1],
+            z: q[2],
+            w: q[3],
+        }
+    }
+    /// Exactly the identity (the vertical model's upright bus).
+    pub fn is_identity(&self) -> bool {
+        *self == Quaternion::default()
+    }
+    /// The z component of this rotation applied to `v` (a vector in the
+    /// rotated frame, in the parent frame's terms); exactly `v.z` for the
+    /// identity.
+    pub fn rotate_z(&self, v: &Vector3) -> f64 {
+        if self.is_identity() {
+            return v.z;
+        }
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            self.w, self.x, self.y, self.z,
+        ));
+        (q * nalgebra::Vector3::new(v.x, v.y, v.z)).z
+    }
 }
 
 /// geometry_msgs/msg/Point

@@ -51,6 +51,14 @@ pub struct BagData {
     pub odom: Vec<(f64, f64, f64)>,
     /// (t, specific force z)
     pub imu: Vec<(f64, f64)>,
+    /// the bus attitude of the newest odometry (stamp, orientation): the
+    /// twin's six-degree-of-freedom bags give the IMU's and the wrench's
+    /// vectors in the bus and head frames, turned to vertical with it
+    pub(crate) attitude: Option<(f64, Quaternion)>,
+    /// wrench entries (index, stamp, force in the head frame) that came
+    /// before their sample's odometry (the bag writes the wrench first):
+    /// made vertical again when it comes
+    pub(crate) pending_wrench: Vec<(usize, f64, Vector3)>,
     pub robot_description: Option<String>,
     pub scenario: Option<String>,
     pub messages: u64,
@@ -360,20 +368,78 @@ fn decode_by_schema(
             .map(str::to_string)
             .ok_or_else(|| "the schema has no string field `data`".to_string())
     };
+    let header = || -> Result<Header, String> {
+        Ok(Header {
+            stamp: Time {
+                sec: num("header.stamp.sec")? as i32,
+                nanosec: num("header.stamp.nanosec")? as u32,
+            },
+            frame_id: String::new(),
+        })
+    };
+    // a vector's z, and its x and y where the schema has them (the twin's
+    // six-degree-of-freedom bags: BagData turns them upright)
+    let vector = |path: &str| -> Result<Vector3, String> {
+        let or0 = |c: &str| num(&format!("{path}.{c}")).unwrap_or(0.0);
+        Ok(Vector3 {
+            x: or0("x"),
+            y: or0("y"),
+            z: num(&format!("{path}.z"))?,
+        })
+    };
     match topic {
-        WRENCH => data.wrench.push((stamp()?, num("wrench.force.z")?)),
+        WRENCH => data.add_wrench(&WrenchStamped {
+            header: header()?,
+            wrench: Wrench {
+                force: vector("wrench.force")?,
+                torque: Vector3::default(),
+            },
+        }),
         ARM_STATE => data.arm.push(ArmPoint {
             t: stamp()?,
             compression_m: num("compression_m")?,
             spring_force_n: num("spring_force_n").unwrap_or(0.0),
             engaged: v.get("engaged").and_then(Value::as_bool).unwrap_or(false),
         }),
-        ODOM => data.odom.push((
-            stamp()?,
-            num("pose.pose.position.z")?,
-            num("twist.twist.linear.z")?,
-        )),
-        IMU => data.imu.push((stamp()?, num("linear_acceleration.z")?)),
+        ODOM => {
+            let q = |c: &str, d: f64| num(&format!("pose.pose.orientation.{c}")).unwrap_or(d);
+            let o = Odometry {
+                header: header()?,
+                child_frame_id: String::new(),
+                pose: PoseWithCovariance {
+                    pose: Pose {
+                        position: Vector3::z(num("pose.pose.position.z")?),
+                        orientation: Quaternion {
+                            x: q("x", 0.0),
+                            y: q("y", 0.0),
+                            z: q("z", 0.0),
+                            w: q("w", 1.0),
+                        },
+                    },
+                    covariance: [0.0; 36],
+                },
+                twist: TwistWithCovariance {
+                    twist: Twist {
+                        linear: vector("twist.twist.linear")?,
+                        angular: Vector3::default(),
+                    },
+                    covariance: [0.0; 36],
+                },
+            };
+            data.add_odom(&o)
+        }
+        IMU => {
+            let i = Imu {
+                header: header()?,
+                orientation: Quaternion::default(),
+                orientation_covariance: [0.0; 9],
+                angular_velocity: Vector3::default(),
+                angular_velocity_covariance: [0.0; 9],
+                linear_acceleration: vector("linear_acceleration")?,
+                linear_acceleration_covariance: [0.0; 9],
+            };
+            data.add_imu(&i)
+        }
         ROBOT_DESCRIPTION => data.robot_description = Some(text()?),
         SCENARIO => data.scenario = Some(text()?),
         _ => return Ok(false),
@@ -416,8 +482,23 @@ fn decode_typed(topic: &str, ty: &str, bytes: &[u8], data: &mut BagData) -> Resu
 /// seconds): the one definition for a bag's typed messages and the live
 /// ones `twin estimate` receives.
 impl BagData {
+    /// A wrench's vertical force: its force (in the head frame, whose axes
+    /// are the bus's) turned by the bus attitude at its stamp; exactly
+    /// `force.z` when the bus is upright (the vertical model's bags).
     pub fn add_wrench(&mut self, w: &WrenchStamped) {
-        self.wrench.push((stamp_s(&w.header), w.wrench.force.z));
+        let t = stamp_s(&w.header);
+        let f = w.wrench.force;
+        let q = match self.attitude {
+            Some((ta, q)) if ta == t => q,
+            latest => {
+                // its odometry comes after it: made vertical again then
+                if f.x != 0.0 || f.y != 0.0 {
+                    self.pending_wrench.push((self.wrench.len(), t, f));
+                }
+                latest.map_or(Quaternion::default(), |a| a.1)
+            }
+        };
+        self.wrench.push((t, q.rotate_z(&f)));
     }
     pub fn add_arm(&mut self, a: &ArmState) {
         self.arm.push(ArmPoint {
@@ -427,15 +508,33 @@ impl BagData {
             engaged: a.engaged,
         });
     }
+    /// Odometry's height and vertical velocity: the twist is in the child
+    /// frame (nav_msgs), turned to `surface` by the pose's orientation.
     pub fn add_odom(&mut self, o: &Odometry) {
-        self.odom.push((
-            stamp_s(&o.header),
-            o.pose.pose.position.z,
-            o.twist.twist.linear.z,
-        ));
+        let t = stamp_s(&o.header);
+        let q = o.pose.pose.orientation;
+        self.odom
+            .push((t, o.pose.pose.position.z, q.rotate_z(&o.twist.twist.linear)));
+        self.attitude = Some((t, q));
+        let wrench = &mut self.wrench;
+        self.pending_wrench.retain(|&(k, tw, f)| {
+            if tw == t {
+                wrench[k].1 = q.rotate_z(&f);
+            }
+            tw > t
+        });
     }
+    /// The IMU's vertical specific force: its acceleration (bus frame)
+    /// turned by the attitude of the odometry of its stamp (the bag writes
+    /// odometry first), as measured where there is none.
     pub fn add_imu(&mut self, i: &Imu) {
-        self.imu.push((stamp_s(&i.header), i.linear_acceleration.z));
+        let t = stamp_s(&i.header);
+        let a = &i.linear_acceleration;
+        let az = match self.attitude {
+            Some((ta, q)) if ta == t => q.rotate_z(a),
+            _ => a.z,
+        };
+        self.imu.push((t, az));
     }
 }
 

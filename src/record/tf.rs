@@ -156,13 +156,20 @@ impl TfTree {
     }
 
     /// `/tf` for a sample: the bus in the world frame (its pose as
-    /// odometry gives it: height `bus_z_m`, upright) and the head on the
-    /// spring joint at position `compression_m` along its axis.
+    /// odometry gives it: height `bus_z_m`, upright, or in six degrees of
+    /// freedom where the sample has them) and the head on the spring joint
+    /// at position `compression_m` along its axis.
     pub fn moving_message(&self, s: &Sample) -> TfMessage {
         let ns = s.stamp_ns;
-        let bus = Transform {
-            translation: Vector3::z(s.bus_z_m),
-            rotation: Quaternion::default(),
+        let bus = match &s.rigid {
+            None => Transform {
+                translation: Vector3::z(s.bus_z_m),
+                rotation: Quaternion::default(),
+            },
+            Some(r) => Transform {
+                translation: Vector3::of([r.bus_xy_m[0], r.bus_xy_m[1], s.bus_z_m]),
+                rotation: Quaternion::of(r.attitude),
+            },
         };
         let o = &self.spring.origin;
         let head = Pose {
@@ -211,6 +218,7 @@ mod tests {
             head_z_m: 0.0,
             head_vz_mps: 0.0,
             thrust_n: 0.0,
+            rigid: None,
         }
     }
 

@@ -286,10 +286,38 @@ def eq(fail, who, topic, k, field, got, row, col):
                  f"(line {row['line']})", kind=f"value {who} {topic} {field}")
 
 
+# the bus attitude (x, y, z, w) of each sample's odometry, by log time: the DEM's
+# six-degree-of-freedom bags give the wrench (head frame, the bus's axes), the IMU (bus
+# frame) and odometry's twist (child frame) as vectors in the bus frame; their vertical
+# components, turned by the attitude, are the CSV's. An upright bus (the reduced-order
+# model, identity) is compared with ==; a turned one to 1e-12 of the vector's size
+ATTITUDE = {}
+
+
+def vertical(q, v):
+    """The z component of rotation q (x, y, z, w) applied to v; v.z itself for the identity."""
+    x, y, z, w = q
+    if (x, y, z, w) == (0.0, 0.0, 0.0, 1.0):
+        return v.z
+    # third row of the rotation matrix
+    return (2 * (x * z - y * w)) * v.x + (2 * (y * z + x * w)) * v.y + (1 - 2 * (x * x + y * y)) * v.z
+
+
+def eq_turned(fail, who, topic, k, field, q, v, row, col):
+    got = vertical(q, v)
+    if q == (0.0, 0.0, 0.0, 1.0):
+        return eq(fail, who, topic, k, field, got, row, col)
+    size = math.sqrt(v.x * v.x + v.y * v.y + v.z * v.z)
+    if abs(got - row[col]) > 1e-12 * (1.0 + size):
+        fail.add(f"[{who}] {topic} #{k}: {field} turned upright = {got!r} != CSV {col} = "
+                 f"{row[col]!r} (line {row['line']})", kind=f"value {who} {topic} {field}")
+
+
 def _chk_wrench(fail, who, t, k, lt, m, row):
     check_header(fail, who, t, k, m, lt, "tagsam_head", row)
     if row:
-        eq(fail, who, t, k, "wrench.force.z", m.wrench.force.z, row, "force_z_n")
+        q = ATTITUDE.get((who, lt), (0.0, 0.0, 0.0, 1.0))
+        eq_turned(fail, who, t, k, "wrench.force", q, m.wrench.force, row, "force_z_n")
 
 
 def _chk_arm_state(fail, who, t, k, lt, m, row):
@@ -307,14 +335,17 @@ def _chk_odom(fail, who, t, k, lt, m, row):
                  kind=f"child {who}")
     if row:
         eq(fail, who, t, k, "pose.pose.position.z", m.pose.pose.position.z, row, "bus_z_m")
-        eq(fail, who, t, k, "twist.twist.linear.z", m.twist.twist.linear.z, row, "bus_vz_mps")
+        o = m.pose.pose.orientation
+        eq_turned(fail, who, t, k, "twist.twist.linear", (o.x, o.y, o.z, o.w), m.twist.twist.linear,
+                  row, "bus_vz_mps")
 
 
 def _chk_imu(fail, who, t, k, lt, m, row):
     check_header(fail, who, t, k, m, lt, "spacecraft_bus", row)
     if row:
-        eq(fail, who, t, k, "linear_acceleration.z", m.linear_acceleration.z, row,
-           "bus_specific_force_z_mps2")
+        q = ATTITUDE.get((who, lt), (0.0, 0.0, 0.0, 1.0))
+        eq_turned(fail, who, t, k, "linear_acceleration", q, m.linear_acceleration, row,
+                  "bus_specific_force_z_mps2")
 
 
 def _chk_clock(fail, who, t, k, lt, m, row):
@@ -379,6 +410,9 @@ assert list(CHECKERS) == SAMPLED
 def compare(fail, who, per_topic, types, rows):
     """Row k of the CSV against message k (log-time order) of every sampled topic."""
     n = len(rows)
+    for lt, _pt, m in per_topic.get("/spacecraft/odom", []):
+        o = m.pose.pose.orientation
+        ATTITUDE[(who, lt)] = (o.x, o.y, o.z, o.w)
     for topic in SAMPLED:
         msgs = per_topic.get(topic, [])
         if len(msgs) != n:
