@@ -333,6 +333,7 @@ mod tests {
             head_z_m: -1e-300,
             head_vz_mps: 0.1,
             thrust_n: 0.0,
+            rigid: None,
         };
         let row = csv_row(&s);
         let f: Vec<&str> = row.split(',').collect();

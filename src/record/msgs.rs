@@ -93,8 +93,11 @@ impl Quaternion {
     /// The z component of this rotation applied to `v` (a vector in the
     /// rotated frame, in the parent frame's terms); exactly `v.z` for the
     /// identity.
+    /// A quaternion that is no rotation (zero or not finite, as converted
+    /// bags sometimes carry) counts as the identity.
     pub fn rotate_z(&self, v: &Vector3) -> f64 {
-        if self.is_identity() {
+        let n2 = self.x * self.x + self.y * self.y + self.z * self.z + self.w * self.w;
+        if self.is_identity() || !(n2 > 0.0 && n2.is_finite()) {
             return v.z;
         }
         let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
@@ -575,6 +578,26 @@ pub fn schema_text(name: &str) -> Result<String, SchemaError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_turned_vector_comes_upright() {
+        let v = Vector3 {
+            x: 1.0,
+            y: 2.0,
+            z: 3.0,
+        };
+        assert_eq!(Quaternion::default().rotate_z(&v), 3.0);
+        // no rotation at all (converted bags): the vector as it is
+        let zero = Quaternion::of([0.0; 4]);
+        assert_eq!(zero.rotate_z(&v), 3.0);
+        // a quarter turn about x takes y to z
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let q = Quaternion::of([h, 0.0, 0.0, h]);
+        assert!((q.rotate_z(&v) - 2.0).abs() < 1e-15);
+        // and about y takes x to -z
+        let q = Quaternion::of([0.0, h, 0.0, h]);
+        assert!((q.rotate_z(&v) + 1.0).abs() < 1e-15);
+    }
 
     #[test]
     fn every_definition_resolves() {

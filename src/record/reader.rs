@@ -55,10 +55,12 @@ pub struct BagData {
     /// twin's six-degree-of-freedom bags give the IMU's and the wrench's
     /// vectors in the bus and head frames, turned to vertical with it
     pub(crate) attitude: Option<(f64, Quaternion)>,
-    /// wrench entries (index, stamp, force in the head frame) that came
-    /// before their sample's odometry (the bag writes the wrench first):
-    /// made vertical again when it comes
+    /// wrench and IMU entries (index, stamp, vector in the head or bus
+    /// frame) that came before their sample's odometry (the bag writes the
+    /// wrench first; live topics come in any order): made vertical again
+    /// when it comes
     pub(crate) pending_wrench: Vec<(usize, f64, Vector3)>,
+    pub(crate) pending_imu: Vec<(usize, f64, Vector3)>,
     pub robot_description: Option<String>,
     pub scenario: Option<String>,
     pub messages: u64,
@@ -227,6 +229,7 @@ pub fn read_bag(path: &Path) -> Result<BagData, BagError> {
     data.arm.sort_by(|a, b| a.t.total_cmp(&b.t));
     data.odom.sort_by(|a, b| a.0.total_cmp(&b.0));
     data.imu.sort_by(|a, b| a.0.total_cmp(&b.0));
+    data.done_reading();
     data.topics = topics.into_values().collect();
     Ok(data)
 }
@@ -488,16 +491,12 @@ impl BagData {
     pub fn add_wrench(&mut self, w: &WrenchStamped) {
         let t = stamp_s(&w.header);
         let f = w.wrench.force;
-        let q = match self.attitude {
-            Some((ta, q)) if ta == t => q,
-            latest => {
-                // its odometry comes after it: made vertical again then
-                if f.x != 0.0 || f.y != 0.0 {
-                    self.pending_wrench.push((self.wrench.len(), t, f));
-                }
-                latest.map_or(Quaternion::default(), |a| a.1)
-            }
-        };
+        let q = turn(
+            self.attitude,
+            t,
+            (self.wrench.len(), f),
+            &mut self.pending_wrench,
+        );
         self.wrench.push((t, q.rotate_z(&f)));
     }
     pub fn add_arm(&mut self, a: &ArmState) {
@@ -516,26 +515,61 @@ impl BagData {
         self.odom
             .push((t, o.pose.pose.position.z, q.rotate_z(&o.twist.twist.linear)));
         self.attitude = Some((t, q));
-        let wrench = &mut self.wrench;
-        self.pending_wrench.retain(|&(k, tw, f)| {
-            if tw == t {
-                wrench[k].1 = q.rotate_z(&f);
-            }
-            tw > t
-        });
+        resolve(&mut self.pending_wrench, &mut self.wrench, t, q);
+        resolve(&mut self.pending_imu, &mut self.imu, t, q);
     }
     /// The IMU's vertical specific force: its acceleration (bus frame)
-    /// turned by the attitude of the odometry of its stamp (the bag writes
-    /// odometry first), as measured where there is none.
+    /// turned by the attitude of the odometry of its stamp, as measured
+    /// where there is none.
     pub fn add_imu(&mut self, i: &Imu) {
         let t = stamp_s(&i.header);
-        let a = &i.linear_acceleration;
-        let az = match self.attitude {
-            Some((ta, q)) if ta == t => q.rotate_z(a),
-            _ => a.z,
-        };
-        self.imu.push((t, az));
+        let a = i.linear_acceleration;
+        let q = turn(self.attitude, t, (self.imu.len(), a), &mut self.pending_imu);
+        self.imu.push((t, q.rotate_z(&a)));
     }
+
+    /// What only the reading needs, dropped once the series are final.
+    fn done_reading(&mut self) {
+        self.attitude = None;
+        self.pending_wrench.clear();
+        self.pending_imu.clear();
+    }
+}
+
+/// The attitude to turn an entry stamped `t` with: its sample's odometry's;
+/// before that has come, the newest (the entry kept in `pending` to be
+/// turned again when it comes); the identity while there has been none.
+fn turn(
+    attitude: Option<(f64, Quaternion)>,
+    t: f64,
+    entry: (usize, Vector3),
+    pending: &mut Vec<(usize, f64, Vector3)>,
+) -> Quaternion {
+    match attitude {
+        Some((ta, q)) if ta == t => q,
+        Some((_, q)) => {
+            pending.push((entry.0, t, entry.1));
+            q
+        }
+        None => Quaternion::default(),
+    }
+}
+
+/// Odometry stamped `t` with attitude `q` came: the pending entries of that
+/// stamp are turned with it; older ones (their odometry never came) keep
+/// the attitude they had.
+fn resolve(
+    pending: &mut Vec<(usize, f64, Vector3)>,
+    series: &mut [(f64, f64)],
+    t: f64,
+    q: Quaternion,
+) {
+    pending.retain(|&(k, te, v)| {
+        if te == t {
+            series[k].1 = q.rotate_z(&v);
+        }
+        te > t
+    });
 }
 
 /// A header's stamp in seconds (integer nanoseconds first, as the schema

@@ -33,23 +33,34 @@ pub fn attach(node: &Node, logger: String) {
 
 /// The process's logger: `inner` (stderr) and, for the twin's records, the
 /// attached node's `/rosout`.
-pub struct Tee<L: log::Log> {
-    pub inner: L,
+pub struct Tee {
+    pub inner: env_logger::Logger,
 }
 
-impl<L: log::Log> log::Log for Tee<L> {
+/// Marks this thread as publishing a record until dropped (also on a panic).
+struct Publishing;
+
+impl Drop for Publishing {
+    fn drop(&mut self) {
+        PUBLISHING.with(|p| p.set(false));
+    }
+}
+
+impl log::Log for Tee {
     fn enabled(&self, m: &log::Metadata<'_>) -> bool {
         self.inner.enabled(m)
     }
 
     fn log(&self, r: &log::Record<'_>) {
         self.inner.log(r);
-        if !self.inner.enabled(r.metadata()) || !r.target().starts_with("twin") {
+        // the same filter as stderr's, message patterns included
+        if !self.inner.matches(r) || !r.target().starts_with("twin") {
             return;
         }
         if PUBLISHING.with(|p| p.replace(true)) {
             return;
         }
+        let _publishing = Publishing;
         if let Ok(s) = SINK.try_read() {
             if let Some((h, name)) = s.as_ref() {
                 h.rosout_raw(
@@ -63,7 +74,6 @@ impl<L: log::Log> log::Log for Tee<L> {
                 );
             }
         }
-        PUBLISHING.with(|p| p.set(false));
     }
 
     fn flush(&self) {

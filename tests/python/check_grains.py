@@ -14,8 +14,8 @@ Checks (any failure: exit 1):
   * the grains sit in the tf tree's world frame: the bed's top (highest z + r) within three
     largest radii of z = 0 (the mean surface), the bed centred under the bus (|median x|,
     |median y| < 5 cm); composing /tf_static and /tf from `surface` to `tagsam_head` puts the
-    head above the grains under it at t = 0 and, once the summary says contact happened,
-    grains move (some speed > 1 mm/s) in a cloud after contact;
+    head above the grains under it at t = 0; the run touches down (the summary's contact
+    time) and grains move (some speed > 1 mm/s) in a cloud after contact;
   * with LAYOUT (the repo's Foxglove layout, foxglove/touchdown.json): every topic its 3D
     panel shows and every message path its plots draw is in the bag and decodes to a number
     (the user script's output topic aside), its user script reads a topic of the bag.
@@ -119,12 +119,11 @@ under = np.hypot(p0[:, 0] - head[0], p0[:, 1] - head[1]) < 0.1
 assert under.any(), "no grains under the head"
 below = float((p0[under, 2] + p0[under, 3]).max())
 assert head[2] > below, f"head origin at z = {head[2]} m is not above the grains under it ({below} m)"
-moved = None
-if summary.get("contact_time_s") is not None:
-    after = [(t, p) for t, p in clouds if t > summary["contact_time_s"] * 1e9]
-    assert after, "no cloud after contact: use a higher rate or a longer run"
-    moved = max(float(p[:, 4].max()) for _, p in after)
-    assert moved > 1e-3, f"no grain moves after contact (max speed {moved} m/s)"
+assert summary.get("contact_time_s") is not None, "no contact in the run: the check needs a touchdown"
+after = [(t, p) for t, p in clouds if t > summary["contact_time_s"] * 1e9]
+assert after, "no cloud after contact: use a higher rate or a longer run"
+moved = max(float(p[:, 4].max()) for _, p in after)
+assert moved > 1e-3, f"no grain moves after contact (max speed {moved} m/s)"
 print(f"grains {bag}: {len(clouds)} clouds of {n} grains at {hz:g} Hz, the same with both readers; "
       f"bed top {top * 1e3:.1f} mm, centre ({mx * 1e3:.1f}, {my * 1e3:.1f}) mm; head origin "
       f"{head[2] * 1e3:.1f} mm above the surface, {(head[2] - below) * 1e3:.1f} mm above the grains "

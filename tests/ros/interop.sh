@@ -91,7 +91,9 @@ echo "== twin node on a DEM scenario: the grains as PointCloud2 on /dem/grains"
 node=$!
 trap 'kill -9 $node 2>/dev/null || true' EXIT
 rc=0
-timeout 110 "$py" tests/ros/peer.py grains --domain "$ROS_DOMAIN_ID" --hz 20 --clouds 3 --timeout 100 || rc=$?
+# the grain count of that bed, from the CI's run on it (.ci/run), if there was one
+grains=$("$py" -c 'import json,sys; print(json.load(open(sys.argv[1]))["grains"])' out/ci/dem_porous.json 2>/dev/null || echo 0)
+timeout 110 "$py" tests/ros/peer.py grains --domain "$ROS_DOMAIN_ID" --hz 20 --clouds 3 --timeout 100 --grains "$grains" || rc=$?
 kill -INT $node
 wait $node || true
 trap - EXIT

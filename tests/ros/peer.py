@@ -840,8 +840,8 @@ def one_estimate(args):
 
 def grains(args):
     """`twin node` on a DEM scenario: at least --clouds clouds on /dem/grains (PointCloud2 in
-    `surface`, x y z radius speed as FLOAT32), --grains points each, stamps on the period of
-    --hz, the bed's top at z = 0; one type on the topic in discovery."""
+    `surface`, x y z radius speed as FLOAT32), --grains points each (0: as many as the first
+    has), stamps the first sample at or after each multiple of 1/--hz, the bed's top at z = 0."""
     import struct
     dp = DomainParticipant(args.domain)
     r = DataReader(dp, Topic(dp, "rt/dem/grains", PointCloud2), qos=RELIABLE_READER)
@@ -868,6 +868,9 @@ def grains(args):
         check(abs(top) < 0.05, f"/dem/grains: bed top at z = {top} m, not at the surface's 0")
     gaps = sorted({b - a for a, b in zip(stamps, stamps[1:])})
     check(all(g >= every * 0.999 for g in gaps), f"/dem/grains: clouds closer than 1/hz: {gaps}")
+    # each the first sample at or after a multiple of the period (samples are >= 10x faster)
+    off = [s % every for s in stamps]
+    check(all(o < every // 10 for o in off), f"/dem/grains: stamps off the period's multiples by {off} ns")
     print(json.dumps({"clouds": len(got), "grains": n, "first_ns": stamps[0], "last_ns": stamps[-1]}))
 
 
