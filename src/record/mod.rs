@@ -7,7 +7,9 @@
 //! with the 4-byte encapsulation header, zstd chunks with CRCs. The writer
 //! closes a chunk and flushes the file every second of simulated time, so a
 //! run killed mid-way leaves a bag whose complete chunks are readable.
-//! May use: `telemetry`, `scenario` (for the stamps), `session` (the trait).
+//! May use: `telemetry`, `scenario` (what a run's bag records of it),
+//! `session` (the observer trait), `sensors` (the noise a bag records),
+//! `state` (checkpoints), `dem` and `math` (the VTK snapshots).
 
 pub mod cloud;
 pub mod dynamic;
