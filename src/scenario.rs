@@ -106,37 +106,42 @@ pub struct RestSetup {
 /// speed of eq. 4, c = (r_p / pi) sqrt(8 k_n / m_p), for the typical grain
 /// of `[regolith]` (`grain_radius_m`, `grain_density_kg_m3`); the other is
 /// derived and both are recorded.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Grains {
-    /// normal stiffness, N/m
-    pub k_n: Real,
-    /// sound speed of the typical grain at this stiffness, m/s
+    /// the law's parameters (the engine's type; `cohesion_pa` is the
+    /// contact cohesion c)
+    pub law: crate::dem::GrainParams,
+    /// sound speed of the typical grain at `law.k_n`, m/s
     pub sound_speed_mps: Real,
-    pub eps_n: Real,
-    pub eps_t: Real,
-    pub mu_s: Real,
-    pub mu_r: Real,
-    pub mu_t: Real,
-    /// shape factor
-    pub beta: Real,
-    /// grain-grain cohesive strength sigma_c, Pa
-    #[serde(default)]
-    pub cohesion_pa: Real,
 }
 
 impl Grains {
     pub fn params(&self) -> crate::dem::GrainParams {
-        crate::dem::GrainParams {
-            k_n: self.k_n,
-            eps_n: self.eps_n,
-            eps_t: self.eps_t,
-            mu_s: self.mu_s,
-            mu_r: self.mu_r,
-            mu_t: self.mu_t,
-            beta: self.beta,
-            cohesion_pa: self.cohesion_pa,
+        self.law
+    }
+}
+
+/// Written as `[grains]` is: k_n, sound_speed_mps, then the other law
+/// parameters (the resolved scenario in every DEM bag).
+impl Serialize for Grains {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let g = &self.law;
+        let mut m = s.serialize_struct("Grains", 9)?;
+        m.serialize_field("k_n", &g.k_n)?;
+        m.serialize_field("sound_speed_mps", &self.sound_speed_mps)?;
+        for (k, v) in [
+            ("eps_n", g.eps_n),
+            ("eps_t", g.eps_t),
+            ("mu_s", g.mu_s),
+            ("mu_r", g.mu_r),
+            ("mu_t", g.mu_t),
+            ("beta", g.beta),
+            ("cohesion_pa", g.cohesion_pa),
+        ] {
+            m.serialize_field(k, &v)?;
         }
+        m.end()
     }
 }
 
@@ -892,9 +897,8 @@ fn resolve_grains(
                 .into(),
         )),
     };
-    let g = Grains {
+    let law = crate::dem::GrainParams {
         k_n,
-        sound_speed_mps: c,
         eps_n: rg.eps_n,
         eps_t: rg.eps_t,
         mu_s: rg.mu_s,
@@ -903,31 +907,11 @@ fn resolve_grains(
         beta: rg.beta,
         cohesion_pa: rg.cohesion_pa,
     };
-    for (key, v) in [("grains.eps_n", g.eps_n), ("grains.eps_t", g.eps_t)] {
-        ck.positive(key, v)?;
-        if v > 1.0 {
-            return Err(ck.bad(
-                key,
-                format!("a restitution coefficient is at most 1 (got {v})"),
-            ));
-        }
-    }
-    for (key, v) in [
-        ("grains.mu_s", g.mu_s),
-        ("grains.mu_r", g.mu_r),
-        ("grains.mu_t", g.mu_t),
-        ("grains.beta", g.beta),
-        ("grains.cohesion_pa", g.cohesion_pa),
-    ] {
-        ck.non_negative(key, v)?;
-    }
-    if g.cohesion_pa > 0.0 && g.beta == 0.0 {
-        return Err(ck.bad(
-            "grains.cohesion_pa",
-            "the pkdgrav cohesion acts over the contact area beta^2 l^2: it needs beta > 0".into(),
-        ));
-    }
-    Ok(g)
+    crate::regolith::grains::check(&law, "grains").map_err(|e| ck.bad(&e.key, e.msg))?;
+    Ok(Grains {
+        law,
+        sound_speed_mps: c,
+    })
 }
 
 #[cfg(test)]
@@ -993,10 +977,10 @@ mod tests {
         // r_p 0.0075 m, 2800 kg/m^3
         let m_p = 4.0 / 3.0 * std::f64::consts::PI * 2800.0 * 0.0075_f64.powi(3);
         let k = m_p * (std::f64::consts::PI * 100.0 / 0.0075).powi(2) / 8.0;
-        assert!((g.k_n / k - 1.0).abs() < 1e-14, "{} vs {k}", g.k_n);
-        assert!((g.k_n - 1.0855e6).abs() < 1e3, "{}", g.k_n);
+        assert!((g.law.k_n / k - 1.0).abs() < 1e-14, "{} vs {k}", g.law.k_n);
+        assert!((g.law.k_n - 1.0855e6).abs() < 1e3, "{}", g.law.k_n);
         assert_eq!(g.sound_speed_mps, 100.0);
-        let back = load(&text.replace(k_line, &format!("k_n = {}", g.k_n)));
+        let back = load(&text.replace(k_line, &format!("k_n = {}", g.law.k_n)));
         assert!(
             (back.sound_speed_mps - 100.0).abs() < 1e-12,
             "{}",

@@ -552,7 +552,7 @@ impl Tracker {
             grains_in_head: head.as_ref().map(|h| h.grains_in_head),
             mass_in_head_kg: head.as_ref().map(|h| h.mass_in_head_kg),
             head_parts: head.map(|h| h.parts),
-            k_n_n_per_m: s.dem.as_ref().map(|d| d.grains.k_n),
+            k_n_n_per_m: s.dem.as_ref().map(|d| d.grains.law.k_n),
             sound_speed_mps: s.dem.as_ref().map(|d| d.grains.sound_speed_mps),
             outcome,
             timestep_s: m.dt(),

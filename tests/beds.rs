@@ -254,7 +254,7 @@ fn spec_defaults_by_kind_and_unknown_keys() {
     );
     let v: toml::Value = toml::from_str("kind = \"cohesive\"\n[settle]\neps_n = 0.3").unwrap();
     let s = BedSpec::from_toml(v).unwrap();
-    assert_eq!((s.settle.mu_s, s.settle.eps_n), (0.0, 0.3));
+    assert_eq!((s.settle.law.mu_s, s.settle.law.eps_n), (0.0, 0.3));
     let v: toml::Value = toml::from_str("kind = \"settled\"\ncuont = 3").unwrap();
     let e = BedSpec::from_toml(v).unwrap_err().to_string();
     assert!(e.contains("cuont"), "{e}");

@@ -97,18 +97,14 @@ pub enum Vessel {
 
 /// The contact law used while settling (the pkdgrav law of `dem::law`, SI).
 /// It shapes the bed's packing; the touchdown uses its own law.
+/// Its grain parameters are the engine's own type (no cohesion while
+/// settling: `cohesion_pa` 0, not written), the keys flat as before.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct SettleLaw {
-    /// normal spring, N/m
-    pub k_n: Real,
-    pub eps_n: Real,
-    pub eps_t: Real,
-    pub mu_s: Real,
-    pub mu_r: Real,
-    pub mu_t: Real,
-    /// shape factor (0: no rolling or twisting resistance)
-    pub beta: Real,
+    /// k_n, eps_n, eps_t, mu_s, mu_r, mu_t, beta (0: no rolling or
+    /// twisting resistance)
+    #[serde(flatten, with = "super::grains::GrainParamsDef")]
+    pub law: GrainParams,
     /// time step = the shortest contact time / this
     pub steps_per_collision: Real,
     /// the contact law's cohesion c switched on when the unloading starts
@@ -126,16 +122,7 @@ fn is_zero(x: &Real) -> bool {
 impl SettleLaw {
     /// The engine's parameters (no cohesion while settling).
     pub fn grain_params(&self) -> GrainParams {
-        GrainParams {
-            k_n: self.k_n,
-            eps_n: self.eps_n,
-            eps_t: self.eps_t,
-            mu_s: self.mu_s,
-            mu_r: self.mu_r,
-            mu_t: self.mu_t,
-            beta: self.beta,
-            cohesion_pa: 0.0,
-        }
+        self.law
     }
 }
 
@@ -402,13 +389,16 @@ impl From<RawBedSpec> for BedSpec {
             rest_speed_mps: r.rest_speed_mps.unwrap_or(d.rest_speed_mps),
             relax_s: r.relax_s.unwrap_or(d.relax_s),
             settle: SettleLaw {
-                k_n: s.k_n.unwrap_or(d.settle.k_n),
-                eps_n: s.eps_n.unwrap_or(d.settle.eps_n),
-                eps_t: s.eps_t.unwrap_or(d.settle.eps_t),
-                mu_s: s.mu_s.unwrap_or(d.settle.mu_s),
-                mu_r: s.mu_r.unwrap_or(d.settle.mu_r),
-                mu_t: s.mu_t.unwrap_or(d.settle.mu_t),
-                beta: s.beta.unwrap_or(d.settle.beta),
+                law: GrainParams {
+                    k_n: s.k_n.unwrap_or(d.settle.law.k_n),
+                    eps_n: s.eps_n.unwrap_or(d.settle.law.eps_n),
+                    eps_t: s.eps_t.unwrap_or(d.settle.law.eps_t),
+                    mu_s: s.mu_s.unwrap_or(d.settle.law.mu_s),
+                    mu_r: s.mu_r.unwrap_or(d.settle.law.mu_r),
+                    mu_t: s.mu_t.unwrap_or(d.settle.law.mu_t),
+                    beta: s.beta.unwrap_or(d.settle.law.beta),
+                    cohesion_pa: 0.0,
+                },
                 steps_per_collision: s
                     .steps_per_collision
                     .unwrap_or(d.settle.steps_per_collision),
@@ -461,13 +451,16 @@ impl BedSpec {
     /// bed (random close packing, ~0.64).
     pub fn default_for(kind: BedKind) -> BedSpec {
         let settle = SettleLaw {
-            k_n: 5000.0,
-            eps_n: 0.55,
-            eps_t: 0.55,
-            mu_s: 0.5,
-            mu_r: 0.0,
-            mu_t: 0.0,
-            beta: 0.0,
+            law: GrainParams {
+                k_n: 5000.0,
+                eps_n: 0.55,
+                eps_t: 0.55,
+                mu_s: 0.5,
+                mu_r: 0.0,
+                mu_t: 0.0,
+                beta: 0.0,
+                cohesion_pa: 0.0,
+            },
             steps_per_collision: 20.0,
             bond_cohesion_pa: 0.0,
         };
@@ -511,7 +504,10 @@ impl BedSpec {
                 exponent: 0.0,
                 gravity_mps2: MICRO_G,
                 settle: SettleLaw {
-                    mu_s: 0.0,
+                    law: GrainParams {
+                        mu_s: 0.0,
+                        ..base.settle.law
+                    },
                     ..base.settle
                 },
                 ..base
@@ -700,18 +696,12 @@ impl BedSpec {
     /// The settling contact law (`settle.*`).
     fn validate_settle_law(&self) -> Result<(), BedError> {
         let l = &self.settle;
-        pos("settle.k_n", l.k_n)?;
-        for (k, v) in [("settle.eps_n", l.eps_n), ("settle.eps_t", l.eps_t)] {
-            if !(v > 0.0 && v <= 1.0) {
-                return bad(k, format!("must be in (0, 1] (got {v})"));
-            }
-        }
-        nonneg("settle.mu_s", l.mu_s)?;
-        nonneg("settle.mu_r", l.mu_r)?;
-        nonneg("settle.mu_t", l.mu_t)?;
-        nonneg("settle.beta", l.beta)?;
+        super::grains::check(&l.law, "settle").map_err(|e| BedError::Spec {
+            key: e.key,
+            msg: e.msg,
+        })?;
         nonneg("settle.bond_cohesion_pa", l.bond_cohesion_pa)?;
-        if l.bond_cohesion_pa > 0.0 && l.beta == 0.0 {
+        if l.bond_cohesion_pa > 0.0 && l.law.beta == 0.0 {
             return bad(
                 "settle.bond_cohesion_pa",
                 "needs settle.beta > 0: the law's cohesion is c beta^2 l^2".into(),

@@ -9,6 +9,7 @@
 pub mod bed;
 mod cells;
 pub mod deposit;
+pub mod grains;
 pub mod growth;
 pub mod lammps;
 mod measure;
