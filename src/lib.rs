@@ -7,7 +7,7 @@
 //! in `src/` against it):
 //!
 //! 1. `math`
-//! 2. `state`
+//! 2. `state`, `check`
 //! 3. `rng`, `telemetry`, `dem`, `laws`
 //! 4. `sensors`, `lander`, `regolith`
 //! 5. `scenario`, `bench`
@@ -20,6 +20,7 @@
 //! 12. `cli`
 
 pub mod bench;
+pub mod check;
 pub mod checkpoint;
 pub mod cli;
 pub mod dem;

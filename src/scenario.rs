@@ -491,30 +491,21 @@ impl Check<'_> {
         }
     }
 
+    /// A shared field check's error, in this file.
+    fn field(&self, e: crate::check::FieldError) -> ScenarioError {
+        self.bad(&e.key, e.msg)
+    }
+
     fn finite(&self, key: &str, v: Real) -> Result<Real, ScenarioError> {
-        if v.is_finite() {
-            Ok(v)
-        } else {
-            Err(self.bad(key, format!("must be a finite number (got {v})")))
-        }
+        crate::check::finite(key, v).map_err(|e| self.field(e))
     }
 
     fn positive(&self, key: &str, v: Real) -> Result<Real, ScenarioError> {
-        self.finite(key, v)?;
-        if v > 0.0 {
-            Ok(v)
-        } else {
-            Err(self.bad(key, format!("must be > 0 (got {v})")))
-        }
+        crate::check::positive(key, v).map_err(|e| self.field(e))
     }
 
     fn non_negative(&self, key: &str, v: Real) -> Result<Real, ScenarioError> {
-        self.finite(key, v)?;
-        if v >= 0.0 {
-            Ok(v)
-        } else {
-            Err(self.bad(key, format!("must be >= 0 (got {v})")))
-        }
+        crate::check::non_negative(key, v).map_err(|e| self.field(e))
     }
 }
 
@@ -907,7 +898,7 @@ fn resolve_grains(
         beta: rg.beta,
         cohesion_pa: rg.cohesion_pa,
     };
-    crate::regolith::grains::check(&law, "grains").map_err(|e| ck.bad(&e.key, e.msg))?;
+    crate::regolith::grains::check(&law, "grains").map_err(|e| ck.field(e))?;
     Ok(Grains {
         law,
         sound_speed_mps: c,

@@ -300,7 +300,7 @@ fn estimate_rejects_bad_settings_before_starting() {
     for (args, expect) in [
         (vec!["--every", "0"], "--every 0: must be > 0"),
         (vec!["--max-rate=-5"], "--max-rate -5: must be > 0"),
-        (vec!["--idle", "NaN"], "--idle NaN: must be > 0"),
+        (vec!["--idle", "NaN"], "--idle NaN: must be a finite number"),
         (
             vec!["--tick-deadline", "0"],
             "--tick-deadline 0: must be > 0",

@@ -10,11 +10,9 @@ use crate::ros::estimate::{self, EstimateConfig, Published};
 use anyhow::anyhow;
 
 fn positive(flag: &str, x: f64) -> Result<(), Failure> {
-    if x.is_finite() && x > 0.0 {
-        Ok(())
-    } else {
-        Err(Failure::input(anyhow!("--{flag} {x}: must be > 0")))
-    }
+    crate::check::positive(&format!("--{flag}"), x)
+        .map(|_| ())
+        .map_err(|e| Failure::input(anyhow!("{} {x}: {}", e.key, e.msg)))
 }
 
 fn line(p: &Published) -> String {

@@ -422,22 +422,25 @@ fn bad(key: &str, msg: String) -> Result<(), BedError> {
     })
 }
 
-/// `v` must be finite and > 0.
-fn pos(key: &str, v: Real) -> Result<(), BedError> {
-    if v > 0.0 && v.is_finite() {
-        Ok(())
-    } else {
-        bad(key, format!("must be > 0 (got {v})"))
+impl From<crate::check::FieldError> for BedError {
+    fn from(e: crate::check::FieldError) -> Self {
+        BedError::Spec {
+            key: e.key,
+            msg: e.msg,
+        }
     }
 }
 
-/// `v` must be finite and >= 0.
+/// `v` must be finite and > 0 (the shared check).
+fn pos(key: &str, v: Real) -> Result<(), BedError> {
+    crate::check::positive(key, v)?;
+    Ok(())
+}
+
+/// `v` must be finite and >= 0 (the shared check).
 fn nonneg(key: &str, v: Real) -> Result<(), BedError> {
-    if v >= 0.0 && v.is_finite() {
-        Ok(())
-    } else {
-        bad(key, format!("must be >= 0 (got {v})"))
-    }
+    crate::check::non_negative(key, v)?;
+    Ok(())
 }
 
 impl BedSpec {
@@ -696,10 +699,7 @@ impl BedSpec {
     /// The settling contact law (`settle.*`).
     fn validate_settle_law(&self) -> Result<(), BedError> {
         let l = &self.settle;
-        super::grains::check(&l.law, "settle").map_err(|e| BedError::Spec {
-            key: e.key,
-            msg: e.msg,
-        })?;
+        super::grains::check(&l.law, "settle")?;
         nonneg("settle.bond_cohesion_pa", l.bond_cohesion_pa)?;
         if l.bond_cohesion_pa > 0.0 && l.law.beta == 0.0 {
             return bad(

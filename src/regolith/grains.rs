@@ -29,33 +29,17 @@ fn is_zero(x: &Real) -> bool {
     *x == 0.0
 }
 
-/// What is wrong with a value, and under which key (`prefix.field`).
-#[derive(Debug, Clone, PartialEq)]
-pub struct FieldError {
-    pub key: String,
-    pub msg: String,
-}
+use crate::check::{self, FieldError};
 
 /// The law's parameters in range, each error naming `prefix.field`: k_n
 /// finite and > 0, the restitution coefficients in (0, 1], the friction
 /// coefficients, the shape factor and the cohesion finite and >= 0, and a
 /// cohesion only with beta > 0 (it acts over the area beta^2 l^2).
 pub fn check(g: &GrainParams, prefix: &str) -> Result<(), FieldError> {
-    let bad = |f: &str, msg: String| FieldError {
-        key: format!("{prefix}.{f}"),
-        msg,
-    };
-    if !(g.k_n > 0.0 && g.k_n.is_finite()) {
-        return Err(bad("k_n", format!("must be > 0 (got {})", g.k_n)));
-    }
-    for (f, v) in [("eps_n", g.eps_n), ("eps_t", g.eps_t)] {
-        if !(v > 0.0 && v <= 1.0) {
-            return Err(bad(
-                f,
-                format!("a restitution coefficient is in (0, 1] (got {v})"),
-            ));
-        }
-    }
+    let key = |f: &str| format!("{prefix}.{f}");
+    check::positive(&key("k_n"), g.k_n)?;
+    check::restitution(&key("eps_n"), g.eps_n)?;
+    check::restitution(&key("eps_t"), g.eps_t)?;
     for (f, v) in [
         ("mu_s", g.mu_s),
         ("mu_r", g.mu_r),
@@ -63,13 +47,11 @@ pub fn check(g: &GrainParams, prefix: &str) -> Result<(), FieldError> {
         ("beta", g.beta),
         ("cohesion_pa", g.cohesion_pa),
     ] {
-        if !(v >= 0.0 && v.is_finite()) {
-            return Err(bad(f, format!("must be >= 0 (got {v})")));
-        }
+        check::non_negative(&key(f), v)?;
     }
     if g.cohesion_pa > 0.0 && g.beta == 0.0 {
-        return Err(bad(
-            "cohesion_pa",
+        return Err(FieldError::new(
+            &key("cohesion_pa"),
             "the pkdgrav cohesion acts over the contact area beta^2 l^2: it needs beta > 0".into(),
         ));
     }
