@@ -64,8 +64,9 @@ pub struct Header {
     pub written_unix_s: u64,
 }
 
-/// The resolved scenario as a checkpoint compares it: all but the file it
-/// was read from and the bed path spelled through it.
+/// The resolved scenario as a checkpoint (and a finished study row)
+/// compares it: all but the file it was read from, the bed path spelled
+/// through it, and the rate of the grains' point clouds.
 pub fn comparable(s: &crate::scenario::Scenario) -> serde_json::Value {
     comparable_json(&serde_json::to_value(s).expect("a scenario serialises"))
 }
@@ -77,6 +78,9 @@ pub fn comparable_json(scenario: &serde_json::Value) -> serde_json::Value {
         o.remove("source");
         if let Some(d) = o.get_mut("dem").and_then(|d| d.as_object_mut()) {
             d.remove("bed_path");
+            // how often the bag shows the grains: a view of the run, not
+            // the run (finished study rows from before the key stay theirs)
+            d.remove("grains_hz");
         }
     }
     v
@@ -255,6 +259,18 @@ impl Header {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_cloud_rate_is_no_part_of_the_run() {
+        let a = serde_json::json!({"source": "a.toml", "seed": 1,
+            "dem": {"bed_path": "x.bed", "grains_hz": 5.0, "steps_per_collision": 20.0}});
+        let b = serde_json::json!({"source": "b.toml", "seed": 1,
+            "dem": {"bed_path": "y.bed", "steps_per_collision": 20.0}});
+        let c = serde_json::json!({"source": "b.toml", "seed": 1,
+            "dem": {"bed_path": "y.bed", "grains_hz": 0.0, "steps_per_collision": 30.0}});
+        assert_eq!(comparable_json(&a), comparable_json(&b));
+        assert_ne!(comparable_json(&a), comparable_json(&c));
+    }
 
     fn header() -> Header {
         Header {

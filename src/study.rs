@@ -122,6 +122,15 @@ fn calibration_near(table: &[CalibrationRow], phi: Real) -> CalibrationRow {
         .expect("the calibration table has mu_s = 1 rows")
 }
 
+/// A campaign's row writes no grain point clouds: its bag is kept in the
+/// repository (docs/study), and a study-size bed's clouds would be tens of
+/// megabytes a run. (`dem.grains_hz` is not part of what makes a finished
+/// row the same run: `checkpoint::comparable_json`.)
+fn without_clouds(mut set: Vec<(String, toml::Value)>) -> Vec<(String, toml::Value)> {
+    set.push(("dem.grains_hz".into(), f(0.0)));
+    set
+}
+
 fn grain_set(set: &mut Vec<(String, toml::Value)>, c: &CalibrationRow) {
     set.push(("grains.mu_s".into(), f(c.mu_s)));
     set.push(("grains.mu_r".into(), f(c.mu_r)));
@@ -209,7 +218,7 @@ pub fn packing_rows(base: &Scenario, base_bed: &str) -> Vec<Row> {
                     rho / 1000.0,
                     c.phi_deg
                 ),
-                set,
+                set: without_clouds(set),
                 inputs,
             }
         })
@@ -250,7 +259,7 @@ pub fn friction_rows() -> Vec<Row> {
             Row {
                 id: k + 1,
                 label: format!("mu_s {} beta {} (phi {:.1})", c.mu_s, c.beta, c.phi_deg),
-                set,
+                set: without_clouds(set),
                 inputs,
             }
         })
@@ -286,7 +295,7 @@ pub fn cohesion_rows(sigma_c_per_c: Real) -> Vec<Row> {
             Row {
                 id: k + 1,
                 label: format!("sigma_c {sigma} Pa (c {c:.1} Pa)"),
-                set,
+                set: without_clouds(set),
                 inputs,
             }
         })
