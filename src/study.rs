@@ -692,7 +692,9 @@ mod tests {
         assert_eq!(rows[0].set[0].1, f(0.0));
         assert!(
             r.command("scenarios/study_cohesive.toml")
-                .ends_with("--set grains.cohesion_pa=750.0 --set regolith.cohesion_pa=150.0"),
+                .ends_with(
+                    "--set grains.cohesion_pa=750.0 --set regolith.cohesion_pa=150.0 --set dem.grains_hz=0.0"
+                ),
             "{}",
             r.command("b")
         );
