@@ -115,12 +115,6 @@ pub struct Grains {
     pub sound_speed_mps: Real,
 }
 
-impl Grains {
-    pub fn params(&self) -> crate::dem::GrainParams {
-        self.law
-    }
-}
-
 /// Written as `[grains]` is: k_n, sound_speed_mps, then the other law
 /// parameters (the resolved scenario in every DEM bag).
 impl Serialize for Grains {

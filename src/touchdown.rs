@@ -914,7 +914,7 @@ impl DemTouchdown {
         };
         let bed = load_bed(&dem.bed_path, dem.bed_build.as_ref())?;
         let p = TouchdownParams {
-            law: ContactLaw::pkdgrav(&dem.grains.params()),
+            law: ContactLaw::pkdgrav(&dem.grains.law),
             world: WorldParams {
                 dt: dem.timestep_s,
                 steps_per_collision: dem.steps_per_collision,

@@ -104,7 +104,7 @@ fn small_settled_bed_is_at_rest_with_a_sensible_packing() {
         assert!(x.x.hypot(x.y) <= 0.08 - r + 1e-3 * r && x.z >= r * (1.0 - 1e-3));
     }
     // the bed as saved stays at rest
-    let law = ContactLaw::pkdgrav(&spec.settle.grain_params());
+    let law = ContactLaw::pkdgrav(&spec.settle.law);
     let params = WorldParams {
         gravity: Vec3::new(0.0, 0.0, -spec.gravity_mps2),
         steps_per_collision: spec.settle.steps_per_collision,

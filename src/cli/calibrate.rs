@@ -705,7 +705,7 @@ pub(super) fn measure_cohesion(
     if !(a.clamp > 0.0) {
         return Err(bad(format!("--clamp {}: must be > 0", a.clamp)));
     }
-    let g = dem.grains.params();
+    let g = dem.grains.law;
     if !(g.beta > 0.0) {
         return Err(bad(format!(
             "{}: grains.beta is 0: the contact law's cohesion (c beta^2 l^2) is off",

@@ -119,13 +119,6 @@ fn is_zero(x: &Real) -> bool {
     *x == 0.0
 }
 
-impl SettleLaw {
-    /// The engine's parameters (no cohesion while settling).
-    pub fn grain_params(&self) -> GrainParams {
-        self.law
-    }
-}
-
 /// What to build. Every field has a default that depends on `kind`, so
 /// `[regolith.build] kind = "settled"` alone is a complete spec.
 /// Deserialises through [`RawBedSpec`] (unknown keys rejected).

@@ -137,7 +137,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
     for (x, r) in ins.pos.iter().zip(&ins.radii) {
         p.push_sphere(*x, *r, spec.grain_density_kgm3);
     }
-    let law = ContactLaw::pkdgrav(&spec.settle.grain_params());
+    let law = ContactLaw::pkdgrav(&spec.settle.law);
     let params = WorldParams {
         gravity: Vec3::new(0.0, 0.0, -spec.settle_gravity_mps2),
         dt: None,
@@ -166,7 +166,7 @@ pub fn settle(spec: &BedSpec, progress: Option<&dyn Fn(Real)>) -> Result<Settled
         // frictionless settling law keeps no contact history to carry over)
         let law = ContactLaw::pkdgrav(&GrainParams {
             cohesion_pa: spec.settle.bond_cohesion_pa,
-            ..spec.settle.grain_params()
+            ..spec.settle.law
         });
         let (parts, walls, params) = (w.particles.clone(), w.walls.clone(), w.params);
         let (steps, time) = (w.steps(), w.time());
