@@ -9,13 +9,13 @@
 //! 1. `math`
 //! 2. `state`, `check`
 //! 3. `rng`, `telemetry`, `dem`, `laws`
-//! 4. `sensors`, `lander`, `regolith`
+//! 4. `sensors`, `lander`, `regolith`, `record`
 //! 5. `scenario`, `bench`
 //! 6. `model`
 //! 7. `rom`
 //! 8. `touchdown`
 //! 9. `session`
-//! 10. `invert`, `record`, `study`, `checkpoint`
+//! 10. `invert`, `study`, `checkpoint`
 //! 11. `plot`, `ros`
 //! 12. `cli`
 

@@ -381,6 +381,36 @@ pub struct Scenario {
 pub const MAX_PACKING: Real = 0.7405;
 
 impl Scenario {
+    /// What the step loop tells observers when a run starts.
+    pub fn header(&self) -> crate::telemetry::RunHeader {
+        crate::telemetry::RunHeader {
+            name: self.name.clone(),
+            source: self.source.clone(),
+            // strings, numbers, booleans and string-keyed maps only: the
+            // serialiser has nothing it could refuse
+            resolved_json: serde_json::to_string_pretty(self).expect("a scenario serialises"),
+            output_rate_hz: self.output_rate_hz,
+            seed: self.seed,
+            lander: match &self.impactor {
+                Impactor::Lander {
+                    urdf_text, model, ..
+                } => Some(crate::telemetry::LanderText {
+                    urdf_text: urdf_text.clone(),
+                    spring_joint: model.spring_joint.clone(),
+                }),
+                Impactor::Sphere { .. } => None,
+            },
+            grains_hz: self.dem.as_ref().map(|d| d.grains_hz),
+            measured: None,
+        }
+    }
+
+    /// `o` behind the scenario's sensors (`[sensors]`; none: `o` sees the
+    /// truth): the noise seeded by the scenario's seed.
+    pub fn sensed<O: crate::telemetry::Observer>(&self, o: O) -> crate::sensors::Noisy<O> {
+        crate::sensors::Noisy::new(o, self.sensors, self.seed, self.gravity_mps2)
+    }
+
     /// Load and resolve a scenario file (URDF paths relative to it).
     pub fn from_file(path: &Path) -> Result<Self, ScenarioError> {
         let file = path.display().to_string();

@@ -8,12 +8,14 @@
 //! - arm compression: truth + white noise; the engaged flag is exact;
 //! - head force (only in full bags, no flight sensor measures it): truth + white noise.
 //!
-//! Owns: [`Sensors`] (the resolved `[sensors]` table) and [`SensorModel`].
-//! May use: `math`, `rng`, `telemetry`. No I/O.
+//! Owns: [`Sensors`] (the resolved `[sensors]` table), [`SensorModel`] and
+//! [`Noisy`], the observer adapter that hands an observer measured samples.
+//! May use: `math`, `rng`, `state`, `telemetry`. No I/O.
 
 use crate::math::Real;
 use crate::rng::Rng;
-use crate::telemetry::Sample;
+use crate::state::{StateReader, StateWriter};
+use crate::telemetry::{Grains, Measured, Observer, ObserverError, RunHeader, Sample, Summary};
 use serde::Serialize;
 
 /// Noise levels (1 sigma, white, per output sample) and the topic set.
@@ -32,6 +34,16 @@ pub struct Sensors {
 }
 
 impl Sensors {
+    /// What samples measured with these sensors declare.
+    pub fn measured(&self) -> Measured {
+        Measured {
+            flight_like: self.flight_like,
+            position_noise_m: self.position_noise_m,
+            velocity_noise_mps: self.velocity_noise_mps,
+            accel_noise_mps2: self.accel_noise_mps2,
+        }
+    }
+
     /// Flight-like noise levels (those of bags/tag.mcap and scenarios/tag_flight.toml).
     pub const FLIGHT: Sensors = Sensors {
         flight_like: true,
@@ -105,5 +117,157 @@ impl SensorModel {
         // carries those only (no exact six-degree-of-freedom truth beside them)
         m.rigid = None;
         m
+    }
+}
+
+/// An observer behind sensors: it is told the noise in its run header
+/// and given each sample as [`SensorModel::measure`] reports it (without
+/// sensors it sees the truth, as if not wrapped). The noise generator's
+/// state goes into checkpoints ahead of the observer's own.
+pub struct Noisy<O> {
+    pub inner: O,
+    sensors: Option<Sensors>,
+    model: Option<SensorModel>,
+    seed: u64,
+    gravity: Real,
+}
+
+impl<O: Observer> Noisy<O> {
+    pub fn new(inner: O, sensors: Option<Sensors>, seed: u64, gravity: Real) -> Self {
+        Noisy {
+            inner,
+            sensors,
+            model: None,
+            seed,
+            gravity,
+        }
+    }
+}
+
+impl<O: Observer> Observer for Noisy<O> {
+    fn start(&mut self, header: &RunHeader) -> Result<(), ObserverError> {
+        self.model = self
+            .sensors
+            .map(|p| SensorModel::new(p, self.seed, self.gravity));
+        match self.sensors {
+            Some(p) => self.inner.start(&RunHeader {
+                measured: Some(p.measured()),
+                ..header.clone()
+            }),
+            None => self.inner.start(header),
+        }
+    }
+    fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
+        match self.model.as_mut() {
+            Some(m) => self.inner.sample(&m.measure(truth)),
+            None => self.inner.sample(truth),
+        }
+    }
+    fn wants_grains(&self, stamp_ns: i64) -> bool {
+        self.inner.wants_grains(stamp_ns)
+    }
+    fn grains(&mut self, stamp_ns: i64, g: &Grains<'_>) -> Result<(), ObserverError> {
+        self.inner.grains(stamp_ns, g)
+    }
+    fn finish(&mut self, summary: &Summary) -> Result<(), ObserverError> {
+        self.inner.finish(summary)
+    }
+    fn save_state(&mut self, w: &mut StateWriter) -> Result<(), ObserverError> {
+        w.section("sensors");
+        w.bool(self.model.is_some());
+        if let Some(m) = &self.model {
+            m.save_state(w);
+        }
+        self.inner.save_state(w)
+    }
+    fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), ObserverError> {
+        r.section("sensors")?;
+        if r.bool()? != self.model.is_some() {
+            return Err("the checkpoint and this run differ in sensor noise".into());
+        }
+        if let Some(m) = self.model.as_mut() {
+            m.restore_state(r)?;
+        }
+        self.inner.restore_state(r)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Keeps the header and the samples it is given.
+    #[derive(Default)]
+    struct Seen(Option<RunHeader>, Vec<Sample>);
+
+    impl Observer for Seen {
+        fn start(&mut self, h: &RunHeader) -> Result<(), ObserverError> {
+            self.0 = Some(h.clone());
+            Ok(())
+        }
+        fn sample(&mut self, s: &Sample) -> Result<(), ObserverError> {
+            self.1.push(*s);
+            Ok(())
+        }
+    }
+
+    fn header() -> RunHeader {
+        RunHeader {
+            name: "t".into(),
+            source: String::new(),
+            resolved_json: "{}".into(),
+            output_rate_hz: 50.0,
+            seed: 7,
+            lander: None,
+            grains_hz: None,
+            measured: None,
+        }
+    }
+
+    fn sample(k: i64) -> Sample {
+        Sample {
+            t: k as Real * 0.02,
+            stamp_ns: k * 20_000_000,
+            ground_force_n: 1.0,
+            compression_m: 0.01,
+            compression_rate_mps: 0.0,
+            spring_force_n: 2.0,
+            engaged: false,
+            bus_z_m: 1.6,
+            bus_vz_mps: -0.1,
+            bus_az_mps2: 0.0,
+            bus_specific_force_z_mps2: 0.0,
+            head_z_m: 0.1,
+            head_vz_mps: -0.1,
+            thrust_n: 0.0,
+            rigid: None,
+        }
+    }
+
+    /// Behind sensors an observer is told the noise and gets what a
+    /// `SensorModel` of the same seed measures, sample for sample; without
+    /// sensors it gets the header and the truth untouched.
+    #[test]
+    fn an_observer_behind_sensors_gets_measured_samples() {
+        let truth: Vec<Sample> = (0..20).map(sample).collect();
+        let mut noisy = Noisy::new(Seen::default(), Some(Sensors::FLIGHT), 7, 1e-4);
+        noisy.start(&header()).unwrap();
+        for s in &truth {
+            noisy.sample(s).unwrap();
+        }
+        let Seen(h, got) = noisy.inner;
+        assert_eq!(h.unwrap().measured, Some(Sensors::FLIGHT.measured()));
+        let mut m = SensorModel::new(Sensors::FLIGHT, 7, 1e-4);
+        let want: Vec<Sample> = truth.iter().map(|s| m.measure(s)).collect();
+        assert_eq!(got, want);
+        assert!(got.iter().zip(&truth).all(|(g, t)| g.bus_z_m != t.bus_z_m));
+
+        let mut plain = Noisy::new(Seen::default(), None, 7, 1e-4);
+        plain.start(&header()).unwrap();
+        for s in &truth {
+            plain.sample(s).unwrap();
+        }
+        assert_eq!(plain.inner.0, Some(header()));
+        assert_eq!(plain.inner.1, truth);
     }
 }

@@ -1,8 +1,9 @@
 //! The step loop: advances a model, hands samples to observers, tracks the
 //! summary, honours cancellation and real-time pacing.
 //!
-//! Owns: [`Observer`] (the MCAP recorder and the ROS publisher implement
-//! it), [`RunControl`], [`run`] (a scenario from start to end), and [`Live`]
+//! Owns: [`RunControl`], [`run`] (a scenario from start to end: observers
+//! get the scenario's [`RunHeader`](crate::telemetry::RunHeader) first, then
+//! every sample; the [`Observer`] trait is telemetry's), and [`Live`]
 //! (a touchdown driven sample by sample, taking commands and resets between
 //! samples: `twin node`). It drives models through [`Touchdown`] only;
 //! [`model_for`] is the one place that names them. May use: `model`,
@@ -17,40 +18,7 @@ use crate::telemetry::{Grains, Outcome, Sample, Summary};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// Error type observers return.
-pub type ObserverError = Box<dyn std::error::Error + Send + Sync>;
-
-/// Something that watches a run. Every method has a do-nothing default;
-/// errors stop the run, and `finish` is always called and checked.
-pub trait Observer {
-    fn start(&mut self, _scenario: &Scenario) -> Result<(), ObserverError> {
-        Ok(())
-    }
-    fn sample(&mut self, _s: &Sample) -> Result<(), ObserverError> {
-        Ok(())
-    }
-    /// Whether this observer takes the grains of the sample stamped
-    /// `stamp_ns` (models with grains: a bag's or a node's point cloud rate).
-    fn wants_grains(&self, _stamp_ns: i64) -> bool {
-        false
-    }
-    /// The grains of the sample stamped `stamp_ns`, after its `sample`.
-    fn grains(&mut self, _stamp_ns: i64, _g: &Grains<'_>) -> Result<(), ObserverError> {
-        Ok(())
-    }
-    fn finish(&mut self, _summary: &Summary) -> Result<(), ObserverError> {
-        Ok(())
-    }
-    /// Write what the observer needs to go on after a resume (checkpoints;
-    /// by default nothing: an observer that keeps no state across samples).
-    fn save_state(&mut self, _w: &mut StateWriter) -> Result<(), ObserverError> {
-        Ok(())
-    }
-    /// Put back what [`Observer::save_state`] wrote; called after `start`.
-    fn restore_state(&mut self, _r: &mut StateReader<'_>) -> Result<(), ObserverError> {
-        Ok(())
-    }
-}
+pub use crate::telemetry::{Observer, ObserverError};
 
 /// Keeps every sample in memory.
 #[derive(Debug, Default)]
@@ -153,8 +121,9 @@ pub fn run(
     ctl: &RunControl<'_>,
 ) -> Result<Summary, RunError> {
     let mut rom = model_for(s)?;
+    let header = s.header();
     for o in observers.iter_mut() {
-        o.start(s).map_err(RunError::Observer)?;
+        o.start(&header).map_err(RunError::Observer)?;
     }
     let total_steps = (s.duration_s / rom.dt()).round() as u64;
     let mut tr = Tracker::default();

@@ -1,9 +1,120 @@
 //! Time series of a touchdown: what the head feels, what the arm does, where
 //! the bus is. Owns: the per-sample record ([`Sample`]), the run summary
-//! ([`Summary`]) and plain-text renderings of both. May use: `math`.
+//! ([`Summary`]) and plain-text renderings of both; what watches a run
+//! ([`Observer`]) and what it is told when the run starts ([`RunHeader`]).
+//! May use: `math`, `state`.
 
 use crate::math::{Real, Vec3};
+use crate::state::{StateReader, StateWriter};
 use serde::Serialize;
+
+/// Error type observers return.
+pub type ObserverError = Box<dyn std::error::Error + Send + Sync>;
+
+/// What an observer is told when a run starts: everything a recorder
+/// writes besides the samples (the step loop makes it from the scenario).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunHeader {
+    /// the scenario's name
+    pub name: String,
+    /// the text of the file it came from
+    pub source: String,
+    /// the resolved scenario, as pretty JSON
+    pub resolved_json: String,
+    /// output samples per simulated second
+    pub output_rate_hz: Real,
+    /// the run's seed
+    pub seed: u64,
+    /// a lander's URDF and the name of its spring joint (None: a free impactor)
+    pub lander: Option<LanderText>,
+    /// the grains' point-cloud rate of a model with grains, Hz (0: none)
+    pub grains_hz: Option<Real>,
+    /// what the samples are: exact (None) or measured with this noise
+    /// (set by the sensor-noise adapter, `sensors::Noisy`)
+    pub measured: Option<Measured>,
+}
+
+/// A lander's description as its URDF text gives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LanderText {
+    pub urdf_text: String,
+    pub spring_joint: String,
+}
+
+/// What measured samples declare: the noise (1 sigma per sample) that
+/// message covariances state, and whether only what a spacecraft measures
+/// is to be written (odometry, IMU, arm state: no truth beside them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measured {
+    pub flight_like: bool,
+    pub position_noise_m: Real,
+    pub velocity_noise_mps: Real,
+    pub accel_noise_mps2: Real,
+}
+
+impl RunHeader {
+    /// Only what a spacecraft measures is to be written.
+    pub fn flight_like(&self) -> bool {
+        self.measured.is_some_and(|m| m.flight_like)
+    }
+}
+
+/// Something that watches a run. Every method has a do-nothing default;
+/// errors stop the run, and `finish` is always called and checked.
+pub trait Observer {
+    fn start(&mut self, _header: &RunHeader) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    fn sample(&mut self, _s: &Sample) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    /// Whether this observer takes the grains of the sample stamped
+    /// `stamp_ns` (models with grains: a bag's or a node's point cloud rate).
+    fn wants_grains(&self, _stamp_ns: i64) -> bool {
+        false
+    }
+    /// The grains of the sample stamped `stamp_ns`, after its `sample`.
+    fn grains(&mut self, _stamp_ns: i64, _g: &Grains<'_>) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    fn finish(&mut self, _summary: &Summary) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    /// Write what the observer needs to go on after a resume (checkpoints;
+    /// by default nothing: an observer that keeps no state across samples).
+    fn save_state(&mut self, _w: &mut StateWriter) -> Result<(), ObserverError> {
+        Ok(())
+    }
+    /// Put back what [`Observer::save_state`] wrote; called after `start`.
+    fn restore_state(&mut self, _r: &mut StateReader<'_>) -> Result<(), ObserverError> {
+        Ok(())
+    }
+}
+
+/// An observer borrowed is an observer (adapters can wrap a borrowed one).
+impl<T: Observer + ?Sized> Observer for &mut T {
+    fn start(&mut self, h: &RunHeader) -> Result<(), ObserverError> {
+        (**self).start(h)
+    }
+    fn sample(&mut self, s: &Sample) -> Result<(), ObserverError> {
+        (**self).sample(s)
+    }
+    fn wants_grains(&self, stamp_ns: i64) -> bool {
+        (**self).wants_grains(stamp_ns)
+    }
+    fn grains(&mut self, stamp_ns: i64, g: &Grains<'_>) -> Result<(), ObserverError> {
+        (**self).grains(stamp_ns, g)
+    }
+    fn finish(&mut self, summary: &Summary) -> Result<(), ObserverError> {
+        (**self).finish(summary)
+    }
+    fn save_state(&mut self, w: &mut StateWriter) -> Result<(), ObserverError> {
+        (**self).save_state(w)
+    }
+    fn restore_state(&mut self, r: &mut StateReader<'_>) -> Result<(), ObserverError> {
+        (**self).restore_state(r)
+    }
+}
 
 /// One output sample, SI units, z up, surface at z = 0.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -234,7 +234,7 @@ fn a_reset_bag_reads_as_its_last_touchdown() {
     let p = dir.path().join("reset.mcap");
     let s = Scenario::default_embedded();
     let mut bag = BagWriter::create(&p).unwrap();
-    bag.start(&s).unwrap();
+    bag.start(&s.header()).unwrap();
     let mut live = Live::new(&s).unwrap();
     let mut smp = live.sample();
     for _ in 0..50 {
@@ -267,7 +267,8 @@ fn a_dem_bag_carries_the_grains_in_the_surface_frame() {
     let sc = Scenario::from_file(&common::tiny_dem(dir.path())).unwrap();
     assert_eq!(sc.dem.as_ref().unwrap().grains_hz, 100.0);
     let path = dir.path().join("grains.mcap");
-    let mut bag = BagWriter::create(&path).unwrap();
+    // behind the scenario's sensors, as `twin run` writes it
+    let mut bag = sc.sensed(BagWriter::create(&path).unwrap());
     let mut col = Collect::default();
     let summary = {
         let mut obs: Vec<&mut dyn Observer> = vec![&mut bag, &mut col];

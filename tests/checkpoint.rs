@@ -61,7 +61,8 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
     let dir = tempfile::tempdir().unwrap();
     let sc = Scenario::from_file(&tiny_dem(dir.path())).unwrap();
     let plain = dir.path().join("plain.mcap");
-    let mut bag = BagWriter::create(&plain).unwrap();
+    // behind the scenario's sensors: their noise generator resumes too
+    let mut bag = sc.sensed(BagWriter::create(&plain).unwrap());
     let want = session::run(
         &sc,
         &mut [&mut bag as &mut dyn Observer],
@@ -79,7 +80,7 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
         Ok(())
     };
     let ck = dir.path().join("ck.mcap");
-    let mut bag = BagWriter::create(&ck).unwrap();
+    let mut bag = sc.sensed(BagWriter::create(&ck).unwrap());
     let ctl = at_every_sample(&keep);
     let got = session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap();
     drop(bag);
@@ -98,7 +99,7 @@ fn a_dem_run_resumed_from_any_checkpoint_ends_with_the_same_bits() {
             .build()
             .unwrap();
         let s = pool.install(|| {
-            let mut bag = BagWriter::create_resuming(&resumed).unwrap();
+            let mut bag = sc.sensed(BagWriter::create_resuming(&resumed).unwrap());
             let ctl = RunControl {
                 resume: Some(state),
                 ..RunControl::default()

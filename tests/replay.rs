@@ -23,7 +23,8 @@ fn bag(dir: &Path, name: &str, p: f64, phi: f64, sc: f64, sensors: Sensors, seed
     s.sensors = Some(sensors);
     s.seed = seed;
     let path = dir.join(format!("{name}.mcap"));
-    let mut w = BagWriter::create(&path).unwrap();
+    // the bag records what the sensors report
+    let mut w = s.sensed(BagWriter::create(&path).unwrap());
     {
         let mut obs: Vec<&mut dyn Observer> = vec![&mut w];
         run(&s, &mut obs, &RunControl::default()).unwrap();

@@ -234,9 +234,12 @@ fn run_locked(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result<Ran
         snapshot: None,
         stop_at: None,
     };
-    let mut obs: Vec<&mut dyn Observer> = vec![&mut bag];
+    // the bag records what the scenario's sensors report
+    let mut sensed = sc.sensed(&mut bag);
+    let mut obs: Vec<&mut dyn Observer> = vec![&mut sensed];
     let result = session::run(sc, &mut obs, &ctl);
     drop(obs);
+    drop(sensed);
     let mut summary = match result {
         Ok(s) => s,
         Err(e @ session::RunError::Resume(_)) => {

@@ -2,7 +2,7 @@ use super::{Failure, Outcome, RunArgs};
 use crate::record::BagWriter;
 use crate::scenario::{Impactor, Scenario};
 use crate::session::{self, Observer, ObserverError, RunControl};
-use crate::telemetry::{self, Sample};
+use crate::telemetry::{self, RunHeader, Sample};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -14,7 +14,7 @@ struct CsvOut {
 }
 
 impl Observer for CsvOut {
-    fn start(&mut self, _s: &Scenario) -> Result<(), ObserverError> {
+    fn start(&mut self, _h: &RunHeader) -> Result<(), ObserverError> {
         writeln!(self.w, "{}", telemetry::CSV_HEADER)
             .map_err(|e| format!("{}: {e}", self.path.display()))?;
         Ok(())
@@ -95,10 +95,12 @@ pub fn run(a: RunArgs) -> Outcome {
         every,
         ckpt_path,
     } = plan(&a)?;
-    let mut bag = match &resume {
+    let bag = match &resume {
         Some(_) => BagWriter::create_resuming(&bag_path).map_err(Failure::input)?,
         None => BagWriter::create(&bag_path).map_err(Failure::runtime)?,
     };
+    // the bag records what the scenario's sensors report
+    let mut bag = scenario.sensed(bag);
     let mut csv = match &a.csv {
         Some(p) => Some(open_csv(p)?),
         None => None,

@@ -49,7 +49,7 @@ impl Frame {
     /// (its bias, a constant, is not in a covariance). Truth (no sensors)
     /// keeps zeros: it is exact. The IMU's orientation and angular rate are
     /// never measured (element 0 of their covariances is -1).
-    pub fn with_noise(mut self, noise: Option<&crate::sensors::Sensors>) -> Self {
+    pub fn with_noise(mut self, noise: Option<&crate::telemetry::Measured>) -> Self {
         if let Some(n) = noise {
             // row-major 6x6 over (x, y, z, rot x, rot y, rot z): z is 2
             self.odom.pose.covariance[2 * 6 + 2] = n.position_noise_m * n.position_noise_m;
@@ -125,7 +125,7 @@ impl Frame {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sensors::Sensors;
+    use crate::telemetry::Measured;
 
     #[test]
     fn measured_values_carry_their_noise_as_covariance() {
@@ -148,8 +148,14 @@ mod tests {
         };
         let truth = Frame::of(&s).with_noise(None);
         assert_eq!(truth, Frame::of(&s), "truth is exact: zero covariances");
-        let f = Frame::of(&s).with_noise(Some(&Sensors::FLIGHT));
-        // 1 cm, 1 mm/s, 2 mm/s^2 (Sensors::FLIGHT)
+        // the flight-like levels (sensors::Sensors::FLIGHT): 1 cm, 1 mm/s, 2 mm/s^2
+        let flight = Measured {
+            flight_like: true,
+            position_noise_m: 0.01,
+            velocity_noise_mps: 1e-3,
+            accel_noise_mps2: 2e-3,
+        };
+        let f = Frame::of(&s).with_noise(Some(&flight));
         let (p, t) = (&f.odom.pose.covariance, &f.odom.twist.covariance);
         assert_eq!(p[14], 0.01 * 0.01);
         assert_eq!(t[14], 1e-3 * 1e-3);

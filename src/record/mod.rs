@@ -1,15 +1,19 @@
 //! MCAP bags in the rosbag2 convention: writing a run, reading any bag.
 //!
 //! Owns: the topic layout ([`topics`]), the writer ([`BagWriter`], an
-//! [`Observer`](crate::session::Observer)), the reader ([`read_bag`]) and the
+//! [`Observer`](crate::telemetry::Observer)), the reader ([`read_bag`]) and the
 //! message types and schema texts ([`msgs`]).
 //! Profile `ros2`, `ros2msg` schemas generated from `msgs/`, `cdr` messages
 //! with the 4-byte encapsulation header, zstd chunks with CRCs. The writer
 //! closes a chunk and flushes the file every second of simulated time, so a
 //! run killed mid-way leaves a bag whose complete chunks are readable.
-//! May use: `telemetry`, `scenario` (what a run's bag records of it),
-//! `session` (the observer trait), `sensors` (the noise a bag records),
-//! `state` (checkpoints), `dem` and `math` (the VTK snapshots).
+//! What a bag records of its run comes in the run's header
+//! ([`RunHeader`](crate::telemetry::RunHeader)): the scenario as text and
+//! JSON, the lander's URDF, the grain-cloud rate, and whether the samples
+//! are measured (the noise a bag's covariances state; the noise itself is
+//! applied before the writer, by `sensors::Noisy`).
+//! May use: `telemetry` (samples, the header, the observer trait), `state`
+//! (checkpoints), `dem` and `math` (the VTK snapshots).
 
 pub mod cloud;
 pub mod dynamic;

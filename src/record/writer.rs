@@ -1,8 +1,6 @@
 use super::msgs::{self, *};
 use super::{qos_yaml, topics::*};
-use crate::scenario::{Impactor, Scenario};
-use crate::session::{Observer, ObserverError};
-use crate::telemetry::{Grains, Sample, Summary};
+use crate::telemetry::{Grains, Measured, Observer, ObserverError, RunHeader, Sample, Summary};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -37,7 +35,8 @@ pub struct BagWriter {
     w: Option<mcap::Writer<BufWriter<File>>>,
     ch: Option<Channels>,
     seq: BTreeMap<u16, u32>,
-    sensors: Option<crate::sensors::SensorModel>,
+    /// the samples are measured (their noise in the covariances), not exact
+    measured: Option<Measured>,
     /// the lander's frames (`/tf`, `/tf_static`)
     tree: Option<super::tf::TfTree>,
     /// when the grains' next point cloud is due
@@ -113,7 +112,7 @@ impl BagWriter {
             w: Some(w),
             ch: None,
             seq: BTreeMap::new(),
-            sensors: None,
+            measured: None,
             tree: None,
             cloud: None,
             flight_like: false,
@@ -398,20 +397,18 @@ impl BagWriter {
 }
 
 impl Observer for BagWriter {
-    fn start(&mut self, s: &Scenario) -> Result<(), ObserverError> {
-        let resolved = serde_json::to_string_pretty(s).map_err(|e| self.err(e))?;
-        self.flush_every = s.output_rate_hz.round().max(1.0) as u64;
-        self.sensors = s
-            .sensors
-            .map(|p| crate::sensors::SensorModel::new(p, s.seed, s.gravity_mps2));
-        self.flight_like = s.sensors.is_some_and(|p| p.flight_like);
+    fn start(&mut self, h: &RunHeader) -> Result<(), ObserverError> {
+        let resolved = h.resolved_json.clone();
+        self.flush_every = h.output_rate_hz.round().max(1.0) as u64;
+        self.measured = h.measured;
+        self.flight_like = h.flight_like();
         let mut metadata = BTreeMap::from([
             ("twin_version".to_string(), crate::VERSION.to_string()),
-            ("scenario_name".to_string(), s.name.clone()),
+            ("scenario_name".to_string(), h.name.clone()),
         ]);
         if !self.flight_like {
             // a flight-like bag keeps the truth out: telemetry only
-            metadata.insert("scenario_file".to_string(), s.source.clone());
+            metadata.insert("scenario_file".to_string(), h.source.clone());
             metadata.insert("scenario_resolved".to_string(), resolved.clone());
         }
         let meta = mcap::records::Metadata {
@@ -423,19 +420,16 @@ impl Observer for BagWriter {
             .expect("open")
             .write_metadata(&meta)
             .map_err(|e| self.err(e))?;
-        if let Impactor::Lander {
-            urdf_text, model, ..
-        } = &s.impactor
-        {
+        if let Some(lander) = &h.lander {
             let c = self.channel(ROBOT_DESCRIPTION, StringMsg::TYPE, true, true)?;
             self.put(
                 c,
                 0,
                 &StringMsg {
-                    data: urdf_text.clone(),
+                    data: lander.urdf_text.clone(),
                 },
             )?;
-            match super::tf::TfTree::from_urdf(urdf_text, &model.spring_joint) {
+            match super::tf::TfTree::from_urdf(&lander.urdf_text, &lander.spring_joint) {
                 Ok(tree) => {
                     let c = self.channel(TF_STATIC, TfMessage::TYPE, true, true)?;
                     self.put(c, 0, &tree.static_message())?;
@@ -473,11 +467,10 @@ impl Observer for BagWriter {
             grains: None,
         });
         // the grains are truth: a flight-like bag has none
-        self.cloud = s
-            .dem
-            .as_ref()
+        self.cloud = h
+            .grains_hz
             .filter(|_| full)
-            .and_then(|d| super::cloud::CloudRate::new(d.grains_hz));
+            .and_then(super::cloud::CloudRate::new);
         if self.cloud.is_some() {
             let c = self.channel(GRAINS, PointCloud2::TYPE, true, false)?;
             self.ch.as_mut().expect("started").grains = Some(c);
@@ -498,14 +491,12 @@ impl Observer for BagWriter {
         self.put(c, stamp_ns, &super::cloud::grain_cloud(stamp_ns, g))
     }
 
-    fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
-        let measured = self.sensors.as_mut().map(|m| m.measure(truth));
-        let s = measured.as_ref().unwrap_or(truth);
+    fn sample(&mut self, s: &Sample) -> Result<(), ObserverError> {
         let ns = s.stamp_ns;
         let ch = self.ch.as_ref().expect("started");
         let (cw, ca, cj, co, ci, cc) = (ch.wrench, ch.arm, ch.joints, ch.odom, ch.imu, ch.clock);
         let ct = ch.tf;
-        let f = super::Frame::of(s).with_noise(self.sensors.as_ref().map(|m| &m.p));
+        let f = super::Frame::of(s).with_noise(self.measured.as_ref());
         self.put(cc, ns, &f.clock)?;
         if let Some(cw) = cw {
             self.put(cw, ns, &f.wrench)?;
@@ -552,10 +543,6 @@ impl Observer for BagWriter {
         for c in [ch.cmd, ch.reset] {
             w.bool(c.is_some());
         }
-        w.bool(self.sensors.is_some());
-        if let Some(s) = &self.sensors {
-            s.save_state(w);
-        }
         w.bool(self.cloud.is_some());
         if let Some(c) = self.cloud {
             w.u64(c.next_ns() as u64);
@@ -582,12 +569,6 @@ impl Observer for BagWriter {
         if reset {
             let c = self.channel(RESET, Empty::TYPE, true, false)?;
             self.ch.as_mut().expect("started").reset = Some(c);
-        }
-        if r.bool()? != self.sensors.is_some() {
-            return Err(self.err("the checkpoint and this run differ in sensor noise"));
-        }
-        if let Some(s) = self.sensors.as_mut() {
-            s.restore_state(r)?;
         }
         if r.bool()? != self.cloud.is_some() {
             return Err(self.err("the checkpoint and this run differ in grain clouds"));

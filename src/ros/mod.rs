@@ -52,9 +52,9 @@ pub mod rosout;
 
 use crate::record::msgs::{self, ApproachCommand, Empty, RosMessage, StringMsg};
 use crate::record::{topics, BagWriter, Frame};
-use crate::scenario::{Impactor, Scenario};
+use crate::scenario::Scenario;
 use crate::session::{Live, Observer, ObserverError, Pacer, RunError};
-use crate::telemetry::{Sample, Summary};
+use crate::telemetry::{RunHeader, Sample, Summary};
 use futures::StreamExt;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
@@ -413,7 +413,8 @@ pub struct RosPublisher {
     )>,
     /// the lander's frames (from its URDF at start)
     tree: Option<crate::record::tf::TfTree>,
-    sensors: Option<crate::sensors::SensorModel>,
+    /// the samples are measured (their noise in the covariances), not exact
+    measured: Option<crate::telemetry::Measured>,
     errors: u64,
     log: RateLog,
 }
@@ -443,7 +444,7 @@ impl RosPublisher {
             tf_static: publisher(node, topics::TF_STATIC, latched())?,
             grains,
             tree: None,
-            sensors: None,
+            measured: None,
             errors: 0,
             log: RateLog::new(5),
         })
@@ -465,19 +466,14 @@ impl RosPublisher {
 }
 
 impl Observer for RosPublisher {
-    fn start(&mut self, s: &Scenario) -> Result<(), ObserverError> {
-        self.sensors = s
-            .sensors
-            .map(|p| crate::sensors::SensorModel::new(p, s.seed, s.gravity_mps2));
-        if let Impactor::Lander {
-            urdf_text, model, ..
-        } = &s.impactor
-        {
+    fn start(&mut self, h: &RunHeader) -> Result<(), ObserverError> {
+        self.measured = h.measured;
+        if let Some(lander) = &h.lander {
             let r = self.description.publish(StringMsg {
-                data: urdf_text.clone(),
+                data: lander.urdf_text.clone(),
             });
             self.check(topics::ROBOT_DESCRIPTION, r);
-            match crate::record::tf::TfTree::from_urdf(urdf_text, &model.spring_joint) {
+            match crate::record::tf::TfTree::from_urdf(&lander.urdf_text, &lander.spring_joint) {
                 Ok(tree) => {
                     let r = self.tf_static.publish(tree.static_message());
                     self.check(topics::TF_STATIC, r);
@@ -506,10 +502,8 @@ impl Observer for RosPublisher {
         Ok(())
     }
 
-    fn sample(&mut self, truth: &Sample) -> Result<(), ObserverError> {
-        let measured = self.sensors.as_mut().map(|m| m.measure(truth));
-        let sent = measured.as_ref().unwrap_or(truth);
-        let f = Frame::of(sent).with_noise(self.sensors.as_ref().map(|m| &m.p));
+    fn sample(&mut self, sent: &Sample) -> Result<(), ObserverError> {
+        let f = Frame::of(sent).with_noise(self.measured.as_ref());
         let r = self.clock.publish(f.clock);
         self.check(topics::CLOCK, r);
         let r = self.wrench.publish(f.wrench);
@@ -607,15 +601,17 @@ fn context_for(domain_id: u16, localhost_only: bool) -> Result<Context, NodeErro
 pub fn run(
     scenario: &Scenario,
     cfg: &NodeConfig,
-    mut bag: Option<&mut BagWriter>,
+    bag: Option<&mut BagWriter>,
     cancel: &AtomicBool,
 ) -> Result<NodeReport, NodeError> {
     let mut live = Live::new(scenario)?;
+    // the bag and the topics carry what the scenario's sensors report
+    let mut bag = bag.map(|b| scenario.sensed(b));
     let rt = runtime("twin-ros")?;
     let ctx = context(cfg)?;
     let mut node = new_node(&ctx, "touchdown_twin")?;
     let grains_hz = scenario.dem.as_ref().map(|d| d.grains_hz);
-    let mut pubs = RosPublisher::new(&mut node, grains_hz)?;
+    let mut pubs = scenario.sensed(RosPublisher::new(&mut node, grains_hz)?);
     let reset_topic = node
         .create_topic(&name(topics::RESET)?, type_name::<Empty>(), &RELIABLE)
         .map_err(create_err(topics::RESET))?;
@@ -696,9 +692,10 @@ pub fn run(
         what: "publisher".into(),
         msg: e.to_string(),
     };
-    pubs.start(scenario).map_err(obs_err)?;
-    if let Some(b) = bag.as_deref_mut() {
-        b.start(scenario).map_err(bag_err)?;
+    let header = scenario.header();
+    pubs.start(&header).map_err(obs_err)?;
+    if let Some(b) = bag.as_mut() {
+        b.start(&header).map_err(bag_err)?;
     }
     let interval = live.interval_s();
     let rtf = cfg.real_time_factor;
@@ -741,7 +738,7 @@ pub fn run(
             }
             crate::session::offer_grains(live.grains(), smp.stamp_ns, &mut [&mut pubs])
                 .map_err(obs_err)?;
-            if let Some(b) = bag.as_deref_mut() {
+            if let Some(b) = bag.as_mut() {
                 b.sample(&smp).map_err(bag_err)?;
                 crate::session::offer_grains(live.grains(), smp.stamp_ns, &mut [b])
                     .map_err(bag_err)?;
@@ -774,7 +771,7 @@ pub fn run(
                     live.command(c);
                     applied += 1;
                     pending.push(at);
-                    if let Some(b) = bag.as_deref_mut() {
+                    if let Some(b) = bag.as_mut().map(|b| &mut *b.inner) {
                         match raw {
                             Recorded::Approach(m) => b.record_command(ns, &m),
                             Recorded::Twist(m) => b.record(topics::CMD_VEL, true, false, ns, &m),
@@ -786,7 +783,12 @@ pub fn run(
                     }
                 }
                 Inbox::Reset => {
-                    reset_touchdown(&mut live, bag.as_deref_mut(), ns, topics::RESET)?;
+                    reset_touchdown(
+                        &mut live,
+                        bag.as_mut().map(|b| &mut *b.inner),
+                        ns,
+                        topics::RESET,
+                    )?;
                 }
                 Inbox::Control(c) => {
                     let busy = matches!(mode, Mode::Steps(..) | Mode::Until(..));
@@ -850,7 +852,12 @@ pub fn run(
                         ),
                         lockstep::Control::Until(t, o) => mode = Mode::Until(t, o),
                         lockstep::Control::Reset(o) => {
-                            reset_touchdown(&mut live, bag.as_deref_mut(), ns, lockstep::RESET)?;
+                            reset_touchdown(
+                                &mut live,
+                                bag.as_mut().map(|b| &mut *b.inner),
+                                ns,
+                                lockstep::RESET,
+                            )?;
                             reply(
                                 o,
                                 true,
@@ -866,7 +873,7 @@ pub fn run(
             Mode::Paused => {
                 if paused_clock.elapsed() >= Duration::from_millis(100) {
                     paused_clock = Instant::now();
-                    pubs.clock_only(&smp);
+                    pubs.inner.clock_only(&smp);
                 }
                 std::thread::sleep(Duration::from_millis(2));
                 continue;
@@ -908,10 +915,10 @@ pub fn run(
     let summary = live.summary(interrupted);
     // the bag is finished even when the loop failed
     let finished = match bag {
-        Some(b) => b.finish(&summary).map_err(NodeError::Bag),
+        Some(mut b) => b.finish(&summary).map_err(NodeError::Bag),
         None => Ok(()),
     };
-    let errors = pubs.errors;
+    let errors = pubs.inner.errors;
     drop(pubs);
     drop(node);
     rt.shutdown_timeout(Duration::from_millis(200));
