@@ -223,58 +223,79 @@ pub fn site(a: &SiteArgs, bag: &str, d: &BagData) -> Result<(Site, Vec<String>),
     Ok((site, said))
 }
 
+/// What the replay reads of a bag's own scenario (`/twin/scenario`, the
+/// resolved scenario as JSON): the site, not the regolith. Other keys are
+/// ignored; a missing one is an error naming it.
+#[derive(serde::Deserialize)]
+struct BagScenario {
+    #[serde(default)]
+    law: Option<String>,
+    #[serde(default)]
+    impactor: Option<BagImpactor>,
+    gravity_mps2: f64,
+    regolith: BagRegolith,
+    approach: BagApproach,
+}
+
+/// The impactor's kind (its fields are not read).
+#[derive(serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum BagImpactor {
+    Lander(serde::de::IgnoredAny),
+    Sphere(serde::de::IgnoredAny),
+}
+
+#[derive(serde::Deserialize)]
+struct BagRegolith {
+    grain_density_kg_m3: f64,
+    compressive_ratio: f64,
+    bulk_cohesion_ratio: f64,
+}
+
+#[derive(serde::Deserialize)]
+struct BagApproach {
+    speed_mps: f64,
+    #[serde(default)]
+    backaway: Option<BagBackaway>,
+}
+
+#[derive(serde::Deserialize)]
+struct BagBackaway {
+    after_s: f64,
+    accel_mps2: f64,
+    #[serde(default)]
+    departure_speed_mps: Option<f64>,
+}
+
 /// The site of the bag's own scenario (its JSON `text`) into `s`: gravity,
 /// grain density, gamma, sigma_bulk/sigma_c, approach speed and burn (its
 /// regolith is not used); a law other than the TAGSAM one or a sphere
 /// impactor is refused.
 fn apply_bag_scenario(bag: &str, text: &str, s: &mut Scenario) -> Result<(), Failure> {
-    let v: Value = serde_json::from_str(text)
-        .map_err(|e| Failure::input(anyhow!("{bag}: {}: not JSON: {e}", topics::SCENARIO)))?;
-    let num = |path: &[&str]| -> Option<f64> {
-        let mut x = &v;
-        for k in path {
-            x = x.get(k)?;
-        }
-        x.as_f64()
-    };
-    let need = |path: &[&str]| {
-        num(path).ok_or_else(|| {
-            Failure::input(anyhow!(
-                "{bag}: {}: no number at `{}`",
-                topics::SCENARIO,
-                path.join(".")
-            ))
-        })
-    };
-    if v.get("law")
-        .and_then(Value::as_str)
-        .is_some_and(|l| l != "ballouz2021")
-    {
+    let v: BagScenario = serde_json::from_str(text)
+        .map_err(|e| Failure::input(anyhow!("{bag}: {}: {e}", topics::SCENARIO)))?;
+    if let Some(l) = v.law.as_deref().filter(|&l| l != "ballouz2021") {
         return Err(Failure::input(anyhow!(
-            "{bag}: {}: law `{}`: replay inverts the TAGSAM law (ballouz2021) only",
+            "{bag}: {}: law `{l}`: replay inverts the TAGSAM law (ballouz2021) only",
             topics::SCENARIO,
-            v["law"]
         )));
     }
-    if v.get("impactor").and_then(|i| i.get("sphere")).is_some() {
+    if matches!(v.impactor, Some(BagImpactor::Sphere(_))) {
         return Err(Failure::input(anyhow!(
             "{bag}: {}: the impactor is a sphere: replay inverts lander touchdowns only",
             topics::SCENARIO
         )));
     }
-    s.gravity_mps2 = need(&["gravity_mps2"])?;
-    s.regolith.grain_density_kg_m3 = need(&["regolith", "grain_density_kg_m3"])?;
-    s.regolith.compressive_ratio = need(&["regolith", "compressive_ratio"])?;
-    s.regolith.bulk_cohesion_ratio = need(&["regolith", "bulk_cohesion_ratio"])?;
-    s.approach.speed_mps = need(&["approach", "speed_mps"])?;
-    s.approach.backaway = match v.get("approach").and_then(|x| x.get("backaway")) {
-        Some(b) if !b.is_null() => Some(Backaway {
-            after_s: need(&["approach", "backaway", "after_s"])?,
-            accel_mps2: need(&["approach", "backaway", "accel_mps2"])?,
-            departure_speed_mps: num(&["approach", "backaway", "departure_speed_mps"]),
-        }),
-        _ => None,
-    };
+    s.gravity_mps2 = v.gravity_mps2;
+    s.regolith.grain_density_kg_m3 = v.regolith.grain_density_kg_m3;
+    s.regolith.compressive_ratio = v.regolith.compressive_ratio;
+    s.regolith.bulk_cohesion_ratio = v.regolith.bulk_cohesion_ratio;
+    s.approach.speed_mps = v.approach.speed_mps;
+    s.approach.backaway = v.approach.backaway.map(|b| Backaway {
+        after_s: b.after_s,
+        accel_mps2: b.accel_mps2,
+        departure_speed_mps: b.departure_speed_mps,
+    });
     Ok(())
 }
 
@@ -827,5 +848,66 @@ fn tick_json(t: &invert::progressive::Tick) -> Value {
             "seconds": p.seconds,
         }),
         Err(e) => json!({"until_s": t.until, "error": e.to_string()}),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A bag's scenario JSON (as the writer puts it on /twin/scenario)
+    /// gives its site back; a sphere, another law or a missing key is
+    /// refused, the key named.
+    #[test]
+    fn a_bags_scenario_gives_its_site() {
+        let mut want = Scenario::default_embedded();
+        want.gravity_mps2 = 7.5e-5;
+        want.regolith.grain_density_kg_m3 = 2800.0;
+        want.approach.speed_mps = 0.12;
+        want.approach.backaway = Some(Backaway {
+            after_s: 4.0,
+            accel_mps2: 0.2,
+            departure_speed_mps: Some(0.3),
+        });
+        let text = want.header().resolved_json;
+        let mut got = Scenario::default_embedded();
+        got.approach.backaway = None;
+        apply_bag_scenario("b.mcap", &text, &mut got).unwrap();
+        assert_eq!(got.gravity_mps2, 7.5e-5);
+        assert_eq!(got.regolith.grain_density_kg_m3, 2800.0);
+        assert_eq!(got.approach.speed_mps, 0.12);
+        assert_eq!(got.approach.backaway, want.approach.backaway);
+
+        let mut v: Value = serde_json::from_str(&text).unwrap();
+        v["approach"]["backaway"] = Value::Null;
+        apply_bag_scenario("b.mcap", &v.to_string(), &mut got).unwrap();
+        assert_eq!(got.approach.backaway, None);
+
+        let refused = |v: &Value| {
+            let mut s = Scenario::default_embedded();
+            let f = apply_bag_scenario("b.mcap", &v.to_string(), &mut s).unwrap_err();
+            assert_eq!(f.code, 2, "bad input");
+            f.error.to_string()
+        };
+        let mut sphere = v.clone();
+        sphere["impactor"] = json!({"sphere": {"radius_m": 0.1, "density_kg_m3": 1000.0}});
+        assert!(
+            refused(&sphere).contains("is a sphere"),
+            "{}",
+            refused(&sphere)
+        );
+        let mut law = v.clone();
+        law["law"] = json!("pkdgrav");
+        assert!(refused(&law).contains("law `pkdgrav`"), "{}", refused(&law));
+        let mut missing = v.clone();
+        missing["regolith"]
+            .as_object_mut()
+            .unwrap()
+            .remove("compressive_ratio");
+        let e = refused(&missing);
+        assert!(
+            e.starts_with("b.mcap: /twin/scenario: missing field `compressive_ratio`"),
+            "{e}"
+        );
     }
 }
