@@ -70,6 +70,69 @@ impl Row {
     }
 }
 
+/// A list of ids as a flag gives it (`1,3,5-8`: numbers and inclusive
+/// ranges, each from 1), its syntax checked when the command line is read
+/// (a clap value parser); [`Ids::within`] checks it against how many there are.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Ids {
+    text: String,
+    ranges: Vec<(usize, usize)>,
+}
+
+impl std::str::FromStr for Ids {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let mut ranges = vec![];
+        for part in s.split(',').map(str::trim) {
+            let num = |t: &str| {
+                t.trim()
+                    .parse::<usize>()
+                    .map_err(|_| format!("`{t}` is not a number"))
+            };
+            let (a, b) = match part.split_once('-') {
+                Some((a, b)) => (num(a)?, num(b)?),
+                None => {
+                    let k = num(part)?;
+                    (k, k)
+                }
+            };
+            if a == 0 || a > b {
+                return Err(format!("`{part}` is not an id from 1 or a range LO-HI"));
+            }
+            ranges.push((a, b));
+        }
+        Ok(Ids {
+            text: s.to_string(),
+            ranges,
+        })
+    }
+}
+
+impl Ids {
+    /// The ids, each within 1..=n (what `flag` gives, `of` saying what
+    /// they number), sorted and without repeats.
+    pub fn within(&self, n: usize, flag: &str, of: &str) -> Result<Vec<usize>, String> {
+        let mut out = vec![];
+        for &(a, b) in &self.ranges {
+            if b > n {
+                let part = if a == b {
+                    a.to_string()
+                } else {
+                    format!("{a}-{b}")
+                };
+                return Err(format!(
+                    "{flag} {}: `{part}` is outside {of} 1-{n}",
+                    self.text
+                ));
+            }
+            out.extend(a..=b);
+        }
+        out.sort_unstable();
+        out.dedup();
+        Ok(out)
+    }
+}
+
 /// Parse `--rows`: comma-separated numbers and inclusive ranges (`1,3,5-8`),
 /// each within 1..=n; returned sorted and without repeats.
 pub fn parse_rows(s: &str, n: usize) -> Result<Vec<usize>, String> {
@@ -79,28 +142,9 @@ pub fn parse_rows(s: &str, n: usize) -> Result<Vec<usize>, String> {
 /// Parse a list of ids given to `flag` (numbers and inclusive ranges, each
 /// within 1..=n, `of` saying what they number); sorted, without repeats.
 pub fn parse_ids(s: &str, n: usize, flag: &str, of: &str) -> Result<Vec<usize>, String> {
-    let mut out = vec![];
-    for part in s.split(',').map(str::trim) {
-        let num = |t: &str| {
-            t.trim()
-                .parse::<usize>()
-                .map_err(|_| format!("{flag} {s}: `{t}` is not a number"))
-        };
-        let (a, b) = match part.split_once('-') {
-            Some((a, b)) => (num(a)?, num(b)?),
-            None => {
-                let k = num(part)?;
-                (k, k)
-            }
-        };
-        if a == 0 || b > n || a > b {
-            return Err(format!("{flag} {s}: `{part}` is outside {of} 1-{n}"));
-        }
-        out.extend(a..=b);
-    }
-    out.sort_unstable();
-    out.dedup();
-    Ok(out)
+    s.parse::<Ids>()
+        .map_err(|e| format!("{flag} {s}: {e}"))?
+        .within(n, flag, of)
 }
 
 fn f(x: Real) -> toml::Value {
@@ -544,7 +588,12 @@ mod tests {
     fn rows_parse_lists_and_ranges() {
         assert_eq!(parse_rows("1,3,5-7", 10).unwrap(), vec![1, 3, 5, 6, 7]);
         assert_eq!(parse_rows("2, 2,1", 3).unwrap(), vec![1, 2]);
-        assert!(parse_rows("0", 3).unwrap_err().contains("1-3"));
+        assert!(parse_rows("0", 3)
+            .unwrap_err()
+            .contains("`0` is not an id from 1"));
+        assert!(parse_rows("5", 3)
+            .unwrap_err()
+            .contains("outside the campaign's rows 1-3"));
         assert!(parse_rows("4", 3).is_err());
         assert!(parse_rows("3-1", 3).is_err());
         assert!(parse_rows("x", 3).unwrap_err().contains("`x`"));

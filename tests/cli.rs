@@ -309,6 +309,27 @@ fn estimate_rejects_bad_settings_before_starting() {
         (vec!["--scenario", "no/such/site.toml"], "no/such/site.toml"),
         (vec!["--urdf", "no/such/lander.urdf"], "no/such/lander.urdf"),
         (vec!["--gravity=-1"], "--gravity -1: must be >= 0"),
+        // the inversion's values, parsed when the command line is read
+        (
+            vec!["--packing-prior", "0.5,0.9"],
+            "'0.5,0.9' for '--packing-prior <LO,HI>': must lie in (0, 0.7405]",
+        ),
+        (
+            vec!["--friction-prior", "30,20"],
+            "'30,20' for '--friction-prior <LO,HI>': expected LO,HI with LO < HI",
+        ),
+        (
+            vec!["--cohesion-range", "1,x"],
+            "'1,x' for '--cohesion-range <LO,HI>': invalid float literal",
+        ),
+        (
+            vec!["--noise", "velocity=1e-3,spin=2"],
+            "for '--noise <CH=SIGMA,...>': unknown channel `spin`",
+        ),
+        (
+            vec!["--noise", "accel=-1"],
+            "for '--noise <CH=SIGMA,...>': `-1` is not a sigma >= 0",
+        ),
     ] {
         let mut c = Command::new(env!("CARGO_BIN_EXE_twin"));
         c.arg("estimate").args(&args).env_remove("ROS_DOMAIN_ID");
@@ -863,4 +884,43 @@ fn bench_rest_runs_both_and_refuses_bad_input() {
     let o = twin(&["bench", "rest", "scenarios/bennu_nightingale.toml"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("not a DEM touchdown"), "{}", stderr(&o));
+}
+
+/// Lists and durations are parsed when the command line is read (clap
+/// value parsers): exit 2 naming the flag and the value, before any work.
+#[test]
+fn list_and_duration_flags_are_checked_as_they_are_read() {
+    for (args, expect) in [
+        (
+            vec![
+                "run",
+                "scenarios/dem_quick.toml",
+                "--checkpoint",
+                "x.ckpt",
+                "--checkpoint-every",
+                "5q",
+            ],
+            "'5q' for '--checkpoint-every <DURATION>': expected a duration > 0",
+        ),
+        (
+            vec!["study", "friction", "--rows", "0-3", "--list"],
+            "'0-3' for '--rows <LIST>': `0-3` is not an id from 1",
+        ),
+        (
+            vec!["study", "friction", "--rows", "2,x", "--list"],
+            "'2,x' for '--rows <LIST>': `x` is not a number",
+        ),
+        (
+            vec!["study", "friction", "--rows", "24", "--list"],
+            "--rows 24: `24` is outside the campaign's rows 1-23",
+        ),
+        (
+            vec!["sweep", "run", "no-such-dir", "--cases", "3-1"],
+            "'3-1' for '--cases <LIST>': `3-1` is not an id from 1 or a range LO-HI",
+        ),
+    ] {
+        let o = twin(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
 }

@@ -252,8 +252,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE")]
     pub checkpoint: Option<PathBuf>,
     /// Wall time between checkpoints: 90s, 10m, 1h or seconds [default: 10m]
-    #[arg(long, value_name = "DURATION")]
-    pub checkpoint_every: Option<String>,
+    #[arg(long, value_name = "DURATION", value_parser = run::parse_duration)]
+    pub checkpoint_every: Option<std::time::Duration>,
     /// Go on with the run a checkpoint holds (its scenario, --set and bag); ends with the
     /// same summary and the same bag messages as the run would have uninterrupted
     #[arg(long, value_name = "FILE", conflicts_with_all = ["scenario", "set", "out"])]
@@ -320,7 +320,7 @@ pub struct SweepRunArgs {
     pub dir: PathBuf,
     /// Cases to run: numbers and ranges, e.g. 1,3-4 [default: all]
     #[arg(long, value_name = "LIST")]
-    pub cases: Option<String>,
+    pub cases: Option<crate::study::Ids>,
     /// Print the table as one JSON object on stdout
     #[arg(long)]
     pub json: bool,
@@ -382,7 +382,7 @@ pub struct StudyArgs {
     pub campaign: CampaignArg,
     /// Rows to run: numbers and ranges, e.g. 1,3,5-8 [default: all]
     #[arg(long, value_name = "LIST")]
-    pub rows: Option<String>,
+    pub rows: Option<crate::study::Ids>,
     /// The base scenario the rows override [default: the campaign's study scenario in scenarios/]
     #[arg(long, value_name = "SCENARIO")]
     pub scenario: Option<PathBuf>,
@@ -578,11 +578,11 @@ pub struct InversionArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Prior on P: uniform LO,HI
-    #[arg(long, value_name = "LO,HI", default_value = "0.1,0.74")]
-    pub packing_prior: String,
+    #[arg(long, value_name = "LO,HI", default_value = "0.1,0.74", value_parser = replay::packing_bounds)]
+    pub packing_prior: replay::Bounds,
     /// Prior on phi: uniform LO,HI degrees
-    #[arg(long, value_name = "LO,HI", default_value = "15,50")]
-    pub friction_prior: String,
+    #[arg(long, value_name = "LO,HI", default_value = "15,50", value_parser = replay::friction_bounds)]
+    pub friction_prior: replay::Bounds,
     /// Prior on sigma_c. point-mass (default): log-uniform on the range plus a point mass at
     /// sigma_c = 0 of --point-mass-weight, so a dry bed is a possible answer; log-uniform: the
     /// range alone (sigma_c >= LO); uniform: uniform on [0, HI]
@@ -590,13 +590,13 @@ pub struct InversionArgs {
     pub cohesion_prior: CohesionPriorArg,
     /// Range of sigma_c, Pa
     #[arg(long, value_name = "LO,HI", default_value = "0.1,1000")]
-    pub cohesion_range: String,
+    pub cohesion_range: replay::Bounds,
     /// Prior probability of sigma_c = 0 with --cohesion-prior point-mass
     #[arg(long, value_name = "W", default_value_t = 0.5)]
     pub point_mass_weight: f64,
     /// Sensor noise (1 sigma) instead of estimating it: velocity=M/S,accel=M/S2,compression=M,force=N
     #[arg(long, value_name = "CH=SIGMA,...")]
-    pub noise: Option<String>,
+    pub noise: Option<replay::NoiseArg>,
     /// Step of the forward model, s
     #[arg(long, value_name = "S", default_value_t = crate::invert::forward::DEFAULT_DT)]
     pub dt: f64,

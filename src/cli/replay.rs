@@ -14,38 +14,88 @@ use anyhow::anyhow;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 
-fn pair(flag: &str, s: &str) -> Result<(f64, f64), Failure> {
-    let v: Vec<f64> = s
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|e| Failure::input(anyhow!("--{flag} {s}: {e} (expected LO,HI)")))?;
-    match v[..] {
-        [a, b] if a.is_finite() && b.is_finite() && a < b => Ok((a, b)),
-        _ => Err(Failure::input(anyhow!(
-            "--{flag} {s}: expected LO,HI with LO < HI"
-        ))),
+/// A prior's range as a flag gives it, `LO,HI`: both finite, LO < HI
+/// (a clap value parser: checked when the command line is read).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl std::str::FromStr for Bounds {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("{e} (expected LO,HI)"))?;
+        match v[..] {
+            [lo, hi] if lo.is_finite() && hi.is_finite() && lo < hi => Ok(Bounds { lo, hi }),
+            _ => Err("expected LO,HI with LO < HI".into()),
+        }
+    }
+}
+
+impl std::fmt::Display for Bounds {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{},{}", self.lo, self.hi)
+    }
+}
+
+/// `--packing-prior`: within (0, the densest packing].
+pub(super) fn packing_bounds(s: &str) -> Result<Bounds, String> {
+    let b: Bounds = s.parse()?;
+    if b.lo <= 0.0 || b.hi > crate::scenario::MAX_PACKING {
+        return Err(format!("must lie in (0, {}]", crate::scenario::MAX_PACKING));
+    }
+    Ok(b)
+}
+
+/// `--friction-prior`: within (0, 90) degrees.
+pub(super) fn friction_bounds(s: &str) -> Result<Bounds, String> {
+    let b: Bounds = s.parse()?;
+    if b.lo <= 0.0 || b.hi >= 90.0 {
+        return Err("must lie in (0, 90) degrees".into());
+    }
+    Ok(b)
+}
+
+/// `--noise CH=SIGMA,...`: the sensor noise given instead of estimated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NoiseArg(pub BTreeMap<Channel, f64>);
+
+impl std::str::FromStr for NoiseArg {
+    type Err = String;
+    fn from_str(n: &str) -> Result<Self, String> {
+        let mut noise = BTreeMap::new();
+        for part in n.split(',').filter(|p| !p.trim().is_empty()) {
+            let (k, v) = part
+                .split_once('=')
+                .ok_or_else(|| format!("`{part}` is not CHANNEL=SIGMA"))?;
+            let ch = Channel::ALL
+                .into_iter()
+                .find(|c| c.name() == k.trim())
+                .ok_or_else(|| {
+                    format!("unknown channel `{k}` (velocity, accel, compression, force)")
+                })?;
+            let v: f64 = v
+                .trim()
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| format!("`{v}` is not a sigma >= 0"))?;
+            noise.insert(ch, v);
+        }
+        Ok(NoiseArg(noise))
     }
 }
 
 /// The inversion's options from the command line, checked.
 pub fn options(a: &InversionArgs) -> Result<Options, Failure> {
-    let packing = pair("packing-prior", &a.packing_prior)?;
-    let friction_deg = pair("friction-prior", &a.friction_prior)?;
-    let (clo, chi) = pair("cohesion-range", &a.cohesion_range)?;
-    if packing.0 <= 0.0 || packing.1 > crate::scenario::MAX_PACKING {
-        return Err(Failure::input(anyhow!(
-            "--packing-prior {}: must lie in (0, {}]",
-            a.packing_prior,
-            crate::scenario::MAX_PACKING
-        )));
-    }
-    if friction_deg.0 <= 0.0 || friction_deg.1 >= 90.0 {
-        return Err(Failure::input(anyhow!(
-            "--friction-prior {}: must lie in (0, 90) degrees",
-            a.friction_prior
-        )));
-    }
+    let packing = (a.packing_prior.lo, a.packing_prior.hi);
+    let friction_deg = (a.friction_prior.lo, a.friction_prior.hi);
+    let (clo, chi) = (a.cohesion_range.lo, a.cohesion_range.hi);
     let cohesion = match a.cohesion_prior {
         CohesionPriorArg::LogUniform | CohesionPriorArg::PointMass if clo <= 0.0 => {
             return Err(Failure::input(anyhow!(
@@ -69,29 +119,7 @@ pub fn options(a: &InversionArgs) -> Result<Options, Failure> {
         }
         CohesionPriorArg::Uniform => CohesionPrior::Uniform { hi: chi },
     };
-    let mut noise = BTreeMap::new();
-    if let Some(n) = &a.noise {
-        for part in n.split(',').filter(|p| !p.trim().is_empty()) {
-            let (k, v) = part.split_once('=').ok_or_else(|| {
-                Failure::input(anyhow!("--noise {n}: `{part}` is not CHANNEL=SIGMA"))
-            })?;
-            let ch = Channel::ALL
-                .into_iter()
-                .find(|c| c.name() == k.trim())
-                .ok_or_else(|| {
-                    Failure::input(anyhow!(
-                        "--noise {n}: unknown channel `{k}` (velocity, accel, compression, force)"
-                    ))
-                })?;
-            let v: f64 = v
-                .trim()
-                .parse()
-                .ok()
-                .filter(|v: &f64| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| Failure::input(anyhow!("--noise {n}: `{v}` is not a sigma >= 0")))?;
-            noise.insert(ch, v);
-        }
-    }
+    let noise = a.noise.clone().map(|n| n.0).unwrap_or_default();
     if !(a.dt > 0.0 && a.dt <= 0.01) {
         return Err(Failure::input(anyhow!(
             "--dt {}: must be in (0, 0.01] s",

@@ -60,7 +60,7 @@ pub(super) fn overrides(set: &[String]) -> Result<Vec<(String, toml::Value)>, Fa
 }
 
 /// `--checkpoint-every`: `90s`, `10m`, `1h` or plain seconds, > 0.
-pub(super) fn parse_duration(s: &str) -> Result<std::time::Duration, Failure> {
+pub(super) fn parse_duration(s: &str) -> Result<std::time::Duration, String> {
     let t = s.trim();
     let (num, unit) = match t.char_indices().find(|(_, c)| c.is_ascii_alphabetic()) {
         Some((i, _)) => (&t[..i], &t[i..]),
@@ -76,9 +76,7 @@ pub(super) fn parse_duration(s: &str) -> Result<std::time::Duration, Failure> {
         Ok(v) if v > 0.0 && v.is_finite() && scale > 0.0 => {
             Ok(std::time::Duration::from_secs_f64(v * scale))
         }
-        _ => Err(Failure::input(anyhow::anyhow!(
-            "--checkpoint-every {s}: expected a duration > 0 such as 90s, 10m, 1h"
-        ))),
+        _ => Err("expected a duration > 0 such as 90s, 10m, 1h".into()),
     }
 }
 
@@ -264,7 +262,7 @@ fn plan(a: &RunArgs) -> Result<Plan, Failure> {
             .unwrap_or_else(|| PathBuf::from("out").join(format!("{}.mcap", scenario.name))),
     };
     let every = match (&a.checkpoint_every, &resume) {
-        (Some(s), _) => parse_duration(s)?,
+        (Some(d), _) => *d,
         (None, Some((h, _))) => std::time::Duration::from_secs_f64(h.every_s),
         (None, None) => std::time::Duration::from_secs(600),
     };

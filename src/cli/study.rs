@@ -34,6 +34,9 @@ pub(super) fn outputs_of(record: &Value) -> Value {
     s
 }
 
+/// What a campaign's `--rows` number.
+const ROWS_OF: &str = "the campaign's rows";
+
 /// Run one row (or go on from its checkpoint); its record (not yet written).
 fn run_row(
     row: &Row,
@@ -621,7 +624,7 @@ pub fn study(a: StudyArgs) -> Outcome {
             // the rows are known before the calibration that sets their c:
             // a bad --rows is refused before minutes of calibrating
             if let Some(r) = &a.rows {
-                study::parse_rows(r, study::COHESION_SIGMA_C_PA.len())
+                r.within(study::COHESION_SIGMA_C_PA.len(), "--rows", ROWS_OF)
                     .map_err(|m| Failure::input(anyhow::anyhow!(m)))?;
             }
             let (s, cal) = cohesion_calibration(&base_path, &base, &out, a.side, !a.collect)?;
@@ -630,9 +633,9 @@ pub fn study(a: StudyArgs) -> Outcome {
         }
     };
     let selected: Vec<usize> = match &a.rows {
-        Some(s) => {
-            study::parse_rows(s, rows.len()).map_err(|m| Failure::input(anyhow::anyhow!(m)))?
-        }
+        Some(s) => s
+            .within(rows.len(), "--rows", ROWS_OF)
+            .map_err(|m| Failure::input(anyhow::anyhow!(m)))?,
         None => (1..=rows.len()).collect(),
     };
     // resolve every selected row first: a bad one fails before any run

@@ -330,7 +330,8 @@ fn run_dir(a: SweepRunArgs) -> Outcome {
     let dir = SweepDir::new(&a.dir);
     let (plan, scenarios) = dir.read()?;
     let select = match &a.cases {
-        Some(s) => crate::study::parse_ids(s, plan.cases(), "--cases", "the sweep's cases")
+        Some(ids) => ids
+            .within(plan.cases(), "--cases", "the sweep's cases")
             .map_err(|m| Failure::input(anyhow::anyhow!("{m}")))?,
         None => (1..=plan.cases()).collect(),
     };
