@@ -279,7 +279,7 @@ pub struct History {
 }
 
 /// Geometry of one contact, computed once.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Geometry {
     /// unit normal from j to i
     pub n: Vec3,
@@ -361,7 +361,7 @@ impl Geometry {
 
 /// Kinematics of the two sides: velocities and spins. For a wall, `v_j` is
 /// the velocity of the wall's material at the contact point and `w_j` its spin.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Kinematics {
     pub v_i: Vec3,
     pub v_j: Vec3,
@@ -412,6 +412,11 @@ fn slider(x: &mut Vec3, v: Vec3, k: Real, c: Real, cap: Real, reset: SlipReset) 
 }
 
 /// The force of a contact (d > 0) and the update of its history over `dt`.
+///
+/// The readable form of the law and the reference its lane form
+/// ([`lanes::contact`](super::lanes::contact), which the engine runs for
+/// grain pairs and grain-wall contacts alike) is tested against, bit for
+/// bit; nothing in the engine calls it.
 #[inline(always)]
 pub fn contact(
     p: &Prepared,

@@ -15,7 +15,8 @@
 //! for locality.
 //!
 //! Pairs are tested a chunk of rows at a time; the contacts found go through
-//! the law in SIMD batches of four ([`lanes`], bit for bit the scalar law).
+//! the law in SIMD batches of four ([`lanes`], bit for bit the scalar law),
+//! as do the grain-wall contacts found, per law (rough, smooth).
 //! The four phases of a step (kick and drift, pairs, walls, gather) run on
 //! the world's [`Team`], whose threads stay awake between phases.
 //!
@@ -27,7 +28,7 @@
 //! `RAYON_NUM_THREADS`).
 
 use super::lanes::{self, ForceX, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
-use super::law::{contact, ContactLaw, Geometry, History, Kinematics, Prepared};
+use super::law::{ContactLaw, Geometry, History, Kinematics, Prepared};
 use super::particles::Particles;
 use super::rest::{Rest, Resting};
 use super::team::Team;
@@ -1003,6 +1004,10 @@ impl World {
                 jobs,
                 |(b, (((((((sp, sw), hs), acts), fs), tis), tws), pts))| {
                     let mut best = (0.0, usize::MAX);
+                    // the contacts under each law (rough, smooth) in batches
+                    // of LANES, run through the law as each batch fills
+                    let mut buf = [WallBatch::default(), WallBatch::default()];
+                    let laws = [&law, &law_smooth];
                     for k in 0..sp.len() {
                         let slot = b * WALL_CHUNK + k;
                         let i = sp[k] as usize;
@@ -1020,11 +1025,10 @@ impl World {
                                     w_i: p.omega[i],
                                     w_j: wall.angular_velocity,
                                 };
-                                let wl = if wall.smooth { &law_smooth } else { &law };
-                                let c = contact(wl, &g, &kin, &mut hs[k], dt);
-                                fs[k] = c.f;
-                                tis[k] = c.t_i;
-                                tws[k] = c.t_j;
+                                let w = wall.smooth as usize;
+                                if buf[w].push(k, g, kin) {
+                                    buf[w].run(laws[w], dt, hs, fs, tis, tws);
+                                }
                                 pts[k] = hit.point;
                                 acts[k] = 1;
                                 let frac = hit.d / ri;
@@ -1040,6 +1044,9 @@ impl World {
                                 }
                             }
                         }
+                    }
+                    for (w, b) in buf.iter_mut().enumerate() {
+                        b.run(laws[w], dt, hs, fs, tis, tws);
                     }
                     best
                 },
@@ -1780,6 +1787,60 @@ impl KickDrift<'_> {
             m = m.max((x[k] - xref[k]).norm_squared());
         }
         m
+    }
+}
+
+/// Up to `LANES` grain-wall contacts of one law waiting for it: their
+/// slots in the chunk, geometries and kinematics.
+#[derive(Default)]
+struct WallBatch {
+    n: usize,
+    k: [usize; LANES],
+    g: [Geometry; LANES],
+    kin: [Kinematics; LANES],
+}
+
+impl WallBatch {
+    /// Add a contact; true when the batch is full.
+    #[inline(always)]
+    fn push(&mut self, k: usize, g: Geometry, kin: Kinematics) -> bool {
+        self.k[self.n] = k;
+        self.g[self.n] = g;
+        self.kin[self.n] = kin;
+        self.n += 1;
+        self.n == LANES
+    }
+
+    /// The law on the batch (a short one repeats its first contact in the
+    /// spare lanes, computed and not written back): each slot's force,
+    /// torques and history; then empty.
+    #[inline(always)]
+    fn run(
+        &mut self,
+        law: &Prepared,
+        dt: Real,
+        hs: &mut [History],
+        fs: &mut [Vec3],
+        tis: &mut [Vec3],
+        tws: &mut [Vec3],
+    ) {
+        let n = self.n;
+        if n == 0 {
+            return;
+        }
+        let at = |l: usize| if l < n { l } else { 0 };
+        let g = GeometryX::from_each(&std::array::from_fn(|l| self.g[at(l)]));
+        let kin = KinematicsX::from_each(&std::array::from_fn(|l| self.kin[at(l)]));
+        let mut hx = HistoryX::from_fn(|l| &hs[self.k[at(l)]]);
+        let c = lanes::contact(law, &g, &kin, &mut hx, dt);
+        for l in 0..n {
+            let k = self.k[l];
+            hs[k] = hx.get(l);
+            fs[k] = c.f.get(l);
+            tis[k] = c.t_i.get(l);
+            tws[k] = c.t_j.get(l);
+        }
+        self.n = 0;
     }
 }
 
