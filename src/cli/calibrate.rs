@@ -250,7 +250,7 @@ fn repose_cmd(a: ReposeArgs) -> Outcome {
     // the whole input is checked before anything runs
     let jobs = repose_jobs(&a)?;
     for (_, s, _) in &jobs {
-        s.validate().map_err(|e| bad(flag_names(&e)))?;
+        s.validate().map_err(|e| bad(flag_error(&e)))?;
     }
     if let Some(0) = a.threads {
         return Err(bad("--threads must be at least 1".into()));
@@ -372,17 +372,17 @@ fn run_repose_job(
             .unwrap_or_default()
     );
     let t0 = std::time::Instant::now();
-    let mut last_phase = "";
+    let mut last_phase = None;
     let mut last_print = 0.0;
     let mut progress = |p: &Progress| {
         let el = t0.elapsed().as_secs_f64();
-        if p.phase != last_phase || el - last_print > 3.0 {
+        if Some(p.phase) != last_phase || el - last_print > 3.0 {
             eprintln!(
                 "  {:<6} t {:6.3} s  step {:>7}  E/(N m g d) {:9.2e}  tube bottom {:6.3} m  fastest {:.3} m/s at ({:.3}, {:.3}, {:.3}) m  [{:.0} s]",
-                p.phase, p.time, p.steps, p.energy, p.tube_bottom, p.max_speed,
+                p.phase.name(), p.time, p.steps, p.energy, p.tube_bottom, p.max_speed,
                 p.fastest_at.x, p.fastest_at.y, p.fastest_at.z, el
             );
-            last_phase = p.phase;
+            last_phase = Some(p.phase);
             last_print = el;
         }
     };
@@ -435,37 +435,10 @@ fn repose_figure(
     Ok(())
 }
 
-/// Setup messages start with the setting's field name; the user typed a flag.
-fn flag_names(msg: &str) -> String {
-    let field: String = msg
-        .chars()
-        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-        .collect();
-    let known = [
-        "mu_s",
-        "mu_r",
-        "mu_t",
-        "beta",
-        "eps_n",
-        "eps_t",
-        "k_n",
-        "density",
-        "gravity",
-        "aspect",
-        "lift_speed",
-        "steps_per_collision",
-        "rest_energy",
-        "max_phase_time",
-        "count",
-        "sectors",
-        "exponent",
-    ];
-    if known.contains(&field.as_str()) {
-        format!("--{}{}", field.replace('_', "-"), &msg[field.len()..])
-    } else {
-        // the size distribution: "radii must satisfy 0 < r_min <= r_max ..."
-        msg.replace("r_min", "--r-min").replace("r_max", "--r-max")
-    }
+/// A setup check's error as the user typed it: the field's flag
+/// (`mu_s` is `--mu-s`) and what is wrong.
+fn flag_error(e: &crate::check::FieldError) -> String {
+    format!("--{}: {}", e.key.replace('_', "-"), e.msg)
 }
 
 fn summary_json(diffs: &[Real]) -> serde_json::Value {

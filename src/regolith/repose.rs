@@ -33,6 +33,7 @@
 //! (mu_s, mu_r, mu_t, beta) -> phi), embedded from `src/laws/data/`.
 //! No I/O: progress goes to a callback.
 
+use crate::check::{self, FieldError};
 use crate::dem::{ContactLaw, DemError, GrainParams, Particles, Shape, Wall, World, WorldParams};
 use crate::math::{Real, Vec3};
 use crate::regolith::psd::PowerLaw;
@@ -407,33 +408,45 @@ impl ReposeSetup {
         }
     }
 
-    /// Checks every setting; the message names the setting.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks every setting; the error is keyed by the setting's field
+    /// (a command line names its flag for it: `mu_s` is `--mu-s`).
+    pub fn validate(&self) -> Result<(), FieldError> {
         let g = &self.grains;
-        let nonneg = [
+        for (k, v) in [
             ("mu_s", g.mu_s),
             ("mu_r", g.mu_r),
             ("mu_t", g.mu_t),
             ("beta", g.beta),
-        ];
-        for (k, v) in nonneg {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(format!("{k} must be a finite number >= 0 (got {v})"));
-            }
+        ] {
+            check::non_negative(k, v)?;
         }
         for (k, v) in [("eps_n", g.eps_n), ("eps_t", g.eps_t)] {
             if !(v > 0.0 && v < 1.0) {
-                return Err(format!("{k} must be in (0, 1) (got {v})"));
+                return Err(FieldError::new(k, format!("must be in (0, 1) (got {v})")));
             }
         }
-        if !(g.k_n >= 0.0 && g.k_n.is_finite()) {
-            return Err(format!("k_n must be > 0 N/m (got {})", g.k_n));
-        }
+        check::non_negative("k_n", g.k_n).map_err(|e| FieldError {
+            msg: format!("{} (0: the 1% overlap rule)", e.msg),
+            ..e
+        })?;
         if g.cohesion_pa != 0.0 {
-            return Err("the repose test is for cohesionless grains (cohesion_pa = 0)".into());
+            return Err(FieldError::new(
+                "cohesion_pa",
+                "must be 0: the repose test is for cohesionless grains".into(),
+            ));
         }
-        self.psd.validate()?;
-        let pos = [
+        let psd = &self.psd;
+        if !(psd.r_min > 0.0 && psd.r_max >= psd.r_min && psd.r_max.is_finite()) {
+            return Err(FieldError::new(
+                "r_min",
+                format!(
+                    "must be > 0 and at most r_max (got r_min {}, r_max {})",
+                    psd.r_min, psd.r_max
+                ),
+            ));
+        }
+        check::finite("exponent", psd.exponent)?;
+        for (k, v) in [
             ("density", self.density),
             ("gravity", self.gravity),
             ("aspect", self.aspect),
@@ -441,23 +454,20 @@ impl ReposeSetup {
             ("steps_per_collision", self.steps_per_collision),
             ("rest_energy", self.rest_energy),
             ("max_phase_time", self.max_phase_time),
-        ];
-        for (k, v) in pos {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("{k} must be a finite number > 0 (got {v})"));
-            }
+        ] {
+            check::positive(k, v)?;
         }
-        if self.count < 50 {
-            return Err(format!(
-                "count must be at least 50 grains (got {})",
-                self.count
+        if !(50..=1_000_000).contains(&self.count) {
+            return Err(FieldError::new(
+                "count",
+                format!("must be 50 to 1e6 grains (got {})", self.count),
             ));
         }
-        if self.count > 1_000_000 {
-            return Err(format!("count must be at most 1e6 (got {})", self.count));
-        }
         if self.sectors == 0 || self.sectors > 360 {
-            return Err(format!("sectors must be in 1..=360 (got {})", self.sectors));
+            return Err(FieldError::new(
+                "sectors",
+                format!("must be in 1..=360 (got {})", self.sectors),
+            ));
         }
         Ok(())
     }
@@ -476,10 +486,32 @@ impl ReposeSetup {
     }
 }
 
+/// The run's stages, in order: the fill settles frictionless in the tube,
+/// the tube lifts off, the pile comes to rest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    Settle,
+    Lift,
+    Rest,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 3] = [Stage::Settle, Stage::Lift, Stage::Rest];
+
+    /// As progress lines and the JSON name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Settle => "settle",
+            Stage::Lift => "lift",
+            Stage::Rest => "rest",
+        }
+    }
+}
+
 /// Where the run is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Progress {
-    pub phase: &'static str,
+    pub phase: Stage,
     /// simulated time, s
     pub time: Real,
     pub steps: u64,
@@ -834,7 +866,9 @@ pub fn run(
     setup: &ReposeSetup,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Repose, ReposeError> {
-    setup.validate().map_err(ReposeError::Setup)?;
+    setup
+        .validate()
+        .map_err(|e| ReposeError::Setup(e.to_string()))?;
     let t_wall = std::time::Instant::now();
     let b = build(setup)?;
     let Laws {
@@ -863,29 +897,29 @@ pub fn run(
     // settling speed limit: 2.5 sqrt(g d) (1 m/s at 1 g for the study's
     // grains: collisions overlap by about 5% of the smallest radius)
     let v_cap = 2.5 * (setup.gravity * 2.0 * r_mean).sqrt();
-    for name in ["settle", "lift", "rest"] {
+    for stage in Stage::ALL {
         let t0 = std::time::Instant::now();
         let (s0, time0) = (w.steps(), w.time());
-        if name == "lift" {
+        if stage == Stage::Lift {
             w.walls[TUBE].velocity = Vec3::new(0.0, 0.0, setup.lift_speed);
         }
-        let max_time = match name {
-            "lift" => {
+        let max_time = match stage {
+            Stage::Lift => {
                 (b.fill_top + 4.0 * setup.psd.r_max) / setup.lift_speed + setup.max_phase_time
             }
             _ => setup.max_phase_time,
         };
         // the fill starts at rest: settled means moving first, then at rest
-        let mut moved = name != "settle";
+        let mut moved = stage != Stage::Settle;
         let completed = loop {
             for _ in 0..check {
                 let r = w.step()?;
                 max_overlap = max_overlap.max(r.max_overlap_fraction);
-                if name == "settle" {
+                if stage == Stage::Settle {
                     cap_speed(&mut w, v_cap);
                 }
             }
-            if name != "settle" {
+            if stage != Stage::Settle {
                 freeze_runaways(&mut w, &mut lost, floor, off);
             }
             let e = energy(&w);
@@ -894,7 +928,7 @@ pub fn run(
             progress(&Progress {
                 max_speed: vmax,
                 fastest_at: w.particles.pos[k],
-                phase: name,
+                phase: stage,
                 time: time_before + w.time(),
                 steps: steps_before + w.steps(),
                 energy: e,
@@ -902,12 +936,12 @@ pub fn run(
             });
             let elapsed = w.time() - time0;
             moved |= e > 100.0 * setup.rest_energy;
-            let done = match name {
-                "lift" => tb > pile_top(&w, &lost, floor) + setup.psd.r_max,
+            let done = match stage {
+                Stage::Lift => tb > pile_top(&w, &lost, floor) + setup.psd.r_max,
                 // the frictionless fill rattles long before it is still; it
                 // is stopped anyway, so nearly at rest is enough
-                "settle" => moved && e < 100.0 * setup.rest_energy,
-                _ => moved && elapsed >= 0.05 && e < setup.rest_energy,
+                Stage::Settle => moved && e < 100.0 * setup.rest_energy,
+                Stage::Rest => moved && elapsed >= 0.05 && e < setup.rest_energy,
             };
             if done {
                 break true;
@@ -916,17 +950,17 @@ pub fn run(
                 break false;
             }
         };
-        if name == "lift" {
+        if stage == Stage::Lift {
             w.walls[TUBE].velocity = Vec3::zeros();
         }
         phases.push(Phase {
-            name,
+            name: stage.name(),
             steps: w.steps() - s0,
             time: w.time() - time0,
             wall_s: t0.elapsed().as_secs_f64(),
             completed,
         });
-        if name == "settle" {
+        if stage == Stage::Settle {
             steps_before += w.steps();
             time_before += w.time();
             w = at_rest_with_friction(w, law, params)?;
@@ -961,6 +995,32 @@ pub fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each bad setting is refused under its own field (the key a command
+    /// line turns into its flag); 0 for k_n (the 1% rule) is accepted.
+    #[test]
+    fn each_bad_setting_names_its_field() {
+        let ok = ReposeSetup::study(1.0, 1.05, 1.3, 0.5);
+        assert_eq!(ok.validate(), Ok(()));
+        let mut zero_k = ok;
+        zero_k.grains.k_n = 0.0;
+        assert_eq!(zero_k.validate(), Ok(()));
+        let bad: [(&str, fn(&mut ReposeSetup)); 8] = [
+            ("mu_s", |s| s.grains.mu_s = -1.0),
+            ("beta", |s| s.grains.beta = Real::NAN),
+            ("eps_n", |s| s.grains.eps_n = 1.0),
+            ("k_n", |s| s.grains.k_n = -1.0),
+            ("r_min", |s| s.psd.r_min = 0.02),
+            ("lift_speed", |s| s.lift_speed = 0.0),
+            ("count", |s| s.count = 10),
+            ("sectors", |s| s.sectors = 0),
+        ];
+        for (key, spoil) in bad {
+            let mut s = ok;
+            spoil(&mut s);
+            assert_eq!(s.validate().unwrap_err().key, key);
+        }
+    }
 
     /// Grain tops on a cone of angle `phi` (apex height h0) with a flat cap
     /// of radius `cap`, a foot of loose grains and a far stray grain.
