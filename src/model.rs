@@ -57,9 +57,9 @@ pub trait Touchdown {
 }
 
 /// An arm mode from its checkpoint code.
-pub fn arm_mode(r: &mut StateReader<'_>) -> Result<crate::dem::spring::ArmMode, StateError> {
+pub fn arm_mode(r: &mut StateReader<'_>) -> Result<crate::lander::arm::ArmMode, StateError> {
     let c = r.u8()?;
-    crate::dem::spring::ArmMode::from_code(c)
+    crate::lander::arm::ArmMode::from_code(c)
         .ok_or_else(|| StateError::Mismatch(format!("unknown arm mode code {c}")))
 }
 

@@ -2,7 +2,7 @@
 //!
 //! Two bodies on a vertical line, z up, surface at z = 0: the bus (with the
 //! arm) and the TAGSAM head, joined by the constant-force spring of
-//! [`crate::dem::spring`]. While the arm is locked they move as one; while it
+//! [`crate::lander::arm`]. While the arm is locked they move as one; while it
 //! strokes each body feels the spring force. The regolith pushes on the head
 //! with an empirical law ([`crate::laws`]): Ballouz et al. (2021) eq. 13 by
 //! default (U^(4/3) drag, lithostatic term with the effective density of
@@ -27,7 +27,7 @@
 //! level (stick/slip) and the hard stops are perfectly inelastic.
 //! Must not do I/O.
 
-use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
+use crate::lander::arm::{lock_or_slide, ArmMode, SpringParams};
 use crate::laws::{Ballouz2021, Kd2013, PenetrationLaw};
 use crate::math::Real;
 use crate::model::{CommandLimits, Probe, Propulsion, StepError, Touchdown};

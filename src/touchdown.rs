@@ -5,7 +5,7 @@
 //! - the bus (with the arm): a 6-DOF [`RigidBody`];
 //! - the arm: a prismatic joint along the bus's arm axis (always aligned
 //!   with the bus) carrying the constant-force spring of
-//!   [`crate::dem::spring`] (the same stick-slip element the reduced-order
+//!   [`crate::lander::arm`] (the same stick-slip element the reduced-order
 //!   model uses): locked while the force it must carry is inside the
 //!   holding band, else stroking with F(c) (compressing) or the expansion
 //!   force; hard stops at 0 and at full stroke are perfectly inelastic;
@@ -31,9 +31,9 @@
 //! Must not do I/O.
 
 use crate::dem::body::{Assembly, RigidBody};
-use crate::dem::spring::{lock_or_slide, ArmMode, SpringParams};
 use crate::dem::walls::{MeshRef, MeshSurface};
 use crate::dem::{ContactLaw, DemError, Particles, Shape, Wall, World, WorldParams};
+use crate::lander::arm::{lock_or_slide, ArmMode, SpringParams};
 use crate::lander::{LanderModel, PrimitiveShape};
 use crate::math::{Real, Vec3};
 use crate::model::{CommandLimits, Probe, Propulsion, Snapshot, StepError, Touchdown};

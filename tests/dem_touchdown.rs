@@ -2,8 +2,8 @@
 
 use twin::dem::body::{Assembly, RigidBody};
 use twin::dem::law::{ContactLaw, GrainParams};
-use twin::dem::spring::ArmMode;
 use twin::dem::{Particles, Shape, World, WorldParams};
+use twin::lander::arm::ArmMode;
 use twin::lander::{LanderModel, OSIRIS_REX_CLOSED_URDF, OSIRIS_REX_URDF};
 use twin::math::{Real, Vec3};
 use twin::model::CommandLimits;

@@ -3,7 +3,7 @@
 //! Owns: grains as flat arrays ([`particles`]), the pkdgrav-family contact
 //! law composed by physical axis ([`law`]; on batches of contacts, [`lanes`]), rigid walls ([`walls`]), the
 //! world with neighbour lists, history and the deterministic parallel step
-//! ([`world`]), and the TAGSAM constant-force arm spring ([`spring`]).
+//! ([`world`]), rigid bodies ([`body`]) and grains at rest ([`rest`]).
 //! Must not do I/O or import serialisation, MCAP or ROS crates
 //! (a test in `tests/architecture.rs` keeps it so).
 
@@ -12,7 +12,6 @@ pub mod lanes;
 pub mod law;
 pub mod particles;
 pub mod rest;
-pub mod spring;
 pub mod team;
 pub mod walls;
 pub mod world;

@@ -12,8 +12,8 @@
 //! - at full stroke it is rigid for any compressive force above the expansion
 //!   force (the hard stop at the stroke).
 //!
-//! One implementation for every model: the reduced-order touchdown uses it
-//! now, the DEM lander later.
+//! One implementation for every model: the reduced-order touchdown and the
+//! DEM lander both step the arm through [`lock_or_slide`] and [`ArmMode`].
 
 use crate::math::Real;
 
@@ -48,7 +48,7 @@ impl SpringParams {
     /// Restoring force while compressing, F(c) = base + gain (1 - growth^c), N.
     ///
     /// ```
-    /// use twin::dem::spring::SpringParams;
+    /// use twin::lander::arm::SpringParams;
     /// let s = SpringParams::FLIGHT;
     /// assert_eq!(s.compression_force(0.0), 67.0);
     /// // at full stroke: 67 + 15 (1 - 1.2^0.3) = 66.1567 N
@@ -127,7 +127,7 @@ impl ArmMode {
 /// sliding direction the excess drives.
 ///
 /// ```
-/// use twin::dem::spring::{SpringParams, ArmMode, lock_or_slide};
+/// use twin::lander::arm::{SpringParams, ArmMode, lock_or_slide};
 /// let s = SpringParams::FLIGHT;
 /// assert_eq!(lock_or_slide(&s, 0.0, 60.0), ArmMode::Locked);
 /// assert_eq!(lock_or_slide(&s, 0.0, 70.0), ArmMode::Compressing);

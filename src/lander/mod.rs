@@ -1,6 +1,7 @@
 //! The lander from URDF: bus, arm, TAGSAM head and the constant-force spring.
 //!
-//! Owns: URDF text to plain [`LanderModel`] data (urdf-rs for kinematics and
+//! Owns: the arm's spring and stops ([`arm`], the one implementation both
+//! touchdown models use), URDF text to plain [`LanderModel`] data (urdf-rs for kinematics and
 //! inertia, roxmltree for the model-level `<gazebo><plugin>` block that
 //! carries the spring law and the force-law contact parameters), and the
 //! checks urdf-rs does not make (missing links, non-tree graphs, non-positive
@@ -11,11 +12,13 @@
 //! (`urdf/meshes/`, so the embedded lander and a bag's URDF need no files),
 //! else relative to the URDF's folder; a missing, unreadable or degenerate
 //! mesh is an error naming the file, the link and the element.
-//! May use: `math`, `dem` (the spring parameters). No file I/O beyond
+//! May use: `math`, `dem` (walls from the collision elements). No file I/O beyond
 //! [`LanderModel::from_file`] and the meshes it names.
 
-use crate::dem::spring::SpringParams;
+pub mod arm;
+
 use crate::math::{Mat3, Pose, Quat, Real, Vec3};
+use arm::SpringParams;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
@@ -24,34 +27,37 @@ pub const SPRING_PLUGIN: &str = "tag_constant_force_spring";
 
 /// The embedded default lander (`urdf/osiris_rex.urdf`): the study's open
 /// head of six surfaces.
-pub const OSIRIS_REX_URDF: &str = include_str!("../urdf/osiris_rex.urdf");
+pub const OSIRIS_REX_URDF: &str = include_str!("../../urdf/osiris_rex.urdf");
 
 /// The head as the twin had it before: one closed cylinder
 /// (`urdf/osiris_rex_closed.urdf`).
-pub const OSIRIS_REX_CLOSED_URDF: &str = include_str!("../urdf/osiris_rex_closed.urdf");
+pub const OSIRIS_REX_CLOSED_URDF: &str = include_str!("../../urdf/osiris_rex_closed.urdf");
 
 /// The shipped meshes, by the path a URDF names them with.
 pub const EMBEDDED_MESHES: &[(&str, &[u8])] = &[
     (
         "meshes/outer_wall.obj",
-        include_bytes!("../urdf/meshes/outer_wall.obj"),
+        include_bytes!("../../urdf/meshes/outer_wall.obj"),
     ),
     (
         "meshes/inner_wall.obj",
-        include_bytes!("../urdf/meshes/inner_wall.obj"),
+        include_bytes!("../../urdf/meshes/inner_wall.obj"),
     ),
     (
         "meshes/deflector_cone.obj",
-        include_bytes!("../urdf/meshes/deflector_cone.obj"),
+        include_bytes!("../../urdf/meshes/deflector_cone.obj"),
     ),
-    ("meshes/roof.obj", include_bytes!("../urdf/meshes/roof.obj")),
+    (
+        "meshes/roof.obj",
+        include_bytes!("../../urdf/meshes/roof.obj"),
+    ),
     (
         "meshes/inner_roof.obj",
-        include_bytes!("../urdf/meshes/inner_roof.obj"),
+        include_bytes!("../../urdf/meshes/inner_roof.obj"),
     ),
     (
         "meshes/cone_tip.obj",
-        include_bytes!("../urdf/meshes/cone_tip.obj"),
+        include_bytes!("../../urdf/meshes/cone_tip.obj"),
     ),
 ];
 
