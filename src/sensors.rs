@@ -226,21 +226,8 @@ mod tests {
 
     fn sample(k: i64) -> Sample {
         Sample {
-            t: k as Real * 0.02,
-            stamp_ns: k * 20_000_000,
-            ground_force_n: 1.0,
-            compression_m: 0.01,
-            compression_rate_mps: 0.0,
             spring_force_n: 2.0,
-            engaged: false,
-            bus_z_m: 1.6,
-            bus_vz_mps: -0.1,
-            bus_az_mps2: 0.0,
-            bus_specific_force_z_mps2: 0.0,
-            head_z_m: 0.1,
-            head_vz_mps: -0.1,
-            thrust_n: 0.0,
-            rigid: None,
+            ..Sample::example(k as Real * 0.02)
         }
     }
 

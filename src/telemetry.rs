@@ -195,6 +195,31 @@ impl Sample {
     }
 }
 
+#[cfg(test)]
+impl Sample {
+    /// A vertical sample at `t` (for tests): the bus at 1.6 m descending
+    /// at 0.1 m/s, the head 0.1 m up, 1 N on it, the arm at 1 cm.
+    pub(crate) fn example(t: Real) -> Sample {
+        Sample {
+            t,
+            stamp_ns: (t * 1e9).round() as i64,
+            ground_force_n: 1.0,
+            compression_m: 0.01,
+            compression_rate_mps: 0.0,
+            spring_force_n: 0.0,
+            engaged: false,
+            bus_z_m: 1.6,
+            bus_vz_mps: -0.1,
+            bus_az_mps2: 0.0,
+            bus_specific_force_z_mps2: 0.0,
+            head_z_m: 0.1,
+            head_vz_mps: -0.1,
+            thrust_n: 0.0,
+            rigid: None,
+        }
+    }
+}
+
 /// How the touchdown ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]

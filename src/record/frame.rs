@@ -129,23 +129,7 @@ mod tests {
 
     #[test]
     fn measured_values_carry_their_noise_as_covariance() {
-        let s = Sample {
-            t: 0.5,
-            stamp_ns: 500_000_000,
-            ground_force_n: 1.0,
-            compression_m: 0.01,
-            compression_rate_mps: 0.0,
-            spring_force_n: 0.0,
-            engaged: false,
-            bus_z_m: 1.6,
-            bus_vz_mps: -0.1,
-            bus_az_mps2: 0.0,
-            bus_specific_force_z_mps2: 0.0,
-            head_z_m: 0.1,
-            head_vz_mps: -0.1,
-            thrust_n: 0.0,
-            rigid: None,
-        };
+        let s = Sample::example(0.5);
         let truth = Frame::of(&s).with_noise(None);
         assert_eq!(truth, Frame::of(&s), "truth is exact: zero covariances");
         // the flight-like levels (sensors::Sensors::FLIGHT): 1 cm, 1 mm/s, 2 mm/s^2
