@@ -27,7 +27,7 @@
 //! level (stick/slip) and the hard stops are perfectly inelastic.
 //! Must not do I/O.
 
-use crate::lander::arm::{lock_or_slide, ArmMode, SpringParams};
+use crate::lander::arm::{Arm, SpringParams};
 use crate::laws::{Ballouz2021, Kd2013, PenetrationLaw};
 use crate::math::Real;
 use crate::model::{CommandLimits, Probe, Propulsion, StepError, Touchdown};
@@ -160,9 +160,8 @@ pub struct Rom {
     pub head_z: Real,
     pub head_v: Real,
     pub bus_v: Real,
-    /// arm compression, m
-    pub c: Real,
-    pub mode: ArmMode,
+    /// the arm: compression and mode
+    pub arm: Arm,
     /// regolith force on the head during the last step, N
     pub ground_force: Real,
     /// compressive force through the arm during the last step, N
@@ -189,8 +188,7 @@ impl Rom {
             head_z: p.start_height,
             head_v: v0,
             bus_v: v0,
-            c: 0.0,
-            mode: ArmMode::Locked,
+            arm: Arm::default(),
             ground_force: 0.0,
             arm_force: 0.0,
             bus_a: -g,
@@ -208,12 +206,12 @@ impl Rom {
 
     /// Height of the bus centre of mass, m.
     pub fn bus_z(&self) -> Real {
-        self.head_z + self.p.bus_com_above_bottom - self.c
+        self.head_z + self.p.bus_com_above_bottom - self.arm.c
     }
 
     /// The spring is engaged: stroking, or held away from its 0 stop.
     pub fn engaged(&self) -> bool {
-        self.mode != ArmMode::Locked || self.c > 0.0
+        self.arm.engaged()
     }
 
     /// Effective density of what moves with the head.
@@ -256,41 +254,37 @@ impl Rom {
         let fx = self.head_external_force;
         let bus_v0 = self.bus_v;
 
-        if self.mode == ArmMode::Locked {
+        if self.arm.locked() {
             let v = self.head_v;
             let v_free = v + dt * ((thrust + fx) / mt - g);
             let r = self.ground(v, v_free, mt, self.head_delta(true));
             let a = (r + thrust + fx) / mt - g;
             let required = big_m * (a + g) - thrust;
-            let next = match p.spring {
-                Some(s) => lock_or_slide(&s, self.c, required),
-                None => ArmMode::Locked,
+            let holds = match p.spring {
+                Some(s) => self.arm.holds(&s, required),
+                None => true,
             };
-            if next == ArmMode::Locked {
+            if holds {
                 self.head_v = v + a * dt;
                 self.bus_v = self.head_v;
                 self.ground_force = r;
                 self.arm_force = required;
-            } else {
-                self.mode = next;
             }
         }
-        if self.mode != ArmMode::Locked {
+        if !self.arm.locked() {
             let s = p.spring.expect("only a spring can slide");
-            let dir = self.mode.direction();
-            let n = s.sliding_force(self.c, dir);
+            let n = self.arm.sliding_force(&s);
             let v_free = self.head_v + dt * ((fx - n) / m - g);
             let r = self.ground(self.head_v, v_free, m, self.head_delta(false));
             let vh = v_free + dt * r / m;
             let vb = self.bus_v + dt * ((n + thrust) / big_m - g);
             self.ground_force = r;
             self.arm_force = n;
-            if dir * (vh - vb) <= 0.0 {
+            if self.arm.stops(vh - vb) {
                 // the stroke stops: both move with the common momentum velocity
                 let v = (m * vh + big_m * vb) / mt;
                 self.head_v = v;
                 self.bus_v = v;
-                self.mode = ArmMode::Locked;
             } else {
                 self.head_v = vh;
                 self.bus_v = vb;
@@ -300,15 +294,13 @@ impl Rom {
         // positions
         let z_old = self.head_z;
         self.head_z += self.head_v * dt;
-        if self.mode != ArmMode::Locked {
+        if !self.arm.locked() {
             let s = p.spring.expect("sliding implies a spring");
-            self.c += (self.head_v - self.bus_v) * dt;
-            if self.c <= 0.0 || self.c >= s.stroke_m {
-                self.c = self.c.clamp(0.0, s.stroke_m);
+            if self.arm.advance(&s, self.head_v - self.bus_v, dt) {
+                // at a hard stop: the common momentum velocity
                 let v = (m * self.head_v + big_m * self.bus_v) / mt;
                 self.head_v = v;
                 self.bus_v = v;
-                self.mode = ArmMode::Locked;
             }
         }
         self.bus_a = (self.bus_v - bus_v0) / dt;
@@ -328,7 +320,7 @@ impl Rom {
             t,
             stamp_ns: (t * 1e9).round() as i64,
             ground_force_n: self.ground_force,
-            compression_m: self.c,
+            compression_m: self.arm.c,
             compression_rate_mps: self.head_v - self.bus_v,
             spring_force_n: self.arm_force,
             engaged: self.engaged(),
@@ -348,10 +340,10 @@ impl Touchdown for Rom {
     fn save_state(&self, w: &mut crate::state::StateWriter) {
         w.section("rom");
         w.u64(self.step);
-        for v in [self.head_z, self.head_v, self.bus_v, self.c] {
+        for v in [self.head_z, self.head_v, self.bus_v, self.arm.c] {
             w.f64(v);
         }
-        w.u8(self.mode.code());
+        w.u8(self.arm.mode.code());
         for v in [
             self.ground_force,
             self.arm_force,
@@ -369,8 +361,9 @@ impl Touchdown for Rom {
     ) -> Result<(), crate::state::StateError> {
         r.section("rom")?;
         self.step = r.u64()?;
-        (self.head_z, self.head_v, self.bus_v, self.c) = (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
-        self.mode = crate::model::arm_mode(r)?;
+        (self.head_z, self.head_v, self.bus_v, self.arm.c) =
+            (r.f64()?, r.f64()?, r.f64()?, r.f64()?);
+        self.arm.mode = crate::model::arm_mode(r)?;
         (
             self.ground_force,
             self.arm_force,
@@ -402,7 +395,7 @@ impl Touchdown for Rom {
             head_z: self.head_z,
             head_v: self.head_v,
             bus_v: self.bus_v,
-            compression: self.c,
+            compression: self.arm.c,
             engaged: self.engaged(),
             contact_t: self.contact_t,
             in_contact: self.head_z < 0.0,
@@ -423,6 +416,7 @@ impl Touchdown for Rom {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lander::arm::ArmMode;
     use crate::laws::final_depth;
     use crate::model::Command;
     use crate::scenario::{Scenario, UrdfSource};
@@ -461,19 +455,19 @@ mod tests {
         while rom.t() < 4.0 {
             let t = rom.t();
             rom.head_external_force = ramp(t);
-            let before = rom.mode;
+            let before = rom.arm.mode;
             rom.advance();
-            max_c = max_c.max(rom.c);
-            assert!(rom.c >= 0.0 && rom.c <= s.stroke_m);
-            match rom.mode {
+            max_c = max_c.max(rom.arm.c);
+            assert!(rom.arm.c >= 0.0 && rom.arm.c <= s.stroke_m);
+            match rom.arm.mode {
                 ArmMode::Compressing => {
                     engaged_at.get_or_insert(t);
                     // pushes with F(c) at the compression the step started from
                     assert!(
-                        (rom.arm_force - s.compression_force(rom.c)).abs() < 0.01,
+                        (rom.arm_force - s.compression_force(rom.arm.c)).abs() < 0.01,
                         "{} at c {}",
                         rom.arm_force,
-                        rom.c
+                        rom.arm.c
                     );
                 }
                 ArmMode::Expanding => {
@@ -482,10 +476,10 @@ mod tests {
                 }
                 ArmMode::Locked => {
                     assert_eq!(rom.head_v, rom.bus_v, "locked bodies move together");
-                    if before == ArmMode::Compressing && rom.c == s.stroke_m {
+                    if before == ArmMode::Compressing && rom.arm.c == s.stroke_m {
                         stop_at.get_or_insert(t);
                     }
-                    if before == ArmMode::Expanding && rom.c == 0.0 {
+                    if before == ArmMode::Expanding && rom.arm.c == 0.0 {
                         locked0_at.get_or_insert(t);
                     }
                 }
@@ -509,7 +503,7 @@ mod tests {
             "{f_expand}"
         );
         assert!(
-            locked0_at.is_some() && rom.c == 0.0 && rom.mode == ArmMode::Locked,
+            locked0_at.is_some() && rom.arm.c == 0.0 && rom.arm.mode == ArmMode::Locked,
             "back on the 0 stop"
         );
     }
@@ -521,8 +515,8 @@ mod tests {
         let mut rom = Rom::new(RomParams::from_scenario(&s));
         while rom.t() < s.duration_s {
             rom.advance();
-            assert_eq!(rom.mode, ArmMode::Locked);
-            assert_eq!(rom.c, 0.0);
+            assert_eq!(rom.arm.mode, ArmMode::Locked);
+            assert_eq!(rom.arm.c, 0.0);
             assert!(rom.ground_force >= 0.0, "the ground never pulls");
         }
     }

@@ -33,7 +33,7 @@
 use crate::dem::body::{Assembly, RigidBody};
 use crate::dem::walls::{MeshRef, MeshSurface};
 use crate::dem::{ContactLaw, DemError, Particles, Shape, Wall, World, WorldParams};
-use crate::lander::arm::{lock_or_slide, ArmMode, SpringParams};
+use crate::lander::arm::{Arm, SpringParams};
 use crate::lander::{LanderModel, PrimitiveShape};
 use crate::math::{Real, Vec3};
 use crate::model::{CommandLimits, Probe, Propulsion, Snapshot, StepError, Touchdown};
@@ -168,9 +168,10 @@ pub struct DemTouchdown {
     /// head centre of mass above the head's lowest point
     head_com_above_bottom: Real,
     spring: SpringParams,
-    pub c: Real,
+    /// the arm: compression and mode
+    pub arm: Arm,
+    /// rate of compression, m/s
     pub c_dot: Real,
-    pub mode: ArmMode,
     pub prop: Propulsion,
     p: TouchdownParams,
     surface_z: Real,
@@ -482,9 +483,8 @@ impl DemTouchdown {
             offset_b,
             head_com_above_bottom,
             spring: model.spring,
-            c: 0.0,
+            arm: Arm::default(),
             c_dot: 0.0,
-            mode: ArmMode::Locked,
             prop: Propulsion::default(),
             surface_z: bed.surface_z,
             frame_origin: Vec3::new(bus.x.x, bus.x.y, bed.surface_z),
@@ -538,7 +538,7 @@ impl DemTouchdown {
     }
     /// The spring is engaged: stroking, or held away from its 0 stop.
     pub fn engaged(&self) -> bool {
-        self.mode != ArmMode::Locked || self.c > 0.0
+        self.arm.engaged()
     }
 
     fn read_loads(&mut self) {
@@ -587,7 +587,7 @@ impl DemTouchdown {
     }
 
     /// World arm axis (bus toward head).
-    fn arm(&self) -> Vec3 {
+    fn arm_axis(&self) -> Vec3 {
         self.bus.q * self.arm_b
     }
 
@@ -613,7 +613,7 @@ impl DemTouchdown {
             self.bus.v = self.head.v;
             self.arm_force = -fg.z;
         } else {
-            let a_hat = self.arm();
+            let a_hat = self.arm_axis();
             let thrust = self.prop.update(
                 t,
                 self.contact_t,
@@ -628,20 +628,16 @@ impl DemTouchdown {
             let t_ax = tv.dot(&a_hat);
             let r = self.head.x - self.bus.x;
             let mut to_bus = fg + gv * m; // what the arm passes to the bus while locked
-            if self.mode == ArmMode::Locked {
+            if self.arm.locked() {
                 let required = (m * t_ax - big_m * f_ax) / mt;
-                let next = lock_or_slide(&self.spring, self.c, required);
-                if next == ArmMode::Locked {
+                if self.arm.holds(&self.spring, required) {
                     self.bus.v += ((fg + tv) / mt + gv) * dt;
                     self.c_dot = 0.0;
                     self.arm_force = required;
-                } else {
-                    self.mode = next;
                 }
             }
-            if self.mode != ArmMode::Locked {
-                let dir = self.mode.direction();
-                let n = self.spring.sliding_force(self.c, dir);
+            if !self.arm.locked() {
+                let n = self.arm.sliding_force(&self.spring);
                 let lateral = (fg + gv * m) - a_hat * (fg + gv * m).dot(&a_hat);
                 to_bus = lateral - a_hat * n;
                 let vh_ax = self.head.v.dot(&a_hat) + dt * ((f_ax + n) / m + gv.dot(&a_hat));
@@ -649,12 +645,11 @@ impl DemTouchdown {
                 let vb_ax = self.bus.v.dot(&a_hat);
                 self.arm_force = n;
                 let c_dot = vb_ax - vh_ax;
-                if dir * c_dot <= 0.0 {
+                if self.arm.stops(c_dot) {
                     // the stroke stops: common momentum along the arm
                     let v = (m * vh_ax + big_m * vb_ax) / mt;
                     self.bus.v += a_hat * (v - vb_ax);
                     self.c_dot = 0.0;
-                    self.mode = ArmMode::Locked;
                 } else {
                     self.c_dot = c_dot;
                 }
@@ -666,23 +661,19 @@ impl DemTouchdown {
             // positions
             self.bus.drift(dt);
             self.head.rotate_free(dt);
-            if self.mode != ArmMode::Locked {
-                self.c += self.c_dot * dt;
-                if self.c <= 0.0 || self.c >= self.spring.stroke_m {
-                    self.c = self.c.clamp(0.0, self.spring.stroke_m);
-                    let a_hat = self.arm();
-                    let vb_ax = self.bus.v.dot(&a_hat);
-                    let vh_ax = vb_ax - self.c_dot;
-                    let v = (m * vh_ax + big_m * vb_ax) / mt;
-                    self.bus.v += a_hat * (v - vb_ax);
-                    self.c_dot = 0.0;
-                    self.mode = ArmMode::Locked;
-                }
+            if !self.arm.locked() && self.arm.advance(&self.spring, self.c_dot, dt) {
+                // at a hard stop: common momentum along the arm
+                let a_hat = self.arm_axis();
+                let vb_ax = self.bus.v.dot(&a_hat);
+                let vh_ax = vb_ax - self.c_dot;
+                let v = (m * vh_ax + big_m * vb_ax) / mt;
+                self.bus.v += a_hat * (v - vb_ax);
+                self.c_dot = 0.0;
             }
             // the head on the arm
-            let a_hat = self.arm();
+            let a_hat = self.arm_axis();
             let up_b = -self.arm_b;
-            let r = self.bus.q * (self.offset_b + up_b * self.c);
+            let r = self.bus.q * (self.offset_b + up_b * self.arm.c);
             self.head.x = self.bus.x + r;
             self.head.v = self.bus.v + self.bus.omega().cross(&r) - a_hat * self.c_dot;
         }
@@ -715,7 +706,7 @@ impl DemTouchdown {
             t,
             stamp_ns: (t * 1e9).round() as i64,
             ground_force_n: self.head_force.z,
-            compression_m: self.c,
+            compression_m: self.arm.c,
             compression_rate_mps: self.c_dot,
             spring_force_n: self.arm_force,
             engaged: self.engaged(),
@@ -781,7 +772,7 @@ impl Touchdown for DemTouchdown {
             head_z: self.head_z(),
             head_v: self.head.v.z,
             bus_v: self.bus.v.z,
-            compression: self.c,
+            compression: self.arm.c,
             engaged: self.engaged(),
             contact_t: self.contact_t,
             in_contact: self.head_contacts > 0,
@@ -804,9 +795,9 @@ impl Touchdown for DemTouchdown {
         w.section("lander");
         self.bus.save_state(w);
         self.head.save_state(w);
-        w.f64(self.c);
+        w.f64(self.arm.c);
         w.f64(self.c_dot);
-        w.u8(self.mode.code());
+        w.u8(self.arm.mode.code());
         self.prop.save_state(w);
         w.u64(self.step);
         for v in [
@@ -840,9 +831,9 @@ impl Touchdown for DemTouchdown {
         r.section("lander")?;
         self.bus.restore_state(r)?;
         self.head.restore_state(r)?;
-        self.c = r.f64()?;
+        self.arm.c = r.f64()?;
         self.c_dot = r.f64()?;
-        self.mode = crate::model::arm_mode(r)?;
+        self.arm.mode = crate::model::arm_mode(r)?;
         self.prop.restore_state(r)?;
         self.step = r.u64()?;
         self.head_force = r.vec3()?;

@@ -237,17 +237,17 @@ fn scripted_force_ramp_reproduces_the_spring() {
         let time = t.t();
         t.head_external_force = Vec3::new(0.0, 0.0, push(time));
         t.advance().unwrap();
-        match t.mode {
+        match t.arm.mode {
             ArmMode::Compressing => {
                 if last_mode == ArmMode::Locked && engaged_at.is_none() {
                     engaged_at = Some((time, last_required));
                 }
                 // the arm pushes with F(c) at the compression of the step's start
                 assert!(
-                    (t.arm_force - s.compression_force(t.c - t.c_dot * t.dt())).abs() < 1e-9,
+                    (t.arm_force - s.compression_force(t.arm.c - t.c_dot * t.dt())).abs() < 1e-9,
                     "{} vs F({})",
                     t.arm_force,
-                    t.c
+                    t.arm.c
                 );
             }
             ArmMode::Expanding => {
@@ -255,15 +255,15 @@ fn scripted_force_ramp_reproduces_the_spring() {
                 assert_eq!(t.arm_force, s.expansion_n);
             }
             ArmMode::Locked => {
-                if t.c >= s.stroke_m && full_at.is_none() {
+                if t.arm.c >= s.stroke_m && full_at.is_none() {
                     full_at = Some(time);
                 }
-                if expanding_at.is_some() && t.c == 0.0 && back_at.is_none() {
+                if expanding_at.is_some() && t.arm.c == 0.0 && back_at.is_none() {
                     back_at = Some(time);
                 }
             }
         }
-        last_mode = t.mode;
+        last_mode = t.arm.mode;
         last_required = t.arm_force;
         if back_at.is_some() {
             break;
@@ -288,7 +288,7 @@ fn scripted_force_ramp_reproduces_the_spring() {
     );
     back_at.expect("back at the stop at 0");
     // the head never went past either stop
-    assert!(t.c == 0.0);
+    assert!(t.arm.c == 0.0);
 }
 
 /// A small lattice bed in an open box: 14 x 14 x 4 grains of 1 cm, 0.4 m wide.

@@ -106,7 +106,7 @@ pub struct Track {
 impl Track {
     fn push(&mut self, rom: &Rom) {
         self.v.push(rom.bus_v);
-        self.c.push(rom.c);
+        self.c.push(rom.arm.c);
         self.f.push(rom.ground_force);
         self.engaged.push(rom.engaged());
     }

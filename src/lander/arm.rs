@@ -145,6 +145,75 @@ pub fn lock_or_slide(p: &SpringParams, c: Real, required_n: Real) -> ArmMode {
     }
 }
 
+/// The arm's state: its compression and whether it is locked or sliding,
+/// with the state machine both touchdown models step it by (the spring's
+/// holding band, the stroke that stops when the relative motion reverses,
+/// the hard stops at 0 and at full stroke). A model computes the forces
+/// and velocities; the arm decides when it locks and slides.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arm {
+    /// compression, m (0 to the stroke)
+    pub c: Real,
+    pub mode: ArmMode,
+}
+
+impl Default for Arm {
+    fn default() -> Self {
+        Arm {
+            c: 0.0,
+            mode: ArmMode::Locked,
+        }
+    }
+}
+
+impl Arm {
+    pub fn locked(&self) -> bool {
+        self.mode == ArmMode::Locked
+    }
+
+    /// The spring is engaged: stroking, or held away from its 0 stop.
+    pub fn engaged(&self) -> bool {
+        !self.locked() || self.c > 0.0
+    }
+
+    /// Locked: whether it stays locked when holding would take
+    /// `required_n` through it (else it slides the way the excess drives).
+    pub fn holds(&mut self, s: &SpringParams, required_n: Real) -> bool {
+        let next = lock_or_slide(s, self.c, required_n);
+        if next != ArmMode::Locked {
+            self.mode = next;
+        }
+        next == ArmMode::Locked
+    }
+
+    /// Sliding: the force the spring pushes with.
+    pub fn sliding_force(&self, s: &SpringParams) -> Real {
+        s.sliding_force(self.c, self.mode.direction())
+    }
+
+    /// Sliding: whether the stroke stops (and the arm locks) for a
+    /// compression rate `c_dot` that no longer goes the sliding way.
+    pub fn stops(&mut self, c_dot: Real) -> bool {
+        let stop = self.mode.direction() * c_dot <= 0.0;
+        if stop {
+            self.mode = ArmMode::Locked;
+        }
+        stop
+    }
+
+    /// Sliding: the compression after `dt` at `c_dot`; at a hard stop (0
+    /// or the stroke) it is held there and locks (true).
+    pub fn advance(&mut self, s: &SpringParams, c_dot: Real, dt: Real) -> bool {
+        self.c += c_dot * dt;
+        let stop = self.c <= 0.0 || self.c >= s.stroke_m;
+        if stop {
+            self.c = self.c.clamp(0.0, s.stroke_m);
+            self.mode = ArmMode::Locked;
+        }
+        stop
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,5 +233,38 @@ mod tests {
             assert!(f < last && f > s.expansion_n);
             last = f;
         }
+    }
+
+    /// The state machine on its own: locked inside the holding band, a
+    /// slide the way the excess drives, the stroke stopping when the
+    /// relative motion reverses, and the hard stops holding at 0 and at
+    /// the stroke.
+    #[test]
+    fn the_arm_locks_slides_and_stops() {
+        let s = SpringParams::FLIGHT;
+        let mut a = Arm::default();
+        assert!(a.locked() && !a.engaged());
+        assert!(a.holds(&s, 60.0), "under the 67 N threshold");
+        assert!(!a.holds(&s, 70.0));
+        assert_eq!(a.mode, ArmMode::Compressing);
+        assert_eq!(a.sliding_force(&s), s.compression_force(0.0));
+        // compressing at 0.5 m/s for 0.1 s: 5 cm, still sliding
+        assert!(!a.stops(0.5));
+        assert!(!a.advance(&s, 0.5, 0.1));
+        assert!((a.c - 0.05).abs() < 1e-15 && a.engaged());
+        // the relative motion reverses: the stroke stops, held at 5 cm
+        assert!(a.stops(-0.1));
+        assert!(a.locked() && a.engaged());
+        // pulled below the expansion force: it re-expands, to the 0 stop
+        assert!(!a.holds(&s, 40.0));
+        assert_eq!(a.mode, ArmMode::Expanding);
+        assert_eq!(a.sliding_force(&s), s.expansion_n);
+        assert!(!a.stops(-0.5), "still expanding");
+        assert!(a.advance(&s, -1.0, 0.1), "past 0: the hard stop");
+        assert_eq!((a.c, a.mode), (0.0, ArmMode::Locked));
+        // driven past the stroke: held at the stroke
+        assert!(!a.holds(&s, 500.0));
+        assert!(a.advance(&s, 10.0, 0.1));
+        assert_eq!((a.c, a.mode), (s.stroke_m, ArmMode::Locked));
     }
 }
