@@ -6,7 +6,8 @@
 //! GNC: the thrust [`Command`], its [`CommandLimits`] and the [`Propulsion`]
 //! that turns a command or the scheduled back-away into thrust. The step
 //! loop ([`crate::session`]) depends on this trait only, never on a model.
-//! May use: `math`, `dem`, `scenario`, `telemetry`. Must not do I/O.
+//! May use: `math`, `dem`, `lander` (the arm's modes), `scenario`,
+//! `telemetry`. Must not do I/O.
 
 use crate::math::Real;
 use crate::scenario::{Backaway, Model};

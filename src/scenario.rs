@@ -2,7 +2,9 @@
 //! the key named), then a resolved, validated [`Scenario`] in SI units.
 //!
 //! Owns: the file format, defaults, validation and the embedded default
-//! scenario. May use: `math`, `laws`, `lander`, `dem`.
+//! scenario, and what a run tells its observers of it ([`Scenario::header`],
+//! [`Scenario::sensed`]). May use: `math`, `check`, `dem`, `lander`,
+//! `regolith`, `sensors`, `telemetry`.
 
 use crate::lander::{LanderError, LanderModel, OSIRIS_REX_URDF};
 use crate::math::Real;

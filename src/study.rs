@@ -133,20 +133,6 @@ impl Ids {
     }
 }
 
-/// Parse `--rows`: comma-separated numbers and inclusive ranges (`1,3,5-8`),
-/// each within 1..=n; returned sorted and without repeats.
-pub fn parse_rows(s: &str, n: usize) -> Result<Vec<usize>, String> {
-    parse_ids(s, n, "--rows", "the campaign's rows")
-}
-
-/// Parse a list of ids given to `flag` (numbers and inclusive ranges, each
-/// within 1..=n, `of` saying what they number); sorted, without repeats.
-pub fn parse_ids(s: &str, n: usize, flag: &str, of: &str) -> Result<Vec<usize>, String> {
-    s.parse::<Ids>()
-        .map_err(|e| format!("{flag} {s}: {e}"))?
-        .within(n, flag, of)
-}
-
 fn f(x: Real) -> toml::Value {
     toml::Value::Float(x)
 }
@@ -586,17 +572,22 @@ mod tests {
 
     #[test]
     fn rows_parse_lists_and_ranges() {
-        assert_eq!(parse_rows("1,3,5-7", 10).unwrap(), vec![1, 3, 5, 6, 7]);
-        assert_eq!(parse_rows("2, 2,1", 3).unwrap(), vec![1, 2]);
-        assert!(parse_rows("0", 3)
+        let rows = |s: &str, n: usize| {
+            s.parse::<Ids>()
+                .and_then(|ids| ids.within(n, "--rows", "the campaign's rows"))
+        };
+        assert_eq!(rows("1,3,5-7", 10).unwrap(), vec![1, 3, 5, 6, 7]);
+        assert_eq!(rows("2, 2,1", 3).unwrap(), vec![1, 2]);
+        assert!(rows("0", 3)
             .unwrap_err()
             .contains("`0` is not an id from 1"));
-        assert!(parse_rows("5", 3)
-            .unwrap_err()
-            .contains("outside the campaign's rows 1-3"));
-        assert!(parse_rows("4", 3).is_err());
-        assert!(parse_rows("3-1", 3).is_err());
-        assert!(parse_rows("x", 3).unwrap_err().contains("`x`"));
+        assert_eq!(
+            rows("5", 3).unwrap_err(),
+            "--rows 5: `5` is outside the campaign's rows 1-3"
+        );
+        assert!(rows("2-4", 3).unwrap_err().contains("`2-4` is outside"));
+        assert!(rows("3-1", 3).is_err());
+        assert!(rows("x", 3).unwrap_err().contains("`x`"));
     }
 
     #[test]

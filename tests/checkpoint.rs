@@ -135,7 +135,7 @@ fn a_state_of_another_run_is_refused() {
         Ok(())
     };
     let bag_path = dir.path().join("a.mcap");
-    let mut bag = BagWriter::create(&bag_path).unwrap();
+    let mut bag = sc.sensed(BagWriter::create(&bag_path).unwrap());
     let ctl = at_every_sample(&keep);
     session::run(&sc, &mut [&mut bag as &mut dyn Observer], &ctl).unwrap();
     drop(bag);
@@ -144,7 +144,7 @@ fn a_state_of_another_run_is_refused() {
     let longer =
         Scenario::from_file_with(&path, &[("duration_s".into(), toml::Value::Float(0.08))])
             .unwrap();
-    let mut bag = BagWriter::create_resuming(&bag_path).unwrap();
+    let mut bag = longer.sensed(BagWriter::create_resuming(&bag_path).unwrap());
     let ctl = RunControl {
         resume: Some(&state),
         ..RunControl::default()

@@ -13,7 +13,7 @@
 //!   force (the hard stop at the stroke).
 //!
 //! One implementation for every model: the reduced-order touchdown and the
-//! DEM lander both step the arm through [`lock_or_slide`] and [`ArmMode`].
+//! DEM lander both step an [`Arm`] (its mode decided by [`lock_or_slide`]).
 
 use crate::math::Real;
 

@@ -29,7 +29,10 @@ struct Channels {
     grains: Option<u16>,
 }
 
-/// Writes a run as a rosbag2-style MCAP file.
+/// Writes a run as a rosbag2-style MCAP file: what it is given, as its
+/// run header says (a run whose samples are to carry sensor noise hands it
+/// measured samples: wrap it with `Scenario::sensed`, as `twin run`, the
+/// study and sweep cases and `twin node` do).
 pub struct BagWriter {
     path: PathBuf,
     w: Option<mcap::Writer<BufWriter<File>>>,

@@ -1,6 +1,7 @@
 //! Grain size distributions: a continuous power law n(r) ~ r^alpha on
 //! [r_min, r_max] (the study's beds: alpha = -2.5, 0.5 to 1.5 cm).
 
+use crate::check::{self, FieldError};
 use crate::math::Real;
 use crate::rng::Rng;
 
@@ -21,17 +22,21 @@ impl PowerLaw {
         exponent: -2.5,
     };
 
-    /// Checks the bounds; the error names what is wrong.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.r_min > 0.0 && self.r_max >= self.r_min && self.r_max.is_finite()) {
-            return Err(format!(
-                "radii must satisfy 0 < r_min <= r_max (got {} and {})",
-                self.r_min, self.r_max
+    /// Checks the bounds; the error is keyed by the bound that is wrong.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check::positive("r_min", self.r_min)?;
+        check::finite("r_max", self.r_max)?;
+        if self.r_max < self.r_min {
+            // one of the two is wrong; both values are in the message
+            return Err(FieldError::new(
+                "r_min",
+                format!(
+                    "must be at most r_max (got r_min {}, r_max {})",
+                    self.r_min, self.r_max
+                ),
             ));
         }
-        if !self.exponent.is_finite() {
-            return Err("exponent must be finite".into());
-        }
+        check::finite("exponent", self.exponent)?;
         Ok(())
     }
 

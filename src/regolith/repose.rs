@@ -435,17 +435,7 @@ impl ReposeSetup {
                 "must be 0: the repose test is for cohesionless grains".into(),
             ));
         }
-        let psd = &self.psd;
-        if !(psd.r_min > 0.0 && psd.r_max >= psd.r_min && psd.r_max.is_finite()) {
-            return Err(FieldError::new(
-                "r_min",
-                format!(
-                    "must be > 0 and at most r_max (got r_min {}, r_max {})",
-                    psd.r_min, psd.r_max
-                ),
-            ));
-        }
-        check::finite("exponent", psd.exponent)?;
+        self.psd.validate()?;
         for (k, v) in [
             ("density", self.density),
             ("gravity", self.gravity),
@@ -1005,12 +995,14 @@ mod tests {
         let mut zero_k = ok;
         zero_k.grains.k_n = 0.0;
         assert_eq!(zero_k.validate(), Ok(()));
-        let bad: [(&str, fn(&mut ReposeSetup)); 8] = [
+        let bad: [(&str, fn(&mut ReposeSetup)); 10] = [
             ("mu_s", |s| s.grains.mu_s = -1.0),
             ("beta", |s| s.grains.beta = Real::NAN),
             ("eps_n", |s| s.grains.eps_n = 1.0),
             ("k_n", |s| s.grains.k_n = -1.0),
             ("r_min", |s| s.psd.r_min = 0.02),
+            ("r_max", |s| s.psd.r_max = Real::INFINITY),
+            ("r_min", |s| s.psd.r_min = 0.0),
             ("lift_speed", |s| s.lift_speed = 0.0),
             ("count", |s| s.count = 10),
             ("sectors", |s| s.sectors = 0),
