@@ -322,6 +322,13 @@ fn a_bag_that_is_no_touchdown_fails_the_predictive_checks() {
         warnings.contains("does not reproduce the velocity data"),
         "{warnings}"
     );
+    // the fit runs onto the priors' edges, and says so
+    for w in [
+        "P piles against its prior's lower bound 0.100",
+        "phi piles against its prior's lower bound 15.0",
+    ] {
+        assert!(warnings.contains(w), "{warnings}");
+    }
 }
 
 /// Damage: a truncated bag and a bag with a flipped byte give partial

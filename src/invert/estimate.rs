@@ -537,6 +537,29 @@ fn accel_offset(site: &Site, prep: &Prepared, best: &Point) -> Option<Real> {
         })
 }
 
+/// A warning when a parameter's posterior piles against a bound of its
+/// uniform prior (the median within 5% of the prior's width from it): the
+/// data pull past what the prior allows, so the interval there is the
+/// prior's cut, not the data's (a model that does not fit the data, or a
+/// truth at the prior's edge).
+fn against_a_bound(name: &str, unit: &str, e: &Estimate, lo: Real, hi: Real) -> Option<String> {
+    let edge = 0.05 * (hi - lo);
+    let (side, bound) = if e.median - lo < edge {
+        ("lower", lo)
+    } else if hi - e.median < edge {
+        ("upper", hi)
+    } else {
+        return None;
+    };
+    Some(format!(
+        "{name} piles against its prior's {side} bound {} (median {}, 90% {}-{}{unit}): the data pull past what the prior allows, so that end of the interval is the prior's, not the data's",
+        sig(bound),
+        sig(e.median),
+        sig(e.lo),
+        sig(e.hi),
+    ))
+}
+
 /// The answer from the production chain: marginals and correlations, the
 /// regime, what the data constrain, and the convergence diagnostics (from
 /// `cv`, the chain's [`convergence`], computed once by the caller).
@@ -587,6 +610,14 @@ pub(super) fn summarise(
             "P >= 0.6 has posterior probability {p_dense:.2}: there the reduced-order force laws (fitted on loose beds, P <= 0.4) do not hold (strength and jamming govern); a DEM-based inversion is needed to weigh that part"
         ));
     }
+    for (name, unit, e, (lo, hi)) in [
+        ("P", "", &ep, opts.priors.packing),
+        ("phi", " deg", &ephi, opts.priors.friction_deg),
+    ] {
+        if let Some(w) = against_a_bound(name, unit, e, lo, hi) {
+            warnings.push(w);
+        }
+    }
     let diagnostics = diagnose(&chain, cv, opts, evaluations, &mut warnings);
     let best = best.expect("at least one sample");
     let accel_offset = accel_offset(site, &prep, &best);
@@ -624,4 +655,34 @@ pub fn sig(x: Real) -> String {
     let mag = x.abs().log10().floor() as i32;
     let dec = (2 - mag).max(0) as usize;
     format!("{x:.dec$}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bound warning: a median within 5% of the prior's width from a
+    /// bound, on either side; nothing in between.
+    #[test]
+    fn a_posterior_against_a_prior_bound_is_named() {
+        let e = |median, lo, hi| Estimate { median, lo, hi };
+        let w = against_a_bound("P", "", &e(0.12, 0.10, 0.2), 0.1, 0.74).unwrap();
+        assert!(
+            w.starts_with("P piles against its prior's lower bound 0.100 (median 0.120"),
+            "{w}"
+        );
+        let w = against_a_bound("phi", " deg", &e(48.5, 40.0, 50.0), 15.0, 50.0).unwrap();
+        assert!(
+            w.contains("upper bound 50.0") && w.contains("40.0-50.0 deg"),
+            "{w}"
+        );
+        assert_eq!(
+            against_a_bound("P", "", &e(0.15, 0.1, 0.3), 0.1, 0.74),
+            None
+        );
+        assert_eq!(
+            against_a_bound("phi", " deg", &e(30.0, 16.0, 48.0), 15.0, 50.0),
+            None
+        );
+    }
 }
