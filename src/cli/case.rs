@@ -129,6 +129,47 @@ fn resumable(path: &Path, sc: &Scenario) -> Option<(crate::checkpoint::Header, V
     }
 }
 
+/// Where a case not yet done stands, for a listing: `running` while a
+/// process holds its lock, `part-done` with a checkpoint this build goes
+/// on from (`to run` with one it would set aside), and a line saying how
+/// far the checkpoint got; None with neither.
+pub(super) fn standing(ckpt: &Path, sc: &Scenario) -> Option<(&'static str, String)> {
+    let lock = ckpt.with_extension("lock");
+    // the lock taken (and let go at once) means no process holds it
+    let running = std::fs::File::open(&lock)
+        .ok()
+        .is_some_and(|f| f.try_lock().is_err());
+    let said = match ckpt.exists().then(|| crate::checkpoint::read(ckpt)) {
+        None => None,
+        Some(Err(e)) => Some((
+            false,
+            format!("its checkpoint is unreadable ({e}): starts over"),
+        )),
+        Some(Ok((h, _))) => {
+            let at = format!(
+                "checkpoint at t = {:.2} of {} s ({} of wall clock)",
+                h.t_s,
+                sc.duration_s,
+                hms(h.wall_s)
+            );
+            Some(match h.check(ckpt, &crate::checkpoint::comparable(sc)) {
+                Ok(()) => (true, format!("{at}: goes on from it")),
+                Err(e) => (
+                    false,
+                    format!("{at}; this executable would start over ({e})"),
+                ),
+            })
+        }
+    };
+    match (running, said) {
+        (true, Some((_, s))) => Some(("running", s)),
+        (true, None) => Some(("running", "no checkpoint yet".into())),
+        (false, Some((true, s))) => Some(("part-done", s)),
+        (false, Some((false, s))) => Some(("to run", s)),
+        (false, None) => None,
+    }
+}
+
 /// Set a checkpoint that cannot be resumed aside (`NAME.refused`).
 pub(super) fn set_aside(ck: &Path, why: &dyn std::fmt::Display) {
     let mut to = ck.as_os_str().to_owned();
@@ -266,5 +307,44 @@ mod tests {
         assert_eq!(hms(185.0), "3m05s");
         assert_eq!(hms(7800.0), "2h10m");
         assert_eq!(hms(-1.0), "0s");
+    }
+
+    /// A listing's view of a case not yet done: nothing, a checkpoint this
+    /// build goes on from, one of another run, and a held lock.
+    #[test]
+    fn a_case_in_progress_says_where_it_stands() {
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("03.ckpt");
+        let sc = Scenario::default_embedded();
+        assert_eq!(standing(&ck, &sc), None);
+        let header = |s: &Scenario| {
+            crate::checkpoint::Header::now(
+                "s.toml".into(),
+                vec![],
+                crate::checkpoint::comparable(s),
+                "03.mcap".into(),
+                (10, 1.5),
+                600.0,
+                7300.0,
+            )
+        };
+        crate::checkpoint::write(&ck, &header(&sc), b"state").unwrap();
+        let (state, said) = standing(&ck, &sc).unwrap();
+        assert_eq!(state, "part-done");
+        assert!(
+            said.starts_with(
+                "checkpoint at t = 1.50 of 12 s (2h01m of wall clock): goes on from it"
+            ),
+            "{said}"
+        );
+        let mut other = sc.clone();
+        other.seed += 1;
+        crate::checkpoint::write(&ck, &header(&other), b"state").unwrap();
+        let (state, said) = standing(&ck, &sc).unwrap();
+        assert_eq!(state, "to run");
+        assert!(said.contains("this executable would start over"), "{said}");
+        let lock = std::fs::File::create(ck.with_extension("lock")).unwrap();
+        lock.lock().unwrap();
+        assert_eq!(standing(&ck, &sc).unwrap().0, "running");
     }
 }

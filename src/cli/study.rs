@@ -726,16 +726,23 @@ fn resolve_cases<'r>(
 fn list_cases(cases: &[(&Row, Scenario)], runs: &Path, base_str: &str) {
     for (row, sc) in cases {
         let v = serde_json::to_value(sc).expect("a scenario serialises");
-        let state = match stored(&record_path(runs, row.id), &v) {
-            Ok(Some(_)) => "done",
-            Ok(None) => "to run",
-            Err(_) => "stale",
+        let (mut state, mut note) = match stored(&record_path(runs, row.id), &v) {
+            Ok(Some(_)) => ("done", None),
+            Ok(None) => ("to run", None),
+            Err(_) => ("stale", None),
         };
+        if state != "done" {
+            let ck = runs.join(format!("{:02}.ckpt", row.id));
+            if let Some((s, n)) = case::standing(&ck, sc) {
+                (state, note) = (s, Some(n));
+            }
+        }
         println!(
-            "{:>3}  {:<7} {}\n     {}",
+            "{:>3}  {:<7} {}{}\n     {}",
             row.id,
             state,
             row.label,
+            note.map(|n| format!(": {n}")).unwrap_or_default(),
             row.command(base_str)
         );
     }
