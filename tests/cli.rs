@@ -924,3 +924,21 @@ fn list_and_duration_flags_are_checked_as_they_are_read() {
         assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
     }
 }
+
+/// `twin ... | head`: a reader that goes away ends the listing quietly,
+/// exit 141 (128 + SIGPIPE, as a shell reports a tool killed by it), no
+/// panic message.
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_twin"))
+        .args(["study", "friction", "--list"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn twin");
+    // the reader is gone before the listing's first line
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(141), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+}

@@ -920,8 +920,27 @@ fn check_real_time_factor(x: f64) -> Result<(), Failure> {
     }
 }
 
+/// Whether a panic is Rust's print macros finding stdout closed (`twin ...
+/// | head`): the process then ends as a tool killed by SIGPIPE would, with
+/// nothing said (see `main.rs`).
+pub fn is_broken_pipe(payload: &(dyn std::any::Any + Send)) -> bool {
+    let msg = payload
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| payload.downcast_ref::<&str>().copied());
+    msg.is_some_and(|m| m.starts_with("failed printing to stdout") && m.contains("Broken pipe"))
+}
+
 /// Parse arguments, run, and return the exit code.
 pub fn main() -> i32 {
+    // a closed stdout unwinds quietly (what is being written, a bag among
+    // them, is still finished by its Drop on the way out)
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !is_broken_pipe(info.payload()) {
+            default_hook(info);
+        }
+    }));
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {
