@@ -187,6 +187,42 @@ pub fn read(path: &Path) -> Result<(Header, Vec<u8>), CheckpointError> {
     Ok((header, state))
 }
 
+/// A checkpoint's header alone, for a listing: the file's first bytes
+/// only (a checkpoint of a study-size bed is tens of MB), so the state and
+/// the checksum are not read or verified; [`read`] does both.
+pub fn read_header(path: &Path) -> Result<Header, CheckpointError> {
+    use std::io::Read;
+    let file = path.display().to_string();
+    let io = |e: std::io::Error| CheckpointError::Io {
+        file: file.clone(),
+        msg: e.to_string(),
+    };
+    let bad = |msg: String| CheckpointError::Format {
+        file: file.clone(),
+        msg,
+    };
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let mut head = [0u8; 20];
+    f.read_exact(&mut head)
+        .map_err(|_| bad("cut short".into()))?;
+    if &head[..8] != MAGIC {
+        return Err(bad("no TWINCKPT magic".into()));
+    }
+    let version = u32::from_le_bytes(head[8..12].try_into().expect("4 bytes"));
+    if version != FORMAT_VERSION {
+        return Err(bad(format!(
+            "format version {version}; this twin reads version {FORMAT_VERSION}"
+        )));
+    }
+    let n = u64::from_le_bytes(head[12..20].try_into().expect("8 bytes")) as usize;
+    if n > 1 << 26 {
+        return Err(bad(format!("a header of {n} bytes: not a checkpoint")));
+    }
+    let mut h = vec![0u8; n];
+    f.read_exact(&mut h).map_err(|_| bad("cut short".into()))?;
+    serde_json::from_slice(&h).map_err(|e| bad(format!("header does not parse: {e}")))
+}
+
 impl Header {
     /// The header of a checkpoint taken now, at `step` and `t_s`, by this
     /// build; `wall_s` counts the run's wall time over all its resumes.
@@ -259,6 +295,27 @@ impl Header {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The header alone is the header `read` gives, without the state.
+    #[test]
+    fn the_header_reads_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.ckpt");
+        let h = Header::now(
+            "s.toml".into(),
+            vec!["seed=2".into()],
+            serde_json::json!({"name": "x"}),
+            "a.mcap".into(),
+            (7, 0.25),
+            60.0,
+            12.0,
+        );
+        write(&p, &h, &[1u8; 4096]).unwrap();
+        assert_eq!(read_header(&p).unwrap(), h);
+        assert_eq!(read(&p).unwrap().0, h);
+        std::fs::write(&p, b"not a checkpoint at all").unwrap();
+        assert!(read_header(&p).unwrap_err().to_string().contains("magic"));
+    }
 
     #[test]
     fn the_cloud_rate_is_no_part_of_the_run() {

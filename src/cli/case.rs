@@ -139,13 +139,13 @@ pub(super) fn standing(ckpt: &Path, sc: &Scenario) -> Option<(&'static str, Stri
     let running = std::fs::File::open(&lock)
         .ok()
         .is_some_and(|f| f.try_lock().is_err());
-    let said = match ckpt.exists().then(|| crate::checkpoint::read(ckpt)) {
+    let said = match ckpt.exists().then(|| crate::checkpoint::read_header(ckpt)) {
         None => None,
         Some(Err(e)) => Some((
             false,
             format!("its checkpoint is unreadable ({e}): starts over"),
         )),
-        Some(Ok((h, _))) => {
+        Some(Ok(h)) => {
             let at = format!(
                 "checkpoint at t = {:.2} of {} s ({} of wall clock)",
                 h.t_s,
