@@ -157,6 +157,9 @@ pub struct LanderTimings {
 
 /// The coupled lander and bed.
 pub struct DemTouchdown {
+    /// the grains and walls: whole at every output sample; between two
+    /// samples its grains are a half kick and a drift ahead of the step
+    /// it reports ([`World::step_driven_ahead`], [`World::is_whole`])
     pub world: World,
     pub bus: RigidBody,
     pub head: RigidBody,
@@ -680,7 +683,14 @@ impl DemTouchdown {
         self.bus_a = (self.bus.v - v_bus0) / dt;
         self.head_asm.place(&self.head, &mut self.world.walls);
         let t_world = std::time::Instant::now();
-        let rep = self.world.step_driven()?;
+        // between two samples nothing reads the grains: the world may go
+        // ahead into the next step's first half (one pass over the grains
+        // a step instead of two); at a sample it is whole
+        let rep = if (self.step + 1) % self.steps_per_sample == 0 {
+            self.world.step_driven()?
+        } else {
+            self.world.step_driven_ahead()?
+        };
         let t_head = std::time::Instant::now();
         self.last_overlap = rep.max_overlap_fraction;
         self.step += 1;
@@ -867,6 +877,8 @@ impl Touchdown for DemTouchdown {
         self.world.restore_state(r)
     }
     fn grains(&self) -> Option<crate::telemetry::Grains<'_>> {
+        // (read at samples only: between them the grains may be ahead)
+        assert!(self.world.is_whole(), "grains read between two samples");
         let p = &self.world.particles;
         Some(crate::telemetry::Grains {
             origin: self.frame_origin,
@@ -877,6 +889,7 @@ impl Touchdown for DemTouchdown {
     }
 
     fn snapshot(&self) -> Option<Snapshot<'_>> {
+        assert!(self.world.is_whole(), "grains read between two samples");
         Some(Snapshot {
             t: self.t(),
             index: 0,

@@ -151,6 +151,9 @@ struct Neighbours {
     /// row ranges for parallel pair work, balanced by pair count
     chunks: Vec<(usize, usize)>,
     x_ref: Vec<Vec3>,
+    /// per pair: a lower bound of its surface gap at `x_ref` (<= 0 for
+    /// those touching then), see [`pair_gaps`]
+    gap: Vec<f32>,
     wall_ref: Vec<Vec3>,
     // wall candidates: (particle, wall) sorted by wall then particle; history per slot
     slot_particle: Vec<u32>,
@@ -182,6 +185,9 @@ pub struct World {
     nl: Neighbours,
     /// positions and radii packed together for the neighbour distance test
     xr: Vec<Xr>,
+    /// per grain: an upper bound of how far it is from where the
+    /// neighbour lists were built (`x_ref`), see [`moved_bound`]
+    moved: Vec<f32>,
     /// per cross pair (j in a later chunk than i): the force on i and the
     /// torque on j, read by j's gather, valid where stamped with this
     /// force computation's number
@@ -302,6 +308,7 @@ impl World {
             time: 0.0,
             nl: Neighbours::default(),
             xr: vec![],
+            moved: vec![],
             pj: vec![],
             passes: 0,
             ahead: None,
@@ -433,6 +440,11 @@ impl World {
         self.restore_contacts(r)?;
         self.restore_rest(r)?;
         self.xr = packed(&self.particles);
+        let gap = pair_gaps(&self.team, &self.nl, &self.particles.radius);
+        self.nl.gap = gap;
+        self.moved = (self.particles.pos.iter().zip(&self.nl.x_ref))
+            .map(|(x, x0)| moved_bound((x - x0).norm_squared()))
+            .collect();
         (self.step, self.time, self.passes) = (step, time, passes);
         self.ahead = None;
         Ok(())
@@ -527,6 +539,7 @@ impl World {
             chunk_xbase: next(),
             chunks,
             x_ref,
+            gap: vec![],
             wall_ref,
             slot_particle,
             slot_wall,
@@ -722,6 +735,23 @@ impl World {
         self.step_inner(false, false)
     }
 
+    /// [`step_driven`](Self::step_driven), and the grains take the next
+    /// step's half kick and drift in the same pass (as inside
+    /// [`World::run`], to the bit): one pass over the grains a step
+    /// instead of two. Until the next `step_driven*` call the world is not
+    /// at a whole step ([`World::is_whole`]): its grains are half a kick
+    /// and a drift ahead, and no checkpoint can be taken. The walls the
+    /// driver places before that call are seen as with `step_driven`.
+    pub fn step_driven_ahead(&mut self) -> Result<StepReport, DemError> {
+        self.step_inner(false, true)
+    }
+
+    /// Whether the grains are at the step the world reports (not ahead,
+    /// see [`World::step_driven_ahead`]).
+    pub fn is_whole(&self) -> bool {
+        self.ahead.is_none()
+    }
+
     /// One step; with `fuse_next`, the gather also takes the next step's
     /// half kick and drift.
     fn step_inner(&mut self, move_walls: bool, fuse_next: bool) -> Result<StepReport, DemError> {
@@ -777,6 +807,7 @@ impl World {
             .zip(p.inv_inertia.chunks(CHUNK))
             .zip(self.nl.x_ref.chunks(CHUNK))
             .zip(self.xr.chunks_mut(CHUNK))
+            .zip(self.moved.chunks_mut(CHUNK))
             .zip(
                 self.resting
                     .rest
@@ -787,7 +818,7 @@ impl World {
         self.team
             .map(
                 jobs,
-                |(((((((((x, v), w), f), t), im), ii), xref), packed), rest)| {
+                |((((((((((x, v), w), f), t), im), ii), xref), packed), moved), rest)| {
                     KickDrift {
                         x,
                         v,
@@ -798,6 +829,7 @@ impl World {
                         ii,
                         xref,
                         packed,
+                        moved,
                         rest,
                     }
                     .apply(half, dt)
@@ -936,6 +968,8 @@ impl World {
             ilist: &nl.i,
             jlist: &nl.j,
             xr: &self.xr,
+            gap: &nl.gap,
+            moved: &self.moved,
             vel: &pm.vel,
             omega: &pm.omega,
             // no grain spinning (to the bit: +0.0 everywhere), as under a
@@ -1127,6 +1161,7 @@ impl World {
             .zip(pm.inv_inertia.chunks(CHUNK))
             .zip(pm.pos.chunks_mut(CHUNK))
             .zip(self.xr.chunks_mut(CHUNK))
+            .zip(self.moved.chunks_mut(CHUNK))
             .zip(nl.x_ref.chunks(CHUNK))
             .zip(pm.radius.chunks(CHUNK))
             .zip(parts)
@@ -1134,7 +1169,13 @@ impl World {
             .collect();
         let gathered = self.team.map(
             jobs,
-            |(c, (((((((((((fo, to), v), w), m), im), ii), x), packed), xref), rad), mut part))| {
+            |(
+                c,
+                (
+                    (((((((((((fo, to), v), w), m), im), ii), x), packed), moved), xref), rad),
+                    mut part,
+                ),
+            )| {
                 let i0 = c * CHUNK;
                 let touched = part
                     .as_ref()
@@ -1181,6 +1222,7 @@ impl World {
                         ii,
                         xref,
                         packed,
+                        moved,
                         rest: part.as_ref().map_or(&[][..], |p| &p.1[..]),
                     }
                     .apply(half, dt);
@@ -1250,6 +1292,7 @@ impl World {
             chunks,
             chunk_xbase,
             x_ref: p.pos.clone(),
+            gap: vec![],
             wall_ref: self.walls.iter().map(|w| w.shape.center()).collect(),
             slot_particle: slots.particle,
             slot_wall: slots.wall,
@@ -1259,6 +1302,11 @@ impl World {
             pw_slot,
             pw_i,
         };
+        let gap = pair_gaps(&self.team, &self.nl, &p.radius);
+        self.nl.gap = gap;
+        // every grain is where the lists were built
+        self.moved.clear();
+        self.moved.resize(n, 0.0);
         // exact sizes: growing by doubling would hold twice the memory
         self.pj.clear();
         self.pj.shrink_to_fit();
@@ -1753,6 +1801,8 @@ struct KickDrift<'a> {
     ii: &'a [Real],
     xref: &'a [Vec3],
     packed: &'a mut [Xr],
+    /// per grain [`moved_bound`] of its move since the build
+    moved: &'a mut [f32],
     /// per grain 1 at rest (not moved); empty: none at rest
     rest: &'a [u8],
 }
@@ -1772,11 +1822,13 @@ impl KickDrift<'_> {
             ii,
             xref,
             packed,
+            moved,
             rest,
         } = self;
         let mut m: Real = 0.0;
         for k in 0..x.len() {
             if rest.get(k).is_some_and(|&r| r != 0) {
+                // not moved: its bound stands
                 m = m.max((x[k] - xref[k]).norm_squared());
                 continue;
             }
@@ -1784,7 +1836,9 @@ impl KickDrift<'_> {
             w[k] += t[k] * (half * ii[k]);
             x[k] += v[k] * dt;
             packed[k].x = [x[k].x, x[k].y, x[k].z];
-            m = m.max((x[k] - xref[k]).norm_squared());
+            let d2 = (x[k] - xref[k]).norm_squared();
+            moved[k] = moved_bound(d2);
+            m = m.max(d2);
         }
         m
     }
@@ -1851,6 +1905,9 @@ struct PairCtx<'a> {
     ilist: &'a [u32],
     jlist: &'a [u32],
     xr: &'a [Xr],
+    /// per pair its gap bound at the build, per grain how far it moved since
+    gap: &'a [f32],
+    moved: &'a [f32],
     vel: &'a [Vec3],
     omega: &'a [Vec3],
     /// whether any grain spins (else `omega` is all +0.0 and not read)
@@ -2055,7 +2112,7 @@ fn pair_chunk_resting(c: &PairCtx, job: PairJob, live: &[u8]) -> PairOut {
         }
         let (k0, k1) = (start[i] as usize, start[e] as usize);
         if on {
-            scan_pairs(c, &mut now.pairs, k0..k1, r1, c.row_x[i]);
+            scan_pairs(c, &mut now.pairs, k0..k1, r1, c.row_x[i], Scan::Gap);
             carried.resize(now.pairs.len(), false);
         } else {
             while a < wk.len() && (wk[a][1] as usize) < k0 {
@@ -2177,13 +2234,15 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
     now.pairs.clear();
     now.hist.clear();
     // j-side slots: the chunk's cross pairs, numbered in pair order
-    scan_pairs(
-        c,
-        &mut now.pairs,
-        start[r0] as usize..start[r1] as usize,
-        r1,
-        0,
-    );
+    // how the scan goes, by the share of the chunk's pairs in contact the
+    // step before (the same contacts every way)
+    let ks = start[r0] as usize..start[r1] as usize;
+    let scan = match was.pairs.len() {
+        n if n * 4 > ks.len() => Scan::Dense,
+        n if n * 16 > ks.len() => Scan::Gap,
+        _ => Scan::Sparse,
+    };
+    scan_pairs(c, &mut now.pairs, ks, r1, 0, scan);
     // each contact's history: from the step before's list (both in pair
     // order), else zero; a contact that opened is not carried on (a law
     // without history keeps none: every contact starts from zero, as NEW)
@@ -2284,10 +2343,16 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
 
 /// The distance test over the pairs `ks` of a chunk ending at row `r1`:
 /// each contact is appended to `out` as (i, pair slot, j-side slot, NEW),
-/// the j-side slots numbered from `xs` in pair order. One flat loop (a loop
-/// per row would end, unpredictably, every 3.4 pairs): every pair writes a
-/// candidate entry and only a contact moves the end past it, so nothing
-/// branches on the distance test.
+/// the j-side slots numbered from `xs` in pair order. Two flat loops (a
+/// loop per row would end, unpredictably, every 3.4 pairs): the first
+/// keeps the pairs that may touch, those whose gap at the build
+/// ([`pair_gaps`]) the two grains' moves since ([`moved_bound`]) can have
+/// closed; the second tests their distance. A pair the first drops is one
+/// the distance test would have found apart, so the contacts are the same
+/// (on a settled bed at rest it drops most: 97% of the pairs of
+/// dem_friction_high's bed from contact on). Neither branches on its test
+/// (each pair writes an entry, and only a kept one or a contact moves the
+/// end past it) but the first with [`Scan::Sparse`].
 #[inline(always)]
 fn scan_pairs(
     c: &PairCtx,
@@ -2295,31 +2360,139 @@ fn scan_pairs(
     ks: std::ops::Range<usize>,
     r1: usize,
     mut xs: u32,
+    scan: Scan,
 ) {
     let (ilist, jlist, xr) = (c.ilist, c.jlist, c.xr);
+    let (gap, moved) = (&c.gap[ks.clone()], c.moved);
     let (k0, k1) = (ks.start, ks.end);
+    let (il, jl) = (&ilist[k0..k1], &jlist[k0..k1]);
     out.reserve(k1 - k0);
     let base = out.len();
-    let buf = &mut out.spare_capacity_mut()[..k1 - k0];
-    let mut n = 0;
-    for k in k0..k1 {
+    let touch = |i: usize, j: usize| {
+        let (p, r) = (&xr[i], &xr[j]);
+        let (dx, dy, dz) = (p.x[0] - r.x[0], p.x[1] - r.x[1], p.x[2] - r.x[2]);
+        let sum = p.r + r.r;
+        dx * dx + dy * dy + dz * dz < sum * sum
+    };
+    if scan == Scan::Dense {
+        // one loop: the distance test on every pair
+        let buf = &mut out.spare_capacity_mut()[..k1 - k0];
+        let mut n = 0;
+        for (k, (&i, &j)) in il.iter().zip(jl).enumerate() {
+            // the j a few pairs ahead: on a bed larger than the cache its
+            // position is a miss the loop would otherwise wait for
+            if let Some(&ja) = jlist.get(k0 + k + SCAN_AHEAD) {
+                prefetch(&xr[ja as usize]);
+            }
+            let hit = touch(i as usize, j as usize);
+            buf[n].write([i, (k0 + k) as u32, xs, NEW]); // n <= k: in bounds
+            n += hit as usize;
+            xs += (j as usize >= r1) as u32;
+        }
+        // SAFETY: entries base..base + n are written: each pair writes
+        // entry n, and a contact then moves n past it
+        unsafe { out.set_len(base + n) };
+        return;
+    }
+    let may = |k: usize, i: u32, j: u32| gap[k] <= moved[i as usize] + moved[j as usize];
+    let n = if scan == Scan::Sparse {
+        for (k, (&i, &j)) in il.iter().zip(jl).enumerate() {
+            if may(k, i, j) {
+                out.push([i, (k0 + k) as u32, xs, NEW]); // within the reserve
+            }
+            xs += (j as usize >= r1) as u32;
+        }
+        let n = out.len() - base;
+        // SAFETY: a shorter length (the entries stay in the spare capacity)
+        unsafe { out.set_len(base) };
+        n
+    } else {
+        let buf = &mut out.spare_capacity_mut()[..k1 - k0];
+        let mut n = 0;
+        for (k, (&i, &j)) in il.iter().zip(jl).enumerate() {
+            buf[n].write([i, (k0 + k) as u32, xs, NEW]); // n <= k: in bounds
+            n += may(k, i, j) as usize;
+            xs += (j as usize >= r1) as u32;
+        }
+        n
+    };
+    // SAFETY: the n entries after the list's end are written (by the push
+    // of each kept pair, or by every pair at n, which only a kept one then
+    // moves past)
+    let kept = unsafe {
+        std::slice::from_raw_parts_mut(out.spare_capacity_mut().as_mut_ptr().cast::<[u32; 4]>(), n)
+    };
+    let mut m = 0;
+    for q in 0..n {
         // the j a few pairs ahead: on a bed larger than the cache its
         // position is a miss the loop would otherwise wait for
-        if let Some(&ja) = jlist.get(k + SCAN_AHEAD) {
-            prefetch(&xr[ja as usize]);
+        if let Some(a) = kept.get(q + SCAN_AHEAD) {
+            prefetch(&xr[jlist[a[1] as usize] as usize]);
         }
-        let (i, j) = (ilist[k] as usize, jlist[k] as usize);
-        let (p, q) = (&xr[i], &xr[j]);
-        let (dx, dy, dz) = (p.x[0] - q.x[0], p.x[1] - q.x[1], p.x[2] - q.x[2]);
-        let sum = p.r + q.r;
-        let hit = dx * dx + dy * dy + dz * dz < sum * sum;
-        buf[n].write([i as u32, k as u32, xs, NEW]); // n <= k - k0: in bounds
-        n += hit as usize;
-        xs += (j >= r1) as u32;
+        let e = kept[q];
+        let hit = touch(e[0] as usize, jlist[e[1] as usize] as usize);
+        kept[m] = e; // m <= q
+        m += hit as usize;
     }
-    // SAFETY: entries base..base + n are written: each pair writes entry n,
-    // and a contact then moves n past it
-    unsafe { out.set_len(base + n) };
+    // SAFETY: entries base..base + m are written (the contacts, moved down)
+    unsafe { out.set_len(base + m) };
+}
+
+/// How [`scan_pairs`] goes over a chunk's pairs.
+#[derive(Clone, Copy, PartialEq)]
+enum Scan {
+    /// a quarter or more of them in contact the step before: the distance
+    /// test on every pair (the gap test would keep most)
+    Dense,
+    /// the gap test, then the distance test on the pairs it keeps
+    Gap,
+    /// under a sixteenth in contact: the gap test as a branch
+    Sparse,
+}
+
+/// Per pair of the lists `nl` (built at `nl.x_ref`), a lower bound of the
+/// gap between the two surfaces, as f32: the gap less a margin of 1e-9 of
+/// the radii's sum, 1e-6 of the gap, and 1e-12 of the largest coordinate,
+/// rounded below. A pair can have closed only once the grains together have
+/// moved that far ([`moved_bound`]); the margins are many times the
+/// rounding of the distance test (so a pair this bound keeps apart is one
+/// the test finds apart, to the bit) and of the f32 values.
+fn pair_gaps(team: &Team, nl: &Neighbours, radius: &[Real]) -> Vec<f32> {
+    let x = &nl.x_ref;
+    let scale = x
+        .iter()
+        .flat_map(|v| v.iter().map(|c| c.abs()))
+        .fold(0.0, Real::max);
+    team.map(nl.chunks.clone(), |(r0, r1)| {
+        let mut g = Vec::with_capacity((nl.start[r1] - nl.start[r0]) as usize);
+        for i in r0..r1 {
+            for &j in &nl.j[nl.start[i] as usize..nl.start[i + 1] as usize] {
+                let j = j as usize;
+                g.push(gap_bound(x[i], x[j], radius[i] + radius[j], scale));
+            }
+        }
+        g
+    })
+    .concat()
+}
+
+/// [`pair_gaps`]' bound for one pair at `xi` and `xj` whose radii sum to
+/// `sum`, `scale` the largest coordinate of any grain.
+#[inline]
+fn gap_bound(xi: Vec3, xj: Vec3, sum: Real, scale: Real) -> f32 {
+    let d = (xi - xj).norm() - sum;
+    let low = d - (1e-9 * sum + 1e-6 * d.abs() + 1e-12 * scale);
+    // less 1e-7 of itself: the f32 nearest is then below it (f32 rounds by
+    // at most 6e-8)
+    (low - 1e-7 * low.abs()) as f32
+}
+
+/// An upper bound, as f32, of the distance whose square is `d2` (a grain's
+/// move since the build), with 2e-6 of it to spare: the sum of two such
+/// bounds in f32 is still at least the sum of the two distances.
+#[inline(always)]
+fn moved_bound(d2: Real) -> f32 {
+    (d2.sqrt() * (1.0 + 2e-6)) as f32
 }
 
 /// The law on one batch of up to `LANES` contacts (entries as in
@@ -2482,7 +2655,94 @@ impl Grid {
 
 #[cfg(test)]
 mod tests {
-    use super::morton3;
+    use super::{gap_bound, morton3, moved_bound};
+    use crate::math::{Real, Vec3};
+
+    /// The gap test of the pair scan drops only pairs the distance test
+    /// finds apart: pairs built at gaps from 1e-15 to 1e-3 m, anywhere in a
+    /// 40 m world, whose grains then close (or overshoot) the gap by
+    /// amounts down to 1e-12 of it short, each grain moving part of it
+    /// along its own direction. Every dropped pair's distance test (the
+    /// scan's arithmetic) says apart; and the test drops the pairs that
+    /// closed less than half a gap over 1e-9 m (it is not vacuous; under
+    /// about 3e-11 m the margins keep every pair).
+    #[test]
+    fn a_pair_the_gap_test_drops_is_apart() {
+        // (a small generator of its own: the engine sits below `rng`'s layer)
+        struct Rng(u64);
+        impl Rng {
+            fn range(&mut self, lo: Real, hi: Real) -> Real {
+                // splitmix64
+                self.0 = self.0.wrapping_add(0x9e3779b97f4a7c15);
+                let mut z = self.0;
+                z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+                z ^= z >> 31;
+                lo + (hi - lo) * ((z >> 11) as Real / (1u64 << 53) as Real)
+            }
+        }
+        let mut r = Rng(11);
+        let unit = |r: &mut Rng| loop {
+            let v = Vec3::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(-1.0, 1.0));
+            if v.norm() > 0.1 && v.norm() < 1.0 {
+                break v.normalize();
+            }
+        };
+        let (mut dropped, mut half, mut half_dropped) = (0usize, 0usize, 0usize);
+        for _ in 0..200_000 {
+            let base = Vec3::new(
+                r.range(-20.0, 20.0),
+                r.range(-20.0, 20.0),
+                r.range(-20.0, 20.0),
+            );
+            let (ri, rj) = (r.range(1e-3, 5e-3), r.range(1e-3, 5e-3));
+            let n = unit(&mut r);
+            let g0 = (10.0 as Real).powf(r.range(-15.0, -3.0));
+            let (xi0, xj0) = (base, base + n * (ri + rj + g0));
+            let scale = [xi0, xj0]
+                .iter()
+                .flat_map(|v| v.iter().map(|c| c.abs()))
+                .fold(0.0, Real::max);
+            let bound = gap_bound(xi0, xj0, ri + rj, scale);
+            // the share of the gap the two close: up to 1e-12 short of it, or past it
+            let close = match r.range(0.0, 1.0) {
+                u if u < 0.4 => 1.0 - (10.0 as Real).powf(r.range(-12.0, 0.0)),
+                u if u < 0.7 => 1.0 + (10.0 as Real).powf(r.range(-12.0, 0.0)),
+                _ => r.range(0.0, 0.5),
+            };
+            let a = close * g0 * r.range(0.0, 1.0);
+            let b = close * g0 - a;
+            // each along the line of centres plus a sideways part
+            let (si, sj) = (
+                unit(&mut r) * a * r.range(0.0, 0.3),
+                unit(&mut r) * b * r.range(0.0, 0.3),
+            );
+            let xi = xi0 + n * a + si;
+            let xj = xj0 - n * b + sj;
+            let (mi, mj) = (
+                moved_bound((xi - xi0).norm_squared()),
+                moved_bound((xj - xj0).norm_squared()),
+            );
+            let drop = bound > mi + mj;
+            let (dx, dy, dz) = (xi.x - xj.x, xi.y - xj.y, xi.z - xj.z);
+            let sum = ri + rj;
+            let hit = dx * dx + dy * dy + dz * dz < sum * sum;
+            assert!(
+                !(drop && hit),
+                "dropped a contact: gap {g0:e}, closed {close}, bound {bound:e}, moves {mi:e} {mj:e}"
+            );
+            dropped += drop as usize;
+            if close <= 0.5 && g0 > 1e-9 {
+                half += 1;
+                half_dropped += drop as usize;
+            }
+        }
+        assert!(dropped > 0);
+        assert!(
+            half_dropped == half && half > 10_000,
+            "{half_dropped} of {half} pairs that closed under half their gap dropped"
+        );
+    }
 
     #[test]
     fn morton_interleaves_bits() {
