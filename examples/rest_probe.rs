@@ -1,5 +1,5 @@
 //! Where the grains at rest are during a DEM touchdown (a diagnostic for
-//! `[dem.rest]`): every N steps the share of grains awake, the share of the
+//! `[dem.rest]`): every N steps (rounded up to whole output samples) the share of grains awake, the share of the
 //! step's grain-steps let be, and where the awake grains are (distance
 //! from the head's axis, height), with their speeds.
 //!
@@ -23,6 +23,10 @@ fn main() -> anyhow::Result<()> {
         .collect();
     let s = twin::scenario::Scenario::from_file_with(std::path::Path::new(path), &sets)?;
     let mut t = twin::touchdown::DemTouchdown::new(&s)?;
+    // the grains are read at output samples only (between two they are
+    // ahead of the world's time): EVERY rounded up to a whole number of them
+    let sps = t.steps_per_sample();
+    let every = every.div_ceil(sps).max(1) * sps;
     let n = t.world.particles.len();
     let mut last = t.world.rest_counts();
     for k in 1..=steps {

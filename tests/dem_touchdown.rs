@@ -370,6 +370,10 @@ fn lattice_touchdown_with(
         for _ in 0..steps {
             t.advance().unwrap();
         }
+        // on to the next output sample: between two the grains are ahead
+        while !t.world.is_whole() {
+            t.advance().unwrap();
+        }
         (t.world.particles.pos.clone(), t.sample())
     })
 }

@@ -2394,18 +2394,15 @@ fn scan_pairs(
         unsafe { out.set_len(base + n) };
         return;
     }
-    let may = |k: usize, i: u32, j: u32| gap[k] <= moved[i as usize] + moved[j as usize];
-    let n = if scan == Scan::Sparse {
+    // (written so that a NaN gap keeps the pair)
+    let may = |k: usize, i: u32, j: u32| !(gap[k] > moved[i as usize] + moved[j as usize]);
+    if scan == Scan::Sparse {
         for (k, (&i, &j)) in il.iter().zip(jl).enumerate() {
             if may(k, i, j) {
                 out.push([i, (k0 + k) as u32, xs, NEW]); // within the reserve
             }
             xs += (j as usize >= r1) as u32;
         }
-        let n = out.len() - base;
-        // SAFETY: a shorter length (the entries stay in the spare capacity)
-        unsafe { out.set_len(base) };
-        n
     } else {
         let buf = &mut out.spare_capacity_mut()[..k1 - k0];
         let mut n = 0;
@@ -2414,16 +2411,14 @@ fn scan_pairs(
             n += may(k, i, j) as usize;
             xs += (j as usize >= r1) as u32;
         }
-        n
-    };
-    // SAFETY: the n entries after the list's end are written (by the push
-    // of each kept pair, or by every pair at n, which only a kept one then
-    // moves past)
-    let kept = unsafe {
-        std::slice::from_raw_parts_mut(out.spare_capacity_mut().as_mut_ptr().cast::<[u32; 4]>(), n)
-    };
+        // SAFETY: entries base..base + n are written: each pair writes
+        // entry n, and a kept one then moves n past it
+        unsafe { out.set_len(base + n) };
+    }
+    // the distance test on the kept pairs, the contacts moved down
+    let kept = &mut out[base..];
     let mut m = 0;
-    for q in 0..n {
+    for q in 0..kept.len() {
         // the j a few pairs ahead: on a bed larger than the cache its
         // position is a miss the loop would otherwise wait for
         if let Some(a) = kept.get(q + SCAN_AHEAD) {
@@ -2434,8 +2429,7 @@ fn scan_pairs(
         kept[m] = e; // m <= q
         m += hit as usize;
     }
-    // SAFETY: entries base..base + m are written (the contacts, moved down)
-    unsafe { out.set_len(base + m) };
+    out.truncate(base + m);
 }
 
 /// How [`scan_pairs`] goes over a chunk's pairs.
