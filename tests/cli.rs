@@ -713,6 +713,30 @@ fn bench_peers_folder_without_inputs_is_an_input_error() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `twin bench touchdown --peers` checks the peers' inputs and their bed
+/// before the touchdown's run: a missing input or bed exits 2 naming it.
+#[test]
+fn bench_touchdown_peers_are_checked_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let peers = dir.path().join("peers");
+    std::fs::create_dir_all(peers.join("liggghts")).unwrap();
+    std::fs::write(peers.join("liggghts/in.impact"), "# only one peer\n").unwrap();
+    let o = twin(&["bench", "touchdown", "--peers", peers.to_str().unwrap()]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("lammps/in.impact"),
+        "names the missing input: {e}"
+    );
+    // both inputs, no bed beside them (the default DIR/../bed_100k.data)
+    std::fs::create_dir_all(peers.join("lammps")).unwrap();
+    std::fs::write(peers.join("lammps/in.impact"), "# the other\n").unwrap();
+    let o = twin(&["bench", "touchdown", "--peers", peers.to_str().unwrap()]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("bed_100k.data"), "names the bed: {e}");
+}
+
 /// Bad head geometry is bad input: a URDF whose mesh is missing exits 2
 /// naming the scenario, the URDF, the link, the element and the mesh; a
 /// head whose surfaces enclose no volume (the flat roof alone) cannot count

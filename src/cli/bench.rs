@@ -430,6 +430,18 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
     if a.steps == 0 {
         return Err(Failure::input(anyhow::anyhow!("--steps must be > 0")));
     }
+    // the peers' inputs and bed, checked before the touchdown's run
+    let peers_bench = match &a.peers {
+        Some(dir) => {
+            check_peers(dir)?;
+            let bed = a
+                .peers_bed
+                .clone()
+                .unwrap_or_else(|| dir.join("..").join("bed_100k.data"));
+            Some(peer_bench(&bed)?)
+        }
+        None => None,
+    };
     let (threads, pool) = pool_of(a.threads)?;
     let run = || -> Result<serde_json::Value, Failure> {
         let fail = |e: crate::touchdown::TouchdownError| Failure::classed(e.is_input(), e);
@@ -498,7 +510,30 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
             },
         }))
     };
-    let v = pool.install(run)?;
+    let mut v = pool.install(run)?;
+    let peers = match (&a.peers, &peers_bench) {
+        (Some(dir), Some(pb)) => {
+            let rate = v["particle_steps_per_s"].as_f64().unwrap_or(0.0);
+            let runs = run_peers(
+                dir,
+                &pb.bed,
+                &pb.vars(),
+                pb.steps,
+                threads,
+                pb.particles,
+                rate,
+                a.json,
+            )?;
+            v["peers"] = serde_json::json!({
+                "bed": pb.bed.display().to_string(),
+                "particles": pb.particles,
+                "steps": pb.steps,
+                "runs": serde_json::to_value(&runs).map_err(Failure::runtime)?,
+            });
+            Some(runs)
+        }
+        _ => None,
+    };
     if a.json {
         println!("{v}");
     } else {
@@ -540,8 +575,67 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
                 println!("  {:<22}{:>8.3} s  {:>5.1}%", k, x, 100.0 * x / wall);
             }
         }
+        if let (Some(runs), Some(pb)) = (&peers, &peers_bench) {
+            for p in runs {
+                println!(
+                    "{:<24}{:.2} s with {} rank(s) on {} ({} grains, {} steps: {:.2e} particle-steps/s): the touchdown {:.2}x",
+                    format!("{} (run now)", p.code),
+                    p.loop_s,
+                    p.ranks,
+                    pb.bed.display(),
+                    pb.particles,
+                    pb.steps,
+                    p.particle_steps_per_s,
+                    p.twin_ratio
+                );
+            }
+        }
     }
     Ok(0)
+}
+
+/// The impact bench the peers run beside `twin bench touchdown`: its bed,
+/// grain count, variables and steps.
+struct PeerBench {
+    bed: std::path::PathBuf,
+    particles: usize,
+    steps: u64,
+    l: f64,
+    c: Vec3,
+}
+
+impl PeerBench {
+    fn vars(&self) -> [(&'static str, f64); 4] {
+        [
+            ("L", self.l),
+            ("xc", self.c.x),
+            ("yc", self.c.y),
+            ("zc", self.c.z),
+        ]
+    }
+}
+
+/// Read the peers' bed (and BED.vars) for `--peers`; a missing or bad file
+/// is an input error naming it.
+fn peer_bench(bed: &std::path::Path) -> Result<PeerBench, Failure> {
+    let data = read_data(bed).map_err(|e| Failure::input(anyhow::anyhow!("--peers-bed: {e}")))?;
+    let mut vp = bed.as_os_str().to_owned();
+    vp.push(".vars");
+    let vars_path: std::path::PathBuf = vp.into();
+    let vars = read_vars(&vars_path).map_err(Failure::input)?;
+    let get = |k: &str| {
+        vars.get(k).copied().ok_or_else(|| {
+            Failure::input(anyhow::anyhow!("{}: missing `{k}=`", vars_path.display()))
+        })
+    };
+    let particles = data.particles.len();
+    Ok(PeerBench {
+        bed: bed.to_path_buf(),
+        particles,
+        steps: if particles > 50_000 { 5_000 } else { 10_000 },
+        l: get("L")?,
+        c: Vec3::new(get("xc")?, get("yc")?, get("zc")?),
+    })
 }
 
 /// `twin bench rest`: the scenario run to its end as pairs, every grain

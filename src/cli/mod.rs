@@ -672,7 +672,8 @@ twin bench impact --bed ../shared/bench/bed_20k.data --threads 2 --peers ../shar
     #[command(after_help = "Examples:\n  \
 twin bench touchdown                                          # scenarios/dem_friction_high.toml, 2000 steps\n  \
 twin bench touchdown scenarios/dem_quick.toml --steps 5000 --threads 2 --json\n  \
-twin bench touchdown --set lander.urdf=../urdf/osiris_rex_closed.urdf   # the closed head")]
+twin bench touchdown --set lander.urdf=../urdf/osiris_rex_closed.urdf   # the closed head\n  \
+twin bench touchdown scenarios/study_friction_high.toml --peers ../shared/bench/peers   # + LIGGGHTS, LAMMPS on the 100k bench")]
     Touchdown(BenchTouchdownArgs),
     /// A DEM touchdown as pairs of runs, every grain integrated and with grains at rest
     /// let be ([dem.rest]): peak force, depth at 1 s, max compression of both ensembles,
@@ -727,6 +728,16 @@ pub struct BenchTouchdownArgs {
     /// Print one JSON object
     #[arg(long)]
     pub json: bool,
+    /// After the touchdown, run the peers' impact inputs in DIR (as in
+    /// shared/bench/peers) on --peers-bed with as many MPI ranks as threads, and print
+    /// the touchdown's particle-steps/s over theirs: a ratio measured in the same hour
+    /// (needs mpirun and `liggghts` / `lmp` on PATH; a code not found is skipped)
+    #[arg(long, value_name = "DIR")]
+    pub peers: Option<PathBuf>,
+    /// The peers' bed [default: DIR/../bed_100k.data, the shared 100k bench], with its
+    /// BED.vars; 5000 steps above 50 000 grains, else 10 000, as the peers ran
+    #[arg(long, value_name = "BED", requires = "peers")]
+    pub peers_bed: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
