@@ -162,12 +162,7 @@ pub fn read(path: &Path) -> Result<(Header, Vec<u8>), CheckpointError> {
             "checksum mismatch: the file is damaged or cut short".into()
         ));
     }
-    let version = u32::from_le_bytes(body[8..12].try_into().expect("4 bytes"));
-    if version != FORMAT_VERSION {
-        return Err(bad(format!(
-            "format version {version}; this twin reads version {FORMAT_VERSION}"
-        )));
-    }
+    check_version(&body[8..12]).map_err(bad)?;
     let mut at = 12usize;
     let mut chunk = || -> Result<&[u8], CheckpointError> {
         let n = body
@@ -180,9 +175,7 @@ pub fn read(path: &Path) -> Result<(Header, Vec<u8>), CheckpointError> {
         at += 8 + n;
         Ok(s)
     };
-    let h = chunk()?;
-    let header: Header =
-        serde_json::from_slice(h).map_err(|e| bad(format!("header does not parse: {e}")))?;
+    let header = parse_header(chunk()?).map_err(bad)?;
     let state = chunk()?.to_vec();
     Ok((header, state))
 }
@@ -208,19 +201,30 @@ pub fn read_header(path: &Path) -> Result<Header, CheckpointError> {
     if &head[..8] != MAGIC {
         return Err(bad("no TWINCKPT magic".into()));
     }
-    let version = u32::from_le_bytes(head[8..12].try_into().expect("4 bytes"));
-    if version != FORMAT_VERSION {
-        return Err(bad(format!(
-            "format version {version}; this twin reads version {FORMAT_VERSION}"
-        )));
-    }
+    check_version(&head[8..12]).map_err(bad)?;
     let n = u64::from_le_bytes(head[12..20].try_into().expect("8 bytes")) as usize;
     if n > 1 << 26 {
         return Err(bad(format!("a header of {n} bytes: not a checkpoint")));
     }
     let mut h = vec![0u8; n];
     f.read_exact(&mut h).map_err(|_| bad("cut short".into()))?;
-    serde_json::from_slice(&h).map_err(|e| bad(format!("header does not parse: {e}")))
+    parse_header(&h).map_err(bad)
+}
+
+/// The format version in the 4 bytes after the magic: this build's, or why not.
+fn check_version(b: &[u8]) -> Result<(), String> {
+    let version = u32::from_le_bytes(b.try_into().expect("4 bytes"));
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "format version {version}; this twin reads version {FORMAT_VERSION}"
+        ));
+    }
+    Ok(())
+}
+
+/// The header's JSON.
+fn parse_header(h: &[u8]) -> Result<Header, String> {
+    serde_json::from_slice(h).map_err(|e| format!("header does not parse: {e}"))
 }
 
 impl Header {

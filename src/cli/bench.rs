@@ -46,20 +46,9 @@ pub fn impact(a: BenchImpactArgs) -> Outcome {
         check_peers(dir)?; // before the twin's run, not after it
     }
     let bed = read_data(&a.bed).map_err(Failure::input)?;
-    let vars_path = a.vars.clone().unwrap_or_else(|| {
-        let mut s = a.bed.as_os_str().to_owned();
-        s.push(".vars");
-        s.into()
-    });
-    let vars = read_vars(&vars_path).map_err(Failure::input)?;
-    let get = |k: &str| {
-        vars.get(k).copied().ok_or_else(|| {
-            Failure::input(anyhow::anyhow!("{}: missing `{k}=`", vars_path.display()))
-        })
-    };
-    let (l, c) = (get("L")?, Vec3::new(get("xc")?, get("yc")?, get("zc")?));
+    let (l, c) = bench_vars(&a.bed, a.vars.clone())?;
     let n = bed.particles.len();
-    let steps = a.steps.unwrap_or(if n > 50_000 { 5_000 } else { 10_000 });
+    let steps = a.steps.unwrap_or(peers_steps(n));
     let (threads, pool) = pool_of(a.threads)?;
     let quiet = a.json;
     if !quiet {
@@ -619,23 +608,45 @@ impl PeerBench {
 /// is an input error naming it.
 fn peer_bench(bed: &std::path::Path) -> Result<PeerBench, Failure> {
     let data = read_data(bed).map_err(|e| Failure::input(anyhow::anyhow!("--peers-bed: {e}")))?;
-    let mut vp = bed.as_os_str().to_owned();
-    vp.push(".vars");
-    let vars_path: std::path::PathBuf = vp.into();
+    let (l, c) = bench_vars(bed, None)?;
+    let particles = data.particles.len();
+    Ok(PeerBench {
+        bed: bed.to_path_buf(),
+        particles,
+        steps: peers_steps(particles),
+        l,
+        c,
+    })
+}
+
+/// The impact bench's box side L and impactor start (xc, yc, zc) from the
+/// side file `vars` (default BED.vars); a missing file or key is an input
+/// error naming it.
+fn bench_vars(
+    bed: &std::path::Path,
+    vars: Option<std::path::PathBuf>,
+) -> Result<(f64, Vec3), Failure> {
+    let vars_path = vars.unwrap_or_else(|| {
+        let mut s = bed.as_os_str().to_owned();
+        s.push(".vars");
+        s.into()
+    });
     let vars = read_vars(&vars_path).map_err(Failure::input)?;
     let get = |k: &str| {
         vars.get(k).copied().ok_or_else(|| {
             Failure::input(anyhow::anyhow!("{}: missing `{k}=`", vars_path.display()))
         })
     };
-    let particles = data.particles.len();
-    Ok(PeerBench {
-        bed: bed.to_path_buf(),
-        particles,
-        steps: if particles > 50_000 { 5_000 } else { 10_000 },
-        l: get("L")?,
-        c: Vec3::new(get("xc")?, get("yc")?, get("zc")?),
-    })
+    Ok((get("L")?, Vec3::new(get("xc")?, get("yc")?, get("zc")?)))
+}
+
+/// The steps the peers ran the impact bench for on a bed of `n` grains.
+fn peers_steps(n: usize) -> u64 {
+    if n > 50_000 {
+        5_000
+    } else {
+        10_000
+    }
 }
 
 /// `twin bench rest`: the scenario run to its end as pairs, every grain

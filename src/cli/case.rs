@@ -129,12 +129,17 @@ fn resumable(path: &Path, sc: &Scenario) -> Option<(crate::checkpoint::Header, V
     }
 }
 
+/// The lock a process running the case of checkpoint `ckpt` holds.
+fn lock_of(ckpt: &Path) -> std::path::PathBuf {
+    ckpt.with_extension("lock")
+}
+
 /// Where a case not yet done stands, for a listing: `running` while a
 /// process holds its lock, `part-done` with a checkpoint this build goes
 /// on from (`to run` with one it would set aside), and a line saying how
 /// far the checkpoint got; None with neither.
 pub(super) fn standing(ckpt: &Path, sc: &Scenario) -> Option<(&'static str, String)> {
-    let lock = ckpt.with_extension("lock");
+    let lock = lock_of(ckpt);
     // the lock taken (and let go at once) means no process holds it
     let running = std::fs::File::open(&lock)
         .ok()
@@ -182,7 +187,7 @@ pub(super) fn set_aside(ck: &Path, why: &dyn std::fmt::Display) {
 /// with an estimate of the time left.
 pub(super) fn run(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result<Ran, Failure> {
     // one process per case: a second (a task submitted twice) leaves it be
-    let lock_path = case.checkpoint.with_extension("lock");
+    let lock_path = lock_of(&case.checkpoint);
     let lock = std::fs::File::create(&lock_path)
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", lock_path.display())))?;
     if lock.try_lock().is_err() {

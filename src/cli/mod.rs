@@ -944,14 +944,6 @@ pub fn is_broken_pipe(payload: &(dyn std::any::Any + Send)) -> bool {
 
 /// Parse arguments, run, and return the exit code.
 pub fn main() -> i32 {
-    // a closed stdout unwinds quietly (what is being written, a bag among
-    // them, is still finished by its Drop on the way out)
-    let default_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        if !is_broken_pipe(info.payload()) {
-            default_hook(info);
-        }
-    }));
     let cli = match Cli::try_parse() {
         Ok(c) => c,
         Err(e) => {

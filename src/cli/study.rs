@@ -17,6 +17,11 @@ fn record_path(runs: &Path, id: usize) -> PathBuf {
     runs.join(format!("{id:02}.json"))
 }
 
+/// A row's checkpoint while it runs: `runs/NN.ckpt`.
+fn ckpt_path(runs: &Path, id: usize) -> PathBuf {
+    runs.join(format!("{id:02}.ckpt"))
+}
+
 /// A row's cost in units the wall time follows: steps times the packing
 /// fraction (grains in the study's fixed-volume beds follow P).
 fn cost(s: &Scenario) -> f64 {
@@ -55,7 +60,7 @@ fn run_row(
         base,
         set_args: row.set.iter().map(|(k, v)| format!("{k}={v}")).collect(),
         bag,
-        checkpoint: runs.join(format!("{:02}.ckpt", row.id)),
+        checkpoint: ckpt_path(runs, row.id),
     };
     let Ran { summary, wall_s } = case::run(&c, cancel, how)?;
     let set: Map<String, Value> = row
@@ -478,7 +483,7 @@ fn run_cases(
         }
         write_atomic(&path, &serde_json::to_string_pretty(&rec).expect("json"))?;
         // the record is what counts from here on
-        let _ = std::fs::remove_file(runs.join(format!("{:02}.ckpt", row.id)));
+        let _ = std::fs::remove_file(ckpt_path(runs, row.id));
     }
     Ok((interrupted, reproduced))
 }
@@ -732,7 +737,7 @@ fn list_cases(cases: &[(&Row, Scenario)], runs: &Path, base_str: &str) {
             Err(_) => ("stale", None),
         };
         if state != "done" {
-            let ck = runs.join(format!("{:02}.ckpt", row.id));
+            let ck = ckpt_path(runs, row.id);
             if let Some((s, n)) = case::standing(&ck, sc) {
                 (state, note) = (s, Some(n));
             }
