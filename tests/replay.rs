@@ -307,11 +307,16 @@ fn every_tick_gives_the_estimate_so_far() {
 }
 
 /// tests/fixtures/foreign_mcap_ros2.mcap is a format fixture (linear ramps
-/// on every topic), no touchdown: the replay runs, and the predictive checks
-/// say the model reproduces none of its channels.
+/// on every topic), no touchdown: the replay runs, the sampler converges
+/// (its first production block, on a proposal fitted to the burn-in, is
+/// dropped as warm-up), and the predictive checks say the model reproduces
+/// none of its channels.
 #[test]
 fn a_bag_that_is_no_touchdown_fails_the_predictive_checks() {
     let j = replay_json(Path::new("tests/fixtures/foreign_mcap_ros2.mcap"), &[]);
+    assert_converged(&j);
+    let notes = j["notes"].to_string();
+    assert!(notes.contains("was still warming up: dropped"), "{notes}");
     let ppc = j["ppc"].as_object().unwrap();
     assert_eq!(ppc.len(), 4, "{ppc:?}");
     for (c, v) in ppc {

@@ -794,11 +794,22 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     // the diagnostics of the chain so far: what decides another block, and
     // (of the final chain) what the answer reports
     let mut cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
+    // the blocks after the first, while the first is kept: the first block
+    // ran with the proposal fitted to the burn-in, not to the posterior;
+    // when the whole chain fails the diagnostics and the chain without it
+    // does better (lower largest split R-hat, or passing), that block was
+    // still warming up and is dropped (once: the rest stays)
+    let mut first = Some(chain.clone());
+    let mut later: Option<sampler::Chain> = None;
+    let mut warm_up: Option<sampler::Chain> = None;
     let past_deadline = || {
         opts.deadline
             .is_some_and(|d| std::time::Instant::now() >= d)
     };
-    while chain.steps < cap && !cv.passes() && !past_deadline() {
+    let steps_run = |chain: &sampler::Chain, warm: &Option<sampler::Chain>| {
+        chain.steps + warm.as_ref().map_or(0, |w| w.steps)
+    };
+    while steps_run(&chain, &warm_up) < cap && !cv.passes() && !past_deadline() {
         let recent = chain.positions(chain.steps.saturating_sub(more_steps));
         if let Some(q) = fit_proposal(&recent, &prep_prod.space) {
             proposal = Some(q);
@@ -806,24 +817,47 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         let more = sampler::ensemble(
             &lp,
             &chain.last(),
-            more_steps.min(cap - chain.steps),
+            more_steps.min(cap - steps_run(&chain, &warm_up)),
             &mut rng,
             opts.threads,
             ind(&proposal),
         );
+        if warm_up.is_none() {
+            match later.as_mut() {
+                Some(l) => l.append(more.clone()),
+                None => later = Some(more.clone()),
+            }
+        }
         chain.append(more);
         blocks += 1;
         cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
+        if let Some(l) = later
+            .as_ref()
+            .filter(|l| !cv.passes() && l.steps >= 2 * more_steps)
+        {
+            let cv_later = estimate::convergence(&prep_prod, l, &opts.priors);
+            if cv_later.passes() || cv_later.rhat_max() < cv.rhat_max() {
+                chain = later.take().expect("filtered above");
+                warm_up = first.take();
+                cv = cv_later;
+            }
+        }
     }
-    if !cv.passes() && chain.steps < cap && past_deadline() {
+    if let Some(w) = warm_up.as_ref() {
+        evaluations += w.evaluations;
         prep.notes.push(format!(
-            "the production chain stopped at its deadline after {} steps in {blocks} block(s), before the diagnostics passed",
-            chain.steps
+            "the production chain's first block ({} steps, its independence proposal fitted to the burn-in) was still warming up: dropped, the estimate is from the {} steps after it",
+            w.steps, chain.steps
+        ));
+    }
+    let run = steps_run(&chain, &warm_up);
+    if !cv.passes() && run < cap && past_deadline() {
+        prep.notes.push(format!(
+            "the production chain stopped at its deadline after {run} steps in {blocks} block(s), before the diagnostics passed",
         ));
     } else if blocks > 1 {
         prep.notes.push(format!(
-            "the production chain ran {} steps in {blocks} blocks (until split R-hat <= {} and ESS >= {} for every parameter, at most {cap} steps), the independence proposal refitted to each block before the next",
-            chain.steps,
+            "the production chain ran {run} steps in {blocks} blocks (until split R-hat <= {} and ESS >= {} for every parameter, at most {cap} steps), the independence proposal refitted to each block before the next",
             estimate::RHAT_TARGET,
             estimate::ESS_TARGET,
         ));
