@@ -189,9 +189,13 @@ pub struct World {
     /// neighbour lists were built (`x_ref`), see [`moved_bound`]
     moved: Vec<f32>,
     /// per cross pair (j in a later chunk than i): the force on i and the
-    /// torque on j, read by j's gather, valid where stamped with this
+    /// torque on j, read by j's gather, valid where `pj_stamp` has this
     /// force computation's number
     pj: Vec<JSide>,
+    /// per cross pair: the force computation that wrote its `pj` (0: none),
+    /// apart so that the gather tests it in 8 bytes a pair, not 56 (on a
+    /// settled bed few cross pairs touch)
+    pj_stamp: Vec<u64>,
     /// force computations so far (the stamp of the last one)
     passes: u64,
     /// set when the grains have already taken the next step's half kick and
@@ -310,6 +314,7 @@ impl World {
             xr: vec![],
             moved: vec![],
             pj: vec![],
+            pj_stamp: vec![],
             passes: 0,
             ahead: None,
             wf: vec![],
@@ -411,8 +416,8 @@ impl World {
             w.vec3s(&self.pj.iter().map(|x| x.f).collect::<Vec<_>>());
             w.vec3s(&self.pj.iter().map(|x| x.t).collect::<Vec<_>>());
             w.u64(self.pj.len() as u64);
-            for x in &self.pj {
-                w.u64(x.stamp);
+            for &x in &self.pj_stamp {
+                w.u64(x);
             }
             for c in [q.grain_steps, q.resting_steps, q.kept_steps] {
                 w.u64(c);
@@ -592,6 +597,7 @@ impl World {
         let wpoint = StateReader::expect_len(r.vec3s()?, nslots, "wall slots")?;
         (self.wf, self.wt_i, self.wt_w, self.wpoint) = (wf, wt_i, wt_w, wpoint);
         self.pj = vec![JSide::default(); self.nl.rev_k.len()];
+        self.pj_stamp = vec![0; self.nl.rev_k.len()];
         Ok(())
     }
 
@@ -632,11 +638,8 @@ impl World {
                 return Err(StateError::Mismatch("j-side slots".into()));
             }
             for k in 0..np {
-                self.pj[k] = JSide {
-                    f: f[k],
-                    t: t[k],
-                    stamp: r.u64()?,
-                };
+                self.pj[k] = JSide { f: f[k], t: t[k] };
+                self.pj_stamp[k] = r.u64()?;
             }
             q.grain_steps = r.u64()?;
             q.resting_steps = r.u64()?;
@@ -933,6 +936,7 @@ impl World {
         let mut jobs = Vec::with_capacity(nl.chunks.len());
         {
             let mut pj = &mut self.pj[..];
+            let mut pjs = &mut self.pj_stamp[..];
             let (mut af, mut at) = (&mut pm.force[..], &mut pm.torque[..]);
             let mut rows_done = 0usize;
             let let_be = &self.resting.let_be;
@@ -944,6 +948,7 @@ impl World {
             {
                 let nx = (nl.chunk_xbase[c + 1] - nl.chunk_xbase[c]) as usize;
                 let (x, xr) = pj.split_at_mut(nx);
+                let (xs, xsr) = pjs.split_at_mut(nx);
                 let (fa, far) = af.split_at_mut(r1 - rows_done);
                 let (ta, tar) = at.split_at_mut(r1 - rows_done);
                 jobs.push(PairJob {
@@ -952,11 +957,13 @@ impl World {
                     was,
                     now,
                     pj: x,
+                    pj_stamp: xs,
                     force: fa,
                     torque: ta,
                     let_be: let_be.get(c).copied().unwrap_or(false),
                 });
                 pj = xr;
+                pjs = xsr;
                 af = far;
                 at = tar;
                 rows_done = r1;
@@ -1128,6 +1135,7 @@ impl World {
             g: self.params.gravity,
             stamp,
             pj: &self.pj,
+            pj_stamp: &self.pj_stamp,
             wf: &self.wf,
             wt_i: &self.wt_i,
             slot_active: &nl.slot_active,
@@ -1311,6 +1319,9 @@ impl World {
         self.pj.clear();
         self.pj.shrink_to_fit();
         self.pj.resize(self.nl.rev_k.len(), JSide::default());
+        self.pj_stamp.clear();
+        self.pj_stamp.shrink_to_fit();
+        self.pj_stamp.resize(self.nl.rev_k.len(), 0);
         self.wf.resize(nslots, Vec3::zeros());
         self.wt_i.resize(nslots, Vec3::zeros());
         self.wt_w.resize(nslots, Vec3::zeros());
@@ -1603,6 +1614,7 @@ struct Sums<'a> {
     g: Vec3,
     stamp: u64,
     pj: &'a [JSide],
+    pj_stamp: &'a [u64],
     wf: &'a [Vec3],
     wt_i: &'a [Vec3],
     slot_active: &'a [u8],
@@ -1658,10 +1670,11 @@ impl Sums<'_> {
         let nz = Vec3::repeat(-0.0);
         *f = self.g * m + *f;
         for &xs in &self.rev_k[self.rev_start[i] as usize..self.rev_start[i + 1] as usize] {
-            let x = &self.pj[xs as usize];
-            let on = x.stamp == self.stamp;
-            *f -= if on { x.f } else { Vec3::zeros() };
-            *t += if on { x.t } else { nz };
+            if self.pj_stamp[xs as usize] == self.stamp {
+                let x = &self.pj[xs as usize];
+                *f -= x.f;
+                *t += x.t;
+            }
         }
         for &s in &self.pw_slot[self.pw_start[i] as usize..self.pw_start[i + 1] as usize] {
             let s = s as usize;
@@ -1684,15 +1697,20 @@ impl Sums<'_> {
         let q = self.rev_start[i0] as usize..self.rev_start[i1] as usize;
         let ahead = &self.rev_k[q.start..];
         for (a, (&xs, &j)) in self.rev_k[q.clone()].iter().zip(&self.rev_j[q]).enumerate() {
-            // the slot a few ahead: written by another chunk's thread, scattered
+            // the slot a few ahead, if written this pass: by another
+            // chunk's thread, scattered (a slot not written adds the
+            // identity, so it is skipped: the same bits)
             if let Some(&xa) = ahead.get(a + SCAN_AHEAD) {
-                prefetch(&self.pj[xa as usize]);
+                if self.pj_stamp[xa as usize] == self.stamp {
+                    prefetch(&self.pj[xa as usize]);
+                }
             }
-            let x = &self.pj[xs as usize];
-            let on = x.stamp == self.stamp;
-            let k = j as usize - i0;
-            fo[k] -= if on { x.f } else { Vec3::zeros() };
-            to[k] += if on { x.t } else { nz };
+            if self.pj_stamp[xs as usize] == self.stamp {
+                let x = &self.pj[xs as usize];
+                let k = j as usize - i0;
+                fo[k] -= x.f;
+                to[k] += x.t;
+            }
         }
         let q = self.pw_start[i0] as usize..self.pw_start[i1] as usize;
         for (&s, &i) in self.pw_slot[q.clone()].iter().zip(&self.pw_i[q]) {
@@ -1932,8 +1950,9 @@ struct PairJob<'a> {
     was: &'a mut Contacts,
     /// this step's, written here
     now: &'a mut Contacts,
-    /// the chunk's j-side slots (stamped when written)
+    /// the chunk's j-side slots and their stamps (set when written)
     pj: &'a mut [JSide],
+    pj_stamp: &'a mut [u64],
     /// the chunk's rows of the particle force and torque (partial sums until the gather)
     force: &'a mut [Vec3],
     torque: &'a mut [Vec3],
@@ -2025,9 +2044,9 @@ struct PairTotals {
 /// Its overlaps are as they were when computed (not counted again).
 fn let_be(job: PairJob, stamp: u64) -> PairOut {
     std::mem::swap(job.now, job.was);
-    for x in job.pj.iter_mut() {
-        if x.stamp + 1 == stamp {
-            x.stamp = stamp;
+    for x in job.pj_stamp.iter_mut() {
+        if *x + 1 == stamp {
+            *x = stamp;
         }
     }
     PairOut {
@@ -2085,6 +2104,7 @@ fn pair_chunk_resting(c: &PairCtx, job: PairJob, live: &[u8]) -> PairOut {
         was,
         now,
         pj,
+        pj_stamp,
         force: acc_f,
         torque: acc_t,
         ..
@@ -2188,11 +2208,8 @@ fn pair_chunk_resting(c: &PairCtx, job: PairJob, live: &[u8]) -> PairOut {
             acc_f[j - r0] -= f;
             acc_t[j - r0] += t_j;
         } else {
-            pj[x as usize] = JSide {
-                f,
-                t: t_j,
-                stamp: c.stamp,
-            };
+            pj[x as usize] = JSide { f, t: t_j };
+            pj_stamp[x as usize] = c.stamp;
         }
     }
     for (k, f, t) in kept_f {
@@ -2224,6 +2241,7 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
         was,
         now,
         pj,
+        pj_stamp,
         force: acc_f,
         torque: acc_t,
         ..
@@ -2322,11 +2340,8 @@ fn pair_chunk_impl(c: &PairCtx, job: PairJob) -> PairOut {
                 acc_f[j - r0] -= f;
                 acc_t[j - r0] += t_j;
             } else {
-                pj[x as usize] = JSide {
-                    f,
-                    t: t_j,
-                    stamp: c.stamp,
-                };
+                pj[x as usize] = JSide { f, t: t_j };
+                pj_stamp[x as usize] = c.stamp;
             }
         }
     }
@@ -2482,11 +2497,17 @@ fn gap_bound(xi: Vec3, xj: Vec3, sum: Real, scale: Real) -> f32 {
 }
 
 /// An upper bound, as f32, of the distance whose square is `d2` (a grain's
-/// move since the build), with 2e-6 of it to spare: the sum of two such
-/// bounds in f32 is still at least the sum of the two distances.
+/// move since the build), with about 4e-6 of it to spare: the sum of two
+/// such bounds in f32 is still at least the sum of the two distances.
+/// Worked in f32 (a square root in f64 every grain every step was 13% of a
+/// study-size step): `d2` rounded to f32, the product with 1 + 8e-6 (f32:
+/// at least 1 + 7.9e-6) and the square root each lose at most 2^-24 of
+/// themselves, so the result is at least sqrt(d2) (1 + 3.7e-6); the added
+/// smallest normal f32 covers the absolute loss of a subnormal `d2`
+/// (a move under 1e-19 m) and an infinite `d2` gives infinity (the pair kept).
 #[inline(always)]
 fn moved_bound(d2: Real) -> f32 {
-    (d2.sqrt() * (1.0 + 2e-6)) as f32
+    ((d2 as f32) * (1.0 + 8e-6) + f32::MIN_POSITIVE).sqrt()
 }
 
 /// The law on one batch of up to `LANES` contacts (entries as in
@@ -2590,8 +2611,6 @@ struct Xr {
 struct JSide {
     f: Vec3,
     t: Vec3,
-    /// the force computation that wrote it (0: none)
-    stamp: u64,
 }
 
 /// A uniform grid over the particles' bounding box.
@@ -2736,6 +2755,34 @@ mod tests {
             half_dropped == half && half > 10_000,
             "{half_dropped} of {half} pairs that closed under half their gap dropped"
         );
+    }
+
+    /// The f32 move bound is over the move, with at least 3e-6 of it to
+    /// spare, from subnormal squares to huge ones, and sums in f32 stay
+    /// over the sum of the moves; NaN and infinity give no bound.
+    #[test]
+    fn the_move_bound_is_over_the_move() {
+        let mut d2 = 1e-320_f64; // subnormal in f64 too
+        let mut seen = 0;
+        while d2 < 1e36 {
+            for s in [1.0, 1.000_000_1, 1.3, 2.0_f64.sqrt(), 1.999_999_9] {
+                let x = d2 * s;
+                let d = x.sqrt();
+                let b = moved_bound(x) as Real;
+                assert!(
+                    b >= d * (1.0 + 3e-6) || d < 1e-19 && b >= d,
+                    "{x:e}: {b:e} < {d:e}"
+                );
+                let sum = (moved_bound(x) + moved_bound(x * 0.37)) as Real;
+                assert!(sum >= d + (x * 0.37).sqrt(), "{x:e}: sum {sum:e}");
+                seen += 1;
+            }
+            d2 *= 1.7;
+        }
+        assert!(seen > 3000, "{seen}");
+        assert!(moved_bound(Real::NAN).is_nan());
+        assert_eq!(moved_bound(Real::INFINITY), f32::INFINITY);
+        assert_eq!(moved_bound(1e300), f32::INFINITY);
     }
 
     #[test]
