@@ -391,6 +391,18 @@ struct Tracker {
     reversal_t: Option<Real>,
 }
 
+/// The model of a run's checkpointed `state` (a checkpoint's state bytes)
+/// restored into `model`, built from the same scenario; the summary and the
+/// observers' sections after it are not read (`twin bench touchdown
+/// --from`: the speed of a run from where it stood).
+pub fn restore_model(state: &[u8], model: &mut dyn Touchdown) -> Result<(), RunError> {
+    let mut r = StateReader::new(state);
+    let err = |e: StateError| RunError::Resume(e.to_string());
+    read_session(&mut r).map_err(err)?;
+    Tracker::default().restore_state(&mut r).map_err(err)?;
+    model.restore_state(&mut r).map_err(err)
+}
+
 /// The session section of a state: total steps, samples and snapshots so far.
 fn read_session(r: &mut StateReader<'_>) -> Result<(u64, u64, u64), StateError> {
     r.section("session")?;

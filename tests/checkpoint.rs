@@ -387,3 +387,69 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--stop-at needs --checkpoint"));
 }
+
+/// `twin bench touchdown --from CKPT` takes its steps from where a
+/// checkpointed run stood (the checkpoint's scenario, its simulated time in
+/// the report), and refuses a checkpoint whose scenario file has changed
+/// since, naming the file.
+#[test]
+fn the_touchdown_bench_goes_on_from_a_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = tiny_dem(dir.path());
+    let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
+    let cut = twin(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--no-plot",
+        "--out",
+        &d("cut.mcap"),
+        "--checkpoint",
+        &d("cut.ckpt"),
+        "--stop-at",
+        "0.03",
+    ]);
+    assert_eq!(
+        cut.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&cut.stderr)
+    );
+    let (h, _) = twin::checkpoint::read(Path::new(&d("cut.ckpt"))).unwrap();
+    let o = twin(&[
+        "bench",
+        "touchdown",
+        "--from",
+        &d("cut.ckpt"),
+        "--steps",
+        "20",
+        "--json",
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["steps"], 20);
+    assert_eq!(v["from"]["t_s"].as_f64(), Some(h.t_s));
+    assert_eq!(v["scenario"], sc.to_str().unwrap());
+    assert!(v["particles"].as_u64().unwrap() > 100, "{v}");
+    // the scenario changed under the checkpoint
+    let text = std::fs::read_to_string(&sc).unwrap();
+    std::fs::write(&sc, text.replace("speed_mps = 0.3", "speed_mps = 0.2")).unwrap();
+    let o = twin(&[
+        "bench",
+        "touchdown",
+        "--from",
+        &d("cut.ckpt"),
+        "--steps",
+        "20",
+    ]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("cut.ckpt") && e.contains("has changed since"),
+        "{e}"
+    );
+}

@@ -5,6 +5,7 @@ use crate::bench::{
 use crate::dem::World;
 use crate::math::Vec3;
 use crate::regolith::lammps::{read_data, read_vars, Bed};
+use std::path::PathBuf;
 
 /// Peak resident memory of this process, MiB (Linux /proc; 0 elsewhere).
 pub fn peak_rss_mb() -> f64 {
@@ -406,10 +407,38 @@ fn gcd(a: u64, b: u64) -> u64 {
 /// `twin bench touchdown`: the scenario's DEM touchdown for `--steps` steps
 /// from first contact; the start-up (bed, world) and the approach are not
 /// timed.
-pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
+pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
+    // --from: the checkpoint's scenario file and overrides
+    let from = match &a.from {
+        Some(f) => {
+            let (h, state) = crate::checkpoint::read(f).map_err(Failure::input)?;
+            a.scenario = PathBuf::from(&h.scenario_file);
+            a.set = h.set.clone();
+            Some((f.clone(), h, state))
+        }
+        None => None,
+    };
     let overrides = super::run::overrides(&a.set)?;
     let s = crate::scenario::Scenario::from_file_with(&a.scenario, &overrides)
         .map_err(Failure::input)?;
+    if let Some((f, h, _)) = &from {
+        let diff = crate::state::json_diff(&h.scenario, &crate::checkpoint::comparable(&s));
+        if !diff.is_empty() {
+            return Err(Failure::input(anyhow::anyhow!(
+                "{}: its scenario {} has changed since: {}",
+                f.display(),
+                a.scenario.display(),
+                diff.iter().take(5).cloned().collect::<Vec<_>>().join("; ")
+            )));
+        }
+        if h.build != crate::checkpoint::build_id() && !a.json {
+            eprintln!(
+                "note: {} was written by another build (executable CRC {}); the steps from its state are this build's",
+                f.display(),
+                h.build
+            );
+        }
+    }
     if s.dem.is_none() {
         return Err(Failure::input(anyhow::anyhow!(
             "{}: not a DEM touchdown (model = \"dem\")",
@@ -436,11 +465,19 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
         let fail = |e: crate::touchdown::TouchdownError| Failure::classed(e.is_input(), e);
         let mut t = crate::touchdown::DemTouchdown::new(&s).map_err(fail)?;
         let n = t.world.particles.len();
+        if let Some((f, _, state)) = &from {
+            crate::session::restore_model(state, &mut t)
+                .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", f.display())))?;
+        }
         if !a.json {
             eprintln!(
-                "touchdown bench: {} ({n} grains), {} steps from contact, {threads} thread(s)",
+                "touchdown bench: {} ({n} grains), {} steps from {}, {threads} thread(s)",
                 a.scenario.display(),
-                a.steps
+                a.steps,
+                match &from {
+                    Some((f, h, _)) => format!("{} (t = {:.4} s)", f.display(), h.t_s),
+                    None => "contact".into(),
+                }
             );
         }
         // the approach, untimed (at most the scenario's duration)
@@ -475,6 +512,8 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
         let rate = n as f64 * a.steps as f64 / wall;
         Ok(serde_json::json!({
             "scenario": a.scenario.display().to_string(),
+            // --from: the checkpoint and the simulated time the steps start at
+            "from": from.as_ref().map(|(f, h, _)| serde_json::json!({"checkpoint": f.display().to_string(), "t_s": h.t_s})),
             "particles": n,
             "steps": a.steps,
             "threads": threads,
@@ -528,9 +567,13 @@ pub fn touchdown(a: BenchTouchdownArgs) -> Outcome {
     } else {
         println!("particles               {}", v["particles"]);
         println!(
-            "steps from contact      {} (dt {:.3e} s)",
+            "steps                   {} (dt {:.3e} s) from {}",
             v["steps"],
-            v["dt_s"].as_f64().unwrap_or(0.0)
+            v["dt_s"].as_f64().unwrap_or(0.0),
+            match v["from"]["t_s"].as_f64() {
+                Some(t) => format!("the checkpoint's t = {t:.4} s"),
+                None => "first contact".into(),
+            }
         );
         println!("threads                 {}", v["threads"]);
         println!(

@@ -673,7 +673,8 @@ twin bench impact --bed ../shared/bench/bed_20k.data --threads 2 --peers ../shar
 twin bench touchdown                                          # scenarios/dem_friction_high.toml, 2000 steps\n  \
 twin bench touchdown scenarios/dem_quick.toml --steps 5000 --threads 2 --json\n  \
 twin bench touchdown --set lander.urdf=../urdf/osiris_rex_closed.urdf   # the closed head\n  \
-twin bench touchdown scenarios/study_friction_high.toml --peers ../shared/bench/peers   # + LIGGGHTS, LAMMPS on the 100k bench")]
+twin bench touchdown scenarios/study_friction_high.toml --peers ../shared/bench/peers   # + LIGGGHTS, LAMMPS on the 100k bench\n  \
+twin bench touchdown --from docs/study/friction/runs/23.ckpt --steps 1000   # from where a checkpointed run stood")]
     Touchdown(BenchTouchdownArgs),
     /// A DEM touchdown as pairs of runs, every grain integrated and with grains at rest
     /// let be ([dem.rest]): peak force, depth at 1 s, max compression of both ensembles,
@@ -738,6 +739,12 @@ pub struct BenchTouchdownArgs {
     /// BED.vars; 5000 steps above 50 000 grains, else 10 000, as the peers ran
     #[arg(long, value_name = "BED", requires = "peers")]
     pub peers_bed: Option<PathBuf>,
+    /// Start from a `twin run --checkpoint` file instead of first contact: the
+    /// N steps from where that run stood (its scenario file and --set are the
+    /// checkpoint's; one written by another build is read all the same, for a
+    /// speed taken from its state)
+    #[arg(long, value_name = "CKPT", conflicts_with = "set")]
+    pub from: Option<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
