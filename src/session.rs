@@ -392,9 +392,10 @@ struct Tracker {
 }
 
 /// The model of a run's checkpointed `state` (a checkpoint's state bytes)
-/// restored into `model`, built from the same scenario; the summary and the
-/// observers' sections after it are not read (`twin bench touchdown
-/// --from`: the speed of a run from where it stood).
+/// restored into `model`, built from the same scenario; the session and
+/// summary sections before it are read and let go, the observers' after it
+/// not read (`twin bench touchdown --from`: the speed of a run from where
+/// it stood).
 pub fn restore_model(state: &[u8], model: &mut dyn Touchdown) -> Result<(), RunError> {
     let mut r = StateReader::new(state);
     let err = |e: StateError| RunError::Resume(e.to_string());

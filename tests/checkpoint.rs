@@ -432,9 +432,24 @@ fn the_touchdown_bench_goes_on_from_a_checkpoint() {
     );
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["steps"], 20);
-    assert_eq!(v["from"]["t_s"].as_f64(), Some(h.t_s));
+    assert_eq!(v["from"]["checkpoint_t_s"].as_f64(), Some(h.t_s));
+    let t0 = v["from"]["t_s"].as_f64().unwrap();
+    assert!(t0 >= h.t_s - 1e-12 && t0 < h.t_s + 0.01, "{v}");
+    assert_eq!(v["from"]["same_build"], true);
     assert_eq!(v["scenario"], sc.to_str().unwrap());
     assert!(v["particles"].as_u64().unwrap() > 100, "{v}");
+    // a scenario or --set beside --from is refused (the checkpoint's are used)
+    let ck = d("cut.ckpt");
+    for extra in [&["scenarios/dem_quick.toml"][..], &["--set", "seed=2"][..]] {
+        let mut args = vec!["bench", "touchdown", "--from", &ck];
+        args.extend_from_slice(extra);
+        let o = twin(&args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}");
+        assert!(
+            String::from_utf8_lossy(&o.stderr).contains("cannot be used with"),
+            "{extra:?}"
+        );
+    }
     // the scenario changed under the checkpoint
     let text = std::fs::read_to_string(&sc).unwrap();
     std::fs::write(&sc, text.replace("speed_mps = 0.3", "speed_mps = 0.2")).unwrap();

@@ -419,13 +419,20 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
         None => None,
     };
     let overrides = super::run::overrides(&a.set)?;
-    let s = crate::scenario::Scenario::from_file_with(&a.scenario, &overrides)
-        .map_err(Failure::input)?;
+    let s =
+        crate::scenario::Scenario::from_file_with(&a.scenario, &overrides).map_err(
+            |e| match &from {
+                Some((f, _, _)) => {
+                    Failure::input(anyhow::anyhow!("{}: its scenario: {e:#}", f.display()))
+                }
+                None => Failure::input(e),
+            },
+        )?;
     if let Some((f, h, _)) = &from {
         let diff = crate::state::json_diff(&h.scenario, &crate::checkpoint::comparable(&s));
         if !diff.is_empty() {
             return Err(Failure::input(anyhow::anyhow!(
-                "{}: its scenario {} has changed since: {}",
+                "{}: its scenario {} has changed since (or reads otherwise in this build): {}",
                 f.display(),
                 a.scenario.display(),
                 diff.iter().take(5).cloned().collect::<Vec<_>>().join("; ")
@@ -492,6 +499,8 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             }
             t.advance().map_err(fail)?;
         }
+        // (a checkpoint from before contact goes on to contact first)
+        let start_t = t.t();
         let (w0, l0) = (t.world.timings, t.timings);
         let r0 = t.world.rest_counts();
         let mut sample_s = 0.0;
@@ -513,7 +522,12 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
         Ok(serde_json::json!({
             "scenario": a.scenario.display().to_string(),
             // --from: the checkpoint and the simulated time the steps start at
-            "from": from.as_ref().map(|(f, h, _)| serde_json::json!({"checkpoint": f.display().to_string(), "t_s": h.t_s})),
+            "from": from.as_ref().map(|(f, h, _)| serde_json::json!({
+                "checkpoint": f.display().to_string(),
+                "checkpoint_t_s": h.t_s,
+                "t_s": start_t,
+                "same_build": h.build == crate::checkpoint::build_id(),
+            })),
             "particles": n,
             "steps": a.steps,
             "threads": threads,
@@ -571,7 +585,7 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             v["steps"],
             v["dt_s"].as_f64().unwrap_or(0.0),
             match v["from"]["t_s"].as_f64() {
-                Some(t) => format!("the checkpoint's t = {t:.4} s"),
+                Some(t) => format!("t = {t:.4} s (the checkpoint's state)"),
                 None => "first contact".into(),
             }
         );

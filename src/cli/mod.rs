@@ -717,7 +717,7 @@ pub struct BenchTouchdownArgs {
     /// DEM touchdown scenario
     #[arg(default_value = "scenarios/dem_friction_high.toml")]
     pub scenario: PathBuf,
-    /// Steps from first contact
+    /// Steps from first contact (or from --from's state, once in contact)
     #[arg(long, default_value_t = 2000)]
     pub steps: u64,
     /// Threads [default: all cores]
@@ -743,7 +743,7 @@ pub struct BenchTouchdownArgs {
     /// N steps from where that run stood (its scenario file and --set are the
     /// checkpoint's; one written by another build is read all the same, for a
     /// speed taken from its state)
-    #[arg(long, value_name = "CKPT", conflicts_with = "set")]
+    #[arg(long, value_name = "CKPT", conflicts_with_all = ["set", "scenario"])]
     pub from: Option<PathBuf>,
 }
 

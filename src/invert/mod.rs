@@ -796,9 +796,11 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
     let mut cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
     // the blocks after the first, while the first is kept: the first block
     // ran with the proposal fitted to the burn-in, not to the posterior;
-    // when the whole chain fails the diagnostics and the chain without it
-    // does better (lower largest split R-hat, or passing), that block was
-    // still warming up and is dropped (once: the rest stays)
+    // when the whole chain fails on split R-hat and the chain without it
+    // does better (passes, or a lower largest R-hat with enough effective
+    // samples), and the first block bears warm-up's mark (its mean log
+    // density below the later blocks': still climbing, not a region the
+    // walkers left), it is dropped (once: the rest stays)
     let mut first = Some(chain.clone());
     let mut later: Option<sampler::Chain> = None;
     let mut warm_up: Option<sampler::Chain> = None;
@@ -831,12 +833,18 @@ pub fn invert(tel: &Telemetry, site: &Site, opts: &Options) -> Result<Posterior,
         chain.append(more);
         blocks += 1;
         cv = estimate::convergence(&prep_prod, &chain, &opts.priors);
-        if let Some(l) = later
-            .as_ref()
-            .filter(|l| !cv.passes() && l.steps >= 2 * more_steps)
-        {
+        let lp_mean = |c: &sampler::Chain| c.lp.iter().sum::<Real>() / c.lp.len().max(1) as Real;
+        if let (Some(l), Some(f)) = (
+            later
+                .as_ref()
+                .filter(|l| cv.rhat_max() > estimate::RHAT_TARGET && l.steps >= 2 * more_steps),
+            first.as_ref(),
+        ) {
             let cv_later = estimate::convergence(&prep_prod, l, &opts.priors);
-            if cv_later.passes() || cv_later.rhat_max() < cv.rhat_max() {
+            let better = cv_later.passes()
+                || (cv_later.rhat_max() < cv.rhat_max()
+                    && cv_later.ess_min() >= estimate::ESS_TARGET);
+            if better && lp_mean(f) < lp_mean(l) {
                 chain = later.take().expect("filtered above");
                 warm_up = first.take();
                 cv = cv_later;
