@@ -1187,11 +1187,13 @@ pub fn study_friction(
     points: &[crate::study::FrictionPoint],
     fit: Option<&crate::study::Fit>,
     traces: &[(String, BagData)],
+    same_phi: &[(String, BagData)],
     out: &Path,
 ) -> Result<(), PlotError> {
     fonts();
     let e = perr(out);
-    let root = BitMapBackend::new(out, (1300, 1200)).into_drawing_area();
+    let rows = if same_phi.is_empty() { 3 } else { 4 };
+    let root = BitMapBackend::new(out, (1300, 400 * rows as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|x| e(&x))?;
     let root = root
         .titled(
@@ -1199,7 +1201,7 @@ pub fn study_friction(
             ("sans-serif", 22),
         )
         .map_err(|x| e(&x))?;
-    let panels = root.split_evenly((3, 2));
+    let panels = root.split_evenly((rows, 2));
     let blue = RGBColor(31, 119, 180);
     let (plo, phi) = range(points.iter().map(|p| p.phi_deg), false);
     let fmax = points.iter().map(|p| p.peak_force).fold(1.0, f64::max) * 1.1;
@@ -1291,6 +1293,28 @@ pub fn study_friction(
             .map(|&(x, y, _)| Circle::new((x, y), 5, blue.filled())),
     )
     .map_err(|x| e(&x))?;
+    if !same_phi.is_empty() {
+        // two rows of (nearly) the same phi and other grain friction: does
+        // phi alone decide the outcome?
+        let pair: [(&str, &str, Trace); 2] = [
+            (
+                "same phi, other grains: force on the head",
+                "force (N)",
+                |b| b.wrench.clone(),
+            ),
+            (
+                "same phi, other grains: arm compression",
+                "compression (cm)",
+                |b| {
+                    b.arm
+                        .iter()
+                        .map(|a| (a.t, a.compression_m * 100.0))
+                        .collect()
+                },
+            ),
+        ];
+        trace_panels(&panels[6..8], &pair, same_phi, &e)?;
+    }
     root.present().map_err(|x| e(&x))?;
     Ok(())
 }

@@ -557,7 +557,8 @@ fn friction_outputs(
         })
         .collect();
     let fit = study::friction_fit(&pts);
-    let pairs: Vec<Value> = study::same_phi_pairs(&pts, 0.3)
+    let same_phi = study::same_phi_pairs(&pts, 0.3);
+    let pairs: Vec<Value> = same_phi
         .iter()
         .map(|(a, b)| {
             json!({"rows": [a.id, b.id], "phi_deg": [a.phi_deg, b.phi_deg],
@@ -584,9 +585,29 @@ fn friction_outputs(
         let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
         traces.push((format!("row {}: phi {:.1}", p.id, p.phi_deg), data));
     }
+    // side by side: the pair of the closest phi (the first such in row order)
+    let mut same = vec![];
+    if let Some((a, b)) = same_phi.iter().min_by(|x, y| {
+        (x.0.phi_deg - x.1.phi_deg)
+            .abs()
+            .total_cmp(&(y.0.phi_deg - y.1.phi_deg).abs())
+    }) {
+        for p in [a, b] {
+            let bag = runs.join(format!("{:02}.mcap", p.id));
+            let data = crate::record::read_bag(&bag).map_err(Failure::runtime)?;
+            same.push((
+                format!(
+                    "row {}: phi {:.1}, mu_s {:.2}, beta {:.2}",
+                    p.id, p.phi_deg, p.mu_s, p.beta
+                ),
+                data,
+            ));
+        }
+    }
     let fig = out.join("friction.png");
     if !pts.is_empty() {
-        crate::plot::study_friction(&pts, fit.as_ref(), &traces, &fig).map_err(Failure::runtime)?;
+        crate::plot::study_friction(&pts, fit.as_ref(), &traces, &same, &fig)
+            .map_err(Failure::runtime)?;
     }
     Ok((
         fit.into_iter().collect(),
