@@ -91,16 +91,21 @@ struct RawDem {
 struct RawRest {
     speed_mps: Real,
     steps: u32,
+    far_m: Option<Real>,
 }
 
 /// `[dem.rest]`: grains at rest are let be (`dem::rest`): a grain calm
 /// (speed and spin times radius under `speed_mps`, net force under
 /// `speed_mps / (steps dt)` per unit mass) for `steps` steps in a row is
-/// held still until a neighbour or a moving wall disturbs it.
+/// held still until a neighbour or a moving wall disturbs it. `far_m`: a
+/// rigid far field, grains farther than this from the head (every wall that
+/// has moved) held at rest whatever their load.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RestSetup {
     pub speed_mps: Real,
     pub steps: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub far_m: Option<Real>,
 }
 
 /// Grain contact parameters of a DEM run (the pkdgrav law of physics.md
@@ -843,9 +848,14 @@ fn resolve_dem(
                     format!("must be at least 2 (got {})", r.steps),
                 ));
             }
+            let far_m = match r.far_m {
+                Some(f) => Some(ck.positive("dem.rest.far_m", f)?),
+                None => None,
+            };
             Some(RestSetup {
                 speed_mps,
                 steps: r.steps,
+                far_m,
             })
         }
     };

@@ -926,6 +926,7 @@ impl DemTouchdown {
                 rest: dem.rest.map(|r| crate::dem::Rest {
                     speed: r.speed_mps,
                     steps: r.steps,
+                    far: r.far_m,
                 }),
                 ..WorldParams::default()
             },

@@ -901,7 +901,11 @@ fn bench_rest_runs_both_and_refuses_bad_input() {
     }
     let o = run(&["--set", "dem.rest.steps=10"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("--speed and --steps"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--speed, --steps and --far"),
+        "{}",
+        stderr(&o)
+    );
     let o = run(&["--ensemble", "0"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--ensemble"), "{}", stderr(&o));

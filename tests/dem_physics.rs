@@ -565,6 +565,7 @@ fn rest_world(n: usize, rest: Option<Rest>) -> World {
 const REST: Rest = Rest {
     speed: 5e-6,
     steps: 50,
+    far: None,
 };
 
 /// Let the lattice be for `settle` steps, then bring the impactor down
@@ -732,4 +733,104 @@ fn grains_at_rest_run_is_step_by_step_to_the_bit() {
                 .all(|(u, v)| u.to_bits() == v.to_bits()));
         }
     });
+}
+
+/// A far field (`Rest::far`) beyond the whole lattice pins no grain: the
+/// push gives the same bits as grains at rest without one. One of four
+/// grain diameters from the impactor pins the lattice's far part: those
+/// grains do not move while the impactor pushes, their pairs with each
+/// other are not listed, a grain flying off the lattice's far corner is
+/// not pinned (it flies on), and the run is still bit-identical for 1, 2
+/// and 3 threads and goes on to the bit from a saved state.
+#[test]
+fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
+    let same = |a: &[Vec3], b: &[Vec3]| {
+        a.iter().zip(b).all(|(x, y)| {
+            x.iter()
+                .zip(y.iter())
+                .all(|(u, v)| u.to_bits() == v.to_bits())
+        })
+    };
+    let far = |m: Real| Rest {
+        far: Some(m),
+        ..REST
+    };
+    with_threads(2, || {
+        let mut a = rest_world(1500, Some(REST));
+        let mut b = rest_world(1500, Some(far(10.0)));
+        let la = push_block(&mut a, 60, 600, |_| {});
+        let lb = push_block(&mut b, 60, 600, |_| {});
+        assert_eq!(b.pinned_count(), 0);
+        assert!(la.iter().zip(&lb).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(same(&a.particles.pos, &b.particles.pos));
+    });
+    let run = |threads: usize| {
+        with_threads(threads, || {
+            let mut w = rest_world(1500, Some(far(8.0 * R)));
+            let free_pairs = rest_world(1500, Some(REST)).pair_count();
+            // the top layer's first grain, at the corner far from the impactor
+            let flier = w.index_of(1280).unwrap();
+            let (z0, up) = (w.particles.pos[flier].z, 1e-3);
+            w.particles.vel[flier] = Vec3::new(0.0, 0.0, up);
+            let mut at_start: Option<Vec<Vec3>> = None;
+            let load = push_block(&mut w, 60, 800, |w| {
+                at_start.get_or_insert_with(|| w.particles.pos.clone());
+            });
+            let x0 = at_start.unwrap();
+            let flown = w.particles.pos[flier].z - z0;
+            let t = w.steps() as Real * w.dt();
+            assert!(!w.pinned(flier), "the flier was pinned");
+            assert!(
+                (flown - up * t).abs() < 1e-9 * up * t,
+                "the flier flew {flown} m, not {} m",
+                up * t
+            );
+            let pinned: Vec<usize> = (0..1500).filter(|&k| w.pinned(k)).collect();
+            assert!(
+                pinned.len() > 300 && pinned.len() < 1400,
+                "part of the lattice pinned ({})",
+                pinned.len()
+            );
+            for &k in &pinned {
+                assert_eq!(w.particles.vel[k], Vec3::zeros());
+                assert!(
+                    same(&[w.particles.pos[k]], &[x0[k]]),
+                    "pinned grain {k} moved"
+                );
+            }
+            assert!(
+                w.pair_count() < free_pairs,
+                "pairs of pinned grains dropped ({} of {free_pairs})",
+                w.pair_count()
+            );
+            let peak = load.iter().cloned().fold(0.0, Real::max);
+            assert!(
+                peak > 0.1,
+                "the impactor pushed into the lattice ({peak} N)"
+            );
+            let mut s = twin::state::StateWriter::new();
+            w.save_state(&mut s);
+            let head = w.walls.last().unwrap().clone();
+            for _ in 0..300 {
+                w.step().unwrap();
+            }
+            (w.particles.pos.clone(), s.into_bytes(), head)
+        })
+    };
+    let (a, state, head) = run(1);
+    for threads in [2, 3] {
+        let (b, _, _) = run(threads);
+        assert!(same(&a, &b), "{threads} threads differ");
+    }
+    let mut w = rest_world(1500, Some(far(8.0 * R)));
+    w.restore_state(&mut twin::state::StateReader::new(&state))
+        .unwrap();
+    *w.walls.last_mut().unwrap() = head;
+    for _ in 0..300 {
+        w.step().unwrap();
+    }
+    assert!(
+        same(&a, &w.particles.pos),
+        "the restored world went another way"
+    );
 }

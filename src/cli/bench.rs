@@ -500,6 +500,15 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             t.advance().map_err(fail)?;
         }
         // (a checkpoint from before contact goes on to contact first)
+        if let Some(speed) = a.rest {
+            t.world
+                .set_rest(Some(crate::dem::Rest {
+                    speed,
+                    steps: a.rest_steps,
+                    far: a.far,
+                }))
+                .map_err(|e| Failure::input(anyhow::anyhow!("--rest: {e}")))?;
+        }
         let start_t = t.t();
         let (w0, l0) = (t.world.timings, t.timings);
         let r0 = t.world.rest_counts();
@@ -538,6 +547,12 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             "contacts_per_particle": 2.0 * contacts as f64 / n as f64,
             "peak_rss_mb": peak_rss_mb(),
             "rebuilds": w1.rebuilds - w0.rebuilds,
+            // --rest (as [dem.rest]) put on for the timed steps
+            "rest": a.rest.map(|speed| serde_json::json!({
+                "speed_mps": speed, "steps": a.rest_steps, "far_m": a.far,
+                "pinned_at_end": t.world.pinned_count(),
+                "resting_at_end": t.world.resting(),
+            })),
             // [dem.rest]: the share of grain-steps at rest, and let be
             "rest_fraction": (r1.1 - r0.1) as f64 / gs,
             "let_be_fraction": (r1.2 - r0.2) as f64 / gs,
@@ -603,11 +618,17 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             v["contacts_per_particle"].as_f64().unwrap_or(0.0)
         );
         println!("neighbour rebuilds      {}", v["rebuilds"]);
-        if s.dem.as_ref().is_some_and(|d| d.rest.is_some()) {
+        if a.rest.is_some() || s.dem.as_ref().is_some_and(|d| d.rest.is_some()) {
             println!(
                 "grain-steps at rest     {:.1}% ({:.1}% let be)",
                 100.0 * v["rest_fraction"].as_f64().unwrap_or(0.0),
                 100.0 * v["let_be_fraction"].as_f64().unwrap_or(0.0)
+            );
+        }
+        if let Some(r) = v["rest"].as_object() {
+            println!(
+                "at the end              {} at rest, {} of them beyond the far field",
+                r["resting_at_end"], r["pinned_at_end"]
             );
         }
         println!(
@@ -731,6 +752,9 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
                 "dem.rest.steps".into(),
                 toml::Value::Integer(a.steps as i64),
             ));
+            if let Some(f) = a.far {
+                o.push(("dem.rest.far_m".into(), toml::Value::Float(f)));
+            }
         }
         Scenario::from_file_with(&a.scenario, &o).map_err(Failure::input)
     };
@@ -738,11 +762,14 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
     let once = |s: &Scenario, what: &str| rest_once(s, what, a.json);
     if !a.json {
         eprintln!(
-            "rest bench: {}, {} pair(s), {threads} thread(s): every grain, then at rest under {:e} m/s for {} steps",
+            "rest bench: {}, {} pair(s), {threads} thread(s): every grain, then at rest under {:e} m/s for {} steps{}",
             a.scenario.display(),
             a.ensemble,
             a.speed,
-            a.steps
+            a.steps,
+            a.far
+                .map(|f| format!(", held beyond {f} m of the head"))
+                .unwrap_or_default()
         );
     }
     let outputs = |s: &crate::telemetry::Summary| -> [Option<f64>; 4] {
@@ -770,7 +797,7 @@ pub fn rest(a: BenchRestArgs) -> Outcome {
         "scenario": a.scenario.display().to_string(),
         "threads": threads,
         "pairs": a.ensemble,
-        "rest": {"speed_mps": a.speed, "steps": a.steps},
+        "rest": {"speed_mps": a.speed, "steps": a.steps, "far_m": a.far},
         "outputs": out,
         "wall_s": {"full": fw, "rest": rw, "speed_up": fw / rw},
     });
@@ -803,7 +830,7 @@ fn rest_base(
 ) -> Result<crate::scenario::Scenario, Failure> {
     if base.iter().any(|(k, _)| k.starts_with("dem.rest")) {
         return Err(Failure::input(anyhow::anyhow!(
-            "--set dem.rest...: give the rule with --speed and --steps (the bench runs without it too)"
+            "--set dem.rest...: give the rule with --speed, --steps and --far (the bench runs without it too)"
         )));
     }
     if a.ensemble == 0 {
@@ -822,7 +849,7 @@ fn rest_base(
         }
         Some(d) if d.rest.is_some() => {
             return Err(Failure::input(anyhow::anyhow!(
-                "{}: the scenario sets [dem.rest]; the bench needs it without (it adds --speed and --steps)",
+                "{}: the scenario sets [dem.rest]; the bench needs it without (it adds --speed, --steps and --far)",
                 a.scenario.display()
             )))
         }

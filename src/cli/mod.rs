@@ -674,7 +674,8 @@ twin bench touchdown                                          # scenarios/dem_fr
 twin bench touchdown scenarios/dem_quick.toml --steps 5000 --threads 2 --json\n  \
 twin bench touchdown --set lander.urdf=../urdf/osiris_rex_closed.urdf   # the closed head\n  \
 twin bench touchdown scenarios/study_friction_high.toml --peers ../shared/bench/peers   # + LIGGGHTS, LAMMPS on the 100k bench\n  \
-twin bench touchdown --from docs/study/friction/runs/23.ckpt --steps 1000   # from where a checkpointed run stood")]
+twin bench touchdown --from docs/study/friction/runs/23.ckpt --steps 1000   # from where a checkpointed run stood\n  \
+twin bench touchdown --from docs/study/friction/runs/23.ckpt --rest 1e-5 --far 0.2   # the same with grains at rest and a rigid far field")]
     Touchdown(BenchTouchdownArgs),
     /// A DEM touchdown as pairs of runs, every grain integrated and with grains at rest
     /// let be ([dem.rest]): peak force, depth at 1 s, max compression of both ensembles,
@@ -682,6 +683,7 @@ twin bench touchdown --from docs/study/friction/runs/23.ckpt --steps 1000   # fr
     #[command(after_help = "Examples:\n  \
 twin bench rest                                               # scenarios/dem_quick.toml, 1e-5 m/s, 100 steps, 3 pairs\n  \
 twin bench rest scenarios/dem_friction_high.toml --set duration_s=1.5 --json\n  \
+twin bench rest --far 0.1                                     # grains at rest with a rigid far field beyond 10 cm of the head\n  \
 twin bench rest scenarios/study_friction_high.toml --ensemble 1   # hours on 2 cores")]
     Rest(BenchRestArgs),
 }
@@ -697,6 +699,10 @@ pub struct BenchRestArgs {
     /// Calm steps in a row before a grain comes to rest
     #[arg(long, default_value_t = 100)]
     pub steps: u32,
+    /// A rigid far field in the runs at rest ([dem.rest] far_m): grains farther
+    /// than this from the head held at rest whatever their load, m
+    #[arg(long, value_name = "M")]
+    pub far: Option<f64>,
     /// Pairs of runs, each with the head started 1 nm higher than the last (the
     /// touchdown's own spread under a rounding-size change)
     #[arg(long, default_value_t = 3)]
@@ -745,6 +751,18 @@ pub struct BenchTouchdownArgs {
     /// speed taken from its state)
     #[arg(long, value_name = "CKPT", conflicts_with_all = ["set", "scenario"])]
     pub from: Option<PathBuf>,
+    /// Grains at rest for the timed steps ([dem.rest] speed_mps, m/s), put on
+    /// from contact or from --from's state (every grain awake then), whatever
+    /// the scenario says
+    #[arg(long, value_name = "M/S")]
+    pub rest: Option<f64>,
+    /// With --rest: calm steps in a row before a grain comes to rest
+    #[arg(long, default_value_t = 100, requires = "rest")]
+    pub rest_steps: u32,
+    /// With --rest: a rigid far field ([dem.rest] far_m): grains farther than
+    /// this from the head held at rest whatever their load
+    #[arg(long, value_name = "M", requires = "rest")]
+    pub far: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]

@@ -40,10 +40,26 @@
 //! lists carried over a rebuild hold no forces. A checkpoint keeps the rest
 //! flags, the contacts' forces and the j-side slots, so a restored run goes
 //! on to the bit.
+//!
+//! A far field ([`Rest::far`]) is another approximation on top: the grains
+//! at rest farther than that from the head (the bounding sphere of every
+//! wall that has moved) are held at rest whatever their load, as if the bed
+//! beyond were rigid, and their pairs with each other are not listed unless
+//! they touch (a contact keeps its history), so what they cost follows the
+//! grains near the head. The set is marked again at each neighbour rebuild
+//! (a wall moving a skin brings one): a pinned grain stays pinned while it
+//! is beyond, a grain at rest beyond is pinned, a moving one (ejecta) is
+//! not; a grain the head comes near is let go at rest and wakes by the
+//! rule. A checkpoint keeps the set.
 
 use super::team::Team;
+use super::walls::Wall;
 use super::world::{by_particle, CHUNK};
-use crate::math::Real;
+use crate::math::{Real, Vec3};
+
+/// A chunk's per-grain rest state in the gather: touched, at rest, calm
+/// steps, pinned (empty without a far field).
+pub(crate) type GatherPart<'a> = (&'a [u8], &'a mut [u8], &'a mut [u32], &'a [u8]);
 
 /// When a grain comes to rest (see the module).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,6 +70,13 @@ pub struct Rest {
     /// threshold is `speed / (steps dt)`: the acceleration that would bring
     /// the grain to `speed` over that many steps
     pub steps: u32,
+    /// a rigid far field: grains at rest farther than this (m, surface to
+    /// surface) from the bounding sphere of every wall that has moved are
+    /// held at rest whatever their load, and pairs of two such grains not
+    /// in contact are dropped from the neighbour lists (marked again at each
+    /// rebuild, which a wall's move of a skin brings; at least twice the
+    /// skin; see [`Resting::pin_far`])
+    pub far: Option<Real>,
 }
 
 /// The rest state of a world's grains and chunks.
@@ -78,6 +101,12 @@ pub(crate) struct Resting {
     rows_of: Vec<u32>,
     /// per grain: its row's first j-side slot within its chunk's block
     pub row_x: Vec<u32>,
+    /// per grain, with a far field: 1 while held at rest beyond it
+    /// (empty without)
+    pub pinned: Vec<u8>,
+    /// per wall, with a far field: whether it has moved (its velocity or
+    /// spin not zero, or its centre elsewhere than at the last rebuild)
+    pub walls_moved: Vec<bool>,
     /// every grain counts as awake at the next pass (set by a rebuild; a
     /// restore puts back the checkpoint's)
     pub fresh: bool,
@@ -103,6 +132,52 @@ impl Resting {
 
     pub fn on(&self) -> bool {
         self.rule.is_some()
+    }
+
+    /// The far field (before a rebuild builds its lists): marks the grains
+    /// farther than the rule's `far` from the bounding sphere of every wall
+    /// that has moved (`old_ref`: the walls' centres at the last rebuild)
+    /// that were pinned or are at rest (`any_beyond`: every grain beyond,
+    /// moving or not: a far field put on mid-run); none while no wall has
+    /// moved, or one that has has no bound (a plane). Returns whether any
+    /// grain is pinned.
+    pub fn pin_far(
+        &mut self,
+        pos: &[Vec3],
+        radius: &[Real],
+        walls: &[Wall],
+        old_ref: &[Vec3],
+        any_beyond: bool,
+    ) -> bool {
+        let Some(far) = self.rule.and_then(|r| r.far) else {
+            return false;
+        };
+        self.walls_moved.resize(walls.len(), false);
+        for (k, w) in walls.iter().enumerate() {
+            let elsewhere = old_ref.get(k).is_some_and(|&c| c != w.shape.center());
+            self.walls_moved[k] |=
+                w.velocity != Vec3::zeros() || w.angular_velocity != Vec3::zeros() || elsewhere;
+        }
+        let bounds: Option<Vec<(Vec3, Real)>> = walls
+            .iter()
+            .zip(&self.walls_moved)
+            .filter(|(_, &m)| m)
+            .map(|(w, _)| w.shape.bound())
+            .collect();
+        let was = std::mem::take(&mut self.pinned);
+        self.pinned.resize(pos.len(), 0);
+        let bounds = match bounds {
+            Some(b) if !b.is_empty() => b,
+            _ => return false,
+        };
+        let mut any = false;
+        for (i, (x, &r)) in pos.iter().zip(radius).enumerate() {
+            let held = any_beyond || self.rest[i] != 0 || was.get(i).is_some_and(|&p| p != 0);
+            let pin = held && bounds.iter().all(|&(c, rb)| (x - c).norm() - rb - r > far);
+            self.pinned[i] = pin as u8;
+            any |= pin;
+        }
+        any
     }
 
     /// After a neighbour rebuild: the rows holding each grain, each row's
@@ -154,6 +229,9 @@ impl Resting {
             return;
         }
         for i in near_moving {
+            if self.pinned.get(i).is_some_and(|&p| p != 0) {
+                continue;
+            }
             self.rest[i] = 0;
             self.calm[i] = 0;
         }
@@ -250,16 +328,23 @@ impl Resting {
     }
 
     /// The gather's slices of the per-grain state for its chunk of grains
-    /// (`CHUNK` each; empty when off).
-    pub fn gather_parts(&mut self) -> Vec<(&[u8], &mut [u8], &mut [u32])> {
+    /// (`CHUNK` each; empty when off): touched, at rest, calm steps, pinned
+    /// (empty without a far field).
+    pub fn gather_parts(&mut self) -> Vec<GatherPart<'_>> {
         if !self.on() {
             return vec![];
         }
+        let pinned = self
+            .pinned
+            .chunks(CHUNK)
+            .map(Some)
+            .chain(std::iter::repeat(None));
         self.touched
             .chunks(CHUNK)
             .zip(self.rest.chunks_mut(CHUNK))
             .zip(self.calm.chunks_mut(CHUNK))
-            .map(|((m, r), c)| (m, r, c))
+            .zip(pinned)
+            .map(|(((m, r), c), p)| (m, r, c, p.unwrap_or(&[])))
             .collect()
     }
 }

@@ -202,6 +202,38 @@ impl Shape {
         }
     }
 
+    /// A sphere that holds the whole shape (centre, radius); None for a
+    /// plane, which has none.
+    pub fn bound(&self) -> Option<(Vec3, Real)> {
+        match self {
+            Shape::Plane { .. } => None,
+            Shape::Disk { center, radius, .. }
+            | Shape::Sphere { center, radius, .. }
+            | Shape::Bowl { center, radius, .. } => Some((*center, *radius)),
+            Shape::Cylinder {
+                center,
+                radius,
+                half_length,
+                ..
+            }
+            | Shape::Tube {
+                center,
+                radius,
+                half_length,
+                ..
+            } => Some((*center, radius.hypot(*half_length))),
+            Shape::Box { center, half } => Some((*center, half.norm())),
+            Shape::Mesh {
+                center,
+                rotation,
+                surface,
+            } => Some((
+                center + rotation * surface.0.bound_center,
+                surface.0.bound_radius,
+            )),
+        }
+    }
+
     fn set_center(&mut self, c: Vec3) {
         match self {
             Shape::Plane { point, .. } => *point = c,

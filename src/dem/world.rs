@@ -277,6 +277,7 @@ impl World {
                     r.speed, r.steps
                 )));
             }
+            check_far(r.far, skin)?;
         }
         // sort by cell for locality
         let grid = Grid::new(&particles.pos, 2.0 * r_max + skin);
@@ -409,6 +410,12 @@ impl World {
         if q.on() {
             w.u8s(&q.rest);
             w.u32s(&q.calm);
+            let far = q.rule.is_some_and(|r| r.far.is_some());
+            w.bool(far);
+            if far {
+                w.u8s(&q.pinned);
+                w.u8s(&q.walls_moved.iter().map(|&m| m as u8).collect::<Vec<_>>());
+            }
             w.bool(q.fresh);
             for c in &self.contacts {
                 w.vec3s(&c.out.iter().flatten().copied().collect::<Vec<_>>());
@@ -621,6 +628,21 @@ impl World {
             let q = &mut self.resting;
             q.rest = StateReader::expect_len(r.u8s()?, n, "grains at rest")?;
             q.calm = StateReader::expect_len(r.u32s()?, n, "grains at rest")?;
+            let far = r.bool()?;
+            if far != q.rule.is_some_and(|r| r.far.is_some()) {
+                return Err(StateError::Mismatch(format!(
+                    "a far field is {} in the checkpoint, {} in this run",
+                    if far { "on" } else { "off" },
+                    if far { "off" } else { "on" }
+                )));
+            }
+            if far {
+                q.pinned = r.u8s()?;
+                if !(q.pinned.is_empty() || q.pinned.len() == n) {
+                    return Err(StateError::Mismatch("the far field's grains".into()));
+                }
+                q.walls_moved = r.u8s()?.iter().map(|&m| m != 0).collect();
+            }
             q.fresh = r.bool()?;
             for c in self.contacts.iter_mut() {
                 let flat = r.vec3s()?;
@@ -668,6 +690,39 @@ impl World {
     /// Grains at rest now.
     pub fn resting(&self) -> usize {
         self.resting.rest.iter().filter(|&&r| r != 0).count()
+    }
+
+    /// Grains at rest from here on (`None`: every grain integrated), as if
+    /// the world had been built with [`WorldParams::rest`] = `rule`: every
+    /// grain awake, the lists rebuilt (histories carried: a far field is
+    /// marked there). A what-if from a state (`twin bench touchdown --from
+    /// CKPT --rest`), not the same bits as a run that had it from the start.
+    pub fn set_rest(&mut self, rule: Option<Rest>) -> Result<(), DemError> {
+        if let Some(r) = rule {
+            if !(r.speed > 0.0 && r.speed.is_finite()) || r.steps < 2 {
+                return Err(DemError::Setup(format!(
+                    "grains at rest: the speed must be > 0 and the steps at least 2 (got {} m/s, {})",
+                    r.speed, r.steps
+                )));
+            }
+            check_far(r.far, self.skin)?;
+        }
+        self.params.rest = rule;
+        self.resting = Resting::new(rule, self.particles.len());
+        self.rebuild_with(true);
+        // the grains stand where the lists were built
+        self.ahead = self.ahead.map(|_| 0.0);
+        Ok(())
+    }
+
+    /// Whether grain `k` is held beyond the far field ([`Rest::far`]).
+    pub fn pinned(&self, k: usize) -> bool {
+        self.resting.pinned.get(k).is_some_and(|&p| p != 0)
+    }
+
+    /// Grains held beyond the far field now.
+    pub fn pinned_count(&self) -> usize {
+        self.resting.pinned.iter().filter(|&&p| p != 0).count()
     }
     pub fn skin(&self) -> Real {
         self.skin
@@ -1187,7 +1242,7 @@ impl World {
                 let i0 = c * CHUNK;
                 let touched = part
                     .as_ref()
-                    .map(|(mode, _, _)| (*mode, mode.iter().filter(|&&z| z != 0).count()));
+                    .map(|(mode, _, _, _)| (*mode, mode.iter().filter(|&&z| z != 0).count()));
                 if touched.is_some_and(|(_, n)| n == 0) {
                     // nothing moves here; the next step's rebuild test
                     // still counts the grains' displacements
@@ -1202,11 +1257,11 @@ impl World {
                 }
                 sums.gather(i0, m, fo, to, touched);
                 let bad = match (&mut part, rule) {
-                    (Some((mode, rest, calm)), Some(rule)) if kick => {
-                        rule.kick(mode, rest, calm, fo, to, v, w, im, ii, rad, half);
+                    (Some((mode, rest, calm, pinned)), Some(rule)) if kick => {
+                        rule.kick(mode, rest, calm, pinned, fo, to, v, w, im, ii, rad, half);
                         first_not_finite(i0, Some(mode), fo, v, w)
                     }
-                    (Some((mode, _, _)), Some(_)) => first_not_finite(i0, Some(mode), fo, v, w),
+                    (Some((mode, _, _, _)), Some(_)) => first_not_finite(i0, Some(mode), fo, v, w),
                     _ => {
                         if kick {
                             for k in 0..fo.len() {
@@ -1256,10 +1311,37 @@ impl World {
     /// contacts' histories found again in the new rows, the transposed list
     /// of cross-chunk pairs, the wall slots with theirs.
     fn rebuild(&mut self) {
+        self.rebuild_with(false)
+    }
+
+    /// [`World::rebuild`]; `pin_any`: a far field pins every grain beyond
+    /// it, moving or not (else only those pinned before or at rest).
+    fn rebuild_with(&mut self, pin_any: bool) {
+        // a far field: the grains beyond it are held at rest (their speeds
+        // zeroed) and their pairs with each other not listed unless touching
+        let pinned = self.resting.pin_far(
+            &self.particles.pos,
+            &self.particles.radius,
+            &self.walls,
+            &self.nl.wall_ref,
+            pin_any,
+        );
+        if pinned {
+            let q = &mut self.resting;
+            let pm = &mut self.particles;
+            for (i, &f) in q.pinned.iter().enumerate() {
+                if f != 0 {
+                    q.rest[i] = 1;
+                    q.calm[i] = 0;
+                    pm.vel[i] = Vec3::zeros();
+                    pm.omega[i] = Vec3::zeros();
+                }
+            }
+        }
         let p = &self.particles;
         let n = p.len();
         let skin = self.skin;
-        let (start, j) = pair_rows(&self.team, p, skin);
+        let (start, j) = pair_rows(&self.team, p, skin, &self.resting.pinned);
         // keep only what the history carry-over needs of the old lists (the
         // pairs' j, the wall slots): free the rest now
         let mut old = std::mem::take(&mut self.nl);
@@ -1331,11 +1413,26 @@ impl World {
     }
 }
 
+/// A far field's distance ([`Rest::far`]): at least twice the skin
+/// (a wall's candidates are within a skin of it, and a wall moves up to a
+/// skin between the rebuilds that mark the field).
+fn check_far(far: Option<Real>, skin: Real) -> Result<(), DemError> {
+    match far {
+        Some(f) if !(f.is_finite() && f >= 2.0 * skin) => Err(DemError::Setup(format!(
+            "grains at rest: the far field's distance must be at least twice the skin, {:.3e} m (got {f} m)",
+            2.0 * skin
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// The pairs within `skin` of touching as a half list in CSR form (row i
 /// holds the j > i, sorted): grains sorted into cells of the largest
 /// diameter plus the skin by a counting sort, rows built in chunks on
 /// `team` (rayon's pool would compete with the team's waiting threads).
-fn pair_rows(team: &Team, p: &Particles, skin: Real) -> (Vec<u32>, Vec<u32>) {
+/// With `pinned` (per grain, or empty), a pair of two pinned grains not
+/// touching is left out.
+fn pair_rows(team: &Team, p: &Particles, skin: Real, pinned: &[u8]) -> (Vec<u32>, Vec<u32>) {
     let n = p.len();
     let r_max = p.radius.iter().cloned().fold(0.0, Real::max);
     let grid = Grid::new(&p.pos, 2.0 * r_max + skin);
@@ -1368,6 +1465,7 @@ fn pair_rows(team: &Team, p: &Particles, skin: Real) -> (Vec<u32>, Vec<u32>) {
         for i in i0..i1 {
             let xi = p.pos[i];
             let ri = p.radius[i];
+            let pin_i = pinned.get(i).is_some_and(|&f| f != 0);
             let (cx, cy, cz) = grid.coords(xi);
             let before = js.len();
             for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
@@ -1380,8 +1478,12 @@ fn pair_rows(team: &Team, p: &Particles, skin: Real) -> (Vec<u32>, Vec<u32>) {
                             if (j as usize) <= i {
                                 continue;
                             }
-                            let cut = ri + p.radius[j as usize] + skin;
-                            if (xi - p.pos[j as usize]).norm_squared() < cut * cut {
+                            let rij = ri + p.radius[j as usize];
+                            let cut = rij + skin;
+                            let d2 = (xi - p.pos[j as usize]).norm_squared();
+                            if d2 < cut * cut
+                                && !(pin_i && pinned[j as usize] != 0 && d2 >= rij * rij)
+                            {
                                 js.push(j);
                             }
                         }
@@ -1737,7 +1839,8 @@ impl Calm {
     /// The half kick of a chunk's touched grains (`mode` not 0): a grain at
     /// rest is kicked only when its load pushes it (and then wakes); an
     /// awake grain's calm steps are counted, and it is put to rest (its
-    /// speeds zeroed) after `steps` of them.
+    /// speeds zeroed) after `steps` of them. A grain `pinned` (beyond the
+    /// far field; an empty slice: none) stays at rest whatever its load.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn kick(
@@ -1745,6 +1848,7 @@ impl Calm {
         mode: &[u8],
         rest: &mut [u8],
         calm: &mut [u32],
+        pinned: &[u8],
         f: &[Vec3],
         t: &[Vec3],
         v: &mut [Vec3],
@@ -1756,7 +1860,7 @@ impl Calm {
     ) {
         let (a2, s2) = (self.accel * self.accel, self.speed * self.speed);
         for k in 0..f.len() {
-            if mode[k] == 0 {
+            if mode[k] == 0 || pinned.get(k).is_some_and(|&p| p != 0) {
                 continue;
             }
             let af2 = f[k].norm_squared() * (im[k] * im[k]);
