@@ -698,15 +698,24 @@ fn grains_at_rest_are_deterministic_and_resume_to_the_bit() {
         assert!(same(&a, &b), "{threads} threads differ");
     }
     // a new world, the state put back, the moving wall where it was
-    let mut w = rest_world(1500, Some(REST));
-    w.restore_state(&mut twin::state::StateReader::new(&state))
+    goes_on_to_the_bit(REST, &state, head, &a);
+}
+
+/// A new lattice world under `rest`, `state` put back onto it and the
+/// moving wall placed as `head`: 300 steps end at `end`, to the bit.
+fn goes_on_to_the_bit(rest: Rest, state: &[u8], head: Wall, end: &[Vec3]) {
+    let mut w = rest_world(1500, Some(rest));
+    w.restore_state(&mut twin::state::StateReader::new(state))
         .unwrap();
     *w.walls.last_mut().unwrap() = head;
     for _ in 0..300 {
         w.step().unwrap();
     }
     assert!(
-        same(&a, &w.particles.pos),
+        end.iter().zip(&w.particles.pos).all(|(x, y)| x
+            .iter()
+            .zip(y.iter())
+            .all(|(u, v)| u.to_bits() == v.to_bits())),
         "the restored world went another way"
     );
 }
@@ -822,15 +831,5 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
         let (b, _, _) = run(threads);
         assert!(same(&a, &b), "{threads} threads differ");
     }
-    let mut w = rest_world(1500, Some(far(8.0 * R)));
-    w.restore_state(&mut twin::state::StateReader::new(&state))
-        .unwrap();
-    *w.walls.last_mut().unwrap() = head;
-    for _ in 0..300 {
-        w.step().unwrap();
-    }
-    assert!(
-        same(&a, &w.particles.pos),
-        "the restored world went another way"
-    );
+    goes_on_to_the_bit(far(8.0 * R), &state, head, &a);
 }
