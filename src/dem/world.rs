@@ -270,15 +270,7 @@ impl World {
             None => law.time_step(m_min, r_min, params.steps_per_collision),
         };
         let skin = params.skin.unwrap_or(0.3 * r_min);
-        if let Some(r) = params.rest {
-            if !(r.speed > 0.0 && r.speed.is_finite()) || r.steps < 2 {
-                return Err(DemError::Setup(format!(
-                    "grains at rest: the speed must be > 0 and the steps at least 2 (got {} m/s, {})",
-                    r.speed, r.steps
-                )));
-            }
-            check_far(r.far, skin)?;
-        }
+        check_rest(params.rest, skin)?;
         // sort by cell for locality
         let grid = Grid::new(&particles.pos, 2.0 * r_max + skin);
         let mut order: Vec<usize> = (0..n).collect();
@@ -698,15 +690,7 @@ impl World {
     /// marked there). A what-if from a state (`twin bench touchdown --from
     /// CKPT --rest`), not the same bits as a run that had it from the start.
     pub fn set_rest(&mut self, rule: Option<Rest>) -> Result<(), DemError> {
-        if let Some(r) = rule {
-            if !(r.speed > 0.0 && r.speed.is_finite()) || r.steps < 2 {
-                return Err(DemError::Setup(format!(
-                    "grains at rest: the speed must be > 0 and the steps at least 2 (got {} m/s, {})",
-                    r.speed, r.steps
-                )));
-            }
-            check_far(r.far, self.skin)?;
-        }
+        check_rest(rule, self.skin)?;
         self.params.rest = rule;
         self.resting = Resting::new(rule, self.particles.len());
         self.rebuild_with(true);
@@ -1411,6 +1395,19 @@ impl World {
         self.resting
             .rebuilt(&self.nl.start, &self.nl.i, &self.nl.j, &self.nl.chunks);
     }
+}
+
+/// A rule of grains at rest: a speed > 0, at least 2 steps, and a far
+/// field's distance as [`check_far`] asks.
+fn check_rest(rule: Option<Rest>, skin: Real) -> Result<(), DemError> {
+    let Some(r) = rule else { return Ok(()) };
+    if !(r.speed > 0.0 && r.speed.is_finite()) || r.steps < 2 {
+        return Err(DemError::Setup(format!(
+            "grains at rest: the speed must be > 0 and the steps at least 2 (got {} m/s, {})",
+            r.speed, r.steps
+        )));
+    }
+    check_far(r.far, skin)
 }
 
 /// A far field's distance ([`Rest::far`]): at least twice the skin
