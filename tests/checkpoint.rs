@@ -185,6 +185,27 @@ fn twin(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// `twin run SC --checkpoint CK --stop-at T`: stopped at T (exit 130).
+fn cut_at(sc: &str, bag: &str, ck: &str, t: &str) {
+    let cut = twin(&[
+        "run",
+        sc,
+        "--no-plot",
+        "--out",
+        bag,
+        "--checkpoint",
+        ck,
+        "--stop-at",
+        t,
+    ]);
+    assert_eq!(
+        cut.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&cut.stderr)
+    );
+}
+
 fn json_without_bag(o: &Output) -> serde_json::Value {
     let mut v: serde_json::Value = serde_json::from_slice(&o.stdout)
         .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stdout)));
@@ -324,23 +345,7 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
     let want = json_without_bag(&plain);
     for t in ["0.005", "0.03", "0.055"] {
         let (bag, ck) = (d(&format!("cut{t}.mcap")), d(&format!("cut{t}.ckpt")));
-        let cut = twin(&[
-            "run",
-            sc,
-            "--no-plot",
-            "--out",
-            &bag,
-            "--checkpoint",
-            &ck,
-            "--stop-at",
-            t,
-        ]);
-        assert_eq!(
-            cut.status.code(),
-            Some(130),
-            "{}",
-            String::from_utf8_lossy(&cut.stderr)
-        );
+        cut_at(sc, &bag, &ck, t);
         let (h, _) = twin::checkpoint::read(Path::new(&ck)).unwrap();
         let t: f64 = t.parse().unwrap();
         assert!(
@@ -397,23 +402,7 @@ fn the_touchdown_bench_goes_on_from_a_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
     let sc = tiny_dem(dir.path());
     let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
-    let cut = twin(&[
-        "run",
-        sc.to_str().unwrap(),
-        "--no-plot",
-        "--out",
-        &d("cut.mcap"),
-        "--checkpoint",
-        &d("cut.ckpt"),
-        "--stop-at",
-        "0.03",
-    ]);
-    assert_eq!(
-        cut.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&cut.stderr)
-    );
+    cut_at(sc.to_str().unwrap(), &d("cut.mcap"), &d("cut.ckpt"), "0.03");
     let (h, _) = twin::checkpoint::read(Path::new(&d("cut.ckpt"))).unwrap();
     let o = twin(&[
         "bench",
