@@ -747,6 +747,12 @@ ESTIMATE_READER = Qos(
     Policy.Durability.TransientLocal,
     Policy.History.KeepLast(100),
 )
+# what a ROS 2 subscriber with transient local, depth 1 asks for
+LATE_READER = Qos(
+    Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)),
+    Policy.Durability.TransientLocal,
+    Policy.History.KeepLast(1),
+)
 REGIMES = {"loose", "dense-frictional", "cohesive"}
 CONSTRAINTS = {"constrained", "weakly constrained", "not constrained", "upper bound only"}
 
@@ -799,25 +805,30 @@ def estimates(args):
     # the ~1 s a live tick aims at depends on the machine's load (a timed figure, quoted in
     # the README from this test's report); here only that the ticks keep up at all
     check(statistics.median(lat) <= 2.0, f"median live latency {statistics.median(lat):.2f} s > 2 s")
-    # a reader that joins after the final gets it (transient local, keep last 1)
+    # a reader that joins after the final gets it (transient local, keep last 1). RustDDS 0.15
+    # trims a writer's history to its depth only at a write, and then only the changes every
+    # matched reader has acknowledged (rtps/writer.rs, remove_all_acked_changes_but_keep_depth),
+    # so a reader joining after the last write may be sent several of the live estimates before
+    # the final: as many as were not yet acknowledged at the final's write, which under load
+    # (the CI's 2 cores) has been 3. A ROS 2 subscriber with depth 1, as here, keeps the newest;
+    # whatever it takes must be published estimates in order, ending with the final.
     late_dp = DomainParticipant(args.domain)
     late = DataReader(late_dp, Topic(late_dp, "rt/twin/regolith_estimate", RegolithEstimate, qos=LATCHED),
-                      qos=ESTIMATE_READER)
+                      qos=LATE_READER)
     seen, end = [], time.monotonic() + 10
-    while time.monotonic() < end and not seen:
-        seen = list(late.take(N=10))
+    while time.monotonic() < end and not any(m.is_final for m in seen):
+        seen += list(late.take(N=10))
         time.sleep(0.05)
-    # RustDDS 0.15 trims a writer's history to its depth only at the next write
-    # (rtps/writer.rs, remove_all_acked_changes_but_keep_depth: acked changes only), so a
-    # reader joining after the last write may get the sample before it too; the newest is
-    # the final
-    check(1 <= len(seen) <= 2 and seen[-1].is_final and ns(seen[-1].header.stamp) == st[-1],
-          f"a late reader got {len(seen)} estimates, not the final: {[(ns(m.header.stamp), m.is_final) for m in seen]}")
+    seen_st = [ns(m.header.stamp) for m in seen]
+    check(seen and seen[-1].is_final and seen_st[-1] == st[-1]
+          and all(s in st for s in seen_st) and seen_st == sorted(seen_st),
+          f"a late reader got {len(seen)} estimates, not the final last: "
+          f"{[(s, m.is_final) for s, m in zip(seen_st, seen)]}")
     d2 = subprocess.run([sys.executable, __file__, "discovery", "--domain", str(args.domain)],
                         capture_output=True, text=True, check=True)
     types = json.loads(d2.stdout)["types"].get("rt/twin/regolith_estimate")
     check(types == ["twin_msgs::msg::dds_::RegolithEstimate_"], f"rt/twin/regolith_estimate types: {types}")
-    out = {"live": len(live), "latency_s": {"median": statistics.median(lat), "max": lat[-1]},
+    out = {"live": len(live), "late_reader_took": len(seen), "latency_s": {"median": statistics.median(lat), "max": lat[-1]},
            "first_d_width": first_w, "final_d_width": final_w, "truth_d": d,
            "estimates": [estimate_dict(m) for m in got]}
     if args.out:
