@@ -98,8 +98,8 @@ struct RawRest {
 /// (speed and spin times radius under `speed_mps`, net force under
 /// `speed_mps / (steps dt)` per unit mass) for `steps` steps in a row is
 /// held still until a neighbour or a moving wall disturbs it. `far_m`: a
-/// rigid far field, grains farther than this from the head (every wall that
-/// has moved) held at rest whatever their load.
+/// rigid far field, grains nearer than this to the head (every wall that has
+/// moved) never at rest, grains farther held at rest whatever their load.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RestSetup {
     pub speed_mps: Real,

@@ -744,13 +744,15 @@ fn grains_at_rest_run_is_step_by_step_to_the_bit() {
     });
 }
 
-/// A far field (`Rest::far`) beyond the whole lattice pins no grain: the
-/// push gives the same bits as grains at rest without one. One of four
-/// grain diameters from the impactor pins the lattice's far part: those
-/// grains do not move while the impactor pushes, their pairs with each
-/// other are not listed, a grain flying off the lattice's far corner is
-/// not pinned (it flies on), and the run is still bit-identical for 1, 2
-/// and 3 threads and goes on to the bit from a saved state.
+/// A far field (`Rest::far`) beyond the whole lattice pins no grain and
+/// lets none rest (every grain is near the impactor): the push gives the
+/// same bits as the full run, every grain computed. One of four grain
+/// diameters from the impactor pins the lattice's far part: those grains
+/// do not move while the impactor pushes, their pairs with each other are
+/// not listed, the grains near the impactor are never at rest, a grain
+/// flying off the lattice's far corner is not pinned (it flies on), and the
+/// run is still bit-identical for 1, 2 and 3 threads and goes on to the bit
+/// from a saved state.
 #[test]
 fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
     let same = |a: &[Vec3], b: &[Vec3]| {
@@ -765,11 +767,14 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
         ..REST
     };
     with_threads(2, || {
-        let mut a = rest_world(1500, Some(REST));
+        // a far field beyond the whole lattice: every grain near the
+        // impactor, computed in full, never at rest: the full run's bits
+        let mut a = rest_world(1500, None);
         let mut b = rest_world(1500, Some(far(10.0)));
         let la = push_block(&mut a, 60, 600, |_| {});
         let lb = push_block(&mut b, 60, 600, |_| {});
         assert_eq!(b.pinned_count(), 0);
+        assert!((0..1500).all(|k| b.near(k) && !b.at_rest(k)));
         assert!(la.iter().zip(&lb).all(|(x, y)| x.to_bits() == y.to_bits()));
         assert!(same(&a.particles.pos, &b.particles.pos));
     });
@@ -793,6 +798,12 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
                 (flown - up * t).abs() < 1e-9 * up * t,
                 "the flier flew {flown} m, not {} m",
                 up * t
+            );
+            let near: Vec<usize> = (0..1500).filter(|&k| w.near(k)).collect();
+            assert!(near.len() > 50, "grains near the impactor ({})", near.len());
+            assert!(
+                near.iter().all(|&k| !w.at_rest(k)),
+                "a grain near the impactor at rest"
             );
             let pinned: Vec<usize> = (0..1500).filter(|&k| w.pinned(k)).collect();
             assert!(

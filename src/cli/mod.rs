@@ -699,8 +699,9 @@ pub struct BenchRestArgs {
     /// Calm steps in a row before a grain comes to rest
     #[arg(long, default_value_t = 100)]
     pub steps: u32,
-    /// A rigid far field in the runs at rest ([dem.rest] far_m): grains farther
-    /// than this from the head held at rest whatever their load, m
+    /// A rigid far field in the runs at rest ([dem.rest] far_m): grains nearer
+    /// than this to the head never at rest, grains farther held at rest whatever
+    /// their load, m
     #[arg(long, value_name = "M")]
     pub far: Option<f64>,
     /// Pairs of runs, each with the head started 1 nm higher than the last (the
@@ -759,8 +760,9 @@ pub struct BenchTouchdownArgs {
     /// With --rest: calm steps in a row before a grain comes to rest
     #[arg(long, default_value_t = 100, requires = "rest")]
     pub rest_steps: u32,
-    /// With --rest: a rigid far field ([dem.rest] far_m): grains farther than
-    /// this from the head held at rest whatever their load
+    /// With --rest: a rigid far field ([dem.rest] far_m): grains nearer than
+    /// this to the head never at rest, grains farther held at rest whatever
+    /// their load
     #[arg(long, value_name = "M", requires = "rest")]
     pub far: Option<f64>,
 }

@@ -33,32 +33,47 @@
 //! its speed and net force stay under the thresholds. Its size is measured
 //! against the full run (`twin bench rest`), not assumed.
 //!
-//! With a quarter of the grains awake or more nearly every row holds an
-//! awake grain, and every grain is computed (the rest rule still holds:
-//! grains at rest are not moved). The pass after a neighbour rebuild
+//! With a quarter of the grains awake or more, spread so that three
+//! quarters of the pair chunks hold one, nearly every row holds an awake
+//! grain, and every grain is computed (the rest rule still holds: grains at
+//! rest are not moved); awake grains gathered in one region (the far field
+//! holds the others) are marked as fewer are, and the chunks away from them
+//! are let be. The pass after a neighbour rebuild
 //! computes every grain too: the j-side slots start empty there, and the
 //! lists carried over a rebuild hold no forces. A checkpoint keeps the rest
 //! flags, the contacts' forces and the j-side slots, so a restored run goes
 //! on to the bit.
 //!
-//! A far field ([`Rest::far`]) is another approximation on top: the grains
-//! at rest farther than that from the head (the bounding sphere of every
-//! wall that has moved) are held at rest whatever their load, as if the bed
-//! beyond were rigid, and their pairs with each other are not listed unless
-//! they touch (a contact keeps its history), so what they cost follows the
-//! grains near the head. The set is marked again at each neighbour rebuild
-//! (a wall moving a skin brings one): a pinned grain stays pinned while it
-//! is beyond, a grain at rest beyond is pinned, a moving one (ejecta) is
-//! not; a grain the head comes near is let go at rest and wakes by the
-//! rule. A checkpoint keeps the set.
+//! A far field ([`Rest::far`]) changes the rule: the grains within that
+//! distance of the head (the bounding sphere of every wall that has moved)
+//! never come to rest, so near the head every grain is computed as in the
+//! full run, and the grains beyond it come to rest by the rule and are then
+//! held at rest whatever their load, as if the bed beyond were rigid; their
+//! pairs with each other are not listed unless they touch (a contact keeps
+//! its history), so what they cost follows the grains near the head. The
+//! approximation is then the rigid far bed alone, not the rest rule's
+//! thresholds. The set is marked again at each neighbour rebuild (a wall
+//! moving a skin brings one): a pinned grain stays pinned while it is
+//! beyond, a grain at rest beyond is pinned, a moving one (ejecta) is not;
+//! a grain the head comes near is woken. A checkpoint keeps the set.
 
 use super::team::Team;
 use super::walls::Wall;
 use super::world::{by_particle, CHUNK};
 use crate::math::{Real, Vec3};
 
+/// A grain's place against a far field ([`Resting::pinned`]): within it,
+/// computed in full (never at rest).
+pub(crate) const NEAR: u8 = 0;
+/// Beyond the far field and held at rest whatever its load.
+pub(crate) const PINNED: u8 = 1;
+/// Beyond the far field, not held (moving, or no wall has moved yet): the
+/// rest rule applies.
+pub(crate) const BEYOND: u8 = 2;
+
 /// A chunk's per-grain rest state in the gather: touched, at rest, calm
-/// steps, pinned (empty without a far field).
+/// steps, place against the far field ([`NEAR`], [`PINNED`], [`BEYOND`];
+/// empty without a far field).
 pub(crate) type GatherPart<'a> = (&'a [u8], &'a mut [u8], &'a mut [u32], &'a [u8]);
 
 /// When a grain comes to rest (see the module).
@@ -70,12 +85,12 @@ pub struct Rest {
     /// threshold is `speed / (steps dt)`: the acceleration that would bring
     /// the grain to `speed` over that many steps
     pub steps: u32,
-    /// a rigid far field: grains at rest farther than this (m, surface to
-    /// surface) from the bounding sphere of every wall that has moved are
-    /// held at rest whatever their load, and pairs of two such grains not
-    /// in contact are dropped from the neighbour lists (marked again at each
-    /// rebuild, which a wall's move of a skin brings; at least twice the
-    /// skin; see [`Resting::pin_far`])
+    /// a rigid far field: grains nearer than this (m, surface to surface)
+    /// to the bounding sphere of every wall that has moved never come to
+    /// rest; grains at rest farther are held at rest whatever their load,
+    /// and pairs of two such grains not in contact are dropped from the
+    /// neighbour lists (marked again at each rebuild, which a wall's move of
+    /// a skin brings; at least twice the skin; see [`Resting::pin_far`])
     pub far: Option<Real>,
 }
 
@@ -101,8 +116,8 @@ pub(crate) struct Resting {
     rows_of: Vec<u32>,
     /// per grain: its row's first j-side slot within its chunk's block
     pub row_x: Vec<u32>,
-    /// per grain, with a far field: 1 while held at rest beyond it
-    /// (empty without)
+    /// per grain, with a far field: its place against it ([`NEAR`],
+    /// [`PINNED`], [`BEYOND`]; empty without)
     pub pinned: Vec<u8>,
     /// per wall, with a far field: whether it has moved (its velocity or
     /// spin not zero, or its centre elsewhere than at the last rebuild)
@@ -138,9 +153,10 @@ impl Resting {
     /// farther than the rule's `far` from the bounding sphere of every wall
     /// that has moved (`old_ref`: the walls' centres at the last rebuild)
     /// that were pinned or are at rest (`any_beyond`: every grain beyond,
-    /// moving or not: a far field put on mid-run); none while no wall has
-    /// moved, or one that has has no bound (a plane). Returns whether any
-    /// grain is pinned.
+    /// moving or not: a far field put on mid-run) as [`PINNED`], the others
+    /// beyond as [`BEYOND`], and those nearer as [`NEAR`], waking those of
+    /// them at rest; every grain [`BEYOND`] while no wall has moved, or one
+    /// that has has no bound (a plane). Returns whether any grain is pinned.
     pub fn pin_far(
         &mut self,
         pos: &[Vec3],
@@ -165,17 +181,26 @@ impl Resting {
             .map(|(w, _)| w.shape.bound())
             .collect();
         let was = std::mem::take(&mut self.pinned);
-        self.pinned.resize(pos.len(), 0);
+        self.pinned.resize(pos.len(), BEYOND);
         let bounds = match bounds {
             Some(b) if !b.is_empty() => b,
             _ => return false,
         };
         let mut any = false;
         for (i, (x, &r)) in pos.iter().zip(radius).enumerate() {
-            let held = any_beyond || self.rest[i] != 0 || was.get(i).is_some_and(|&p| p != 0);
-            let pin = held && bounds.iter().all(|&(c, rb)| (x - c).norm() - rb - r > far);
-            self.pinned[i] = pin as u8;
-            any |= pin;
+            let beyond = bounds.iter().all(|&(c, rb)| (x - c).norm() - rb - r > far);
+            let held = any_beyond || self.rest[i] != 0 || was.get(i).is_some_and(|&p| p == PINNED);
+            self.pinned[i] = match (beyond, held) {
+                (false, _) => {
+                    // near the head: computed in full
+                    self.rest[i] = 0;
+                    self.calm[i] = 0;
+                    NEAR
+                }
+                (true, true) => PINNED,
+                (true, false) => BEYOND,
+            };
+            any |= beyond && held;
         }
         any
     }
@@ -229,7 +254,7 @@ impl Resting {
             return;
         }
         for i in near_moving {
-            if self.pinned.get(i).is_some_and(|&p| p != 0) {
+            if self.pinned.get(i).is_some_and(|&p| p == PINNED) {
                 continue;
             }
             self.rest[i] = 0;
@@ -238,10 +263,19 @@ impl Resting {
         let n = self.rest.len();
         self.grain_steps += n as u64;
         let awake = self.rest.iter().filter(|&&r| r == 0).count();
-        // a quarter awake: nearly every row has an awake grain, and marking
-        // them costs more than it saves: compute every grain (the rest rule
-        // holds the same)
-        let fresh = self.fresh || awake * 4 > n;
+        // a quarter awake spread over the bed: nearly every row has an awake
+        // grain, and marking them costs more than it saves: compute every
+        // grain (the rest rule holds the same). Awake grains gathered in a
+        // region (a far field holds the rest) leave most chunks without one:
+        // marked, those are let be
+        let spread = || {
+            let busy = chunks
+                .iter()
+                .filter(|&&(a, b)| self.rest[a..b].contains(&0))
+                .count();
+            busy * 4 > chunks.len() * 3
+        };
+        let fresh = self.fresh || (awake * 4 > n && spread());
         if !fresh && awake * 8 < n {
             // few awake: mark from them (each marks its row's j and the rows holding it)
             self.resting_steps += (n - awake) as u64;
@@ -346,5 +380,53 @@ impl Resting {
             .zip(pinned)
             .map(|(((m, r), c), p)| (m, r, c, p.unwrap_or(&[])))
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Four chunks of grains in a chain (row i holds j = i + 1), marked
+    /// for a pass with the grains `awake` awake and the others at rest.
+    fn prepared(awake: impl Fn(usize) -> bool) -> Resting {
+        let n = 4 * CHUNK;
+        let j: Vec<u32> = (1..n as u32).collect();
+        let start: Vec<u32> = (0..=n).map(|i| i.min(n - 1) as u32).collect();
+        let row_of_pair: Vec<u32> = (0..j.len() as u32).collect();
+        let chunks: Vec<_> = (0..4).map(|c| (c * CHUNK, (c + 1) * CHUNK)).collect();
+        let rule = Rest {
+            speed: 1e-5,
+            steps: 10,
+            far: None,
+        };
+        let mut r = Resting::new(Some(rule), n);
+        r.rebuilt(&start, &row_of_pair, &j, &chunks);
+        for i in 0..n {
+            r.rest[i] = (!awake(i)) as u8;
+        }
+        r.fresh = false;
+        r.prepare(&Team::new(2), &start, &j, &chunks, std::iter::empty());
+        r
+    }
+
+    #[test]
+    fn awake_grains_in_one_region_leave_the_chunks_away_from_them_be() {
+        // 30% of the grains awake, all at the start of the chain (as a far
+        // field leaves them, near the head): marked, the last two chunks let be
+        let cut = 4 * CHUNK * 3 / 10;
+        let r = prepared(|i| i < cut);
+        assert_eq!(r.let_be, vec![false, false, true, true]);
+        // awake, and the last awake grain's j (its row is live)
+        assert!(r.touched[..=cut].iter().all(|&t| t == 1));
+        assert!(r.touched[cut + 1..].iter().all(|&t| t == 0));
+        assert!(r.live[..cut].iter().all(|&l| l == 1) && r.live[cut] == 0);
+        // a third awake spread over every chunk: every grain computed
+        let r = prepared(|i| i % 3 == 0);
+        assert!(r.touched.iter().all(|&t| t == 1) && r.live.iter().all(|&l| l == 1));
+        assert!(r.let_be.iter().all(|&b| !b));
+        // under a quarter, spread: marked all the same
+        let r = prepared(|i| i % 5 == 0);
+        assert!(r.touched.contains(&0));
     }
 }

@@ -30,7 +30,7 @@
 use super::lanes::{self, ForceX, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
 use super::law::{ContactLaw, Geometry, History, Kinematics, Prepared};
 use super::particles::Particles;
-use super::rest::{Rest, Resting};
+use super::rest::{Rest, Resting, NEAR, PINNED};
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
@@ -701,12 +701,18 @@ impl World {
 
     /// Whether grain `k` is held beyond the far field ([`Rest::far`]).
     pub fn pinned(&self, k: usize) -> bool {
-        self.resting.pinned.get(k).is_some_and(|&p| p != 0)
+        self.resting.pinned.get(k).is_some_and(|&p| p == PINNED)
+    }
+
+    /// Whether grain `k` is within the far field ([`Rest::far`]): computed
+    /// in full, never at rest (false without a far field).
+    pub fn near(&self, k: usize) -> bool {
+        self.resting.pinned.get(k).is_some_and(|&p| p == NEAR)
     }
 
     /// Grains held beyond the far field now.
     pub fn pinned_count(&self) -> usize {
-        self.resting.pinned.iter().filter(|&&p| p != 0).count()
+        self.resting.pinned.iter().filter(|&&p| p == PINNED).count()
     }
     pub fn skin(&self) -> Real {
         self.skin
@@ -1314,7 +1320,7 @@ impl World {
             let q = &mut self.resting;
             let pm = &mut self.particles;
             for (i, &f) in q.pinned.iter().enumerate() {
-                if f != 0 {
+                if f == PINNED {
                     q.rest[i] = 1;
                     q.calm[i] = 0;
                     pm.vel[i] = Vec3::zeros();
@@ -1462,7 +1468,7 @@ fn pair_rows(team: &Team, p: &Particles, skin: Real, pinned: &[u8]) -> (Vec<u32>
         for i in i0..i1 {
             let xi = p.pos[i];
             let ri = p.radius[i];
-            let pin_i = pinned.get(i).is_some_and(|&f| f != 0);
+            let pin_i = pinned.get(i).is_some_and(|&f| f == PINNED);
             let (cx, cy, cz) = grid.coords(xi);
             let before = js.len();
             for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
@@ -1479,7 +1485,7 @@ fn pair_rows(team: &Team, p: &Particles, skin: Real, pinned: &[u8]) -> (Vec<u32>
                             let cut = rij + skin;
                             let d2 = (xi - p.pos[j as usize]).norm_squared();
                             if d2 < cut * cut
-                                && !(pin_i && pinned[j as usize] != 0 && d2 >= rij * rij)
+                                && !(pin_i && pinned[j as usize] == PINNED && d2 >= rij * rij)
                             {
                                 js.push(j);
                             }
@@ -1836,8 +1842,9 @@ impl Calm {
     /// The half kick of a chunk's touched grains (`mode` not 0): a grain at
     /// rest is kicked only when its load pushes it (and then wakes); an
     /// awake grain's calm steps are counted, and it is put to rest (its
-    /// speeds zeroed) after `steps` of them. A grain `pinned` (beyond the
-    /// far field; an empty slice: none) stays at rest whatever its load.
+    /// speeds zeroed) after `steps` of them. Against a far field (`place`;
+    /// an empty slice: none) a grain [`PINNED`] stays at rest whatever its
+    /// load, and one [`NEAR`] never comes to rest.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn kick(
@@ -1845,7 +1852,7 @@ impl Calm {
         mode: &[u8],
         rest: &mut [u8],
         calm: &mut [u32],
-        pinned: &[u8],
+        place: &[u8],
         f: &[Vec3],
         t: &[Vec3],
         v: &mut [Vec3],
@@ -1857,7 +1864,8 @@ impl Calm {
     ) {
         let (a2, s2) = (self.accel * self.accel, self.speed * self.speed);
         for k in 0..f.len() {
-            if mode[k] == 0 || pinned.get(k).is_some_and(|&p| p != 0) {
+            let place = place.get(k).copied();
+            if mode[k] == 0 || place == Some(PINNED) {
                 continue;
             }
             let af2 = f[k].norm_squared() * (im[k] * im[k]);
@@ -1874,6 +1882,7 @@ impl Calm {
                 }
             } else {
                 let still = !pushed
+                    && place != Some(NEAR)
                     && v[k].norm_squared() < s2
                     && w[k].norm_squared() * (rad[k] * rad[k]) < s2;
                 calm[k] = if still { calm[k] + 1 } else { 0 };
