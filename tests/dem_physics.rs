@@ -787,9 +787,22 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
             let (z0, up) = (w.particles.pos[flier].z, 1e-3);
             w.particles.vel[flier] = Vec3::new(0.0, 0.0, up);
             let mut at_start: Option<Vec<Vec3>> = None;
+            // every step: no grain near the impactor at rest
+            let mut near_steps = 0;
             let load = push_block(&mut w, 60, 800, |w| {
                 at_start.get_or_insert_with(|| w.particles.pos.clone());
+                let near = (0..1500).filter(|&k| w.near(k)).count();
+                near_steps += (near > 0) as usize;
+                assert!(
+                    (0..1500).all(|k| !(w.near(k) && w.at_rest(k))),
+                    "a grain near the impactor at rest at step {}",
+                    w.steps()
+                );
             });
+            assert!(
+                near_steps >= 400,
+                "grains near the impactor in {near_steps} of 800 steps"
+            );
             let x0 = at_start.unwrap();
             let flown = w.particles.pos[flier].z - z0;
             let t = w.steps() as Real * w.dt();

@@ -46,16 +46,19 @@
 //!
 //! A far field ([`Rest::far`]) changes the rule: the grains within that
 //! distance of the head (the bounding sphere of every wall that has moved)
-//! never come to rest, so near the head every grain is computed as in the
-//! full run, and the grains beyond it come to rest by the rule and are then
-//! held at rest whatever their load, as if the bed beyond were rigid; their
-//! pairs with each other are not listed unless they touch (a contact keeps
-//! its history), so what they cost follows the grains near the head. The
-//! approximation is then the rigid far bed alone, not the rest rule's
-//! thresholds. The set is marked again at each neighbour rebuild (a wall
-//! moving a skin brings one): a pinned grain stays pinned while it is
-//! beyond, a grain at rest beyond is pinned, a moving one (ejecta) is not;
-//! a grain the head comes near is woken. A checkpoint keeps the set.
+//! at the last neighbour rebuild never come to rest, so near the head every
+//! grain is computed as in the full run, and the grains beyond it come to
+//! rest by the rule and are then held at rest whatever their load, as if
+//! the bed beyond were rigid; their pairs with each other are not listed
+//! unless they touch (a contact keeps its history), so what they cost
+//! follows the grains near the head. The approximation is then the rigid
+//! far bed (and, beyond it, the rule's thresholds before a grain is held),
+//! not the rule near the head. The places are marked at each neighbour
+//! rebuild (a wall moving a skin brings one, so a grain within D less a
+//! skin of the head is always near): a pinned grain stays pinned while it
+//! is beyond, a grain at rest beyond is pinned, a moving one (ejecta) is
+//! not; a grain the head comes near is woken. A checkpoint keeps the
+//! places.
 
 use super::team::Team;
 use super::walls::Wall;
@@ -70,6 +73,13 @@ pub(crate) const PINNED: u8 = 1;
 /// Beyond the far field, not held (moving, or no wall has moved yet): the
 /// rest rule applies.
 pub(crate) const BEYOND: u8 = 2;
+
+/// Whether grain `i`'s place against a far field (`places`: empty without
+/// one) is `what`.
+#[inline]
+pub(crate) fn placed(places: &[u8], i: usize, what: u8) -> bool {
+    places.get(i) == Some(&what)
+}
 
 /// A chunk's per-grain rest state in the gather: touched, at rest, calm
 /// steps, place against the far field ([`NEAR`], [`PINNED`], [`BEYOND`];
@@ -86,8 +96,9 @@ pub struct Rest {
     /// the grain to `speed` over that many steps
     pub steps: u32,
     /// a rigid far field: grains nearer than this (m, surface to surface)
-    /// to the bounding sphere of every wall that has moved never come to
-    /// rest; grains at rest farther are held at rest whatever their load,
+    /// to the bounding sphere of every wall that has moved, as marked at each
+    /// neighbour rebuild, never come to rest; grains at rest farther are
+    /// held at rest whatever their load,
     /// and pairs of two such grains not in contact are dropped from the
     /// neighbour lists (marked again at each rebuild, which a wall's move of
     /// a skin brings; at least twice the skin; see [`Resting::pin_far`])
@@ -189,7 +200,7 @@ impl Resting {
         let mut any = false;
         for (i, (x, &r)) in pos.iter().zip(radius).enumerate() {
             let beyond = bounds.iter().all(|&(c, rb)| (x - c).norm() - rb - r > far);
-            let held = any_beyond || self.rest[i] != 0 || was.get(i).is_some_and(|&p| p == PINNED);
+            let held = any_beyond || self.rest[i] != 0 || placed(&was, i, PINNED);
             self.pinned[i] = match (beyond, held) {
                 (false, _) => {
                     // near the head: computed in full
@@ -254,7 +265,7 @@ impl Resting {
             return;
         }
         for i in near_moving {
-            if self.pinned.get(i).is_some_and(|&p| p == PINNED) {
+            if placed(&self.pinned, i, PINNED) {
                 continue;
             }
             self.rest[i] = 0;
@@ -362,8 +373,8 @@ impl Resting {
     }
 
     /// The gather's slices of the per-grain state for its chunk of grains
-    /// (`CHUNK` each; empty when off): touched, at rest, calm steps, pinned
-    /// (empty without a far field).
+    /// (`CHUNK` each; empty when off): touched, at rest, calm steps, place
+    /// against the far field (empty without one).
     pub fn gather_parts(&mut self) -> Vec<GatherPart<'_>> {
         if !self.on() {
             return vec![];

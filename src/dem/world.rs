@@ -30,7 +30,7 @@
 use super::lanes::{self, ForceX, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
 use super::law::{ContactLaw, Geometry, History, Kinematics, Prepared};
 use super::particles::Particles;
-use super::rest::{Rest, Resting, NEAR, PINNED};
+use super::rest::{placed, Rest, Resting, NEAR, PINNED};
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
@@ -701,13 +701,14 @@ impl World {
 
     /// Whether grain `k` is held beyond the far field ([`Rest::far`]).
     pub fn pinned(&self, k: usize) -> bool {
-        self.resting.pinned.get(k).is_some_and(|&p| p == PINNED)
+        placed(&self.resting.pinned, k, PINNED)
     }
 
-    /// Whether grain `k` is within the far field ([`Rest::far`]): computed
-    /// in full, never at rest (false without a far field).
+    /// Whether grain `k` was within the far field ([`Rest::far`]) at the
+    /// last neighbour rebuild: computed in full, never at rest (false
+    /// without a far field).
     pub fn near(&self, k: usize) -> bool {
-        self.resting.pinned.get(k).is_some_and(|&p| p == NEAR)
+        placed(&self.resting.pinned, k, NEAR)
     }
 
     /// Grains held beyond the far field now.
@@ -1247,8 +1248,8 @@ impl World {
                 }
                 sums.gather(i0, m, fo, to, touched);
                 let bad = match (&mut part, rule) {
-                    (Some((mode, rest, calm, pinned)), Some(rule)) if kick => {
-                        rule.kick(mode, rest, calm, pinned, fo, to, v, w, im, ii, rad, half);
+                    (Some((mode, rest, calm, place)), Some(rule)) if kick => {
+                        rule.kick(mode, rest, calm, place, fo, to, v, w, im, ii, rad, half);
                         first_not_finite(i0, Some(mode), fo, v, w)
                     }
                     (Some((mode, _, _, _)), Some(_)) => first_not_finite(i0, Some(mode), fo, v, w),
@@ -1307,8 +1308,9 @@ impl World {
     /// [`World::rebuild`]; `pin_any`: a far field pins every grain beyond
     /// it, moving or not (else only those pinned before or at rest).
     fn rebuild_with(&mut self, pin_any: bool) {
-        // a far field: the grains beyond it are held at rest (their speeds
-        // zeroed) and their pairs with each other not listed unless touching
+        // a far field: the grains pinned beyond it are held at rest (their
+        // speeds zeroed) and their pairs with each other not listed unless
+        // touching; those near it are woken
         let pinned = self.resting.pin_far(
             &self.particles.pos,
             &self.particles.radius,
@@ -1468,7 +1470,7 @@ fn pair_rows(team: &Team, p: &Particles, skin: Real, pinned: &[u8]) -> (Vec<u32>
         for i in i0..i1 {
             let xi = p.pos[i];
             let ri = p.radius[i];
-            let pin_i = pinned.get(i).is_some_and(|&f| f == PINNED);
+            let pin_i = placed(pinned, i, PINNED);
             let (cx, cy, cz) = grid.coords(xi);
             let before = js.len();
             for z in cz.saturating_sub(1)..=(cz + 1).min(grid.n[2] - 1) {
