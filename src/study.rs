@@ -526,30 +526,52 @@ pub struct FrictionPoint {
 /// phi >= ~28 deg).
 pub const FRICTION_FIT_MIN_PHI_DEG: Real = 28.0;
 
+/// The least spread in phi of the runs a friction fit is made over: the
+/// exponent k is a slope in ln phi, so a scatter e in the peak force (about
+/// 3% on `dem_quick`'s ensemble) puts an error of about e phi / span on k:
+/// 0.25 over 4 deg at phi 34, 2 over 0.5 deg (rows 7, 12 and 21 gave k =
+/// -0.83, R^2 0.43).
+pub const FRICTION_FIT_MIN_SPAN_DEG: Real = 4.0;
+
 /// F_peak = a phi^k over the runs with phi >= [`FRICTION_FIT_MIN_PHI_DEG`]
-/// (phi in degrees); needs three runs.
-pub fn friction_fit(points: &[FrictionPoint]) -> Option<Fit> {
+/// (phi in degrees); needs three runs spread over at least
+/// [`FRICTION_FIT_MIN_SPAN_DEG`]; else why not (none above the least phi:
+/// `None`).
+pub fn friction_fit(points: &[FrictionPoint]) -> Option<Result<Fit, String>> {
     let sel: Vec<&FrictionPoint> = points
         .iter()
         .filter(|p| p.phi_deg >= FRICTION_FIT_MIN_PHI_DEG && p.peak_force > 0.0)
         .collect();
-    if sel.len() < 3 {
+    if sel.is_empty() {
         return None;
     }
     let x: Vec<Real> = sel.iter().map(|p| p.phi_deg).collect();
+    let span =
+        x.iter().cloned().fold(Real::MIN, Real::max) - x.iter().cloned().fold(Real::MAX, Real::min);
+    if sel.len() < 3 || span < FRICTION_FIT_MIN_SPAN_DEG {
+        return Some(Err(format!(
+            "no fit of F_peak = a phi^k yet: {} rows at phi >= {FRICTION_FIT_MIN_PHI_DEG} deg \
+             spanning {span:.1} deg; it needs 3 spanning {FRICTION_FIT_MIN_SPAN_DEG} deg or more",
+            sel.len()
+        )));
+    }
     let y: Vec<Real> = sel.iter().map(|p| p.peak_force).collect();
-    let (k, a, r2) = fit_power(&x, &y)?;
+    let Some((k, a, r2)) = fit_power(&x, &y) else {
+        return Some(Err(
+            "no fit of F_peak = a phi^k: the least-squares fit failed".into(),
+        ));
+    };
     let mut c = Map::new();
     c.insert("a".into(), json!(a));
     c.insert("k".into(), json!(k));
     c.insert("study_k".into(), json!(1.5));
-    Some(Fit {
+    Some(Ok(Fit {
         law: "F_peak = a phi^k (phi in deg; r2 of ln F)".into(),
         over: format!("phi >= {FRICTION_FIT_MIN_PHI_DEG} deg"),
         runs: sel.len(),
         constants: c,
         r2,
-    })
+    }))
 }
 
 /// Pairs of runs whose phi differ by at most `tol` deg while their grain
@@ -704,10 +726,35 @@ mod tests {
                 }
             })
             .collect();
-        let f = friction_fit(&pts).unwrap();
+        let f = friction_fit(&pts).unwrap().unwrap();
         assert!((f.constants["k"].as_f64().unwrap() - 1.5).abs() < 1e-12);
         assert!((f.constants["a"].as_f64().unwrap() - 2.0).abs() < 1e-9);
         assert_eq!(f.runs, pts.iter().filter(|p| p.phi_deg >= 28.0).count());
+        // three rows within 0.5 deg (7, 12, 21): no fit, however exact
+        let close: Vec<FrictionPoint> = pts
+            .iter()
+            .filter(|p| [7, 12, 21].contains(&p.id))
+            .copied()
+            .collect();
+        assert_eq!(close.len(), 3);
+        let why = friction_fit(&close).unwrap().unwrap_err();
+        assert!(
+            why.contains("3 rows") && why.contains("spanning 0.5 deg"),
+            "{why}"
+        );
+        // and with row 15 (38.5 deg) they span 4.6 deg: fitted
+        let four: Vec<FrictionPoint> = pts
+            .iter()
+            .filter(|p| [7, 12, 15, 21].contains(&p.id))
+            .copied()
+            .collect();
+        let k = friction_fit(&four).unwrap().unwrap().constants["k"]
+            .as_f64()
+            .unwrap();
+        assert!((k - 1.5).abs() < 1e-9);
+        // below 28 deg only: nothing to say
+        let low: Vec<FrictionPoint> = pts.iter().filter(|p| p.phi_deg < 28.0).copied().collect();
+        assert!(friction_fit(&low).is_none());
         // the table has 25.2 twice (mu_s 1 and 1.31 at beta 0.1) and 34.4 twice
         let pairs = same_phi_pairs(&pts, 0.0);
         let phis: Vec<Real> = pairs.iter().map(|(a, _)| a.phi_deg).collect();

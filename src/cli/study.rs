@@ -556,7 +556,15 @@ fn friction_outputs(
             })
         })
         .collect();
-    let fit = study::friction_fit(&pts);
+    let fit = match study::friction_fit(&pts) {
+        Some(Ok(f)) => Some(f),
+        Some(Err(why)) => {
+            eprintln!("{why}");
+            extra.insert("fit_not_made".into(), json!(why));
+            None
+        }
+        None => None,
+    };
     let same_phi = study::same_phi_pairs(&pts, 0.3);
     let pairs: Vec<Value> = same_phi
         .iter()
