@@ -185,6 +185,16 @@ fn twin(args: &[&str]) -> Output {
         .unwrap()
 }
 
+/// A run of `twin` exited with `code` (else its stderr, after `what`).
+fn exited(o: &Output, code: i32, what: &str) {
+    assert_eq!(
+        o.status.code(),
+        Some(code),
+        "{what}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
 /// `twin run SC --checkpoint CK --stop-at T`: stopped at T (exit 130).
 fn cut_at(sc: &str, bag: &str, ck: &str, t: &str) {
     let cut = twin(&[
@@ -198,12 +208,7 @@ fn cut_at(sc: &str, bag: &str, ck: &str, t: &str) {
         "--stop-at",
         t,
     ]);
-    assert_eq!(
-        cut.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&cut.stderr)
-    );
+    exited(&cut, 130, "");
 }
 
 fn json_without_bag(o: &Output) -> serde_json::Value {
@@ -217,12 +222,7 @@ fn json_without_bag(o: &Output) -> serde_json::Value {
 /// and, by `twin bag diff`, the messages of the bag `plain`.
 fn resumes_to(ck: &str, bag: &str, plain: &str, want: &serde_json::Value, what: &str) {
     let resumed = twin(&["run", "--resume", ck, "--no-plot", "--json"]);
-    assert_eq!(
-        resumed.status.code(),
-        Some(0),
-        "{what}: {}",
-        String::from_utf8_lossy(&resumed.stderr)
-    );
+    exited(&resumed, 0, &format!("{what}: "));
     assert_eq!(&json_without_bag(&resumed), want, "{what}");
     let diff = twin(&["bag", "diff", plain, bag]);
     let said = String::from_utf8_lossy(&diff.stdout);
@@ -336,12 +336,7 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
     let sc = sc.to_str().unwrap();
     let d = |f: &str| dir.path().join(f).to_str().unwrap().to_string();
     let plain = twin(&["run", sc, "--no-plot", "--json", "--out", &d("plain.mcap")]);
-    assert_eq!(
-        plain.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&plain.stderr)
-    );
+    exited(&plain, 0, "");
     let want = json_without_bag(&plain);
     for t in ["0.005", "0.03", "0.055"] {
         let (bag, ck) = (d(&format!("cut{t}.mcap")), d(&format!("cut{t}.ckpt")));
@@ -413,12 +408,7 @@ fn the_touchdown_bench_goes_on_from_a_checkpoint() {
         "20",
         "--json",
     ]);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    exited(&o, 0, "");
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["steps"], 20);
     assert_eq!(v["from"]["checkpoint_t_s"].as_f64(), Some(h.t_s));

@@ -489,6 +489,18 @@ fn run_pile(threads: usize) -> Vec<Vec3> {
 
 /// The same input gives bit-identical trajectories with 1, 2 and 3 threads
 /// (3: more threads than this machine kind has cores).
+/// Two vectors equal to the bit.
+fn same_vec(x: &Vec3, y: &Vec3) -> bool {
+    x.iter()
+        .zip(y.iter())
+        .all(|(u, v)| u.to_bits() == v.to_bits())
+}
+
+/// Two lists of vectors equal to the bit, pair by pair.
+fn same_bits(a: &[Vec3], b: &[Vec3]) -> bool {
+    a.iter().zip(b).all(|(x, y)| same_vec(x, y))
+}
+
 #[test]
 fn one_and_two_threads_are_bit_identical() {
     let a = run_pile(1);
@@ -496,9 +508,7 @@ fn one_and_two_threads_are_bit_identical() {
         let b = run_pile(threads);
         for (i, (x, y)) in a.iter().zip(&b).enumerate() {
             assert!(
-                x.iter()
-                    .zip(y.iter())
-                    .all(|(u, v)| u.to_bits() == v.to_bits()),
+                same_vec(x, y),
                 "{threads} threads, particle {i}: {x:?} vs {y:?}"
             );
         }
@@ -668,13 +678,6 @@ fn grains_at_rest_are_let_be_and_the_answer_holds() {
 /// back onto a new world goes on to the same bits.
 #[test]
 fn grains_at_rest_are_deterministic_and_resume_to_the_bit() {
-    let same = |a: &[Vec3], b: &[Vec3]| {
-        a.iter().zip(b).all(|(x, y)| {
-            x.iter()
-                .zip(y.iter())
-                .all(|(u, v)| u.to_bits() == v.to_bits())
-        })
-    };
     let run = |threads: usize| {
         with_threads(threads, || {
             let mut w = rest_world(1500, Some(REST));
@@ -695,7 +698,7 @@ fn grains_at_rest_are_deterministic_and_resume_to_the_bit() {
     );
     for threads in [2, 3] {
         let (b, _, _, _) = run(threads);
-        assert!(same(&a, &b), "{threads} threads differ");
+        assert!(same_bits(&a, &b), "{threads} threads differ");
     }
     // a new world, the state put back, the moving wall where it was
     goes_on_to_the_bit(REST, &state, head, &a);
@@ -712,10 +715,7 @@ fn goes_on_to_the_bit(rest: Rest, state: &[u8], head: Wall, end: &[Vec3]) {
         w.step().unwrap();
     }
     assert!(
-        end.iter().zip(&w.particles.pos).all(|(x, y)| x
-            .iter()
-            .zip(y.iter())
-            .all(|(u, v)| u.to_bits() == v.to_bits())),
+        same_bits(end, &w.particles.pos),
         "the restored world went another way"
     );
 }
@@ -736,10 +736,7 @@ fn grains_at_rest_run_is_step_by_step_to_the_bit() {
         assert!(a.resting() > 0 && a.resting() < 1500);
         assert_eq!(a.resting(), b.resting());
         for (x, y) in a.particles.pos.iter().zip(&b.particles.pos) {
-            assert!(x
-                .iter()
-                .zip(y.iter())
-                .all(|(u, v)| u.to_bits() == v.to_bits()));
+            assert!(same_vec(x, y));
         }
     });
 }
@@ -755,13 +752,6 @@ fn grains_at_rest_run_is_step_by_step_to_the_bit() {
 /// from a saved state.
 #[test]
 fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
-    let same = |a: &[Vec3], b: &[Vec3]| {
-        a.iter().zip(b).all(|(x, y)| {
-            x.iter()
-                .zip(y.iter())
-                .all(|(u, v)| u.to_bits() == v.to_bits())
-        })
-    };
     let far = |m: Real| Rest {
         far: Some(m),
         ..REST
@@ -776,7 +766,7 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
         assert_eq!(b.pinned_count(), 0);
         assert!((0..1500).all(|k| b.near(k) && !b.at_rest(k)));
         assert!(la.iter().zip(&lb).all(|(x, y)| x.to_bits() == y.to_bits()));
-        assert!(same(&a.particles.pos, &b.particles.pos));
+        assert!(same_bits(&a.particles.pos, &b.particles.pos));
     });
     let run = |threads: usize| {
         with_threads(threads, || {
@@ -827,7 +817,7 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
             for &k in &pinned {
                 assert_eq!(w.particles.vel[k], Vec3::zeros());
                 assert!(
-                    same(&[w.particles.pos[k]], &[x0[k]]),
+                    same_bits(&[w.particles.pos[k]], &[x0[k]]),
                     "pinned grain {k} moved"
                 );
             }
@@ -853,7 +843,7 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
     let (a, state, head) = run(1);
     for threads in [2, 3] {
         let (b, _, _) = run(threads);
-        assert!(same(&a, &b), "{threads} threads differ");
+        assert!(same_bits(&a, &b), "{threads} threads differ");
     }
     goes_on_to_the_bit(far(8.0 * R), &state, head, &a);
 }
