@@ -118,6 +118,9 @@ pub struct BenchResult {
     pub cross_chunk_fraction: Real,
     /// grain-wall candidates at the end
     pub wall_slots: usize,
+    /// [`World::digest`] at the end, as 8 hex digits: the same for two
+    /// builds that took the same steps
+    pub state_digest: String,
 }
 
 /// One line of the peers' thermo output: step, kinetic energy (J),
@@ -215,6 +218,7 @@ pub fn run_impact_with(
         pairs_per_particle: w.pair_count() as Real / n as Real,
         cross_chunk_fraction: w.cross_pair_count() as Real / w.pair_count().max(1) as Real,
         wall_slots: w.wall_slot_count(),
+        state_digest: format!("{:08x}", w.digest()),
     })
 }
 

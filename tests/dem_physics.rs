@@ -487,8 +487,6 @@ fn run_pile(threads: usize) -> Vec<Vec3> {
     })
 }
 
-/// The same input gives bit-identical trajectories with 1, 2 and 3 threads
-/// (3: more threads than this machine kind has cores).
 /// Two vectors equal to the bit.
 fn same_vec(x: &Vec3, y: &Vec3) -> bool {
     x.iter()
@@ -501,6 +499,8 @@ fn same_bits(a: &[Vec3], b: &[Vec3]) -> bool {
     a.iter().zip(b).all(|(x, y)| same_vec(x, y))
 }
 
+/// The same input gives bit-identical trajectories with 1, 2 and 3 threads
+/// (3: more threads than this machine kind has cores).
 #[test]
 fn one_and_two_threads_are_bit_identical() {
     let a = run_pile(1);
@@ -513,6 +513,35 @@ fn one_and_two_threads_are_bit_identical() {
             );
         }
     }
+}
+
+/// `World::digest` is the grains' state to the bit: the same for the same
+/// steps with 1 and 2 threads, another once one grain's velocity is one
+/// ulp off.
+#[test]
+fn the_digest_is_the_state_to_the_bit() {
+    let run = |threads| {
+        with_threads(threads, || {
+            let mut w = pile_world(300);
+            for _ in 0..200 {
+                w.step().unwrap();
+            }
+            w
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.digest(), b.digest());
+    let mut c = run(1);
+    let v = &mut c.particles.vel[7].x;
+    *v = f64::from_bits(v.to_bits() ^ 1);
+    assert_ne!(a.digest(), c.digest());
+    let mut d = run(1);
+    d.particles.pos.swap(3, 4);
+    assert_ne!(
+        a.digest(),
+        d.digest(),
+        "the digest follows the grains' order"
+    );
 }
 
 /// Too large a step is caught with the particle and the likely cause named.

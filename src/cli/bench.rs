@@ -214,6 +214,10 @@ fn print_impact_text(r: &BenchResult, n: usize, peers: Option<&[PeerRun]>) {
     println!("wall time               {:.2} s", r.wall_s);
     println!("particle-steps/s        {:.3e}", r.particle_steps_per_s);
     println!(
+        "state digest            {} (the grains at the end)",
+        r.state_digest
+    );
+    println!(
         "kinetic energy (end)    {:.4} J  [{}]",
         r.kinetic_energy_j,
         mark(r.kinetic_energy_j, 0)
@@ -547,6 +551,9 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             "contacts_per_particle": 2.0 * contacts as f64 / n as f64,
             "peak_rss_mb": peak_rss_mb(),
             "rebuilds": w1.rebuilds - w0.rebuilds,
+            // the grains' state at the end (World::digest): the same for
+            // two builds that took the same steps
+            "state_digest": format!("{:08x}", t.world.digest()),
             // --rest (as [dem.rest]) put on for the timed steps
             "rest": a.rest.map(|speed| serde_json::json!({
                 "speed_mps": speed, "steps": a.rest_steps, "far_m": a.far,
@@ -556,6 +563,12 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             // [dem.rest]: the share of grain-steps at rest, and let be
             "rest_fraction": (r1.1 - r0.1) as f64 / gs,
             "let_be_fraction": (r1.2 - r0.2) as f64 / gs,
+            // the pair phase's threads' time (summed over threads): the
+            // distance test with the history merge, and the law
+            "pair_threads_s": {
+                "distance_test": w1.scan_thread_s - w0.scan_thread_s,
+                "law": w1.law_thread_s - w0.law_thread_s,
+            },
             "phases_s": {
                 "grain_pairs": w1.pairs_s - w0.pairs_s,
                 "gather_integrate": (w1.gather_s - w0.gather_s) + (w1.integrate_s - w0.integrate_s),
@@ -618,6 +631,10 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             v["contacts_per_particle"].as_f64().unwrap_or(0.0)
         );
         println!("neighbour rebuilds      {}", v["rebuilds"]);
+        println!(
+            "state digest            {} (the grains at the end)",
+            v["state_digest"].as_str().unwrap_or("")
+        );
         if a.rest.is_some() || s.dem.as_ref().is_some_and(|d| d.rest.is_some()) {
             println!(
                 "grain-steps at rest     {:.1}% ({:.1}% let be)",
@@ -642,6 +659,11 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
                 println!("  {:<22}{:>8.3} s  {:>5.1}%", k, x, 100.0 * x / wall);
             }
         }
+        println!(
+            "pair phase              threads' time: distance test {:.2} s, law {:.2} s",
+            v["pair_threads_s"]["distance_test"].as_f64().unwrap_or(0.0),
+            v["pair_threads_s"]["law"].as_f64().unwrap_or(0.0)
+        );
         if let (Some(runs), Some(pb)) = (&peers, &peers_bench) {
             for p in runs {
                 println!(

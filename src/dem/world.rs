@@ -684,6 +684,21 @@ impl World {
         self.resting.rest.iter().filter(|&&r| r != 0).count()
     }
 
+    /// A CRC-32 of every grain's position, velocity and spin, to the bit,
+    /// in grain order: two runs from the same state that end with the same
+    /// digest took the same steps (the check that a change meant to leave
+    /// the numbers alone did).
+    pub fn digest(&self) -> u32 {
+        let mut h = crc32fast::Hasher::new();
+        let p = &self.particles;
+        for v in p.pos.iter().chain(&p.vel).chain(&p.omega) {
+            for c in v.iter() {
+                h.update(&c.to_bits().to_le_bytes());
+            }
+        }
+        h.finalize()
+    }
+
     /// Grains at rest from here on (`None`: every grain integrated), as if
     /// the world had been built with [`WorldParams::rest`] = `rule`: every
     /// grain awake, the lists rebuilt (histories carried: a far field is
