@@ -862,17 +862,40 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
             );
             let mut s = twin::state::StateWriter::new();
             w.save_state(&mut s);
+            // each grain's place as the state holds it: 0 near, 1 held, 2 beyond
+            let places: Vec<u8> = (0..1500)
+                .map(|k| match (w.near(k), w.pinned(k)) {
+                    (true, _) => 0,
+                    (_, true) => 1,
+                    _ => 2,
+                })
+                .collect();
             let head = w.walls.last().unwrap().clone();
             for _ in 0..300 {
                 w.step().unwrap();
             }
-            (w.particles.pos.clone(), s.into_bytes(), head)
+            (w.particles.pos.clone(), s.into_bytes(), head, places)
         })
     };
-    let (a, state, head) = run(1);
+    let (a, state, head, places) = run(1);
     for threads in [2, 3] {
-        let (b, _, _) = run(threads);
+        let (b, _, _, _) = run(threads);
         assert!(same_bits(&a, &b), "{threads} threads differ");
     }
     goes_on_to_the_bit(far(8.0 * R), &state, head, &a);
+    // a state whose place byte is none of the three is refused, naming it
+    let mut held = (places.len() as u64).to_le_bytes().to_vec();
+    held.extend_from_slice(&places);
+    let at = state
+        .windows(held.len())
+        .rposition(|w| w == &held[..])
+        .expect("the places in the state");
+    let mut bad = state.clone();
+    bad[at + 8 + 17] = 7;
+    let mut w = rest_world(1500, Some(far(8.0 * R)));
+    let e = w
+        .restore_state(&mut twin::state::StateReader::new(&bad))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("grain 17's place") && e.contains("is 7"), "{e}");
 }

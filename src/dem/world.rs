@@ -30,7 +30,7 @@
 use super::lanes::{self, ForceX, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
 use super::law::{ContactLaw, Geometry, History, Kinematics, Prepared};
 use super::particles::Particles;
-use super::rest::{placed, Rest, Resting, NEAR, PINNED};
+use super::rest::{placed, Rest, Resting, BEYOND, NEAR, PINNED};
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
@@ -632,6 +632,12 @@ impl World {
                 q.pinned = r.u8s()?;
                 if !(q.pinned.is_empty() || q.pinned.len() == n) {
                     return Err(StateError::Mismatch("the far field's grains".into()));
+                }
+                if let Some(k) = q.pinned.iter().position(|&p| p > BEYOND) {
+                    return Err(StateError::Mismatch(format!(
+                        "grain {k}'s place against the far field is {}, not one of 0 (near), 1 (held), 2 (beyond)",
+                        q.pinned[k]
+                    )));
                 }
                 q.walls_moved = r.u8s()?.iter().map(|&m| m != 0).collect();
             }
