@@ -1036,6 +1036,7 @@ impl World {
                 rows_done = r1;
             }
         }
+        let moved_group = group_moves(&self.moved);
         let ctx = PairCtx {
             law: &law,
             start: &nl.start,
@@ -1044,6 +1045,7 @@ impl World {
             xr: &self.xr,
             gap: &nl.gap,
             moved: &self.moved,
+            moved_group: &moved_group,
             vel: &pm.vel,
             omega: &pm.omega,
             // no grain spinning (to the bit: +0.0 everywhere), as under a
@@ -2059,6 +2061,8 @@ struct PairCtx<'a> {
     /// per pair its gap bound at the build, per grain how far it moved since
     gap: &'a [f32],
     moved: &'a [f32],
+    /// per group of [`GROUP`] grains, the largest of their `moved`
+    moved_group: &'a [f32],
     vel: &'a [Vec3],
     omega: &'a [Vec3],
     /// whether any grain spins (else `omega` is all +0.0 and not read)
@@ -2544,24 +2548,43 @@ fn scan_pairs(
     }
     // (written so that a NaN gap keeps the pair)
     let may = |k: usize, i: u32, j: u32| !(gap[k] > moved[i as usize] + moved[j as usize]);
+    // a sparse chunk eight pairs at a time where the CPU has AVX2 (a coarse
+    // test first, then this exact one on what passes: the same pairs kept),
+    // the rest one by one. Measured on the impact beds, where a sixth of the
+    // pairs touch, eight at a time was 3-5% slower: there the scalar loops stay.
+    #[allow(unused_mut)]
+    let mut done = 0;
+    #[cfg(target_arch = "x86_64")]
+    if scan == Scan::Sparse
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("popcnt")
+    {
+        // SAFETY: the CPU has AVX2 and POPCNT, checked just above
+        (done, xs) = unsafe { gap_test_avx2(il, jl, gap, moved, c.moved_group, k0, r1, xs, out) };
+    }
+    let (il, jl) = (&il[done..], &jl[done..]);
     if scan == Scan::Sparse {
         for (k, (&i, &j)) in il.iter().zip(jl).enumerate() {
+            let k = done + k;
             if may(k, i, j) {
                 out.push([i, (k0 + k) as u32, xs, NEW]); // within the reserve
             }
             xs += (j as usize >= r1) as u32;
         }
     } else {
-        let buf = &mut out.spare_capacity_mut()[..k1 - k0];
+        let at = out.len();
+        let buf = &mut out.spare_capacity_mut()[..il.len()];
         let mut n = 0;
         for (k, (&i, &j)) in il.iter().zip(jl).enumerate() {
-            buf[n].write([i, (k0 + k) as u32, xs, NEW]); // n <= k: in bounds
+            let k = done + k;
+            // n <= the pair's place in il: in bounds
+            buf[n].write([i, (k0 + k) as u32, xs, NEW]);
             n += may(k, i, j) as usize;
             xs += (j as usize >= r1) as u32;
         }
-        // SAFETY: entries base..base + n are written: each pair writes
+        // SAFETY: entries at..at + n are written: each pair writes
         // entry n, and a kept one then moves n past it
-        unsafe { out.set_len(base + n) };
+        unsafe { out.set_len(at + n) };
     }
     // the distance test on the kept pairs, the contacts moved down
     let kept = &mut out[base..];
@@ -2578,6 +2601,117 @@ fn scan_pairs(
         m += hit as usize;
     }
     out.truncate(base + m);
+}
+
+/// Grains per entry of [`group_moves`]: 2^`GROUP_SHIFT`.
+const GROUP_SHIFT: i32 = 4;
+const GROUP: usize = 1 << GROUP_SHIFT;
+
+/// Per group of [`GROUP`] grains (in grain order, the last one short), at
+/// least the largest magnitude of their move bounds `moved`: a table a
+/// sixteenth of `moved`'s size, which stays in cache where `moved` itself,
+/// read at each pair's j, misses on a large bed. With the sign bit cleared
+/// the order of the bits is that of the magnitudes, and every NaN's bits
+/// are above those of an infinity, so a NaN in the group gives a NaN and an
+/// infinity an infinity (a test against either keeps the pair).
+fn group_moves(moved: &[f32]) -> Vec<f32> {
+    moved
+        .chunks(GROUP)
+        .map(|g| {
+            f32::from_bits(
+                g.iter()
+                    .map(|m| m.to_bits() & 0x7fff_ffff)
+                    .fold(0, u32::max),
+            )
+        })
+        .collect()
+}
+
+/// [`scan_pairs`]' gap test on the pairs `il`/`jl` (pair slots from
+/// `k0`, gaps `gap`), eight at a time: the kept ones appended to `out` as
+/// the scalar loop appends them, their j-side slots counted on from `xs`
+/// (a pair's j at or beyond row `r1` takes one). A pair is first tested
+/// against i's move and the largest move of j's group (`group`, see
+/// [`group_moves`]): one it drops, the exact test drops too (the f32 sum
+/// is monotone); one it keeps then takes the exact test. Returns the pairs
+/// done (whole groups of eight, up to the first with an index outside
+/// `moved`, left to the scalar loop and its bounds checks; none if `moved`
+/// or `r1` is beyond i32, `r1` is 0 or `group` is not `moved`'s) and `xs`
+/// after them.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+#[allow(clippy::too_many_arguments)]
+fn gap_test_avx2(
+    il: &[u32],
+    jl: &[u32],
+    gap: &[f32],
+    moved: &[f32],
+    group: &[f32],
+    k0: usize,
+    r1: usize,
+    mut xs: u32,
+    out: &mut Vec<[u32; 4]>,
+) -> (usize, u32) {
+    use std::arch::x86_64::*;
+    let n = il.len().min(jl.len()).min(gap.len());
+    if moved.len() > i32::MAX as usize
+        || r1 > i32::MAX as usize
+        || r1 == 0
+        || group.len() != moved.len().div_ceil(GROUP)
+    {
+        return (0, xs);
+    }
+    let len = _mm256_set1_epi32(moved.len() as i32);
+    let last_own = _mm256_set1_epi32(r1 as i32 - 1);
+    let minus1 = _mm256_set1_epi32(-1);
+    let mut k = 0;
+    while k + 8 <= n {
+        // SAFETY: k + 8 <= n, the length of all three slices: the loads
+        // read inside them
+        let (vi, vj, vg) = unsafe {
+            (
+                _mm256_loadu_si256(il.as_ptr().add(k).cast()),
+                _mm256_loadu_si256(jl.as_ptr().add(k).cast()),
+                _mm256_loadu_ps(gap.as_ptr().add(k)),
+            )
+        };
+        // indices as i32 in 0..moved.len(), else the scalar loop takes over
+        let inside = |v: __m256i| {
+            _mm256_and_si256(_mm256_cmpgt_epi32(len, v), _mm256_cmpgt_epi32(v, minus1))
+        };
+        let ok = _mm256_and_si256(inside(vi), inside(vj));
+        if _mm256_movemask_ps(_mm256_castsi256_ps(ok)) != 0xff {
+            break;
+        }
+        // SAFETY: every lane's i is in 0..moved.len(), and its j too, so
+        // j / GROUP is in 0..group.len() (checked at the start)
+        let (mi, mg) = unsafe {
+            (
+                _mm256_i32gather_ps::<4>(moved.as_ptr(), vi),
+                _mm256_i32gather_ps::<4>(group.as_ptr(), _mm256_srli_epi32::<GROUP_SHIFT>(vj)),
+            )
+        };
+        // may be kept: not (gap > moved_i + j's group's largest), a NaN kept
+        let may =
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_NGT_UQ>(vg, _mm256_add_ps(mi, mg))) as u32;
+        let cross =
+            _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(vj, last_own))) as u32;
+        let mut bits = may;
+        while bits != 0 {
+            let l = bits.trailing_zeros();
+            bits &= bits - 1;
+            let q = k + l as usize;
+            let (i, j) = (il[q], jl[q]);
+            // the exact test, as the scalar loop's
+            if !(gap[q] > moved[i as usize] + moved[j as usize]) {
+                let x = xs + (cross & ((1u32 << l) - 1)).count_ones();
+                out.push([i, (k0 + q) as u32, x, NEW]);
+            }
+        }
+        xs += cross.count_ones();
+        k += 8;
+    }
+    (k, xs)
 }
 
 /// How [`scan_pairs`] goes over a chunk's pairs.
@@ -2803,6 +2937,152 @@ impl Grid {
 mod tests {
     use super::{gap_bound, morton3, moved_bound};
     use crate::math::{Real, Vec3};
+
+    /// The gap test eight pairs at a time keeps the pairs the scalar loop
+    /// keeps, in its order and with its j-side slots: random moves and gaps
+    /// around them (many pairs on the edge, where the two differ by a
+    /// rounding), NaN, infinite and -0 gaps, NaN (either sign) and infinite
+    /// moves, chunks starting anywhere with any slot count before; and it
+    /// stops, leaving the rest to the scalar loop, at the first group of
+    /// eight holding an index outside the grains (at or over 2^31 too).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_gap_test_by_eights_is_the_scalar_one() {
+        use super::{gap_test_avx2, group_moves, NEW};
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("popcnt"))
+        {
+            // no AVX2 here: nothing to compare
+            return;
+        }
+        let mut seed = 0x2545f4914f6cdd1d_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let scalar = |il: &[u32],
+                      jl: &[u32],
+                      gap: &[f32],
+                      moved: &[f32],
+                      k0: usize,
+                      r1: usize,
+                      mut xs: u32| {
+            let mut out = vec![];
+            for k in 0..il.len() {
+                let (i, j) = (il[k] as usize, jl[k] as usize);
+                if !(gap[k] > moved[i] + moved[j]) {
+                    out.push([il[k], (k0 + k) as u32, xs, NEW]);
+                }
+                xs += (j >= r1) as u32;
+            }
+            (out, xs)
+        };
+        let mut kept_total = 0;
+        for round in 0..200 {
+            let n = 1 + (next() % 700) as usize;
+            let mut moved: Vec<f32> = (0..n)
+                .map(|_| (next() % 1000) as f32 * 1e-6 * (next() % 3) as f32)
+                .collect();
+            if round % 7 == 3 {
+                moved[(next() % n as u64) as usize] = f32::NAN;
+            }
+            if round % 13 == 6 {
+                // x86's NaN of an invalid operation: the sign bit set
+                moved[(next() % n as u64) as usize] = f32::from_bits(0xffc0_0000);
+            }
+            if round % 11 == 5 {
+                moved[(next() % n as u64) as usize] = f32::INFINITY;
+            }
+            let pairs = (next() % 300) as usize;
+            let r1 = 1 + (next() % n as u64) as usize;
+            let mut il = vec![];
+            let mut jl = vec![];
+            let mut gap = vec![];
+            for _ in 0..pairs {
+                let (i, j) = ((next() % n as u64) as usize, (next() % n as u64) as usize);
+                let sum = moved[i] + moved[j];
+                let g = match next() % 6 {
+                    0 => sum,
+                    1 => f32::from_bits(sum.to_bits().wrapping_add(1)),
+                    2 => f32::from_bits(sum.to_bits().saturating_sub(1)),
+                    3 => -1e-5,
+                    4 if round % 5 == 0 => f32::NAN,
+                    4 if round % 5 == 1 => f32::INFINITY,
+                    4 if round % 5 == 2 => -0.0,
+                    _ => (next() % 3000) as f32 * 1e-6,
+                };
+                il.push(i as u32);
+                jl.push(j as u32);
+                gap.push(g);
+            }
+            let (k0, xs0) = ((next() % 5000) as usize, (next() % 100) as u32);
+            let (want, want_xs) = scalar(&il, &jl, &gap, &moved, k0, r1, xs0);
+            let group = group_moves(&moved);
+            let mut got = Vec::with_capacity(pairs);
+            // SAFETY: the CPU has AVX2 and POPCNT, checked at the start
+            let (done, xs) =
+                unsafe { gap_test_avx2(&il, &jl, &gap, &moved, &group, k0, r1, xs0, &mut got) };
+            assert_eq!(done, pairs / 8 * 8, "round {round}");
+            // the scalar loop's part, as scan_pairs goes on
+            let (tail, tail_xs) = scalar(
+                &il[done..],
+                &jl[done..],
+                &gap[done..],
+                &moved,
+                k0 + done,
+                r1,
+                xs,
+            );
+            let cross_before = jl[..done].iter().filter(|&&j| j as usize >= r1).count() as u32;
+            assert_eq!(xs, xs0 + cross_before, "round {round}");
+            got.extend(tail);
+            assert_eq!(got, want, "round {round}");
+            assert_eq!(tail_xs, want_xs, "round {round}");
+            kept_total += want.len();
+        }
+        assert!(
+            kept_total > 1000,
+            "{kept_total} kept: the test would be vacuous"
+        );
+        // a NaN (either sign) or an infinity among the moves of j's group
+        // keeps the pair, whatever the others
+        for bad in [f32::NAN, f32::from_bits(0xffc0_0000), f32::INFINITY] {
+            let mut moved = vec![0.0f32; 40];
+            moved[21] = bad;
+            let group = group_moves(&moved);
+            let il = vec![0u32; 8];
+            let jl: Vec<u32> = (16..24).collect();
+            let gap = vec![1.0f32; 8];
+            let mut got = vec![];
+            // SAFETY: as above
+            let (done, _) =
+                unsafe { gap_test_avx2(&il, &jl, &gap, &moved, &group, 0, 1, 0, &mut got) };
+            assert_eq!(done, 8);
+            assert_eq!(got, vec![[0, 5, 5, NEW]], "move {bad}");
+        }
+        // an index outside the grains: the group holding it is left undone
+        let moved = vec![0.0f32; 20];
+        let group = group_moves(&moved);
+        for (side, bad) in [(0, 20), (1, 20), (1, 0x8000_0000), (0, u32::MAX)] {
+            let mut il: Vec<u32> = (0..24).map(|k| k % 20).collect();
+            let mut jl = il.clone();
+            if side == 0 {
+                il[13] = bad;
+            } else {
+                jl[13] = bad;
+            }
+            // every pair apart: only the cross count moves
+            let gap = vec![1.0f32; 24];
+            let mut got = vec![];
+            // SAFETY: as above
+            let (done, xs) =
+                unsafe { gap_test_avx2(&il, &jl, &gap, &moved, &group, 0, 10, 0, &mut got) };
+            assert_eq!((done, xs), (8, 0), "index {bad} on side {side}");
+            assert!(got.is_empty());
+        }
+    }
 
     /// The gap test of the pair scan drops only pairs the distance test
     /// finds apart: pairs built at gaps from 1e-15 to 1e-3 m, anywhere in a
