@@ -197,6 +197,13 @@ fn print_impact_json(r: &BenchResult, n: usize, peers: Option<&[PeerRun]>) -> Re
 }
 
 /// The impact bench's result as text, each value against its accepted range.
+/// The pair phase's threads' time line of both benches.
+fn print_pair_split(distance_test_s: f64, law_s: f64) {
+    println!(
+        "pair phase              threads' time: distance test {distance_test_s:.2} s, law {law_s:.2} s"
+    );
+}
+
 fn print_impact_text(r: &BenchResult, n: usize, peers: Option<&[PeerRun]>) {
     let acc = accept_ranges(n);
     let inside = |v: f64, k: usize| in_range(acc, v, k);
@@ -237,10 +244,7 @@ fn print_impact_text(r: &BenchResult, n: usize, peers: Option<&[PeerRun]>) {
         "time split              kick+drift {:.2} s, neighbours {:.2} s, pair forces {:.2} s, walls {:.2} s, gather+kick+next kick+drift {:.2} s",
         r.integrate_s, r.neighbours_s, r.pairs_s, r.walls_s, r.gather_s
     );
-    println!(
-        "pair phase              threads' time: distance test {:.2} s, law {:.2} s",
-        r.scan_thread_s, r.law_thread_s
-    );
+    print_pair_split(r.scan_thread_s, r.law_thread_s);
     println!(
         "neighbour pairs         {:.2} per particle (half list), {:.0}% across chunks; {} wall candidates",
         r.pairs_per_particle,
@@ -659,10 +663,9 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
                 println!("  {:<22}{:>8.3} s  {:>5.1}%", k, x, 100.0 * x / wall);
             }
         }
-        println!(
-            "pair phase              threads' time: distance test {:.2} s, law {:.2} s",
+        print_pair_split(
             v["pair_threads_s"]["distance_test"].as_f64().unwrap_or(0.0),
-            v["pair_threads_s"]["law"].as_f64().unwrap_or(0.0)
+            v["pair_threads_s"]["law"].as_f64().unwrap_or(0.0),
         );
         if let (Some(runs), Some(pb)) = (&peers, &peers_bench) {
             for p in runs {

@@ -188,6 +188,9 @@ pub struct World {
     /// per grain: an upper bound of how far it is from where the
     /// neighbour lists were built (`x_ref`), see [`moved_bound`]
     moved: Vec<f32>,
+    /// per group of [`GROUP`] grains the largest of `moved`, refilled each
+    /// pair phase where the gap test by eights runs (else empty)
+    moved_group: Vec<f32>,
     /// per cross pair (j in a later chunk than i): the force on i and the
     /// torque on j, read by j's gather, valid where `pj_stamp` has this
     /// force computation's number
@@ -306,6 +309,7 @@ impl World {
             nl: Neighbours::default(),
             xr: vec![],
             moved: vec![],
+            moved_group: vec![],
             pj: vec![],
             pj_stamp: vec![],
             passes: 0,
@@ -1036,7 +1040,9 @@ impl World {
                 rows_done = r1;
             }
         }
-        let moved_group = group_moves(&self.moved);
+        if gap_test_by_eights() {
+            group_moves(&self.moved, &mut self.moved_group);
+        }
         let ctx = PairCtx {
             law: &law,
             start: &nl.start,
@@ -1045,7 +1051,7 @@ impl World {
             xr: &self.xr,
             gap: &nl.gap,
             moved: &self.moved,
-            moved_group: &moved_group,
+            moved_group: &self.moved_group,
             vel: &pm.vel,
             omega: &pm.omega,
             // no grain spinning (to the bit: +0.0 everywhere), as under a
@@ -2546,8 +2552,7 @@ fn scan_pairs(
         unsafe { out.set_len(base + n) };
         return;
     }
-    // (written so that a NaN gap keeps the pair)
-    let may = |k: usize, i: u32, j: u32| !(gap[k] > moved[i as usize] + moved[j as usize]);
+    let may = |k: usize, i: u32, j: u32| may_touch(gap[k], moved[i as usize], moved[j as usize]);
     // a sparse chunk eight pairs at a time where the CPU has AVX2 (a coarse
     // test first, then this exact one on what passes: the same pairs kept),
     // the rest one by one. Measured on the impact beds, where a sixth of the
@@ -2555,11 +2560,8 @@ fn scan_pairs(
     #[allow(unused_mut)]
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if scan == Scan::Sparse
-        && std::arch::is_x86_feature_detected!("avx2")
-        && std::arch::is_x86_feature_detected!("popcnt")
-    {
-        // SAFETY: the CPU has AVX2 and POPCNT, checked just above
+    if scan == Scan::Sparse && gap_test_by_eights() {
+        // SAFETY: the CPU has AVX2 and POPCNT (gap_test_by_eights)
         (done, xs) = unsafe { gap_test_avx2(il, jl, gap, moved, c.moved_group, k0, r1, xs, out) };
     }
     let (il, jl) = (&il[done..], &jl[done..]);
@@ -2603,6 +2605,28 @@ fn scan_pairs(
     out.truncate(base + m);
 }
 
+/// The gap test of one pair whose gap bound is `gap` and whose grains'
+/// move bounds are `mi` and `mj`: whether the moves can have closed the gap
+/// (written so that a NaN anywhere keeps the pair).
+#[inline(always)]
+fn may_touch(gap: f32, mi: f32, mj: f32) -> bool {
+    !(gap > mi + mj)
+}
+
+/// Whether this CPU runs [`gap_test_avx2`] (AVX2 and POPCNT; the answer is
+/// cached by the standard library).
+#[inline]
+fn gap_test_by_eights() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("popcnt")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Grains per entry of [`group_moves`]: 2^`GROUP_SHIFT`.
 const GROUP_SHIFT: i32 = 4;
 const GROUP: usize = 1 << GROUP_SHIFT;
@@ -2613,18 +2637,17 @@ const GROUP: usize = 1 << GROUP_SHIFT;
 /// read at each pair's j, misses on a large bed. With the sign bit cleared
 /// the order of the bits is that of the magnitudes, and every NaN's bits
 /// are above those of an infinity, so a NaN in the group gives a NaN and an
-/// infinity an infinity (a test against either keeps the pair).
-fn group_moves(moved: &[f32]) -> Vec<f32> {
-    moved
-        .chunks(GROUP)
-        .map(|g| {
-            f32::from_bits(
-                g.iter()
-                    .map(|m| m.to_bits() & 0x7fff_ffff)
-                    .fold(0, u32::max),
-            )
-        })
-        .collect()
+/// infinity an infinity (a test against either keeps the pair). Into
+/// `out`, its buffer kept from step to step.
+fn group_moves(moved: &[f32], out: &mut Vec<f32>) {
+    out.clear();
+    out.extend(moved.chunks(GROUP).map(|g| {
+        f32::from_bits(
+            g.iter()
+                .map(|m| m.to_bits() & 0x7fff_ffff)
+                .fold(0, u32::max),
+        )
+    }));
 }
 
 /// [`scan_pairs`]' gap test on the pairs `il`/`jl` (pair slots from
@@ -2703,7 +2726,7 @@ fn gap_test_avx2(
             let q = k + l as usize;
             let (i, j) = (il[q], jl[q]);
             // the exact test, as the scalar loop's
-            if !(gap[q] > moved[i as usize] + moved[j as usize]) {
+            if may_touch(gap[q], moved[i as usize], moved[j as usize]) {
                 let x = xs + (cross & ((1u32 << l) - 1)).count_ones();
                 out.push([i, (k0 + q) as u32, x, NEW]);
             }
@@ -2948,10 +2971,13 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_gap_test_by_eights_is_the_scalar_one() {
-        use super::{gap_test_avx2, group_moves, NEW};
-        if !(std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("popcnt"))
-        {
+        use super::{gap_test_avx2, NEW};
+        let group_moves = |moved: &[f32]| {
+            let mut g = vec![];
+            super::group_moves(moved, &mut g);
+            g
+        };
+        if !super::gap_test_by_eights() {
             // no AVX2 here: nothing to compare
             return;
         }
