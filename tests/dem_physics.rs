@@ -1,7 +1,7 @@
 //! The DEM engine against closed forms, and determinism across thread counts.
 
 use twin::dem::law::{ContactLaw, Damping, GrainParams, Lever, Rolling, Sliding, SlipReset};
-use twin::dem::{Particles, Rest, Shape, Wall, World, WorldParams};
+use twin::dem::{Particles, Rest, Shape, Wall, WallLoad, World, WorldParams};
 use twin::math::{Real, Vec3};
 
 const R: Real = 0.01;
@@ -542,6 +542,64 @@ fn the_digest_is_the_state_to_the_bit() {
         d.digest(),
         "the digest follows the grains' order"
     );
+}
+
+/// The phases' AVX2 copies (pair scan and law, gap test by eights, walls,
+/// gather and kick) give the bits of the portable code, 2 threads: a
+/// settling block over its rebuilds (dense chunks, cross-chunk pairs,
+/// walls), a pile falling into its box (sparse chunks, the eights, with
+/// the grains moving), and the lattice pushed in with grains at rest (the
+/// resting paths). On a CPU without AVX2 both runs are the portable code.
+#[test]
+fn avx2_and_portable_code_give_the_same_bits() {
+    let bits = |l: &[WallLoad]| -> Vec<u64> {
+        l.iter()
+            .flat_map(|l| [l.force, l.torque])
+            .flat_map(|v| [v.x, v.y, v.z])
+            .map(Real::to_bits)
+            .collect()
+    };
+    with_threads(2, || {
+        // the pile has few contacts (49 at 600 steps): its chunks are sparse
+        for (what, make, contacts) in [
+            (
+                "the settling block",
+                (|| law_world(block(3000))) as fn() -> World,
+                1000,
+            ),
+            ("the falling pile", || pile_world(2000), 20),
+        ] {
+            let run = |simd: bool| {
+                let mut w = make();
+                w.set_simd(simd);
+                let mut loads = vec![];
+                w.run(600, |_, l| loads.push(bits(l))).unwrap();
+                assert!(
+                    w.timings.rebuilds > 2 && w.contact_count() > contacts,
+                    "{what}: {} rebuilds, {} contacts",
+                    w.timings.rebuilds,
+                    w.contact_count()
+                );
+                (w.digest(), loads)
+            };
+            let (a, b) = (run(true), run(false));
+            assert_eq!(a.0, b.0, "{what}: the grains");
+            assert!(a.1 == b.1, "{what}: the wall loads");
+        }
+        let push = |simd: bool| {
+            let mut w = rest_world(1500, Some(REST));
+            w.set_simd(simd);
+            let load: Vec<u64> = push_block(&mut w, 60, 500, |_| {})
+                .iter()
+                .map(|f| f.to_bits())
+                .collect();
+            assert!(w.resting() > 0, "grains at rest");
+            (w.digest(), load)
+        };
+        let (a, b) = (push(true), push(false));
+        assert_eq!(a.0, b.0, "the pushed lattice's grains");
+        assert!(a.1 == b.1, "the impactor's load");
+    });
 }
 
 /// Too large a step is caught with the particle and the likely cause named.

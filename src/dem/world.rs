@@ -28,9 +28,9 @@
 //! `RAYON_NUM_THREADS`).
 
 use super::lanes::{self, ForceX, GeometryX, HistoryX, KinematicsX, LANES, V, V3};
-use super::law::{ContactLaw, Geometry, History, Kinematics, Prepared};
+use super::law::{ContactLaw, Geometry, History, Kinematics, Lever, Prepared};
 use super::particles::Particles;
-use super::rest::{placed, Rest, Resting, BEYOND, NEAR, PINNED};
+use super::rest::{placed, GatherPart, Rest, Resting, BEYOND, NEAR, PINNED};
 use super::team::Team;
 use super::walls::Wall;
 use crate::math::{Real, Vec3};
@@ -189,8 +189,11 @@ pub struct World {
     /// neighbour lists were built (`x_ref`), see [`moved_bound`]
     moved: Vec<f32>,
     /// per group of [`GROUP`] grains the largest of `moved`, refilled each
-    /// pair phase where the gap test by eights runs (else empty)
+    /// pair phase where the gap test by eights runs (else not read)
     moved_group: Vec<f32>,
+    /// whether the phases run their AVX2 copies where the CPU has them
+    /// (true; false only in the test that they give the same bits)
+    simd: bool,
     /// per cross pair (j in a later chunk than i): the force on i and the
     /// torque on j, read by j's gather, valid where `pj_stamp` has this
     /// force computation's number
@@ -310,6 +313,7 @@ impl World {
             xr: vec![],
             moved: vec![],
             moved_group: vec![],
+            simd: true,
             pj: vec![],
             pj_stamp: vec![],
             passes: 0,
@@ -820,6 +824,15 @@ impl World {
         self.step_inner(false, true)
     }
 
+    /// Run the phases' AVX2 copies where the CPU has them (`true`, the
+    /// default) or the portable code alone. The two give the same bits
+    /// (Rust fuses no multiply-add and approximates nothing); this is here
+    /// for the test that shows it.
+    #[doc(hidden)]
+    pub fn set_simd(&mut self, on: bool) {
+        self.simd = on;
+    }
+
     /// Whether the grains are at the step the world reports (not ahead,
     /// see [`World::step_driven_ahead`]).
     pub fn is_whole(&self) -> bool {
@@ -1040,10 +1053,11 @@ impl World {
                 rows_done = r1;
             }
         }
-        if gap_test_by_eights() {
+        if self.simd && gap_test_by_eights() {
             group_moves(&self.moved, &mut self.moved_group);
         }
         let ctx = PairCtx {
+            simd: self.simd,
             law: &law,
             start: &nl.start,
             ilist: &nl.i,
@@ -1115,56 +1129,33 @@ impl World {
             .zip(self.wpoint.chunks_mut(WALL_CHUNK))
             .enumerate()
             .collect();
+        let env = WallEnv {
+            simd: self.simd,
+            dt,
+            laws: [&law, &law_smooth],
+            lever,
+            p,
+            walls,
+            touched,
+        };
         self.team
             .map(
                 jobs,
                 |(b, (((((((sp, sw), hs), acts), fs), tis), tws), pts))| {
-                    let mut best = (0.0, usize::MAX);
-                    // the contacts under each law (rough, smooth) in batches
-                    // of LANES, run through the law as each batch fills
-                    let mut buf = [WallBatch::default(), WallBatch::default()];
-                    let laws = [&law, &law_smooth];
-                    for k in 0..sp.len() {
-                        let slot = b * WALL_CHUNK + k;
-                        let i = sp[k] as usize;
-                        if touched.get(i).is_some_and(|&z| z == 0) {
-                            continue;
-                        }
-                        let wall = &walls[sw[k] as usize];
-                        let ri = p.radius[i];
-                        match wall.shape.hit(p.pos[i], ri, 0.0) {
-                            Some(hit) if hit.d > 0.0 => {
-                                let g = Geometry::wall(lever, hit.n, hit.d, ri, p.mass[i]);
-                                let kin = Kinematics {
-                                    v_i: p.vel[i],
-                                    v_j: wall.velocity_at(hit.point),
-                                    w_i: p.omega[i],
-                                    w_j: wall.angular_velocity,
-                                };
-                                let w = wall.smooth as usize;
-                                if buf[w].push(k, g, kin) {
-                                    buf[w].run(laws[w], dt, hs, fs, tis, tws);
-                                }
-                                pts[k] = hit.point;
-                                acts[k] = 1;
-                                let frac = hit.d / ri;
-                                if frac > best.0 {
-                                    best = (frac, slot);
-                                }
-                            }
-                            _ => {
-                                if acts[k] != 0 {
-                                    // the contact opened: forget it
-                                    acts[k] = 0;
-                                    hs[k] = History::default();
-                                }
-                            }
-                        }
-                    }
-                    for (w, b) in buf.iter_mut().enumerate() {
-                        b.run(laws[w], dt, hs, fs, tis, tws);
-                    }
-                    best
+                    wall_chunk(
+                        &env,
+                        b,
+                        WallJob {
+                            sp,
+                            sw,
+                            hs,
+                            acts,
+                            fs,
+                            tis,
+                            tws,
+                            pts,
+                        },
+                    )
                 },
             )
             .into_iter()
@@ -1250,67 +1241,37 @@ impl World {
             .zip(parts)
             .enumerate()
             .collect();
+        let env = GatherEnv {
+            simd: self.simd,
+            sums,
+            rule,
+            kick,
+            then_drift,
+            half,
+            dt,
+        };
         let gathered = self.team.map(
             jobs,
             |(
                 c,
-                (
-                    (((((((((((fo, to), v), w), m), im), ii), x), packed), moved), xref), rad),
-                    mut part,
-                ),
+                ((((((((((((fo, to), v), w), m), im), ii), x), packed), moved), xref), rad), part),
             )| {
-                let i0 = c * CHUNK;
-                let touched = part
-                    .as_ref()
-                    .map(|(mode, _, _, _)| (*mode, mode.iter().filter(|&&z| z != 0).count()));
-                if touched.is_some_and(|(_, n)| n == 0) {
-                    // nothing moves here; the next step's rebuild test
-                    // still counts the grains' displacements
-                    let m = if then_drift {
-                        (0..x.len())
-                            .map(|k| (x[k] - xref[k]).norm_squared())
-                            .fold(0.0, Real::max)
-                    } else {
-                        0.0
-                    };
-                    return (None, m);
-                }
-                sums.gather(i0, m, fo, to, touched);
-                let bad = match (&mut part, rule) {
-                    (Some((mode, rest, calm, place)), Some(rule)) if kick => {
-                        rule.kick(mode, rest, calm, place, fo, to, v, w, im, ii, rad, half);
-                        first_not_finite(i0, Some(mode), fo, v, w)
-                    }
-                    (Some((mode, _, _, _)), Some(_)) => first_not_finite(i0, Some(mode), fo, v, w),
-                    _ => {
-                        if kick {
-                            for k in 0..fo.len() {
-                                v[k] += fo[k] * (half * im[k]);
-                                w[k] += to[k] * (half * ii[k]);
-                            }
-                        }
-                        first_not_finite(i0, None, fo, v, w)
-                    }
+                let job = GatherJob {
+                    fo,
+                    to,
+                    v,
+                    w,
+                    m,
+                    im,
+                    ii,
+                    x,
+                    packed,
+                    moved,
+                    xref,
+                    rad,
+                    part,
                 };
-                let mut max_d2: Real = 0.0;
-                if then_drift && bad.is_none() {
-                    // the next step's first half, while the chunk is in cache
-                    max_d2 = KickDrift {
-                        x,
-                        v,
-                        w,
-                        f: fo,
-                        t: to,
-                        im,
-                        ii,
-                        xref,
-                        packed,
-                        moved,
-                        rest: part.as_ref().map_or(&[][..], |p| &p.1[..]),
-                    }
-                    .apply(half, dt);
-                }
-                (bad, max_d2)
+                gather_chunk(&env, c * CHUNK, job)
             },
         );
         let mut bad: Option<usize> = None;
@@ -1767,7 +1728,7 @@ impl Sums<'_> {
     /// chunk's marks and how many are touched) a few touched grains are
     /// summed one by one and the others keep their forces as gathered;
     /// otherwise the whole chunk in flat passes.
-    #[inline]
+    #[inline(always)]
     fn gather(
         &self,
         i0: usize,
@@ -1801,7 +1762,7 @@ impl Sums<'_> {
     }
 
     /// Grain `i`'s sums alone.
-    #[inline]
+    #[inline(always)]
     fn one(&self, i: usize, m: Real, f: &mut Vec3, t: &mut Vec3) {
         let nz = Vec3::repeat(-0.0);
         *f = self.g * m + *f;
@@ -1823,7 +1784,7 @@ impl Sums<'_> {
     /// The chunk's sums in flat passes over its lists (most grains have no
     /// j-side or wall entry: a loop per grain would mostly end at once,
     /// unpredictably), each grain's terms in the order of [`Sums::one`].
-    #[inline]
+    #[inline(always)]
     fn flat(&self, i0: usize, m: &[Real], fo: &mut [Vec3], to: &mut [Vec3]) {
         let nz = Vec3::repeat(-0.0);
         let i1 = i0 + fo.len();
@@ -1859,6 +1820,137 @@ impl Sums<'_> {
     }
 }
 
+/// What every chunk of the gather shares: the sums' lists, the rule of
+/// grains at rest, whether to kick and then drift, the step.
+struct GatherEnv<'a> {
+    simd: bool,
+    sums: Sums<'a>,
+    rule: Option<Calm>,
+    kick: bool,
+    then_drift: bool,
+    half: Real,
+    dt: Real,
+}
+
+/// One chunk of grains for the gather: its forces, speeds, constants and
+/// the marks of grains at rest (`part`; None: none at rest).
+struct GatherJob<'a> {
+    fo: &'a mut [Vec3],
+    to: &'a mut [Vec3],
+    v: &'a mut [Vec3],
+    w: &'a mut [Vec3],
+    m: &'a [Real],
+    im: &'a [Real],
+    ii: &'a [Real],
+    x: &'a mut [Vec3],
+    packed: &'a mut [Xr],
+    moved: &'a mut [f32],
+    xref: &'a [Vec3],
+    rad: &'a [Real],
+    part: Option<GatherPart<'a>>,
+}
+
+/// The gather of the chunk from grain `i0`: the first grain whose force or
+/// speeds are not finite, and the largest squared displacement since the
+/// neighbour build (after the next step's drift, else 0). With AVX2 where
+/// the CPU has it (Rust fuses no multiply-add and approximates nothing, so
+/// the results are the same bits either way).
+fn gather_chunk(env: &GatherEnv, i0: usize, job: GatherJob) -> (Option<usize>, Real) {
+    #[cfg(target_arch = "x86_64")]
+    if env.simd && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above
+        return unsafe { gather_chunk_avx2(env, i0, job) };
+    }
+    gather_chunk_any(env, i0, job)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gather_chunk_avx2(env: &GatherEnv, i0: usize, job: GatherJob) -> (Option<usize>, Real) {
+    gather_chunk_any(env, i0, job)
+}
+
+/// The body of [`gather_chunk`], inlined into each copy.
+#[inline(always)]
+fn gather_chunk_any(env: &GatherEnv, i0: usize, job: GatherJob) -> (Option<usize>, Real) {
+    let GatherEnv {
+        simd: _,
+        sums,
+        rule,
+        kick,
+        then_drift,
+        half,
+        dt,
+    } = env;
+    let (rule, kick, then_drift, half, dt) = (*rule, *kick, *then_drift, *half, *dt);
+    let GatherJob {
+        fo,
+        to,
+        v,
+        w,
+        m,
+        im,
+        ii,
+        x,
+        packed,
+        moved,
+        xref,
+        rad,
+        mut part,
+    } = job;
+    let touched = part
+        .as_ref()
+        .map(|(mode, _, _, _)| (*mode, mode.iter().filter(|&&z| z != 0).count()));
+    if touched.is_some_and(|(_, n)| n == 0) {
+        // nothing moves here; the next step's rebuild test
+        // still counts the grains' displacements
+        let m = if then_drift {
+            (0..x.len())
+                .map(|k| (x[k] - xref[k]).norm_squared())
+                .fold(0.0, Real::max)
+        } else {
+            0.0
+        };
+        return (None, m);
+    }
+    sums.gather(i0, m, fo, to, touched);
+    let bad = match (&mut part, rule) {
+        (Some((mode, rest, calm, place)), Some(rule)) if kick => {
+            rule.kick(mode, rest, calm, place, fo, to, v, w, im, ii, rad, half);
+            first_not_finite(i0, Some(mode), fo, v, w)
+        }
+        (Some((mode, _, _, _)), Some(_)) => first_not_finite(i0, Some(mode), fo, v, w),
+        _ => {
+            if kick {
+                for k in 0..fo.len() {
+                    v[k] += fo[k] * (half * im[k]);
+                    w[k] += to[k] * (half * ii[k]);
+                }
+            }
+            first_not_finite(i0, None, fo, v, w)
+        }
+    };
+    let mut max_d2: Real = 0.0;
+    if then_drift && bad.is_none() {
+        // the next step's first half, while the chunk is in cache
+        max_d2 = KickDrift {
+            x,
+            v,
+            w,
+            f: fo,
+            t: to,
+            im,
+            ii,
+            xref,
+            packed,
+            moved,
+            rest: part.as_ref().map_or(&[][..], |p| &p.1[..]),
+        }
+        .apply(half, dt);
+    }
+    (bad, max_d2)
+}
+
 /// The rule of grains at rest, as the gather applies it: a grain is calm
 /// under `speed` (and spin x radius) and `accel` (net force per mass, and
 /// torque per inertia x radius), and put to rest after `steps` calm steps.
@@ -1877,7 +1969,7 @@ impl Calm {
     /// an empty slice: none) a grain [`PINNED`] stays at rest whatever its
     /// load, and one [`NEAR`] never comes to rest.
     #[allow(clippy::too_many_arguments)]
-    #[inline]
+    #[inline(always)]
     fn kick(
         &self,
         mode: &[u8],
@@ -1930,7 +2022,7 @@ impl Calm {
 /// The first grain of the chunk from `i0` (of those `mode` marks touched,
 /// if given) whose force, velocity or spin is not finite: NaN and
 /// infinities survive a sum, so one test covers all nine components.
-#[inline]
+#[inline(always)]
 fn first_not_finite(
     i0: usize,
     mode: Option<&[u8]>,
@@ -2003,6 +2095,118 @@ impl KickDrift<'_> {
     }
 }
 
+/// What every chunk of wall slots reads: the step, the two laws (rough,
+/// smooth), the grains, the walls and which grains the step touches.
+struct WallEnv<'a> {
+    simd: bool,
+    dt: Real,
+    laws: [&'a Prepared; 2],
+    lever: Lever,
+    p: &'a Particles,
+    walls: &'a [Wall],
+    touched: &'a [u8],
+}
+
+/// One chunk of wall slots: grain, wall, history, whether in contact, the
+/// forces, torques on grain and wall, and the contact point.
+struct WallJob<'a> {
+    sp: &'a [u32],
+    sw: &'a [u16],
+    hs: &'a mut [History],
+    acts: &'a mut [u8],
+    fs: &'a mut [Vec3],
+    tis: &'a mut [Vec3],
+    tws: &'a mut [Vec3],
+    pts: &'a mut [Vec3],
+}
+
+/// The wall contacts of chunk `b`: the largest overlap (a fraction of the
+/// grain's radius) and its slot. With AVX2 where the CPU has it (the same
+/// bits either way, as [`gather_chunk`]).
+fn wall_chunk(env: &WallEnv, b: usize, job: WallJob) -> (Real, usize) {
+    #[cfg(target_arch = "x86_64")]
+    if env.simd && std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above
+        return unsafe { wall_chunk_avx2(env, b, job) };
+    }
+    wall_chunk_any(env, b, job)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn wall_chunk_avx2(env: &WallEnv, b: usize, job: WallJob) -> (Real, usize) {
+    wall_chunk_any(env, b, job)
+}
+
+/// The body of [`wall_chunk`], inlined into each copy.
+#[inline(always)]
+fn wall_chunk_any(env: &WallEnv, b: usize, job: WallJob) -> (Real, usize) {
+    let WallEnv {
+        simd: _,
+        dt,
+        laws,
+        lever,
+        p,
+        walls,
+        touched,
+    } = *env;
+    let WallJob {
+        sp,
+        sw,
+        hs,
+        acts,
+        fs,
+        tis,
+        tws,
+        pts,
+    } = job;
+    let mut best = (0.0, usize::MAX);
+    // the contacts under each law (rough, smooth) in batches
+    // of LANES, run through the law as each batch fills
+    let mut buf = [WallBatch::default(), WallBatch::default()];
+    for k in 0..sp.len() {
+        let slot = b * WALL_CHUNK + k;
+        let i = sp[k] as usize;
+        if touched.get(i).is_some_and(|&z| z == 0) {
+            continue;
+        }
+        let wall = &walls[sw[k] as usize];
+        let ri = p.radius[i];
+        match wall.shape.hit(p.pos[i], ri, 0.0) {
+            Some(hit) if hit.d > 0.0 => {
+                let g = Geometry::wall(lever, hit.n, hit.d, ri, p.mass[i]);
+                let kin = Kinematics {
+                    v_i: p.vel[i],
+                    v_j: wall.velocity_at(hit.point),
+                    w_i: p.omega[i],
+                    w_j: wall.angular_velocity,
+                };
+                let w = wall.smooth as usize;
+                if buf[w].push(k, g, kin) {
+                    buf[w].run(laws[w], dt, hs, fs, tis, tws);
+                }
+                pts[k] = hit.point;
+                acts[k] = 1;
+                let frac = hit.d / ri;
+                if frac > best.0 {
+                    best = (frac, slot);
+                }
+            }
+            _ => {
+                if acts[k] != 0 {
+                    // the contact opened: forget it
+                    acts[k] = 0;
+                    hs[k] = History::default();
+                }
+            }
+        }
+    }
+    for (w, b) in buf.iter_mut().enumerate() {
+        b.run(laws[w], dt, hs, fs, tis, tws);
+    }
+    best
+}
+
 /// Up to `LANES` grain-wall contacts of one law waiting for it: their
 /// slots in the chunk, geometries and kinematics.
 #[derive(Default)]
@@ -2059,6 +2263,8 @@ impl WallBatch {
 
 /// What every pair chunk reads.
 struct PairCtx<'a> {
+    /// whether to run the AVX2 copies where the CPU has them
+    simd: bool,
     law: &'a Prepared,
     start: &'a [u32],
     ilist: &'a [u32],
@@ -2206,7 +2412,7 @@ fn let_be(job: PairJob, stamp: u64) -> PairOut {
 /// With AVX2 where the CPU has it; the results are the same bits either way.
 fn pair_chunk(c: &PairCtx, job: PairJob) -> PairOut {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if c.simd && std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above
         return unsafe { pair_chunk_avx2(c, job) };
     }
@@ -2560,7 +2766,7 @@ fn scan_pairs(
     #[allow(unused_mut)]
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if scan == Scan::Sparse && gap_test_by_eights() {
+    if scan == Scan::Sparse && c.simd && gap_test_by_eights() {
         // SAFETY: the CPU has AVX2 and POPCNT (gap_test_by_eights)
         (done, xs) = unsafe { gap_test_avx2(il, jl, gap, moved, c.moved_group, k0, r1, xs, out) };
     }
