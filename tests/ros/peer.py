@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 import cyclonedds.idl.types as t
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
+from cyclonedds.internal import InvalidSample
 from cyclonedds.idl import IdlStruct
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
@@ -332,6 +333,13 @@ class Failed(Exception):
     pass
 
 
+def take(reader, n):
+    """The data samples `reader` has (up to `n`): a writer that goes away
+    (a player at the end of its bag) leaves an InvalidSample, which carries
+    its instance's state and no message."""
+    return [m for m in reader.take(N=n) if not isinstance(m, InvalidSample)]
+
+
 def check(cond, msg):
     if not cond:
         raise Failed(msg)
@@ -387,7 +395,7 @@ class Peer:
         now = time.monotonic()
         n = 0
         for name, r in self.readers.items():
-            for m in r.take(N=5000):
+            for m in take(r, 5000):
                 self.got[name].append((now, m))
                 n += 1
         return n
@@ -418,7 +426,7 @@ def check_tf(p):
     # a reader made now, long after the node published /tf_static: only transient local delivers it
     late = DataReader(p.dp, Topic(p.dp, "rt/tf_static", TFMessage, qos=LATCHED), qos=LATCHED)
     got = []
-    p.wait("/tf_static for a late joiner (transient local)", lambda: got.extend(late.take(N=10)) or got, 5)
+    p.wait("/tf_static for a late joiner (transient local)", lambda: got.extend(take(late, 10)) or got, 5)
     p.got["tf_static"] = [(time.monotonic(), m) for m in got]
     p.wait("/tf", lambda: len(p.got["tf"]) >= 50, 5)
     st = p.got["tf_static"][0][1].transforms
@@ -462,7 +470,7 @@ def discovery(args):
     end = time.monotonic() + args.seconds
     while time.monotonic() < end:
         for r in readers:
-            for x in r.take(N=1000):
+            for x in take(r, 1000):
                 ends += 1
                 if x.topic_name.startswith("rt/"):
                     types.setdefault(x.topic_name, set()).add(x.type_name)
@@ -772,7 +780,7 @@ def estimates(args):
     r = DataReader(dp, topic, qos=ESTIMATE_READER)
     got, end = [], time.monotonic() + args.timeout
     while time.monotonic() < end and not any(m.is_final for m in got):
-        got += list(r.take(N=100))
+        got += take(r, 100)
         time.sleep(0.02)
     check(got, "no estimate on /twin/regolith_estimate")
     check(got[-1].is_final, f"no final estimate within {args.timeout} s ({len(got)} live)")
@@ -817,7 +825,7 @@ def estimates(args):
                       qos=LATE_READER)
     seen, end = [], time.monotonic() + 10
     while time.monotonic() < end and not any(m.is_final for m in seen):
-        seen += list(late.take(N=10))
+        seen += take(late, 10)
         time.sleep(0.05)
     seen_st = [ns(m.header.stamp) for m in seen]
     check(seen and seen[-1].is_final and seen_st[-1] == st[-1]
@@ -843,7 +851,7 @@ def one_estimate(args):
                    qos=ESTIMATE_READER)
     got, end = [], time.monotonic() + args.timeout
     while time.monotonic() < end and not got:
-        got = list(r.take(N=10))
+        got = take(r, 10)
         time.sleep(0.05)
     check(got, f"no estimate on /twin/regolith_estimate within {args.timeout} s")
     print(json.dumps(estimate_dict(got[-1])))
@@ -858,7 +866,7 @@ def grains(args):
     r = DataReader(dp, Topic(dp, "rt/dem/grains", PointCloud2), qos=RELIABLE_READER)
     got, end = [], time.monotonic() + args.timeout
     while time.monotonic() < end and len(got) < args.clouds:
-        got += list(r.take(N=10))
+        got += take(r, 10)
         time.sleep(0.02)
     check(len(got) >= args.clouds, f"/dem/grains: {len(got)} clouds within {args.timeout} s")
     every = round(1e9 / args.hz)
@@ -903,7 +911,7 @@ class Service:
         self.w.write(req)
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            got = list(self.r.take(N=10))
+            got = take(self.r, 10)
             if got:
                 return got[-1]
             time.sleep(0.005)
