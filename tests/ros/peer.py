@@ -1022,7 +1022,14 @@ def play_odom(args):
         p.poll()
         time.sleep(0.01)
     got = [(ns(m.header.stamp), m.pose.pose.position.z, m.twist.twist.linear.z) for _, m in p.got["odom"]]
-    check(got == want, f"odometry: {len(got)} received of {len(want)} in the bag, or values differ")
+    if got != want:
+        # which: the first ones (sent before the reader matched) or some in between (a
+        # reliable writer's history overrun by a slow reader)
+        have = {g[0] for g in got}
+        missing = [k for k, w in enumerate(want) if w[0] not in have]
+        differ = sum(1 for g in got if g not in set(want))
+        check(False, f"odometry: {len(got)} received of {len(want)} in the bag; missing the bag's "
+                     f"messages {missing[:10]} (of {len(want)}, counted from 0), {differ} received with other values")
     clocks = [ns(m.clock) for _, m in p.got["clock"]]
     stamps = {w[0] for w in want}
     check(len(clocks) > 10 and all(c in stamps for c in clocks) and clocks == sorted(clocks),
