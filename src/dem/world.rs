@@ -1053,11 +1053,11 @@ impl World {
                 rows_done = r1;
             }
         }
-        if self.simd && gap_test_by_eights() {
+        if avx2(self.simd) && gap_test_by_eights() {
             group_moves(&self.moved, &mut self.moved_group);
         }
         let ctx = PairCtx {
-            simd: self.simd,
+            avx2: avx2(self.simd),
             law: &law,
             start: &nl.start,
             ilist: &nl.i,
@@ -1130,7 +1130,7 @@ impl World {
             .enumerate()
             .collect();
         let env = WallEnv {
-            simd: self.simd,
+            avx2: avx2(self.simd),
             dt,
             laws: [&law, &law_smooth],
             lever,
@@ -1242,7 +1242,7 @@ impl World {
             .enumerate()
             .collect();
         let env = GatherEnv {
-            simd: self.simd,
+            avx2: avx2(self.simd),
             sums,
             rule,
             kick,
@@ -1823,7 +1823,8 @@ impl Sums<'_> {
 /// What every chunk of the gather shares: the sums' lists, the rule of
 /// grains at rest, whether to kick and then drift, the step.
 struct GatherEnv<'a> {
-    simd: bool,
+    /// run the AVX2 copy ([`avx2`])
+    avx2: bool,
     sums: Sums<'a>,
     rule: Option<Calm>,
     kick: bool,
@@ -1857,8 +1858,8 @@ struct GatherJob<'a> {
 /// the results are the same bits either way).
 fn gather_chunk(env: &GatherEnv, i0: usize, job: GatherJob) -> (Option<usize>, Real) {
     #[cfg(target_arch = "x86_64")]
-    if env.simd && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above
+    if env.avx2 {
+        // SAFETY: `avx2` is true only where the CPU has AVX2 (fn avx2)
         return unsafe { gather_chunk_avx2(env, i0, job) };
     }
     gather_chunk_any(env, i0, job)
@@ -1873,16 +1874,15 @@ fn gather_chunk_avx2(env: &GatherEnv, i0: usize, job: GatherJob) -> (Option<usiz
 /// The body of [`gather_chunk`], inlined into each copy.
 #[inline(always)]
 fn gather_chunk_any(env: &GatherEnv, i0: usize, job: GatherJob) -> (Option<usize>, Real) {
-    let GatherEnv {
-        simd: _,
-        sums,
+    let &GatherEnv {
+        ref sums,
         rule,
         kick,
         then_drift,
         half,
         dt,
+        ..
     } = env;
-    let (rule, kick, then_drift, half, dt) = (*rule, *kick, *then_drift, *half, *dt);
     let GatherJob {
         fo,
         to,
@@ -2098,7 +2098,8 @@ impl KickDrift<'_> {
 /// What every chunk of wall slots reads: the step, the two laws (rough,
 /// smooth), the grains, the walls and which grains the step touches.
 struct WallEnv<'a> {
-    simd: bool,
+    /// run the AVX2 copy ([`avx2`])
+    avx2: bool,
     dt: Real,
     laws: [&'a Prepared; 2],
     lever: Lever,
@@ -2125,8 +2126,8 @@ struct WallJob<'a> {
 /// bits either way, as [`gather_chunk`]).
 fn wall_chunk(env: &WallEnv, b: usize, job: WallJob) -> (Real, usize) {
     #[cfg(target_arch = "x86_64")]
-    if env.simd && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above
+    if env.avx2 {
+        // SAFETY: `avx2` is true only where the CPU has AVX2 (fn avx2)
         return unsafe { wall_chunk_avx2(env, b, job) };
     }
     wall_chunk_any(env, b, job)
@@ -2142,13 +2143,13 @@ fn wall_chunk_avx2(env: &WallEnv, b: usize, job: WallJob) -> (Real, usize) {
 #[inline(always)]
 fn wall_chunk_any(env: &WallEnv, b: usize, job: WallJob) -> (Real, usize) {
     let WallEnv {
-        simd: _,
         dt,
         laws,
         lever,
         p,
         walls,
         touched,
+        ..
     } = *env;
     let WallJob {
         sp,
@@ -2263,8 +2264,9 @@ impl WallBatch {
 
 /// What every pair chunk reads.
 struct PairCtx<'a> {
-    /// whether to run the AVX2 copies where the CPU has them
-    simd: bool,
+    /// run the AVX2 copy ([`avx2`]); the gap test by eights runs
+    /// where this and [`gap_test_by_eights`] say so
+    avx2: bool,
     law: &'a Prepared,
     start: &'a [u32],
     ilist: &'a [u32],
@@ -2412,8 +2414,8 @@ fn let_be(job: PairJob, stamp: u64) -> PairOut {
 /// With AVX2 where the CPU has it; the results are the same bits either way.
 fn pair_chunk(c: &PairCtx, job: PairJob) -> PairOut {
     #[cfg(target_arch = "x86_64")]
-    if c.simd && std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU has AVX2, checked just above
+    if c.avx2 {
+        // SAFETY: `avx2` is true only where the CPU has AVX2 (fn avx2)
         return unsafe { pair_chunk_avx2(c, job) };
     }
     pair_chunk_any(c, job)
@@ -2766,7 +2768,7 @@ fn scan_pairs(
     #[allow(unused_mut)]
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if scan == Scan::Sparse && c.simd && gap_test_by_eights() {
+    if scan == Scan::Sparse && c.avx2 && gap_test_by_eights() {
         // SAFETY: the CPU has AVX2 and POPCNT (gap_test_by_eights)
         (done, xs) = unsafe { gap_test_avx2(il, jl, gap, moved, c.moved_group, k0, r1, xs, out) };
     }
@@ -2817,6 +2819,21 @@ fn scan_pairs(
 #[inline(always)]
 fn may_touch(gap: f32, mi: f32, mj: f32) -> bool {
     !(gap > mi + mj)
+}
+
+/// Whether the phases run their AVX2 copies: `simd` ([`World::set_simd`])
+/// and a CPU with AVX2 (the answer cached by the standard library); asked
+/// once a phase.
+fn avx2(simd: bool) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        simd && std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = simd;
+        false
+    }
 }
 
 /// Whether this CPU runs [`gap_test_avx2`] (AVX2 and POPCNT; the answer is

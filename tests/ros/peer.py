@@ -1027,7 +1027,8 @@ def play_odom(args):
         # reliable writer's history overrun by a slow reader)
         have = {g[0] for g in got}
         missing = [k for k, w in enumerate(want) if w[0] not in have]
-        differ = sum(1 for g in got if g not in set(want))
+        wanted = set(want)
+        differ = sum(1 for g in got if g not in wanted)
         check(False, f"odometry: {len(got)} received of {len(want)} in the bag; missing the bag's "
                      f"messages {missing[:10]} (of {len(want)}, counted from 0), {differ} received with other values")
     clocks = [ns(m.clock) for _, m in p.got["clock"]]
