@@ -1794,13 +1794,14 @@ impl Sums<'_> {
         let q = self.rev_start[i0] as usize..self.rev_start[i1] as usize;
         let ahead = &self.rev_k[q.start..];
         for (a, (&xs, &j)) in self.rev_k[q.clone()].iter().zip(&self.rev_j[q]).enumerate() {
-            // the slot a few ahead, if written this pass: by another
-            // chunk's thread, scattered (a slot not written adds the
-            // identity, so it is skipped: the same bits)
-            if let Some(&xa) = ahead.get(a + SCAN_AHEAD) {
-                if self.pj_stamp[xa as usize] == self.stamp {
-                    prefetch(&self.pj[xa as usize]);
-                }
+            // the slot a few ahead and its stamp, written this pass or not
+            // (by another chunk's thread, scattered): testing the stamp
+            // first would wait for it, which on a bed larger than the cache
+            // was a tenth of the gather. A slot not written this pass adds
+            // the identity, so it is skipped below: the same bits.
+            if let Some(&xa) = ahead.get(a + GATHER_AHEAD) {
+                prefetch(&self.pj_stamp[xa as usize]);
+                prefetch(&self.pj[xa as usize]);
             }
             if self.pj_stamp[xs as usize] == self.stamp {
                 let x = &self.pj[xs as usize];
@@ -2802,7 +2803,7 @@ fn scan_pairs(
     for q in 0..kept.len() {
         // the j a few pairs ahead: on a bed larger than the cache its
         // position is a miss the loop would otherwise wait for
-        if let Some(a) = kept.get(q + SCAN_AHEAD) {
+        if let Some(a) = kept.get(q + KEPT_AHEAD) {
             prefetch(&xr[jlist[a[1] as usize] as usize]);
         }
         let e = kept[q];
@@ -3080,6 +3081,12 @@ fn law_batch(c: &PairCtx, b: &[[u32; 4]], wh: &[History], zero: &History) -> Bat
 
 /// Pairs ahead whose j's position the distance test prefetches.
 const SCAN_AHEAD: usize = 16;
+/// Kept pairs ahead whose j's position the distance test on the pairs the
+/// gap test kept prefetches (each kept pair is a few instructions: 16 ahead
+/// was too close on the 150 000-grain bed, where j is mostly a miss).
+const KEPT_AHEAD: usize = 48;
+/// Cross slots ahead whose stamp and j side the gather prefetches.
+const GATHER_AHEAD: usize = 24;
 /// Batches ahead whose grains' velocities, spins and masses the law prefetches.
 const LAW_AHEAD: usize = 2;
 
