@@ -199,8 +199,9 @@ pub struct World {
     /// force computation's number
     pj: Vec<JSide>,
     /// per cross pair: the force computation that wrote its `pj` (0: none),
-    /// apart so that the gather tests it in 8 bytes a pair, not 56 (on a
-    /// settled bed few cross pairs touch)
+    /// which says whether the gather adds it (the gather prefetches both
+    /// lines ahead; with grains at rest a grain summed alone tests the
+    /// stamp first)
     pj_stamp: Vec<u64>,
     /// force computations so far (the stamp of the last one)
     passes: u64,
@@ -1794,11 +1795,12 @@ impl Sums<'_> {
         let q = self.rev_start[i0] as usize..self.rev_start[i1] as usize;
         let ahead = &self.rev_k[q.start..];
         for (a, (&xs, &j)) in self.rev_k[q.clone()].iter().zip(&self.rev_j[q]).enumerate() {
-            // the slot a few ahead and its stamp, written this pass or not
-            // (by another chunk's thread, scattered): testing the stamp
-            // first would wait for it, which on a bed larger than the cache
-            // was a tenth of the gather. A slot not written this pass adds
-            // the identity, so it is skipped below: the same bits.
+            // the slot GATHER_AHEAD ahead and its stamp, scattered (written
+            // by another chunk's thread), both fetched whether written this
+            // pass or not: testing the stamp first would wait for it, which
+            // on a bed larger than the cache was a tenth of the gather. A
+            // slot not written this pass holds an old value, which the stamp
+            // test below skips: a prefetch changes no bits.
             if let Some(&xa) = ahead.get(a + GATHER_AHEAD) {
                 prefetch(&self.pj_stamp[xa as usize]);
                 prefetch(&self.pj[xa as usize]);
@@ -2801,8 +2803,8 @@ fn scan_pairs(
     let kept = &mut out[base..];
     let mut m = 0;
     for q in 0..kept.len() {
-        // the j a few pairs ahead: on a bed larger than the cache its
-        // position is a miss the loop would otherwise wait for
+        // the j KEPT_AHEAD kept pairs ahead: on a bed larger than the
+        // cache its position is a miss the loop would otherwise wait for
         if let Some(a) = kept.get(q + KEPT_AHEAD) {
             prefetch(&xr[jlist[a[1] as usize] as usize]);
         }
@@ -3079,7 +3081,8 @@ fn law_batch(c: &PairCtx, b: &[[u32; 4]], wh: &[History], zero: &History) -> Bat
     }
 }
 
-/// Pairs ahead whose j's position the distance test prefetches.
+/// Pairs ahead whose j's position the distance test on every pair (the
+/// dense chunks' one loop) prefetches.
 const SCAN_AHEAD: usize = 16;
 /// Kept pairs ahead whose j's position the distance test on the pairs the
 /// gap test kept prefetches (each kept pair is a few instructions: 16 ahead
