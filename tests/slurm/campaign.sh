@@ -9,7 +9,7 @@ set -euo pipefail
 twin=$(realpath "$1"); out=$(realpath -m "$2")
 cd "$(dirname "$0")/../.."
 rm -rf "$out"; mkdir -p "$out" out/ci/slurm
-base=tests/slurm/tiny.toml
+base=tests/slurm/tiny-campaign.toml
 rows=1,2,8,9
 # locally first: this also builds the rows' tiny beds, so that the tasks do
 # not build them side by side and the kill below lands in a touchdown
@@ -23,7 +23,8 @@ mid='^ +[1-9]0% +[0-9]'
 for i in $(seq 1 1200); do grep -qE "$mid" "$log" 2>/dev/null && break; sleep 0.1; done
 grep -qE "$mid" "$log" && ! grep -q "done in" "$log" \
   || { echo "row 1 was not caught mid-run"; cat "$log" || true; exit 1; }
-pkill -KILL -f -- "--rows 1 --no-table"
+pkill -KILL -f -- "--rows 1 --no-table" \
+  || { echo "row 1's twin was gone before the kill (it finished?)"; cat "$log"; exit 1; }
 echo "killed row 1's twin mid-run (SIGKILL)"
 sleep 2
 scontrol requeue "${job}_1"
