@@ -1054,11 +1054,16 @@ impl World {
                 rows_done = r1;
             }
         }
-        if avx2(self.simd) && gap_test_by_eights() {
+        let use_avx2 = avx2(self.simd);
+        // decided once: the group table is filled exactly when the sparse
+        // chunks test their gaps eight at a time
+        let by_eights = use_avx2 && gap_test_by_eights();
+        if by_eights {
             group_moves(&self.moved, &mut self.moved_group);
         }
         let ctx = PairCtx {
-            avx2: avx2(self.simd),
+            avx2: use_avx2,
+            by_eights,
             law: &law,
             start: &nl.start,
             ilist: &nl.i,
@@ -2267,9 +2272,11 @@ impl WallBatch {
 
 /// What every pair chunk reads.
 struct PairCtx<'a> {
-    /// run the AVX2 copy ([`avx2`]); the gap test by eights runs
-    /// where this and [`gap_test_by_eights`] say so
+    /// run the AVX2 copy ([`avx2`])
     avx2: bool,
+    /// sparse chunks test their gaps eight at a time ([`gap_test_avx2`]:
+    /// `avx2` and [`gap_test_by_eights`]); `moved_group` is filled then
+    by_eights: bool,
     law: &'a Prepared,
     start: &'a [u32],
     ilist: &'a [u32],
@@ -2771,8 +2778,8 @@ fn scan_pairs(
     #[allow(unused_mut)]
     let mut done = 0;
     #[cfg(target_arch = "x86_64")]
-    if scan == Scan::Sparse && c.avx2 && gap_test_by_eights() {
-        // SAFETY: the CPU has AVX2 and POPCNT (gap_test_by_eights)
+    if scan == Scan::Sparse && c.by_eights {
+        // SAFETY: the CPU has AVX2 and POPCNT (by_eights: gap_test_by_eights)
         (done, xs) = unsafe { gap_test_avx2(il, jl, gap, moved, c.moved_group, k0, r1, xs, out) };
     }
     let (il, jl) = (&il[done..], &jl[done..]);
