@@ -412,10 +412,76 @@ fn bad_bags_are_told_apart() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("not an MCAP file"));
 }
 
+/// The prior's friction angle given the drag product: with P uniform on
+/// [p0, p1] and phi on [f0, f1] (degrees), phi given D = tan(phi) P rho has
+/// density proportional to cot(phi) on the band the two bounds allow, so its
+/// distribution function is (ln sin phi - ln sin a) / (ln sin b - ln sin a).
+/// Returns the band (a, b) in degrees.
+fn friction_band(d: f64, rho: f64) -> (f64, f64) {
+    let a = 15f64.max((d / (0.74 * rho)).atan().to_degrees());
+    let b = 50f64.min((d / (0.1 * rho)).atan().to_degrees());
+    (a, b)
+}
+
+/// The quantile u of phi given D under the default prior.
+fn friction_quantile_given_drag(d: f64, rho: f64, u: f64) -> f64 {
+    let (a, b) = friction_band(d, rho);
+    let (la, lb) = (a.to_radians().sin().ln(), b.to_radians().sin().ln());
+    (la + u * (lb - la)).exp().asin().to_degrees()
+}
+
+/// Where phi lies in its distribution given D under the default prior (0-1).
+fn friction_cdf_given_drag(d: f64, rho: f64, phi: f64) -> f64 {
+    let (a, b) = friction_band(d, rho);
+    let (la, lb) = (a.to_radians().sin().ln(), b.to_radians().sin().ln());
+    (phi.to_radians().sin().ln() - la) / (lb - la)
+}
+
+/// The closed form the coverage study's oracle and stratified draws use,
+/// against a Monte Carlo of the prior itself: phi's quantile given D is
+/// uniform when (P, phi) are drawn uniform, and the quantile function
+/// inverts the distribution function.
+#[test]
+fn friction_given_drag_is_the_prior_along_the_ridge() {
+    let mut r = twin::rng::Rng::new(7);
+    let (n, mut tails) = (40_000, [0usize; 2]);
+    let mut bins = [0usize; 10];
+    for _ in 0..n {
+        let (p, phi) = (r.range(0.1, 0.74), r.range(15.0, 50.0));
+        let d = phi.to_radians().tan() * p * 2000.0;
+        let u = friction_cdf_given_drag(d, 2000.0, phi);
+        assert!((-1e-12..=1.0 + 1e-12).contains(&u), "{u}");
+        tails[0] += (u < 0.05) as usize;
+        tails[1] += (u > 0.95) as usize;
+        bins[((u * 10.0) as usize).min(9)] += 1;
+        let back = friction_quantile_given_drag(d, 2000.0, u);
+        assert!((back - phi).abs() < 1e-9, "{phi} -> {u} -> {back}");
+    }
+    // binomial sd of a 5% tail over 40 000 draws: 0.0011; of a 10% bin 0.0015
+    for t in tails {
+        assert!((t as f64 / n as f64 - 0.05).abs() < 0.005, "{tails:?}");
+    }
+    for b in bins {
+        assert!((b as f64 / n as f64 - 0.1).abs() < 0.007, "{bins:?}");
+    }
+}
+
 /// The coverage study: over noisy synthetic bags with parameters drawn from
 /// the default prior (sigma_c: point mass 0.5 at 0, else log-uniform), the
 /// fraction of true values inside the 90% intervals.
 /// `cargo test --release --test replay -- --ignored coverage --nocapture`
+///
+/// Where D is pinned by the data, the posterior of P and phi is the prior
+/// along the ridge D = const, so whether a truth falls in their 90% interval
+/// is mostly whether it falls in the 5% tails of phi given D: chance in the
+/// draws themselves (at 300 i.i.d. bags, one sd is 0.017). So each bag's
+/// (P, phi) is drawn as (D, u): D from the prior (P and phi drawn uniform),
+/// and u, the quantile of phi given D, stratified over the bags (bag i gets
+/// a shuffled stratum k and u = (k + jitter) / N). Each bag is still an
+/// exact draw from the prior; the tails then hold their 10% of the bags.
+/// TWIN_COVERAGE_IID=1 draws (P, phi) i.i.d. as before (the tables of
+/// ba2de40 and earlier). The study also prints the oracle: the 90% interval
+/// of phi (and P) given the true D, an exact 90% procedure, on the same bags.
 #[test]
 #[ignore = "slow: about 20 inversions"]
 fn coverage() {
@@ -432,18 +498,35 @@ fn coverage() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
+    let iid = std::env::var("TWIN_COVERAGE_IID").is_ok_and(|v| v == "1");
     let dir = tempfile::tempdir().unwrap();
     let mut r = twin::rng::Rng::new(2024);
+    // the strata of u and their jitter come from a stream of their own, so
+    // that the i.i.d. draws are those of the earlier studies
+    let mut rs = twin::rng::Rng::new(2025);
+    let mut strata: Vec<usize> = (0..n).collect();
+    for k in (1..n).rev() {
+        strata.swap(k, rs.below(k + 1));
+    }
     let mut hits = [0usize; 4];
+    let (mut oracle, mut twin_vs_oracle) = (0usize, [0usize; 2]);
     let mut rows = vec![];
     for i in 0..n {
-        let p = r.range(0.1, 0.74);
-        let phi = r.range(15.0, 50.0);
+        let (p0, phi0) = (r.range(0.1, 0.74), r.range(15.0, 50.0));
         // the default prior: sigma_c = 0 with weight 0.5, else log-uniform 0.1-1000 Pa
         let sc = if r.range(0.0, 1.0) < 0.5 {
             0.0
         } else {
             (r.range(0.1f64.ln(), 1000f64.ln())).exp()
+        };
+        let jitter = rs.uniform();
+        let (p, phi) = if iid {
+            (p0, phi0)
+        } else {
+            let d = phi0.to_radians().tan() * p0 * 2000.0;
+            let phi =
+                friction_quantile_given_drag(d, 2000.0, (strata[i] as f64 + jitter) / n as f64);
+            (d / (2000.0 * phi.to_radians().tan()), phi)
         };
         if i < from {
             continue;
@@ -470,14 +553,21 @@ fn coverage() {
             ("drag_product_kg_m3", d),
         ];
         let mut row = format!("{i:>2} P {p:.3} phi {phi:.1} sc {sc:8.2} D {d:6.0}:");
+        // the oracle: phi (and so P) inside the 90% interval of phi given the true D
+        let u = friction_cdf_given_drag(d, 2000.0, phi);
+        let oracle_in = (0.05..=0.95).contains(&u);
+        oracle += oracle_in as usize;
         for (k, (key, t)) in truths.iter().enumerate() {
             let e = &j[key];
             let (lo, hi) = (e["lo"].as_f64().unwrap(), e["hi"].as_f64().unwrap());
             let inside = lo <= *t && *t <= hi;
             hits[k] += inside as usize;
+            if k < 2 && inside != oracle_in {
+                twin_vs_oracle[k] += 1;
+            }
             row += &format!(" {}[{lo:.3}, {hi:.3}]", if inside { " " } else { "!" });
         }
-        row += &format!(" rhat-ok {}", j["diagnostics"]["converged"]);
+        row += &format!(" rhat-ok {} u {u:.3}", j["diagnostics"]["converged"]);
         println!("{row}");
         rows.push(row);
     }
@@ -491,6 +581,12 @@ fn coverage() {
             *h as f64 / inverted.max(1) as f64
         );
     }
+    println!(
+        "oracle (phi given the true D): {oracle}/{inverted} = {:.3}; the twin's P and phi differ from it on {} and {} bags",
+        oracle as f64 / inverted.max(1) as f64,
+        twin_vs_oracle[0],
+        twin_vs_oracle[1]
+    );
     let n = n - from.min(n);
     let frac = total as f64 / (4 * n.max(1)) as f64;
     println!("coverage all: {total}/{} = {frac:.3}", 4 * n);
