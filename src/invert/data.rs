@@ -290,6 +290,64 @@ pub fn local_slope(s: &Series, half: usize) -> Vec<Real> {
         .collect()
 }
 
+/// Whether a descent at constant speed was already being slowed: a
+/// straight line through the velocity samples `s` (vertical, up positive,
+/// the bus descending), and its slope against zero in units of its standard
+/// error for sample noise `sigma`. Where that slope is up (slowing) by more
+/// than `z` standard errors, returns where the slowing began (the hinge
+/// v = a + c max(0, t - t_k) of least squares, c > 0, t_k at a sample with at
+/// least 3 on each side), the hinge's c (m/s^2) and the line's z. A free
+/// descent's own slope (the small body's gravity, 1e-4 m/s^2 or less) only
+/// steepens it, so leaving it out makes the test stricter. Needs 20 samples.
+pub fn slowed_from(s: &Series, sigma: Real, z: Real) -> Option<(Real, Real, Real)> {
+    let n = s.len();
+    if n < 20 || !(sigma > 0.0) {
+        return None;
+    }
+    let nf = n as Real;
+    let tm = s.t.iter().sum::<Real>() / nf;
+    let ym = s.y.iter().sum::<Real>() / nf;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (t, y) in s.t.iter().zip(&s.y) {
+        sxy += (t - tm) * (y - ym);
+        sxx += (t - tm).powi(2);
+    }
+    if !(sxx > 0.0) {
+        return None;
+    }
+    let zline = sxy / sxx / (sigma / sxx.sqrt());
+    if !(zline > z) {
+        return None;
+    }
+    // suffix sums over i >= j of t, t^2, y and t y: the hinge's x = t - t_k there
+    let mut suf = vec![[0.0; 5]; n + 1];
+    for i in (0..n).rev() {
+        let (t, y) = (s.t[i], s.y[i]);
+        let p = suf[i + 1];
+        suf[i] = [p[0] + 1.0, p[1] + t, p[2] + t * t, p[3] + y, p[4] + t * y];
+    }
+    let mut best: Option<(Real, Real, Real)> = None; // (explained, t_k, c)
+    for j in 3..n - 3 {
+        let tk = s.t[j];
+        let [m, st, stt, sy, sty] = suf[j];
+        // x_i = t_i - tk for i >= j, 0 before
+        let sx = st - tk * m;
+        let sxx_h = stt - 2.0 * tk * st + tk * tk * m;
+        let sxy_h = sty - tk * sy;
+        let cxx = sxx_h - sx * sx / nf;
+        let cxy = sxy_h - sx * (ym * nf) / nf;
+        if !(cxx > 0.0) {
+            continue;
+        }
+        let c = cxy / cxx;
+        let explained = cxy * cxy / cxx;
+        if c > 0.0 && best.is_none_or(|b| explained > b.0) {
+            best = Some((explained, tk, c));
+        }
+    }
+    best.map(|(_, tk, c)| (tk, c, zline))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -311,5 +369,32 @@ mod tests {
             .collect();
         let (k, _) = first_step(&weak, 50, 0.002, 5.0).unwrap();
         assert!((20..=30).contains(&k), "{k}");
+    }
+
+    /// A weak contact 0.5 s into 6 s of flight-like velocity (1 mm/s noise
+    /// at 50 Hz, slowed at 1.45e-3 m/s^2 after it, as a 2 N drag slows the
+    /// 1300 kg bus): the line's slope is tens of sigma up, the hinge lands
+    /// within 0.2 s of the contact; a free descent is not taken for one.
+    #[test]
+    fn a_descent_slowed_early_is_found_and_a_free_one_is_not() {
+        let mut r = crate::rng::Rng::new(11);
+        let t: Vec<Real> = (0..311).map(|i| i as Real * 0.02).collect();
+        let slowed = Series::new(
+            t.iter()
+                .map(|&t| (t, -0.1 + 1.45e-3 * (t - 0.5).max(0.0) + 1e-3 * r.normal())),
+        );
+        let (tk, c, z) = slowed_from(&slowed, 1e-3, 10.0).expect("slowed");
+        assert!((tk - 0.5).abs() < 0.2, "{tk}");
+        assert!((c - 1.45e-3).abs() < 0.3e-3, "{c}");
+        assert!(z > 30.0, "{z}");
+        // free descent under a small body's gravity: never slowing
+        for seed in 0..20 {
+            let mut r = crate::rng::Rng::new(100 + seed);
+            let free = Series::new(t.iter().map(|&t| (t, -0.1 - 7e-5 * t + 1e-3 * r.normal())));
+            assert!(slowed_from(&free, 1e-3, 10.0).is_none());
+        }
+        // too few samples to say
+        let short = Series::new(t[..15].iter().map(|&t| (t, -0.1 + 0.01 * t)));
+        assert!(slowed_from(&short, 1e-3, 10.0).is_none());
     }
 }

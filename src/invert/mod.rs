@@ -236,15 +236,39 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
     if let Some((t, _)) = tel.engaged.iter().find(|(_, e)| *e) {
         found.push((*t, format!("arm engaged at {t:.3} s")));
     }
-    found
-        .into_iter()
-        .min_by(|a, b| a.0.total_cmp(&b.0))
-        .ok_or_else(|| {
-            InvertError::NoContact(
-                "a step in the IMU specific force or the head force, the arm engaging, a change of the bus velocity's slope"
-                    .into(),
-            )
-        })
+    let first = found.into_iter().min_by(|a, b| a.0.total_cmp(&b.0));
+    // A contact too weak for the IMU's 5-sigma test slows the bus all the
+    // same, and a later step (the back-away burn) is then taken for it, or
+    // none is found. So the velocity before the step's own window (or all
+    // of it) must be a free descent: slowing there at 10 sigma, the contact
+    // is where the slowing began.
+    if let Some(s) = tel.get(Channel::Velocity) {
+        let end = first
+            .as_ref()
+            .map_or(Real::INFINITY, |(t, _)| t - opts.contact_window_s);
+        let before = s.window(Real::NEG_INFINITY, end);
+        let (n, _) = noise_of(opts, Channel::Velocity, s);
+        if let Some((tk, c, z)) = data::slowed_from(&before, n, 10.0) {
+            let then = match &first {
+                Some((_, how)) => format!(
+                    "before {end:.3} s {z:.0} sigma from a free descent); the {how} came later"
+                ),
+                None => format!(
+                    "{z:.0} sigma from a free descent); no step in the IMU or the head force"
+                ),
+            };
+            return Ok((
+                tk,
+                format!("the bus slowing from {tk:.3} s at {c:.2e} m/s^2 (its velocity {then}"),
+            ));
+        }
+    }
+    first.ok_or_else(|| {
+        InvertError::NoContact(
+            "a step in the IMU specific force or the head force, the arm engaging, a change of the bus velocity's slope"
+                .into(),
+        )
+    })
 }
 
 /// The approach speed, m/s: the mean descent speed before contact, or the
@@ -947,6 +971,41 @@ pub(crate) mod tests {
         assert!((post.contact_time_s.median - 0.5).abs() < 0.01);
         assert_eq!(post.regime, Regime::Loose);
         assert!(matches!(post.prepared.burn, Burn::Known { .. }));
+    }
+
+    /// A contact too weak for the IMU's step test (P 0.106, phi 15.9: about
+    /// 1.9 N on the 1300 kg bus, 1.5e-3 m/s^2 against 2e-3 m/s^2 of IMU noise
+    /// per sample, with 0.5 s of descent before it) is found from the
+    /// velocity: in the whole bag, where the back-away burn's step at 6.5 s
+    /// would otherwise be taken for it, and in its first 3.5 s, as a live
+    /// estimator sees it, where no step is found at all.
+    #[test]
+    fn a_contact_too_weak_for_the_imu_is_found_from_the_velocity() {
+        let mut s = forward::tests::scenario(0.106, 15.9, 0.0);
+        s.output_rate_hz = 50.0;
+        let tel = synthetic(&s, FLIGHT, 131);
+        let (t, how) = first_contact(&tel, &Options::default()).unwrap();
+        assert!((t - 0.5).abs() < 0.2, "{t}: {how}");
+        assert!(
+            how.contains("slowing") && how.contains("came later"),
+            "{how}"
+        );
+        let cut = |x: &Option<Series>| x.as_ref().map(|s| s.window(Real::NEG_INFINITY, 3.5));
+        let early = Telemetry {
+            velocity: cut(&tel.velocity),
+            accel: cut(&tel.accel),
+            compression: cut(&tel.compression),
+            force: None,
+            engaged: tel
+                .engaged
+                .iter()
+                .filter(|(t, _)| *t <= 3.5)
+                .cloned()
+                .collect(),
+        };
+        let (t, how) = first_contact(&early, &Options::default()).unwrap();
+        assert!((t - 0.5).abs() < 0.2, "{t}: {how}");
+        assert!(how.contains("no step"), "{how}");
     }
 
     #[test]
