@@ -479,6 +479,8 @@ fn friction_given_drag_is_the_prior_along_the_ridge() {
 /// and u, the quantile of phi given D, stratified over the bags (bag i gets
 /// a shuffled stratum k and u = (k + jitter) / N). Each bag is still an
 /// exact draw from the prior; the tails then hold their 10% of the bags.
+/// The strata depend on N: a study extended with TWIN_COVERAGE_FROM=K
+/// must keep its TWIN_COVERAGE_BAGS (else bags 0..K are other bags).
 /// TWIN_COVERAGE_IID=1 draws (P, phi) i.i.d. as before (the tables of
 /// ba2de40 and earlier). The study also prints the oracle: the 90% interval
 /// of phi (and P) given the true D, an exact 90% procedure, on the same bags.
@@ -582,7 +584,7 @@ fn coverage() {
         );
     }
     println!(
-        "oracle (phi given the true D): {oracle}/{inverted} = {:.3}; the twin's P and phi differ from it on {} and {} bags",
+        "oracle (phi given the true D; stratified, it holds 90% by construction): {oracle}/{inverted} = {:.3}; the twin's P and phi differ from it on {} and {} bags",
         oracle as f64 / inverted.max(1) as f64,
         twin_vs_oracle[0],
         twin_vs_oracle[1]

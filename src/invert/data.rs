@@ -297,8 +297,11 @@ pub fn local_slope(s: &Series, half: usize) -> Vec<Real> {
 /// than `z` standard errors, returns where the slowing began (the hinge
 /// v = a + c max(0, t - t_k) of least squares, c > 0, t_k at a sample with at
 /// least 3 on each side), the hinge's c (m/s^2) and the line's z. A free
-/// descent's own slope (the small body's gravity, 1e-4 m/s^2 or less) only
-/// steepens it, so leaving it out makes the test stricter. Needs 20 samples.
+/// descent's own slope is down (gravity), so leaving it out makes the test
+/// stricter: a slowing weaker than gravity's pull is not seen (on a small
+/// body that is 1e-4 m/s^2 or less). Times are taken from their mean, so
+/// bags stamped with the wall clock (t near 1.7e9 s) fit as well as those
+/// from 0. Needs 20 samples.
 pub fn slowed_from(s: &Series, sigma: Real, z: Real) -> Option<(Real, Real, Real)> {
     let n = s.len();
     if n < 20 || !(sigma > 0.0) {
@@ -319,16 +322,17 @@ pub fn slowed_from(s: &Series, sigma: Real, z: Real) -> Option<(Real, Real, Real
     if !(zline > z) {
         return None;
     }
-    // suffix sums over i >= j of t, t^2, y and t y: the hinge's x = t - t_k there
+    // suffix sums over i >= j of t, t^2, y and t y (t from the mean time):
+    // the hinge's x = t - t_k there
     let mut suf = vec![[0.0; 5]; n + 1];
     for i in (0..n).rev() {
-        let (t, y) = (s.t[i], s.y[i]);
+        let (t, y) = (s.t[i] - tm, s.y[i]);
         let p = suf[i + 1];
         suf[i] = [p[0] + 1.0, p[1] + t, p[2] + t * t, p[3] + y, p[4] + t * y];
     }
     let mut best: Option<(Real, Real, Real)> = None; // (explained, t_k, c)
     for j in 3..n - 3 {
-        let tk = s.t[j];
+        let tk = s.t[j] - tm;
         let [m, st, stt, sy, sty] = suf[j];
         // x_i = t_i - tk for i >= j, 0 before
         let sx = st - tk * m;
@@ -342,7 +346,7 @@ pub fn slowed_from(s: &Series, sigma: Real, z: Real) -> Option<(Real, Real, Real
         let c = cxy / cxx;
         let explained = cxy * cxy / cxx;
         if c > 0.0 && best.is_none_or(|b| explained > b.0) {
-            best = Some((explained, tk, c));
+            best = Some((explained, s.t[j], c));
         }
     }
     best.map(|(_, tk, c)| (tk, c, zline))
@@ -393,6 +397,14 @@ mod tests {
             let free = Series::new(t.iter().map(|&t| (t, -0.1 - 7e-5 * t + 1e-3 * r.normal())));
             assert!(slowed_from(&free, 1e-3, 10.0).is_none());
         }
+        // the same on the wall clock's times: the same hinge
+        let late = Series::new(slowed.t.iter().zip(&slowed.y).map(|(t, y)| (t + 1.7e9, *y)));
+        let (tk2, c2, z2) = slowed_from(&late, 1e-3, 10.0).expect("slowed");
+        assert!((tk2 - 1.7e9 - tk).abs() < 1e-6, "{tk2} vs {tk}");
+        assert!(
+            (c2 - c).abs() < 1e-6 * c && (z2 - z).abs() < 1e-6 * z,
+            "{c2} {z2}"
+        );
         // too few samples to say
         let short = Series::new(t[..15].iter().map(|&t| (t, -0.1 + 0.01 * t)));
         assert!(slowed_from(&short, 1e-3, 10.0).is_none());

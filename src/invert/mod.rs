@@ -247,14 +247,16 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
             .as_ref()
             .map_or(Real::INFINITY, |(t, _)| t - opts.contact_window_s);
         let before = s.window(Real::NEG_INFINITY, end);
+        // with the model floor, as the velocity slope test above
         let (n, _) = noise_of(opts, Channel::Velocity, s);
-        if let Some((tk, c, z)) = data::slowed_from(&before, n, 10.0) {
+        let sd = effective_sigma(Channel::Velocity, n);
+        if let Some((tk, c, z)) = data::slowed_from(&before, sd, 10.0) {
             let then = match &first {
                 Some((_, how)) => format!(
-                    "before {end:.3} s {z:.0} sigma from a free descent); the {how} came later"
+                    "up to {end:.3} s is {z:.0} sigma from a free descent); the {how} came later"
                 ),
                 None => format!(
-                    "{z:.0} sigma from a free descent); no step in the IMU or the head force"
+                    "is {z:.0} sigma from a free descent); no step found in the other channels"
                 ),
             };
             return Ok((
@@ -1005,7 +1007,7 @@ pub(crate) mod tests {
         };
         let (t, how) = first_contact(&early, &Options::default()).unwrap();
         assert!((t - 0.5).abs() < 0.2, "{t}: {how}");
-        assert!(how.contains("no step"), "{how}");
+        assert!(how.contains("no step found"), "{how}");
     }
 
     #[test]

@@ -13,10 +13,12 @@ base=tests/slurm/tiny-campaign.toml
 rows=1,2,8,9
 # locally first: this also builds the rows' tiny beds, so that the tasks do
 # not build them side by side and the kill below lands in a touchdown
-"$twin" study packing --scenario $base --out "$out/local" --rows $rows > /dev/null 2>&1
+"$twin" study packing --scenario $base --out "$out/local" --rows $rows > "$out/local.log" 2>&1 \
+  || { cat "$out/local.log"; echo "the local rows failed"; exit 1; }
 "$twin" study packing --scenario $base --out "$out/slurm" --rows $rows \
   --slurm --cpus-per-task 1 --time 00:10:00 | tee "$out/submit.txt"
-job=$(grep -oE 'Submitted batch job [0-9]+' "$out/submit.txt" | grep -oE '[0-9]+$')
+job=$(grep -oE 'Submitted batch job [0-9]+' "$out/submit.txt" | grep -oE '[0-9]+$') \
+  || { echo "no job id in twin study --slurm's output"; exit 1; }
 log="$out/slurm/slurm/1.log"
 # a touchdown progress line ("  20%  3s elapsed, ~9s left"), not yet done
 mid='^ +[1-9]0% +[0-9]'
@@ -46,5 +48,6 @@ assert a["fits"] == b["fits"]
 print("slurm table == local table:", ids)
 PY
 for r in 01 02 08 09; do "$twin" bag diff "$out/slurm/runs/$r.mcap" "$out/local/runs/$r.mcap"; done
-grep -c "done in" "$out/slurm/slurm/1.log" | grep -q 1
+[ "$(grep -c "done in" "$out/slurm/slurm/1.log")" = 1 ] \
+  || { cat "$out/slurm/slurm/1.log"; echo "row 1 did not finish exactly once after its requeue"; exit 1; }
 echo "row 1: killed once, requeued, finished"
