@@ -39,7 +39,8 @@ mid_run() {
 }
 log="$out/slurm/cases/1/slurm.log"; log2="$out/slurm/cases/2/slurm.log"
 mid_run 1
-pkill -KILL -f -- "sweep run $out/slurm --cases 1 "
+pkill -KILL -f -- "sweep run $out/slurm --cases 1 " \
+  || { echo "case 1's twin was gone before the kill (it finished?)"; cat "$log"; exit 1; }
 echo "killed case 1's twin mid-run (SIGKILL)"
 mid_run 2
 # SIGTERM to the task's batch shell, as --signal=B:TERM@120 sends it before a time limit
