@@ -273,21 +273,35 @@ pub fn local_slope(s: &Series, half: usize) -> Vec<Real> {
         .map(|i| {
             let a = i.saturating_sub(half);
             let b = (i + half + 1).min(n);
-            let m = (b - a) as Real;
-            let tm = s.t[a..b].iter().sum::<Real>() / m;
-            let ym = s.y[a..b].iter().sum::<Real>() / m;
-            let (mut sxy, mut sxx) = (0.0, 0.0);
-            for j in a..b {
-                sxy += (s.t[j] - tm) * (s.y[j] - ym);
-                sxx += (s.t[j] - tm).powi(2);
-            }
-            if sxx > 0.0 {
-                sxy / sxx
+            let f = line_fit(&s.t[a..b], &s.y[a..b]);
+            if f.sxx > 0.0 {
+                f.sxy / f.sxx
             } else {
                 0.0
             }
         })
         .collect()
+}
+
+/// A straight line's least-squares sums: the means of t and y, and the
+/// centred sums of (t - tm)(y - ym) and (t - tm)^2 (slope sxy / sxx).
+struct LineFit {
+    tm: Real,
+    ym: Real,
+    sxy: Real,
+    sxx: Real,
+}
+
+fn line_fit(t: &[Real], y: &[Real]) -> LineFit {
+    let m = t.len() as Real;
+    let tm = t.iter().sum::<Real>() / m;
+    let ym = y.iter().sum::<Real>() / m;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for (t, y) in t.iter().zip(y) {
+        sxy += (t - tm) * (y - ym);
+        sxx += (t - tm).powi(2);
+    }
+    LineFit { tm, ym, sxy, sxx }
 }
 
 /// Whether a descent at constant speed was already being slowed: a
@@ -308,13 +322,7 @@ pub fn slowed_from(s: &Series, sigma: Real, z: Real) -> Option<(Real, Real, Real
         return None;
     }
     let nf = n as Real;
-    let tm = s.t.iter().sum::<Real>() / nf;
-    let ym = s.y.iter().sum::<Real>() / nf;
-    let (mut sxy, mut sxx) = (0.0, 0.0);
-    for (t, y) in s.t.iter().zip(&s.y) {
-        sxy += (t - tm) * (y - ym);
-        sxx += (t - tm).powi(2);
-    }
+    let LineFit { tm, ym, sxy, sxx } = line_fit(&s.t, &s.y);
     if !(sxx > 0.0) {
         return None;
     }
@@ -339,7 +347,7 @@ pub fn slowed_from(s: &Series, sigma: Real, z: Real) -> Option<(Real, Real, Real
         let sxx_h = stt - 2.0 * tk * st + tk * tk * m;
         let sxy_h = sty - tk * sy;
         let cxx = sxx_h - sx * sx / nf;
-        let cxy = sxy_h - sx * (ym * nf) / nf;
+        let cxy = sxy_h - sx * ym;
         if !(cxx > 0.0) {
             continue;
         }
