@@ -484,6 +484,8 @@ fn friction_given_drag_is_the_prior_along_the_ridge() {
 /// TWIN_COVERAGE_IID=1 draws (P, phi) i.i.d. as before (the tables of
 /// ba2de40 and earlier). The study also prints the oracle: the 90% interval
 /// of phi (and P) given the true D, an exact 90% procedure, on the same bags.
+/// TWIN_COVERAGE_SEED=S (S > 0) draws an independent study (truths, noise
+/// and sampler seeds all other than those of S = 0).
 #[test]
 #[ignore = "slow: about 20 inversions"]
 fn coverage() {
@@ -501,11 +503,17 @@ fn coverage() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     let iid = std::env::var("TWIN_COVERAGE_IID").is_ok_and(|v| v == "1");
+    // TWIN_COVERAGE_SEED=S (default 0, the committed tables): another,
+    // independent study: other truths, other noise, other sampler seeds
+    let seed: u64 = std::env::var("TWIN_COVERAGE_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0);
     let dir = tempfile::tempdir().unwrap();
-    let mut r = twin::rng::Rng::new(2024);
+    let mut r = twin::rng::Rng::new(2024 + 2 * seed);
     // the strata of u and their jitter come from a stream of their own, so
     // that the i.i.d. draws are those of the earlier studies
-    let mut rs = twin::rng::Rng::new(2025);
+    let mut rs = twin::rng::Rng::new(2025 + 2 * seed);
     let mut strata: Vec<usize> = (0..n).collect();
     for k in (1..n).rev() {
         strata.swap(k, rs.below(k + 1));
@@ -544,9 +552,9 @@ fn coverage() {
             phi,
             sc,
             s,
-            100 + i as u64,
+            100 + i as u64 + 1_000_000 * seed,
         );
-        let j = replay_json(&b, &["--seed", &i.to_string()]);
+        let j = replay_json(&b, &["--seed", &(i as u64 + 1_000_000 * seed).to_string()]);
         let d = phi.to_radians().tan() * p * 2000.0;
         let truths = [
             ("packing_fraction", p),
