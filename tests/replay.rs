@@ -503,12 +503,13 @@ fn coverage() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
     let iid = std::env::var("TWIN_COVERAGE_IID").is_ok_and(|v| v == "1");
-    // TWIN_COVERAGE_SEED=S (default 0, the committed tables): another,
-    // independent study: other truths, other noise, other sampler seeds
+    // TWIN_COVERAGE_SEED=S (default 0: the committed tables)
     let seed: u64 = std::env::var("TWIN_COVERAGE_SEED")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(0);
+    // bag i's noise and sampler seeds
+    let bag_seed = |i: usize| i as u64 + 1_000_000 * seed;
     let dir = tempfile::tempdir().unwrap();
     let mut r = twin::rng::Rng::new(2024 + 2 * seed);
     // the strata of u and their jitter come from a stream of their own, so
@@ -552,9 +553,9 @@ fn coverage() {
             phi,
             sc,
             s,
-            100 + i as u64 + 1_000_000 * seed,
+            100 + bag_seed(i),
         );
-        let j = replay_json(&b, &["--seed", &(i as u64 + 1_000_000 * seed).to_string()]);
+        let j = replay_json(&b, &["--seed", &bag_seed(i).to_string()]);
         let d = phi.to_radians().tan() * p * 2000.0;
         let truths = [
             ("packing_fraction", p),

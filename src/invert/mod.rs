@@ -191,6 +191,10 @@ pub fn first_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), 
 /// earliest credible one.
 fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), InvertError> {
     let mut found: Vec<(Real, String)> = vec![];
+    // the velocity's noise (a median over the series), once for both of its tests below
+    let velocity = tel
+        .get(Channel::Velocity)
+        .map(|s| (s, noise_of(opts, Channel::Velocity, s).0));
     // detection compares against the sensor noise alone (the model floor is
     // not noise), over windows of 0.2, 0.5 and 1 s (a weak contact needs the
     // longer ones); the earliest 5-sigma step of any window and channel wins
@@ -219,10 +223,9 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
         .iter()
         .any(|c| tel.get(*c).is_some_and(|s| s.len() >= 10));
     if found.is_empty() && !has_step_channel {
-        if let Some(s) = tel.get(Channel::Velocity).filter(|s| s.len() >= 10) {
+        if let Some((s, n)) = velocity.filter(|(s, _)| s.len() >= 10) {
             let half = ((0.25 / s.interval().max(1e-6)).round() as usize).max(2);
             let slope = data::local_slope(s, half);
-            let (n, _) = noise_of(opts, Channel::Velocity, s);
             let sd = slope_noise(s, half, n);
             // neighbouring local slopes share most of their points: a higher bar
             if let Some((k, d)) = data::first_step(&slope, half, sd, 10.0) {
@@ -242,13 +245,12 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
     // none is found. So the velocity before the step's own window (or all
     // of it) must be a free descent: slowing there at 10 sigma, the contact
     // is where the slowing began.
-    if let Some(s) = tel.get(Channel::Velocity) {
+    if let Some((s, n)) = velocity {
         let end = first
             .as_ref()
             .map_or(Real::INFINITY, |(t, _)| t - opts.contact_window_s);
         let before = s.window(Real::NEG_INFINITY, end);
         // with the model floor, as the velocity slope test above
-        let (n, _) = noise_of(opts, Channel::Velocity, s);
         let sd = effective_sigma(Channel::Velocity, n);
         if let Some((tk, c, z)) = data::slowed_from(&before, sd, 10.0) {
             let then = match &first {
