@@ -149,6 +149,17 @@ impl<'a> StateReader<'a> {
         Ok(s)
     }
 
+    /// If the next section is `name`, step into it and say so; else read
+    /// nothing (a section a newer build adds, absent from older states).
+    pub fn optional_section(&mut self, name: &str) -> bool {
+        let at = self.at;
+        let found = self.section(name).is_ok();
+        if !found {
+            self.at = at;
+        }
+        found
+    }
+
     /// The next section must be `name`.
     pub fn section(&mut self, name: &str) -> Result<(), StateError> {
         let at = self.at;

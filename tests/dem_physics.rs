@@ -957,3 +957,118 @@ fn a_far_field_is_held_still_and_changes_nothing_beyond_the_bed() {
         .to_string();
     assert!(e.contains("grain 17's place") && e.contains("is 7"), "{e}");
 }
+
+/// A pile of 2000 grains falling into its box through a paddle turning
+/// end over end at `spin` rad/s about its centre (the rim moves at 0.06
+/// `spin` m/s, the centre stands still), with the Verlet skin `skin`
+/// (None: the default).
+fn paddle_pile(skin: Option<Real>, spin: Real) -> World {
+    let (p, mut walls) = pile(2000);
+    walls.push(Wall {
+        velocity: Vec3::zeros(),
+        angular_velocity: Vec3::new(spin, 0.0, 0.0),
+        shape: Shape::Disk {
+            // between two layers of the lattice
+            center: Vec3::new(0.15, 0.15, 0.10775),
+            normal: Vec3::z(),
+            radius: 0.06,
+        },
+        smooth: false,
+    });
+    let params = WorldParams {
+        gravity: Vec3::new(0.0, 0.0, -9.81),
+        skin,
+        ..Default::default()
+    };
+    World::new(p, walls, pile_law(10.0), params).unwrap()
+}
+
+/// A wall that turns about its centre is not run into unseen: the lists
+/// are rebuilt when its rim, not only its centre, has moved a skin
+/// (`Shape::sweep`). The paddle's rim moves 0.03 mm a step (8 rad/s); with
+/// the centre's move alone as the rule (before this test) the run with
+/// half the skin found a grain 22% of its radius inside the paddle at step
+/// 105 (the limit is 10%) where the default skin's run stayed under it.
+/// Now half, one and twice the default skin give the same largest overlap
+/// within a fifth (the runs differ in the grains' storage order, hence in
+/// rounding, not in contacts).
+#[test]
+fn a_turning_wall_is_not_run_into_unseen() {
+    let worst = |skin: Option<Real>| {
+        with_threads(2, || {
+            let mut w = paddle_pile(skin, 8.0);
+            let s0 = w.skin();
+            let (mut worst, mut touched) = (0.0 as Real, 0);
+            for _ in 0..600 {
+                worst = worst.max(w.step().unwrap().max_overlap_fraction);
+                touched = touched.max(w.wall_loads[5].contacts);
+            }
+            assert!(touched >= 5, "the paddle meets grains ({touched})");
+            (worst, s0)
+        })
+    };
+    let (base, s0) = worst(None);
+    for f in [0.5, 2.0] {
+        let (o, _) = worst(Some(f * s0));
+        assert!(
+            (o / base - 1.0).abs() < 0.2,
+            "skin {f} x default: largest overlap {o:.4} against {base:.4}"
+        );
+    }
+}
+
+/// The Verlet skin is a speed setting: the same pile with its paddle
+/// (grains moving, contacts opening and closing, histories carried across
+/// rebuilds, a wall turning) takes the same steps to the bit when the skin
+/// is halved or doubled mid-run ([`World::set_skin`]), step by step and
+/// in fused runs, with more rebuilds at the smaller skin and fewer at the
+/// larger.
+#[test]
+fn the_skin_changes_the_rebuilds_not_the_bits() {
+    let run = |later: Option<Real>, fused: bool| {
+        with_threads(2, || {
+            let mut w = paddle_pile(None, 3.0);
+            let s0 = w.skin();
+            let step = |w: &mut World, n: u64| {
+                if fused {
+                    w.run(n, |_, _| {}).unwrap();
+                } else {
+                    for _ in 0..n {
+                        w.step().unwrap();
+                    }
+                }
+            };
+            step(&mut w, 400);
+            let r400 = w.timings.rebuilds;
+            if let Some(f) = later {
+                w.set_skin(f * s0).unwrap();
+            }
+            step(&mut w, 600);
+            let p = &w.particles;
+            let mut state = vec![[Vec3::zeros(); 3]; p.len()];
+            for (k, &id) in p.id.iter().enumerate() {
+                state[id as usize] = [p.pos[k], p.vel[k], p.omega[k]];
+            }
+            (state, w.timings.rebuilds - r400)
+        })
+    };
+    let (a, n0) = run(None, false);
+    for (later, fused) in [
+        (Some(0.5), false),
+        (Some(0.5), true),
+        (Some(2.0), false),
+        (None, true),
+    ] {
+        let (b, n) = run(later, fused);
+        let same = a.iter().zip(&b).all(|(x, y)| same_bits(x, y));
+        assert!(
+            same,
+            "skin x {later:?} from step 400, fused {fused}: not the same bits"
+        );
+        match later {
+            Some(f) if f < 1.0 => assert!(n > n0 + n0 / 2, "{n} rebuilds against {n0}"),
+            Some(_) => assert!(n < n0, "{n} rebuilds against {n0}"),
+            None => assert_eq!(n, n0),
+        }
+    }
+}

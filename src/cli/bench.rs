@@ -517,6 +517,11 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
                 }))
                 .map_err(|e| Failure::input(anyhow::anyhow!("--rest: {e}")))?;
         }
+        if let Some(skin) = a.skin {
+            t.world
+                .set_skin(skin)
+                .map_err(|e| Failure::input(anyhow::anyhow!("--skin: {e}")))?;
+        }
         let start_t = t.t();
         let (w0, l0) = (t.world.timings, t.timings);
         let r0 = t.world.rest_counts();
@@ -558,6 +563,9 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             // the grains' state at the end (World::digest): the same for
             // two builds that took the same steps
             "state_digest": format!("{:08x}", t.world.digest()),
+            "skin_m": t.world.skin(),
+            // neighbour pairs at the end (half list) per grain
+            "pairs_per_particle": t.world.pair_count() as f64 / n as f64,
             // --rest (as [dem.rest]) put on for the timed steps
             "rest": a.rest.map(|speed| serde_json::json!({
                 "speed_mps": speed, "steps": a.rest_steps, "far_m": a.far,

@@ -765,6 +765,10 @@ pub struct BenchTouchdownArgs {
     /// their load
     #[arg(long, value_name = "M", requires = "rest")]
     pub far: Option<f64>,
+    /// Another Verlet skin for the timed steps, m [default: the world's, 0.3 of
+    /// the smallest radius]: a speed setting (the same contacts)
+    #[arg(long, value_name = "M")]
+    pub skin: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]

@@ -234,6 +234,61 @@ impl Shape {
         }
     }
 
+    /// The shape's turn as four numbers, for [`Shape::sweep`]: the normal
+    /// or axis (planes, disks, cylinders, tubes, bowls), the frame's
+    /// quaternion (meshes, i j k w), zeros for those that do not turn
+    /// (spheres, axis-aligned boxes).
+    pub fn turn(&self) -> [Real; 4] {
+        match self {
+            Shape::Plane { normal: d, .. }
+            | Shape::Disk { normal: d, .. }
+            | Shape::Cylinder { axis: d, .. }
+            | Shape::Tube { axis: d, .. }
+            | Shape::Bowl { axis: d, .. } => [d.x, d.y, d.z, 0.0],
+            Shape::Mesh { rotation, .. } => {
+                let q = rotation.quaternion();
+                [q.i, q.j, q.k, q.w]
+            }
+            Shape::Box { .. } | Shape::Sphere { .. } => [0.0; 4],
+        }
+    }
+
+    /// An upper bound of how far any point of the shape has moved since it
+    /// stood at centre `c0` with turn `t0` ([`Shape::turn`]): the centre's
+    /// move plus the farthest point's (from the centre) chord under the
+    /// rotation between the two turns. A turned disk or tube sweeps its rim
+    /// while its centre stands still; the neighbour lists' rebuild rule
+    /// needs this, not the centre's move alone. An infinite plane that has
+    /// turned has no bound (infinity).
+    pub fn sweep(&self, c0: Vec3, t0: &[Real; 4]) -> Real {
+        let t = self.turn();
+        let moved = (self.center() - c0).norm();
+        if t == *t0 {
+            return moved;
+        }
+        let chord = match self {
+            // unit directions: |a - b| = 2 sin(theta / 2)
+            Shape::Plane { .. }
+            | Shape::Disk { .. }
+            | Shape::Cylinder { .. }
+            | Shape::Tube { .. }
+            | Shape::Bowl { .. } => Vec3::new(t[0] - t0[0], t[1] - t0[1], t[2] - t0[2]).norm(),
+            // q0^-1 q = (cos theta/2, sin theta/2 u): 2 sin(theta / 2) = 2 |its vector part|
+            Shape::Mesh { .. } => {
+                let q = |t: &[Real; 4]| nalgebra::Quaternion::new(t[3], t[0], t[1], t[2]);
+                let r = q(t0).conjugate() * q(&t);
+                2.0 * r.imag().norm()
+            }
+            Shape::Box { .. } | Shape::Sphere { .. } => 0.0,
+        };
+        let reach = match (self, self.bound()) {
+            (Shape::Plane { .. }, _) | (_, None) => return Real::INFINITY,
+            // the farthest point from the centre within the bounding sphere
+            (_, Some((bc, br))) => (bc - self.center()).norm() + br,
+        };
+        moved + chord * reach
+    }
+
     fn set_center(&mut self, c: Vec3) {
         match self {
             Shape::Plane { point, .. } => *point = c,
@@ -811,6 +866,86 @@ impl Wall {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `Shape::sweep` bounds every point's move: a disk turned by theta
+    /// about a diameter sweeps its rim by the chord 2 r sin(theta / 2), a
+    /// tube its rim circle's farthest point by sqrt(r^2 + h^2) times that, a
+    /// mesh by its farthest vertex's chord (here its bounding sphere's
+    /// centre off its origin); a turned plane has no bound; a sphere's or
+    /// box's sweep is its centre's move, as is a shape's that has not
+    /// turned.
+    #[test]
+    fn a_turned_shape_sweeps_its_rim() {
+        let th: Real = 0.1;
+        let q = UnitQuaternion::from_axis_angle(&Vec3::x_axis(), th);
+        let chord = 2.0 * (th / 2.0).sin();
+        let c0 = Vec3::new(1.0, 2.0, 3.0);
+        let disk = Shape::Disk {
+            center: c0,
+            normal: Vec3::z(),
+            radius: 0.2,
+        };
+        let t0 = disk.turn();
+        let shift = Vec3::new(0.0, 0.003, 0.004);
+        let moved = disk.transformed(&UnitQuaternion::identity(), shift);
+        assert!((moved.sweep(c0, &t0) - 0.005).abs() < 1e-15);
+        // turned about its own centre: the rim's point on the y axis moves by the chord
+        let turned = |s: &Shape| {
+            let c = s.center();
+            s.transformed(&q, c - q * c)
+        };
+        let d = turned(&disk);
+        assert!((d.center() - c0).norm() < 1e-15);
+        assert!(
+            (d.sweep(c0, &t0) - 0.2 * chord).abs() < 1e-12,
+            "{}",
+            d.sweep(c0, &t0)
+        );
+        let tube = Shape::Tube {
+            center: c0,
+            axis: Vec3::z(),
+            radius: 0.2,
+            half_length: 0.1,
+        };
+        let t = turned(&tube);
+        let want = 0.2_f64.hypot(0.1) * chord;
+        assert!((t.sweep(c0, &tube.turn()) - want).abs() < 1e-12);
+        // one triangle, its farthest vertex 0.5 m from the frame's origin
+        let tri = MeshSurface::new(
+            vec![
+                Vec3::new(0.0, 0.5, 0.0),
+                Vec3::new(0.0, 0.4, 0.1),
+                Vec3::new(0.1, 0.4, 0.0),
+            ],
+            vec![[0, 1, 2]],
+        )
+        .unwrap();
+        let mesh = Shape::Mesh {
+            center: c0,
+            rotation: UnitQuaternion::identity(),
+            surface: MeshRef(Arc::new(tri)),
+        };
+        let m = turned(&mesh);
+        let s = m.sweep(c0, &mesh.turn());
+        // the vertex at (0, 0.5, 0) moves by 0.5 chord; the bound holds it, within the bounding sphere's slack
+        assert!(
+            s >= 0.5 * chord - 1e-12 && s < 0.6 * chord,
+            "{s} against {}",
+            0.5 * chord
+        );
+        let plane = Shape::Plane {
+            point: c0,
+            normal: Vec3::z(),
+        };
+        assert!(turned(&plane).sweep(c0, &plane.turn()).is_infinite());
+        assert_eq!(plane.sweep(c0, &plane.turn()), 0.0);
+        let sphere = Shape::Sphere {
+            center: c0,
+            radius: 0.3,
+            inside: false,
+        };
+        assert_eq!(turned(&sphere).sweep(c0, &sphere.turn()), 0.0);
+    }
 
     #[test]
     fn shapes_give_overlap_and_normal() {

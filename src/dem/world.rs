@@ -155,6 +155,10 @@ struct Neighbours {
     /// those touching then), see [`pair_gaps`]
     gap: Vec<f32>,
     wall_ref: Vec<Vec3>,
+    /// per wall its turn ([`Shape::turn`]) where the lists were built;
+    /// empty when not known (a checkpoint written before it was kept): the
+    /// next step rebuilds
+    wall_turn: Vec<[Real; 4]>,
     // wall candidates: (particle, wall) sorted by wall then particle; history per slot
     slot_particle: Vec<u32>,
     slot_wall: Vec<u16>,
@@ -431,6 +435,18 @@ impl World {
                 w.u64(c);
             }
         }
+        // the walls' turns where the lists were built (after the sections
+        // older builds wrote, so their checkpoints still read)
+        w.section("wall turns");
+        w.f64s(
+            &self
+                .nl
+                .wall_turn
+                .iter()
+                .flatten()
+                .copied()
+                .collect::<Vec<_>>(),
+        );
     }
 
     /// Put back a state written by [`World::save_state`] onto a world built
@@ -452,6 +468,22 @@ impl World {
         self.restore_neighbours(r)?;
         self.restore_contacts(r)?;
         self.restore_rest(r)?;
+        // without them (an older checkpoint) the next step rebuilds the lists
+        self.nl.wall_turn = if r.optional_section("wall turns") {
+            let t = r.f64s()?;
+            if t.len() != 4 * self.walls.len() {
+                return Err(StateError::Mismatch(format!(
+                    "{} wall turns in the checkpoint, {} walls in this run",
+                    t.len() / 4,
+                    self.walls.len()
+                )));
+            }
+            t.chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect()
+        } else {
+            vec![]
+        };
         self.xr = packed(&self.particles);
         let gap = pair_gaps(&self.team, &self.nl, &self.particles.radius);
         self.nl.gap = gap;
@@ -554,6 +586,7 @@ impl World {
             x_ref,
             gap: vec![],
             wall_ref,
+            wall_turn: vec![],
             slot_particle,
             slot_wall,
             slot_hist,
@@ -729,6 +762,24 @@ impl World {
         Ok(())
     }
 
+    /// Another Verlet skin from here on (m), the lists rebuilt at once
+    /// (histories carried). A speed setting: the same contacts, though the
+    /// neighbour lists' order, and so the sums' rounding, may change (`twin
+    /// bench touchdown --skin`).
+    pub fn set_skin(&mut self, skin: Real) -> Result<(), DemError> {
+        if !(skin.is_finite() && skin > 0.0) {
+            return Err(DemError::Setup(format!(
+                "the skin must be > 0 (got {skin} m)"
+            )));
+        }
+        check_rest(self.params.rest, skin)?;
+        self.skin = skin;
+        self.params.skin = Some(skin);
+        self.rebuild();
+        self.ahead = self.ahead.map(|_| 0.0);
+        Ok(())
+    }
+
     /// Whether grain `k` is held beyond the far field ([`Rest::far`]).
     pub fn pinned(&self, k: usize) -> bool {
         placed(&self.resting.pinned, k, PINNED)
@@ -854,7 +905,13 @@ impl World {
             if move_walls {
                 w.advance(dt);
             }
-            max_wall = max_wall.max((w.shape.center() - self.nl.wall_ref[k]).norm());
+            // the farthest a point of the wall has moved (a turning head
+            // sweeps its rim while its centre stands still)
+            let swept = match self.nl.wall_turn.get(k) {
+                Some(t0) => w.shape.sweep(self.nl.wall_ref[k], t0),
+                None => Real::INFINITY,
+            };
+            max_wall = max_wall.max(swept);
         }
         self.step += 1;
         self.time = self.step as Real * dt;
@@ -1372,6 +1429,7 @@ impl World {
             x_ref: p.pos.clone(),
             gap: vec![],
             wall_ref: self.walls.iter().map(|w| w.shape.center()).collect(),
+            wall_turn: self.walls.iter().map(|w| w.shape.turn()).collect(),
             slot_particle: slots.particle,
             slot_wall: slots.wall,
             slot_hist: slots.hist,
