@@ -252,7 +252,23 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
         let before = s.window(Real::NEG_INFINITY, end);
         // with the model floor, as the velocity slope test above
         let sd = effective_sigma(Channel::Velocity, n);
-        if let Some((tk, c, z)) = data::slowed_from(&before, sd, 10.0) {
+        let slowed = data::slowed_from(&before, sd, 10.0);
+        let refuted = slowed.and_then(|(tk, c, _)| imu_refutes(tel, opts, tk, end, c));
+        if let (Some((tk, _, _)), Some(why)) = (slowed, &refuted) {
+            // a navigation filter's smoothed or drifting velocity, not a contact
+            let first = first.map(|(t, how)| {
+                (
+                    t,
+                    format!("{how} (the velocity's slowing from {tk:.3} s {why})"),
+                )
+            });
+            return first.ok_or_else(|| {
+                InvertError::NoContact(format!(
+                    "a step in the IMU specific force or the head force, the arm engaging (the velocity's slowing from {tk:.3} s {why})"
+                ))
+            });
+        }
+        if let Some((tk, c, z)) = slowed {
             let then = match &first {
                 Some((_, how)) => format!(
                     "up to {end:.3} s is {z:.0} sigma from a free descent); the {how} came later"
@@ -271,6 +287,32 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
         InvertError::NoContact(
             "a step in the IMU specific force or the head force, the arm engaging, a change of the bus velocity's slope"
                 .into(),
+        )
+    })
+}
+
+/// Whether the IMU refutes a slowing of the bus the velocity shows from
+/// `tk` to `end` (s) at `c` m/s^2: the IMU's mean specific force there less
+/// its mean before `tk` (bias and gravity cancel), at its 3-sigma upper
+/// bound, is under half of `c`. A velocity a navigation filter smoothed
+/// (its noise then not white, so the velocity test's z too large) or that
+/// drifts is not a contact; a real one, however weak for the IMU's step
+/// test, is seen in the IMU's long means. None when the IMU agrees or
+/// cannot tell (no IMU, or under 10 samples on either side); else why.
+fn imu_refutes(tel: &Telemetry, opts: &Options, tk: Real, end: Real, c: Real) -> Option<String> {
+    let s = tel.get(Channel::Accel)?;
+    let (pre, during) = (s.window(Real::NEG_INFINITY, tk), s.window(tk, end));
+    let (na, nb) = (pre.len(), during.len());
+    if na < 10 || nb < 10 {
+        return None;
+    }
+    let mean = |x: &Series| x.y.iter().sum::<Real>() / x.len() as Real;
+    let rise = mean(&during) - mean(&pre);
+    let (n, _) = noise_of(opts, Channel::Accel, s);
+    let se = n * (1.0 / na as Real + 1.0 / nb as Real).sqrt();
+    (rise + 3.0 * se < 0.5 * c).then(|| {
+        format!(
+            "is not in the IMU: its specific force rose {rise:.2e} +- {se:.1e} m/s^2 against the velocity's {c:.2e}"
         )
     })
 }
@@ -1010,6 +1052,60 @@ pub(crate) mod tests {
         let (t, how) = first_contact(&early, &Options::default()).unwrap();
         assert!((t - 0.5).abs() < 0.2, "{t}: {how}");
         assert!(how.contains("no step found"), "{how}");
+    }
+
+    /// A velocity that drifts before contact, as a navigation filter's
+    /// can (here 3e-3 m/s^2 from 2 s, its noise smoothed over 0.2 s), with
+    /// an IMU that shows no slowing until the contact's step at 4 s, is not
+    /// taken for a contact: the IMU's long means refute it, and the contact
+    /// is the IMU's step (without the check: 2.64 s, "32 sigma from a free
+    /// descent"); with no contact at all, none is found. The same drift
+    /// with the IMU rising as the velocity says (a real slowing from 2 s)
+    /// is the contact.
+    #[test]
+    fn a_drifting_velocity_the_imu_does_not_share_is_not_a_contact() {
+        let mut r = Rng::new(11);
+        let dt = 0.02;
+        let white: Vec<Real> = (0..400).map(|_| r.normal()).collect();
+        let imu_noise: Vec<Real> = (0..400).map(|_| 2e-3 * r.normal()).collect();
+        // the filter's velocity noise: white 2e-3 m/s averaged over 10 samples
+        let smooth = |i: usize| {
+            let lo = i.saturating_sub(9);
+            2e-3 * white[lo..=i].iter().sum::<Real>() / ((i - lo + 1) as Real).sqrt()
+        };
+        let make = |contact: Option<Real>, imu_sees_drift: bool| {
+            let drift = |t: Real| 3e-3 * (t - 2.0).max(0.0);
+            let hit = |t: Real| contact.map_or(0.0, |c| 0.05 * (t - c).max(0.0));
+            Telemetry {
+                velocity: Some(Series::new((0..400).map(|i| {
+                    let t = i as Real * dt;
+                    (t, -0.1 + drift(t) + hit(t) + smooth(i))
+                }))),
+                accel: Some(Series::new((0..400).map(|i| {
+                    let t = i as Real * dt;
+                    let felt = if imu_sees_drift && t >= 2.0 {
+                        3e-3
+                    } else {
+                        0.0
+                    };
+                    let step = if contact.is_some_and(|c| t >= c) {
+                        0.05
+                    } else {
+                        0.0
+                    };
+                    (t, felt + step + imu_noise[i])
+                }))),
+                ..Default::default()
+            }
+        };
+        let (t, how) = first_contact(&make(Some(4.0), false), &Options::default()).unwrap();
+        assert!((t - 4.0).abs() < 0.05, "{t}: {how}");
+        assert!(how.contains("is not in the IMU"), "{how}");
+        let e = first_contact(&make(None, false), &Options::default()).unwrap_err();
+        assert!(e.to_string().contains("is not in the IMU"), "{e}");
+        let (t, how) = first_contact(&make(Some(4.0), true), &Options::default()).unwrap();
+        assert!((t - 2.0).abs() < 0.1, "{t}: {how}");
+        assert!(!how.contains("not in the IMU"), "{how}");
     }
 
     #[test]
