@@ -874,7 +874,14 @@ impl Touchdown for DemTouchdown {
             p.max_contacts = r.u32()?;
         }
         self.in_head = (r.u32()?, r.f64()?);
-        self.world.restore_state(r)
+        self.world.restore_state(r)?;
+        // the head's walls where the state has the head (the world was
+        // built with them at the start's pose; a step places them anyway,
+        // but what acts on the world before one, such as a rebuild of its
+        // lists for `twin bench touchdown --from --skin/--rest`, needs them
+        // there, or the head's contacts lose their histories)
+        self.head_asm.place(&self.head, &mut self.world.walls);
+        Ok(())
     }
     fn grains(&self) -> Option<crate::telemetry::Grains<'_>> {
         // (read at samples only: between them the grains may be ahead)

@@ -507,7 +507,13 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
             }
             t.advance().map_err(fail)?;
         }
-        // (a checkpoint from before contact goes on to contact first)
+        // (a checkpoint from before contact goes on to contact first); the
+        // skin first, so a far field is checked against it
+        if let Some(skin) = a.skin {
+            t.world
+                .set_skin(skin)
+                .map_err(|e| Failure::input(anyhow::anyhow!("--skin: {e}")))?;
+        }
         if let Some(speed) = a.rest {
             t.world
                 .set_rest(Some(crate::dem::Rest {
@@ -516,11 +522,6 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
                     far: a.far,
                 }))
                 .map_err(|e| Failure::input(anyhow::anyhow!("--rest: {e}")))?;
-        }
-        if let Some(skin) = a.skin {
-            t.world
-                .set_skin(skin)
-                .map_err(|e| Failure::input(anyhow::anyhow!("--skin: {e}")))?;
         }
         let start_t = t.t();
         let (w0, l0) = (t.world.timings, t.timings);

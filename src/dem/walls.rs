@@ -281,10 +281,11 @@ impl Shape {
             }
             Shape::Box { .. } | Shape::Sphere { .. } => 0.0,
         };
-        let reach = match (self, self.bound()) {
-            (Shape::Plane { .. }, _) | (_, None) => return Real::INFINITY,
+        let reach = match self.bound() {
+            // a plane
+            None => return Real::INFINITY,
             // the farthest point from the centre within the bounding sphere
-            (_, Some((bc, br))) => (bc - self.center()).norm() + br,
+            Some((bc, br)) => (bc - self.center()).norm() + br,
         };
         moved + chord * reach
     }

@@ -763,9 +763,10 @@ impl World {
     }
 
     /// Another Verlet skin from here on (m), the lists rebuilt at once
-    /// (histories carried). A speed setting: the same contacts, though the
-    /// neighbour lists' order, and so the sums' rounding, may change (`twin
-    /// bench touchdown --skin`).
+    /// (histories carried). A speed setting: the same steps to the bit
+    /// (tested; `twin bench touchdown --skin`). A world built with another
+    /// skin stores its grains in another order (cells of 2 r_max + skin),
+    /// and so rounds its sums otherwise.
     pub fn set_skin(&mut self, skin: Real) -> Result<(), DemError> {
         if !(skin.is_finite() && skin > 0.0) {
             return Err(DemError::Setup(format!(
@@ -911,7 +912,12 @@ impl World {
                 Some(t0) => w.shape.sweep(self.nl.wall_ref[k], t0),
                 None => Real::INFINITY,
             };
-            max_wall = max_wall.max(swept);
+            // (NaN, a wall placed at no place, rebuilds too)
+            max_wall = if swept.is_nan() {
+                Real::INFINITY
+            } else {
+                max_wall.max(swept)
+            };
         }
         self.step += 1;
         self.time = self.step as Real * dt;

@@ -301,14 +301,25 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
 /// cannot tell (no IMU, or under 10 samples on either side); else why.
 fn imu_refutes(tel: &Telemetry, opts: &Options, tk: Real, end: Real, c: Real) -> Option<String> {
     let s = tel.get(Channel::Accel)?;
-    let (pre, during) = (s.window(Real::NEG_INFINITY, tk), s.window(tk, end));
-    let (na, nb) = (pre.len(), during.len());
+    // (before: strictly before tk; during: tk to end)
+    let mean_of = |keep: &dyn Fn(Real) -> bool| {
+        let y: Vec<Real> =
+            s.t.iter()
+                .zip(&s.y)
+                .filter(|(t, _)| keep(**t))
+                .map(|(_, y)| *y)
+                .collect();
+        (y.iter().sum::<Real>() / y.len().max(1) as Real, y.len())
+    };
+    let ((before, na), (during, nb)) = (mean_of(&|t| t < tk), mean_of(&|t| t >= tk && t <= end));
     if na < 10 || nb < 10 {
         return None;
     }
-    let mean = |x: &Series| x.y.iter().sum::<Real>() / x.len() as Real;
-    let rise = mean(&during) - mean(&pre);
+    let rise = during - before;
+    // floored as the step test floors it (a quantised IMU's median second
+    // difference can be 0)
     let (n, _) = noise_of(opts, Channel::Accel, s);
+    let n = n.max(1e-3 * Channel::Accel.floor());
     let se = n * (1.0 / na as Real + 1.0 / nb as Real).sqrt();
     (rise + 3.0 * se < 0.5 * c).then(|| {
         format!(
@@ -1059,9 +1070,9 @@ pub(crate) mod tests {
     /// an IMU that shows no slowing until the contact's step at 4 s, is not
     /// taken for a contact: the IMU's long means refute it, and the contact
     /// is the IMU's step (without the check: 2.64 s, "32 sigma from a free
-    /// descent"); with no contact at all, none is found. The same drift
-    /// with the IMU rising as the velocity says (a real slowing from 2 s)
-    /// is the contact.
+    /// descent"); with no contact at all, none is found. A slowing from 2 s
+    /// the IMU feels too (1e-3 m/s^2, too weak for its step test) is the
+    /// contact.
     #[test]
     fn a_drifting_velocity_the_imu_does_not_share_is_not_a_contact() {
         let mut r = Rng::new(11);
@@ -1073,8 +1084,11 @@ pub(crate) mod tests {
             let lo = i.saturating_sub(9);
             2e-3 * white[lo..=i].iter().sum::<Real>() / ((i - lo + 1) as Real).sqrt()
         };
-        let make = |contact: Option<Real>, imu_sees_drift: bool| {
-            let drift = |t: Real| 3e-3 * (t - 2.0).max(0.0);
+        // `felt`: the slowing the IMU feels from 2 s (None: the velocity
+        // drifts at 3e-3 m/s^2 and the IMU feels nothing)
+        let make = |contact: Option<Real>, felt: Option<Real>| {
+            let rate = felt.unwrap_or(3e-3);
+            let drift = |t: Real| rate * (t - 2.0).max(0.0);
             let hit = |t: Real| contact.map_or(0.0, |c| 0.05 * (t - c).max(0.0));
             Telemetry {
                 velocity: Some(Series::new((0..400).map(|i| {
@@ -1083,29 +1097,33 @@ pub(crate) mod tests {
                 }))),
                 accel: Some(Series::new((0..400).map(|i| {
                     let t = i as Real * dt;
-                    let felt = if imu_sees_drift && t >= 2.0 {
-                        3e-3
-                    } else {
-                        0.0
-                    };
+                    let a = felt.filter(|_| t >= 2.0).unwrap_or(0.0);
                     let step = if contact.is_some_and(|c| t >= c) {
                         0.05
                     } else {
                         0.0
                     };
-                    (t, felt + step + imu_noise[i])
+                    (t, a + step + imu_noise[i])
                 }))),
                 ..Default::default()
             }
         };
-        let (t, how) = first_contact(&make(Some(4.0), false), &Options::default()).unwrap();
+        let o = Options::default();
+        let (t, how) = first_contact(&make(Some(4.0), None), &o).unwrap();
         assert!((t - 4.0).abs() < 0.05, "{t}: {how}");
         assert!(how.contains("is not in the IMU"), "{how}");
-        let e = first_contact(&make(None, false), &Options::default()).unwrap_err();
+        let e = first_contact(&make(None, None), &o).unwrap_err();
         assert!(e.to_string().contains("is not in the IMU"), "{e}");
-        let (t, how) = first_contact(&make(Some(4.0), true), &Options::default()).unwrap();
-        assert!((t - 2.0).abs() < 0.1, "{t}: {how}");
-        assert!(!how.contains("not in the IMU"), "{how}");
+        // shared at 1e-3 m/s^2, under the IMU's step test (over 1 s, 5 x
+        // 2e-3 x sqrt(2 / 50) = 2e-3), the contact's step later at 6 s: the
+        // slowing is the contact (the hinge puts it at 2.48 s, a weak slope
+        // in smoothed noise)
+        let (t, how) = first_contact(&make(Some(6.0), Some(1e-3)), &o).unwrap();
+        assert!((t - 2.0).abs() < 0.6, "{t}: {how}");
+        assert!(
+            how.contains("bus slowing from") && !how.contains("not in the IMU"),
+            "{how}"
+        );
     }
 
     #[test]
