@@ -162,7 +162,8 @@ impl Resting {
 
     /// The far field (before a rebuild builds its lists): marks the grains
     /// farther than the rule's `far` from the bounding sphere of every wall
-    /// that has moved (`old_ref`: the walls' centres at the last rebuild)
+    /// that has moved (`old_ref`, `old_turn`: the walls' centres and turns,
+    /// [`super::Shape::turn`], at the last rebuild; empty: not known)
     /// that were pinned or are at rest (`any_beyond`: every grain beyond,
     /// moving or not: a far field put on mid-run) as [`PINNED`], the others
     /// beyond as [`BEYOND`], and those nearer as [`NEAR`], waking those of
@@ -174,6 +175,7 @@ impl Resting {
         radius: &[Real],
         walls: &[Wall],
         old_ref: &[Vec3],
+        old_turn: &[[Real; 4]],
         any_beyond: bool,
     ) -> bool {
         let Some(far) = self.rule.and_then(|r| r.far) else {
@@ -181,7 +183,10 @@ impl Resting {
         };
         self.walls_moved.resize(walls.len(), false);
         for (k, w) in walls.iter().enumerate() {
-            let elsewhere = old_ref.get(k).is_some_and(|&c| c != w.shape.center());
+            // moved, or turned (a driver may place a wall turned without
+            // giving it a spin)
+            let elsewhere = old_ref.get(k).is_some_and(|&c| c != w.shape.center())
+                || old_turn.get(k).is_some_and(|t| *t != w.shape.turn());
             self.walls_moved[k] |=
                 w.velocity != Vec3::zeros() || w.angular_velocity != Vec3::zeros() || elsewhere;
         }

@@ -1375,6 +1375,7 @@ impl World {
             &self.particles.radius,
             &self.walls,
             &self.nl.wall_ref,
+            &self.nl.wall_turn,
             pin_any,
         );
         if pinned {
