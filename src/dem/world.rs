@@ -756,10 +756,15 @@ impl World {
         check_rest(rule, self.skin)?;
         self.params.rest = rule;
         self.resting = Resting::new(rule, self.particles.len());
-        self.rebuild_with(true);
-        // the grains stand where the lists were built
-        self.ahead = self.ahead.map(|_| 0.0);
+        self.rebuild_now(true);
         Ok(())
+    }
+
+    /// The lists rebuilt between steps ([`World::rebuild_with`]): the
+    /// grains then stand where they were built.
+    fn rebuild_now(&mut self, pin_any: bool) {
+        self.rebuild_with(pin_any);
+        self.ahead = self.ahead.map(|_| 0.0);
     }
 
     /// Another Verlet skin from here on (m), the lists rebuilt at once
@@ -776,8 +781,7 @@ impl World {
         check_rest(self.params.rest, skin)?;
         self.skin = skin;
         self.params.skin = Some(skin);
-        self.rebuild();
-        self.ahead = self.ahead.map(|_| 0.0);
+        self.rebuild_now(false);
         Ok(())
     }
 
@@ -913,11 +917,11 @@ impl World {
                 None => Real::INFINITY,
             };
             // (NaN, a wall placed at no place, rebuilds too)
-            max_wall = if swept.is_nan() {
+            max_wall = max_wall.max(if swept.is_nan() {
                 Real::INFINITY
             } else {
-                max_wall.max(swept)
-            };
+                swept
+            });
         }
         self.step += 1;
         self.time = self.step as Real * dt;

@@ -245,6 +245,8 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
     // none is found. So the velocity before the step's own window (or all
     // of it) must be a free descent: slowing there at 10 sigma, the contact
     // is where the slowing began.
+    // (why the velocity's slowing was not taken, when the IMU refutes it)
+    let mut refuted = None;
     if let Some((s, n)) = velocity {
         let end = first
             .as_ref()
@@ -252,43 +254,38 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
         let before = s.window(Real::NEG_INFINITY, end);
         // with the model floor, as the velocity slope test above
         let sd = effective_sigma(Channel::Velocity, n);
-        let slowed = data::slowed_from(&before, sd, 10.0);
-        let refuted = slowed.and_then(|(tk, c, _)| imu_refutes(tel, opts, tk, end, c));
-        if let (Some((tk, _, _)), Some(why)) = (slowed, &refuted) {
-            // a navigation filter's smoothed or drifting velocity, not a contact
-            let first = first.map(|(t, how)| {
-                (
-                    t,
-                    format!("{how} (the velocity's slowing from {tk:.3} s {why})"),
-                )
-            });
-            return first.ok_or_else(|| {
-                InvertError::NoContact(format!(
-                    "a step in the IMU specific force or the head force, the arm engaging (the velocity's slowing from {tk:.3} s {why})"
-                ))
-            });
-        }
-        if let Some((tk, c, z)) = slowed {
-            let then = match &first {
-                Some((_, how)) => format!(
-                    "up to {end:.3} s is {z:.0} sigma from a free descent); the {how} came later"
-                ),
-                None => format!(
-                    "is {z:.0} sigma from a free descent); no step found in the other channels"
-                ),
-            };
-            return Ok((
-                tk,
-                format!("the bus slowing from {tk:.3} s at {c:.2e} m/s^2 (its velocity {then}"),
-            ));
+        if let Some((tk, c, z)) = data::slowed_from(&before, sd, 10.0) {
+            match imu_refutes(tel, opts, tk, end, c) {
+                // a navigation filter's smoothed or drifting velocity, not a contact
+                Some(why) => refuted = Some(format!("the velocity's slowing from {tk:.3} s {why}")),
+                None => {
+                    let then = match &first {
+                        Some((_, how)) => format!(
+                            "up to {end:.3} s is {z:.0} sigma from a free descent); the {how} came later"
+                        ),
+                        None => format!(
+                            "is {z:.0} sigma from a free descent); no step found in the other channels"
+                        ),
+                    };
+                    return Ok((
+                        tk,
+                        format!(
+                            "the bus slowing from {tk:.3} s at {c:.2e} m/s^2 (its velocity {then}"
+                        ),
+                    ));
+                }
+            }
         }
     }
-    first.ok_or_else(|| {
-        InvertError::NoContact(
-            "a step in the IMU specific force or the head force, the arm engaging, a change of the bus velocity's slope"
-                .into(),
-        )
-    })
+    let looked_for = "a step in the IMU specific force or the head force, the arm engaging";
+    match (first, refuted) {
+        (Some((t, how)), Some(why)) => Ok((t, format!("{how} ({why})"))),
+        (Some(f), None) => Ok(f),
+        (None, Some(why)) => Err(InvertError::NoContact(format!("{looked_for} ({why})"))),
+        (None, None) => Err(InvertError::NoContact(format!(
+            "{looked_for}, a change of the bus velocity's slope"
+        ))),
+    }
 }
 
 /// Whether the IMU refutes a slowing of the bus the velocity shows from
@@ -301,21 +298,18 @@ fn find_contact(tel: &Telemetry, opts: &Options) -> Result<(Real, String), Inver
 /// cannot tell (no IMU, or under 10 samples on either side); else why.
 fn imu_refutes(tel: &Telemetry, opts: &Options, tk: Real, end: Real, c: Real) -> Option<String> {
     let s = tel.get(Channel::Accel)?;
-    // (before: strictly before tk; during: tk to end)
-    let mean_of = |keep: &dyn Fn(Real) -> bool| {
-        let y: Vec<Real> =
-            s.t.iter()
-                .zip(&s.y)
-                .filter(|(t, _)| keep(**t))
-                .map(|(_, y)| *y)
-                .collect();
-        (y.iter().sum::<Real>() / y.len().max(1) as Real, y.len())
-    };
-    let ((before, na), (during, nb)) = (mean_of(&|t| t < tk), mean_of(&|t| t >= tk && t <= end));
+    // sums and counts strictly before tk, and from tk to end
+    let (mut sum, mut count) = ([0.0; 2], [0usize; 2]);
+    for (&t, &y) in s.t.iter().zip(&s.y).filter(|(t, _)| **t <= end) {
+        let k = usize::from(t >= tk);
+        sum[k] += y;
+        count[k] += 1;
+    }
+    let [na, nb] = count;
     if na < 10 || nb < 10 {
         return None;
     }
-    let rise = during - before;
+    let rise = sum[1] / nb as Real - sum[0] / na as Real;
     // floored as the step test floors it (a quantised IMU's median second
     // difference can be 0)
     let (n, _) = noise_of(opts, Channel::Accel, s);
