@@ -983,6 +983,62 @@ fn paddle_pile(skin: Option<Real>, spin: Real) -> World {
     World::new(p, walls, pile_law(10.0), params).unwrap()
 }
 
+/// A skin set while the grains are half a kick and a drift ahead (between
+/// two `step_driven_ahead` calls, as a driver of rigid bodies steps) takes
+/// the same steps to the bit as the whole-step run with the skin it had:
+/// the lists are rebuilt at the positions the next force computation
+/// uses, the displacement since the build counted from there, and the
+/// world stays ahead (a rebuild that made it whole would kick and drift
+/// it twice: with that change this test fails).
+#[test]
+fn a_skin_set_while_ahead_changes_no_bits() {
+    let run = |later: Option<Real>, ahead: bool| {
+        with_threads(2, || {
+            let mut w = paddle_pile(None, 3.0);
+            let s0 = w.skin();
+            let step = |w: &mut World, last: bool| {
+                if ahead && !last {
+                    w.step_driven_ahead().unwrap();
+                } else {
+                    w.step_driven().unwrap();
+                }
+            };
+            for _ in 0..400 {
+                step(&mut w, false);
+            }
+            assert_eq!(w.is_whole(), !ahead);
+            let r400 = w.timings.rebuilds;
+            if let Some(f) = later {
+                w.set_skin(f * s0).unwrap();
+            }
+            for k in 0..600 {
+                step(&mut w, k == 599);
+            }
+            assert!(w.is_whole());
+            let p = &w.particles;
+            let mut state = vec![[Vec3::zeros(); 3]; p.len()];
+            for (k, &id) in p.id.iter().enumerate() {
+                state[id as usize] = [p.pos[k], p.vel[k], p.omega[k]];
+            }
+            (state, w.timings.rebuilds - r400)
+        })
+    };
+    let (a, n0) = run(None, false);
+    for later in [Some(0.5), Some(2.0)] {
+        let (b, n) = run(later, true);
+        let same = a.iter().zip(&b).all(|(x, y)| same_bits(x, y));
+        assert!(
+            same,
+            "skin x {later:?} set ahead at step 400: not the same bits"
+        );
+        // the set itself rebuilds once; half the skin rebuilds more after it
+        match later {
+            Some(f) if f < 1.0 => assert!(n > n0 + n0 / 2, "{n} rebuilds against {n0}"),
+            _ => assert!(n <= n0, "{n} rebuilds against {n0}"),
+        }
+    }
+}
+
 /// A wall that turns about its centre is not run into unseen: the lists
 /// are rebuilt when its rim, not only its centre, has moved a skin
 /// (`Shape::sweep`). The paddle's rim moves 0.03 mm a step (8 rad/s); with
