@@ -355,6 +355,7 @@ fn run_cases(
     base_str: &str,
     runs: &Path,
     rerun: bool,
+    stored_rate: Option<Rate>,
 ) -> Result<(bool, Vec<(usize, bool)>), Failure> {
     std::fs::create_dir_all(runs)
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", runs.display())))?;
@@ -363,19 +364,14 @@ fn run_cases(
         let c = cancel.clone();
         let _ = ctrlc::set_handler(move || c.store(true, Ordering::SeqCst));
     }
-    // seconds per cost unit: from the rows run now, else from stored ones
-    let mut rate: Option<(f64, f64)> = None;
-    let mut todo_cost: f64 = 0.0;
+    // seconds per cost unit: from the rows run now, else from the
+    // campaign's stored ones (every row done, not only those asked for)
+    let (mut todo_cost, mut todo_rows) = (0.0, 0usize);
     for (row, sc) in cases {
         let v = serde_json::to_value(sc).expect("a scenario serialises");
-        match stored(&record_path(runs, row.id), &v) {
-            Ok(Some(r)) => {
-                let w = r["wall_s"].as_f64().unwrap_or(0.0);
-                let e = rate.get_or_insert((0.0, 0.0));
-                e.0 += w;
-                e.1 += cost(sc);
-            }
-            _ => todo_cost += cost(sc),
+        if rerun || !matches!(stored(&record_path(runs, row.id), &v), Ok(Some(_))) {
+            todo_cost += cost(sc);
+            todo_rows += 1;
         }
     }
     let mut fresh: Option<(f64, f64)> = None;
@@ -407,14 +403,28 @@ fn run_cases(
             eprintln!("{head}: done, kept ({})", path.display());
             continue;
         }
-        let per = fresh.or(rate).filter(|r| r.1 > 0.0).map(|r| r.0 / r.1);
-        match per {
-            Some(p) => eprintln!(
-                "{head}: ~{} (the campaign: ~{} left)",
+        let per = fresh
+            .filter(|r| r.1 > 0.0)
+            .map(|r| r.0 / r.1)
+            .or(stored_rate.map(|r| r.wall / r.cost));
+        let rows_left = if todo_rows == 1 {
+            String::new()
+        } else {
+            format!(
+                "; the {todo_rows} rows asked for: ~{} left",
+                hms(per.unwrap_or(0.0) * todo_cost)
+            )
+        };
+        match (per, stored_rate) {
+            (Some(p), Some(r)) => eprintln!(
+                "{head}: ~{} ({}-{} by the {} rows done{rows_left})",
                 hms(p * cost(sc)),
-                hms(p * todo_cost)
+                hms(r.lo * cost(sc)),
+                hms(r.hi * cost(sc)),
+                r.rows,
             ),
-            None => eprintln!("{head}: first run, no estimate yet"),
+            (Some(p), None) => eprintln!("{head}: ~{}{rows_left}", hms(p * cost(sc))),
+            (None, _) => eprintln!("{head}: first run, no estimate yet"),
         }
         let repose = match campaign {
             Campaign::Friction => Some(repose_of(row, runs)?),
@@ -493,19 +503,70 @@ fn run_cases(
 fn finished(rows: &[Row], base_path: &Path, runs: &Path) -> (Vec<Value>, Vec<usize>) {
     let mut done = vec![];
     let mut missing = vec![];
-    for row in rows {
-        let rec = Scenario::from_file_with(base_path, &row.set)
-            .ok()
-            .and_then(|sc| {
-                let v = serde_json::to_value(&sc).expect("a scenario serialises");
-                stored(&record_path(runs, row.id), &v).ok().flatten()
-            });
+    for (row, rec) in stored_records(rows, base_path, runs) {
         match rec {
-            Some(r) => done.push(r),
+            Some((_, r)) => done.push(r),
             None => missing.push(row.id),
         }
     }
     (done, missing)
+}
+
+/// Each row with its scenario and stored record, where the scenario
+/// resolves and the record is there and current.
+fn stored_records<'r>(
+    rows: &'r [Row],
+    base_path: &'r Path,
+    runs: &'r Path,
+) -> impl Iterator<Item = (&'r Row, Option<(Scenario, Value)>)> + 'r {
+    rows.iter().map(move |row| {
+        let rec = Scenario::from_file_with(base_path, &row.set)
+            .ok()
+            .and_then(|sc| {
+                let v = serde_json::to_value(&sc).expect("a scenario serialises");
+                let r = stored(&record_path(runs, row.id), &v).ok().flatten()?;
+                Some((sc, r))
+            });
+        (row, rec)
+    })
+}
+
+/// What the stored rows of a campaign took: their wall time and cost in
+/// all, and the least and most seconds per cost unit of one row.
+#[derive(Debug, Clone, Copy)]
+struct Rate {
+    rows: usize,
+    wall: f64,
+    cost: f64,
+    lo: f64,
+    hi: f64,
+}
+
+/// [`Rate`] over every stored row of the campaign whose scenario resolves
+/// (None when none is stored): the estimate for a row before one has
+/// finished in this sitting.
+fn stored_rate(rows: &[Row], base_path: &Path, runs: &Path) -> Option<Rate> {
+    let mut rate: Option<Rate> = None;
+    for (_, rec) in stored_records(rows, base_path, runs) {
+        let Some((sc, r)) = rec else { continue };
+        let (w, c) = (r["wall_s"].as_f64().unwrap_or(0.0), cost(&sc));
+        if !(w > 0.0 && c > 0.0) {
+            continue;
+        }
+        let e = rate.get_or_insert(Rate {
+            rows: 0,
+            wall: 0.0,
+            cost: 0.0,
+            lo: f64::INFINITY,
+            hi: 0.0,
+        });
+        e.rows += 1;
+        e.wall += w;
+        e.cost += c;
+        e.lo = e.lo.min(w / c);
+        e.hi = e.hi.max(w / c);
+    }
+    rate
 }
 
 /// The packing campaign's fits (law 4) and figure from its finished rows.
@@ -684,7 +745,8 @@ pub fn study(a: StudyArgs) -> Outcome {
     let (interrupted, reproduced) = if a.collect {
         (false, vec![])
     } else {
-        run_cases(campaign, &cases, &base_str, &runs, a.rerun)?
+        let rate = stored_rate(&rows, &base_path, &runs);
+        run_cases(campaign, &cases, &base_str, &runs, a.rerun, rate)?
     };
     if a.no_table {
         return Ok(if interrupted { 130 } else { 0 });
