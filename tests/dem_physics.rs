@@ -983,6 +983,17 @@ fn paddle_pile(skin: Option<Real>, spin: Real) -> World {
     World::new(p, walls, pile_law(10.0), params).unwrap()
 }
 
+/// Every grain's position, velocity and spin, by grain id (a world stores
+/// its grains in its own order).
+fn state_by_id(w: &World) -> Vec<[Vec3; 3]> {
+    let p = &w.particles;
+    let mut state = vec![[Vec3::zeros(); 3]; p.len()];
+    for (k, &id) in p.id.iter().enumerate() {
+        state[id as usize] = [p.pos[k], p.vel[k], p.omega[k]];
+    }
+    state
+}
+
 /// A skin set while the grains are half a kick and a drift ahead (between
 /// two `step_driven_ahead` calls, as a driver of rigid bodies steps) takes
 /// the same steps to the bit as the whole-step run with the skin it had:
@@ -1015,12 +1026,7 @@ fn a_skin_set_while_ahead_changes_no_bits() {
                 step(&mut w, k == 599);
             }
             assert!(w.is_whole());
-            let p = &w.particles;
-            let mut state = vec![[Vec3::zeros(); 3]; p.len()];
-            for (k, &id) in p.id.iter().enumerate() {
-                state[id as usize] = [p.pos[k], p.vel[k], p.omega[k]];
-            }
-            (state, w.timings.rebuilds - r400)
+            (state_by_id(&w), w.timings.rebuilds - r400)
         })
     };
     let (a, n0) = run(None, false);
@@ -1100,12 +1106,7 @@ fn the_skin_changes_the_rebuilds_not_the_bits() {
                 w.set_skin(f * s0).unwrap();
             }
             step(&mut w, 600);
-            let p = &w.particles;
-            let mut state = vec![[Vec3::zeros(); 3]; p.len()];
-            for (k, &id) in p.id.iter().enumerate() {
-                state[id as usize] = [p.pos[k], p.vel[k], p.omega[k]];
-            }
-            (state, w.timings.rebuilds - r400)
+            (state_by_id(&w), w.timings.rebuilds - r400)
         })
     };
     let (a, n0) = run(None, false);
