@@ -994,6 +994,50 @@ fn state_by_id(w: &World) -> Vec<[Vec3; 3]> {
     state
 }
 
+/// How [`skin_run`] steps the paddle pile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stepping {
+    /// `step`, one at a time
+    Step,
+    /// `run`: fused, whole between calls
+    Fused,
+    /// `step_driven` (the walls where they are)
+    Driven,
+    /// `step_driven_ahead`, the last step `step_driven`: ahead between steps
+    Ahead,
+}
+
+/// The paddle pile 400 steps, the skin times `later` if given, 600 steps
+/// more: every grain's state by id and the rebuilds after step 400.
+fn skin_run(later: Option<Real>, how: Stepping) -> (Vec<[Vec3; 3]>, u64) {
+    with_threads(2, || {
+        let mut w = paddle_pile(None, 3.0);
+        let s0 = w.skin();
+        let steps = |w: &mut World, n: u64, last: bool| match how {
+            Stepping::Fused => w.run(n, |_, _| {}).unwrap(),
+            _ => {
+                for k in 0..n {
+                    match how {
+                        Stepping::Step => w.step(),
+                        Stepping::Ahead if !(last && k + 1 == n) => w.step_driven_ahead(),
+                        _ => w.step_driven(),
+                    }
+                    .unwrap();
+                }
+            }
+        };
+        steps(&mut w, 400, false);
+        assert_eq!(w.is_whole(), how != Stepping::Ahead);
+        let r400 = w.timings.rebuilds;
+        if let Some(f) = later {
+            w.set_skin(f * s0).unwrap();
+        }
+        steps(&mut w, 600, true);
+        assert!(w.is_whole());
+        (state_by_id(&w), w.timings.rebuilds - r400)
+    })
+}
+
 /// A skin set while the grains are half a kick and a drift ahead (between
 /// two `step_driven_ahead` calls, as a driver of rigid bodies steps) takes
 /// the same steps to the bit as the whole-step run with the skin it had:
@@ -1003,35 +1047,9 @@ fn state_by_id(w: &World) -> Vec<[Vec3; 3]> {
 /// it twice: with that change this test fails).
 #[test]
 fn a_skin_set_while_ahead_changes_no_bits() {
-    let run = |later: Option<Real>, ahead: bool| {
-        with_threads(2, || {
-            let mut w = paddle_pile(None, 3.0);
-            let s0 = w.skin();
-            let step = |w: &mut World, last: bool| {
-                if ahead && !last {
-                    w.step_driven_ahead().unwrap();
-                } else {
-                    w.step_driven().unwrap();
-                }
-            };
-            for _ in 0..400 {
-                step(&mut w, false);
-            }
-            assert_eq!(w.is_whole(), !ahead);
-            let r400 = w.timings.rebuilds;
-            if let Some(f) = later {
-                w.set_skin(f * s0).unwrap();
-            }
-            for k in 0..600 {
-                step(&mut w, k == 599);
-            }
-            assert!(w.is_whole());
-            (state_by_id(&w), w.timings.rebuilds - r400)
-        })
-    };
-    let (a, n0) = run(None, false);
+    let (a, n0) = skin_run(None, Stepping::Driven);
     for later in [Some(0.5), Some(2.0)] {
-        let (b, n) = run(later, true);
+        let (b, n) = skin_run(later, Stepping::Ahead);
         let same = a.iter().zip(&b).all(|(x, y)| same_bits(x, y));
         assert!(
             same,
@@ -1088,26 +1106,14 @@ fn a_turning_wall_is_not_run_into_unseen() {
 #[test]
 fn the_skin_changes_the_rebuilds_not_the_bits() {
     let run = |later: Option<Real>, fused: bool| {
-        with_threads(2, || {
-            let mut w = paddle_pile(None, 3.0);
-            let s0 = w.skin();
-            let step = |w: &mut World, n: u64| {
-                if fused {
-                    w.run(n, |_, _| {}).unwrap();
-                } else {
-                    for _ in 0..n {
-                        w.step().unwrap();
-                    }
-                }
-            };
-            step(&mut w, 400);
-            let r400 = w.timings.rebuilds;
-            if let Some(f) = later {
-                w.set_skin(f * s0).unwrap();
-            }
-            step(&mut w, 600);
-            (state_by_id(&w), w.timings.rebuilds - r400)
-        })
+        skin_run(
+            later,
+            if fused {
+                Stepping::Fused
+            } else {
+                Stepping::Step
+            },
+        )
     };
     let (a, n0) = run(None, false);
     for (later, fused) in [

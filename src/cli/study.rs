@@ -407,24 +407,31 @@ fn run_cases(
             .filter(|r| r.1 > 0.0)
             .map(|r| r.0 / r.1)
             .or(stored_rate.map(|r| r.wall / r.cost));
-        let rows_left = if todo_rows == 1 {
-            String::new()
-        } else {
-            format!(
-                "; the {todo_rows} rows asked for: ~{} left",
-                hms(per.unwrap_or(0.0) * todo_cost)
-            )
-        };
-        match (per, stored_rate) {
-            (Some(p), Some(r)) => eprintln!(
-                "{head}: ~{} ({}-{} by the {} rows done{rows_left})",
-                hms(p * cost(sc)),
-                hms(r.lo * cost(sc)),
-                hms(r.hi * cost(sc)),
-                r.rows,
-            ),
-            (Some(p), None) => eprintln!("{head}: ~{}{rows_left}", hms(p * cost(sc))),
-            (None, _) => eprintln!("{head}: first run, no estimate yet"),
+        match per {
+            None => eprintln!("{head}: first run, no estimate yet"),
+            Some(p) => {
+                let mut notes = vec![];
+                if let Some(r) = stored_rate {
+                    notes.push(format!(
+                        "{}-{} by the {} rows done",
+                        hms(r.lo * cost(sc)),
+                        hms(r.hi * cost(sc)),
+                        r.rows
+                    ));
+                }
+                if todo_rows > 1 {
+                    notes.push(format!(
+                        "the {todo_rows} rows asked for: ~{} left",
+                        hms(p * todo_cost)
+                    ));
+                }
+                let notes = if notes.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", notes.join("; "))
+                };
+                eprintln!("{head}: ~{}{notes}", hms(p * cost(sc)));
+            }
         }
         let repose = match campaign {
             Campaign::Friction => Some(repose_of(row, runs)?),
