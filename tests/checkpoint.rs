@@ -196,7 +196,7 @@ fn exited(o: &Output, code: i32, what: &str) {
 }
 
 /// `twin run SC --checkpoint CK --stop-at T`: stopped at T (exit 130).
-fn cut_at(sc: &str, bag: &str, ck: &str, t: &str) {
+fn cut_at(sc: &str, bag: &str, ck: &str, t: &str) -> Output {
     let cut = twin(&[
         "run",
         sc,
@@ -209,6 +209,7 @@ fn cut_at(sc: &str, bag: &str, ck: &str, t: &str) {
         t,
     ]);
     exited(&cut, 130, "");
+    cut
 }
 
 fn json_without_bag(o: &Output) -> serde_json::Value {
@@ -340,7 +341,10 @@ fn a_dem_run_cut_at_several_points_resumes_in_fresh_processes_to_the_same_bits()
     let want = json_without_bag(&plain);
     for t in ["0.005", "0.03", "0.055"] {
         let (bag, ck) = (d(&format!("cut{t}.mcap")), d(&format!("cut{t}.ckpt")));
-        cut_at(sc, &bag, &ck, t);
+        let cut = cut_at(sc, &bag, &ck, t);
+        // its progress lines count to the stop, not to the scenario's end
+        let said = String::from_utf8_lossy(&cut.stderr);
+        assert!(said.contains(&format!(" / {t} s ")), "{said}");
         let (h, _) = twin::checkpoint::read(Path::new(&ck)).unwrap();
         let t: f64 = t.parse().unwrap();
         assert!(

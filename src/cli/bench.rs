@@ -412,6 +412,10 @@ fn gcd(a: u64, b: u64) -> u64 {
     }
 }
 
+/// Wall seconds between the lines `twin bench touchdown` prints while the
+/// head approaches the bed.
+const APPROACH_LINE_S: f64 = 30.0;
+
 /// `twin bench touchdown`: the scenario's DEM touchdown for `--steps` steps
 /// from first contact; the start-up (bed, world) and the approach are not
 /// timed.
@@ -495,9 +499,19 @@ pub fn touchdown(mut a: BenchTouchdownArgs) -> Outcome {
                 }
             );
         }
-        // the approach, untimed (at most the scenario's duration)
+        // the approach, untimed (at most the scenario's duration), with a
+        // line every half minute: on a study-size bed it takes minutes
         let limit = (s.duration_s / t.dt()).ceil() as u64;
+        let (wall0, mut next_line) = (std::time::Instant::now(), APPROACH_LINE_S);
         while t.contact_t.is_none() {
+            if !a.json && t.steps() % 100 == 0 && wall0.elapsed().as_secs_f64() >= next_line {
+                next_line += APPROACH_LINE_S;
+                eprintln!(
+                    "  approach: t = {:.4} s simulated, no contact yet ({} elapsed)",
+                    t.t(),
+                    super::case::hms(wall0.elapsed().as_secs_f64())
+                );
+            }
             if t.steps() >= limit {
                 return Err(Failure::input(anyhow::anyhow!(
                     "{}: no contact within the scenario's {} s",

@@ -112,10 +112,15 @@ pub fn run(a: RunArgs) -> Outcome {
     let dem = scenario.model == crate::scenario::Model::Dem;
     let terminal = std::io::IsTerminal::is_terminal(&std::io::stderr());
     let bar = progress_bar((a.real_time_factor > 0.0 || dem) && terminal);
-    let duration = scenario.duration_s;
+    // the run ends at --stop-at when that comes first: progress is of that
+    let duration = match a.stop_at {
+        Some(s) if s < scenario.duration_s => s,
+        _ => scenario.duration_s,
+    };
     let tenth = std::cell::Cell::new(0i64);
     let wall0 = std::time::Instant::now();
     let progress = |f: f64| {
+        let f = (f * scenario.duration_s / duration).min(1.0);
         if let Some(b) = &bar {
             b.set_position((f * 1000.0) as u64);
             b.set_message(format!("{:.2} / {duration} s", f * duration));
