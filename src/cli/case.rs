@@ -101,6 +101,14 @@ pub(super) fn write_atomic(path: &Path, text: &str) -> Result<(), Failure> {
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", path.display())))
 }
 
+/// The wall time left to simulated time `end` at the pace of `wall_s` for
+/// the first `t_s` of it (a straight line: a DEM row whose steps grow
+/// dearer as the head stirs the bed takes longer); none before any
+/// simulated time or at the end.
+fn pace_left(wall_s: f64, t_s: f64, end: f64) -> Option<f64> {
+    (t_s > 0.0 && t_s < end && wall_s.is_finite()).then(|| wall_s * (end - t_s) / t_s)
+}
+
 /// Seconds as `42s`, `3m05s`, `2h10m`.
 pub(super) fn hms(s: f64) -> String {
     let s = s.max(0.0).round() as u64;
@@ -215,9 +223,13 @@ fn run_locked(case: &Case, cancel: &Arc<AtomicBool>, how: CaseRun) -> Result<Ran
     let mut bag = match &resume {
         Some((h, _)) => {
             eprintln!(
-                "  going on from its checkpoint at t = {:.4} s ({} of wall clock before)",
+                "  going on from its checkpoint at t = {:.4} s ({} of wall clock before{})",
                 h.t_s,
-                hms(h.wall_s)
+                hms(h.wall_s),
+                pace_left(h.wall_s, h.t_s, sc.duration_s).map_or(String::new(), |l| format!(
+                    "; ~{} more at that pace",
+                    hms(l)
+                ))
             );
             match BagWriter::create_resuming(bag_path) {
                 Ok(b) => b,
@@ -312,6 +324,17 @@ mod tests {
         assert_eq!(hms(185.0), "3m05s");
         assert_eq!(hms(7800.0), "2h10m");
         assert_eq!(hms(-1.0), "0s");
+    }
+
+    #[test]
+    fn a_resumed_case_is_given_the_rest_at_its_pace_so_far() {
+        // friction row 9: 59 min for 1.36 s of 5 s
+        let left = pace_left(3546.0, 1.36, 5.0).unwrap();
+        assert!((left - 3546.0 * 3.64 / 1.36).abs() < 1e-9, "{left}");
+        assert_eq!(hms(left), "2h38m");
+        assert_eq!(pace_left(10.0, 0.0, 5.0), None);
+        assert_eq!(pace_left(10.0, 5.0, 5.0), None);
+        assert_eq!(pace_left(f64::NAN, 1.0, 5.0), None);
     }
 
     /// A listing's view of a case not yet done: nothing, a checkpoint this
