@@ -8,18 +8,7 @@
 fn main() -> anyhow::Result<()> {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let (path, steps, every) = (&a[0], a[1].parse::<u64>()?, a[2].parse::<u64>()?);
-    let sets: Vec<(String, toml::Value)> = a[3..]
-        .iter()
-        .map(|kv| {
-            let (k, v) = kv.split_once('=').expect("KEY=VALUE");
-            let v = v
-                .parse::<i64>()
-                .map(toml::Value::Integer)
-                .unwrap_or_else(|_| toml::Value::Float(v.parse::<f64>().expect("a number")));
-            (k.to_string(), v)
-        })
-        .collect();
-    let s = twin::scenario::Scenario::from_file_with(std::path::Path::new(path), &sets)?;
+    let s = twin::cli::scenario_with_sets(std::path::Path::new(path), &a[3..])?;
     let mut t = twin::touchdown::DemTouchdown::new(&s)?;
     let sps = t.steps_per_sample();
     let every = every.div_ceil(sps).max(1) * sps;

@@ -917,6 +917,16 @@ pub struct CheckArgs {
     pub scenarios: Vec<PathBuf>,
 }
 
+/// A scenario file with `KEY=VALUE` overrides read as `twin run FILE --set
+/// KEY=VALUE` reads them (for the diagnostic examples).
+pub fn scenario_with_sets(
+    path: &std::path::Path,
+    set: &[String],
+) -> anyhow::Result<crate::scenario::Scenario> {
+    let o = run::overrides(set).map_err(|f| f.error)?;
+    Ok(crate::scenario::Scenario::from_file_with(path, &o)?)
+}
+
 /// A failure with its exit code.
 #[derive(Debug)]
 pub struct Failure {
