@@ -1,7 +1,8 @@
 //! How a bed's grain-grain contacts change through a DEM touchdown (a
 //! diagnostic): every N steps (rounded up to whole output samples) the
 //! contacts per grain (2 x contacts / grains, as `twin bench touchdown`
-//! counts them), the fastest grain and the force on the head.
+//! counts them), the neighbour pairs per grain, the fastest grain and
+//! the time of first contact.
 //!
 //!     cargo run --release --example contacts_probe -- SCENARIO STEPS EVERY [KEY=VALUE...]
 
