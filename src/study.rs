@@ -8,6 +8,7 @@
 //! skips it next time.
 
 use crate::math::{fit_power, linear_fit, Real};
+use crate::regolith::bed::BedPreset;
 use crate::regolith::repose::{study_table, CalibrationRow};
 use crate::scenario::Scenario;
 use serde_json::{json, Map, Value};
@@ -42,6 +43,62 @@ impl Campaign {
     }
 }
 
+/// The `[regolith]` keys that describe a bed (its file, how it is built,
+/// its packing and typical grain), which `twin study --bed` takes from the
+/// study scenario built on that bed; the rows' grains stay the campaign's.
+pub const BED_KEYS: [&str; 5] = [
+    "bed",
+    "build",
+    "packing_fraction",
+    "grain_density_kg_m3",
+    "grain_radius_m",
+];
+
+/// The campaign whose base scenario ([`Campaign::base_scenario`]) is
+/// built on `preset`: its `[regolith.build]` is the preset's spec (tested).
+pub fn bed_campaign(preset: BedPreset) -> Campaign {
+    match preset {
+        BedPreset::StudySettled => Campaign::Friction,
+        BedPreset::StudyPorous => Campaign::Packing,
+        BedPreset::StudyCohesive => Campaign::Cohesion,
+    }
+}
+
+/// The `[regolith]` bed keys ([`BED_KEYS`]) of `scenario` (a TOML file)
+/// as overrides of a scenario in `base_dir`: `regolith.bed` as written
+/// when both files sit in one directory, else made absolute.
+pub fn bed_overrides(
+    scenario: &std::path::Path,
+    base_dir: &std::path::Path,
+) -> Result<Vec<(String, toml::Value)>, String> {
+    let name = scenario.display();
+    let text = std::fs::read_to_string(scenario).map_err(|e| format!("{name}: {e}"))?;
+    let doc: toml::Table = toml::from_str(&text).map_err(|e| format!("{name}: {e}"))?;
+    let reg = doc
+        .get("regolith")
+        .and_then(toml::Value::as_table)
+        .ok_or_else(|| format!("{name}: no [regolith] table"))?;
+    let dir = scenario.parent().unwrap_or(std::path::Path::new(""));
+    let mut out = vec![];
+    for key in BED_KEYS {
+        let Some(v) = reg.get(key) else {
+            if key == "bed" {
+                return Err(format!("{name}: regolith.bed: no bed file"));
+            }
+            continue;
+        };
+        let v = match (key, v) {
+            ("bed", toml::Value::String(b)) if dir != base_dir => {
+                let abs = std::path::absolute(dir.join(b)).map_err(|e| format!("{name}: {e}"))?;
+                toml::Value::String(abs.display().to_string())
+            }
+            _ => v.clone(),
+        };
+        out.push((format!("regolith.{key}"), v));
+    }
+    Ok(out)
+}
+
 /// One run of a campaign: the base scenario with some keys set.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
@@ -58,15 +115,32 @@ pub struct Row {
 impl Row {
     /// The command that reruns this row alone (`twin run` with its `--set`).
     pub fn command(&self, base: &str) -> String {
-        let mut c = format!("twin run {base}");
-        for (k, v) in &self.set {
-            let v = match v {
-                toml::Value::String(s) => format!("'\"{s}\"'"),
-                other => other.to_string(),
-            };
-            c.push_str(&format!(" --set {k}={v}"));
-        }
-        c
+        format!("twin run {base}{}", set_args(&self.set))
+    }
+}
+
+/// ` --set KEY=VALUE` for each override, quoted for a shell.
+pub fn set_args(set: &[(String, toml::Value)]) -> String {
+    let mut c = String::new();
+    for (k, v) in set {
+        let v = match v {
+            toml::Value::String(s) => format!("'\"{s}\"'"),
+            other => shell_word(&other.to_string()),
+        };
+        c.push_str(&format!(" --set {k}={v}"));
+    }
+    c
+}
+
+/// `s` as one shell word: as it is when it has no character a shell
+/// reads, else in single quotes (an inline table or an array of a row's
+/// `--set`).
+fn shell_word(s: &str) -> String {
+    let plain = |c: char| c.is_ascii_alphanumeric() || "._+-=/:,".contains(c);
+    if !s.is_empty() && s.chars().all(plain) {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
     }
 }
 

@@ -472,6 +472,24 @@ fn study_scenarios_build_the_preset_beds() {
             preset.name()
         );
     }
+    // `twin study --bed PRESET` takes the bed from this campaign's base
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    for preset in [
+        BedPreset::StudySettled,
+        BedPreset::StudyPorous,
+        BedPreset::StudyCohesive,
+    ] {
+        let file = root.join(twin::study::bed_campaign(preset).base_scenario());
+        let s = twin::scenario::Scenario::from_file(&file).unwrap();
+        let table = s.dem.as_ref().and_then(|d| d.bed_build.clone()).unwrap();
+        assert_eq!(
+            BedSpec::from_toml(table).unwrap(),
+            BedSpec::from(preset.spec()),
+            "{} for --bed {}",
+            file.display(),
+            preset.name()
+        );
+    }
 }
 
 /// The surface profile of `twin bed info`: per ring about the axis, the

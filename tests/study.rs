@@ -317,9 +317,103 @@ fn bad_study_input_is_named() {
             vec!["study", "packing", "--scenario", "no/such.toml", "--list"],
             "no/such.toml",
         ),
+        (
+            vec!["study", "packing", "--bed", "study-settled", "--list"],
+            "--bed study-settled: the packing campaign's rows each build their own",
+        ),
     ] {
         let o = twin(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
         assert!(text(&o).contains(expect), "{args:?}: {}", text(&o));
     }
+}
+
+/// The lines of `--list` that give a row's state (not its command).
+fn states(o: &Output) -> Vec<String> {
+    String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("twin run"))
+        .map(str::to_string)
+        .collect()
+}
+
+/// `--bed PRESET` puts every row on the preset's bed: the bed's keys of
+/// `[regolith]` from the study scenario built on it, each row's own keys
+/// after them, in a command a shell gives back as it was; on the
+/// campaign's own bed the rows resolve as without it (the committed rows
+/// stay done).
+#[test]
+fn study_bed_puts_every_row_on_the_preset_bed() {
+    let own = twin(&["study", "friction", "--list"]);
+    let same = twin(&["study", "friction", "--bed", "study-settled", "--list"]);
+    assert_eq!(own.status.code(), Some(0), "{}", text(&own));
+    assert_eq!(same.status.code(), Some(0), "{}", text(&same));
+    assert_eq!(states(&own), states(&same));
+    assert_eq!(states(&own).len(), 23);
+
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f");
+    let o = twin(&[
+        "study",
+        "friction",
+        "--bed",
+        "study-cohesive",
+        "--rows",
+        "12",
+        "--out",
+        out.to_str().unwrap(),
+        "--list",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let listing = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        listing.contains(" 12  to run  mu_s 1 beta 0.5"),
+        "{listing}"
+    );
+    let cmd = listing
+        .lines()
+        .map(str::trim)
+        .find(|l| l.starts_with("twin run "))
+        .unwrap();
+    // the shell's words of the command, as `twin run` would get them
+    let words = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "set -- {}; for w; do printf '%s\\0' \"$w\"; done",
+            cmd.trim_start_matches("twin run ")
+        ))
+        .output()
+        .unwrap();
+    let words: Vec<String> = String::from_utf8(words.stdout)
+        .unwrap()
+        .split('\0')
+        .filter(|w| !w.is_empty())
+        .map(str::to_string)
+        .collect();
+    assert_eq!(words[0], "scenarios/study_friction_high.toml");
+    let sets: Vec<(&str, &str)> = words
+        .iter()
+        .skip(1)
+        .filter(|w| *w != "--set")
+        .map(|w| w.split_once('=').unwrap())
+        .collect();
+    let keys: Vec<&str> = sets.iter().map(|s| s.0).collect();
+    assert_eq!(
+        &keys[..6],
+        [
+            "regolith.bed",
+            "regolith.build",
+            "regolith.packing_fraction",
+            "regolith.grain_density_kg_m3",
+            "regolith.grain_radius_m",
+            "grains.mu_s"
+        ]
+    );
+    assert_eq!(sets[0].1, "\"../beds/study-cohesive.bed\"");
+    // the build table read back is the cohesive scenario's own
+    let build: toml::Table = toml::from_str(&format!("v = {}", sets[1].1)).unwrap();
+    let cohesive: toml::Table =
+        toml::from_str(&std::fs::read_to_string("scenarios/study_cohesive.toml").unwrap()).unwrap();
+    assert_eq!(build["v"], cohesive["regolith"]["build"]);
+    assert_eq!(sets[2].1, "0.64");
 }

@@ -1,6 +1,6 @@
 //! `twin bed build` and `twin bed info`.
 
-use super::{BedBuildArgs, BedInfoArgs, BedKindArg, BedPresetArg, Failure, Outcome};
+use super::{BedBuildArgs, BedInfoArgs, BedKindArg, Failure, Outcome};
 use crate::math::Real;
 use crate::regolith::bed::{self, Bed, BedError, BedKind, BedPreset, BedSpec, RawBedSpec};
 use std::path::{Path, PathBuf};
@@ -88,11 +88,7 @@ pub fn build(a: BedBuildArgs) -> Outcome {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn"))
         .try_init()
         .ok();
-    let preset = a.preset.map(|p| match p {
-        BedPresetArg::StudyPorous => BedPreset::StudyPorous,
-        BedPresetArg::StudySettled => BedPreset::StudySettled,
-        BedPresetArg::StudyCohesive => BedPreset::StudyCohesive,
-    });
+    let preset = a.preset.map(BedPreset::from);
     let (mut raw, scen_out, origin) = match (&a.scenario, preset) {
         (Some(s), _) => {
             let (raw, out) = from_scenario(s)?;

@@ -64,6 +64,9 @@ twin calibrate cohesion --no-test                         # the bond statistics 
 pub struct CohesionArgs {
     /// A DEM scenario: its bed (built on first use) and its grains [default: scenarios/study_cohesive.toml]
     pub scenario: Option<PathBuf>,
+    /// Replace a scenario key first (TOML value; repeatable), as `twin run --set`
+    #[arg(long, value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Target sigma_c values, Pa (comma-separated)
     #[arg(long, value_name = "PA,...", value_delimiter = ',', default_values_t = [25.0, 50.0, 150.0, 300.0])]
     pub target: Vec<f64>,
@@ -660,10 +663,11 @@ const RUMPF: f64 = 1.0 / std::f64::consts::PI;
 /// target (progress on stderr); bad settings are bad input.
 pub(super) fn measure_cohesion(
     path: &std::path::Path,
+    set: &[(String, toml::Value)],
     a: &CohesionSettings,
 ) -> Result<CohesionRun, Failure> {
     use crate::regolith::tensile::{self, TensileSetup};
-    let sc = crate::scenario::Scenario::from_file(path).map_err(Failure::input)?;
+    let sc = crate::scenario::Scenario::from_file_with(path, set).map_err(Failure::input)?;
     let dem = sc.dem.as_ref().ok_or_else(|| {
         bad(format!(
             "{}: model: twin calibrate cohesion needs a DEM scenario (model = \"dem\") with a bed",
@@ -949,7 +953,8 @@ fn cohesion_cmd(a: CohesionArgs) -> Outcome {
         clamp: a.clamp,
         no_test: a.no_test,
     };
-    let run = measure_cohesion(&path, &settings)?;
+    let set = super::run::overrides(&a.set)?;
+    let run = measure_cohesion(&path, &set, &settings)?;
     if let Some(fig) = &a.plot {
         run.plot(fig)?;
     }

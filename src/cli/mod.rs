@@ -109,6 +109,7 @@ twin study packing                        # all rows not yet done -> docs/study/
 twin study packing --rows 1-9             # the P 0.30 speed series\n  \
 twin study packing --rows 3 --rerun       # run row 3 again: same outputs to the bit?\n  \
 twin study friction --rows 12 --out out/friction\n  \
+twin study friction --bed study-cohesive --rows 12   # the same grains on the cohesive bowl -> docs/study/friction-study-cohesive/\n  \
 twin study cohesion --list                # calibrates the bed first (minutes), then lists the rows"
     )]
     Study(StudyArgs),
@@ -386,6 +387,12 @@ pub struct StudyArgs {
     /// The base scenario the rows override [default: the campaign's study scenario in scenarios/]
     #[arg(long, value_name = "SCENARIO")]
     pub scenario: Option<PathBuf>,
+    /// Touch down on this bed instead of the base scenario's (friction, cohesion): the bed's
+    /// keys of [regolith] (its file, [regolith.build], packing and typical grain) from the study
+    /// scenario built on it, the bed built on first use as `twin bed build --preset PRESET` would;
+    /// DIR then defaults to docs/study/CAMPAIGN-PRESET
+    #[arg(long, value_name = "PRESET", value_enum)]
+    pub bed: Option<BedPresetArg>,
     /// Where the runs, table and figure go [default: docs/study/CAMPAIGN]
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -855,6 +862,17 @@ pub enum BedPresetArg {
     StudySettled,
     /// the study's cohesive bed: 90 cm bowl, 210 000 grains of 0.8-1.2 cm diameter, 1 micro-g, P ~0.64
     StudyCohesive,
+}
+
+impl From<BedPresetArg> for crate::regolith::bed::BedPreset {
+    fn from(p: BedPresetArg) -> Self {
+        use crate::regolith::bed::BedPreset;
+        match p {
+            BedPresetArg::StudyPorous => BedPreset::StudyPorous,
+            BedPresetArg::StudySettled => BedPreset::StudySettled,
+            BedPresetArg::StudyCohesive => BedPreset::StudyCohesive,
+        }
+    }
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

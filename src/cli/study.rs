@@ -5,6 +5,7 @@
 
 use super::case::{self, hms, stored, write_atomic, CaseRun, Ran};
 use super::{slurm, Failure, Outcome, StudyArgs};
+use crate::regolith::bed::BedPreset;
 use crate::scenario::{Impactor, Scenario};
 use crate::study::{self, Campaign, DragPoint, Row};
 use serde_json::{json, Map, Value};
@@ -145,9 +146,11 @@ fn repose_of(row: &Row, runs: &Path) -> Result<Value, Failure> {
 /// tensile test at each sigma_c > 0 (`twin calibrate cohesion` on the base
 /// scenario), measured once and kept in `DIR/calibration.json` (with its
 /// figure `DIR/tensile.png`) for this twin and this resolved base scenario
-/// (its bed and grains); S and that record.
+/// (its bed and grains, with `--bed`'s overrides `bed_set`); S and that
+/// record.
 fn cohesion_calibration(
     base_path: &Path,
+    bed_set: &[(String, toml::Value)],
     base: &Scenario,
     out: &Path,
     side: Option<f64>,
@@ -194,11 +197,12 @@ fn cohesion_calibration(
         no_test: false,
     };
     eprintln!(
-        "cohesion: calibrating the bed of {} first (as twin calibrate cohesion: bond statistics, then a tensile test per sigma_c)",
+        "cohesion: calibrating the bed {} of {} first (as twin calibrate cohesion: bond statistics, then a tensile test per sigma_c)",
+        bed.as_ref().map(|b| b.display().to_string()).unwrap_or_default(),
         base_path.display()
     );
     let t0 = std::time::Instant::now();
-    let run = super::calibrate::measure_cohesion(base_path, &settings)?;
+    let run = super::calibrate::measure_cohesion(base_path, bed_set, &settings)?;
     std::fs::create_dir_all(out)
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", out.display())))?;
     let fig = out.join("tensile.png");
@@ -218,7 +222,8 @@ fn cohesion_calibration(
     );
     let v = json!({
         "key": key(bed_crc(&bed)),
-        "command": format!("twin calibrate cohesion {} --target {}{} --json", base_path.display(),
+        "command": format!("twin calibrate cohesion {}{} --target {}{} --json", base_path.display(),
+            study::set_args(bed_set),
             settings.target.iter().map(|t| t.to_string()).collect::<Vec<_>>().join(","),
             side.map(|x| format!(" --side {x}")).unwrap_or_default()),
         "calibration": cal,
@@ -325,6 +330,29 @@ fn csv(rows: &[Value]) -> String {
         out.push('\n');
     }
     out
+}
+
+/// `--bed`'s overrides of the base scenario (none without it): the bed's
+/// keys of `[regolith]` from the study scenario built on the preset.
+fn bed_set(
+    campaign: Campaign,
+    preset: Option<BedPreset>,
+    base_path: &Path,
+) -> Result<Vec<(String, toml::Value)>, Failure> {
+    let Some(p) = preset else {
+        return Ok(vec![]);
+    };
+    if campaign == Campaign::Packing {
+        return Err(Failure::input(anyhow::anyhow!(
+            "--bed {}: the packing campaign's rows each build their own study-porous bed (P 0.15-0.40); \
+             to change what they share, give another base scenario with --scenario",
+            p.name()
+        )));
+    }
+    let from = PathBuf::from(study::bed_campaign(p).base_scenario());
+    let base_dir = base_path.parent().unwrap_or(Path::new(""));
+    study::bed_overrides(&from, base_dir)
+        .map_err(|m| Failure::input(anyhow::anyhow!("--bed {}: {m}", p.name())))
 }
 
 /// `regolith.bed` of the base scenario as written in its file (relative
@@ -709,14 +737,21 @@ pub fn study(a: StudyArgs) -> Outcome {
             "--side: only the cohesion campaign has a tensile test"
         )));
     }
-    let base = Scenario::from_file(&base_path).map_err(Failure::input)?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("docs/study").join(campaign.name()));
+    let preset = a.bed.map(BedPreset::from);
+    let bed_set = bed_set(campaign, preset, &base_path)?;
+    let base = Scenario::from_file_with(&base_path, &bed_set).map_err(Failure::input)?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        let name = match preset {
+            Some(p) if study::bed_campaign(p) != campaign => {
+                format!("{}-{}", campaign.name(), p.name())
+            }
+            _ => campaign.name().to_string(),
+        };
+        PathBuf::from("docs/study").join(name)
+    });
     let runs = out.join("runs");
     let mut calibration = None;
-    let rows = match campaign {
+    let mut rows = match campaign {
         Campaign::Packing => {
             let bed = base_bed(&base_path)?;
             study::packing_rows(&base, &bed)
@@ -729,11 +764,16 @@ pub fn study(a: StudyArgs) -> Outcome {
                 r.within(study::COHESION_SIGMA_C_PA.len(), "--rows", ROWS_OF)
                     .map_err(|m| Failure::input(anyhow::anyhow!(m)))?;
             }
-            let (s, cal) = cohesion_calibration(&base_path, &base, &out, a.side, !a.collect)?;
+            let (s, cal) =
+                cohesion_calibration(&base_path, &bed_set, &base, &out, a.side, !a.collect)?;
             calibration = Some(cal);
             study::cohesion_rows(s)
         }
     };
+    // every row on --bed's bed: its keys first, the row's own after
+    for r in &mut rows {
+        r.set.splice(0..0, bed_set.iter().cloned());
+    }
     let selected: Vec<usize> = match &a.rows {
         Some(s) => s
             .within(rows.len(), "--rows", ROWS_OF)
@@ -953,18 +993,22 @@ fn slurm(
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
     let exe = std::env::current_exe().map_err(Failure::runtime)?;
     let c = campaign.name();
+    let bed = a
+        .bed
+        .map(|p| format!(" --bed {}", BedPreset::from(p).name()))
+        .unwrap_or_default();
     let arr = slurm::Array {
         name: format!("twin-study-{c}"),
         ids: &todo,
         log: dir.join("%a.log"),
         command: format!(
-            "{} study {c} --scenario {base_str} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{}",
+            "{} study {c} --scenario {base_str}{bed} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{}",
             exe.display(),
             out.display(),
             a.side.map(|x| format!(" --side {x}")).unwrap_or_default()
         ),
         note: format!(
-            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str} --out {} --collect",
+            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str}{bed} --out {} --collect",
             out.display()
         ),
     };
