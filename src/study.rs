@@ -64,35 +64,46 @@ pub fn bed_campaign(preset: BedPreset) -> Campaign {
     }
 }
 
+/// The `[regolith]` table of a scenario file, as written.
+pub fn regolith_table(scenario: &std::path::Path) -> Result<toml::Table, String> {
+    let name = scenario.display();
+    let text = std::fs::read_to_string(scenario).map_err(|e| format!("{name}: {e}"))?;
+    let mut doc: toml::Table = toml::from_str(&text).map_err(|e| format!("{name}: {e}"))?;
+    match doc.remove("regolith") {
+        Some(toml::Value::Table(t)) => Ok(t),
+        _ => Err(format!("{name}: no [regolith] table")),
+    }
+}
+
 /// The `[regolith]` bed keys ([`BED_KEYS`]) of `scenario` (a TOML file)
 /// as overrides of a scenario in `base_dir`: `regolith.bed` as written
-/// when both files sit in one directory, else made absolute.
+/// when both files sit in one directory, else made absolute. The bed file
+/// and its `[regolith.build]` must be there (a bed without its build
+/// table would be built from the base's).
 pub fn bed_overrides(
     scenario: &std::path::Path,
     base_dir: &std::path::Path,
 ) -> Result<Vec<(String, toml::Value)>, String> {
     let name = scenario.display();
-    let text = std::fs::read_to_string(scenario).map_err(|e| format!("{name}: {e}"))?;
-    let doc: toml::Table = toml::from_str(&text).map_err(|e| format!("{name}: {e}"))?;
-    let reg = doc
-        .get("regolith")
-        .and_then(toml::Value::as_table)
-        .ok_or_else(|| format!("{name}: no [regolith] table"))?;
+    let reg = regolith_table(scenario)?;
     let dir = scenario.parent().unwrap_or(std::path::Path::new(""));
+    let same_dir = |a: &std::path::Path, b: &std::path::Path| match (
+        std::fs::canonicalize(a.join(".")),
+        std::fs::canonicalize(b.join(".")),
+    ) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    };
     let mut out = vec![];
     for key in BED_KEYS {
-        let Some(v) = reg.get(key) else {
-            if key == "bed" {
-                return Err(format!("{name}: regolith.bed: no bed file"));
-            }
-            continue;
-        };
-        let v = match (key, v) {
-            ("bed", toml::Value::String(b)) if dir != base_dir => {
+        let v = match (key, reg.get(key)) {
+            ("bed" | "build", None) => return Err(format!("{name}: regolith.{key}: missing")),
+            (_, None) => continue,
+            ("bed", Some(toml::Value::String(b))) if !same_dir(dir, base_dir) => {
                 let abs = std::path::absolute(dir.join(b)).map_err(|e| format!("{name}: {e}"))?;
                 toml::Value::String(abs.display().to_string())
             }
-            _ => v.clone(),
+            (_, Some(v)) => v.clone(),
         };
         out.push((format!("regolith.{key}"), v));
     }
@@ -123,19 +134,15 @@ impl Row {
 pub fn set_args(set: &[(String, toml::Value)]) -> String {
     let mut c = String::new();
     for (k, v) in set {
-        let v = match v {
-            toml::Value::String(s) => format!("'\"{s}\"'"),
-            other => shell_word(&other.to_string()),
-        };
-        c.push_str(&format!(" --set {k}={v}"));
+        c.push_str(&format!(" --set {k}={}", shell_word(&v.to_string())));
     }
     c
 }
 
 /// `s` as one shell word: as it is when it has no character a shell
-/// reads, else in single quotes (an inline table or an array of a row's
-/// `--set`).
-fn shell_word(s: &str) -> String {
+/// reads, else in single quotes (a TOML string, inline table or array of
+/// a row's `--set`; a `'` in it closed, escaped and reopened).
+pub fn shell_word(s: &str) -> String {
     let plain = |c: char| c.is_ascii_alphanumeric() || "._+-=/:,".contains(c);
     if !s.is_empty() && s.chars().all(plain) {
         s.to_string()
@@ -665,6 +672,66 @@ pub fn same_phi_pairs(points: &[FrictionPoint], tol: Real) -> Vec<(FrictionPoint
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bed_overrides_keep_or_absolutise_the_bed_path_and_need_its_build() {
+        let d = tempfile::tempdir().unwrap();
+        let scen = d.path().join("scen");
+        std::fs::create_dir(&scen).unwrap();
+        let f = scen.join("s.toml");
+        std::fs::write(
+            &f,
+            "[regolith]\nbed = \"../beds/b.bed\"\npacking_fraction = 0.6\n[regolith.build]\nkind = \"settled\"\n",
+        )
+        .unwrap();
+        let bed = |base_dir: &std::path::Path| {
+            let o = bed_overrides(&f, base_dir).unwrap();
+            let keys: Vec<&str> = o.iter().map(|k| k.0.as_str()).collect();
+            assert_eq!(
+                keys,
+                [
+                    "regolith.bed",
+                    "regolith.build",
+                    "regolith.packing_fraction"
+                ]
+            );
+            o[0].1.as_str().unwrap().to_string()
+        };
+        // the same directory, however it is spelled: as written
+        assert_eq!(bed(&scen), "../beds/b.bed");
+        assert_eq!(bed(&scen.join("..").join("scen")), "../beds/b.bed");
+        // another: absolute, the same file
+        let other = bed(d.path());
+        assert!(std::path::Path::new(&other).is_absolute(), "{other}");
+        assert_eq!(
+            std::path::Path::new(&other),
+            std::path::absolute(scen.join("../beds/b.bed")).unwrap()
+        );
+        std::fs::write(&f, "[regolith]\nbed = \"b.bed\"\n").unwrap();
+        let e = bed_overrides(&f, &scen).unwrap_err();
+        assert!(e.contains("regolith.build: missing"), "{e}");
+    }
+
+    #[test]
+    fn shell_words_come_back_as_they_were() {
+        for s in [
+            "0.5",
+            "\"../beds/x.bed\"",
+            "{ a = 1 }",
+            "it's",
+            "[1.6, 1.6]",
+            "",
+        ] {
+            let w = shell_word(s);
+            let o = std::process::Command::new("sh")
+                .arg("-c")
+                .arg(format!("printf '%s' {w}"))
+                .output()
+                .unwrap();
+            assert_eq!(String::from_utf8(o.stdout).unwrap(), s, "{w}");
+        }
+        assert_eq!(shell_word("0.5"), "0.5");
+    }
 
     #[test]
     fn rows_parse_lists_and_ranges() {

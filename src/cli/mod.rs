@@ -389,8 +389,10 @@ pub struct StudyArgs {
     pub scenario: Option<PathBuf>,
     /// Touch down on this bed instead of the base scenario's (friction, cohesion): the bed's
     /// keys of [regolith] (its file, [regolith.build], packing and typical grain) from the study
-    /// scenario built on it, the bed built on first use as `twin bed build --preset PRESET` would;
-    /// DIR then defaults to docs/study/CAMPAIGN-PRESET
+    /// scenario built on it (found beside the base scenario, else under the current directory),
+    /// the bed built on first use as `twin bed build --preset PRESET` would; the grains (k_n
+    /// too) and gravity stay the campaign's; DIR then defaults to docs/study/CAMPAIGN-PRESET
+    /// (docs/study/CAMPAIGN on the campaign's own bed)
     #[arg(long, value_name = "PRESET", value_enum)]
     pub bed: Option<BedPresetArg>,
     /// Where the runs, table and figure go [default: docs/study/CAMPAIGN]

@@ -155,6 +155,7 @@ fn cohesion_calibration(
     out: &Path,
     side: Option<f64>,
     may_run: bool,
+    again: &str,
 ) -> Result<(f64, Value), Failure> {
     let path = out.join("calibration.json");
     // what S and the tests depend on: this build, the scenario (its grains
@@ -182,7 +183,7 @@ fn cohesion_calibration(
     }
     if !may_run {
         return Err(Failure::input(anyhow::anyhow!(
-            "{}: no calibration of this bed by this build (run `twin study cohesion --list` first)",
+            "{}: no calibration of this bed by this build (run `twin study cohesion{again} --list` first)",
             path.display()
         )));
     }
@@ -332,6 +333,29 @@ fn csv(rows: &[Value]) -> String {
     out
 }
 
+/// The flags that pick this campaign's rows and directory, as given
+/// (`--scenario`, `--bed`, `--out`, `--side`), for the commands the
+/// messages and the table suggest.
+fn same_flags(a: &StudyArgs) -> String {
+    let mut f = String::new();
+    if let Some(s) = &a.scenario {
+        f += &format!(
+            " --scenario {}",
+            study::shell_word(&s.display().to_string())
+        );
+    }
+    if let Some(p) = a.bed {
+        f += &format!(" --bed {}", BedPreset::from(p).name());
+    }
+    if let Some(o) = &a.out {
+        f += &format!(" --out {}", study::shell_word(&o.display().to_string()));
+    }
+    if let Some(x) = a.side {
+        f += &format!(" --side {x}");
+    }
+    f
+}
+
 /// `--bed`'s overrides of the base scenario (none without it): the bed's
 /// keys of `[regolith]` from the study scenario built on the preset.
 fn bed_set(
@@ -349,8 +373,24 @@ fn bed_set(
             p.name()
         )));
     }
-    let from = PathBuf::from(study::bed_campaign(p).base_scenario());
+    // the study scenario built on the preset: beside the base scenario,
+    // else where the repository root has it (run from there)
     let base_dir = base_path.parent().unwrap_or(Path::new(""));
+    let root = PathBuf::from(study::bed_campaign(p).base_scenario());
+    let beside = root.file_name().map(|f| base_dir.join(f));
+    let from = match beside {
+        Some(b) if b.exists() => b,
+        _ if root.exists() => root,
+        _ => {
+            return Err(Failure::input(anyhow::anyhow!(
+            "--bed {}: its study scenario {} is neither beside {} nor under the current directory \
+                 (run from the repository root)",
+            p.name(),
+            root.display(),
+            base_path.display()
+        )))
+        }
+    };
     study::bed_overrides(&from, base_dir)
         .map_err(|m| Failure::input(anyhow::anyhow!("--bed {}: {m}", p.name())))
 }
@@ -358,12 +398,8 @@ fn bed_set(
 /// `regolith.bed` of the base scenario as written in its file (relative
 /// to it), which the packing rows' beds sit beside.
 fn base_bed(path: &Path) -> Result<String, Failure> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", path.display())))?;
-    let doc: toml::Table = toml::from_str(&text)
-        .map_err(|e| Failure::input(anyhow::anyhow!("{}: {e}", path.display())))?;
-    doc.get("regolith")
-        .and_then(|r| r.get("bed"))
+    let reg = study::regolith_table(path).map_err(|m| Failure::input(anyhow::anyhow!(m)))?;
+    reg.get("bed")
         .and_then(toml::Value::as_str)
         .map(str::to_string)
         .ok_or_else(|| {
@@ -738,6 +774,10 @@ pub fn study(a: StudyArgs) -> Outcome {
         )));
     }
     let preset = a.bed.map(BedPreset::from);
+    if !base_path.is_file() {
+        // the base's own error (naming it) before --bed's search beside it
+        Scenario::from_file(&base_path).map_err(Failure::input)?;
+    }
     let bed_set = bed_set(campaign, preset, &base_path)?;
     let base = Scenario::from_file_with(&base_path, &bed_set).map_err(Failure::input)?;
     let out = a.out.clone().unwrap_or_else(|| {
@@ -764,8 +804,15 @@ pub fn study(a: StudyArgs) -> Outcome {
                 r.within(study::COHESION_SIGMA_C_PA.len(), "--rows", ROWS_OF)
                     .map_err(|m| Failure::input(anyhow::anyhow!(m)))?;
             }
-            let (s, cal) =
-                cohesion_calibration(&base_path, &bed_set, &base, &out, a.side, !a.collect)?;
+            let (s, cal) = cohesion_calibration(
+                &base_path,
+                &bed_set,
+                &base,
+                &out,
+                a.side,
+                !a.collect,
+                &same_flags(&a),
+            )?;
             calibration = Some(cal);
             study::cohesion_rows(s)
         }
@@ -804,9 +851,10 @@ pub fn study(a: StudyArgs) -> Outcome {
     let wall: f64 = done.iter().filter_map(|r| r["wall_s"].as_f64()).sum();
     let mut doc = json!({
         "campaign": campaign.name(),
-        "command": format!("twin study {}", campaign.name()),
+        "command": format!("twin study {}{}", campaign.name(), same_flags(&a)),
         "twin": crate::VERSION,
         "base_scenario": base_str,
+        "bed_preset": preset.map(BedPreset::name),
         "rows_total": rows.len(),
         "rows": table,
         "missing": missing,
@@ -983,8 +1031,9 @@ fn slurm(
         .collect();
     if todo.is_empty() {
         println!(
-            "every selected row is done: nothing to submit (twin study {} --collect)",
-            campaign.name()
+            "every selected row is done: nothing to submit (twin study {}{} --collect)",
+            campaign.name(),
+            same_flags(a)
         );
         return Ok(0);
     }
@@ -997,18 +1046,18 @@ fn slurm(
         .bed
         .map(|p| format!(" --bed {}", BedPreset::from(p).name()))
         .unwrap_or_default();
+    let side = a.side.map(|x| format!(" --side {x}")).unwrap_or_default();
     let arr = slurm::Array {
         name: format!("twin-study-{c}"),
         ids: &todo,
         log: dir.join("%a.log"),
         command: format!(
-            "{} study {c} --scenario {base_str}{bed} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{}",
+            "{} study {c} --scenario {base_str}{bed} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{side}",
             exe.display(),
             out.display(),
-            a.side.map(|x| format!(" --side {x}")).unwrap_or_default()
         ),
         note: format!(
-            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str}{bed} --out {} --collect",
+            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str}{bed} --out {}{side} --collect",
             out.display()
         ),
     };
