@@ -1212,14 +1212,28 @@ pub fn study_friction(
         ("phi (deg, friction-calibration.csv)", "peak force (N)"),
         &e,
     )?;
+    let late_s = crate::study::FRICTION_LATE_PEAK_S;
+    let late = |p: &&crate::study::FrictionPoint| p.late_peak();
     c.draw_series(
         points
             .iter()
+            .filter(|p| !late(p))
             .map(|p| Circle::new((p.phi_deg, p.peak_force), 5, blue.filled())),
     )
     .map_err(|x| e(&x))?
-    .label("runs")
+    .label(format!("runs (peak within {late_s} s of contact)"))
     .legend(move |(x, y)| Circle::new((x + 10, y), 5, blue.filled()));
+    if points.iter().any(|p| late(&p)) {
+        c.draw_series(
+            points
+                .iter()
+                .filter(late)
+                .map(|p| Circle::new((p.phi_deg, p.peak_force), 5, blue.stroke_width(2))),
+        )
+        .map_err(|x| e(&x))?
+        .label("runs (peak later: the head ploughing deep)")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 5, blue.stroke_width(2)));
+    }
     if let Some(f) = fit {
         let (a, k) = (
             f.constants["a"].as_f64().unwrap_or(0.0),
@@ -1237,7 +1251,7 @@ pub fn study_friction(
             .label(format!("{a:.3} phi^{k:.2} (R^2 {:.3})", f.r2))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
     }
-    legend(&mut c, SeriesLabelPosition::UpperLeft, 14, &e)?;
+    legend(&mut c, SeriesLabelPosition::LowerRight, 14, &e)?;
     let dmax = points
         .iter()
         .filter_map(|p| p.depth_at_1s)

@@ -595,11 +595,27 @@ pub struct FrictionPoint {
     pub mu_s: Real,
     pub beta: Real,
     pub peak_force: Real,
+    /// when the peak force came, s after first contact
+    pub peak_after_contact_s: Option<Real>,
     pub depth_at_1s: Option<Real>,
     /// the angle of repose the twin measured for the row's grains (mean,
     /// sd over the pile's sectors), deg
     pub repose: Option<(Real, Real)>,
 }
+
+impl FrictionPoint {
+    /// Whether the peak force came more than [`FRICTION_LATE_PEAK_S`]
+    /// after first contact (not known: no).
+    pub fn late_peak(&self) -> bool {
+        self.peak_after_contact_s
+            .is_some_and(|t| t > FRICTION_LATE_PEAK_S)
+    }
+}
+
+/// The friction figure marks a peak force that came later than this after
+/// first contact, s: the head still ploughing deep in the bed (the study's
+/// depth is read at 1 s after contact too).
+pub const FRICTION_LATE_PEAK_S: Real = 1.0;
 
 /// The smallest phi of the friction fit: above it the spring triggers and
 /// the peak force grows like a power of phi (physics.md, regimes: "peak
@@ -862,12 +878,20 @@ mod tests {
                     } else {
                         20.0
                     },
+                    peak_after_contact_s: None,
                     depth_at_1s: None,
                     repose: None,
                 }
             })
             .collect();
         let f = friction_fit(&pts).unwrap().unwrap();
+        // row 9's peak came 4.18 s after contact, row 10's 0.63 s
+        let at = |t| FrictionPoint {
+            peak_after_contact_s: t,
+            ..pts[0]
+        };
+        assert!(at(Some(4.18)).late_peak());
+        assert!(!at(Some(0.63)).late_peak() && !at(None).late_peak());
         assert!((f.constants["k"].as_f64().unwrap() - 1.5).abs() < 1e-12);
         assert!((f.constants["a"].as_f64().unwrap() - 2.0).abs() < 1e-9);
         assert_eq!(f.runs, pts.iter().filter(|p| p.phi_deg >= 28.0).count());

@@ -681,6 +681,10 @@ fn friction_outputs(
                 mu_s: i.get("mu_s")?.as_f64()?,
                 beta: i.get("beta")?.as_f64()?,
                 peak_force: r["summary"]["peak_force_n"].as_f64()?,
+                peak_after_contact_s: r["summary"]["peak_force_time_s"]
+                    .as_f64()
+                    .zip(r["summary"]["contact_time_s"].as_f64())
+                    .map(|(t, c)| t - c),
                 depth_at_1s: r["summary"]["depth_at_1s_m"].as_f64(),
                 repose: r["repose"]["phi_deg"]
                     .as_f64()
