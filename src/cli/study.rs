@@ -344,11 +344,18 @@ fn same_flags(a: &StudyArgs) -> String {
             study::shell_word(&s.display().to_string())
         );
     }
-    if let Some(p) = a.bed {
-        f += &format!(" --bed {}", BedPreset::from(p).name());
-    }
     if let Some(o) = &a.out {
         f += &format!(" --out {}", study::shell_word(&o.display().to_string()));
+    }
+    f + &bed_side_flags(a)
+}
+
+/// `--bed` and `--side` as given (what a Slurm task adds to its explicit
+/// `--scenario` and `--out`).
+fn bed_side_flags(a: &StudyArgs) -> String {
+    let mut f = String::new();
+    if let Some(p) = a.bed {
+        f += &format!(" --bed {}", BedPreset::from(p).name());
     }
     if let Some(x) = a.side {
         f += &format!(" --side {x}");
@@ -1046,22 +1053,18 @@ fn slurm(
         .map_err(|e| Failure::runtime(anyhow::anyhow!("{}: {e}", dir.display())))?;
     let exe = std::env::current_exe().map_err(Failure::runtime)?;
     let c = campaign.name();
-    let bed = a
-        .bed
-        .map(|p| format!(" --bed {}", BedPreset::from(p).name()))
-        .unwrap_or_default();
-    let side = a.side.map(|x| format!(" --side {x}")).unwrap_or_default();
+    let flags = bed_side_flags(a);
     let arr = slurm::Array {
         name: format!("twin-study-{c}"),
         ids: &todo,
         log: dir.join("%a.log"),
         command: format!(
-            "{} study {c} --scenario {base_str}{bed} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{side}",
+            "{} study {c} --scenario {base_str} --out {} --rows \"$SLURM_ARRAY_TASK_ID\" --no-table{flags}",
             exe.display(),
             out.display(),
         ),
         note: format!(
-            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str}{bed} --out {}{side} --collect",
+            "written by `twin study {c} --slurm`, one task per row; when done:\n  twin study {c} --scenario {base_str} --out {}{flags} --collect",
             out.display()
         ),
     };
